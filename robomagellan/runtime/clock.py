@@ -1,0 +1,312 @@
+"""Time for every module: one clock API over a virtual or a wall-clock event loop.
+
+Modules never read ``time.*`` or call ``asyncio.sleep`` directly; they ask the
+runtime's :class:`Clock`. In simulation the event loop itself runs on virtual
+time (:class:`VirtualTimeLoop`): when nothing is ready to run, time jumps to
+the earliest scheduled timer instead of waiting. "Nothing is ready" is exactly
+the moment every task has reacted to the last event, so a run is a pure
+function of its inputs and seed, and a headless run goes as fast as the CPU
+allows. On the real robot (or when pacing a simulation for live viewing) the
+same API reads the loop's monotonic wall clock.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import heapq
+import itertools
+import selectors
+import time as _walltime
+from collections.abc import AsyncIterator, Callable
+from typing import Any
+
+
+class SimulationStalled(RuntimeError):
+    """Every task waits on something that no timer or thread will ever resolve."""
+
+
+class _VirtualSelector(selectors.BaseSelector):
+    """A selector that, instead of blocking, lets its loop jump virtual time.
+
+    Real file descriptors (the loop's self-pipe, signal wake-ups, a serial
+    port used alongside a simulation) are still polled, without blocking.
+    """
+
+    def __init__(self, loop: "VirtualTimeLoop") -> None:
+        self._real = selectors.DefaultSelector()
+        self._loop = loop
+
+    def register(self, fileobj, events, data=None):  # noqa: D102 - selector protocol
+        return self._real.register(fileobj, events, data)
+
+    def unregister(self, fileobj):  # noqa: D102
+        return self._real.unregister(fileobj)
+
+    def modify(self, fileobj, events, data=None):  # noqa: D102
+        return self._real.modify(fileobj, events, data)
+
+    def get_key(self, fileobj):  # noqa: D102
+        return self._real.get_key(fileobj)
+
+    def get_map(self):  # noqa: D102
+        return self._real.get_map()
+
+    def close(self) -> None:  # noqa: D102
+        self._real.close()
+
+    def select(self, timeout: float | None = None):  # noqa: D102
+        events = self._real.select(0)
+        if events or timeout == 0:
+            return events
+        # Everything due at the current instant has run: this is the settled
+        # point where offloaded results are handed back, in submission order.
+        if self._loop._deliver_due_jobs():
+            return []
+        if timeout is None:
+            if self._loop._has_pending_jobs():
+                return self._real.select(None)
+            raise SimulationStalled(
+                "simulation stalled: every task is waiting and no timer is scheduled"
+            )
+        return self._loop._advance(timeout, self._real)
+
+
+class VirtualTimeLoop(asyncio.SelectorEventLoop):
+    """An asyncio loop whose ``time()`` is simulation time, starting at 0.
+
+    ``realtime_factor`` paces virtual time against the wall clock (1.0 = real
+    time, 2.0 = twice as fast); ``None`` runs as fast as possible. Pacing never
+    changes what happens, only when you see it.
+    """
+
+    def __init__(self, realtime_factor: float | None = None) -> None:
+        self._now = 0.0
+        self._pending_jobs: list[_OffloadedJob] = []
+        self._due_jobs: list[_OffloadedJob] = []
+        if realtime_factor is not None and not realtime_factor > 0:
+            raise ValueError(f"realtime_factor must be > 0, got {realtime_factor!r}")
+        self._factor = realtime_factor
+        self._wall_anchor: tuple[float, float] | None = None  # (virtual, wall)
+        self._sequence = itertools.count()
+        super().__init__(selector=_VirtualSelector(self))
+
+    def time(self) -> float:
+        return self._now
+
+    def call_at(self, when, callback, *args, context=None):
+        """Schedule like asyncio does, but timers due at the same instant fire
+        in the order they were set (asyncio's heap leaves ties unordered)."""
+        self._check_closed()
+        timer = _OrderedTimerHandle(when, callback, args, self, context, next(self._sequence))
+        if timer._source_traceback:
+            del timer._source_traceback[-1]
+        heapq.heappush(self._scheduled, timer)
+        timer._scheduled = True
+        return timer
+
+    def _advance(self, timeout: float, real: selectors.BaseSelector):
+        target = self._now + timeout
+        if self._scheduled:
+            # Land exactly on the timer's deadline, free of rounding.
+            target = max(self._now, self._scheduled[0]._when)
+        if self._factor is not None:
+            if self._wall_anchor is None:
+                self._wall_anchor = (self._now, _walltime.monotonic())
+            v0, w0 = self._wall_anchor
+            wait = w0 + (target - v0) / self._factor - _walltime.monotonic()
+            if wait > 0:
+                events = real.select(wait)
+                if events:
+                    return events  # woken early: time has not reached target yet
+            elif wait < -1.0:
+                # Fell behind by more than a second (slow machine): re-anchor
+                # instead of racing to catch up.
+                self._wall_anchor = (target, _walltime.monotonic())
+        self._now = target
+        return []
+
+    # Offloaded work (see Clock.offload) -----------------------------------
+
+    def _has_pending_jobs(self) -> bool:
+        return bool(self._pending_jobs)
+
+    def _deliver_due_jobs(self) -> bool:
+        if not self._due_jobs:
+            return False
+        due, self._due_jobs = self._due_jobs, []
+        # Virtual time is held here, whatever the machine's speed.
+        concurrent.futures.wait([job.work for job in due])
+        for job in due:
+            self._pending_jobs.remove(job)
+            self.call_soon(job.hand_back)
+        return True
+
+
+class _OrderedTimerHandle(asyncio.TimerHandle):
+    __slots__ = ("_seq",)
+
+    def __init__(self, when, callback, args, loop, context, seq):
+        super().__init__(when, callback, args, loop, context=context)
+        self._seq = seq
+
+    def __lt__(self, other):
+        if self._when == other._when:
+            return self._seq < getattr(other, "_seq", 0)
+        return self._when < other._when
+
+    def __le__(self, other):
+        return self < other or self.__eq__(other)
+
+    def __gt__(self, other):
+        return not self <= other
+
+    def __ge__(self, other):
+        return not self < other
+
+
+class _OffloadedJob:
+    __slots__ = ("work", "result", "hand_back")
+
+    def __init__(self, work: concurrent.futures.Future, result: asyncio.Future) -> None:
+        self.work = work
+        self.result = result
+        self.hand_back: Callable[[], None] = self._hand_back
+
+    def _hand_back(self) -> None:
+        if self.result.done():  # the awaiting task was cancelled
+            return
+        exc = self.work.exception()
+        if exc is not None:
+            self.result.set_exception(exc)
+        else:
+            self.result.set_result(self.work.result())
+
+
+class Clock:
+    """The runtime clock: seconds since the runtime started.
+
+    It reads the running loop's time, so the same code runs on virtual time
+    (simulation) and on the wall clock (hardware, live viewing).
+    """
+
+    def __init__(self) -> None:
+        self._origin: float | None = None
+        self._executor: concurrent.futures.ThreadPoolExecutor | None = None
+
+    def _loop(self) -> asyncio.AbstractEventLoop:
+        loop = asyncio.get_running_loop()
+        if self._origin is None:
+            self._origin = loop.time()
+        return loop
+
+    def start(self) -> None:
+        """Set time zero to now; called by the runtime when its loop starts."""
+        self._origin = asyncio.get_running_loop().time()
+
+    @property
+    def simulated(self) -> bool:
+        """True when time is virtual (the loop jumps instead of waiting)."""
+        return isinstance(asyncio.get_running_loop(), VirtualTimeLoop)
+
+    def now(self) -> float:
+        """Seconds since the runtime started."""
+        loop = self._loop()
+        return loop.time() - self._origin  # type: ignore[operator]
+
+    async def sleep(self, seconds: float) -> None:
+        """Wait ``seconds`` of runtime time (virtual in simulation)."""
+        await asyncio.sleep(max(0.0, seconds))
+
+    async def sleep_until(self, t: float) -> None:
+        """Wait until the runtime clock reads ``t``."""
+        await asyncio.sleep(max(0.0, t - self.now()))
+
+    def rate(self, hz: float) -> "Rate":
+        """A periodic schedule at ``hz``: ``async for tick in clock.rate(20): ...``."""
+        return Rate(self, hz)
+
+    async def offload(self, fn: Callable[..., Any], *args: Any, latency: float = 0.0) -> Any:
+        """Run ``fn(*args)`` off the event loop and return its result.
+
+        In simulation the result is handed back exactly ``latency`` seconds of
+        virtual time after the request, whatever the machine's speed: virtual
+        time runs on (the controller keeps ticking) until then, and is held at
+        that instant if the work is not done yet. On the wall clock the work
+        simply runs concurrently and returns when it finishes (never earlier
+        than ``latency``).
+        """
+        loop = self._loop()
+        if self._executor is None:
+            self._executor = concurrent.futures.ThreadPoolExecutor(
+                max_workers=2, thread_name_prefix="offload"
+            )
+        work = self._executor.submit(fn, *args)
+        if not isinstance(loop, VirtualTimeLoop):
+            started = loop.time()
+            result = await asyncio.wrap_future(work)
+            await asyncio.sleep(max(0.0, latency - (loop.time() - started)))
+            return result
+        job = _OffloadedJob(work, loop.create_future())
+        loop._pending_jobs.append(job)
+        handle = loop.call_later(max(0.0, latency), loop._due_jobs.append, job)
+        try:
+            return await job.result
+        finally:
+            handle.cancel()
+            if job in loop._due_jobs:
+                loop._due_jobs.remove(job)
+            if job in loop._pending_jobs and not job.result.done():
+                # Cancelled before delivery: let the work finish unobserved.
+                loop._pending_jobs.remove(job)
+
+    def close(self) -> None:
+        """Release the offload worker threads."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
+
+class Rate:
+    """Absolute-deadline periodic timer: tick k fires at start + k / hz, no drift.
+
+    When a tick's work overruns the period, the missed deadlines are skipped
+    (counted in ``missed``) rather than fired in a burst.
+    """
+
+    def __init__(self, clock: Clock, hz: float) -> None:
+        if not hz > 0:
+            raise ValueError(f"rate must be > 0 Hz, got {hz!r}")
+        self.clock = clock
+        self.period = 1.0 / hz
+        self.missed = 0
+        self._start: float | None = None
+        self._k = 0
+
+    async def sleep(self) -> float:
+        """Wait for the next tick; returns its scheduled time."""
+        now = self.clock.now()
+        if self._start is None:
+            self._start = now
+            self._k = 0
+            return now
+        self._k += 1
+        deadline = self._start + self._k * self.period
+        if deadline < now - 1e-12:
+            behind = int((now - deadline) / self.period)
+            self.missed += behind
+            self._k += behind
+            deadline = self._start + self._k * self.period
+            if deadline < now - 1e-12:
+                self._k += 1
+                self.missed += 1
+                deadline = self._start + self._k * self.period
+        await self.clock.sleep_until(deadline)
+        return deadline
+
+    def __aiter__(self) -> AsyncIterator[float]:
+        return self._ticks()
+
+    async def _ticks(self) -> AsyncIterator[float]:
+        while True:
+            yield await self.sleep()

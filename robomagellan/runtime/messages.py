@@ -1,0 +1,259 @@
+"""The typed messages that travel on the bus.
+
+Shaped after the ROS messages robotics users know (``Odometry.pose``,
+``Range.range``, ``NavSatFix.latitude``), reduced to the planar robot this
+project drives: poses are ``Pose2D`` (x, y, heading) and twists carry the
+forward and yaw-rate components. Every message is an immutable dataclass with
+a ``stamp``: the runtime-clock time, in seconds, at which the reading was
+taken or the command issued.
+
+Frames: ``odom`` is the wheel-odometry frame, ``map`` the local east-north
+frame fixed at the localization origin (x east, y north, heading
+counter-clockwise from east), ``base_link`` the robot body (x forward, y left).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+
+_msg = dataclass(frozen=True, slots=True, kw_only=True)
+
+
+@_msg
+class Pose2D:
+    """A planar pose: position in metres, heading in radians (CCW from x)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+
+
+@_msg
+class Twist:
+    """A velocity command or measurement in the body frame.
+
+    ``linear`` is the forward speed (m/s), ``lateral`` the sideways speed
+    (always 0 for a differential drive), ``angular`` the yaw rate (rad/s,
+    positive = turning left).
+    """
+
+    linear: float = 0.0
+    angular: float = 0.0
+    lateral: float = 0.0
+    stamp: float = 0.0
+
+
+@_msg
+class Odometry:
+    """Estimated pose and velocity, with covariance over (x, y, theta)."""
+
+    pose: Pose2D = field(default_factory=Pose2D)
+    linear: float = 0.0
+    angular: float = 0.0
+    #: 3x3 row-major covariance of (x, y, theta); zeros when unknown.
+    covariance: tuple[float, ...] = (0.0,) * 9
+    frame_id: str = "odom"
+    child_frame_id: str = "base_link"
+    stamp: float = 0.0
+
+    @property
+    def position_sigma(self) -> float:
+        """Radius (m) of the 1-sigma position uncertainty (sqrt of the larger eigenvalue)."""
+        c = self.covariance
+        a, b, d = c[0], c[1], c[4]
+        half_trace = 0.5 * (a + d)
+        disc = math.sqrt(max(0.0, 0.25 * (a - d) ** 2 + b * b))
+        return math.sqrt(max(0.0, half_trace + disc))
+
+
+class RadiationType(IntEnum):
+    ULTRASOUND = 0
+    INFRARED = 1
+
+
+@_msg
+class Range:
+    """One range sensor reading (ROS ``sensor_msgs/Range``).
+
+    ``range`` is ``math.inf`` when nothing was within ``max_range`` (no echo).
+    """
+
+    range: float
+    min_range: float = 0.02
+    max_range: float = 4.0
+    field_of_view: float = math.radians(20.0)
+    radiation_type: RadiationType = RadiationType.ULTRASOUND
+    frame_id: str = ""
+    stamp: float = 0.0
+
+
+class FixStatus(IntEnum):
+    NO_FIX = -1
+    FIX = 0
+    SBAS_FIX = 1
+    GBAS_FIX = 2
+
+
+@_msg
+class NavSatFix:
+    """A GNSS fix (ROS ``sensor_msgs/NavSatFix``), WGS84 degrees and metres."""
+
+    latitude: float
+    longitude: float
+    altitude: float = 0.0
+    status: FixStatus = FixStatus.FIX
+    #: 3x3 row-major covariance in east-north-up metres^2.
+    position_covariance: tuple[float, ...] = (0.0,) * 9
+    frame_id: str = "gps"
+    stamp: float = 0.0
+
+
+@_msg
+class Imu:
+    """A planar IMU reading: heading and yaw rate, with their variances.
+
+    ``yaw`` is the absolute heading in the map frame (radians CCW from east),
+    as a magnetometer-aided AHRS reports it; NaN when the device gives none.
+    """
+
+    yaw: float = math.nan
+    yaw_rate: float = 0.0
+    linear_acceleration: float = 0.0
+    yaw_variance: float = 0.0
+    yaw_rate_variance: float = 0.0
+    frame_id: str = "imu"
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Image:
+    """A camera frame: ``data`` is a ``height x width x 3`` uint8 RGB array."""
+
+    data: np.ndarray
+    encoding: str = "rgb8"
+    #: horizontal field of view of the camera that took it, radians
+    horizontal_fov: float = math.radians(62.0)
+    frame_id: str = "camera"
+    stamp: float = 0.0
+
+    @property
+    def height(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.data.shape[1])
+
+
+@_msg
+class Path:
+    """A route: poses in ``frame_id`` (``map`` unless said otherwise)."""
+
+    poses: tuple[Pose2D, ...] = ()
+    frame_id: str = "map"
+    stamp: float = 0.0
+
+    @property
+    def points(self) -> np.ndarray:
+        """The route's positions as an ``N x 2`` array."""
+        return np.array([(p.x, p.y) for p in self.poses], dtype=float).reshape(-1, 2)
+
+
+@_msg
+class Bool:
+    """A boolean reading, such as the bumper's contact."""
+
+    data: bool
+    stamp: float = 0.0
+
+
+@_msg
+class Buttons:
+    """The robot's panel buttons."""
+
+    green: bool = False
+    black: bool = False
+    stamp: float = 0.0
+
+
+class RfMode(IntEnum):
+    MANUAL = 0
+    AUTONOMOUS = 1
+
+
+@_msg
+class RfState:
+    """The RF remote: mode switch and the dead-man trigger."""
+
+    mode: RfMode = RfMode.AUTONOMOUS
+    trigger: bool = False
+    stamp: float = 0.0
+
+
+@_msg
+class WheelSpeeds:
+    """Left and right wheel (side) surface speeds in m/s."""
+
+    left: float = 0.0
+    right: float = 0.0
+    stamp: float = 0.0
+
+
+@_msg
+class ConeDetection:
+    """A cone seen by the camera, in the body frame.
+
+    ``bearing`` is radians, positive to the left; ``distance`` metres along
+    the ground from the camera; ``confidence`` in [0, 1].
+    """
+
+    found: bool
+    bearing: float = 0.0
+    distance: float = 0.0
+    confidence: float = 0.0
+    stamp: float = 0.0
+
+
+class Level(IntEnum):
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+
+
+@_msg
+class Diagnostic:
+    """Something the operator should know: a module failed, a reading went stale."""
+
+    name: str
+    level: Level
+    message: str
+    detail: str = ""
+    stamp: float = 0.0
+
+
+@_msg
+class Transition:
+    """The state machine changed state."""
+
+    source: str
+    target: str
+    line: int = 0
+    stamp: float = 0.0
+
+
+@_msg
+class ModuleReport:
+    """A result or progress figure reported by a module (``Module.report``)."""
+
+    module: str
+    values: tuple[tuple[str, Any], ...] = ()
+    stamp: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.values)

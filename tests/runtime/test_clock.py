@@ -1,0 +1,149 @@
+"""Virtual time: fast, exact, deterministic; offloaded work lands at a fixed time."""
+
+import subprocess
+import sys
+import time
+
+import pytest
+
+from robomagellan.runtime import Runtime, SimulationStalled
+
+
+def test_an_hour_of_simulated_sleep_takes_no_wall_time():
+    async def main(rt):
+        await rt.clock.sleep(3600.0)
+        return rt.clock.now()
+
+    start = time.perf_counter()
+    assert Runtime().run(main) == 3600.0
+    assert time.perf_counter() - start < 1.0
+
+
+def test_rate_ticks_on_absolute_deadlines_without_drift():
+    async def main(rt):
+        ticks = []
+        async for t in rt.clock.rate(30):
+            ticks.append(t)
+            if len(ticks) == 3001:
+                break
+        return ticks
+
+    ticks = Runtime().run(main)
+    assert ticks[-1] == pytest.approx(100.0, abs=1e-9)
+    assert all(b > a for a, b in zip(ticks, ticks[1:]))
+
+
+def test_rate_skips_missed_deadlines_instead_of_bursting():
+    async def main(rt):
+        rate = rt.clock.rate(10)
+        times = [await rate.sleep()]
+        await rt.clock.sleep(0.35)  # overrun three periods
+        times.append(await rate.sleep())
+        return times, rate.missed
+
+    (t0, t1), missed = Runtime().run(main)
+    assert t1 == pytest.approx(0.4)
+    assert missed == 3
+
+
+def test_offloaded_work_returns_at_the_modelled_latency_whatever_it_costs():
+    def slow_work(x):
+        time.sleep(0.2)  # real time: the result must still arrive at virtual 0.5 s
+        return x * 2
+
+    async def main(rt):
+        ticks = []
+
+        async def ticker():
+            async for t in rt.clock.rate(20):
+                ticks.append(t)
+
+        rt.spawn(ticker(), "ticker")
+        t0 = rt.clock.now()
+        result = await rt.clock.offload(slow_work, 21, latency=0.5)
+        return result, rt.clock.now() - t0, len(ticks)
+
+    result, elapsed, ticks = Runtime().run(main)
+    assert result == 42
+    assert elapsed == pytest.approx(0.5)
+    assert ticks == 11  # the controller kept ticking meanwhile: t = 0, 0.05, ..., 0.5
+
+
+def test_an_exception_in_offloaded_work_reaches_the_caller():
+    def broken():
+        raise ValueError("no route")
+
+    async def main(rt):
+        with pytest.raises(ValueError, match="no route"):
+            await rt.clock.offload(broken, latency=0.1)
+        return rt.clock.now()
+
+    assert Runtime().run(main) == pytest.approx(0.1)
+
+
+def test_a_stalled_simulation_says_so_instead_of_hanging():
+    async def main(rt):
+        await rt.bus.subscribe("/never", __import__("robomagellan.runtime.messages", fromlist=["Bool"]).Bool).get()
+
+    with pytest.raises(SimulationStalled):
+        Runtime().run(main)
+
+
+def test_realtime_pacing_follows_the_wall_clock():
+    async def main(rt):
+        await rt.clock.sleep(0.3)
+        return rt.clock.now()
+
+    start = time.perf_counter()
+    assert Runtime(realtime_factor=1.0).run(main) == pytest.approx(0.3)
+    assert 0.25 < time.perf_counter() - start < 2.0
+
+
+def test_the_wall_clock_runtime_uses_the_same_api():
+    async def main(rt):
+        await rt.clock.sleep(0.05)
+        return rt.clock.now(), rt.clock.simulated
+
+    now, simulated = Runtime(simulated=False).run(main)
+    assert now >= 0.045 and not simulated
+
+
+SCRIPT = r"""
+import sys
+from robomagellan.runtime import Runtime
+from robomagellan.runtime.messages import Twist
+
+async def main(rt):
+    log = []
+    noise = {n: rt.rng(n) for n in ("gps", "imu", "sonar/1", "sonar/2")}
+    async def sensor(name, hz):
+        async for t in rt.clock.rate(hz):
+            rt.bus.publish("/" + name.replace("sonar/", "s"), Twist(linear=float(noise[name].normal()), stamp=t))
+    async def reader(topic):
+        async for m in rt.bus.subscribe(topic, Twist, maxlen=3):
+            log.append((topic, repr(rt.clock.now()), repr(m.linear)))
+    for topic in ("/gps", "/imu", "/s1", "/s2"):
+        rt.spawn(reader(topic), "r" + topic)
+    for name, hz in (("gps", 5), ("imu", 50), ("sonar/1", 10), ("sonar/2", 10)):
+        rt.spawn(sensor(name, hz), name)
+    await rt.clock.sleep(20.0)
+    return log
+
+log = Runtime(seed=int(sys.argv[1])).run(main)
+print(len(log), hash(tuple(log)) if False else "\n".join(",".join(x) for x in log))
+"""
+
+
+def _run_script(seed, hashseed):
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(seed)], capture_output=True, text=True, check=True,
+                         env={"PYTHONHASHSEED": str(hashseed), "PATH": "/usr/bin:/bin"})
+    return out.stdout
+
+
+def test_same_seed_same_run_bit_for_bit_across_processes():
+    a = _run_script(7, 1)
+    b = _run_script(7, 12345)  # different string hashing must not matter
+    c = _run_script(8, 1)
+    assert a == b
+    assert a != c
+    assert a.count("\n") > 1000
