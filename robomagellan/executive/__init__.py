@@ -1,0 +1,1 @@
+"""Executive level: the conversion layer's contract, shared by simulator and hardware."""

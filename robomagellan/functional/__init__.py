@@ -1,0 +1,1 @@
+"""Functional level: the modules (planner, localization, trajectory, vision, approach)."""

@@ -1,0 +1,1 @@
+"""Geodesy and georeferenced cost maps, shared by planner, localization and simulator."""

@@ -1,0 +1,1 @@
+"""Adapter: the real robot's boards over serial."""

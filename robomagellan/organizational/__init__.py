@@ -1,0 +1,1 @@
+"""Organizational level: the behaviour language and the state-machine controller."""

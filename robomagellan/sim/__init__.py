@@ -1,0 +1,1 @@
+"""Adapter: the pymunk world standing in for the robot's hardware."""

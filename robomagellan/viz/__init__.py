@@ -1,0 +1,1 @@
+"""Adapter: rerun viewing and recordings."""

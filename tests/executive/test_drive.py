@@ -1,0 +1,48 @@
+"""Differential-drive conversion and the command gate's stop rules."""
+
+import math
+
+import pytest
+
+from robomagellan.executive.drive import CommandGate, DiffDrive
+from robomagellan.runtime.messages import RfMode, RfState, Twist
+
+
+def test_wheel_speeds_and_back():
+    d = DiffDrive(track_width=0.4, max_wheel_speed=2.0)
+    left, right, sat = d.wheel_speeds(1.0, 1.0)
+    assert (left, right, sat) == (pytest.approx(0.8), pytest.approx(1.2), False)
+    assert d.twist(left, right) == (pytest.approx(1.0), pytest.approx(1.0))
+
+
+def test_saturation_keeps_the_curvature():
+    d = DiffDrive(track_width=0.4, max_wheel_speed=1.0)
+    left, right, sat = d.wheel_speeds(2.0, 2.0)  # wants 1.6 / 2.4
+    assert sat and max(abs(left), abs(right)) == pytest.approx(1.0)
+    v, w = d.twist(left, right)
+    assert w / v == pytest.approx(1.0)  # same arc radius as commanded
+
+
+def test_non_finite_commands_stop_the_wheels():
+    assert DiffDrive(0.4, 1.0).wheel_speeds(math.nan, 0.0) == (0.0, 0.0, True)
+    gate = CommandGate(0.5)
+    gate.accept(Twist(linear=math.inf), 0.0)
+    assert gate.rejected == 1 and gate.command(0.1) == (0.0, 0.0)
+
+
+def test_gate_stops_on_stale_commands_released_trigger_manual_mode_and_lost_link():
+    gate = CommandGate(timeout=0.5)
+    assert gate.command(0.0) == (0.0, 0.0) and gate.reason == "no command yet"
+    gate.accept(Twist(linear=0.7, angular=0.1), 1.0)
+    assert gate.command(1.4) == (0.7, 0.1) and not gate.stopped
+    assert gate.command(1.6) == (0.0, 0.0) and "no velocity command" in gate.reason
+    gate.accept(Twist(linear=0.7), 2.0)
+    gate.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=False)
+    assert gate.command(2.1) == (0.0, 0.0) and gate.reason == "dead-man trigger released"
+    gate.rf = RfState(mode=RfMode.MANUAL, trigger=True)
+    assert gate.command(2.1) == (0.0, 0.0) and "manual" in gate.reason
+    gate.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=True)
+    gate.link_ok = False
+    assert gate.command(2.1) == (0.0, 0.0) and "link" in gate.reason
+    gate.link_ok = True
+    assert gate.command(2.1) == (0.7, 0.0)
