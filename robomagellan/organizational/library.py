@@ -24,7 +24,7 @@ already typed and validated, as keywords.
 from __future__ import annotations
 
 import types
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
@@ -53,6 +53,34 @@ class CallContext(Protocol):
     def warn(self, message: str) -> None:
         """Report a run-time problem at the calling line (deduplicated)."""
 
+    def print(self, text: str) -> None:
+        """Write a line on the run's log (``print`` and friends)."""
+
+    @property
+    def memory(self) -> dict[str, Any]: ...  # private to this call site, kept across ticks
+
+    @property
+    def tick(self) -> int: ...  # the controller's tick counter (1 = first tick)
+
+
+@dataclass(frozen=True)
+class ValueKind:
+    """How a parameter's raw text is typed, when a call decides it from its other arguments.
+
+    ``source`` says whether the text must be a literal, the name of a
+    world-model variable, or may be either (the default for NUMBER, INTEGER
+    and BOOLEAN parameters).
+    """
+
+    type: ParamType
+    source: Literal["literal", "variable", "either"] = "either"
+    #: appended to the error when the text does not fit (what to write instead)
+    hint: str = ""
+
+
+#: ``refine(raw texts by parameter name) -> (kinds by parameter name, [(parameter, error)])``
+Refine = Callable[[Mapping[str, str]], tuple[Mapping[str, ValueKind], Sequence[tuple[str, str]]]]
+
 
 @dataclass(frozen=True)
 class CallSpec:
@@ -66,6 +94,8 @@ class CallSpec:
     #: the module it drives (None for the controller's own), for docs and diagnostics
     module: str | None = None
     origin: str = "robomagellan"
+    #: types some parameters from the others (``compare``'s arg1Type); see :class:`ValueKind`
+    refine: Refine | None = None
 
     def signature(self) -> str:
         parts = []
@@ -99,13 +129,14 @@ def _show(value: Any) -> str:
     return str(value)
 
 
-def _declare(kind: Kind, name: str | None, params: Sequence[Param], doc: str | None, module: str | None):
+def _declare(kind: Kind, name: str | None, params: Sequence[Param], doc: str | None, module: str | None,
+             refine: Refine | None = None):
     def decorate(func: Callable[..., Any]) -> Callable[..., Any]:
         text = doc if doc is not None else (func.__doc__ or "").strip().splitlines()[0:1]
         if isinstance(text, list):
             text = text[0] if text else ""
         spec = CallSpec(name or func.__name__, kind, ParamSet(tuple(params)), text, func, module,
-                        getattr(func, "__module__", "robomagellan") or "robomagellan")
+                        getattr(func, "__module__", "robomagellan") or "robomagellan", refine)
         setattr(func, _ATTR, spec)
         return func
 
@@ -113,15 +144,15 @@ def _declare(kind: Kind, name: str | None, params: Sequence[Param], doc: str | N
 
 
 def action(name: str | None = None, *, params: Sequence[Param] = (), doc: str | None = None,
-           module: str | None = None):
+           module: str | None = None, refine: Refine | None = None):
     """Declare an action: ``func(ctx, **params) -> None``."""
-    return _declare("action", name, params, doc, module)
+    return _declare("action", name, params, doc, module, refine)
 
 
 def condition(name: str | None = None, *, params: Sequence[Param] = (), doc: str | None = None,
-              module: str | None = None):
+              module: str | None = None, refine: Refine | None = None):
     """Declare a condition: ``func(ctx, **params) -> bool``."""
-    return _declare("condition", name, params, doc, module)
+    return _declare("condition", name, params, doc, module, refine)
 
 
 def variable(name: str, type_: ParamType, doc: str, module: str | None = None):

@@ -1,0 +1,75 @@
+"""The thesis example's celebration: a short wiggle that ends facing where it began.
+
+``dance()`` starts it (calling it again while it runs changes nothing, since
+state lines repeat every tick); ``dance_complete()`` is true once it is over.
+The wiggle turns left, right twice as long, then left again at the same
+rate, so the net heading change is zero.
+"""
+
+from __future__ import annotations
+
+from ..executive import topics
+from ..runtime.messages import Twist
+from ..runtime.module import Module
+from ..runtime.params import Param, ParamType
+from ..organizational.library import action, condition
+
+
+class Dance(Module):
+    """Publishes the wiggle on ``/cmd_vel/dance`` (the lowest velocity priority)."""
+
+    name = "dance"
+    description = "the thesis example's celebration wiggle"
+    enabled_at_start = True
+    PARAMETERS = (
+        Param("turn_rate", ParamType.NUMBER, 1.5, "yaw rate of the wiggle (rad/s)", minimum=0.1),
+        Param("swing", ParamType.NUMBER, 0.6, "duration of the first and last swing (s)", minimum=0.05),
+        Param("rate", ParamType.NUMBER, 20.0, "command rate (Hz)", minimum=1.0),
+    )
+
+    def __init__(self, runtime, **params) -> None:
+        super().__init__(runtime, **params)
+        self._cmd = self.bus.advertise(topics.cmd_vel_source("dance"), Twist)
+        self.started = False
+        self.complete = False
+        self._step = 0
+
+    def start(self) -> None:
+        """Begin the wiggle unless it has already been danced."""
+        self.started = True
+
+    def _yaw_rate(self, step: int) -> float | None:
+        # Counted in command periods, not seconds, so the swings are exactly
+        # symmetric whatever the rounding of the clock.
+        w = self.params["turn_rate"]
+        swing = max(1, round(self.params["swing"] * self.params["rate"]))
+        if step < swing:
+            return w
+        if step < 3 * swing:
+            return -w
+        if step < 4 * swing:
+            return w
+        return None
+
+    async def run(self) -> None:
+        async for now in self.clock.rate(self.params["rate"]):
+            if not self.started or self.complete or not self.enabled:
+                continue
+            yaw = self._yaw_rate(self._step)
+            self._step += 1
+            if yaw is None:
+                self.complete = True
+                self._cmd.publish(Twist(stamp=now))
+                self.report(complete=True)
+            else:
+                self._cmd.publish(Twist(angular=yaw, stamp=now))
+
+
+@action("dance", module="dance", doc="Start the celebration wiggle (once; it ends by itself).")
+def dance(ctx) -> None:
+    ctx.module("dance").start()
+
+
+@condition("dance_complete", module="dance", doc="True once the wiggle started by dance() is over.")
+def dance_complete(ctx) -> bool:
+    return ctx.module("dance").complete
