@@ -3,7 +3,9 @@
 ``dance()`` starts it (calling it again while it runs changes nothing, since
 state lines repeat every tick); ``dance_complete()`` is true once it is over.
 The wiggle turns left, right twice as long, then left again at the same
-rate, so the net heading change is zero.
+rate, so the net heading change is zero; it only progresses while the
+velocity arbiter forwards it (a behaviour's own ``set_velocity`` still
+fresh from the previous state masks it for a moment).
 """
 
 from __future__ import annotations
@@ -56,13 +58,20 @@ class Dance(Module):
             if not self.started or self.complete or not self.enabled:
                 continue
             yaw = self._yaw_rate(self._step)
-            self._step += 1
             if yaw is None:
                 self.complete = True
                 self._cmd.publish(Twist(stamp=now))
                 self.report(complete=True)
-            else:
-                self._cmd.publish(Twist(angular=yaw, stamp=now))
+                continue
+            self._cmd.publish(Twist(angular=yaw, stamp=now))
+            if self._driving():
+                self._step += 1  # the wiggle only progresses while it really moves the robot
+
+    def _driving(self) -> bool:
+        """Whether the velocity arbiter forwards the dance (a fresher request may mask it)."""
+        if not self.runtime.has_module("velocity"):
+            return True
+        return getattr(self.runtime.module("velocity"), "active_source", "dance") == "dance"
 
 
 @action("dance", module="dance", doc="Start the celebration wiggle (once; it ends by itself).")

@@ -1,0 +1,262 @@
+"""Assembling a run: library, behaviour, runtime, backend, functional modules, controller, report.
+
+This is the composition root of ``python -m robomagellan run``: the one
+place that knows every level. The backend (the executive level) is chosen
+here once; everything above it is the same whatever it is.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+from .executive import topics
+from .executive.backend import Backend
+from .executive.kinematic import KinematicBackend
+from .functional import dance, stubs, velocity
+from .organizational import builtins
+from .organizational.checker import CheckResult, check_file
+from .organizational.controller import Controller
+from .organizational.diagnostics import format_report
+from .organizational.library import Library
+from .organizational.plugins import Plugin, PluginError, add_plugin, load_plugin
+from .organizational.world import WorldModel
+from .runtime import Runtime
+from .runtime.messages import Diagnostic, Level, Twist
+from .runtime.module import Module
+
+#: the library every behaviour can use, module by module
+LIBRARY_SOURCES = (builtins, velocity, dance, stubs)
+#: functional modules every run hosts (the others join as they are written)
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance)
+
+
+class SetupError(Exception):
+    """Bad input found before the run starts; ``str()`` is what to print."""
+
+
+def load_plugins(paths: Sequence[str]) -> list[Plugin]:
+    return [load_plugin(p) for p in paths]
+
+
+def build_library(plugins: Sequence[Plugin] = ()) -> Library:
+    library = Library()
+    for source in LIBRARY_SOURCES:
+        library.add_from(source)
+    for plugin in plugins:
+        add_plugin(library, plugin)
+    return library
+
+
+def prepare(path: str, plugin_paths: Sequence[str] = ()) -> tuple[Library, list[Plugin], CheckResult]:
+    """Load plugins, build the library and check ``path`` (raises SetupError for plugins)."""
+    try:
+        plugins = load_plugins(plugin_paths)
+        library = build_library(plugins)
+    except PluginError as exc:
+        raise SetupError(str(exc)) from None
+    return library, plugins, check_file(path, library)
+
+
+@dataclass
+class RunConfig:
+    behaviour: str
+    seed: int = 0
+    #: simulated seconds before the run is stopped
+    time_limit: float = 600.0
+    rate: float = 20.0
+    realtime: bool = False
+    watch: bool = False
+    plugins: Sequence[str] = ()
+    report: str | None = None
+    #: seconds at rest in a state the machine cannot leave before the run is over
+    settle: float = 1.0
+
+
+@dataclass
+class RunOutcome:
+    result: str
+    final_state: str
+    sim_time_s: float
+    wall_time_s: float
+    transitions: list[dict[str, Any]]
+    seed: int
+    backend: str
+    ground_truth: dict[str, Any]
+    diagnostics: list[dict[str, Any]] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "result": self.result, "final_state": self.final_state,
+            "sim_time_s": round(self.sim_time_s, 6), "wall_time_s": round(self.wall_time_s, 3),
+            "seed": self.seed, "backend": self.backend, "transitions": self.transitions,
+            "ground_truth": self.ground_truth, "diagnostics": self.diagnostics,
+        }
+
+
+def check_report_path(path: str | None) -> None:
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise SetupError(f"--report {path}: is a directory; give a file name such as report.json")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise SetupError(f"--report {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise SetupError(f"--report {path}: not writable")
+
+
+class FileWatcher:
+    """Reloads the behaviour when its file changes (``--watch``).
+
+    Polls the file's size and mtime every ``period`` seconds of runtime time
+    (a ``stat`` call: cheap). A valid new version takes over at the current
+    state; an invalid one is reported and the running machine keeps going.
+    """
+
+    def __init__(self, runtime: Runtime, controller: Controller, library: Library, path: str,
+                 out: TextIO, period: float = 0.25) -> None:
+        self.runtime, self.controller, self.library, self.path = runtime, controller, library, path
+        self.out = out
+        self.period = period
+        self._signature = self._stat()
+        self.reloads = 0
+        self.rejected = 0
+
+    def _stat(self) -> tuple[int, int] | None:
+        try:
+            st = os.stat(self.path)
+        except OSError:
+            return None
+        return st.st_mtime_ns, st.st_size
+
+    def poll(self) -> None:
+        signature = self._stat()
+        if signature is None or signature == self._signature:
+            return
+        self._signature = signature
+        result = check_file(self.path, self.library)
+        if result.machine is None:
+            self.rejected += 1
+            self.out.write(format_report(self.path, result.problems, result.lines))
+            self.out.write(f"{self.path}: not reloaded; still running the previous version\n")
+            self.runtime.diagnose("watch", Level.ERROR, f"{self.path}: reload rejected "
+                                  f"({sum(p.is_error for p in result.problems)} errors)")
+            return
+        self.reloads += 1
+        self.controller.swap(result.machine)
+        self.out.write(f"{self.path}: reloaded; now in state '{self.controller.current}'\n")
+        self.runtime.diagnose("watch", Level.OK, f"{self.path}: reloaded")
+
+    async def run(self) -> None:
+        while True:
+            await self.runtime.clock.sleep(self.period)
+            self.poll()
+
+
+async def _settle(runtime: Runtime, controller: Controller, settle: float) -> None:
+    """Stop the run once the machine sits at rest in a state it cannot leave."""
+    period = 0.25
+    still = 0.0
+    while True:
+        await runtime.clock.sleep(period)
+        cmd: Twist | None = runtime.bus.latest_message(topics.CMD_VEL)
+        at_rest = cmd is None or (cmd.linear == 0.0 and cmd.angular == 0.0)
+        still = still + period if controller.in_final_state and at_rest else 0.0
+        if still >= settle:
+            runtime.stop("settled")
+            return
+
+
+def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], None]:
+    """Writes ``/diagnostics`` as ``[t] message`` lines (prints as-is, failures with their trace)."""
+
+    def write(d: Diagnostic) -> None:
+        if d.name == "print":
+            out.write(f"[{d.stamp:8.2f} s] {d.message}\n")
+        elif d.name != "watch":
+            out.write(f"[{d.stamp:8.2f} s] {d.name}: {d.message}\n")
+            if d.detail and d.level >= Level.ERROR:
+                out.write(d.detail if d.detail.endswith("\n") else d.detail + "\n")
+        out.flush()
+
+    return write
+
+
+def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None = None,
+        before_start: Callable[[Runtime, Controller], None] | None = None) -> RunOutcome:
+    """Check and run a behaviour; raises SetupError (with the diagnostics) if it does not check."""
+    out = out or sys.stderr
+    check_report_path(config.report)
+    if not (config.rate > 0 and math.isfinite(config.rate)):
+        raise SetupError(f"--rate must be a positive number of Hz, got {config.rate}")
+    if not config.time_limit > 0:
+        raise SetupError(f"--time-limit must be > 0 s, got {config.time_limit}")
+    library, plugins, result = prepare(config.behaviour, config.plugins)
+    if result.machine is None:
+        raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
+    if any(p.severity == "warning" for p in result.problems):
+        out.write(format_report(result.path, result.problems, result.lines))
+    backend = backend or KinematicBackend()
+    runtime = Runtime(seed=config.seed, realtime_factor=1.0 if config.realtime else None)
+    world = WorldModel(runtime, library, backend.course_variables())
+    runtime.services["world"] = world
+    runtime.services["library"] = library
+    backend.install(runtime)
+    for module_type in FUNCTIONAL_MODULES:
+        runtime.add_module(module_type)
+    for plugin in plugins:
+        for module_type in plugin.modules:
+            try:
+                runtime.add_module(module_type)
+            except Exception as exc:
+                raise SetupError(f"{plugin.path}: cannot add module {module_type.__name__}: {exc}") from None
+    controller = Controller(runtime, result.machine, world, rate=config.rate)
+    diagnostics: list[dict[str, Any]] = []
+    printer = diagnostic_printer(out, runtime)
+
+    def keep(d: Diagnostic) -> None:
+        if d.name != "print":
+            diagnostics.append({"t": round(d.stamp, 6), "level": d.level.name.lower(), "source": d.name,
+                                "message": d.message})
+        printer(d)
+
+    runtime.bus.listen(topics.DIAGNOSTICS, Diagnostic, keep)
+    watcher = FileWatcher(runtime, controller, library, config.behaviour, out) if config.watch else None
+    if before_start is not None:
+        before_start(runtime, controller)
+
+    ended = {"t": 0.0}
+
+    async def main(rt: Runtime) -> str:
+        rt.spawn(controller.run(), "controller", critical=True)
+        if watcher is not None:
+            rt.spawn(watcher.run(), "watch")
+        else:
+            rt.spawn(_settle(rt, controller, config.settle), "settle")
+        try:
+            return await rt.wait_stopped()
+        finally:
+            ended["t"] = rt.clock.now()
+
+    started = time.perf_counter()
+    reason = runtime.run(main, until=config.time_limit)
+    wall = time.perf_counter() - started
+    sim_time = ended["t"]
+    outcome = RunOutcome(
+        result=str(reason), final_state=controller.current, sim_time_s=sim_time, wall_time_s=wall,
+        transitions=[t.as_dict() for t in controller.transitions], seed=config.seed, backend=backend.name,
+        ground_truth=backend.summary(), diagnostics=diagnostics,
+    )
+    if config.report is not None:
+        with open(config.report, "w", encoding="utf-8") as f:
+            json.dump(outcome.as_dict(), f, indent=2, ensure_ascii=False)
+            f.write("\n")
+    return outcome
+

@@ -1,0 +1,172 @@
+"""``python -m robomagellan``: check, graph, run behaviours; list the library.
+
+Every subcommand has ``--help``. Bad input (a missing file, a behaviour that
+does not check, a bad plugin, an unwritable report path) gives one clear
+message - or the diagnostics - and exit status 2 before anything starts.
+
+Other parts of the project add subcommands through :data:`SUBCOMMANDS`: a
+module path whose module offers ``add_arguments(parser)`` and
+``main(args) -> int`` (the route planner's ``plan``, for instance, lives in
+``robomagellan.functional.planner.cli``). A listed module that is not
+installed is simply not offered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .organizational.diagnostics import format_report
+
+#: (name, one-line help, module providing add_arguments(parser) and main(args) -> int)
+SUBCOMMANDS: list[tuple[str, str, str]] = [
+    ("plan", "plan a route on a map (the route planner)", "robomagellan.functional.planner.cli"),
+]
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+
+def _add_plugin_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
+                   help="a Python file of extra actions, conditions, variables and modules (repeatable)")
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .app import SetupError, prepare
+
+    try:
+        _, _, result = prepare(args.file, args.plugin)
+    except SetupError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    sys.stdout.write(format_report(result.path, result.problems, result.lines))
+    return EXIT_OK if result.ok else EXIT_BAD_INPUT
+
+
+def _cmd_graph(args: argparse.Namespace) -> int:
+    from .app import SetupError, prepare
+    from .organizational.graph import to_dot, to_mermaid
+
+    try:
+        _, _, result = prepare(args.file, args.plugin)
+    except SetupError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if result.machine is None:
+        sys.stderr.write(format_report(result.path, result.problems, result.lines))
+        return EXIT_BAD_INPUT
+    sys.stdout.write(to_dot(result.machine) if args.format == "dot" else to_mermaid(result.machine))
+    return EXIT_OK
+
+
+def _cmd_library(args: argparse.Namespace) -> int:
+    from .app import SetupError, build_library, load_plugins
+    from .organizational.listing import to_markdown, to_text
+    from .organizational.plugins import PluginError
+
+    try:
+        library = build_library(load_plugins(args.plugin))
+    except (PluginError, SetupError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    sys.stdout.write(to_markdown(library) if args.format == "markdown" else to_text(library))
+    return EXIT_OK
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .app import RunConfig, SetupError, run
+
+    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # diagnostics are printed by the run
+    config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=args.time_limit, rate=args.rate,
+                       realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report)
+    try:
+        outcome = run(config)
+    except SetupError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    summary = {k: v for k, v in outcome.as_dict().items() if k not in ("transitions", "diagnostics")}
+    summary["transitions"] = len(outcome.transitions)
+    print(json.dumps(summary, ensure_ascii=False))
+    return EXIT_OK
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m robomagellan",
+        description="Check, draw and run robomagellan behaviour files (@Actions/@Conditions/@States/@FSM).")
+    parser.add_argument("--version", action="version", version=f"robomagellan {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("check", help="check a behaviour file; print diagnostics (exit 0 ok, 2 errors)",
+                       description="Check a behaviour file and print every problem, compiler-style.")
+    p.add_argument("file", metavar="FILE.fsm")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("graph", help="print the state machine as a Graphviz or Mermaid graph",
+                       description="Print the state machine as a graph; transitions are labelled with "
+                                   "their conditions and file line, the initial state is marked.")
+    p.add_argument("file", metavar="FILE.fsm")
+    p.add_argument("--format", choices=("dot", "mermaid"), default="dot", help="output format (default dot)")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_graph)
+
+    p = sub.add_parser("library", help="list every action, condition and world-model variable",
+                       description="List the library: parameters, types, defaults and docs.")
+    p.add_argument("--format", choices=("text", "markdown"), default="text", help="output format (default text)")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_library)
+
+    p = sub.add_parser("run", help="run a behaviour (headless, on simulated time)",
+                       description="Run a behaviour on the kinematic stand-in robot. The run ends on "
+                                   "'terminate', at the time limit, or once the robot rests in a state "
+                                   "it cannot leave. Prints a JSON summary on stdout; diagnostics and "
+                                   "print() output go to stderr.")
+    p.add_argument("file", metavar="FILE.fsm")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run; default 0)")
+    p.add_argument("--time-limit", type=_positive, default=600.0, metavar="S",
+                   help="simulated seconds before the run is stopped (default 600)")
+    p.add_argument("--rate", type=_positive, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
+    p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
+    p.add_argument("--watch", action="store_true",
+                   help="reload the behaviour when the file changes (an invalid version is reported "
+                        "and the running one kept)")
+    p.add_argument("--realtime", action="store_true", help="pace simulated time to the wall clock")
+    _add_plugin_option(p)
+    p.set_defaults(func=_cmd_run)
+
+    for name, help_text, module_name in SUBCOMMANDS:
+        try:
+            provider = importlib.import_module(module_name)
+        except ImportError:
+            continue
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        provider.add_arguments(p)
+        p.set_defaults(func=provider.main)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
