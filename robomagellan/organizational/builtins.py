@@ -347,9 +347,12 @@ def _sonar_variable(name: str):
 sonars = [_sonar_variable(n) for n in topics.SONAR_NAMES]
 
 
-def _bumper(runtime):
-    msg: Bool | None = runtime.bus.latest_message(topics.BUMPER)
-    return None if msg is None else msg.data
+def _bumper():
+    def read(runtime):
+        msg: Bool | None = runtime.bus.latest_message(topics.BUMPER)
+        return None if msg is None else msg.data
+
+    return read
 
 
 def _button(field: str):
@@ -360,8 +363,8 @@ def _button(field: str):
     return read
 
 
-sensor_toque = variable("sensor_toque", ParamType.BOOLEAN, "bumper pressed (original name)")(_bumper)
-bumper = variable("bumper", ParamType.BOOLEAN, "bumper pressed")(_bumper)
+sensor_toque = variable("sensor_toque", ParamType.BOOLEAN, "bumper pressed (original name)")(_bumper())
+bumper = variable("bumper", ParamType.BOOLEAN, "bumper pressed")(_bumper())
 botao_verde = variable("botao_verde", ParamType.BOOLEAN, "green button pressed (original name)")(_button("green"))
 button_green = variable("button.green", ParamType.BOOLEAN, "green button pressed")(_button("green"))
 botao_preto = variable("botao_preto", ParamType.BOOLEAN, "black button pressed (original name)")(_button("black"))

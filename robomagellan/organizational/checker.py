@@ -185,10 +185,15 @@ class _Checker:
         self._aliases()
         self._states()
         bodies = self._bodies()
+        self.guessed_targets: dict[str, set[str]] = {}
         for body in self.b.bodies:
             checked = [self._line(line) for line in body.lines]
             if body is bodies.get(body.name) and body.name in self.states:
                 self.states[body.name].lines = [c for c in checked if c is not None]
+                # a line with an error still shows where it meant to go (for reachability)
+                self.guessed_targets[body.name] = {
+                    a.value.text for line, c in zip(body.lines, checked) if c is None
+                    for call in line.actions for a in call.args if a.value.text in self.states}
         if not self.states:
             return None
         initial = self.state_names[0]
@@ -199,8 +204,10 @@ class _Checker:
 
     def _sections(self) -> None:
         seen: dict[str, Pos] = {}
+        resembled: set[str] = set()  # misspelt sections, read as the one they resemble
         for header in self.b.sections:
             if header.name not in SECTIONS:
+                resembled.add(closest(header.name, SECTIONS) or "")
                 self.err(f"unknown section '@{header.name}'"
                          + did_you_mean("@" + header.name, [f"@{s}" for s in SECTIONS])
                          + " (sections: @Actions, @Conditions, @States, @FSM)",
@@ -214,17 +221,19 @@ class _Checker:
                 seen[header.name] = header.pos
         line, column = _end_of_file(self.b.lines)
         for required, what in (("States", "declares the states"), ("FSM", "holds the state bodies")):
-            if required not in seen and self.b.sections:
+            if required not in seen and required not in resembled and self.b.sections:
                 self.problems.append(error(f"missing section '@{required}' (it {what})", line, column))
-        self.has_states_section = "States" in seen
+        self.has_states_section = "States" in seen or "States" in resembled
 
     # Declarations ----------------------------------------------------------------
 
     def _aliases(self) -> None:
         for alias in self.b.aliases:
             kind = "action" if alias.section == "Actions" else "condition"
-            spec = self.library.get(alias.target)
-            if spec is None:
+            spec = self.library.get(alias.target) if alias.target else None
+            if not alias.target:
+                pass  # a declaration that did not parse: already reported
+            elif spec is None:
                 self.err(f"unknown {kind} '{alias.target}'"
                          + (did_you_mean(alias.target, self.library.names(kind))
                             or did_you_mean(alias.target, self.library.names()))
@@ -335,10 +344,14 @@ class _Checker:
             return None
         label = call.name if call.name == spec.name else f"{call.name} ({spec.name})"
         given: dict[str, tuple[Param, Value, Pos, str]] = {}
+        misspelt: set[str] = set()  # parameters an unknown name was probably meant to be
         ok = True
         for arg in call.args:
             p = spec.params.lookup(arg.name)
             if p is None:
+                meant = closest(arg.name, spec.params.all_names())
+                if meant is not None:
+                    misspelt.add(spec.params.lookup(meant).name)
                 names = [q.name for q in spec.params]
                 listing = f" (parameters: {', '.join(names)})" if names else " (it takes none)"
                 self.err(f"{label} has no parameter '{arg.name}'" + did_you_mean(arg.name, spec.params.all_names())
@@ -354,7 +367,7 @@ class _Checker:
                 continue
             given[p.name] = (p, arg.value, arg.pos, arg.name)
         for p in spec.params:
-            if p.required and p.name not in given:
+            if p.required and p.name not in given and p.name not in misspelt:
                 alias = f" (or '{p.aliases[0]}')" if p.aliases else ""
                 self.err(f"{label} needs parameter '{p.name}'{alias}: {p.describe_type()}"
                          + (f" ({p.doc})" if p.doc else ""), call.pos, len(call.name))
@@ -486,7 +499,11 @@ class _Checker:
         seen = {initial}
         todo = [initial]
         while todo:
-            for target, _ in self.states[todo.pop()].targets():
+            name = todo.pop()
+            if name in self.b.broken_bodies:
+                return  # a line of a reached state did not parse: it may lead anywhere
+            targets = {t for t, _ in self.states[name].targets()} | self.guessed_targets.get(name, set())
+            for target in sorted(targets):
                 if target in self.states and target not in seen:
                     seen.add(target)
                     todo.append(target)

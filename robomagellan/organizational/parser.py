@@ -12,6 +12,7 @@ import re
 
 from lark import Lark, Token, Tree, UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
+from ..runtime.params import closest
 from .diagnostics import Problem, error
 from .source import LogicalLine, SourceError, SourceFile, logical_lines, read_source
 from .syntax import SECTIONS, Alias, Argument, Behaviour, BodyLine, Call, Pos, SectionHeader, StateBody, StateDecl, Value
@@ -126,14 +127,17 @@ def _describe(exc: UnexpectedInput, line: _Line, start: str) -> Problem:
     if start == "state_decl":
         if at_end:
             return err("expected a state name after '+'")
-        if found == ":":
+        if found.startswith(":"):
             return err("a state is declared as '+ state_name'; 'local : library_name' belongs in "
                        "@Actions and @Conditions")
-        if expected == {"$END"}:
+        if expected == {"$END"} or _LEADING_NAME.fullmatch(before.rstrip()):
             return err(f"unexpected '{shown}' after the state name (a state name is one word of letters, "
                        "digits and '_'; the state's lines go on the following lines)")
         return err(f"'{shown}' is not a state name (names are letters, digits and '_', not starting with a digit)")
     # body_line
+    if found.startswith(">") and ("ARROW" in expected or "NAME" in expected or expected == {"AND", "$END"}):
+        return err("only one '>>' per line: 'conditions >> actions' (a third '>' or a second arrow "
+                   "is an error)", n=1)
     if expected >= {"RAW", "STRING"}:
         name = _TRAILING_NAME.search(before)
         param = name.group(1) if name else "?"
@@ -226,6 +230,17 @@ def _body_line(tree: Tree, line: _Line) -> BodyLine:
     return BodyLine(first, (), calls[0], False)
 
 
+_LEADING_NAME = re.compile(r"(\s*\+\s*)([^\W\d]\w*)")
+
+
+def _leading_name(logical: LogicalLine) -> tuple[str, Pos] | None:
+    """The name right after ``+`` in a declaration that failed to parse, if any."""
+    m = _LEADING_NAME.match(logical.text)
+    if m is None:
+        return None
+    return m.group(2), Pos(logical.line, len(m.group(1)) + 1)
+
+
 def section_name(logical: LogicalLine) -> str | None:
     m = _SECTION_NAME.match(logical.text)
     return m.group(1) if m else None
@@ -254,35 +269,52 @@ def parse_source(source: SourceFile) -> tuple[Behaviour, list[Problem]]:
                 open_line, open_col = ll.unclosed
                 raise line.error("missing ')': this '(' is never closed", Pos(open_line, open_col))
             if ll.kind == "section":
-                tree = _parse(line, "section_line")
                 at = Pos(ll.line, ll.text.index("@") + 1)
-                name_tok = tree.children[0]
-                if name_tok is None:
+                name = section_name(ll)
+                body = None
+                if name is None:
                     section = "?"
                     raise line.error("missing section name after '@' (one of @Actions, @Conditions, "
                                      "@States, @FSM)", at)
-                name = str(name_tok)
                 behaviour.sections.append(SectionHeader(name, at))
-                section = name if name in SECTIONS else "?"
-                body = None
+                # A misspelt section (reported by the checker) is read as the one it resembles,
+                # so its declarations do not turn into a cascade of "not declared" errors.
+                section = name if name in SECTIONS else (closest(name, SECTIONS) or "?")
+                _parse(line, "section_line")
                 continue
             if section == "?":
                 continue  # lines of an unknown section: reported once, at its header
             if ll.kind == "plus":
                 if section in ("Actions", "Conditions"):
-                    tree = _parse(line, "alias_decl")
+                    try:
+                        tree = _parse(line, "alias_decl")
+                    except _LineError:
+                        # keep the name declared (unusable), so its calls are not reported again
+                        local_name = _leading_name(ll)
+                        if local_name is not None:
+                            behaviour.aliases.append(Alias(section, local_name[0], local_name[1], "", local_name[1]))
+                        raise
                     local, target = tree.children
                     behaviour.aliases.append(Alias(section, str(local), line.token_pos(local),
                                                    str(target), line.token_pos(target)))
-                elif section == "States":
-                    tree = _parse(line, "state_decl")
-                    tok = tree.children[0]
-                    behaviour.states.append(StateDecl(str(tok), line.token_pos(tok)))
+                    continue
+                try:
+                    tok = _parse(line, "state_decl").children[0]
+                    name, pos = str(tok), line.token_pos(tok)
+                    failure = None
+                except _LineError as exc:
+                    # still declare the name it starts with: one mistake, one error
+                    leading = _leading_name(ll)
+                    if leading is None:
+                        raise
+                    (name, pos), failure = leading, exc
+                if section == "States":
+                    behaviour.states.append(StateDecl(name, pos))
                 else:
-                    tree = _parse(line, "state_decl")
-                    tok = tree.children[0]
-                    body = StateBody(str(tok), line.token_pos(tok))
+                    body = StateBody(name, pos)
                     behaviour.bodies.append(body)
+                if failure is not None:
+                    raise failure
                 continue
             first_col = len(ll.text) - len(ll.text.lstrip()) + 1
             here = Pos(ll.line, first_col)
@@ -291,7 +323,11 @@ def parse_source(source: SourceFile) -> tuple[Behaviour, list[Problem]]:
                                  f"(only @FSM has state bodies)", here)
             if body is None:
                 raise line.error("this line belongs to no state: start a state's body with '+ state_name'", here)
-            body.lines.append(_body_line(_parse(line, "body_line"), line))
+            try:
+                body.lines.append(_body_line(_parse(line, "body_line"), line))
+            except _LineError:
+                behaviour.broken_bodies.add(body.name)
+                raise
         except _LineError as exc:
             problems.append(exc.problem)
     return behaviour, problems

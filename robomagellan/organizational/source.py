@@ -98,6 +98,11 @@ def _position(data: bytes, offset: int) -> tuple[int, int]:
     return line, column
 
 
+def _lossy_lines(data: bytes) -> tuple[str, ...]:
+    """The lines of undecodable bytes, for showing the source line under a diagnostic."""
+    return tuple(data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n").split("\n"))
+
+
 def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
     """Decode a behaviour file's bytes; raises :class:`SourceError` when they are not text."""
     if data.startswith(b"\xef\xbb\xbf"):
@@ -107,13 +112,12 @@ def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
         line, column = _position(data, nul)
         raise SourceError(path, error(
             f"this is a binary file, not a behaviour text (NUL byte at line {line}, column {column})",
-            line, column))
+            line, column), _lossy_lines(data))
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         line, column = _position(data, exc.start)
-        lines = tuple(data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
-                      .split("\n"))
+        lines = _lossy_lines(data)
         raise SourceError(path, error(
             f"the file is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}, column {column}); "
             "save it as UTF-8", line, column), lines) from None
@@ -125,7 +129,11 @@ def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
 
 
 def strip_comment(line: str) -> tuple[str, int]:
-    """(the line without its ``#`` comment, net count of ``(`` minus ``)`` outside strings)."""
+    """(the line without its ``#`` comment, net count of ``(`` minus ``)`` outside strings).
+
+    An unterminated string ends the line with depth 0: the parser reports
+    the string, not a ``(`` it happens to enclose.
+    """
     depth = 0
     in_string = False
     escaped = False
@@ -145,7 +153,7 @@ def strip_comment(line: str) -> tuple[str, int]:
             depth += 1
         elif ch == ")":
             depth -= 1
-    return line, depth
+    return line, 0 if in_string else depth
 
 
 def _first_open_paren(lines: list[str], first: int) -> tuple[int, int]:

@@ -113,3 +113,5 @@ class Behaviour:
     aliases: list[Alias] = field(default_factory=list)
     states: list[StateDecl] = field(default_factory=list)
     bodies: list[StateBody] = field(default_factory=list)
+    #: states with a body line that did not parse (where it leads is unknown)
+    broken_bodies: set[str] = field(default_factory=set)
