@@ -156,7 +156,6 @@ class Controller:
                     result = fn(site, **static)
                 except Exception as exc:  # a library or plugin bug stays at its line
                     return failed(exc)
-                site._reported = None
                 return bool(result)
 
             return invoke
@@ -182,7 +181,6 @@ class Controller:
                 result = fn(site, **kwargs)
             except Exception as exc:
                 return failed(exc)
-            site._reported = None
             return bool(result)
 
         return invoke_with_variables

@@ -1,0 +1,173 @@
+"""Controller semantics, tick by tick: the expected trace is written as a comment, then asserted."""
+
+import pytest
+
+from robomagellan.runtime import Module
+
+from .harness import HEADER, PERIOD, tick_machine
+
+
+def line_of(text: str, snippet: str) -> int:
+    """1-based line number of the line containing ``snippet``."""
+    return next(k for k, line in enumerate(text.split("\n"), 1) if snippet in line)
+
+
+def machine(states: str, body: str) -> str:
+    return HEADER + "@States\n" + "".join(f"+ {s}\n" for s in states.split()) + "@FSM\n" + body
+
+
+def test_first_change_wins_rest_of_line_runs_later_lines_skipped():
+    text = machine("a b c", """+ a
+    mark(tag: a1)
+    mark(tag: a2) && go(next: b) && mark(tag: a3) && go(next: c)
+    mark(tag: a4)
++ b
+    mark(tag: b1)
++ c
+    mark(tag: c1)
+""")
+    # tick 1 (state a): a1, a2, a3   -> b (the second change_state, to c, loses; a4 skipped)
+    # tick 2 (state b): b1
+    # tick 3 (state b): b1
+    run = tick_machine(text, 3)
+    assert run.trace.by_tick() == {1: ["a1", "a2", "a3"], 2: ["b1"], 3: ["b1"]}
+    assert [(t.source, t.target) for t in run.controller.transitions] == [("a", "b")]
+    assert run.controller.transitions[0].line == line_of(text, "mark(tag: a2)")
+
+
+def test_lines_run_in_file_order_and_conditions_are_not_short_circuited():
+    text = machine("a b", """+ a
+    never(tag: first) && flag(name: f) >> mark(tag: never_runs)
+    mark(tag: between)
+    flag(name: f) && never(tag: second) >> mark(tag: never_runs_either)
+    raise_flag(name: f)
+    flag(name: f) >> mark(tag: level)
+    flag(name: f) >> mark(tag: still_level)
++ b
+""")
+    # tick 1: every condition of a line is evaluated even after one is false;
+    #         lines run in file order (the original ran unconditional lines first)
+    #   never first, flag f=False, between, flag f=False, never second, flag f=True, level,
+    #   flag f=True, still_level   (reading the flag does not clear it: level-based)
+    run = tick_machine(text, 1)
+    assert run.trace.by_tick()[1] == [
+        "never first", "flag f=False", "between", "flag f=False", "never second",
+        "flag f=True", "level", "flag f=True", "still_level",
+    ]
+
+
+def test_last_state_is_one_level_history():
+    text = machine("a b c", """+ a
+    mark(tag: a)
+    flag(name: in_b) >> go(next: c)
+    raise_flag(name: in_b) && go(next: b)
++ b
+    mark(tag: b)
+    go(next: last_state)
++ c
+    mark(tag: c)
+    go(next_state: last_state)
+""")
+    # tick 1 a -> b; tick 2 b -> last_state = a; tick 3 a -> c (flag set); tick 4 c -> last_state = a
+    run = tick_machine(text, 4)
+    assert [(t.source, t.target) for t in run.controller.transitions] == [
+        ("a", "b"), ("b", "a"), ("a", "c"), ("c", "a")]
+    assert run.trace.by_tick() == {1: ["a", "flag in_b=False"], 2: ["b"], 3: ["a", "flag in_b=True"], 4: ["c"]}
+
+
+def test_last_state_before_any_change_is_a_diagnostic_and_stays():
+    text = machine("a", "+ a\n    mark(tag: a) && go(next: last_state)\n")
+    run = tick_machine(text, 5)
+    assert run.controller.current == "a" and run.controller.transitions == []
+    assert run.trace.by_tick() == {k: ["a"] for k in range(1, 6)}
+    errors = run.errors()
+    assert len(errors) == 1  # reported once, not every tick
+    assert errors[0].startswith(f"t.fsm:{line_of(text, 'last_state')}:21: error: go (change_state): last_state, but the machine has not")
+
+
+def test_change_to_the_current_state_is_no_transition():
+    run = tick_machine(machine("a", "+ a\n    go(next: a) && mark(tag: x)\n"), 3)
+    assert run.controller.transitions == []
+    assert run.trace.by_tick() == {1: ["x"], 2: ["x"], 3: ["x"]}
+
+
+def test_terminate_ends_the_run_cleanly():
+    text = machine("a", "+ a\n    count(name: n)\n    more(name: n, value: 2) >> go(next: terminate)\n")
+    run = tick_machine(text, 100)
+    # counts 1, 2, 3: the third tick's check (3 > 2) fires
+    assert run.controller.terminated
+    assert run.controller.tick_count == 3
+    assert run.runtime.stop_reason == "terminated"
+    assert [(t.source, t.target) for t in run.controller.transitions] == [("a", "terminate")]
+
+
+def test_timers_use_the_runtime_clock_and_a_strict_comparison():
+    text = machine("a b", """+ a
+    timer(name: t)
+    after(name: t, time: 1) >> go(next: b)
++ b
+""")
+    run = tick_machine(text, 40)
+    # the timer starts at tick 1 (t = 0); at t = 1.00 elapsed == 1 is not > 1; t = 1.05 fires
+    (transition,) = run.controller.transitions
+    assert transition.t == pytest.approx(1.0 + PERIOD, abs=1e-9)
+    assert run.controller.tick_count == 40
+
+
+def test_a_raising_action_is_a_diagnostic_at_its_line_and_the_run_continues():
+    text = machine("a", "+ a\n    boom() && mark(tag: after_boom)\n    mark(tag: next_line)\n")
+    run = tick_machine(text, 4)
+    assert run.trace.by_tick() == {k: ["after_boom", "next_line"] for k in range(1, 5)}
+    assert run.errors() == [f"t.fsm:{line_of(text, 'boom()')}:5: error: action boom failed: ZeroDivisionError: plugin maths"]
+
+
+def test_an_action_of_a_module_not_running_says_so():
+    text = machine("a", "+ a\n    plan()\n")
+    run = tick_machine(text, 3)
+    (message,) = run.errors()
+    assert message.startswith(f"t.fsm:{line_of(text, 'plan()')}:5: error: action plan (request_route_calculation) failed: "
+                              "ModuleNotRunning: module planner is not running")
+
+
+def test_a_variable_of_the_wrong_type_at_run_time_is_a_diagnostic_and_false():
+    text = machine("a b", "+ a\n    bigger(first: test.value, second: 1) >> go(next: b)\n+ b\n")
+
+    def feed(controller):
+        # tick 1: no value yet; tick 2: a boolean; tick 3: a number (5 > 1 fires)
+        world = controller.world
+        world.values["raw"] = True if controller.tick_count == 1 else 5.0
+
+    run = tick_machine(text, 3, between=feed)
+    where = f"t.fsm:{line_of(text, 'bigger(')}:5"
+    assert run.errors() == [
+        f"{where}: error: parameter 'first' of bigger (is_bigger): variable 'test.value' has no value yet; "
+        "counted as false",
+        f"{where}: error: parameter 'first' of bigger (is_bigger): variable 'test.value' holds True "
+        "(a boolean), not a number; counted as false",
+    ]
+    assert [(t.source, t.target) for t in run.controller.transitions] == [("a", "b")]
+
+
+class Exploding(Module):
+    name = "exploding"
+    enabled_at_start = True
+
+    async def run(self):
+        await self.clock.sleep(0.12)
+        raise RuntimeError("sensor driver crashed")
+
+
+def test_a_failed_module_is_visible_through_module_failed():
+    text = machine("watching recovering", """+ watching
+    ok(name: exploding) >> mark(tag: ok)
+    failed(name: exploding) >> go(next: recovering)
++ recovering
+    mark(tag: recovering)
+""")
+    run = tick_machine(text, 6, modules=[Exploding])
+    # the module fails at t = 0.12: ticks at 0, 0.05, 0.10 see it ok; 0.15 sees it failed
+    assert run.trace.by_tick() == {1: ["ok"], 2: ["ok"], 3: ["ok"], 5: ["recovering"], 6: ["recovering"]}
+    (transition,) = run.controller.transitions
+    assert (transition.source, transition.target) == ("watching", "recovering")
+    assert transition.t == pytest.approx(0.15)
+    assert any(d.name == "exploding" and "sensor driver crashed" in d.message for d in run.diagnostics)
