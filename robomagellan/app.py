@@ -190,8 +190,12 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
 
 
 def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None = None,
-        before_start: Callable[[Runtime, Controller], None] | None = None) -> RunOutcome:
-    """Check and run a behaviour; raises SetupError (with the diagnostics) if it does not check."""
+        on_start: Callable[[Runtime, Controller], None] | None = None) -> RunOutcome:
+    """Check and run a behaviour; raises SetupError (with the diagnostics) if it does not check.
+
+    ``on_start(runtime, controller)`` is called once the loop runs (tests and
+    tools use it to add tasks).
+    """
     out = out or sys.stderr
     check_report_path(config.report)
     if not (config.rate > 0 and math.isfinite(config.rate)):
@@ -229,8 +233,6 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
 
     runtime.bus.listen(topics.DIAGNOSTICS, Diagnostic, keep)
     watcher = FileWatcher(runtime, controller, library, config.behaviour, out) if config.watch else None
-    if before_start is not None:
-        before_start(runtime, controller)
 
     ended = {"t": 0.0}
 
@@ -240,6 +242,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
             rt.spawn(watcher.run(), "watch")
         else:
             rt.spawn(_settle(rt, controller, config.settle), "settle")
+        if on_start is not None:
+            on_start(rt, controller)
         try:
             return await rt.wait_stopped()
         finally:

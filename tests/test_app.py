@@ -1,0 +1,208 @@
+"""Whole runs: the thesis example on the stand-in robot, determinism, --watch, plugins."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from robomagellan.app import RunConfig, SetupError, run
+
+ROOT = Path(__file__).resolve().parents[1]
+SQUARE_DANCE = ROOT / "behaviours" / "square_dance.fsm"
+
+
+def test_square_dance_drives_5_m_turns_90_right_and_ends_in_desligar(tmp_path, capsys):
+    report = tmp_path / "report.json"
+    outcome = run(RunConfig(behaviour=str(SQUARE_DANCE), report=str(report)))
+    assert outcome.final_state == "desligar"
+    assert outcome.result == "settled"
+    truth = outcome.ground_truth  # the stand-in's own pose, not what the robot believes
+    # Detection latency bounds the overshoot: /odom is up to one robot step old
+    # (1/50 s), the controller sees it on its next tick (up to 1/20 s), and the
+    # stop takes effect at the robot's next step (1/50 s): at most 0.09 s at
+    # 1 m/s -> 0.09 m, at 1 rad/s -> 5.2 degrees. Never short: strict '>'.
+    assert 5.0 < truth["pose"]["x"] <= 5.0 + 0.09 + 1e-9
+    assert abs(truth["pose"]["y"]) < 1e-6
+    turned = -truth["pose"]["theta_deg"]
+    assert 90.0 < turned <= 90.0 + math.degrees(0.09) + 1e-6
+    # the dance wiggles symmetrically: the path ends no further than it got
+    assert truth["distance_m"] == pytest.approx(truth["pose"]["x"])
+    data = json.loads(report.read_text())
+    assert [(t["from"], t["to"]) for t in data["transitions"]] == [
+        ("configuracoes_iniciais", "andar_5_metros_para_frente"),
+        ("andar_5_metros_para_frente", "virar_para_direita"),
+        ("virar_para_direita", "comemorar"),
+        ("comemorar", "desligar"),
+    ]
+    assert data["final_state"] == "desligar" and data["result"] == "settled"
+    assert 5.0 < data["transitions"][1]["t"] < 5.2  # 5 m at 1 m/s
+    assert data["sim_time_s"] > data["transitions"][-1]["t"]
+    assert data["wall_time_s"] >= 0 and data["diagnostics"] == []
+
+
+def _run_subprocess(args, hashseed, cwd=ROOT):
+    env = dict(os.environ, PYTHONHASHSEED=str(hashseed), PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "robomagellan", *args], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=120)
+
+
+def test_same_seed_same_run_in_different_processes(tmp_path):
+    reports = []
+    for hashseed in (1, 2):
+        report = tmp_path / f"r{hashseed}.json"
+        done = _run_subprocess(["run", str(SQUARE_DANCE), "--seed", "7", "--report", str(report)], hashseed)
+        assert done.returncode == 0, done.stderr
+        reports.append(json.loads(report.read_text()))
+    a, b = reports
+    assert a["transitions"] == b["transitions"]
+    assert a["ground_truth"] == b["ground_truth"]  # bit for bit: floats compare exactly
+    assert a["sim_time_s"] == b["sim_time_s"]
+
+
+BEHAVIOUR_V1 = """@Actions
++ go : change_state
++ timer : add_timer
+@Conditions
++ after : check_timer
+@States
++ a
++ b
+@FSM
++ a
+    timer(name: t)
+    after(name: t, time: 0.5) >> go(next: b)
++ b
+    timer(name: t)
+"""
+
+BEHAVIOUR_V2 = BEHAVIOUR_V1.replace("@States\n+ a\n+ b\n", "@States\n+ a\n+ b\n+ c\n") + \
+    "    after(name: t, time: 2) >> go(next: c)\n+ c\n"
+BEHAVIOUR_BROKEN = BEHAVIOUR_V2.replace("go(next: c)", "go(next: nowhere)")
+BEHAVIOUR_WITHOUT_C = BEHAVIOUR_V1.replace("+ a\n+ b\n", "+ a\n+ b\n+ d\n") + "+ d\n"
+
+
+def _write(path: Path, text: str, version: int) -> None:
+    path.write_text(text)
+    stamp = 1_700_000_000_000_000_000 + version * 1_000_000_000  # distinct mtimes, whatever the filesystem
+    os.utime(path, ns=(stamp, stamp))
+
+
+def test_watch_swaps_a_valid_file_keeps_the_state_and_rejects_an_invalid_one(tmp_path, capsys):
+    path = tmp_path / "live.fsm"
+    _write(path, BEHAVIOUR_V1, 0)
+    seen = {}
+
+    def edit_during_the_run(runtime, controller):
+        async def editor():
+            await runtime.clock.sleep(1.0)   # in b since t = 0.55
+            seen["before"] = controller.current
+            _write(path, BEHAVIOUR_BROKEN, 1)
+            await runtime.clock.sleep(1.0)   # rejected: still b, old machine running
+            seen["after_broken"] = controller.current
+            _write(path, BEHAVIOUR_V2, 2)   # valid: takes over in b; b -> c once t > 2 s
+            await runtime.clock.sleep(3.0)
+            seen["after_valid"] = controller.current
+            _write(path, BEHAVIOUR_WITHOUT_C, 3)  # c is gone: back to the initial state a, whose
+            await runtime.clock.sleep(0.5)       # timer (kept in the world model) sends it on to b
+            seen["after_c_removed"] = controller.current
+            runtime.stop("test done")
+
+        runtime.spawn(editor(), "editor")
+
+    outcome = run(RunConfig(behaviour=str(path), watch=True, time_limit=60), on_start=edit_during_the_run)
+    err = capsys.readouterr().err
+    assert seen == {"before": "b", "after_broken": "b", "after_valid": "c", "after_c_removed": "b"}
+    assert "'nowhere' is not a declared state" in err and "not reloaded; still running the previous version" in err
+    assert err.count("reloaded; now in state") == 2
+    assert [(t["from"], t["to"]) for t in outcome.transitions] == [("a", "b"), ("b", "c"), ("c", "a"), ("a", "b")]
+    # the world model was kept across the swap: timer t, created at t = 0, fired b -> c after 2 s
+    b_to_c = outcome.transitions[1]
+    assert 2.0 < b_to_c["t"] <= 2.3
+
+
+PLUGIN = '''
+from robomagellan.organizational.library import action, condition, variable
+from robomagellan.runtime import Module, Param, ParamType
+
+
+class Beacon(Module):
+    """A user's module: counts to 3, then reports ready."""
+    name = "beacon"
+    enabled_at_start = True
+
+    def __init__(self, runtime, **params):
+        super().__init__(runtime, **params)
+        self.ready = False
+
+    async def run(self):
+        await self.clock.sleep(0.3)
+        self.ready = True
+
+
+@condition("beacon_ready", doc="the beacon is ready")
+def beacon_ready(ctx):
+    return ctx.module("beacon").ready
+
+
+@action("shout", params=[Param("word", ParamType.TEXT)], doc="print a word")
+def shout(ctx, word):
+    ctx.print(word.upper())
+
+
+@action("buggy", doc="always raises")
+def buggy(ctx):
+    raise KeyError("oops")
+'''
+
+PLUGIN_BEHAVIOUR = """@Actions
++ go : change_state
++ shout : shout
++ buggy : buggy
+@Conditions
++ ready : beacon_ready
+@States
++ waiting
++ done
+@FSM
++ waiting
+    buggy()
+    ready() >> shout(word: listo) && go(next: done)
++ done
+    go(next: terminate)
+"""
+
+
+def test_plugin_action_condition_and_module(tmp_path, capsys):
+    plugin = tmp_path / "my_robot.py"
+    plugin.write_text(PLUGIN)
+    fsm = tmp_path / "p.fsm"
+    fsm.write_text(PLUGIN_BEHAVIOUR)
+    outcome = run(RunConfig(behaviour=str(fsm), plugins=[str(plugin)]))
+    err = capsys.readouterr().err
+    assert outcome.result == "terminated"
+    assert [(t["from"], t["to"]) for t in outcome.transitions] == [("waiting", "done"), ("done", "terminate")]
+    assert outcome.transitions[0]["t"] == pytest.approx(0.3, abs=0.051)
+    assert "LISTO" in err
+    buggy = [d for d in outcome.diagnostics if "buggy" in d["message"]]
+    assert len(buggy) == 1  # reported once although it failed on every tick
+    assert buggy[0]["message"] == f"{fsm}:12:5: error: action buggy failed: KeyError: 'oops'"
+
+
+def test_a_plugin_that_fails_to_import_is_one_line_with_its_line(tmp_path):
+    plugin = tmp_path / "bad.py"
+    plugin.write_text("import math\n\nVALUE = math.sqrt(-1)\n")
+    with pytest.raises(SetupError) as info:
+        run(RunConfig(behaviour=str(SQUARE_DANCE), plugins=[str(plugin)]))
+    assert str(info.value) == f"{plugin}:3: cannot load plugin: ValueError: math domain error"
+
+
+def test_a_behaviour_with_errors_does_not_start(tmp_path):
+    fsm = tmp_path / "bad.fsm"
+    fsm.write_text(PLUGIN_BEHAVIOUR)  # without the plugin, its names are unknown
+    with pytest.raises(SetupError) as info:
+        run(RunConfig(behaviour=str(fsm)))
+    assert "unknown action 'shout'" in str(info.value)
