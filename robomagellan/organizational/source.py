@@ -100,13 +100,15 @@ def _position(data: bytes, offset: int) -> tuple[int, int]:
 
 def _lossy_lines(data: bytes) -> tuple[str, ...]:
     """The lines of undecodable bytes, for showing the source line under a diagnostic."""
-    return tuple(data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n").split("\n"))
+    return tuple(data.decode("utf-8", errors="replace").split("\n"))
 
 
 def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
     """Decode a behaviour file's bytes; raises :class:`SourceError` when they are not text."""
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
+    # one line ending from here on, so byte positions and text lines agree
+    data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
     nul = data.find(b"\x00")
     if nul >= 0:
         line, column = _position(data, nul)
@@ -121,7 +123,6 @@ def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
         raise SourceError(path, error(
             f"the file is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}, column {column}); "
             "save it as UTF-8", line, column), lines) from None
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()

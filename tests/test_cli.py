@@ -1,0 +1,97 @@
+"""The command line: exit statuses, one clear line for bad input, graph, library listing."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from robomagellan.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SQUARE_DANCE = ROOT / "behaviours" / "square_dance.fsm"
+
+
+def cli(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "robomagellan", *args], capture_output=True, text=True,
+                          env=env, cwd=ROOT, timeout=120)
+
+
+def test_help_everywhere():
+    for args in ([], ["check"], ["graph"], ["library"], ["run"]):
+        done = cli(*args, "--help")
+        assert done.returncode == 0 and "usage:" in done.stdout, args
+
+
+def test_run_prints_a_summary_and_exits_0():
+    done = cli("run", str(SQUARE_DANCE), "--time-limit", "30")
+    assert done.returncode == 0, done.stderr
+    assert '"final_state": "desligar"' in done.stdout
+    assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "missing.fsm"], "missing.fsm:1:1: error: no such file"),
+    (["check", "missing.fsm"], "missing.fsm:1:1: error: no such file"),
+    (["run", "behaviours/square_dance.fsm", "--report", "/no/such/folder/r.json"],
+     "--report /no/such/folder/r.json: folder /no/such/folder does not exist"),
+    (["run", "behaviours/square_dance.fsm", "--plugin", "nothere.py"], "nothere.py: no such plugin file"),
+    (["check", "behaviours"], "behaviours:1:1: error: is a directory, not a behaviour file"),
+])
+def test_bad_input_is_one_clear_message_and_exit_2(args, message):
+    done = cli(*args)
+    assert done.returncode == 2
+    assert message in done.stdout + done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_bad_option_value_is_an_argparse_error():
+    done = cli("run", str(SQUARE_DANCE), "--rate", "-3")
+    assert done.returncode == 2 and "must be a positive number" in done.stderr
+
+
+def test_graph_dot_and_mermaid_label_transitions_and_mark_the_initial_state(capsys):
+    assert main(["graph", str(SQUARE_DANCE)]) == 0
+    dot = capsys.readouterr().out
+    assert '__start -> "configuracoes_iniciais";' in dot
+    assert '"andar_5_metros_para_frente" -> "virar_para_direita" [label="odometria_x_maior(value: 5) (line 25)"];' in dot
+    assert main(["graph", str(SQUARE_DANCE), "--format", "mermaid"]) == 0
+    mermaid = capsys.readouterr().out
+    assert mermaid.startswith("stateDiagram-v2\n")
+    assert "[*] --> s0" in mermaid and "s3 --> s4 : danca_completa() (line 31)" in mermaid
+
+
+def test_graph_of_an_invalid_file_prints_diagnostics_and_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.fsm"
+    bad.write_text(SQUARE_DANCE.read_text().replace("next: desligar", "next: deslig"))
+    assert main(["graph", str(bad)]) == 2
+    assert "'deslig' is not a declared state; did you mean 'desligar'?" in capsys.readouterr().err
+
+
+def test_library_lists_every_spec_name_and_docs_are_current(capsys):
+    from robomagellan.app import build_library
+    from robomagellan.organizational.listing import to_markdown
+
+    assert main(["library"]) == 0
+    text = capsys.readouterr().out
+    library = build_library()
+    for spec in library.actions() + library.conditions():
+        assert spec.signature() in text
+    # the 17 actions and 12 conditions of SPEC 4 are all there, under those names
+    spec4_actions = ["change_state", "print", "add_timer", "reset_timer", "add_counter", "reset_counter",
+                     "increment_counter", "set_map_path_goal_gps", "publish_map_bottom_left_corner",
+                     "request_route_calculation", "insert_us_obstacles_in_map", "set_calculating_route",
+                     "send_enable_path_follow", "insert_camera_readings_in_map", "set_velocity",
+                     "send_enable_follow_camera", "request_set_origin"]
+    spec4_conditions = ["check_timer", "check_counter_bigger", "check_counter_smaller", "us_reading_smaller",
+                        "check_touch_sensor", "check_green_button", "check_black_button", "odom_ok",
+                        "distant_from_route", "check_origin_received", "route_calculated", "cone_found"]
+    assert len(spec4_actions) == 17 and len(spec4_conditions) == 12
+    for name in spec4_actions:
+        assert library.get(name).kind == "action", name
+    for name in spec4_conditions:
+        assert library.get(name).kind == "condition", name
+    doc = (ROOT / "docs" / "library.md").read_text(encoding="utf-8")
+    assert doc == to_markdown(library), "docs/library.md is stale: python -m robomagellan library --format markdown > docs/library.md"
