@@ -22,6 +22,7 @@ this (dead-man, manual RF mode, link loss, stale ``/cmd_vel``).
 
 from __future__ import annotations
 
+import asyncio
 import math
 
 from ..executive import topics
@@ -51,6 +52,7 @@ class VelocityArbiter(Module):
         self._requests = {s: self.bus.advertise(topics.cmd_vel_source(s), Twist) for s in SOURCES}
         self._latest: dict[str, tuple[Twist, float]] = {}
         self.active_source: str | None = None
+        self._forward_pending = False
         self._unsubscribe = [
             self.bus.listen(topics.cmd_vel_source(s), Twist, self._receiver(s)) for s in SOURCES
         ]
@@ -64,8 +66,11 @@ class VelocityArbiter(Module):
             if not (math.isfinite(twist.linear) and math.isfinite(twist.angular)):
                 return  # never forward a non-finite command
             self._latest[source] = (twist, self.clock.now())
-            if self.enabled and self.select()[0] == source:
-                self._forward()  # no extra latency for the winning source
+            if self.enabled and not self._forward_pending:
+                # Forward at once (no latency added to the winning request), once per
+                # instant: requests published together yield one command, not a burst.
+                self._forward_pending = True
+                asyncio.get_running_loop().call_soon(self._forward)
 
         return receive
 
@@ -83,6 +88,7 @@ class VelocityArbiter(Module):
         return None, 0.0, 0.0
 
     def _forward(self) -> None:
+        self._forward_pending = False
         source, linear, angular = self.select()
         self.active_source = source
         self._out.publish(Twist(linear=linear, angular=angular, stamp=self.clock.now()))
