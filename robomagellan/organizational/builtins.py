@@ -208,13 +208,16 @@ def module_failed(ctx, name: str) -> bool:
 # --- the conversion layer's readings ----------------------------------------
 
 
+_SONAR_TOPICS = tuple(topics.sonar_topic(name) for name in topics.SONAR_NAMES)
+
+
 @condition("us_reading_smaller", params=[
     Param("us_number", ParamType.INTEGER, doc="sonar index, 0 = us1 (right, -90 deg) .. 10 = us11 (left)",
           minimum=0, maximum=10),
     Param("distance", ParamType.NUMBER, doc="metres", minimum=0.0)],
     doc="True when that sonar sees something closer than `distance` (no echo or no reading: false).")
 def us_reading_smaller(ctx, us_number: int, distance: float) -> bool:
-    reading: Range | None = ctx.runtime.bus.latest_message(topics.sonar_topic(topics.SONAR_NAMES[us_number]))
+    reading: Range | None = ctx.runtime.bus.latest_message(_SONAR_TOPICS[us_number])
     return reading is not None and 0.0 < reading.range < distance
 
 

@@ -47,6 +47,13 @@ def type_name(value: Any) -> str:
 
 def coerce(value: Any, type_: ParamType) -> Any:
     """``value`` as ``type_`` demands it, or raise :class:`VariableError`."""
+    kind = type(value)  # fast path for the plain Python types readings come as (every tick)
+    if kind is float and type_ is ParamType.NUMBER and math.isfinite(value):
+        return value
+    if kind is bool and type_ is ParamType.BOOLEAN:
+        return value
+    if kind is int and type_ is not ParamType.BOOLEAN:
+        return float(value) if type_ is ParamType.NUMBER else value
     if type_ is ParamType.NUMBER:
         if isinstance(value, numbers.Real) and not isinstance(value, bool):
             f = float(value)
