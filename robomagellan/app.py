@@ -189,6 +189,10 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
     return write
 
 
+#: why a run ended -> the report's ``result``
+_RESULTS = {"terminated": "terminated", "settled": "settled", "time limit": "time_limit"}
+
+
 def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None = None,
         on_start: Callable[[Runtime, Controller], None] | None = None) -> RunOutcome:
     """Check and run a behaviour; raises SetupError (with the diagnostics) if it does not check.
@@ -254,7 +258,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     wall = time.perf_counter() - started
     sim_time = ended["t"]
     outcome = RunOutcome(
-        result=str(reason), final_state=controller.current, sim_time_s=sim_time, wall_time_s=wall,
+        result=_RESULTS.get(str(reason), f"stopped: {reason}"), final_state=controller.current, sim_time_s=sim_time, wall_time_s=wall,
         transitions=[t.as_dict() for t in controller.transitions], seed=config.seed, backend=backend.name,
         ground_truth=backend.summary(), diagnostics=diagnostics,
     )

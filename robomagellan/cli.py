@@ -155,8 +155,10 @@ def build_parser() -> argparse.ArgumentParser:
     for name, help_text, module_name in SUBCOMMANDS:
         try:
             provider = importlib.import_module(module_name)
-        except ImportError:
-            continue
+        except ModuleNotFoundError as exc:
+            if exc.name and module_name.startswith(exc.name):
+                continue  # that part of the project is not installed (yet)
+            raise
         p = sub.add_parser(name, help=help_text, description=help_text)
         provider.add_arguments(p)
         p.set_defaults(func=provider.main)

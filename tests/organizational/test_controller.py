@@ -171,3 +171,14 @@ def test_a_failed_module_is_visible_through_module_failed():
     assert (transition.source, transition.target) == ("watching", "recovering")
     assert transition.t == pytest.approx(0.15)
     assert any(d.name == "exploding" and "sensor driver crashed" in d.message for d in run.diagnostics)
+
+
+def test_a_sideways_velocity_is_one_warning_and_the_command_still_goes_out():
+    from robomagellan.executive import topics
+    from robomagellan.functional.velocity import VelocityArbiter
+
+    text = machine("a", "+ a\n    vel(x: 0.5, y: 0.2, angular: 0)\n").replace("+ plan :", "+ vel : set_velocity\n+ plan :")
+    run = tick_machine(text, 5, modules=[VelocityArbiter])
+    assert run.errors() == [f"t.fsm:{line_of(text, 'vel(x')}:5: warning: set_velocity: y = 0.2 ignored: this robot "
+                            "drives differentially and cannot move sideways"]
+    assert run.runtime.bus.latest_message(topics.CMD_VEL).linear == 0.5
