@@ -37,26 +37,30 @@ def _add_plugin_option(p: argparse.ArgumentParser) -> None:
                    help="a Python file of extra actions, conditions, variables and modules (repeatable)")
 
 
-def _cmd_check(args: argparse.Namespace) -> int:
+def _checked(args: argparse.Namespace):
+    """The check result of ``args.file`` with ``args.plugin``, or None (a plugin error, printed)."""
     from .app import SetupError, prepare
 
     try:
-        _, _, result = prepare(args.file, args.plugin)
+        return prepare(args.file, args.plugin)[2]
     except SetupError as exc:
         print(exc, file=sys.stderr)
+        return None
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    result = _checked(args)
+    if result is None:
         return EXIT_BAD_INPUT
     sys.stdout.write(format_report(result.path, result.problems, result.lines))
     return EXIT_OK if result.ok else EXIT_BAD_INPUT
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
-    from .app import SetupError, prepare
     from .organizational.graph import to_dot, to_mermaid
 
-    try:
-        _, _, result = prepare(args.file, args.plugin)
-    except SetupError as exc:
-        print(exc, file=sys.stderr)
+    result = _checked(args)
+    if result is None:
         return EXIT_BAD_INPUT
     if result.machine is None:
         sys.stderr.write(format_report(result.path, result.problems, result.lines))

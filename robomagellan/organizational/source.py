@@ -129,15 +129,11 @@ def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
     return SourceFile(path, text, tuple(lines))
 
 
-def strip_comment(line: str) -> tuple[str, int]:
-    """(the line without its ``#`` comment, net count of ``(`` minus ``)`` outside strings).
-
-    An unterminated string ends the line with depth 0: the parser reports
-    the string, not a ``(`` it happens to enclose.
-    """
-    depth = 0
-    in_string = False
-    escaped = False
+def _code(line: str) -> tuple[list[tuple[int, str]], int, bool]:
+    """Scan ``line``: (its characters outside quoted strings with their index, where a ``#``
+    comment starts - ``len(line)`` if none - and whether a string is left unterminated)."""
+    out: list[tuple[int, str]] = []
+    in_string = escaped = False
     for i, ch in enumerate(line):
         if in_string:
             if escaped:
@@ -149,30 +145,29 @@ def strip_comment(line: str) -> tuple[str, int]:
         elif ch == '"':
             in_string = True
         elif ch == "#":
-            return line[:i], depth
-        elif ch == "(":
-            depth += 1
-        elif ch == ")":
-            depth -= 1
-    return line, 0 if in_string else depth
+            return out, i, False
+        else:
+            out.append((i, ch))
+    return out, len(line), in_string
+
+
+def strip_comment(line: str) -> tuple[str, int]:
+    """(the line without its ``#`` comment, net count of ``(`` minus ``)`` outside strings).
+
+    An unterminated string ends the line with depth 0: the parser reports
+    the string, not a ``(`` it happens to enclose.
+    """
+    code, comment, open_string = _code(line)
+    depth = sum(1 if ch == "(" else -1 for _, ch in code if ch in "()")
+    return line[:comment], 0 if open_string else depth
 
 
 def _first_open_paren(lines: list[str], first: int) -> tuple[int, int]:
     """Position of the outermost ``(`` left open in these (comment-stripped) lines."""
     stack: list[tuple[int, int]] = []
     for k, text in enumerate(lines):
-        in_string = escaped = False
-        for i, ch in enumerate(text):
-            if in_string:
-                if escaped:
-                    escaped = False
-                elif ch == "\\":
-                    escaped = True
-                elif ch == '"':
-                    in_string = False
-            elif ch == '"':
-                in_string = True
-            elif ch == "(":
+        for i, ch in _code(text)[0]:
+            if ch == "(":
                 stack.append((first + k, i + 1))
             elif ch == ")" and stack:
                 stack.pop()
