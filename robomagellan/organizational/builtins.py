@@ -21,6 +21,7 @@ from ..runtime.messages import Bool, Buttons, Odometry, Range
 from ..runtime.module import ModuleStatus
 from ..runtime.params import Param, ParamType
 from .library import ValueKind, action, condition, variable
+from .world import coerce
 
 # --- the state machine -----------------------------------------------------
 
@@ -49,8 +50,6 @@ def print_message(ctx, message: str) -> None:
 
 def _print_variable(type_: ParamType, label: str):
     def run(ctx, value: str) -> None:
-        from .world import coerce
-
         _say(ctx, f"{value} = {coerce(ctx.world.get(value), type_)!r}")
 
     run.__doc__ = f"Print the value of a {label} world-model variable."

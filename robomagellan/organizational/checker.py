@@ -31,7 +31,7 @@ TERMINATE = "terminate"
 SPECIAL_TARGETS = (LAST_STATE, TERMINATE)
 
 _IDENTIFIER = re.compile(r"^[^\W\d]\w*$")
-_VARIABLE_NAME = re.compile(r"^[^\W\d][\w]*(?:\.[^\W\d]?\w*)*$")
+_VARIABLE_NAME = re.compile(r"^[^\W\d]\w*(?:\.\w+)*$")
 
 
 @dataclass(frozen=True)

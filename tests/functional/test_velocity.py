@@ -1,7 +1,5 @@
 """The velocity arbiter: priorities, staleness, and the stop request."""
 
-import pytest
-
 from robomagellan.executive import topics
 from robomagellan.functional.velocity import SOURCES, VelocityArbiter
 from robomagellan.runtime import Runtime
@@ -21,7 +19,6 @@ def record(script):
     rt.run(main)
     return out
 
-
 def test_priorities_are_stop_manual_approach_path_dance():
     assert SOURCES == ("stop", "manual", "approach", "path", "dance")
 
@@ -38,7 +35,6 @@ def test_priorities_are_stop_manual_approach_path_dance():
     last_per_instant = dict(((t, (v, w)) for t, v, w in out))
     assert {vw for t, vw in last_per_instant.items() if t < 0.2} == {(1.0, 0.0)}
 
-
 def test_a_stale_request_lapses_and_the_next_fresh_one_takes_over():
     async def script(rt, arbiter):
         arbiter.request("manual", 1.0, 0.0)  # once, at t = 0
@@ -54,7 +50,6 @@ def test_a_stale_request_lapses_and_the_next_fresh_one_takes_over():
     assert by_time[0.3] == (0.5, 0.0)   # manual has lapsed: the path request drives
     assert all((v, w) == (0.0, 0.0) for t, v, w in out if t > 1.25)  # nothing fresh: zero
 
-
 def test_a_stop_request_beats_everything_and_is_zero():
     async def script(rt, arbiter):
         for _ in range(5):
@@ -64,7 +59,6 @@ def test_a_stop_request_beats_everything_and_is_zero():
 
     out = record(script)
     assert out and all((v, w) == (0.0, 0.0) for _, v, w in out)
-
 
 def test_non_finite_requests_are_never_forwarded():
     async def script(rt, arbiter):
