@@ -159,6 +159,11 @@ def variable(name: str, type_: ParamType, doc: str, module: str | None = None):
     """Declare a world-model variable read by ``func(runtime) -> value | None``."""
 
     def decorate(func: Callable[[Any], Any]) -> Callable[[Any], Any]:
+        existing = getattr(func, _VAR_ATTR, None)
+        if existing is not None:
+            # one reader per variable: a second name on the same function would replace the first
+            raise LibraryError(f"{func.__qualname__} already reads variable '{existing.name}'; "
+                               f"give '{name}' its own function")
         setattr(func, _VAR_ATTR, VariableSpec(name, type_, doc, func, module))
         return func
 
