@@ -1,0 +1,1 @@
+"""Route planning on georeferenced cost maps: C-space, bidirectional RRT, reference route."""

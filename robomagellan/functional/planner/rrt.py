@@ -1,0 +1,626 @@
+"""The thesis's route planner: a bidirectional RRT, then path shortcutting and edge smoothing.
+
+Thesis §2.5.2 (algorithm 3, after LaValle): one tree grows from the start,
+one from the goal; *both* trees have a goal bias (with that probability a
+tree extends toward the other tree's root instead of a random sample); an
+extension is limited to a maximum step; a segment is valid when the cost map
+is free along it. Then two smoothing stages: path shortcutting (drop the
+vertices a straight segment can skip) and edge smoothing (split every edge in
+``n`` parts and shortcut between the split points, rounding the corners
+toward the shortest route).
+
+What this version adds, and why:
+
+* The robot's footprint: it plans on the inflated C-space
+  (:mod:`.cspace`), whose clearance field lets a segment check jump by the
+  clearance instead of visiting every cell.
+* The other tree *connects* greedily toward each new node (RRT-Connect),
+  with long steps: on a 300 m map the thesis's 0.5 m step (for 0.1 m maps)
+  would need thousands of iterations for what one free segment does.
+* "Which side of the obstacle": an RRT returns the first route it finds,
+  often around the wrong side of a building, and no smoothing can fix that.
+  So each new node hangs from its farthest visible ancestor (the trees stay
+  taut, as in Theta*, and a node's cost approaches its true distance from
+  the root along that route); growth goes on for a while after the first
+  connection; every connection between the trees is a candidate route, and
+  the cheapest is kept. Narrow passages (2 m between buildings, a gap in a
+  fence) are sampled on purpose: a share of the samples comes from the
+  centre line of the narrow free corridors, found once per map.
+* Starts in the inflation margin (the robot brushed a wall) are planned from
+  the nearest free cell; goals in an obstacle are moved to the nearest free
+  cell within a tolerance or refused; start and goal in separate free regions
+  are refused at once. Whatever happens, the result says so: the planner
+  never raises for a route it cannot find.
+
+Seeded by an injected ``numpy.random.Generator`` (same seed, same route) and
+bounded by an iteration limit and an optional time limit. The time limit is
+read from an injected clock; with ``time_limit_s=None`` only the iteration
+limit bounds the search and the result depends on the seed alone.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cspace import ConfigurationSpace
+
+_SQRT2 = math.sqrt(2.0)
+
+
+class PlannerSettingsError(ValueError):
+    """Planner settings out of range."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Tuning of the bidirectional RRT and its smoothing. Distances in metres."""
+
+    #: longest extension of a tree toward a random sample
+    max_step: float = 20.0
+    #: probability (each tree) of extending toward the other tree's root instead of a sample
+    goal_bias: float = 0.1
+    #: probability of sampling on the centre line of a narrow passage
+    passage_bias: float = 0.25
+    #: corridors whose clearance (from the C-space obstacles) is below this count as narrow
+    passage_clearance: float = 1.5
+    #: passages are sampled within this distance of a random node of the growing tree
+    passage_radius: float = 40.0
+    #: a passage is entered from this far before it and left to this far beyond it
+    passage_portal: float = 6.0
+    #: probability of sampling within one step of a random node of the growing tree
+    local_bias: float = 0.3
+    #: after the first connection, keep growing for this many times the iterations it took ...
+    improve_factor: float = 1.0
+    #: ... and at least this many iterations, collecting better connections
+    improve_min_iterations: int = 40
+    max_iterations: int = 20000
+    #: wall-clock limit (s) on the search; ``None``: the iteration limit alone (fully deterministic)
+    time_limit_s: float | None = 1.0
+    #: edge smoothing splits every edge into this many parts ...
+    smoothing_parts: int = 4
+    #: ... for at most this many rounds (it stops earlier once a round gains less than 0.1 %)
+    smoothing_rounds: int = 6
+    #: how far a goal inside an obstacle or the margin may be moved to free space
+    goal_tolerance: float = 2.0
+    #: how far a start inside the margin (or an obstacle) may be moved to free space
+    start_tolerance: float = 2.0
+    #: how many ancestors a new node may skip to hang from the farthest visible one
+    taut_depth: int = 4
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("max_step", self.max_step > 0),
+            ("goal_bias", 0.0 <= self.goal_bias <= 1.0),
+            ("passage_bias", 0.0 <= self.passage_bias <= 1.0 - self.goal_bias),
+            ("passage_clearance", self.passage_clearance >= 0),
+            ("passage_radius", self.passage_radius > 0),
+            ("passage_portal", self.passage_portal > 0),
+            ("improve_factor", self.improve_factor >= 0),
+            ("improve_min_iterations", self.improve_min_iterations >= 0),
+            ("max_iterations", self.max_iterations >= 1),
+            ("time_limit_s", self.time_limit_s is None or self.time_limit_s > 0),
+            ("smoothing_parts", self.smoothing_parts >= 1),
+            ("smoothing_rounds", self.smoothing_rounds >= 0),
+            ("goal_tolerance", self.goal_tolerance >= 0),
+            ("start_tolerance", self.start_tolerance >= 0),
+            ("taut_depth", self.taut_depth >= 0),
+        ]
+        for name, ok in checks:
+            if not ok:
+                raise PlannerSettingsError(f"planner setting {name} = {getattr(self, name)!r} is out of range")
+
+
+@dataclass(frozen=True)
+class Tree:
+    """A search tree for viewing: node positions (map metres) and each node's parent (-1: the root)."""
+
+    nodes: np.ndarray
+    parents: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """What the planner found. ``ok`` false means no route, and ``reason`` says why."""
+
+    ok: bool
+    #: the route's vertices in map-frame metres, start first (empty without a route)
+    path: np.ndarray
+    length_m: float
+    time_s: float
+    iterations: int
+    reason: str = ""
+    #: where the route really starts and ends (start/goal moved off an obstacle, or as asked)
+    start: tuple[float, float] | None = None
+    goal: tuple[float, float] | None = None
+    #: what was adjusted on the way ("start was in the inflation margin: ...")
+    notes: tuple[str, ...] = ()
+    #: the route as the trees gave it, before smoothing (map metres)
+    raw_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: how many connections between the trees were compared
+    candidates: int = 0
+    #: (start tree, goal tree) when asked for
+    trees: tuple[Tree, Tree] | None = None
+
+
+class _Tree:
+    """A growing tree in grid units: numpy positions for nearest-neighbour, lists for the rest."""
+
+    def __init__(self, x: float, y: float, capacity: int = 1024) -> None:
+        self.z = np.empty(capacity, complex)
+        self.z[0] = complex(x, y)
+        self.xs = [x]
+        self.ys = [y]
+        self.parent = [-1]
+        self.cost = [0.0]
+
+    def __len__(self) -> int:
+        return len(self.xs)
+
+    def nearest(self, x: float, y: float) -> int:
+        n = len(self.xs)
+        if n == 1:
+            return 0
+        return int(np.abs(self.z[:n] - complex(x, y)).argmin())
+
+    def add(self, x: float, y: float, parent: int, cost: float) -> int:
+        n = len(self.xs)
+        if n == self.z.size:
+            grown = np.empty(2 * n, complex)
+            grown[:n] = self.z
+            self.z = grown
+        self.z[n] = complex(x, y)
+        self.xs.append(x)
+        self.ys.append(y)
+        self.parent.append(parent)
+        self.cost.append(cost)
+        return n
+
+    def branch(self, k: int) -> list[tuple[float, float]]:
+        """Node ``k``'s route back to the root."""
+        out = []
+        while k >= 0:
+            out.append((self.xs[k], self.ys[k]))
+            k = self.parent[k]
+        return out
+
+    def view(self, cs: ConfigurationSpace) -> Tree:
+        x, y = cs.to_map(np.array(self.xs), np.array(self.ys))
+        return Tree(np.column_stack([x, y]), np.array(self.parent, np.int64))
+
+
+def plan_route(
+    cspace: ConfigurationSpace,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    rng: np.random.Generator,
+    settings: PlannerSettings = PlannerSettings(),
+    *,
+    keep_trees: bool = False,
+    clock: Callable[[], float] = time.perf_counter,
+) -> PlanResult:
+    """Plan a collision-free route from ``start`` to ``goal`` (map-frame metres)."""
+    began = clock()
+    return _Planner(cspace, settings, rng, clock, began).run(start, goal, keep_trees)
+
+
+class _Planner:
+    def __init__(self, cs: ConfigurationSpace, settings: PlannerSettings, rng: np.random.Generator,
+                 clock: Callable[[], float], began: float) -> None:
+        self.cs = cs
+        self.s = settings
+        self.rng = rng
+        self.clock = clock
+        self.began = began
+        self.notes: list[str] = []
+
+    def fail(self, reason: str, iterations: int = 0, **extra) -> PlanResult:
+        return PlanResult(False, np.zeros((0, 2)), math.inf, self.clock() - self.began, iterations, reason,
+                          notes=tuple(self.notes), **extra)
+
+    # End points ------------------------------------------------------------------
+
+    def place(self, name: str, point: tuple[float, float], tolerance: float) -> tuple[float, float] | str:
+        """The free point to plan from/to, or the reason there is none."""
+        try:
+            x, y = float(point[0]), float(point[1])
+        except (TypeError, ValueError, IndexError):
+            return f"{name} {point!r} is not a pair of numbers"
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return f"{name} ({x}, {y}) is not a finite point"
+        cs = self.cs
+        if not cs.contains(x, y):
+            w, h = cs.costmap.size_m
+            return f"{name} ({x:.2f}, {y:.2f}) is outside the map"
+        if cs.is_free(x, y):
+            return x, y
+        where = "inside an obstacle" if cs.is_obstacle(x, y) else "in the inflation margin of an obstacle"
+        moved = cs.nearest_free(x, y, tolerance)
+        if moved is None:
+            return f"{name} ({x:.2f}, {y:.2f}) is {where}, with no free cell within {tolerance:g} m"
+        d = math.hypot(moved[0] - x, moved[1] - y)
+        self.notes.append(f"{name} ({x:.2f}, {y:.2f}) was {where}: planned from the nearest free cell, "
+                          f"{d:.2f} m away at ({moved[0]:.2f}, {moved[1]:.2f})" if name == "start" else
+                          f"{name} ({x:.2f}, {y:.2f}) was {where}: moved {d:.2f} m to the nearest free cell "
+                          f"({moved[0]:.2f}, {moved[1]:.2f})")
+        return moved
+
+    def run(self, start, goal, keep_trees: bool) -> PlanResult:
+        cs, s = self.cs, self.s
+        placed_start = self.place("start", start, s.start_tolerance)
+        if isinstance(placed_start, str):
+            return self.fail(placed_start)
+        placed_goal = self.place("goal", goal, s.goal_tolerance)
+        if isinstance(placed_goal, str):
+            return self.fail(placed_goal)
+        if cs.region_of(*placed_start) != cs.region_of(*placed_goal):
+            return self.fail("no route: the goal is not reachable from the start (they are in separate "
+                             "free regions of the inflated map)", start=placed_start, goal=placed_goal)
+        sx, sy = (float(v) for v in cs.to_grid(*placed_start))
+        gx, gy = (float(v) for v in cs.to_grid(*placed_goal))
+        route, iterations, candidates, trees = self.search(sx, sy, gx, gy)
+        view = (trees[0].view(cs), trees[1].view(cs)) if keep_trees else None
+        if route is None:
+            limit = ("time limit" if iterations < s.max_iterations else "iteration limit")
+            return self.fail(f"no route found within the {limit} ({iterations} iterations)", iterations,
+                             start=placed_start, goal=placed_goal, trees=view)
+        raw = self.to_map(route)
+        smoothed = smooth_path(cs, route, s.smoothing_parts, s.smoothing_rounds)
+        path = self.to_map(smoothed)
+        path[0] = placed_start
+        path[-1] = placed_goal
+        length = float(np.sum(np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))))
+        return PlanResult(True, path, length, self.clock() - self.began, iterations, "", placed_start, placed_goal,
+                          tuple(self.notes), raw, candidates, view)
+
+    def to_map(self, points: list[tuple[float, float]]) -> np.ndarray:
+        arr = np.array(points, float).reshape(-1, 2)
+        x, y = self.cs.to_map(arr[:, 0], arr[:, 1])
+        return np.column_stack([x, y])
+
+    # The search ----------------------------------------------------------------------
+
+    def search(self, sx: float, sy: float, gx: float, gy: float):
+        cs, s = self.cs, self.s
+        step = s.max_step / cs.resolution
+        portal = s.passage_portal / cs.resolution
+        start_tree, goal_tree = _Tree(sx, sy), _Tree(gx, gy)
+        trees = (start_tree, goal_tree)
+        if cs.grid_segment_free(sx, sy, gx, gy):
+            goal_tree.add(sx, sy, 0, math.hypot(gx - sx, gy - sy))
+            return [(sx, sy), (gx, gy)], 0, 1, trees
+        sampler = _Sampler(cs, self.rng, s)
+        best_cost = math.inf
+        best: tuple[int, int] | None = None  # (start-tree node, goal-tree node) of the cheapest connection
+        candidates = 0
+        stop_at = s.max_iterations
+        deadline = None if s.time_limit_s is None else self.began + s.time_limit_s
+        clock = self.clock
+        iteration = 0
+        while iteration < stop_at:
+            if deadline is not None and clock() > deadline:
+                break
+            grow = trees[iteration & 1]
+            other = trees[1 - (iteration & 1)]
+            iteration += 1
+            tx, ty, passage = sampler.target(grow, other)
+            if passage:
+                new = self.cross(grow, tx, ty, passage, portal)
+            else:
+                new = self.extend(grow, tx, ty, step)
+            if new < 0:
+                continue
+            joined = self.connect(other, grow.xs[new], grow.ys[new])
+            if joined is None:
+                continue
+            candidates += 1
+            cost = grow.cost[new] + other.cost[joined]
+            if cost < best_cost:
+                best_cost = cost
+                best = (new, joined) if grow is start_tree else (joined, new)
+            if candidates == 1:
+                stop_at = min(s.max_iterations,
+                              iteration + max(s.improve_min_iterations, int(iteration * s.improve_factor)))
+        if best is None:
+            return None, iteration, 0, trees
+        a, b = best
+        route = start_tree.branch(a)[::-1] + goal_tree.branch(b)[1:]
+        return route, iteration, candidates, trees
+
+    def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1) -> int:
+        """Grow ``tree`` from its node nearest ``(tx, ty)`` (or ``near``) toward it, at most ``step``.
+
+        Stops short of the first blocked cell; returns the new node, or -1
+        when the tree cannot move that way.
+        """
+        if near < 0:
+            near = tree.nearest(tx, ty)
+        nx, ny = tree.xs[near], tree.ys[near]
+        dx, dy = tx - nx, ty - ny
+        dist = math.sqrt(dx * dx + dy * dy)
+        if dist < 1e-9:
+            return -1
+        reach = dist if dist < step else step
+        free = self.cs.trace(nx, ny, nx + dx / dist * reach, ny + dy / dist * reach)
+        if free < reach:
+            free -= min(1.0, 0.5 * free)  # stay clear of the blocked cell just hit
+        if free < 1.0:
+            return -1
+        return self.attach(tree, near, nx + dx / dist * free, ny + dy / dist * free)
+
+    def cross(self, tree: _Tree, px: float, py: float, crossing: int, portal: float) -> int:
+        """Grow ``tree`` into the narrow passage at ``(px, py)`` and out of its far side.
+
+        The passage's walls are left and right (``crossing`` 1) or above and
+        below (2): the tree first reaches a point ``portal`` cells before the
+        passage on its own side, then goes straight through.
+        """
+        near = tree.nearest(px, py)
+        ux, uy = (0.0, 1.0) if crossing == 1 else (1.0, 0.0)
+        side = 1.0 if (px - tree.xs[near]) * ux + (py - tree.ys[near]) * uy >= 0 else -1.0
+        ux, uy = ux * side, uy * side
+        ax, ay = px - ux * portal, py - uy * portal
+        entry = self.extend(tree, ax, ay, math.inf, near)
+        if entry < 0:
+            return -1
+        if abs(tree.xs[entry] - ax) + abs(tree.ys[entry] - ay) > 1.0:
+            return entry  # did not reach the passage: the step toward it is the gain
+        exit_ = self.extend(tree, px + ux * portal, py + uy * portal, math.inf, entry)
+        return entry if exit_ < 0 else exit_
+
+    def attach(self, tree: _Tree, near: int, x: float, y: float) -> int:
+        """Add ``(x, y)``, reached in a free line from node ``near``, under its farthest visible ancestor."""
+        parent = near
+        free = self.cs.grid_segment_free
+        xs, ys, parents = tree.xs, tree.ys, tree.parent
+        for _ in range(self.s.taut_depth):
+            up = parents[parent]
+            if up < 0 or not free(x, y, xs[up], ys[up]):
+                break
+            parent = up
+        cost = tree.cost[parent] + math.hypot(x - xs[parent], y - ys[parent])
+        return tree.add(x, y, parent, cost)
+
+    def connect(self, tree: _Tree, x: float, y: float) -> int | None:
+        """Grow ``tree`` greedily toward ``(x, y)``; the new node there if reached, else ``None``."""
+        near = tree.nearest(x, y)
+        nx, ny = tree.xs[near], tree.ys[near]
+        dx, dy = x - nx, y - ny
+        dist = math.sqrt(dx * dx + dy * dy)
+        if dist < 1e-9:
+            return near
+        free = self.cs.trace(nx, ny, x, y)
+        if free >= dist:
+            return self.attach(tree, near, x, y)
+        free -= min(1.0, 0.5 * free)
+        if free >= 1.0:
+            self.attach(tree, near, nx + dx / dist * free, ny + dy / dist * free)
+        return None
+
+
+class _Sampler:
+    """Targets for a tree: the other root (goal bias), a narrow passage near the tree, or any free cell."""
+
+    _BATCH = 256
+
+    def __init__(self, cs: ConfigurationSpace, rng: np.random.Generator, settings: PlannerSettings) -> None:
+        self.rng = rng
+        self.goal_bias = settings.goal_bias
+        self.passage_share = settings.goal_bias + settings.passage_bias
+        self.local_share = self.passage_share + settings.local_bias
+        self.local_radius = settings.max_step / cs.resolution
+        self.free_cells = free_cell_index(cs)
+        self.width = cs.width
+        self.nearby = PassagesNearby.of(cs, settings.passage_clearance, settings.passage_radius)
+        self._k = self._BATCH
+
+    def _refill(self) -> None:
+        n = self._BATCH
+        draws = self.rng.random((n, 4))
+        self._draws = draws.tolist()
+        self._free = self.free_cells[(draws[:, 1] * self.free_cells.size).astype(np.int64)].tolist()
+        self._k = 0
+
+    def target(self, grow: _Tree, other: _Tree) -> tuple[float, float, int]:
+        """A target point (grid units) and 0, or for a passage 1 (cross it vertically) or 2 (horizontally)."""
+        if self._k == self._BATCH:
+            self._refill()
+        k = self._k
+        self._k = k + 1
+        u, v, jx, jy = self._draws[k]
+        if u < self.goal_bias:
+            return other.xs[0], other.ys[0], 0
+        if u < self.passage_share:
+            node = int(v * len(grow.xs))
+            near = self.nearby.pick(grow.xs[node], grow.ys[node],
+                                    (u - self.goal_bias) / (self.passage_share - self.goal_bias))
+            if near >= 0:
+                cell = near >> 1
+                return cell % self.width + 0.5, cell // self.width + 0.5, 1 + (near & 1)
+        elif u < self.local_share:
+            node = int(v * len(grow.xs))
+            r = self.local_radius
+            return grow.xs[node] + (2 * jx - 1) * r, grow.ys[node] + (2 * jy - 1) * r, 0
+        cell = self._free[k]
+        return cell % self.width + jx, cell // self.width + jy, 0
+
+
+class PassagesNearby:
+    """For each patch of the map, the narrow-passage cells within a radius: local passage sampling.
+
+    A tree stuck in a fenced field finds the field's gaps by sampling
+    passages near its own nodes; passages anywhere on the map would mostly be
+    out of its reach.
+    """
+
+    _PATCH = 32  # cells
+
+    def __init__(self, cs: ConfigurationSpace, max_clearance: float, radius: float) -> None:
+        cells, crossing = passage_cell_index(cs, max_clearance)
+        cells = cells * 2 + crossing  # one list: the cell and, in the low bit, its crossing axis
+        self.width = cs.width
+        p = self._PATCH
+        self.columns = -(-cs.width // p)
+        rows = -(-cs.height // p)
+        reach = int(math.ceil(radius / cs.resolution / p))
+        patch_of = (cells // 2 // cs.width // p) * self.columns + (cells // 2 % cs.width) // p
+        order = np.argsort(patch_of, kind="stable")
+        cells, patch_of = cells[order], patch_of[order]
+        counts = np.bincount(patch_of, minlength=self.columns * rows).reshape(rows, self.columns)
+        starts = np.concatenate([[0], np.cumsum(counts.ravel())])
+        lists, self.start, self.count = [], [], []
+        offset = 0
+        for r in range(rows):
+            for c in range(self.columns):
+                chunk = [cells[starts[rr * self.columns + cc]:starts[rr * self.columns + cc + 1]]
+                         for rr in range(max(r - reach, 0), min(r + reach + 1, rows))
+                         for cc in range(max(c - reach, 0), min(c + reach + 1, self.columns))]
+                joined = np.concatenate(chunk) if chunk else np.zeros(0, np.int64)
+                lists.append(joined)
+                self.start.append(offset)
+                self.count.append(int(joined.size))
+                offset += joined.size
+        self.cells = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).tolist()
+
+    @classmethod
+    def of(cls, cs: ConfigurationSpace, max_clearance: float, radius: float) -> "PassagesNearby":
+        """Built once per C-space and setting, then cached on it."""
+        key = ("_passages_nearby", max_clearance, radius)
+        cached = cs.__dict__.get(key)
+        if cached is None:
+            cached = cls(cs, max_clearance, radius)
+            cs.__dict__[key] = cached
+        return cached
+
+    def pick(self, gx: float, gy: float, u: float) -> int:
+        """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""
+        patch = (int(gy) // self._PATCH) * self.columns + int(gx) // self._PATCH
+        n = self.count[patch]
+        if n == 0:
+            return -1
+        return self.cells[self.start[patch] + min(int(u * n), n - 1)]
+
+
+def free_cell_index(cs: ConfigurationSpace) -> np.ndarray:
+    """Flat indices (row * width + column) of the free cells; cached on the C-space."""
+    cached = cs.__dict__.get("_free_cell_index")
+    if cached is None:
+        cached = np.flatnonzero(cs.free.ravel())
+        cs.__dict__["_free_cell_index"] = cached
+    return cached
+
+
+def passage_cell_index(cs: ConfigurationSpace, max_clearance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of the cells on the centre line of narrow passages, and how to cross each.
+
+    The second array is 0 for a passage between walls on its left and right
+    (it is crossed vertically) and 1 for walls above and below. Cached per
+    clearance.
+
+    A cell is in a narrow passage when its clearance is below
+    ``max_clearance`` m, is a ridge (no lower than both neighbours across
+    it and higher than one: a plateau along a wall is no ridge), and the
+    C-space is blocked on *both* sides of it in opposite directions - a gap in a fence or a corridor between buildings,
+    not the inside of a corner (whose nearest walls are at right angles).
+    """
+    key = ("_passage_cell_index", max_clearance)
+    cached = cs.__dict__.get(key)
+    if cached is not None:
+        return cached
+    c = cs.clearance
+    h, w = c.shape
+    p = np.pad(c, 1, constant_values=0.0)
+    mid = p[1:-1, 1:-1]
+    ridge = np.zeros(c.shape, bool)
+    for (a0, a1), (b0, b1) in [((1, 0), (1, 2)), ((0, 1), (2, 1)), ((0, 0), (2, 2)), ((0, 2), (2, 0))]:
+        first = p[a0:a0 + h, a1:a1 + w]
+        second = p[b0:b0 + h, b1:b1 + w]
+        ridge |= (mid >= first) & (mid >= second) & ((mid > first) | (mid > second))
+    jj, ii = np.nonzero(ridge & cs.free & (c < max_clearance))
+    # Probing along the axes only, a little past the clearance times sqrt 2: far
+    # enough to meet the walls of a diagonal passage, and in a corner one probe
+    # always runs off into the open.
+    reach = c[jj, ii] / cs.resolution * _SQRT2 + 1.5
+    between = np.zeros(ii.size, bool)
+    crossing = np.zeros(ii.size, np.int64)  # 0: walls left and right, cross vertically; 1: cross horizontally
+    for axis, (ux, uy) in enumerate([(1.0, 0.0), (0.0, 1.0)]):
+        sides = []
+        for sign in (1.0, -1.0):
+            pi = np.floor(ii + 0.5 + sign * ux * reach).astype(np.int64)
+            pj = np.floor(jj + 0.5 + sign * uy * reach).astype(np.int64)
+            inside = (pi >= 0) & (pi < w) & (pj >= 0) & (pj < h)
+            blocked = np.ones(ii.size, bool)
+            blocked[inside] = cs.blocked[pj[inside], pi[inside]]
+            sides.append(blocked)
+        walls = sides[0] & sides[1]
+        crossing[walls & ~between] = axis
+        between |= walls
+    cached = (jj[between] * w + ii[between], crossing[between])
+    cs.__dict__[key] = cached
+    return cached
+
+
+# Smoothing ----------------------------------------------------------------------------
+
+
+def shortcut_path(cs: ConfigurationSpace, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Path shortcutting: from each vertex jump to the farthest later vertex it sees (grid units).
+
+    With intermediate costs on the map, a shortcut is taken only when it
+    costs no more than the stretch of route it replaces.
+    """
+    n = len(points)
+    if n <= 2:
+        return list(points)
+    free = cs.grid_segment_free
+    weighted = cs.penalty is not None
+    if weighted:
+        seg = [cs.grid_segment_cost(*points[k], *points[k + 1]) for k in range(n - 1)]
+        along = [0.0]
+        for c in seg:
+            along.append(along[-1] + c)
+    out = [points[0]]
+    i = 0
+    while i < n - 1:
+        xi, yi = points[i]
+        j = n - 1
+        while j > i + 1:
+            if free(xi, yi, *points[j]) and (
+                not weighted or cs.grid_segment_cost(xi, yi, *points[j]) <= along[j] - along[i] + 1e-9
+            ):
+                break
+            j -= 1
+        out.append(points[j])
+        i = j
+    return out
+
+
+def smooth_path(cs: ConfigurationSpace, points: list[tuple[float, float]], parts: int = 4,
+                rounds: int = 6) -> list[tuple[float, float]]:
+    """Path shortcutting, then edge smoothing: split edges into ``parts`` and shortcut again, a few rounds."""
+    path = shortcut_path(cs, points)
+    length = _length(path)
+    for _ in range(rounds):
+        if len(path) <= 2:
+            break
+        dense = [path[0]]
+        for (x0, y0), (x1, y1) in zip(path, path[1:]):
+            for k in range(1, parts + 1):
+                t = k / parts
+                dense.append((x0 + (x1 - x0) * t, y0 + (y1 - y0) * t))
+        candidate = shortcut_path(cs, dense)
+        new_length = _length(candidate)
+        if new_length > length * (1.0 - 1e-3):
+            if new_length < length:
+                path = candidate
+            break
+        path, length = candidate, new_length
+    return path
+
+
+def _length(points: list[tuple[float, float]]) -> float:
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
