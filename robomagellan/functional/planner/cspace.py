@@ -56,7 +56,7 @@ class InflationSettings:
     #: the robot's radius (m): obstacles grow by it
     robot_radius: float = 0.35
     #: extra clearance (m) on top of the radius, for localization and control errors
-    margin: float = 0.0
+    margin: float = 0.1
     #: cells with this cost or more are obstacles (100 = only lethal cells)
     lethal_cost: int = LETHAL
     #: unknown cells (-1) are obstacles unless this is true

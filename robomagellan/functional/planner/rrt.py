@@ -50,6 +50,9 @@ import numpy as np
 from .cspace import ConfigurationSpace
 
 _SQRT2 = math.sqrt(2.0)
+_TWO_PI = 2.0 * math.pi
+#: (cos, sin) of the turns tried when an extension is blocked at once: +-30, +-60, +-90 degrees
+_DEFLECTIONS = [(math.cos(math.radians(a)), math.sin(math.radians(a))) for a in (30, -30, 60, -60, 90, -90)]
 
 
 class PlannerSettingsError(ValueError):
@@ -193,26 +196,48 @@ class _Tree:
         return Tree(np.column_stack([x, y]), np.array(self.parent, np.int64))
 
 
-def plan_route(
-    cspace: ConfigurationSpace,
-    start: tuple[float, float],
-    goal: tuple[float, float],
-    rng: np.random.Generator,
-    settings: PlannerSettings = PlannerSettings(),
-    *,
-    keep_trees: bool = False,
-    clock: Callable[[], float] = time.perf_counter,
-) -> PlanResult:
-    """Plan a collision-free route from ``start`` to ``goal`` (map-frame metres)."""
-    began = clock()
-    return _Planner(cspace, settings, rng, clock, began).run(start, goal, keep_trees)
+class RoutePlanner:
+    """The planner for one C-space: precomputes its sampling tables once, then answers queries.
+
+    The tables (free cells, narrow passages near each patch of the map) take
+    a fraction of a second on a 300 x 300 m map; build the planner once per
+    map (and once more when temporary obstacles change the C-space), like
+    OMPL's setup, and call :meth:`plan` per query.
+    """
+
+    def __init__(self, cspace: ConfigurationSpace, settings: PlannerSettings = PlannerSettings()) -> None:
+        self.cspace = cspace
+        self.settings = settings
+        self.free_cells = np.flatnonzero(cspace.free.ravel())
+        self.passages = PassagesNearby(cspace, settings.passage_clearance, settings.passage_radius)
+
+    def plan(self, start: tuple[float, float], goal: tuple[float, float], rng: np.random.Generator, *,
+             keep_trees: bool = False, clock: Callable[[], float] = time.perf_counter) -> PlanResult:
+        """Plan a collision-free route from ``start`` to ``goal`` (map-frame metres).
+
+        ``rng`` drives every random choice; ``clock`` (seconds) enforces the
+        time limit and measures ``time_s``. ``keep_trees`` returns both
+        search trees for viewing.
+        """
+        began = clock()
+        return _Planner(self, rng, clock, began).run(start, goal, keep_trees)
+
+
+def plan_route(cspace: ConfigurationSpace, start: tuple[float, float], goal: tuple[float, float],
+               rng: np.random.Generator, settings: PlannerSettings = PlannerSettings(), *,
+               keep_trees: bool = False, clock: Callable[[], float] = time.perf_counter) -> PlanResult:
+    """One query on a fresh :class:`RoutePlanner` (its setup time is not counted in ``time_s``)."""
+    return RoutePlanner(cspace, settings).plan(start, goal, rng, keep_trees=keep_trees, clock=clock)
 
 
 class _Planner:
-    def __init__(self, cs: ConfigurationSpace, settings: PlannerSettings, rng: np.random.Generator,
-                 clock: Callable[[], float], began: float) -> None:
-        self.cs = cs
-        self.s = settings
+    """One query's search state."""
+
+    def __init__(self, planner: RoutePlanner, rng: np.random.Generator, clock: Callable[[], float],
+                 began: float) -> None:
+        self.planner = planner
+        self.cs = planner.cspace
+        self.s = planner.settings
         self.rng = rng
         self.clock = clock
         self.began = began
@@ -234,7 +259,6 @@ class _Planner:
             return f"{name} ({x}, {y}) is not a finite point"
         cs = self.cs
         if not cs.contains(x, y):
-            w, h = cs.costmap.size_m
             return f"{name} ({x:.2f}, {y:.2f}) is outside the map"
         if cs.is_free(x, y):
             return x, y
@@ -293,7 +317,7 @@ class _Planner:
         if cs.grid_segment_free(sx, sy, gx, gy):
             goal_tree.add(sx, sy, 0, math.hypot(gx - sx, gy - sy))
             return [(sx, sy), (gx, gy)], 0, 1, trees
-        sampler = _Sampler(cs, self.rng, s)
+        sampler = _Sampler(self.planner, self.rng)
         best_cost = math.inf
         best: tuple[int, int] | None = None  # (start-tree node, goal-tree node) of the cheapest connection
         candidates = 0
@@ -322,6 +346,7 @@ class _Planner:
             if cost < best_cost:
                 best_cost = cost
                 best = (new, joined) if grow is start_tree else (joined, new)
+                sampler.focus(sx, sy, gx, gy, best_cost)
             if candidates == 1:
                 stop_at = min(s.max_iterations,
                               iteration + max(s.improve_min_iterations, int(iteration * s.improve_factor)))
@@ -331,7 +356,7 @@ class _Planner:
         route = start_tree.branch(a)[::-1] + goal_tree.branch(b)[1:]
         return route, iteration, candidates, trees
 
-    def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1) -> int:
+    def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1, deflect: bool = True) -> int:
         """Grow ``tree`` from its node nearest ``(tx, ty)`` (or ``near``) toward it, at most ``step``.
 
         Stops short of the first blocked cell; returns the new node, or -1
@@ -345,12 +370,23 @@ class _Planner:
         if dist < 1e-9:
             return -1
         reach = dist if dist < step else step
-        free = self.cs.trace(nx, ny, nx + dx / dist * reach, ny + dy / dist * reach)
+        ux, uy = dx / dist, dy / dist
+        trace = self.cs.trace
+        free = trace(nx, ny, nx + ux * reach, ny + uy * reach)
+        if free < 1.0 and deflect:
+            # Blocked at once (the node is against an obstacle): slide off it, turning
+            # the direction a little more each try, alternately left and right.
+            for c, s_ in _DEFLECTIONS:
+                vx, vy = ux * c - uy * s_, ux * s_ + uy * c
+                free = trace(nx, ny, nx + vx * reach, ny + vy * reach)
+                if free >= 1.0:
+                    ux, uy = vx, vy
+                    break
         if free < reach:
             free -= min(1.0, 0.5 * free)  # stay clear of the blocked cell just hit
         if free < 1.0:
             return -1
-        return self.attach(tree, near, nx + dx / dist * free, ny + dy / dist * free)
+        return self.attach(tree, near, nx + ux * free, ny + uy * free)
 
     def cross(self, tree: _Tree, px: float, py: float, crossing: int, portal: float) -> int:
         """Grow ``tree`` into the narrow passage at ``(px, py)`` and out of its far side.
@@ -407,15 +443,18 @@ class _Sampler:
 
     _BATCH = 256
 
-    def __init__(self, cs: ConfigurationSpace, rng: np.random.Generator, settings: PlannerSettings) -> None:
+    def __init__(self, planner: RoutePlanner, rng: np.random.Generator) -> None:
+        cs, settings = planner.cspace, planner.settings
         self.rng = rng
         self.goal_bias = settings.goal_bias
         self.passage_share = settings.goal_bias + settings.passage_bias
         self.local_share = self.passage_share + settings.local_bias
         self.local_radius = settings.max_step / cs.resolution
-        self.free_cells = free_cell_index(cs)
+        self.free_cells = planner.free_cells
         self.width = cs.width
-        self.nearby = PassagesNearby.of(cs, settings.passage_clearance, settings.passage_radius)
+        self.nearby = planner.passages
+        #: (centre, major semi-axis vector, minor semi-axis vector) once a route is known
+        self.ellipse: tuple[float, float, float, float, float, float] | None = None
         self._k = self._BATCH
 
     def _refill(self) -> None:
@@ -445,8 +484,27 @@ class _Sampler:
             node = int(v * len(grow.xs))
             r = self.local_radius
             return grow.xs[node] + (2 * jx - 1) * r, grow.ys[node] + (2 * jy - 1) * r, 0
+        if self.ellipse is not None:
+            cx, cy, ax, ay, bx, by = self.ellipse
+            r = math.sqrt(jx)
+            c, s = r * math.cos(_TWO_PI * jy), r * math.sin(_TWO_PI * jy)
+            return cx + ax * c + bx * s, cy + ay * c + by * s, 0
         cell = self._free[k]
         return cell % self.width + jx, cell // self.width + jy, 0
+
+    def focus(self, sx: float, sy: float, gx: float, gy: float, cost: float) -> None:
+        """Informed sampling: draw the uniform samples from the ellipse where a cheaper route must lie.
+
+        Every point of a route from ``s`` to ``g`` no longer than ``cost`` has
+        distances to the two summing to at most ``cost``.
+        """
+        d = math.hypot(gx - sx, gy - sy)
+        if d <= 0.0 or cost <= d:
+            return
+        a = cost / 2.0
+        b = math.sqrt(cost * cost - d * d) / 2.0
+        ux, uy = (gx - sx) / d, (gy - sy) / d
+        self.ellipse = ((sx + gx) / 2.0, (sy + gy) / 2.0, a * ux, a * uy, -b * uy, b * ux)
 
 
 class PassagesNearby:
@@ -486,16 +544,6 @@ class PassagesNearby:
                 offset += joined.size
         self.cells = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).tolist()
 
-    @classmethod
-    def of(cls, cs: ConfigurationSpace, max_clearance: float, radius: float) -> "PassagesNearby":
-        """Built once per C-space and setting, then cached on it."""
-        key = ("_passages_nearby", max_clearance, radius)
-        cached = cs.__dict__.get(key)
-        if cached is None:
-            cached = cls(cs, max_clearance, radius)
-            cs.__dict__[key] = cached
-        return cached
-
     def pick(self, gx: float, gy: float, u: float) -> int:
         """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""
         patch = (int(gy) // self._PATCH) * self.columns + int(gx) // self._PATCH
@@ -505,32 +553,19 @@ class PassagesNearby:
         return self.cells[self.start[patch] + min(int(u * n), n - 1)]
 
 
-def free_cell_index(cs: ConfigurationSpace) -> np.ndarray:
-    """Flat indices (row * width + column) of the free cells; cached on the C-space."""
-    cached = cs.__dict__.get("_free_cell_index")
-    if cached is None:
-        cached = np.flatnonzero(cs.free.ravel())
-        cs.__dict__["_free_cell_index"] = cached
-    return cached
-
-
 def passage_cell_index(cs: ConfigurationSpace, max_clearance: float) -> tuple[np.ndarray, np.ndarray]:
     """Flat indices of the cells on the centre line of narrow passages, and how to cross each.
 
     The second array is 0 for a passage between walls on its left and right
-    (it is crossed vertically) and 1 for walls above and below. Cached per
-    clearance.
+    (it is crossed vertically) and 1 for walls above and below.
 
     A cell is in a narrow passage when its clearance is below
     ``max_clearance`` m, is a ridge (no lower than both neighbours across
     it and higher than one: a plateau along a wall is no ridge), and the
-    C-space is blocked on *both* sides of it in opposite directions - a gap in a fence or a corridor between buildings,
-    not the inside of a corner (whose nearest walls are at right angles).
+    C-space is blocked on *both* sides of it in opposite directions - a gap
+    in a fence or a corridor between buildings, not the inside of a corner
+    (whose nearest walls are at right angles).
     """
-    key = ("_passage_cell_index", max_clearance)
-    cached = cs.__dict__.get(key)
-    if cached is not None:
-        return cached
     c = cs.clearance
     h, w = c.shape
     p = np.pad(c, 1, constant_values=0.0)
@@ -559,9 +594,7 @@ def passage_cell_index(cs: ConfigurationSpace, max_clearance: float) -> tuple[np
         walls = sides[0] & sides[1]
         crossing[walls & ~between] = axis
         between |= walls
-    cached = (jj[between] * w + ii[between], crossing[between])
-    cs.__dict__[key] = cached
-    return cached
+    return jj[between] * w + ii[between], crossing[between]
 
 
 # Smoothing ----------------------------------------------------------------------------
@@ -601,9 +634,15 @@ def shortcut_path(cs: ConfigurationSpace, points: list[tuple[float, float]]) -> 
 
 def smooth_path(cs: ConfigurationSpace, points: list[tuple[float, float]], parts: int = 4,
                 rounds: int = 6) -> list[tuple[float, float]]:
-    """Path shortcutting, then edge smoothing: split edges into ``parts`` and shortcut again, a few rounds."""
+    """Path shortcutting, then rounds of edge smoothing (grid units).
+
+    Edge smoothing splits every edge into ``parts`` and shortcuts between
+    the split points; each round rounds the corners further toward the
+    shortest route. It stops after ``rounds`` or once a round gains less
+    than 0.1 %.
+    """
     path = shortcut_path(cs, points)
-    length = _length(path)
+    cost = route_cost(cs, path)
     for _ in range(rounds):
         if len(path) <= 2:
             break
@@ -613,14 +652,18 @@ def smooth_path(cs: ConfigurationSpace, points: list[tuple[float, float]], parts
                 t = k / parts
                 dense.append((x0 + (x1 - x0) * t, y0 + (y1 - y0) * t))
         candidate = shortcut_path(cs, dense)
-        new_length = _length(candidate)
-        if new_length > length * (1.0 - 1e-3):
-            if new_length < length:
-                path = candidate
+        new_cost = route_cost(cs, candidate)
+        if new_cost >= cost:
             break
-        path, length = candidate, new_length
+        gained = cost - new_cost
+        path, cost = candidate, new_cost
+        if gained < 1e-3 * cost:
+            break
     return path
 
 
-def _length(points: list[tuple[float, float]]) -> float:
-    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
+def route_cost(cs: ConfigurationSpace, points: list[tuple[float, float]]) -> float:
+    """A route's cost (grid units): its length, weighted by intermediate cell costs if the map has them."""
+    if cs.penalty is None:
+        return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
+    return sum(cs.grid_segment_cost(*a, *b) for a, b in zip(points, points[1:]))

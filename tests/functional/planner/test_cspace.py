@@ -1,0 +1,112 @@
+"""The C-space: inflation by a distance transform, unknown and intermediate cells, exact segment checks."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from plannertools import cspace_of
+
+from robomagellan.functional.planner.cspace import CSpaceError, InflationSettings
+
+
+def test_one_obstacle_cell_grows_into_a_disc_of_the_radius_plus_half_a_cell():
+    cost = np.zeros((21, 21), np.int8)
+    cost[10, 10] = 100
+    cs = cspace_of(cost, resolution=0.1, robot_radius=0.3)
+    # Blocked: centre-to-centre distance < 0.3 m + half a cell = 3.5 cells. Count by hand:
+    # offsets (dx, dy) with dx^2 + dy^2 < 12.25: |dx|,|dy| <= 3 except the four (3, 3)-like corners
+    # (18 > 12.25) and the eight (2, 3)/(3, 2) ones (13 > 12.25): 49 - 4 - 8 = 37 cells.
+    assert int(cs.blocked.sum()) == 37
+    assert cs.blocked[10, 13] and not cs.blocked[10, 14]  # 3 cells away blocked, 4 free
+    assert cs.blocked[12, 12] and not cs.blocked[13, 12]  # (2, 2): 2.83; (2, 3): 3.61
+    assert cs.obstacle.sum() == 1
+
+
+def test_clearance_is_the_distance_to_the_nearest_blocked_cell_or_the_edge():
+    cost = np.zeros((11, 41), np.int8)
+    cost[:, 0] = 100
+    cs = cspace_of(cost, resolution=0.5, robot_radius=0.0)
+    # column 0 blocked (inflation 0 + half a cell keeps only the obstacle itself)
+    assert cs.blocked[:, 0].all() and not cs.blocked[:, 1:].any()
+    # cell (column 20, row 5): 20 cells from column 0, 21 from the right edge, 6 from the bottom edge
+    assert cs.clearance[5, 20] == pytest.approx(6 * 0.5)
+    assert cs.clearance[5, 3] == pytest.approx(3 * 0.5)
+    assert cs.clearance[5, 0] == 0.0
+
+
+def test_unknown_cells_are_obstacles_unless_configured_free():
+    cost = np.zeros((20, 20), np.int8)
+    cost[5:8, 5:8] = -1
+    assert cspace_of(cost, robot_radius=0.0).blocked[6, 6]
+    assert not cspace_of(cost, robot_radius=0.0, unknown_is_free=True).blocked.any()
+
+
+def test_intermediate_cells_are_traversable_at_a_price_and_lethal_threshold_is_configurable():
+    cost = np.zeros((20, 20), np.int8)
+    cost[:, 10] = 50
+    cs = cspace_of(cost, robot_radius=0.0, cost_weight=2.0)
+    assert not cs.blocked.any()
+    assert cs.penalty is not None and cs.penalty[0, 10] == pytest.approx(1 + 2.0 * 0.5)
+    straight = cs.grid_segment_cost(0.5, 5.5, 19.5, 5.5)  # crosses one costly cell of 19 cells
+    assert straight == pytest.approx(19 + 2.0 * 0.5 * 1, rel=0.06)
+    assert cspace_of(cost, robot_radius=0.0, lethal_cost=50).blocked[:, 10].all()
+    assert cspace_of(cost, robot_radius=0.0, cost_weight=0.0).penalty is None
+
+
+def test_free_regions_separate_what_no_route_can_join():
+    cost = np.zeros((30, 30), np.int8)
+    cost[:, 14:16] = 100
+    cs = cspace_of(cost, robot_radius=0.0)
+    assert cs.component_count == 2
+    assert cs.region_of(1.0, 1.0) != cs.region_of(5.0, 1.0)
+
+
+def test_nearest_free_cell_within_a_tolerance():
+    cost = np.zeros((50, 50), np.int8)
+    cost[20:30, 20:30] = 100
+    cs = cspace_of(cost, robot_radius=0.0)
+    # (5.0, 5.0) m is grid point (25, 25), the corner between four obstacle cells; the nearest free
+    # cell centres are half a cell sideways and 5.5 cells out: sqrt(0.5^2 + 5.5^2) cells = 1.1045 m
+    moved = cs.nearest_free(5.0, 5.0, 2.0)
+    assert moved is not None and math.hypot(moved[0] - 5.0, moved[1] - 5.0) == pytest.approx(1.1045, abs=1e-3)
+    assert cs.is_free(*moved)
+    assert cs.nearest_free(5.0, 5.0, 0.5) is None
+    assert cs.nearest_free(1.0, 1.0, 0.0) == (1.0, 1.0)
+
+
+@pytest.mark.parametrize("bad", [dict(robot_radius=-1.0), dict(margin=float("nan")), dict(lethal_cost=0)])
+def test_bad_inflation_settings_are_refused(bad):
+    with pytest.raises(CSpaceError):
+        InflationSettings(**bad)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 12))
+def test_segment_check_agrees_with_dense_sampling(seed, n):
+    """The sphere-tracing check never calls a segment free that dense sampling finds blocked."""
+    rng = np.random.default_rng(seed)
+    cost = np.zeros((80, 80), np.int8)
+    for _ in range(n):
+        x, y = rng.integers(0, 80, 2)
+        w, h = rng.integers(1, 12, 2)
+        cost[y:y + h, x:x + w] = 100
+    cs = cspace_of(cost, robot_radius=float(rng.uniform(0, 1.0)))
+    for _ in range(40):
+        x0, y0, x1, y1 = rng.uniform(0, 80, 4)
+        length = math.hypot(x1 - x0, y1 - y0)
+        t = np.linspace(0, 1, max(int(length * 20), 2))
+        i = np.floor(x0 + t * (x1 - x0)).astype(int)
+        j = np.floor(y0 + t * (y1 - y0)).astype(int)
+        dense_free = bool(cs.free[j, i].all())
+        free = cs.grid_segment_free(x0, y0, x1, y1)
+        if free:
+            assert dense_free
+        reach = cs.trace(x0, y0, x1, y1)
+        # Everything before the first blocked point is free.
+        upto = t * length < reach - 1e-6
+        assert cs.free[j[upto], i[upto]].all()
+        if not dense_free:
+            assert not free
