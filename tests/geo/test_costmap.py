@@ -127,3 +127,20 @@ def test_unreadable_image_and_bad_yaml(tmp_path):
         load_map(tmp_path / "map.yaml")
     with pytest.raises(MapError, match="not found"):
         load_map(tmp_path / "missing.yaml")
+
+
+def test_alpha_channel_as_nav2_reads_it(tmp_path):
+    # BGRA pixels, top row first: opaque white, transparent white, opaque black, half-transparent grey.
+    pixels = np.array([[[255, 255, 255, 255], [255, 255, 255, 0], [0, 0, 0, 255], [128, 128, 128, 128]]], np.uint8)
+    cv2.imwrite(str(tmp_path / "map.png"), pixels)
+    # trinary averages opacity in with the colour: transparent white -> shade (3*255 + 0) / 1020 = 0.75,
+    # occ 0.25 -> unknown; opaque black -> shade 0.25, occ 0.75 -> lethal; grey at alpha 128 ->
+    # shade (3*128 + 128) / 1020 = 0.502, occ 0.498 -> unknown.
+    m = load_map(write_map(tmp_path, pixels=pixels))
+    assert m.cost.tolist() == [[0, UNKNOWN, LETHAL, UNKNOWN]]
+    # scale: any pixel that is not fully opaque is unknown; the rest from the colour alone.
+    m = load_map(write_map(tmp_path, mode="scale", pixels=pixels))
+    assert m.cost.tolist() == [[0, UNKNOWN, LETHAL, UNKNOWN]]
+    # raw ignores alpha: 255 -> unknown (above 100), 0 -> 0, 128 -> unknown
+    m = load_map(write_map(tmp_path, mode="raw", pixels=pixels))
+    assert m.cost.tolist() == [[UNKNOWN, UNKNOWN, 0, UNKNOWN]]
