@@ -84,6 +84,8 @@ class PlannerSettings:
     max_iterations: int = 20000
     #: wall-clock limit (s) on the search; ``None``: the iteration limit alone (fully deterministic)
     time_limit_s: float | None = 1.0
+    #: the cheapest connections (by the trees' costs) smoothed in full; the shortest result wins
+    smoothed_candidates: int = 3
     #: edge smoothing splits every edge into this many parts ...
     smoothing_parts: int = 4
     #: ... for at most this many rounds (it stops earlier once a round gains less than 0.1 %)
@@ -107,6 +109,7 @@ class PlannerSettings:
             ("improve_min_iterations", self.improve_min_iterations >= 0),
             ("max_iterations", self.max_iterations >= 1),
             ("time_limit_s", self.time_limit_s is None or self.time_limit_s > 0),
+            ("smoothed_candidates", self.smoothed_candidates >= 1),
             ("smoothing_parts", self.smoothing_parts >= 1),
             ("smoothing_rounds", self.smoothing_rounds >= 0),
             ("goal_tolerance", self.goal_tolerance >= 0),
@@ -286,14 +289,20 @@ class _Planner:
                              "free regions of the inflated map)", start=placed_start, goal=placed_goal)
         sx, sy = (float(v) for v in cs.to_grid(*placed_start))
         gx, gy = (float(v) for v in cs.to_grid(*placed_goal))
-        route, iterations, candidates, trees = self.search(sx, sy, gx, gy)
+        routes, iterations, candidates, trees = self.search(sx, sy, gx, gy)
         view = (trees[0].view(cs), trees[1].view(cs)) if keep_trees else None
-        if route is None:
+        if not routes:
             limit = ("time limit" if iterations < s.max_iterations else "iteration limit")
             return self.fail(f"no route found within the {limit} ({iterations} iterations)", iterations,
                              start=placed_start, goal=placed_goal, trees=view)
+        # The trees' costs rank the candidates only roughly: smooth the cheapest few, keep the best.
+        best_cost, route, smoothed = math.inf, routes[0], routes[0]
+        for candidate in routes:
+            result = smooth_path(cs, candidate, s.smoothing_parts, s.smoothing_rounds)
+            cost = route_cost(cs, result)
+            if cost < best_cost:
+                best_cost, route, smoothed = cost, candidate, result
         raw = self.to_map(route)
-        smoothed = smooth_path(cs, route, s.smoothing_parts, s.smoothing_rounds)
         path = self.to_map(smoothed)
         path[0] = placed_start
         path[-1] = placed_goal
@@ -316,10 +325,10 @@ class _Planner:
         trees = (start_tree, goal_tree)
         if cs.grid_segment_free(sx, sy, gx, gy):
             goal_tree.add(sx, sy, 0, math.hypot(gx - sx, gy - sy))
-            return [(sx, sy), (gx, gy)], 0, 1, trees
+            return [[(sx, sy), (gx, gy)]], 0, 1, trees
         sampler = _Sampler(self.planner, self.rng)
         best_cost = math.inf
-        best: tuple[int, int] | None = None  # (start-tree node, goal-tree node) of the cheapest connection
+        improving: list[tuple[int, int]] = []  # (start-tree node, goal-tree node) of each cheaper connection
         candidates = 0
         stop_at = s.max_iterations
         deadline = None if s.time_limit_s is None else self.began + s.time_limit_s
@@ -345,16 +354,14 @@ class _Planner:
             cost = grow.cost[new] + other.cost[joined]
             if cost < best_cost:
                 best_cost = cost
-                best = (new, joined) if grow is start_tree else (joined, new)
+                improving.append((new, joined) if grow is start_tree else (joined, new))
                 sampler.focus(sx, sy, gx, gy, best_cost)
             if candidates == 1:
                 stop_at = min(s.max_iterations,
                               iteration + max(s.improve_min_iterations, int(iteration * s.improve_factor)))
-        if best is None:
-            return None, iteration, 0, trees
-        a, b = best
-        route = start_tree.branch(a)[::-1] + goal_tree.branch(b)[1:]
-        return route, iteration, candidates, trees
+        routes = [start_tree.branch(a)[::-1] + goal_tree.branch(b)[1:]
+                  for a, b in reversed(improving[-s.smoothed_candidates:])]
+        return routes, iteration, candidates, trees
 
     def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1, deflect: bool = True) -> int:
         """Grow ``tree`` from its node nearest ``(tx, ty)`` (or ``near``) toward it, at most ``step``.
