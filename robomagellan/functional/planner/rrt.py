@@ -67,7 +67,7 @@ class PlannerSettings:
     max_step: float = 20.0
     #: probability (each tree) of extending toward the other tree's root instead of a sample
     goal_bias: float = 0.1
-    #: probability of sampling on the centre line of a narrow passage
+    #: probability of aiming at a narrow passage near the growing tree (and crossing it)
     passage_bias: float = 0.25
     #: corridors whose clearance (from the C-space obstacles) is below this count as narrow
     passage_clearance: float = 1.5
@@ -363,7 +363,7 @@ class _Planner:
                   for a, b in reversed(improving[-s.smoothed_candidates:])]
         return routes, iteration, candidates, trees
 
-    def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1, deflect: bool = True) -> int:
+    def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1) -> int:
         """Grow ``tree`` from its node nearest ``(tx, ty)`` (or ``near``) toward it, at most ``step``.
 
         Stops short of the first blocked cell; returns the new node, or -1
@@ -380,7 +380,7 @@ class _Planner:
         ux, uy = dx / dist, dy / dist
         trace = self.cs.trace
         free = trace(nx, ny, nx + ux * reach, ny + uy * reach)
-        if free < 1.0 and deflect:
+        if free < 1.0:
             # Blocked at once (the node is against an obstacle): slide off it, turning
             # the direction a little more each try, alternately left and right.
             for c, s_ in _DEFLECTIONS:
