@@ -18,9 +18,14 @@ Built once per map (and once more when temporary obstacles change):
   clearance ("sphere tracing") instead of visiting every cell.
 * ``penalty``: cells between free and lethal stay traversable, at a price:
   ``1 + cost_weight * cost / 100`` per metre (``None`` when the map has none).
-* ``component``: 8-connected regions of free cells. Two points in different
+* ``component``: 4-connected regions of free cells. Two points in different
   regions are not connected by any route, so the planner can say "no route"
-  at once instead of searching until its time runs out.
+  at once instead of searching until its time runs out. Not 8-connected: two
+  free cells that touch only at a corner (a diagonal pinch, where the
+  inflations of two obstacles meet) are no passage - a segment between them
+  crosses a blocked neighbour or runs exactly through the corner point, which
+  lies in a blocked cell too - so 8-connected labels would promise routes
+  that no planner (and no robot) can take.
 
 Geometry is in *grid units* internally (fractional cells, column ``gx`` from
 the left, row ``gy`` from the bottom); the public methods take map-frame
@@ -119,9 +124,11 @@ class ConfigurationSpace:
             self.penalty: np.ndarray | None = penalty
         else:
             self.penalty = None
-        count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=8)
+        count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=4)
         self.component = labels  # 0 on blocked cells, 1.. per free region
         self.component_count = int(count) - 1
+        #: free cells per region label (index 0: the blocked cells)
+        self.region_sizes = np.bincount(labels.ravel(), minlength=count)
 
     # Frames ------------------------------------------------------------------
 
@@ -255,14 +262,16 @@ class ConfigurationSpace:
 
     # Nearest free cell -----------------------------------------------------------
 
-    def nearest_free(self, x: float, y: float, max_distance: float) -> tuple[float, float] | None:
+    def nearest_free(self, x: float, y: float, max_distance: float,
+                     region: int = 0) -> tuple[float, float] | None:
         """The centre of the free cell nearest a map point, within ``max_distance`` m (or ``None``).
 
-        A point already in a free cell is returned unchanged.
+        A point already in a free cell is returned unchanged. With ``region``
+        (a label of :attr:`component`), only that region's cells count.
         """
         gx, gy = self.to_grid(x, y)
         gx, gy = float(gx), float(gy)
-        if self.grid_point_free(gx, gy):
+        if self.grid_point_free(gx, gy) and (not region or self.region_of(x, y) == region):
             return x, y
         reach = max_distance / self.resolution
         span = int(math.ceil(reach)) + 1
@@ -270,7 +279,7 @@ class ConfigurationSpace:
         j0, j1 = max(int(math.floor(gy)) - span, 0), min(int(math.floor(gy)) + span + 1, self.height)
         if i0 >= i1 or j0 >= j1:
             return None
-        window = self.free[j0:j1, i0:i1]
+        window = self.component[j0:j1, i0:i1] == region if region else self.free[j0:j1, i0:i1]
         jj, ii = np.nonzero(window)
         if ii.size == 0:
             return None

@@ -91,6 +91,9 @@ class ReferenceGraph:
             return ReferenceRoute(False, empty, math.inf, math.inf, "start and goal are in separate free regions")
         source, target = self._flat(si, sj), self._flat(gi, gj)
         parent = self._search(source, target)
+        if target != source and parent[target] < 0:
+            # Cannot happen while the regions are 4-connected like this graph; never backtrack garbage.
+            return ReferenceRoute(False, empty, math.inf, math.inf, "the grid search did not reach the goal")
         cells = [target]
         k = target
         while k != source:

@@ -269,12 +269,41 @@ class _Planner:
         moved = cs.nearest_free(x, y, tolerance)
         if moved is None:
             return f"{name} ({x:.2f}, {y:.2f}) is {where}, with no free cell within {tolerance:g} m"
-        d = math.hypot(moved[0] - x, moved[1] - y)
-        self.notes.append(f"{name} ({x:.2f}, {y:.2f}) was {where}: planned from the nearest free cell, "
-                          f"{d:.2f} m away at ({moved[0]:.2f}, {moved[1]:.2f})" if name == "start" else
-                          f"{name} ({x:.2f}, {y:.2f}) was {where}: moved {d:.2f} m to the nearest free cell "
-                          f"({moved[0]:.2f}, {moved[1]:.2f})")
+        self.note_moved(name, (x, y), moved, f"was {where}", "free cell")
         return moved
+
+    def note_moved(self, name: str, point: tuple[float, float], moved: tuple[float, float], why: str,
+                   what: str) -> None:
+        (x, y), d = point, math.dist(point, moved)
+        self.notes.append(f"{name} ({x:.2f}, {y:.2f}) {why}: planned from the nearest {what}, "
+                          f"{d:.2f} m away at ({moved[0]:.2f}, {moved[1]:.2f})" if name == "start" else
+                          f"{name} ({x:.2f}, {y:.2f}) {why}: moved {d:.2f} m to the nearest {what} "
+                          f"({moved[0]:.2f}, {moved[1]:.2f})")
+
+    def join(self, start: tuple[float, float],
+             goal: tuple[float, float]) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """Start and goal in one free region: as given, or one moved within its tolerance (``None``: refused).
+
+        An end point in a pocket cut off from the other (a few free cells
+        behind a diagonal pinch of two inflated obstacles, where the robot
+        has brushed a wall, or a goal beside a building) is moved to the
+        nearest cell of the other end's region, as an end point in the
+        inflation margin is: the end in the smaller region first.
+        """
+        cs, s = self.cs, self.s
+        regions = {"start": cs.region_of(*start), "goal": cs.region_of(*goal)}
+        if regions["start"] == regions["goal"]:
+            return start, goal
+        ends = {"start": (start, s.start_tolerance, "goal"), "goal": (goal, s.goal_tolerance, "start")}
+        for name in sorted(ends, key=lambda n: cs.region_sizes[regions[n]]):
+            point, tolerance, other = ends[name]
+            moved = cs.nearest_free(*point, tolerance, region=regions[other])
+            if moved is not None:
+                size = int(cs.region_sizes[regions[name]])
+                self.note_moved(name, point, moved, f"was cut off from the {other} (in a free pocket of {size} "
+                                f"cells)", f"cell connected to the {other}")
+                return (moved, goal) if name == "start" else (start, moved)
+        return None
 
     def run(self, start, goal, keep_trees: bool) -> PlanResult:
         cs, s = self.cs, self.s
@@ -284,9 +313,11 @@ class _Planner:
         placed_goal = self.place("goal", goal, s.goal_tolerance)
         if isinstance(placed_goal, str):
             return self.fail(placed_goal)
-        if cs.region_of(*placed_start) != cs.region_of(*placed_goal):
+        joined = self.join(placed_start, placed_goal)
+        if joined is None:
             return self.fail("no route: the goal is not reachable from the start (they are in separate "
                              "free regions of the inflated map)", start=placed_start, goal=placed_goal)
+        placed_start, placed_goal = joined
         sx, sy = (float(v) for v in cs.to_grid(*placed_start))
         gx, gy = (float(v) for v in cs.to_grid(*placed_goal))
         routes, iterations, candidates, trees = self.search(sx, sy, gx, gy)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from plannertools import cspace_of, route_is_free, wall_with_gap
@@ -40,20 +40,45 @@ def free_point(cs, rng) -> tuple[float, float]:
 
 @settings(max_examples=40, deadline=None)
 @given(map_seed=st.integers(0, 10_000), seed=st.integers(0, 10_000))
+# The goal sat in a one-cell pocket touching the rest only at a corner (a diagonal pinch): the
+# 8-connected regions called it reachable, no segment could leave it, and the search ran to its limit.
+@example(map_seed=893, seed=3425)
 def test_a_route_never_crosses_an_inflated_obstacle(map_seed, seed):
     cs = cspace_of(random_obstacles(map_seed), robot_radius=0.35)
     rng = np.random.default_rng(seed)
     start, goal = free_point(cs, rng), free_point(cs, rng)
     result = plan_route(cs, start, goal, np.random.default_rng(seed), FAST)
-    if cs.region_of(*start) != cs.region_of(*goal):
-        assert not result.ok and "not reachable" in result.reason
+    if not result.ok:
+        assert "not reachable" in result.reason
+        assert not ReferenceGraph(cs).route(start, goal).ok  # an independent search agrees
         return
-    assert result.ok, result.reason
-    assert tuple(result.path[0]) == start and tuple(result.path[-1]) == goal
+    assert tuple(result.path[0]) == result.start and tuple(result.path[-1]) == result.goal
+    for asked, planned, tolerance in ((start, result.start, FAST.start_tolerance),
+                                      (goal, result.goal, FAST.goal_tolerance)):
+        assert planned == asked or (result.notes and math.dist(planned, asked) <= tolerance)
     assert route_is_free(cs, result.path)
     segments = np.hypot(*np.diff(result.path, axis=0).T)
     assert result.length_m == pytest.approx(float(segments.sum()))
-    assert result.length_m >= math.dist(start, goal) - 1e-9
+    assert result.length_m >= math.dist(result.start, result.goal) - 1e-9
+
+
+def test_a_pocket_behind_a_diagonal_pinch_is_not_reachable_and_an_end_there_is_moved_out():
+    cost = np.zeros((40, 40), np.int8)
+    cost[:20, :20] = 100  # two blocks touching at a corner: free cells (20, 19) and (19, 20) ...
+    cost[20:, 20:] = 100
+    cost[21:, 18:20] = 100  # ... and a one-cell pocket (19, 20) above the pinch
+    cost[20, :19] = 100
+    cs = cspace_of(cost, robot_radius=0.0)
+    pocket, field_ = (3.9, 4.1), (6.0, 1.0)  # cells (19, 20) and (30, 5)
+    assert cs.is_free(*pocket) and cs.is_free(*field_) and cs.is_free(4.1, 3.9)
+    assert cs.region_of(*pocket) != cs.region_of(*field_)  # they touch only at the corner (4.0, 4.0)
+    assert not ReferenceGraph(cs).route(pocket, field_).ok
+    result = plan_route(cs, field_, pocket, np.random.default_rng(0), FAST)
+    assert result.ok and "cut off from the start" in result.notes[0]
+    assert cs.region_of(*result.goal) == cs.region_of(*field_) and math.dist(result.goal, pocket) < 0.3
+    assert route_is_free(cs, result.path)
+    stuck = plan_route(cs, field_, pocket, np.random.default_rng(0), PlannerSettings(goal_tolerance=0.1))
+    assert not stuck.ok and "not reachable" in stuck.reason
 
 
 def test_a_narrow_passage_is_found_and_the_route_is_near_the_shortest():
