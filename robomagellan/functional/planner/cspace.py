@@ -5,7 +5,7 @@ point. Here the robot is a disc: every obstacle cell is grown by the robot's
 radius plus a safety margin with a distance transform (once per map, not per
 query), and the planner then moves a *point* through what is left.
 
-Built once per map (and once more when temporary obstacles change):
+Built once per map (temporary obstacles: :meth:`ConfigurationSpace.with_obstacles`, a local update):
 
 * ``obstacle``: the cells the robot must not touch - cost at or above
   ``lethal_cost``, and unknown cells unless ``unknown_is_free``.
@@ -48,6 +48,8 @@ _SQRT2 = math.sqrt(2.0)
 _MIN_SPHERE_STEP = 1.0
 #: how far past a cell boundary the exact walk lands (cells): far below any sampling step
 _BOUNDARY_NUDGE = 1e-7
+#: cells around temporary obstacles whose clearance is recomputed exactly (beyond: a lower bound)
+_CLEARANCE_WINDOW = 64
 
 
 class CSpaceError(ValueError):
@@ -96,39 +98,85 @@ class ConfigurationSpace:
         if not settings.unknown_is_free:
             obstacle |= cost == UNKNOWN
         if extra_obstacles is not None:
-            if extra_obstacles.shape != cost.shape:
-                raise CSpaceError(f"extra obstacle grid {extra_obstacles.shape} differs from the map's {cost.shape}")
-            obstacle |= extra_obstacles
+            obstacle |= self._checked_extra(extra_obstacles)
         self.obstacle = obstacle
         self.height, self.width = cost.shape
-        #: distance (m) from each cell centre to the nearest obstacle cell centre (inf without obstacles)
-        self.obstacle_distance = _distance_to(obstacle) * self.resolution
-        radius_cells = settings.inflation_radius / self.resolution + 0.5
-        self.blocked = self.obstacle_distance < radius_cells * self.resolution
-        self.free = ~self.blocked
+        self.blocked = _distance_to(obstacle) < self._radius_cells()
         # Clearance counts the map's edge as blocked: pad one blocked cell all round.
         padded = np.ones((self.height + 2, self.width + 2), bool)
         padded[1:-1, 1:-1] = self.blocked
-        padded_clearance = _distance_to(padded)
-        self.clearance = padded_clearance[1:-1, 1:-1] * self.resolution
-        # Sphere-tracing table over the padded grid, in cells: a point anywhere in
-        # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
-        # (half a diagonal on each side). -1 marks blocked cells.
-        safe = np.where(padded, -1.0, np.maximum(padded_clearance - _SQRT2, 0.0)).astype(np.float32)
-        self._safe = array("f", safe.ravel().tobytes())
-        self._stride = self.width + 2
-        intermediate = (cost > 0) & (cost < settings.lethal_cost) & self.free
+        self.clearance = _distance_to(padded)[1:-1, 1:-1] * self.resolution
+        intermediate = (cost > 0) & (cost < settings.lethal_cost) & ~self.blocked
         if settings.cost_weight > 0 and intermediate.any():
             penalty = np.ones(cost.shape, np.float32)
             penalty[intermediate] += settings.cost_weight * cost[intermediate].astype(np.float32) / LETHAL
             self.penalty: np.ndarray | None = penalty
         else:
             self.penalty = None
+        self._derive()
+
+    def _radius_cells(self) -> float:
+        """Cells whose centre is closer than this (cells) to an obstacle cell's centre are blocked."""
+        return self.settings.inflation_radius / self.resolution + 0.5
+
+    def _checked_extra(self, extra: np.ndarray) -> np.ndarray:
+        if extra.shape != self.costmap.cost.shape:
+            raise CSpaceError(f"extra obstacle grid {extra.shape} differs from the map's {self.costmap.cost.shape}")
+        return extra.astype(bool, copy=False)
+
+    def _derive(self) -> None:
+        """What follows from ``blocked`` and ``clearance``: free cells, the tracing table, the regions."""
+        self.free = ~self.blocked
+        # Sphere-tracing table over the padded grid, in cells: a point anywhere in
+        # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
+        # (half a diagonal on each side). -1 marks blocked cells and the border.
+        safe = np.full((self.height + 2, self.width + 2), -1.0, np.float32)
+        safe[1:-1, 1:-1] = np.where(self.blocked, -1.0, np.maximum(self.clearance / self.resolution - _SQRT2, 0.0))
+        self._safe = array("f", safe.ravel().tobytes())
+        self._stride = self.width + 2
         count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=4)
         self.component = labels  # 0 on blocked cells, 1.. per free region
         self.component_count = int(count) - 1
         #: free cells per region label (index 0: the blocked cells)
         self.region_sizes = np.bincount(labels.ravel(), minlength=count)
+
+    def with_obstacles(self, extra: np.ndarray) -> "ConfigurationSpace":
+        """This C-space plus the obstacle cells of ``extra`` (a bool grid): temporary obstacles.
+
+        A local update, for the few cells a sonar sees around the robot: the
+        inflation and the clearance are recomputed in a window around the
+        new cells only (milliseconds, against a fraction of a second for the
+        whole map). Beyond the window each cell's clearance is capped by its
+        distance to the window's new blocked cells' bounding box, a lower
+        bound of the true clearance: segment checks stay exact, only sphere
+        tracing takes shorter steps there. The blocked cells and the free
+        regions are exactly those of a C-space built with the extra cells.
+        """
+        added = self._checked_extra(extra) & ~self.obstacle
+        if not added.any():
+            return self
+        out = object.__new__(ConfigurationSpace)
+        out.__dict__.update(self.__dict__)
+        out.obstacle = self.obstacle | added
+        radius = self._radius_cells()
+        window = _window(added, int(math.ceil(radius)) + 1)
+        grown = _distance_to(added[window]) < radius
+        out.blocked = self.blocked.copy()
+        out.blocked[window] |= grown
+        newly = out.blocked & ~self.blocked
+        if newly.any():
+            near = _window(newly, _CLEARANCE_WINDOW)
+            rows, cols = np.nonzero(newly)
+            # Lower bound everywhere: the distance (m) to the bounding box of the newly blocked cells ...
+            dy = np.maximum(np.maximum(rows.min() - np.arange(self.height), np.arange(self.height) - rows.max()), 0)
+            dx = np.maximum(np.maximum(cols.min() - np.arange(self.width), np.arange(self.width) - cols.max()), 0)
+            clearance = np.minimum(self.clearance, np.hypot(dy[:, None], dx[None, :]) * self.resolution)
+            # ... and exact near them.
+            exact = np.minimum(self.clearance[near], _distance_to(newly[near]) * self.resolution)
+            clearance[near] = exact
+            out.clearance = clearance.astype(self.clearance.dtype, copy=False)
+        out._derive()
+        return out
 
     # Frames ------------------------------------------------------------------
 
@@ -291,6 +339,14 @@ class ConfigurationSpace:
             return None
         mx, my = self.to_map(cx[k], cy[k])
         return float(mx), float(my)
+
+
+def _window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    """The bounding box of ``mask``'s true cells, grown by ``margin`` cells and clipped to the grid."""
+    rows, cols = np.nonzero(mask)
+    h, w = mask.shape
+    return (slice(max(int(rows.min()) - margin, 0), min(int(rows.max()) + margin + 1, h)),
+            slice(max(int(cols.min()) - margin, 0), min(int(cols.max()) + margin + 1, w)))
 
 
 def _distance_to(mask: np.ndarray) -> np.ndarray:

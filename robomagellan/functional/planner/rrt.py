@@ -214,6 +214,20 @@ class RoutePlanner:
         self.free_cells = np.flatnonzero(cspace.free.ravel())
         self.passages = PassagesNearby(cspace, settings.passage_clearance, settings.passage_radius)
 
+    def with_cspace(self, cspace: ConfigurationSpace) -> "RoutePlanner":
+        """A planner on ``cspace`` - this one's C-space with temporary obstacles - sharing its tables.
+
+        The tables only bias the sampling (a sample in a newly blocked cell is
+        harmless: extensions stop short of blocked cells), so they need no
+        rebuild for a few sonar hits; every check uses ``cspace``.
+        """
+        if cspace.free.shape != self.cspace.free.shape:
+            raise ValueError(f"C-space grid {cspace.free.shape} differs from the planner's {self.cspace.free.shape}")
+        out = object.__new__(RoutePlanner)
+        out.__dict__.update(self.__dict__)
+        out.cspace = cspace
+        return out
+
     def plan(self, start: tuple[float, float], goal: tuple[float, float], rng: np.random.Generator, *,
              keep_trees: bool = False, clock: Callable[[], float] = time.perf_counter) -> PlanResult:
         """Plan a collision-free route from ``start`` to ``goal`` (map-frame metres).

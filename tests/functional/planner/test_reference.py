@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from plannertools import cspace_of, route_is_free
+from .plannertools import cspace_of, route_is_free
 
 from robomagellan.functional.planner.reference import ReferenceGraph
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from plannertools import cspace_of, route_is_free, wall_with_gap
+from .plannertools import cspace_of, route_is_free, wall_with_gap
 
 from robomagellan.functional.planner.reference import ReferenceGraph
 from robomagellan.functional.planner.rrt import (
@@ -209,3 +209,18 @@ def test_trees_are_returned_on_request_for_viewing():
 def test_bad_settings_are_refused_with_their_name():
     with pytest.raises(PlannerSettingsError, match="goal_bias"):
         PlannerSettings(goal_bias=1.5)
+
+
+def test_a_planner_with_temporary_obstacles_routes_around_them_and_leaves_the_original_alone():
+    cs = cspace_of(np.zeros((100, 200), np.int8), robot_radius=0.3)
+    planner = RoutePlanner(cs, FAST)
+    extra = np.zeros(cs.free.shape, bool)
+    extra[20:80, 95:105] = True  # a 2 x 12 m block right across the straight line
+    blocked = planner.with_cspace(cs.with_obstacles(extra))
+    start, goal = (5.0, 10.0), (35.0, 10.0)
+    around = blocked.plan(start, goal, np.random.default_rng(0))
+    assert around.ok and route_is_free(blocked.cspace, around.path) and around.length_m > 30.5
+    straight = planner.plan(start, goal, np.random.default_rng(0))
+    assert straight.ok and straight.path.tolist() == [list(start), list(goal)]
+    with pytest.raises(ValueError, match="differs"):
+        planner.with_cspace(cspace_of(np.zeros((10, 10), np.int8)))
