@@ -20,6 +20,8 @@ from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
 from .functional import dance, stubs, velocity
+from .functional.planner import actions as planner_actions
+from .functional.planner.module import MAP_PATH_SERVICE, PlannerModule
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -32,9 +34,9 @@ from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, stubs)
+LIBRARY_SOURCES = (builtins, velocity, dance, planner_actions, stubs)
 #: functional modules every run hosts (the others join as they are written)
-FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance)
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, PlannerModule)
 
 
 class SetupError(Exception):
@@ -216,6 +218,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     world = WorldModel(runtime, library, backend.course_variables())
     runtime.services["world"] = world
     runtime.services["library"] = library
+    runtime.services[MAP_PATH_SERVICE] = backend.map_path()
     backend.install(runtime)
     for module_type in FUNCTIONAL_MODULES:
         runtime.add_module(module_type)

@@ -12,6 +12,7 @@ from robomagellan.organizational.library import Library, action, condition, vari
 from robomagellan.organizational.source import decode_source
 from robomagellan.organizational.world import WorldModel
 from robomagellan.functional import stubs, velocity
+from robomagellan.functional.planner import actions as planner_actions
 from robomagellan.runtime import Param, ParamType, Runtime
 from robomagellan.runtime.messages import Diagnostic
 
@@ -62,7 +63,7 @@ def recording_library(trace: Trace) -> Library:
         return runtime.services["world"].values.get("raw")
 
     library = Library()
-    for source in (builtins, stubs, velocity):
+    for source in (builtins, stubs, velocity, planner_actions):
         library.add_from(source)
     library.add_from([mark, raise_flag, flag, never, boom, test_value])
     return library

@@ -1,0 +1,468 @@
+"""The planner module: routes on the site's map, on the bus, for the behaviour's planner actions.
+
+Two frames meet here. The *map's own* frame is the one of ``map.yaml``
+(map_server metres from its ``origin``), where the C-space lives. The
+robot's ``map`` frame is the local east-north plane at
+``/localization/origin``: ``/odom/filtered`` and ``/route`` are in it. The
+map's GPS corners (its ``geo:`` block, or the bottom-left corner a behaviour
+gives with ``publish_map_bottom_left_corner`` for a north-aligned map) tie
+the two: the rigid transform between them is fitted once per origin
+(:meth:`~robomagellan.geo.costmap.CostMap.local_transform`).
+
+The cycle, as the original's behaviour files use it::
+
+    set_map_path_goal_gps(latitude: .., longitude: ..)   # the goal (ignored while calculating)
+    request_route_calculation()                          # plan from the current pose (ditto)
+    set_calculating_route(value: true)                   # the guard: later requests are ignored
+    route_calculated() >> set_calculating_route(value: false) & change_state(next_state: go)
+
+A request plans from the latest ``/odom/filtered`` pose. The search runs
+off the event loop (``Clock.offload``): in simulation with an iteration
+budget only and a modelled ``latency``, so a run is reproducible to the
+bit; on the robot with a wall-clock ``time_limit``. ``route_calculated`` is
+level-based: true from the moment the latest request's route is published
+on ``/route`` until a new request (or a new origin) supersedes it. A request
+repeated while its plan is being computed, with the same goal and no new
+obstacles, is the same request (it does not restart the search). No route:
+``route_calculated`` stays false, a diagnostic and the report say why, and
+an empty ``/route`` tells the follower to stop rather than follow a route to
+somewhere else.
+
+``insert_us_obstacles_in_map`` turns the current sonar echoes into temporary
+obstacles (:mod:`.obstacles`) for the next plan; that plan delivered, they are
+removed and new insertions are refused for ``obstacle_cooldown`` seconds, so
+a state that inserts and replans on every visit cannot wall the robot in
+with its own echoes.
+
+The map is loaded and inflated once, off the loop, when the module starts;
+temporary obstacles are a local update of that C-space. The last plan -
+its trees, candidates and the obstacles it saw - is kept in
+:attr:`PlannerModule.last_trace` for a viewer; nothing is logged.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+import traceback
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, SONAR_NAMES, sonar_topic
+from ...geo.costmap import CostMap, MapError, Transform2D, load_map
+from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
+from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range
+from ...runtime.module import Module
+from ...runtime.params import Param, ParamType
+from .cspace import ConfigurationSpace, InflationSettings
+from .obstacles import Echo, SonarArc, disc_cells, echo_obstacle_centres, north_aligned_corners
+from .rrt import PlannerSettings, PlanResult, RoutePlanner
+
+N = ParamType.NUMBER
+#: the service under which a run publishes its backend's ``map_path()`` (None: no map)
+MAP_PATH_SERVICE = "map_path"
+
+
+@dataclass(frozen=True)
+class PlanTrace:
+    """The last plan, for a viewer: the result with both trees, and how to draw it in the ``map`` frame."""
+
+    request: int
+    result: PlanResult
+    #: map's own frame -> the robot's ``map`` frame (local ENU at the origin)
+    to_local: Transform2D
+    #: the temporary obstacle discs the plan saw: (centres in the map's own frame, radius) per insertion
+    obstacles: tuple[tuple[np.ndarray, float], ...]
+
+
+@dataclass(frozen=True)
+class _Request:
+    number: int
+    goal: tuple[float, float]
+    #: which set of temporary obstacles it wants planned around
+    obstacles_version: int
+
+
+@dataclass(frozen=True)
+class _Site:
+    """The loaded map, its C-space and planner: built once."""
+
+    costmap: CostMap
+    cspace: ConfigurationSpace
+    planner: RoutePlanner
+
+
+@dataclass(frozen=True)
+class _Job:
+    """Everything one plan needs, handed to the worker thread."""
+
+    planner: RoutePlanner
+    #: the robot's position in its ``map`` frame, and the start and goal in the map's own frame
+    robot: tuple[float, float]
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    obstacles: tuple[tuple[np.ndarray, float], ...]
+    seed: int
+
+
+class PlannerModule(Module):
+    """Plans routes from the current pose to a GPS goal on the site's map and publishes them on /route."""
+
+    name = "planner"
+    description = "routes on the site's cost map (bidirectional RRT), published on /route"
+    enabled_at_start = True
+    PARAMETERS = (
+        Param("map", ParamType.TEXT, "", "the site's map.yaml (empty: the backend's map)"),
+        Param("robot_radius", N, 0.35, "obstacles grow by this (m)", minimum=0.0),
+        Param("margin", N, 0.1, "extra clearance on top of the radius (m)", minimum=0.0),
+        Param("unknown_is_free", ParamType.BOOLEAN, False, "plan through unknown map cells"),
+        Param("cost_weight", N, 1.0, "extra cost per metre through a cell of cost 100", minimum=0.0),
+        Param("latency", N, 0.2, "modelled planning time in simulation (s): the route comes this much later",
+              minimum=0.0),
+        Param("iterations", ParamType.INTEGER, 20000, "search budget per plan (iterations)", minimum=1),
+        Param("time_limit", N, 1.0, "wall-clock limit per plan on the real robot (s)", minimum=0.01),
+        Param("pose_timeout", N, 1.0, "a pose older than this is not planned from (s)", minimum=0.01),
+        Param("corner_tolerance", N, 5.0,
+              "a bottom-left corner farther than this from the map's geo block is reported (m)", minimum=0.0),
+        Param("sonar_timeout", N, 0.5, "sonar readings older than this are ignored (s)", minimum=0.01),
+        Param("sonar_obstacle_range", N, 1.9, "echoes nearer than this become obstacles (m)", minimum=0.0),
+        Param("sonar_arc_x", N, SonarArc.centre_x, "the sonar arc's centre, ahead of the robot's centre (m)"),
+        Param("sonar_arc_radius", N, SonarArc.radius, "the sonar arc's radius (m)", minimum=0.0),
+        Param("obstacle_cooldown", N, 5.0,
+              "after a plan with sonar obstacles, new insertions are refused for this long (s)", minimum=0.0),
+    )
+
+    def __init__(self, runtime, **params: Any) -> None:
+        super().__init__(runtime, **params)
+        self._route_pub = self.bus.advertise(ROUTE, Path)
+        self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
+        self._site: _Site | None = None
+        self._site_problem = ""
+        self._bottom_left: tuple[float, float] | None = None
+        self._corners_problem = ""
+        self._frame: LocalFrame | None = None
+        self._transform: Transform2D | None = None
+        #: the original's calculating_route guard
+        self.calculating = False
+        self.goal: tuple[float, float] | None = None
+        self._requested = 0  # number of the latest request (0: none yet)
+        self._ready = 0  # number of the request whose route is on /route
+        self._pending: _Request | None = None
+        self._computing: _Request | None = None
+        self._wake: asyncio.Event | None = None
+        # temporary obstacles: disc centres (map's own frame) of each insertion, and their radius
+        self._obstacles: list[tuple[np.ndarray, float]] = []
+        self._obstacles_version = 0
+        self._cooldown_until = -math.inf
+        self.refused_insertions = 0
+        self.superseded = 0
+        #: why the latest finished request has no route ('' when it has one)
+        self.problem = ""
+        self.last_trace: PlanTrace | None = None
+
+    # The library's interface ------------------------------------------------------------
+
+    @property
+    def route_calculated(self) -> bool:
+        """The latest request's route is on /route (level-based: reading it changes nothing)."""
+        return self._ready != 0 and self._ready == self._requested
+
+    def set_calculating(self, value: bool) -> None:
+        self.calculating = bool(value)
+
+    def set_goal_gps(self, latitude: float, longitude: float) -> None:
+        """The goal of the next request (ignored while calculating, as on the original robot)."""
+        if not self.calculating:
+            self.goal = (float(latitude), float(longitude))
+
+    def set_map_bottom_left(self, latitude: float, longitude: float) -> str:
+        """Georeference a map without a geo block by its bottom-left corner, or check the block's.
+
+        Returns a warning for the calling line ('' when all agrees). A
+        behaviour repeats this line every tick: the same corner again
+        changes nothing.
+        """
+        corner = (float(latitude), float(longitude))
+        if corner == self._bottom_left:
+            return self._corners_problem
+        self._bottom_left = corner
+        if self._site is not None:
+            self._georeference()
+        return self._corners_problem
+
+    def request_route(self) -> str:
+        """Ask for a route from the current pose to the goal; returns why not at once ('' if asked).
+
+        Ignored while calculating. The same request again while its plan
+        is being computed (same goal, no new obstacles) changes nothing.
+        """
+        if self.calculating:
+            return ""
+        if not self.enabled:
+            return "the planner is disabled: no route requested"
+        if self.goal is None:
+            return "no goal: set one with set_map_path_goal_gps before requesting a route"
+        for queued in (self._pending, self._computing):
+            if queued is not None and queued.number == self._requested and queued.goal == self.goal \
+                    and queued.obstacles_version == self._obstacles_version:
+                return ""
+        self._requested += 1
+        self._pending = _Request(self._requested, self.goal, self._obstacles_version)
+        if self._wake is not None:
+            self._wake.set()
+        return ""
+
+    def insert_sonar_obstacles(self, inflation: float) -> str:
+        """The current sonar echoes become temporary obstacles for the next plan; returns a warning or ''.
+
+        Ignored while calculating, refused during the cool-down after a plan
+        that used obstacles.
+        """
+        if self.calculating:
+            return ""
+        now = self.clock.now()
+        if now < self._cooldown_until:
+            self.refused_insertions += 1
+            self.report(obstacles_refused_until=round(self._cooldown_until, 3))
+            return ""
+        pose = self._pose()
+        if isinstance(pose, str):
+            return f"sonar obstacles not inserted: {pose}"
+        if self._transform is None:
+            return f"sonar obstacles not inserted: {self._frames_problem()}"
+        echoes = self._echoes(now)
+        if not echoes:
+            return ""
+        arc = SonarArc(self.params["sonar_arc_x"], self.params["sonar_arc_radius"])
+        local = echo_obstacle_centres((pose.x, pose.y, pose.theta), echoes, float(inflation), arc)
+        mx, my = self._transform.inverse(local[:, 0], local[:, 1])
+        self._obstacles.append((np.column_stack([mx, my]), float(inflation)))
+        self._obstacles_version += 1
+        self.report(obstacles=sum(len(c) for c, _ in self._obstacles))
+        return ""
+
+    # Inputs ------------------------------------------------------------------------------
+
+    def _on_origin(self, msg: NavSatFix) -> None:
+        origin = (msg.latitude, msg.longitude, msg.altitude)
+        if self._frame is not None and (self._frame.latitude, self._frame.longitude, self._frame.altitude) == origin:
+            return
+        try:
+            self._frame = LocalFrame(*origin)
+        except GeodesyError as exc:
+            self.runtime.diagnose(self.name, Level.ERROR, f"/localization/origin ignored: {exc}")
+            return
+        if self._ready:
+            self._ready = 0  # the route was planned in the old frame: void
+        self._fit()
+
+    def _georeference(self) -> None:
+        """The map's GPS corners from its geo block or the behaviour's bottom-left corner."""
+        site = self._site
+        if site is None or self._bottom_left is None:
+            self._fit()
+            return
+        geo = site.costmap.geo
+        problem = ""
+        if geo is None:
+            try:
+                corners = north_aligned_corners(site.costmap, self._bottom_left)
+            except GeodesyError as exc:
+                problem = f"bottom-left corner refused: {exc}"
+            else:
+                self._site = dataclasses.replace(site, costmap=dataclasses.replace(site.costmap, geo=corners))
+        else:
+            off = geodesic_distance(*self._bottom_left, *geo.bottom_left)
+            if off > self.params["corner_tolerance"]:
+                problem = (f"the bottom-left corner given ({self._bottom_left[0]:.7f}, {self._bottom_left[1]:.7f}) "
+                           f"is {off:.1f} m from the map's geo block ({geo.bottom_left[0]:.7f}, "
+                           f"{geo.bottom_left[1]:.7f}); planning with the map's")
+        if problem and problem != self._corners_problem:
+            self.runtime.diagnose(self.name, Level.WARN, problem)
+        self._corners_problem = problem
+        self._fit()
+
+    def _fit(self) -> None:
+        """The map -> local transform, once per origin (and per georeference)."""
+        site, frame = self._site, self._frame
+        if site is None or frame is None or site.costmap.geo is None:
+            self._transform = None
+            return
+        self._transform = site.costmap.local_transform(frame)
+
+    def _frames_problem(self) -> str:
+        if self._site is None:
+            return self._site_problem or "the map is still being loaded"
+        if self._frame is None:
+            return "no localization origin yet (/localization/origin)"
+        return ("the map is not georeferenced: give its bottom-left corner with publish_map_bottom_left_corner, "
+                "or a geo: block in its map.yaml")
+
+    def _pose(self) -> Pose2D | str:
+        latest = self.bus.latest(ODOM_FILTERED)
+        if latest is None:
+            return "no pose on /odom/filtered yet"
+        if latest.message.frame_id != "map":
+            return f"the pose is in frame '{latest.message.frame_id}', not 'map' (no localization origin yet?)"
+        age = self.clock.now() - latest.time
+        if age > self.params["pose_timeout"]:
+            return f"the latest pose is {age:.1f} s old"
+        return latest.message.pose
+
+    def _echoes(self, now: float) -> list[Echo]:
+        out = []
+        for index, name in enumerate(SONAR_NAMES):
+            latest = self.bus.latest(sonar_topic(name))
+            if latest is None or now - latest.time > self.params["sonar_timeout"]:
+                continue
+            reading: Range = latest.message
+            r = reading.range
+            if math.isfinite(r) and r < min(reading.max_range, self.params["sonar_obstacle_range"]):
+                out.append(Echo(index, max(r, reading.min_range), reading.field_of_view))
+        return out
+
+    # Planning ----------------------------------------------------------------------------
+
+    def _map_path(self) -> FilePath | None:
+        given = self.params["map"]
+        if given:
+            return FilePath(given)
+        path = self.runtime.services.get(MAP_PATH_SERVICE)
+        return None if path is None else FilePath(path)
+
+    def _build_site(self, path: FilePath) -> _Site:
+        costmap = load_map(path)
+        cspace = ConfigurationSpace(costmap, InflationSettings(
+            robot_radius=self.params["robot_radius"], margin=self.params["margin"],
+            unknown_is_free=self.params["unknown_is_free"], cost_weight=self.params["cost_weight"]))
+        return _Site(costmap, cspace, RoutePlanner(cspace, self._settings()))
+
+    def _settings(self) -> PlannerSettings:
+        simulated = self.runtime.simulated
+        return PlannerSettings(max_iterations=self.params["iterations"],
+                               time_limit_s=None if simulated else self.params["time_limit"])
+
+    async def run(self) -> None:
+        self._wake = asyncio.Event()
+        path = self._map_path()
+        if path is None:
+            self._site_problem = "no map: the backend has none and the planner's 'map' parameter is empty"
+        else:
+            try:
+                self._site = await self.clock.offload(self._build_site, path)
+            except MapError as exc:
+                self._site_problem = f"no map: {exc}"
+                self.runtime.diagnose(self.name, Level.ERROR, self._site_problem)
+            except Exception as exc:  # not the user's file: a bug, with its trace; the run goes on
+                self._site_problem = f"no map: building the planner failed ({type(exc).__name__}: {exc})"
+                self.runtime.diagnose(self.name, Level.ERROR, self._site_problem, traceback.format_exc())
+            else:
+                self._georeference()
+        if self._pending is not None:
+            self._wake.set()
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            while self._pending is not None:
+                request, self._pending = self._pending, None
+                self._computing = request
+                try:
+                    await self._serve(request)
+                finally:
+                    self._computing = None
+
+    async def _serve(self, request: _Request) -> None:
+        job = self._job(request)
+        if isinstance(job, str):
+            self._deliver(request, None, f"no route: {job}")
+            return
+        try:
+            result = await self.clock.offload(_plan, job, latency=self.params["latency"])
+        except Exception as exc:  # a bug in the planner: a diagnostic, never the controller's problem
+            self.runtime.diagnose(self.name, Level.ERROR, f"planning failed: {type(exc).__name__}: {exc}",
+                                  traceback.format_exc())
+            self._deliver(request, None, f"no route: planning failed ({type(exc).__name__}: {exc})")
+            return
+        self.last_trace = PlanTrace(request.number, result, self._transform, job.obstacles)
+        self._deliver(request, result, "" if result.ok else f"no route: {result.reason}", job)
+
+    def _job(self, request: _Request) -> _Job | str:
+        """The inputs of a plan, or why it cannot be made."""
+        if self._site is None or self._transform is None:
+            return self._frames_problem()
+        pose = self._pose()
+        if isinstance(pose, str):
+            return pose
+        transform = self._transform
+        try:
+            goal_local = self._frame.to_xy(*request.goal)  # type: ignore[union-attr]
+        except GeodesyError as exc:
+            return f"goal refused: {exc}"
+        sx, sy = transform.inverse(pose.x, pose.y)
+        gx, gy = transform.inverse(*goal_local)
+        seed = int(self.rng.integers(2**63))
+        return _Job(self._site.planner, (pose.x, pose.y), (float(sx), float(sy)), (float(gx), float(gy)),
+                    tuple(self._obstacles), seed)
+
+    def _deliver(self, request: _Request, result: PlanResult | None, problem: str, job: _Job | None = None) -> None:
+        now = self.clock.now()
+        if request.number != self._requested:
+            self.superseded += 1  # its obstacles stay for the request that superseded it
+            return
+        if job is not None and job.obstacles:
+            # Planned around: those obstacles are done with (any inserted since stay for the next plan).
+            del self._obstacles[:len(job.obstacles)]
+            self._cooldown_until = now + self.params["obstacle_cooldown"]
+        if problem or result is None:
+            # Said once while it lasts (a behaviour may ask again every tick); the follower told to stop.
+            if problem != self.problem:
+                self.runtime.diagnose(self.name, Level.WARN, problem)
+                self._route_pub.publish(Path(poses=(), frame_id="map", stamp=now))
+            self.problem = problem
+            self.report(route="none", reason=problem, request=request.number)
+            return
+        assert job is not None and self._transform is not None
+        route = route_message(result, job.robot, self._transform, now)
+        self._route_pub.publish(route)
+        self._ready = request.number
+        self.problem = ""
+        self.report(route="ready", request=request.number, length_m=round(result.length_m, 3),
+                    waypoints=len(route.poses), iterations=result.iterations, notes=" / ".join(result.notes))
+
+    def on_stop(self) -> None:
+        for unlisten in self._unlisten:
+            unlisten()
+
+
+def route_message(result: PlanResult, robot: tuple[float, float], to_local: Transform2D, stamp: float) -> Path:
+    """A route as a ``Path`` in the robot's ``map`` frame, from the robot's position.
+
+    Each pose heads along its segment (the last along the last segment).
+    A route planned from a nearby free cell (the robot brushed a wall)
+    starts at the robot all the same.
+    """
+    x, y = to_local.apply(result.path[:, 0], result.path[:, 1])
+    points = np.column_stack([x, y])
+    if math.dist(robot, tuple(points[0])) > 1e-6:
+        points = np.vstack([robot, points])
+    d = np.diff(points, axis=0)
+    headings = np.arctan2(d[:, 1], d[:, 0])
+    headings = np.append(headings, headings[-1])
+    poses = tuple(Pose2D(x=float(px), y=float(py), theta=float(t)) for (px, py), t in zip(points, headings))
+    return Path(poses=poses, frame_id="map", stamp=stamp)
+
+
+def _plan(job: _Job) -> PlanResult:
+    """One plan, in the worker thread: temporary obstacles into the C-space, then the search."""
+    planner = job.planner
+    if job.obstacles:
+        costmap = planner.cspace.costmap
+        cells = np.zeros(costmap.cost.shape, bool)
+        for centres, radius in job.obstacles:
+            cells |= disc_cells(costmap, centres, radius)
+        planner = planner.with_cspace(planner.cspace.with_obstacles(cells))
+    return planner.plan(job.start, job.goal, np.random.default_rng(job.seed), keep_trees=True)

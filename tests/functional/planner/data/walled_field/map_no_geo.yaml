@@ -1,0 +1,8 @@
+# drawn by draw.py: the walled field without its GPS corners
+image: map.png
+resolution: 0.2
+origin: [0.0, 0.0, 0.0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+mode: trinary

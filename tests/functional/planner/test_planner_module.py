@@ -1,0 +1,295 @@
+"""The planner module on the bus: driven by a behaviour file, by its library calls, and what it refuses."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.app import RunConfig, run
+from robomagellan.executive.topics import DIAGNOSTICS, ROUTE, sonar_topic
+from robomagellan.functional.planner.cspace import ConfigurationSpace, InflationSettings
+from robomagellan.functional.planner.module import PlannerModule
+from robomagellan.geo.geodesy import LocalFrame
+from robomagellan.runtime import Runtime
+from robomagellan.runtime.messages import Diagnostic, Path, Pose2D, Range
+
+from .plannertools import route_is_free
+from .siterig import (DATA, ORIGIN_GPS, SITE, SITE_NO_GEO, START_ON_MAP, FieldBackend, StandInLocalization,
+                      field_costmap, gps_of, to_map)
+
+BEHAVIOUR = DATA / "plan_to_cone.fsm"
+#: the module's default robot radius plus margin: what the route must keep from the walls
+INFLATION = 0.35 + 0.1
+
+
+def field_cspace(extra_radius: float = 0.0) -> ConfigurationSpace:
+    return ConfigurationSpace(field_costmap(), InflationSettings(robot_radius=INFLATION + extra_radius, margin=0.0))
+
+
+def local_of(map_xy) -> tuple[float, float]:
+    return LocalFrame(*ORIGIN_GPS).to_xy(*gps_of(map_xy))
+
+
+class SonarEcho(StandInLocalization.__mro__[1]):  # a Module
+    """Publishes one sonar's constant echo at 10 Hz."""
+
+    name = "sonar_echo"
+    enabled_at_start = True
+
+    def __init__(self, runtime, sonar: str = "us9", distance: float = 1.0) -> None:
+        super().__init__(runtime)
+        self.topic = sonar_topic(sonar)
+        self.distance = distance
+
+    async def run(self) -> None:
+        async for now in self.clock.rate(10.0):
+            self.runtime.bus.publish(self.topic, Range(range=self.distance, max_range=4.0, stamp=now))
+
+
+class EchoingField(FieldBackend):
+    def install(self, runtime) -> None:
+        super().install(runtime)
+        runtime.add_module(SonarEcho)
+
+
+def behaviour_run(backend: FieldBackend, seed: int = 0, time_limit: float = 20.0):
+    routes: list[Path] = []
+
+    def listen(rt, _controller):
+        rt.bus.listen(ROUTE, Path, routes.append)
+
+    outcome = run(RunConfig(behaviour=str(BEHAVIOUR), seed=seed, time_limit=time_limit), backend=backend,
+                  on_start=listen)
+    return outcome, routes
+
+
+def test_a_behaviour_plans_to_the_cone_then_replans_around_a_sonar_echo():
+    outcome, routes = behaviour_run(EchoingField())
+    assert [(t["from"], t["to"]) for t in outcome.transitions] == [
+        ("setup", "calcular_rota_primeiro_cone"), ("calcular_rota_primeiro_cone", "desviar"),
+        ("desviar", "pronto"), ("pronto", "terminate")]
+    assert outcome.result == "terminated" and outcome.diagnostics == []
+    first, second = routes
+    # Planned off the event loop with the modelled 0.2 s latency: the controller ticked meanwhile.
+    asked, got = outcome.transitions[0]["t"], outcome.transitions[1]["t"]
+    assert 0.2 <= got - asked <= 0.2 + 0.1
+    cs = field_cspace()
+    goal = local_of((35.0, 20.0))
+    for route in (first, second):
+        points = route.points
+        assert route.frame_id == "map" and len(points) >= 3
+        assert points[0] == pytest.approx((0.0, 0.0)) and points[-1] == pytest.approx(goal, abs=1e-6)
+        on_map = to_map(points)
+        assert route_is_free(cs, on_map)
+        # The wall at x = 20 m is open only between y = 22 and 25 m: the route crosses it there.
+        k = int(np.argmax(on_map[:, 0] > 20.0))
+        a, b = on_map[k - 1], on_map[k]
+        y_at_wall = a[1] + (b[1] - a[1]) * (20.0 - a[0]) / (b[0] - a[0])
+        assert 22.0 < y_at_wall < 25.0
+        headings = [p.theta for p in route.poses]
+        d = np.diff(points, axis=0)
+        assert headings[:-1] == pytest.approx(list(np.arctan2(d[:, 1], d[:, 0])))
+    # us9 (54 degrees left, 0.15 m out on an arc 0.07 m ahead of the centre) echoes at 1 m: the
+    # second route keeps the robot's radius and margin from that surface; the first went through it.
+    yaw = math.radians(54.0)
+    echo = np.array([0.07 + 0.15 * math.cos(yaw) + 1.0 * math.cos(yaw), 0.15 * math.sin(yaw) + math.sin(yaw)])
+    assert _distance_to_route(first.points, echo) < INFLATION
+    assert _distance_to_route(second.points, echo) >= INFLATION - 0.2  # within a cell
+
+
+def _distance_to_route(points: np.ndarray, p: np.ndarray) -> float:
+    best = math.inf
+    for a, b in zip(points, points[1:]):
+        t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
+        best = min(best, float(np.hypot(*(a + t * (b - a) - p))))
+    return best
+
+
+def test_same_seed_same_route():
+    _, a = behaviour_run(EchoingField(), seed=3)
+    _, b = behaviour_run(EchoingField(), seed=3)
+    assert [r.poses for r in a] == [r.poses for r in b] and len(a) == 2
+
+
+def test_an_unreachable_goal_is_no_route_a_diagnostic_and_an_empty_route_never_an_exception():
+    outcome, routes = behaviour_run(FieldBackend(goal_on_map=(31.0, 6.0)), time_limit=3.0)  # inside the pen
+    assert outcome.result == "time_limit" and outcome.final_state == "calcular_rota_primeiro_cone"
+    (diagnostic,) = outcome.diagnostics
+    assert diagnostic["source"] == "planner" and diagnostic["level"] == "warn"
+    assert diagnostic["message"].startswith("no route: ") and "not reachable" in diagnostic["message"]
+    assert [r.poses for r in routes] == [()]  # the follower is told: nothing to follow
+
+
+def test_a_map_without_geo_block_is_placed_by_the_behaviours_bottom_left_corner():
+    outcome, routes = behaviour_run(FieldBackend(map_yaml=SITE_NO_GEO))
+    assert outcome.result == "terminated" and outcome.diagnostics == []
+    assert routes[0].points[-1] == pytest.approx(local_of((35.0, 20.0)), abs=0.01)
+    assert route_is_free(field_cspace(), to_map(routes[0].points))
+
+
+# The module driven by its library calls -------------------------------------------------------
+
+
+def rig(script, *, seed: int = 0, until: float = 60.0, localization: bool = True, **params):
+    """Run ``script(runtime, planner)`` with a planner on the walled field; returns (planner, routes, diagnostics)."""
+    runtime = Runtime(seed=seed)
+    if localization:
+        runtime.add_module(StandInLocalization)
+    planner = runtime.add_module(PlannerModule, **{"map": str(SITE), **params})
+    routes: list[Path] = []
+    diagnostics: list[Diagnostic] = []
+    runtime.bus.listen(ROUTE, Path, routes.append)
+    runtime.bus.listen(DIAGNOSTICS, Diagnostic, diagnostics.append)
+
+    async def main(rt):
+        await rt.clock.sleep(0.1)
+        return await script(rt, planner)
+
+    returned = runtime.run(main, until=until)
+    return planner, routes, diagnostics, returned
+
+
+async def until(rt, predicate, timeout: float = 5.0) -> float:
+    start = rt.clock.now()
+    while not predicate():
+        assert rt.clock.now() - start < timeout, "timed out"
+        await rt.clock.sleep(0.05)
+    return rt.clock.now() - start
+
+
+def echo(rt, sonar: str, distance: float) -> None:
+    rt.bus.publish(sonar_topic(sonar), Range(range=distance, max_range=4.0, stamp=rt.clock.now()))
+
+
+def test_sonar_obstacles_serve_one_plan_then_insertions_are_refused_for_the_cooldown():
+    seen: dict[str, object] = {}
+
+    async def script(rt, planner):
+        planner.set_goal_gps(*gps_of((5.0, 15.0)))  # 10 m due north, in the open
+        rt.module("localization").pose = Pose2D(theta=math.pi / 2)  # facing it
+        await rt.clock.sleep(0.1)  # published on /odom/filtered
+        echo(rt, "us6", 1.0)  # dead ahead
+        assert planner.insert_sonar_obstacles(0.5) == ""
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+        seen["around"] = planner.last_trace
+        echo(rt, "us6", 1.0)
+        planner.insert_sonar_obstacles(0.5)  # within the cool-down: refused
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+        seen["refused"] = planner.refused_insertions
+        await rt.clock.sleep(5.0)  # the cool-down is over
+        echo(rt, "us6", 1.0)
+        planner.insert_sonar_obstacles(0.5)
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+
+    planner, routes, diagnostics, _ = rig(script, obstacle_cooldown=5.0)
+    around, straight, around_again = (r.points for r in routes)
+    goal = local_of((5.0, 15.0))
+    assert len(straight) == 2 and straight[-1] == pytest.approx(goal, abs=1e-6)  # the straight line
+    for bent in (around, around_again):
+        assert len(bent) > 2 and bent[-1] == pytest.approx(goal, abs=1e-6)
+        # The echo at 1 m from the front sonar (0.22 m ahead): the surface at y = 1.22 m is kept clear.
+        assert _distance_to_route(bent, np.array([0.0, 1.22])) >= INFLATION - 0.2
+    assert seen["refused"] == 1 and seen["around"].obstacles and planner.last_trace.obstacles
+    assert diagnostics == []
+
+
+def test_a_new_request_supersedes_the_ready_route_and_a_repeat_while_computing_does_not_restart():
+    times: dict[str, float] = {}
+
+    async def script(rt, planner):
+        planner.set_goal_gps(*gps_of((35.0, 20.0)))
+        planner.request_route()
+        await rt.clock.sleep(0.1)
+        planner.request_route()  # the same request while it is computed: still due at 0.2 s
+        times["first"] = await until(rt, lambda: planner.route_calculated) + 0.1
+        planner.request_route()  # from the new pose: the old route is no longer the answer
+        assert not planner.route_calculated
+        times["second"] = await until(rt, lambda: planner.route_calculated)
+        planner.set_calculating(True)
+        planner.set_goal_gps(*gps_of((10.0, 10.0)))  # ignored while calculating, as the request is
+        planner.request_route()
+        assert planner.route_calculated
+
+    planner, routes, _, _ = rig(script)
+    assert times["first"] == pytest.approx(0.2, abs=0.051) and times["second"] == pytest.approx(0.2, abs=0.051)
+    assert len(routes) == 2 and planner.superseded == 0
+    assert planner.goal == pytest.approx(gps_of((35.0, 20.0)))
+
+
+def test_requests_it_cannot_take_say_why_and_nothing_is_published():
+    async def script(rt, planner):
+        no_goal = planner.request_route()
+        planner.set_goal_gps(*gps_of((35.0, 20.0)))
+        planner.request_route()
+        await rt.clock.sleep(0.5)
+        return no_goal, planner.route_calculated, planner.problem
+
+    no_goal, calculated, problem = rig(script, localization=False)[3]
+    assert "no goal" in no_goal and not calculated
+    assert problem.startswith("no route: no localization origin yet")
+
+
+def test_a_bad_map_is_a_diagnostic_at_start_and_the_reason_of_every_no_route(tmp_path):
+    bad = tmp_path / "map.yaml"
+    bad.write_text("image: missing.png\nresolution: 0.2\norigin: [0, 0, 0]\n")
+
+    async def script(rt, planner):
+        planner.set_goal_gps(*gps_of((35.0, 20.0)))
+        planner.request_route()
+        await rt.clock.sleep(0.5)
+        return planner.problem
+
+    _, routes, diagnostics, problem = rig(script, map=str(bad))
+    assert diagnostics[0].level.name == "ERROR" and "missing.png" in diagnostics[0].message
+    assert str(bad) in diagnostics[0].message
+    assert problem.startswith("no route: no map:") and "missing.png" in problem
+    assert [r.poses for r in routes] == [()]
+
+
+def test_a_bottom_left_corner_far_from_the_maps_geo_block_is_reported_and_the_map_is_kept():
+    async def script(rt, planner):
+        lat, lon = gps_of((0.0, 30.0))  # the top-left corner: 30 m off
+        warning = planner.set_map_bottom_left(lat, lon)
+        again = planner.set_map_bottom_left(lat, lon)
+        planner.set_goal_gps(*gps_of((35.0, 20.0)))
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+        return warning, again
+
+    _, routes, diagnostics, (warning, again) = rig(script)
+    assert "30.0 m from the map's geo block" in warning and again == warning
+    assert [d.message for d in diagnostics] == [warning]  # once, not every tick
+    assert routes[0].points[-1] == pytest.approx(local_of((35.0, 20.0)), abs=1e-6)
+
+
+def test_a_start_brushing_a_wall_is_planned_from_the_nearest_free_cell_and_the_route_starts_at_the_robot():
+    async def script(rt, planner):
+        x, y = local_of((19.6, 10.0))  # 0.2 m from the wall's face: inside the 0.45 m margin
+        rt.module("localization").pose = Pose2D(x=x, y=y)
+        await rt.clock.sleep(0.1)
+        planner.set_goal_gps(*gps_of((10.0, 10.0)))
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+        return planner.last_trace
+
+    _, routes, _, trace = rig(script)
+    points = to_map(routes[0].points)
+    assert points[0] == pytest.approx((19.6, 10.0), abs=1e-6)
+    assert "start" in trace.result.notes[0] and route_is_free(field_cspace(), points[1:])
+    assert math.dist(points[0], points[1]) < 0.5
+
+
+def test_a_no_route_repeated_every_tick_is_reported_once():
+    async def script(rt, planner):
+        planner.set_goal_gps(*gps_of((31.0, 6.0)))  # inside the closed pen
+        for _ in range(10):
+            planner.request_route()
+            await rt.clock.sleep(0.3)
+        return planner.route_calculated
+
+    _, routes, diagnostics, calculated = rig(script)
+    assert not calculated and len(diagnostics) == 1 and "not reachable" in diagnostics[0].message
+    assert [r.poses for r in routes] == [()]
