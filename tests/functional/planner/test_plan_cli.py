@@ -143,3 +143,25 @@ def test_no_route_is_exit_1(tmp_path, capsys):
     assert status == 1
     entry = json.loads(out)[0]
     assert entry["ok"] is False and entry["length_m"] is None and "not reachable" in entry["reason"]
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly(tmp_path):
+    # `python -m robomagellan plan ... | head -1`: once head exits, the next line written hits a
+    # closed pipe; the command stops with the shell's SIGPIPE status and no traceback.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    site = write_site(tmp_path)
+    queries = tmp_path / "q.json"
+    queries.write_text(json.dumps([{"start": [5, 5], "goal": [55, 5]}] * 300))
+    child = subprocess.Popen([sys.executable, "-m", "robomagellan", "plan", str(site), "--queries", str(queries)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=root,
+                             env=dict(os.environ, PYTHONPATH=str(root)))
+    assert child.stdout.readline().startswith(b"query 1: route of")
+    child.stdout.close()
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=60) == 141
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
