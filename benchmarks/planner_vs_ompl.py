@@ -2,11 +2,15 @@
 
     python benchmarks/planner_vs_ompl.py                 # generated sites + maps/*/map.yaml
     python benchmarks/planner_vs_ompl.py --queries 10 --sites forest
+    python benchmarks/planner_vs_ompl.py --sites shipped --maps ../sim/maps/*/map.yaml
 
 Both planners see the same inflated grid (robot radius 0.35 m, no margin):
 ours through its C-space, OMPL through a state validity checker that looks
 the state up in the same boolean grid, with the motion checked every
-``--ompl-resolution`` cells. The reference is grid Dijkstra (16-connected) on
+``--ompl-resolution`` cells - by default twice: every cell (OMPL's usual
+setting, fastest, but its paths then clip blocked cells between checks) and
+every quarter cell (the verification's own step: its paths are valid, which
+is what ours guarantee). The reference is grid Dijkstra (16-connected) on
 that grid, string-pulled until no vertex can be dropped.
 
 Every returned path is verified here, independently of the planner that
@@ -71,7 +75,7 @@ class Tally:
         invalid = sum(o.ok and not o.valid for o in self.outcomes)
         times = np.array([o.time_s for o in self.outcomes]) * 1000
         ratios = np.array(self.ratios) if self.ratios else np.array([math.nan])
-        return (f"  {name:<6} {good:>3}/{n:<3} {100 * good / n:5.0f} %  {invalid:>7}  "
+        return (f"  {name:<8} {good:>3}/{n:<3} {100 * good / n:5.0f} %  {invalid:>7}  "
                 f"{np.median(times):8.1f} {np.percentile(times, 90):8.1f}  "
                 f"{np.median(ratios):6.3f} {np.percentile(ratios, 90):6.3f} {np.max(ratios):6.3f}")
 
@@ -171,7 +175,7 @@ class Ompl:
         return True, elapsed, points, float(path.length())
 
 
-def sites(names: list[str], seed: int) -> list[tuple[str, CostMap]]:
+def sites(names: list[str], seed: int, extra: list[str]) -> list[tuple[str, CostMap]]:
     out = []
     for name in names:
         if name == "shipped":
@@ -179,6 +183,8 @@ def sites(names: list[str], seed: int) -> list[tuple[str, CostMap]]:
                 out.append((yaml_path.parent.name, load_map(yaml_path)))
         else:
             out.append((name, SITES[name](np.random.default_rng(seed))))
+    for yaml_path in extra:
+        out.append((Path(yaml_path).parent.name, load_map(yaml_path)))
     return out
 
 
@@ -189,25 +195,29 @@ def main() -> int:
     parser.add_argument("--queries", type=int, default=25, help="queries per map (default 25)")
     parser.add_argument("--min-distance", type=float, default=50.0, help="least start-goal distance, m")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--ompl-resolution", type=float, default=1.0,
-                        help="OMPL motion-check step in cells (default 1; 0.25 matches the verification)")
+    parser.add_argument("--ompl-resolution", default="1,0.25",
+                        help="OMPL motion-check steps in cells, comma-separated (default 1,0.25; 0.25 is the "
+                             "verification's step)")
+    parser.add_argument("--maps", nargs="*", default=[], help="more map.yaml files to benchmark")
     args = parser.parse_args()
 
+    resolutions = [float(r) for r in args.ompl_resolution.split(",")]
     print(f"robot radius {ROBOT_RADIUS} m, no margin; time limit {LIMIT_S} s; {args.queries} queries per map, "
           f"start and goal >= {args.min_distance:g} m apart; OMPL checks motions every "
-          f"{args.ompl_resolution:g} cell(s); paths verified at quarter-cell steps")
-    header = ("  planner  success (<=1 s)  invalid  time ms: median    p90  "
+          f"{' and every '.join(f'{r:g}' for r in resolutions)} cell(s); paths verified at quarter-cell steps")
+    header = ("  planner    success (<=1 s)  invalid  time ms: median    p90  "
               "length / reference: median    p90    max")
+    ompl_names = [f"ompl {r:g}" for r in resolutions]
     verdict = []
-    for name, costmap in sites(args.sites.split(","), args.seed):
+    for name, costmap in sites(args.sites.split(","), args.seed, args.maps):
         began = time.perf_counter()
         cs = ConfigurationSpace(costmap, InflationSettings(robot_radius=ROBOT_RADIUS, margin=0.0, cost_weight=0.0))
         ours = RoutePlanner(cs, PlannerSettings(time_limit_s=LIMIT_S))
         setup_s = time.perf_counter() - began
-        ompl = Ompl(cs, args.ompl_resolution)
+        ompls = [Ompl(cs, r) for r in resolutions]
         reference = ReferenceGraph(cs)
         queries = make_queries(cs, np.random.default_rng(args.seed + 100), args.queries, args.min_distance)
-        tallies = {"ours": Tally(), "ompl": Tally()}
+        tallies = {who: Tally() for who in ["ours", *ompl_names]}
         problems = []
         reference_s = 0.0
         for k, (p, q) in enumerate(queries):
@@ -224,38 +234,42 @@ def main() -> int:
                 mine.valid = not mine.problem
             else:
                 mine.problem = result.reason
-            ok, elapsed, path, length = ompl.plan(p, q)
-            theirs = Outcome(ok, False, elapsed, length)
-            if ok:
-                theirs.problem = verify(cs, path, p, q, length)
-                theirs.valid = not theirs.problem
-            else:
-                theirs.problem = "no exact solution"
-            tallies["ours"].add(mine, ref.length_m)
-            tallies["ompl"].add(theirs, ref.length_m)
-            for who, o in (("ours", mine), ("ompl", theirs)):
+            outcomes = {"ours": mine}
+            for who, ompl in zip(ompl_names, ompls):
+                ok, elapsed, path, length = ompl.plan(p, q)
+                theirs = Outcome(ok, False, elapsed, length)
+                if ok:
+                    theirs.problem = verify(cs, path, p, q, length)
+                    theirs.valid = not theirs.problem
+                else:
+                    theirs.problem = "no exact solution"
+                outcomes[who] = theirs
+            for who, o in outcomes.items():
+                tallies[who].add(o, ref.length_m)
                 if o.problem:
                     problems.append(f"query {k + 1} {who}: {o.problem}")
         print(f"\n{name}: {cs.width} x {cs.height} cells at {cs.resolution:g} m; our setup {setup_s:.2f} s; "
               f"reference {reference_s / max(len(queries), 1):.2f} s per query")
         print(header)
-        for who in ("ours", "ompl"):
-            print(tallies[who].row(who))
+        for who, tally in tallies.items():
+            print(tally.row(who))
         for line in problems:
             print(f"    {line}")
-        mt, ot = tallies["ours"].median_time(), tallies["ompl"].median_time()
+        mt = tallies["ours"].median_time()
         ratios = np.array(tallies["ours"].ratios) if tallies["ours"].ratios else np.array([math.inf])
         n = len(tallies["ours"].outcomes)
         good = sum(o.ok and o.valid and o.time_s <= LIMIT_S for o in tallies["ours"].outcomes)
         invalid = sum(o.ok and not o.valid for o in tallies["ours"].outcomes)
-        verdict.append((name, mt / ot if ot > 0 else math.inf, float(np.median(ratios)),
-                        float(np.percentile(ratios, 90)), good == n, invalid == 0))
+        time_ratios = [mt / tallies[who].median_time() for who in ompl_names]
+        verdict.append((name, time_ratios, float(np.median(ratios)), float(np.percentile(ratios, 90)), good == n,
+                        invalid == 0))
     print("\nbars: our median time <= 0.5 x OMPL's, median length <= 1.05 x reference, p90 <= 1.2 x, "
           "100 % success within 1 s, no invalid path")
-    for name, time_ratio, median, p90, all_ok, none_invalid in verdict:
-        marks = [("time", time_ratio <= 0.5, f"{time_ratio:.2f} x OMPL"), ("median", median <= 1.05, f"{median:.3f}"),
-                 ("p90", p90 <= 1.2, f"{p90:.3f}"), ("success", all_ok, "100 %" if all_ok else "< 100 %"),
-                 ("valid", none_invalid, "all" if none_invalid else "some invalid")]
+    for name, time_ratios, median, p90, all_ok, none_invalid in verdict:
+        marks = [(f"time vs {who}", ratio <= 0.5, f"{ratio:.2f} x") for who, ratio in zip(ompl_names, time_ratios)]
+        marks += [("median", median <= 1.05, f"{median:.3f}"), ("p90", p90 <= 1.2, f"{p90:.3f}"),
+                  ("success", all_ok, "100 %" if all_ok else "< 100 %"),
+                  ("valid", none_invalid, "all" if none_invalid else "some invalid")]
         print(f"  {name:<8} " + "  ".join(f"{label} {value} {'ok' if good else 'MISSED'}"
                                           for label, good, value in marks))
     sys.stdout.flush()

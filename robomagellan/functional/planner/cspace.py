@@ -226,10 +226,12 @@ class ConfigurationSpace:
         return self.grid_segment_free(float(gx0), float(gy0), float(gx1), float(gy1))
 
     def grid_segment_free(self, gx0: float, gy0: float, gx1: float, gy1: float) -> bool:
+        """Every cell the segment crosses is free, its end's cell included (a point on a cell's edge
+        belongs to the cell above or to the right of it, as ``floor`` says)."""
         length = math.hypot(gx1 - gx0, gy1 - gy0)
         if length == 0.0:
             return self.grid_point_free(gx0, gy0)
-        return self.trace(gx0, gy0, gx1, gy1) >= length
+        return self.trace(gx0, gy0, gx1, gy1) >= length and self.grid_point_free(gx1, gy1)
 
     def trace(self, gx0: float, gy0: float, gx1: float, gy1: float) -> float:
         """How far (cells) from ``(gx0, gy0)`` toward ``(gx1, gy1)`` the segment stays free.
@@ -264,17 +266,30 @@ class ConfigurationSpace:
                 # Near an obstacle: step exactly to where the ray leaves this cell.
                 if ux > 0.0:
                     tx = (i + 1 - x) / ux
+                    di = 1
                 elif ux < 0.0:
                     tx = (i - x) / ux
+                    di = -1
                 else:
                     tx = math.inf
+                    di = 0
                 if uy > 0.0:
                     ty = (j + 1 - y) / uy
+                    dj = stride
                 elif uy < 0.0:
                     ty = (j - y) / uy
+                    dj = -stride
                 else:
                     ty = math.inf
-                r = (tx if tx < ty else ty) + _BOUNDARY_NUDGE
+                    dj = 0
+                r = tx if tx < ty else ty
+                if di and dj and abs(tx - ty) <= 2.0 * _BOUNDARY_NUDGE:
+                    # Through a cell corner (or within a hair of one): the two cells beside it count
+                    # too, so no segment slips between two blocked cells that touch at a corner.
+                    k = j * stride + i
+                    if safe[k + di] < 0.0 or safe[k + dj] < 0.0:
+                        return s + r if s + r < length else length
+                r += _BOUNDARY_NUDGE
             s += r
             if s >= length:
                 return length

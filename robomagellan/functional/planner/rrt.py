@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cspace import ConfigurationSpace
+from .roadmap import Roadmap, RoadmapSettings
+from .smoothing import route_cost, smooth_path
 
 _SQRT2 = math.sqrt(2.0)
 _TWO_PI = 2.0 * math.pi
@@ -77,19 +79,30 @@ class PlannerSettings:
     passage_portal: float = 6.0
     #: probability of sampling within one step of a random node of the growing tree
     local_bias: float = 0.3
+    #: guide the trees along the skeleton roadmap's route (:mod:`.roadmap`), when it finds one
+    guided: bool = True
+    #: probability (of the samples that are not the goal bias) of aiming at a point of the guide
+    guide_bias: float = 0.5
+    #: roadmap routes through different corridors compared (smoothed) to pick the guide
+    guide_alternatives: int = 2
+    #: density of the roadmap (built once per C-space)
+    roadmap: RoadmapSettings = RoadmapSettings()
     #: after the first connection, keep growing for this many times the iterations it took ...
     improve_factor: float = 1.0
     #: ... and at least this many iterations, collecting better connections
-    improve_min_iterations: int = 40
+    improve_min_iterations: int = 10
     max_iterations: int = 20000
     #: wall-clock limit (s) on the search; ``None``: the iteration limit alone (fully deterministic)
     time_limit_s: float | None = 1.0
-    #: the cheapest connections (by the trees' costs) smoothed in full; the shortest result wins
+    #: the cheapest connections (by the trees' costs) smoothed in full; the shortest result wins (an
+    #: unguided search; a guided one smooths its cheapest only: the guide has chosen the class)
     smoothed_candidates: int = 3
     #: edge smoothing splits every edge into this many parts ...
     smoothing_parts: int = 4
     #: ... for at most this many rounds (it stops earlier once a round gains less than 0.1 %)
     smoothing_rounds: int = 6
+    #: then at most this many rounds of corner tightening (see :mod:`.smoothing`)
+    tightening_rounds: int = 3
     #: how far a goal inside an obstacle or the margin may be moved to free space
     goal_tolerance: float = 2.0
     #: how far a start inside the margin (or an obstacle) may be moved to free space
@@ -102,6 +115,8 @@ class PlannerSettings:
             ("max_step", self.max_step > 0),
             ("goal_bias", 0.0 <= self.goal_bias <= 1.0),
             ("passage_bias", 0.0 <= self.passage_bias <= 1.0 - self.goal_bias),
+            ("guide_bias", 0.0 <= self.guide_bias <= 1.0),
+            ("guide_alternatives", self.guide_alternatives >= 1),
             ("passage_clearance", self.passage_clearance >= 0),
             ("passage_radius", self.passage_radius > 0),
             ("passage_portal", self.passage_portal > 0),
@@ -112,6 +127,7 @@ class PlannerSettings:
             ("smoothed_candidates", self.smoothed_candidates >= 1),
             ("smoothing_parts", self.smoothing_parts >= 1),
             ("smoothing_rounds", self.smoothing_rounds >= 0),
+            ("tightening_rounds", self.tightening_rounds >= 0),
             ("goal_tolerance", self.goal_tolerance >= 0),
             ("start_tolerance", self.start_tolerance >= 0),
             ("taut_depth", self.taut_depth >= 0),
@@ -151,6 +167,8 @@ class PlanResult:
     candidates: int = 0
     #: (start tree, goal tree) when asked for
     trees: tuple[Tree, Tree] | None = None
+    #: the roadmap's route that guided the trees (map metres; empty when unguided)
+    guide: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 class _Tree:
@@ -213,6 +231,7 @@ class RoutePlanner:
         self.settings = settings
         self.free_cells = np.flatnonzero(cspace.free.ravel())
         self.passages = PassagesNearby(cspace, settings.passage_clearance, settings.passage_radius)
+        self.roadmap = Roadmap(cspace, settings.roadmap) if settings.guided else None
 
     def with_cspace(self, cspace: ConfigurationSpace) -> "RoutePlanner":
         """A planner on ``cspace`` - this one's C-space with temporary obstacles - sharing its tables.
@@ -221,7 +240,7 @@ class RoutePlanner:
         harmless: extensions stop short of blocked cells), so they need no
         rebuild for a few sonar hits; every check uses ``cspace``.
         """
-        if cspace.free.shape != self.cspace.free.shape:
+        if cspace.free.shape != self.cspace.free.shape:  # the roadmap too is shared: it only guides
             raise ValueError(f"C-space grid {cspace.free.shape} differs from the planner's {self.cspace.free.shape}")
         out = object.__new__(RoutePlanner)
         out.__dict__.update(self.__dict__)
@@ -334,16 +353,18 @@ class _Planner:
         placed_start, placed_goal = joined
         sx, sy = (float(v) for v in cs.to_grid(*placed_start))
         gx, gy = (float(v) for v in cs.to_grid(*placed_goal))
-        routes, iterations, candidates, trees = self.search(sx, sy, gx, gy)
+        guide = self.guide(sx, sy, gx, gy)
+        routes, iterations, candidates, trees = self.search(sx, sy, gx, gy, guide)
         view = (trees[0].view(cs), trees[1].view(cs)) if keep_trees else None
+        guide_view = self.to_map(guide) if guide else np.zeros((0, 2))
         if not routes:
             limit = ("time limit" if iterations < s.max_iterations else "iteration limit")
             return self.fail(f"no route found within the {limit} ({iterations} iterations)", iterations,
-                             start=placed_start, goal=placed_goal, trees=view)
+                             start=placed_start, goal=placed_goal, trees=view, guide=guide_view)
         # The trees' costs rank the candidates only roughly: smooth the cheapest few, keep the best.
         best_cost, route, smoothed = math.inf, routes[0], routes[0]
         for candidate in routes:
-            result = smooth_path(cs, candidate, s.smoothing_parts, s.smoothing_rounds)
+            result = smooth_path(cs, candidate, s.smoothing_parts, s.smoothing_rounds, s.tightening_rounds)
             cost = route_cost(cs, result)
             if cost < best_cost:
                 best_cost, route, smoothed = cost, candidate, result
@@ -353,7 +374,7 @@ class _Planner:
         path[-1] = placed_goal
         length = float(np.sum(np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))))
         return PlanResult(True, path, length, self.clock() - self.began, iterations, "", placed_start, placed_goal,
-                          tuple(self.notes), raw, candidates, view)
+                          tuple(self.notes), raw, candidates, view, guide_view)
 
     def to_map(self, points: list[tuple[float, float]]) -> np.ndarray:
         arr = np.array(points, float).reshape(-1, 2)
@@ -362,7 +383,15 @@ class _Planner:
 
     # The search ----------------------------------------------------------------------
 
-    def search(self, sx: float, sy: float, gx: float, gy: float):
+    def guide(self, sx: float, sy: float, gx: float, gy: float) -> list[tuple[float, float]]:
+        """The roadmap's best route (grid units) for the trees to follow, or [] (unguided, or none found)."""
+        roadmap = self.planner.roadmap
+        if roadmap is None or self.cs.grid_segment_free(sx, sy, gx, gy):
+            return []
+        guides = roadmap.guides(sx, sy, gx, gy, self.s.guide_alternatives)
+        return guides[0].points if guides else []
+
+    def search(self, sx: float, sy: float, gx: float, gy: float, guide: list[tuple[float, float]]):
         cs, s = self.cs, self.s
         step = s.max_step / cs.resolution
         portal = s.passage_portal / cs.resolution
@@ -371,7 +400,8 @@ class _Planner:
         if cs.grid_segment_free(sx, sy, gx, gy):
             goal_tree.add(sx, sy, 0, math.hypot(gx - sx, gy - sy))
             return [[(sx, sy), (gx, gy)]], 0, 1, trees
-        sampler = _Sampler(self.planner, self.rng)
+        sampler = _Sampler(self.planner, self.rng, guide)
+        walks = (_GuideWalk(guide, 0, 1), _GuideWalk(guide, len(guide) - 1, -1)) if guide else None
         best_cost = math.inf
         improving: list[tuple[int, int]] = []  # (start-tree node, goal-tree node) of each cheaper connection
         candidates = 0
@@ -382,12 +412,14 @@ class _Planner:
         while iteration < stop_at:
             if deadline is not None and clock() > deadline:
                 break
-            grow = trees[iteration & 1]
-            other = trees[1 - (iteration & 1)]
+            side = iteration & 1
+            grow, other = trees[side], trees[1 - side]
             iteration += 1
-            tx, ty, passage = sampler.target(grow, other)
-            if passage:
-                new = self.cross(grow, tx, ty, passage, portal)
+            tx, ty, kind = sampler.target(grow, other)
+            if kind == _FOLLOW and walks is not None and walks[side].active:
+                new = self.follow(grow, walks[side], step)
+            elif kind in (_CROSS_VERTICALLY, _CROSS_HORIZONTALLY):
+                new = self.cross(grow, tx, ty, kind, portal)
             else:
                 new = self.extend(grow, tx, ty, step)
             if new < 0:
@@ -404,8 +436,8 @@ class _Planner:
             if candidates == 1:
                 stop_at = min(s.max_iterations,
                               iteration + max(s.improve_min_iterations, int(iteration * s.improve_factor)))
-        routes = [start_tree.branch(a)[::-1] + goal_tree.branch(b)[1:]
-                  for a, b in reversed(improving[-s.smoothed_candidates:])]
+        keep = 1 if guide else s.smoothed_candidates
+        routes = [start_tree.branch(a)[::-1] + goal_tree.branch(b)[1:] for a, b in reversed(improving[-keep:])]
         return routes, iteration, candidates, trees
 
     def extend(self, tree: _Tree, tx: float, ty: float, step: float, near: int = -1) -> int:
@@ -439,6 +471,28 @@ class _Planner:
         if free < 1.0:
             return -1
         return self.attach(tree, near, nx + ux * free, ny + uy * free)
+
+    def follow(self, tree: _Tree, walk: "_GuideWalk", step: float) -> int:
+        """Grow ``tree`` one step along the guide from the node where it left off; -1 when it is blocked.
+
+        The guide's edges are free in the C-space the roadmap was built on;
+        a temporary obstacle across one stops the walk, and the tree goes on
+        by its other samples.
+        """
+        tx, ty = walk.points[walk.next]
+        nx, ny = tree.xs[walk.node], tree.ys[walk.node]
+        dist = math.hypot(tx - nx, ty - ny)
+        reach = min(dist, step)
+        if reach < 1e-9 or self.cs.trace(nx, ny, tx, ty) < reach - 1e-9:
+            walk.active = False
+            return -1
+        t = reach / dist
+        new = self.attach(tree, walk.node, nx + (tx - nx) * t, ny + (ty - ny) * t)
+        walk.node = new
+        if reach == dist:
+            walk.next += walk.direction
+            walk.active = 0 <= walk.next < len(walk.points)
+        return new
 
     def cross(self, tree: _Tree, px: float, py: float, crossing: int, portal: float) -> int:
         """Grow ``tree`` into the narrow passage at ``(px, py)`` and out of its far side.
@@ -490,17 +544,42 @@ class _Planner:
         return None
 
 
+class _GuideWalk:
+    """A tree's progress along the guide: the node it reached last and the guide vertex it heads for."""
+
+    def __init__(self, guide: list[tuple[float, float]], root_vertex: int, direction: int) -> None:
+        self.points = guide
+        self.node = 0  # the root, at the guide's first (start tree) or last (goal tree) vertex
+        self.direction = direction
+        self.next = root_vertex + direction
+        self.active = 0 <= self.next < len(guide)
+
+
+#: what a sample asks of the growing tree (besides extending toward it)
+_CROSS_VERTICALLY, _CROSS_HORIZONTALLY, _FOLLOW = 1, 2, 3
+
+
 class _Sampler:
-    """Targets for a tree: the other root (goal bias), a narrow passage near the tree, or any free cell."""
+    """Targets for a tree: the other root (goal bias), a point of the guide, a narrow passage near the
+    tree, a point near the tree, or any free cell (in the informed ellipse once a route is known)."""
 
     _BATCH = 256
 
-    def __init__(self, planner: RoutePlanner, rng: np.random.Generator) -> None:
+    def __init__(self, planner: RoutePlanner, rng: np.random.Generator, guide: list[tuple[float, float]]) -> None:
         cs, settings = planner.cspace, planner.settings
         self.rng = rng
         self.goal_bias = settings.goal_bias
-        self.passage_share = settings.goal_bias + settings.passage_bias
-        self.local_share = self.passage_share + settings.local_bias
+        # The guide takes its share of what the goal bias leaves; the others share the rest as set.
+        guide_share = (1.0 - settings.goal_bias) * settings.guide_bias if guide else 0.0
+        scale = 1.0 - guide_share
+        self.guide_share = settings.goal_bias + guide_share
+        self.passage_share = self.guide_share + settings.passage_bias * scale
+        self.local_share = self.passage_share + settings.local_bias * scale
+        if guide:
+            points = np.array(guide, float)
+            self.guide_points = points
+            along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+            self.guide_along = along / along[-1] if along[-1] > 0 else along
         self.local_radius = settings.max_step / cs.resolution
         self.free_cells = planner.free_cells
         self.width = cs.width
@@ -517,7 +596,8 @@ class _Sampler:
         self._k = 0
 
     def target(self, grow: _Tree, other: _Tree) -> tuple[float, float, int]:
-        """A target point (grid units) and 0, or for a passage 1 (cross it vertically) or 2 (horizontally)."""
+        """A target point (grid units) and what to do with it: 0 extend toward it, or cross the passage
+        there (_CROSS_VERTICALLY, _CROSS_HORIZONTALLY), or follow the guide (_FOLLOW; the point is on it)."""
         if self._k == self._BATCH:
             self._refill()
         k = self._k
@@ -525,13 +605,19 @@ class _Sampler:
         u, v, jx, jy = self._draws[k]
         if u < self.goal_bias:
             return other.xs[0], other.ys[0], 0
+        if u < self.guide_share:
+            # Follow the guide; once a tree cannot (a new obstacle on it), a point of the guide.
+            k = min(int(np.searchsorted(self.guide_along, v, side="right")), len(self.guide_along) - 1)
+            t = (v - self.guide_along[k - 1]) / max(self.guide_along[k] - self.guide_along[k - 1], 1e-12)
+            (x0, y0), (x1, y1) = self.guide_points[k - 1], self.guide_points[k]
+            return x0 + t * (x1 - x0), y0 + t * (y1 - y0), _FOLLOW
         if u < self.passage_share:
             node = int(v * len(grow.xs))
             near = self.nearby.pick(grow.xs[node], grow.ys[node],
-                                    (u - self.goal_bias) / (self.passage_share - self.goal_bias))
+                                    (u - self.guide_share) / (self.passage_share - self.guide_share))
             if near >= 0:
                 cell = near >> 1
-                return cell % self.width + 0.5, cell // self.width + 0.5, 1 + (near & 1)
+                return cell % self.width + 0.5, cell // self.width + 0.5, _CROSS_VERTICALLY + (near & 1)
         elif u < self.local_share:
             node = int(v * len(grow.xs))
             r = self.local_radius
@@ -647,75 +733,3 @@ def passage_cell_index(cs: ConfigurationSpace, max_clearance: float) -> tuple[np
         crossing[walls & ~between] = axis
         between |= walls
     return jj[between] * w + ii[between], crossing[between]
-
-
-# Smoothing ----------------------------------------------------------------------------
-
-
-def shortcut_path(cs: ConfigurationSpace, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """Path shortcutting: from each vertex jump to the farthest later vertex it sees (grid units).
-
-    With intermediate costs on the map, a shortcut is taken only when it
-    costs no more than the stretch of route it replaces.
-    """
-    n = len(points)
-    if n <= 2:
-        return list(points)
-    free = cs.grid_segment_free
-    weighted = cs.penalty is not None
-    if weighted:
-        seg = [cs.grid_segment_cost(*points[k], *points[k + 1]) for k in range(n - 1)]
-        along = [0.0]
-        for c in seg:
-            along.append(along[-1] + c)
-    out = [points[0]]
-    i = 0
-    while i < n - 1:
-        xi, yi = points[i]
-        j = n - 1
-        while j > i + 1:
-            if free(xi, yi, *points[j]) and (
-                not weighted or cs.grid_segment_cost(xi, yi, *points[j]) <= along[j] - along[i] + 1e-9
-            ):
-                break
-            j -= 1
-        out.append(points[j])
-        i = j
-    return out
-
-
-def smooth_path(cs: ConfigurationSpace, points: list[tuple[float, float]], parts: int = 4,
-                rounds: int = 6) -> list[tuple[float, float]]:
-    """Path shortcutting, then rounds of edge smoothing (grid units).
-
-    Edge smoothing splits every edge into ``parts`` and shortcuts between
-    the split points; each round rounds the corners further toward the
-    shortest route. It stops after ``rounds`` or once a round gains less
-    than 0.1 %.
-    """
-    path = shortcut_path(cs, points)
-    cost = route_cost(cs, path)
-    for _ in range(rounds):
-        if len(path) <= 2:
-            break
-        dense = [path[0]]
-        for (x0, y0), (x1, y1) in zip(path, path[1:]):
-            for k in range(1, parts + 1):
-                t = k / parts
-                dense.append((x0 + (x1 - x0) * t, y0 + (y1 - y0) * t))
-        candidate = shortcut_path(cs, dense)
-        new_cost = route_cost(cs, candidate)
-        if new_cost >= cost:
-            break
-        gained = cost - new_cost
-        path, cost = candidate, new_cost
-        if gained < 1e-3 * cost:
-            break
-    return path
-
-
-def route_cost(cs: ConfigurationSpace, points: list[tuple[float, float]]) -> float:
-    """A route's cost (grid units): its length, weighted by intermediate cell costs if the map has them."""
-    if cs.penalty is None:
-        return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
-    return sum(cs.grid_segment_cost(*a, *b) for a, b in zip(points, points[1:]))

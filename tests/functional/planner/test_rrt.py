@@ -15,9 +15,8 @@ from robomagellan.functional.planner.rrt import (
     PlannerSettingsError,
     RoutePlanner,
     plan_route,
-    route_cost,
-    smooth_path,
 )
+from robomagellan.functional.planner.smoothing import route_cost, smooth_path
 
 FAST = PlannerSettings(time_limit_s=None, max_iterations=4000)
 
@@ -131,7 +130,9 @@ def test_same_seed_same_route_and_other_seeds_differ():
     again = planner.plan(start, goal, np.random.default_rng(42), keep_trees=True)
     assert first.ok and np.array_equal(first.path, again.path)
     assert np.array_equal(first.trees[0].nodes, again.trees[0].nodes)
-    others = {planner.plan(start, goal, np.random.default_rng(s)).path.tobytes() for s in range(6)}
+    # The search is random: other seeds grow other trees (the routes may still agree, once smoothed).
+    others = {planner.plan(start, goal, np.random.default_rng(s), keep_trees=True).trees[0].nodes.tobytes()
+              for s in range(6)}
     assert len(others) > 1
 
 
