@@ -105,6 +105,8 @@ class Roadmap:
         self._away = (away_x / norm).astype(np.float32), (away_y / norm).astype(np.float32)
         axis = _medial_axis(cs.free, near_row, near_col, clearance)
         chains = _prune(_trace(_thin(_shrink(cs.free, clearance, axis))), w, clearance.ravel())
+        #: (the goal's attachment, its distances and predecessors) of the last query: see :meth:`guides`
+        self._goal_tree: tuple[tuple, np.ndarray, np.ndarray] | None = None
         self.skeleton = np.zeros((h, w), bool)
         for c in chains:
             self.skeleton.ravel()[c] = True
@@ -335,9 +337,19 @@ class Roadmap:
                 if slot < len(joins):
                     indices[first + slot], data[first + slot] = joins[slot][0], max(joins[slot][1], 1e-9)
         query = csr_matrix((data, indices, graph.indptr), shape=graph.shape)
-        dist, pred = dijkstra(query, directed=True, indices=[n, n + 1], return_predecessors=True)
-        ps, pg = pred
-        ds, dg = dist[:, :n]
+        # The goal's shortest-path tree does not depend on the start (nothing leads into the start's
+        # row): kept for the next query to the same goal - the robot replans to one goal many times.
+        goal_key = tuple((node, distance) for node, distance, _ in ends[1])
+        cached = self._goal_tree
+        if cached is not None and cached[0] == goal_key:
+            dist, pred = dijkstra(query, directed=True, indices=n, return_predecessors=True)
+            ds, ps = dist[:n], pred
+            dg, pg = cached[1], cached[2]
+        else:
+            dist, pred = dijkstra(query, directed=True, indices=[n, n + 1], return_predecessors=True)
+            ps, pg = pred
+            ds, dg = dist[:, :n]
+            self._goal_tree = (goal_key, dg, pg)
         via = ds + dg
         best = float(via.min()) if n else math.inf
         if not math.isfinite(best):

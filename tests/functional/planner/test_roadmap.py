@@ -151,3 +151,21 @@ def test_homotopy_words_tell_the_sides_of_an_island_apart_and_ignore_wiggles():
     assert roadmap.homotopy_word(round_and_back) == roadmap.homotopy_word(above) * 2
     there_and_back = above + above[::-1][1:]
     assert roadmap.homotopy_word(there_and_back) == ()  # crossed and crossed back: cancels
+
+
+def test_replanning_to_the_same_goal_reuses_its_tree_and_gives_what_a_fresh_roadmap_gives():
+    cs = cspace_of(random_obstacles(11, count=40), robot_radius=0.35)
+    roadmap, fresh = Roadmap(cs), Roadmap(cs)
+    rng = np.random.default_rng(5)
+    goal = free_point(cs, rng)
+    gx, gy = (float(v) for v in cs.to_grid(*goal))
+    starts = [p for p in (free_point(cs, rng) for _ in range(12)) if cs.region_of(*p) == cs.region_of(*goal)][:4]
+    assert len(starts) >= 2
+    kept = None
+    for start in starts:
+        sx, sy = (float(v) for v in cs.to_grid(*start))
+        again = roadmap.guides(sx, sy, gx, gy)
+        assert kept is None or roadmap._goal_tree[1] is kept  # the goal's tree computed once
+        kept = roadmap._goal_tree[1]
+        fresh._goal_tree = None
+        assert [g.points for g in again] == [g.points for g in fresh.guides(sx, sy, gx, gy)]
