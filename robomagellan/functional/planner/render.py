@@ -1,4 +1,4 @@
-"""A picture of a plan: the map, its inflated obstacles, the search trees and the routes.
+"""A picture of a plan: the map, its inflated obstacles, the search trees, the guide and the routes.
 
 Pure drawing into an image array (OpenCV); writing the file is the caller's
 job. The picture is the map at one pixel per cell, north up.
@@ -22,10 +22,11 @@ _START_TREE = (230, 160, 60)
 _GOAL_TREE = (80, 180, 80)
 _ROUTE = (0, 0, 220)
 _RAW = (0, 150, 255)
+_GUIDE = (200, 0, 200)  # the roadmap's route that guided the trees, magenta
 
 
 def draw_plans(cspace: ConfigurationSpace, results: Sequence[PlanResult]) -> np.ndarray:
-    """Draw every result's trees (if kept), raw route and smoothed route over the map."""
+    """Draw every result's trees (if kept), guide, raw route and smoothed route over the map."""
     h, w = cspace.height, cspace.width
     image = np.empty((h, w, 3), np.uint8)
     image[:] = _FREE
@@ -44,6 +45,7 @@ def draw_plans(cspace: ConfigurationSpace, results: Sequence[PlanResult]) -> np.
         if result.ok:
             _draw_line(image, cspace, result.raw_path, _RAW, 1)
             _draw_line(image, cspace, result.path, _ROUTE, thick)
+        _draw_line(image, cspace, result.guide, _GUIDE, 1)  # on top, thin: the trees walked along it
         for point, colour in ((result.start, _START_TREE), (result.goal, _GOAL_TREE)):
             if point is not None:
                 cv2.circle(image, _pixel(cspace, np.array([point]))[0], 3 * thick, colour, -1)

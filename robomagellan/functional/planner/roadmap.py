@@ -316,12 +316,12 @@ class Roadmap:
             y += 0.5 * uy
         return []
 
-    def guides(self, sx: float, sy: float, gx: float, gy: float, count: int = 3,
+    def guides(self, sx: float, sy: float, gx: float, gy: float, count: int = 1,
                detour: float = 0.3) -> list[Guide]:
         """The shortest roadmap route from start to goal (grid units) and its best alternatives.
 
-        Up to ``count`` routes through different corridors, none costing more
-        than ``1 + detour`` times the shortest on the roadmap, each
+        Up to ``count`` routes of different homotopy classes, none costing
+        more than ``1 + detour`` times the shortest on the roadmap, each
         string-pulled and smoothed on the C-space; shortest first. Empty when
         start or goal cannot join the roadmap or it does not join them.
         """
@@ -341,15 +341,19 @@ class Roadmap:
         # row): kept for the next query to the same goal - the robot replans to one goal many times.
         goal_key = tuple((node, distance) for node, distance, _ in ends[1])
         cached = self._goal_tree
-        if cached is not None and cached[0] == goal_key:
-            dist, pred = dijkstra(query, directed=True, indices=n, return_predecessors=True)
-            ds, ps = dist[:n], pred
-            dg, pg = cached[1], cached[2]
-        else:
-            dist, pred = dijkstra(query, directed=True, indices=[n, n + 1], return_predecessors=True)
-            ps, pg = pred
-            ds, dg = dist[:, :n]
-            self._goal_tree = (goal_key, dg, pg)
+        if cached is None or cached[0] != goal_key:
+            dist, pred = dijkstra(query, directed=True, indices=n + 1, return_predecessors=True)
+            cached = self._goal_tree = (goal_key, dist[:n], pred)
+        _, dg, pg = cached
+        if count == 1:
+            # The best route alone: the goal's tree from the start's best join, no search from the start.
+            joins = [(distance + dg[node], node) for node, distance, _ in ends[0]]
+            cost, node = min(joins)
+            if not math.isfinite(cost):
+                return []
+            return [self._smoothed(self._expand([n] + _back(pg, node, n + 1), ends))]
+        dist, ps = dijkstra(query, directed=True, indices=n, return_predecessors=True)
+        ds = dist[:n]
         via = ds + dg
         best = float(via.min()) if n else math.inf
         if not math.isfinite(best):
@@ -376,13 +380,12 @@ class Roadmap:
                 continue  # the same class as a route already kept
             routes.append(points)
             words.append(word)
-        out = []
-        for points in routes:
-            # Smoothed enough to compare classes; the route the trees find is tightened in the end.
-            smoothed = smooth_path(self.cs, shortcut_path(self.cs, points), tighten=0)
-            out.append(Guide(smoothed, _length(smoothed)))
-        out.sort(key=lambda guide: guide.length)
-        return out
+        return sorted((self._smoothed(points) for points in routes), key=lambda guide: guide.length)
+
+    def _smoothed(self, points: list[tuple[float, float]]) -> Guide:
+        # Smoothed enough to compare classes; the route the trees find is tightened in the end.
+        smoothed = smooth_path(self.cs, shortcut_path(self.cs, points), tighten=0)
+        return Guide(smoothed, _length(smoothed))
 
     def _expand(self, nodes: list[int], ends) -> list[tuple[float, float]]:
         """The polyline along a node path, from the start row to the goal row."""

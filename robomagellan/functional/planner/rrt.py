@@ -82,9 +82,10 @@ class PlannerSettings:
     #: guide the trees along the skeleton roadmap's route (:mod:`.roadmap`), when it finds one
     guided: bool = True
     #: probability (of the samples that are not the goal bias) of aiming at a point of the guide
-    guide_bias: float = 0.5
-    #: roadmap routes through different corridors compared (smoothed) to pick the guide
-    guide_alternatives: int = 2
+    guide_bias: float = 0.8
+    #: roadmap routes of different homotopy classes compared (smoothed) to pick the guide; on the
+    #: benchmark maps the roadmap's best is the best class already, and 1 spares a second search
+    guide_alternatives: int = 1
     #: density of the roadmap (built once per C-space)
     roadmap: RoadmapSettings = RoadmapSettings()
     #: after the first connection, keep growing for this many times the iterations it took ...

@@ -60,6 +60,9 @@ def test_human_summary_and_picture(tmp_path, capsys):
     red = (picture[:, :, 2] > 180) & (picture[:, :, 1] < 60) & (picture[:, :, 0] < 60)
     assert red.sum() > 100
     assert (picture[100, 149] < 80).all()
+    # ... and the guide over it, thin, in magenta (BGR 200, 0, 200)
+    magenta = (picture[:, :, 0] > 120) & (picture[:, :, 2] > 120) & (picture[:, :, 1] < 100)
+    assert magenta.sum() > 50
 
 
 @pytest.mark.parametrize(
