@@ -85,6 +85,12 @@ class RoadmapSettings:
     #: ... and to this many of the nearest in sight, whatever their direction
     nearest: int = 6
 
+    def __post_init__(self) -> None:
+        for name, ok in (("spacing", self.spacing > 0), ("reach", self.reach >= 0),
+                         ("shortcuts", self.shortcuts >= 1), ("nearest", self.nearest >= 0)):
+            if not ok:
+                raise ValueError(f"roadmap setting {name} = {getattr(self, name)!r} is out of range")
+
 
 class Roadmap:
     """The skeleton of one C-space's free space as a graph with shortcuts. Build once, query per route."""
@@ -615,16 +621,10 @@ def _shrink(free: np.ndarray, clearance: np.ndarray, keep: np.ndarray) -> np.nda
     island keeps a ring round it, so each free region has one connected
     skeleton.
     """
-    h, w = free.shape
-    stride = w + 2
-    img = np.zeros((h + 2) * stride, np.uint8)
-    rows, cols = np.nonzero(free)
-    flat = (rows + 1) * stride + cols + 1
-    img[flat] = 1
+    img, flat, stride, ring = _flat_cells(free)
     kept = np.zeros_like(img)
-    kept[flat[keep[rows, cols]]] = 1
-    ring = [1, -stride + 1, -stride, -stride - 1, -1, stride - 1, stride, stride + 1]
-    level = np.floor(clearance[rows, cols]).astype(np.int64)
+    kept[flat[keep.ravel()[np.flatnonzero(free)]]] = 1
+    level = np.floor(clearance.ravel()[np.flatnonzero(free)]).astype(np.int64)
     order = np.argsort(level, kind="stable")
     flat, level = flat[order], level[order]
     parity = ((flat // stride) % 2) * 2 + (flat % stride) % 2
@@ -638,18 +638,13 @@ def _shrink(free: np.ndarray, clearance: np.ndarray, keep: np.ndarray) -> np.nda
                 pick = group[(img[group] == 1) & (kept[group] == 0)]
                 if pick.size == 0:
                     continue
-                xb = [1 - img[pick + o].astype(np.int8) for o in ring]
-                n8 = sum(xb[k] - xb[k] * xb[(k + 1) % 8] * xb[(k + 2) % 8] for k in (0, 2, 4, 6))
-                remove = n8 == 1
+                remove, _ = _simple(img, pick, ring)
                 if remove.any():
                     img[pick[remove]] = 0
                     changed = True
             if not changed:
                 break
-    out = np.zeros(free.shape, bool)
-    left = np.flatnonzero(img)
-    out[left // stride - 1, left % stride - 1] = True
-    return out
+    return _unflat(np.flatnonzero(img), stride, free.shape)
 
 
 def _thin(mask: np.ndarray) -> np.ndarray:
@@ -665,13 +660,7 @@ def _thin(mask: np.ndarray) -> np.ndarray:
     (Zhang-Suen, the usual choice, erases a 2 x 2 block entirely, and the
     band has some where two of its arms meet: it would cut the skeleton.)
     """
-    h, w = mask.shape
-    stride = w + 2
-    img = np.zeros((h + 2) * stride, np.uint8)
-    rows, cols = np.nonzero(mask)
-    flat = (rows + 1) * stride + cols + 1
-    img[flat] = 1
-    ring = [1, -stride + 1, -stride, -stride - 1, -1, stride - 1, stride, stride + 1]  # E NE N NW W SW S SE
+    img, flat, stride, ring = _flat_cells(mask)
     parity = ((flat // stride) % 2) * 2 + (flat % stride) % 2
     while True:
         changed = False
@@ -679,10 +668,8 @@ def _thin(mask: np.ndarray) -> np.ndarray:
             pick = flat[(parity == cls) & (img[flat] == 1)]
             if pick.size == 0:
                 continue
-            x = [img[pick + o].astype(np.int8) for o in ring]
-            xb = [1 - v for v in x]
-            n8 = sum(xb[k] - xb[k] * xb[(k + 1) % 8] * xb[(k + 2) % 8] for k in (0, 2, 4, 6))
-            remove = (sum(x) >= 2) & (n8 == 1)
+            simple, count = _simple(img, pick, ring)
+            remove = simple & (count >= 2)
             if remove.any():
                 img[pick[remove]] = 0
                 changed = True
@@ -690,6 +677,31 @@ def _thin(mask: np.ndarray) -> np.ndarray:
             break
         keep = img[flat] == 1
         flat, parity = flat[keep], parity[keep]
-    out = np.zeros(mask.shape, bool)
+    return _unflat(flat, stride, mask.shape)
+
+
+def _flat_cells(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, list[int]]:
+    """``mask`` as a flat 0/1 image padded by one cell, its set cells' flat indices, the row stride, and
+    the offsets of the 8 neighbours E, NE, N, NW, W, SW, S, SE (in that order, as Yokoi's number needs)."""
+    h, w = mask.shape
+    stride = w + 2
+    img = np.zeros((h + 2) * stride, np.uint8)
+    rows, cols = np.nonzero(mask)
+    flat = (rows + 1) * stride + cols + 1
+    img[flat] = 1
+    return img, flat, stride, [1, -stride + 1, -stride, -stride - 1, -1, stride - 1, stride, stride + 1]
+
+
+def _simple(img: np.ndarray, cells: np.ndarray, ring: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``cells``: is it a simple point (Yokoi's 8-connectivity number is 1), and how many
+    of its 8 neighbours are set."""
+    x = [img[cells + o].astype(np.int8) for o in ring]
+    xb = [1 - v for v in x]
+    n8 = sum(xb[k] - xb[k] * xb[(k + 1) % 8] * xb[(k + 2) % 8] for k in (0, 2, 4, 6))
+    return n8 == 1, sum(x)
+
+
+def _unflat(flat: np.ndarray, stride: int, shape: tuple[int, int]) -> np.ndarray:
+    out = np.zeros(shape, bool)
     out[flat // stride - 1, flat % stride - 1] = True
     return out
