@@ -134,7 +134,9 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
     def _deliver_due_jobs(self) -> bool:
         if not self._due_jobs:
             return False
-        due, self._due_jobs = self._due_jobs, []
+        # Emptied in place, not replaced: a pending job's timer appends to this very list.
+        due = list(self._due_jobs)
+        self._due_jobs.clear()
         # Virtual time is held here, whatever the machine's speed.
         concurrent.futures.wait([job.work for job in due])
         for job in due:

@@ -1,5 +1,6 @@
 """Virtual time: fast, exact, deterministic; offloaded work lands at a fixed time."""
 
+import asyncio
 import subprocess
 import sys
 import time
@@ -67,6 +68,29 @@ def test_offloaded_work_returns_at_the_modelled_latency_whatever_it_costs():
     assert result == 42
     assert elapsed == pytest.approx(0.5)
     assert ticks == 11  # the controller kept ticking meanwhile: t = 0, 0.05, ..., 0.5
+
+
+def test_offloaded_jobs_that_overlap_all_come_back_each_at_its_own_latency():
+    # One job handed back while another is still in flight: the second must not be lost.
+    def work(x):
+        time.sleep(0.05)
+        return x
+
+    async def main(rt):
+        async def job(x, latency):
+            t0 = rt.clock.now()
+            return await rt.clock.offload(work, x, latency=latency), rt.clock.now() - t0
+
+        first = asyncio.ensure_future(job("a", 0.0))
+        second = asyncio.ensure_future(job("b", 0.05))
+        third = asyncio.ensure_future(job("c", 0.2))
+        return await asyncio.gather(first, second, third)
+
+    outcome = Runtime().run(main, until=5.0)  # a lost job would leave main waiting: "time limit"
+    assert outcome != "time limit"
+    (a, ta), (b, tb), (c, tc) = outcome
+    assert (a, b, c) == ("a", "b", "c")
+    assert (ta, tb, tc) == (pytest.approx(0.0), pytest.approx(0.05), pytest.approx(0.2))
 
 
 def test_an_exception_in_offloaded_work_reaches_the_caller():
