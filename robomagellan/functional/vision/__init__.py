@@ -7,6 +7,7 @@ and answers the controller's ``cone_found`` and ``insert_camera_readings_in_map`
 
 from .camera import CameraMount, PinholeCamera
 from .detector import ConeDetector, ConeDetectorConfig, ConeModel, Detection, DetectionResult, FrameError
+from .module import ConeSighting, VisionModule
 
 __all__ = [
     "CameraMount",
@@ -17,4 +18,6 @@ __all__ = [
     "DetectionResult",
     "FrameError",
     "PinholeCamera",
+    "ConeSighting",
+    "VisionModule",
 ]
