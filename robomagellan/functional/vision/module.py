@@ -28,9 +28,12 @@ from ...executive import topics
 from ...runtime.messages import ConeDetection, Image, Level, Odometry, Pose2D
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
+from ..pose_history import PoseHistory
 from .camera import CameraMount
 from .detector import ConeDetector, ConeDetectorConfig, ConeModel, DetectionResult, FrameError
 
+_CONE = ConeModel()  # the defaults
+_MOUNT = CameraMount()
 #: how many processed frames ``cone_found`` can look back on
 HISTORY = 64
 #: how much localization history is kept to place a detection at its frame's time (s)
@@ -70,11 +73,12 @@ class VisionModule(Module):
     description = "orange cone detection on /camera/image, published on /cone"
     enabled_at_start = True
     PARAMETERS = (
-        Param("camera_height", ParamType.NUMBER, 0.2, "camera height above the ground, m", minimum=0.01),
-        Param("camera_pitch", ParamType.NUMBER, 0.0, "camera pitch, degrees down", minimum=-45.0, maximum=45.0),
-        Param("camera_forward", ParamType.NUMBER, 0.2, "camera position ahead of the robot's centre, m"),
-        Param("cone_height", ParamType.NUMBER, 0.457, "height of the cone, m", minimum=0.05),
-        Param("cone_base_radius", ParamType.NUMBER, 0.14,
+        Param("camera_height", ParamType.NUMBER, _MOUNT.height, "camera height above the ground, m", minimum=0.01),
+        Param("camera_pitch", ParamType.NUMBER, math.degrees(_MOUNT.pitch), "camera pitch, degrees down",
+              minimum=-45.0, maximum=45.0),
+        Param("camera_forward", ParamType.NUMBER, _MOUNT.forward, "camera position ahead of the robot's centre, m"),
+        Param("cone_height", ParamType.NUMBER, _CONE.height, "height of the cone, m", minimum=0.05),
+        Param("cone_base_radius", ParamType.NUMBER, _CONE.base_radius,
               "half the width of the cone's base (axis to the nearest silhouette point on the ground), m",
               minimum=0.0),
         Param("found_confidence", ParamType.NUMBER, 0.5,
@@ -96,7 +100,8 @@ class VisionModule(Module):
         self.last_insert_failure: str | None = None
         self.frames_processed = 0
         self.frames_rejected = 0
-        self._poses: deque[Odometry] = deque()
+        self._poses = PoseHistory(POSE_HISTORY, POSE_TOLERANCE)
+        self._pose_sigma = 0.0
         self._last_diagnostic: dict[str, float] = {}
         self._cone_pub = self.bus.advertise(topics.CONE, ConeDetection)
         self._unlisten = self.bus.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
@@ -205,7 +210,7 @@ class VisionModule(Module):
             distance=detection.distance,
             bearing=detection.bearing,
             confidence=detection.confidence,
-            sigma=math.hypot(self._distance_sigma, self._poses[-1].position_sigma),
+            sigma=math.hypot(self._distance_sigma, self._pose_sigma),
             stamp=detection.stamp,
         )
         self.last_sighting = sighting
@@ -220,29 +225,9 @@ class VisionModule(Module):
     # Localization history ---------------------------------------------------------
 
     def _on_pose(self, odom: Odometry) -> None:
-        poses = self._poses
-        poses.append(odom)
-        while poses and poses[0].stamp < odom.stamp - POSE_HISTORY:
-            poses.popleft()
+        self._poses.add(odom.stamp, odom.pose)
+        self._pose_sigma = odom.position_sigma
 
     def pose_at(self, stamp: float) -> Pose2D | None:
         """The localization pose at ``stamp``, interpolated; None if no estimate is close enough in time."""
-        poses = self._poses
-        if not poses:
-            return None
-        if stamp <= poses[0].stamp:
-            nearest = poses[0]
-        elif stamp >= poses[-1].stamp:
-            nearest = poses[-1]
-        else:
-            for before, after in zip(poses, list(poses)[1:]):
-                if before.stamp <= stamp <= after.stamp:
-                    span = after.stamp - before.stamp
-                    t = 0.0 if span <= 0.0 else (stamp - before.stamp) / span
-                    a, b = before.pose, after.pose
-                    theta = a.theta + t * math.remainder(b.theta - a.theta, math.tau)
-                    return Pose2D(x=a.x + t * (b.x - a.x), y=a.y + t * (b.y - a.y), theta=theta)
-            nearest = poses[-1]
-        if abs(nearest.stamp - stamp) > POSE_TOLERANCE:
-            return None
-        return nearest.pose
+        return self._poses.at(stamp)

@@ -1,0 +1,232 @@
+"""The approach controller on a kinematic robot: centres, slows, touches, creeps, searches, stops.
+
+Every assertion is on the world's ground truth (the robot's true pose and
+speed, the moment the bumper met the cone), not on what the controller
+believes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from kinematic_world import CameraModel, KinematicWorld
+
+from robomagellan.executive import topics
+from robomagellan.functional.approach.controller import ApproachConfig, ApproachController, ApproachMode
+from robomagellan.functional.approach.module import ApproachModule
+from robomagellan.runtime import Runtime
+from robomagellan.runtime.messages import ConeDetection, Pose2D, Twist
+
+
+def run_approach(world: KinematicWorld, *, until: float = 30.0, enable_at: float = 0.3, **params):
+    """Run the approach module in ``world`` until it touches the cone (or ``until``); return (module, modes)."""
+    rt = Runtime(seed=world.seed)
+    approach = rt.add_module(ApproachModule, **params)
+    modes: list[tuple[float, ApproachMode, str]] = []
+
+    async def main(rt):
+        world.install(rt)
+        await rt.clock.sleep(enable_at)
+        approach.enable()
+        while rt.clock.now() < until and world.touched_at is None:
+            await rt.clock.sleep(0.05)
+            cmd = approach.last_command
+            if cmd is not None and (not modes or modes[-1][1] is not cmd.mode):
+                modes.append((rt.clock.now(), cmd.mode, cmd.reason))
+        await rt.clock.sleep(0.3)
+
+    rt.run(main)
+    return approach, modes
+
+
+def speed_at_distance(world: KinematicWorld, distance: float) -> float:
+    """The robot's true speed when the camera was ``distance`` m from the cone."""
+    for _, pose, v, _ in world.trace:
+        if world.seen_from_camera(pose)[0] <= distance:
+            return v
+    raise AssertionError(f"never came within {distance} m")
+
+
+@pytest.mark.parametrize("angle", [25.0, -25.0, 0.0])
+def test_from_6_m_at_an_angle_it_centres_the_cone_slows_and_touches_it_at_touch_speed(angle):
+    # the robot looks `angle` degrees away from a cone 6 m ahead: the cone is at bearing -angle, in view
+    world = KinematicWorld(start=(0.0, 0.0, math.radians(angle)), cone=(6.0, 0.0), seed=3)
+    approach, modes = run_approach(world)
+    assert world.touched_at is not None and world.touched_at < 16.0
+    assert 0.2 <= world.speed_at_touch <= 0.3
+    # centred: within 3 s the bearing is under 3 degrees, and the bumper met the cone near its middle
+    after_3s = next(pose for t, pose, _, _ in world.trace if t >= 3.3)
+    assert abs(world.seen_from_camera(after_3s)[1]) < math.radians(3.0)
+    assert abs(world.cone_in_body()[1]) < 0.05
+    # slowed with distance, and never stopped short
+    speeds = [speed_at_distance(world, d) for d in (4.0, 2.5, 1.5, 1.0, 0.6)]
+    assert speeds == sorted(speeds, reverse=True) and speeds[0] >= 0.7
+    assert min(v for t, pose, v, _ in world.trace if t > 2.0 and world.touched_at and t < world.touched_at) > 0.2
+    # at the touch the approach still asked to move: stopping is the controller's job (check_touch_sensor)
+    assert world.command_at_touch.linear >= 0.2
+    # the camera lost the cone in the last half metre: the robot crept on its estimate
+    assert [m for _, m, _ in modes] == [ApproachMode.WAITING, ApproachMode.TRACKING, ApproachMode.CREEPING]
+
+
+def test_a_cone_at_the_edge_of_the_view_is_turned_toward_before_driving_fast():
+    world = KinematicWorld(start=(0.0, 0.0, math.radians(-28.0)), cone=(4.0, 0.0), seed=1)
+    run_approach(world)
+    assert world.touched_at is not None
+    # while the bearing was above 20 degrees the robot stayed slow
+    for _, pose, v, _ in world.trace:
+        if abs(world.seen_from_camera(pose)[1]) > math.radians(20.0):
+            assert v < 0.35
+
+
+def test_lost_far_away_it_slows_turns_toward_the_last_bearing_then_stops():
+    # the cone sits 20 degrees to the left; at t = 1.5 s the camera goes blind for good
+    world = KinematicWorld(start=(0.0, 0.0, math.radians(-20.0)), cone=(6.0, 0.0), seed=2,
+                           camera=CameraModel(blind=[(1.5, 99.0)], bearing_noise=0.0))
+    approach, modes = run_approach(world, until=15.0, search_angle=60.0, search_time=5.0)
+    assert world.touched_at is None
+    lost = next(t for t, m, _ in modes if m is ApproachMode.SEARCHING)
+    stopped = next(t for t, m, _ in modes if m is ApproachMode.STOPPED)
+    assert 1.5 < lost < 2.2 and stopped - lost <= 5.1
+    at_loss = next((pose, v) for t, pose, v, _ in world.trace if t >= lost)
+    end_pose, end_v, end_w = world.trace[-1][1], world.trace[-1][2], world.trace[-1][3]
+    # slowed: within 1 s of the loss the forward speed is nearly 0, and it drove less than a metre blind
+    assert next(v for t, _, v, _ in world.trace if t >= lost + 1.0) < 0.1
+    assert math.hypot(end_pose.x - at_loss[0].x, end_pose.y - at_loss[0].y) < 1.0
+    # turned toward where the cone was (left), by the search angle at most, then stopped
+    turned = math.remainder(end_pose.theta - at_loss[0].theta, math.tau)
+    assert 0.0 < turned <= math.radians(66.0)  # the search angle, plus the lag of a turning robot
+    assert abs(end_v) < 0.01 and abs(end_w) < 0.01
+    assert "not found again" in approach.last_command.reason
+
+
+def test_a_cone_seen_again_during_the_search_is_tracked_again_and_touched():
+    world = KinematicWorld(start=(0.0, 0.0, math.radians(15.0)), cone=(5.0, 0.0), seed=4,
+                           camera=CameraModel(blind=[(1.5, 2.5)]))
+    approach, modes = run_approach(world)
+    assert [m for _, m, _ in modes][:4] == [ApproachMode.WAITING, ApproachMode.TRACKING, ApproachMode.SEARCHING,
+                                            ApproachMode.TRACKING]
+    assert world.touched_at is not None and 0.2 <= world.speed_at_touch <= 0.3
+
+
+def test_the_last_stretch_is_crept_blind_but_bounded():
+    """The cone vanishes 1 m out (a tall blind zone); the creep covers the gap and touches it."""
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(5.0, 0.0), seed=5, camera=CameraModel(min_distance=0.95))
+    approach, modes = run_approach(world)
+    assert ApproachMode.CREEPING in [m for _, m, _ in modes]
+    assert world.touched_at is not None and 0.2 <= world.speed_at_touch <= 0.3
+
+
+def test_a_creep_that_finds_nothing_stops_within_its_budget():
+    """The detections were wrong (the cone is not there): the blind creep ends after distance + margin."""
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(4.0, 0.0), seed=6, camera=CameraModel(min_distance=0.95))
+    rt = Runtime(seed=0)
+    approach = rt.add_module(ApproachModule)
+
+    async def main(rt):
+        world.install(rt)
+        await rt.clock.sleep(0.3)
+        approach.enable()
+        while approach.controller.mode is not ApproachMode.CREEPING:
+            assert rt.clock.now() < 20.0, "never started creeping"
+            await rt.clock.sleep(0.05)
+        world.cone = (40.0, 0.0)  # the cone "disappears": nothing to touch
+        start = world.pose
+        estimate = approach.last_command.target_distance
+        while approach.controller.mode is ApproachMode.CREEPING and rt.clock.now() < 30.0:
+            await rt.clock.sleep(0.05)
+        await rt.clock.sleep(0.5)
+        return start, estimate, world.pose, approach.last_command
+
+    start, estimate, end, last = rt.run(main)
+    travelled = math.hypot(end.x - start.x, end.y - start.y)
+    assert estimate + 0.3 <= travelled <= estimate + 0.4 + 0.1
+    assert last.mode is ApproachMode.STOPPED and last.linear == 0.0 and "without touching" in last.reason
+
+
+def test_when_cone_messages_stop_altogether_it_stops_at_once():
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(6.0, 0.0), seed=7, camera=CameraModel(dies_at=2.0))
+    approach, _ = run_approach(world, until=6.0)
+    cmds = [(t, v) for t, _, v, _ in world.trace]
+    moving_at_2_3 = next(v for t, v in cmds if t >= 2.3)
+    assert moving_at_2_3 > 0.5
+    # the last /cone arrived at about 1.93 + 0.05 s: the command is zero from 0.5 s later,
+    # and with the robot's 0.1 s lag it is nearly still by 3 s
+    assert next(v for t, v in cmds if t >= 3.0) < 0.05
+    assert approach.last_command.mode is ApproachMode.STOPPED
+    assert "no /cone message" in approach.last_command.reason
+
+
+def test_without_odometry_it_dead_reckons_and_still_touches():
+    world = KinematicWorld(start=(0.0, 0.0, math.radians(10.0)), cone=(5.0, 0.0), seed=8, publish_odom=False)
+    run_approach(world)
+    assert world.touched_at is not None and 0.2 <= world.speed_at_touch <= 0.3
+
+
+def test_if_nobody_disables_it_it_stops_pushing_after_the_push_timeout():
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(3.0, 0.0), seed=9)
+    rt = Runtime(seed=0)
+    approach = rt.add_module(ApproachModule)
+
+    async def main(rt):
+        world.install(rt)
+        await rt.clock.sleep(0.3)
+        approach.enable()
+        while world.touched_at is None:
+            assert rt.clock.now() < 20.0, "never touched"
+            await rt.clock.sleep(0.05)
+        touched = rt.clock.now()
+        await rt.clock.sleep(2.0)
+        pushing = approach.last_command.linear
+        await rt.clock.sleep(1.5)
+        return touched, pushing, approach.last_command
+
+    touched, pushing, last = rt.run(main)
+    assert pushing >= 0.2  # still pushing 2 s after the touch (the behaviour should have stopped it)
+    assert last.linear == 0.0 and "bumper pressed" in last.reason
+
+
+def test_disabling_publishes_one_zero_and_then_nothing():
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(6.0, 0.0), seed=10)
+    rt = Runtime(seed=0)
+    approach = rt.add_module(ApproachModule)
+
+    async def main(rt):
+        world.install(rt)
+        approach.enable()
+        await rt.clock.sleep(1.0)
+        commands = rt.bus.subscribe(topics.cmd_vel_source("approach"), Twist, maxlen=100)
+        approach.disable()
+        await rt.clock.sleep(1.0)
+        return commands.drain(), world.linear
+
+    commands, speed = rt.run(main)
+    assert [(c.linear, c.angular) for c in commands] == [(0.0, 0.0)]
+    assert speed < 0.05
+
+
+# The pure controller ------------------------------------------------------------
+
+
+def test_the_speed_profile_falls_with_distance_to_touch_speed_and_respects_the_braking_limit():
+    config = ApproachConfig(max_speed=1.0, touch_speed=0.25, slow_distance=3.0, touch_distance=0.8, deceleration=0.3)
+    ctl = ApproachController(config)
+    distances = [0.0, 0.4, 0.8, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0]
+    speeds = [ctl.speed_for(d) for d in distances]
+    assert speeds == sorted(speeds)
+    assert speeds[0] == speeds[2] == pytest.approx(0.25)
+    assert speeds[-1] == pytest.approx(1.0)
+    for d, v in zip(distances, speeds):  # from any point it can brake to touch speed at <= 0.3 m/s^2
+        assert v * v - 0.25 ** 2 <= 2 * 0.3 * max(0.0, d - 0.8) + 1e-9
+
+
+def test_detections_below_the_confidence_threshold_are_ignored():
+    ctl = ApproachController(ApproachConfig(min_confidence=0.6, reacquire_frames=1))
+    pose = Pose2D()
+    weak = ConeDetection(found=True, bearing=0.1, distance=3.0, confidence=0.55, stamp=0.0)
+    cmd = ctl.update(0.05, weak, 0.05, pose)
+    assert cmd.mode is ApproachMode.WAITING and cmd.linear == 0.0
+    strong = ConeDetection(found=True, bearing=0.1, distance=3.0, confidence=0.7, stamp=0.1)
+    cmd = ctl.update(0.15, strong, 0.15, pose)
+    assert cmd.mode is ApproachMode.TRACKING and cmd.angular > 0.0
+    assert cmd.target_distance == pytest.approx(3.0, abs=0.01)
