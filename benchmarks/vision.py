@@ -31,13 +31,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-# the synthetic renderer lives with the tests that also use it (it is not product code)
-sys.path.insert(0, str(ROOT / "tests" / "functional" / "vision"))
-
-from cone_scenes import LIGHTINGS, SceneCamera, SceneRenderer, random_scene  # noqa: E402
 
 from robomagellan.functional.vision.camera import CameraMount  # noqa: E402
 from robomagellan.functional.vision.detector import ConeDetector  # noqa: E402
+# the synthetic renderer lives with the tests that also use it (it is not product code)
+from tests.functional.vision.cone_scenes import LIGHTINGS, SceneCamera, SceneRenderer, random_scene  # noqa: E402
 
 BANDS = ((0.8, 3.0), (3.0, 6.0), (6.0, 10.0), (10.0, 15.0))
 #: the confidence at which the vision module reports a cone as found

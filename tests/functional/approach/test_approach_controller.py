@@ -10,13 +10,13 @@ from __future__ import annotations
 import math
 
 import pytest
-from kinematic_world import CameraModel, KinematicWorld
 
 from robomagellan.executive import topics
 from robomagellan.functional.approach.controller import ApproachConfig, ApproachController, ApproachMode
 from robomagellan.functional.approach.module import ApproachModule
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import ConeDetection, Pose2D, Twist
+from tests.functional.approach.kinematic_world import CameraModel, KinematicWorld
 
 
 def run_approach(world: KinematicWorld, *, until: float = 30.0, enable_at: float = 0.3, **params):

@@ -9,19 +9,13 @@ approach module drives onto it. This is the thesis's fine-approach test
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
-import numpy as np
-from kinematic_world import KinematicWorld
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "vision"))
-from cone_scenes import Cone, Lighting, Scene, SceneCamera, SceneRenderer  # noqa: E402
-
-from robomagellan.functional.approach.controller import ApproachMode  # noqa: E402
-from robomagellan.functional.approach.module import ApproachModule  # noqa: E402
-from robomagellan.functional.vision.module import VisionModule  # noqa: E402
-from robomagellan.runtime import Runtime  # noqa: E402
+from robomagellan.functional.approach.controller import ApproachMode
+from robomagellan.functional.approach.module import ApproachModule
+from robomagellan.functional.vision.module import VisionModule
+from robomagellan.runtime import Runtime
+from tests.functional.approach.kinematic_world import KinematicWorld
+from tests.functional.vision.cone_scenes import Cone, Lighting, Scene, SceneCamera, SceneRenderer
 
 CAMERA = SceneCamera(mount_height=0.2, pitch=math.radians(5.0))
 

@@ -13,7 +13,10 @@ import math
 import cv2
 import numpy as np
 import pytest
-from cone_scenes import (
+
+from robomagellan.functional.vision.camera import CameraMount, PinholeCamera
+from robomagellan.functional.vision.detector import ConeDetector, ConeDetectorConfig, FrameError
+from tests.functional.vision.cone_scenes import (
     LIGHTINGS,
     RED_ORANGE,
     Cone,
@@ -24,9 +27,6 @@ from cone_scenes import (
     SceneRenderer,
     random_scene,
 )
-
-from robomagellan.functional.vision.camera import CameraMount, PinholeCamera
-from robomagellan.functional.vision.detector import ConeDetector, ConeDetectorConfig, FrameError
 
 FOUND = 0.5  # the vision module's default confidence for "found"
 MOUNTS = (SceneCamera(mount_height=0.2, pitch=0.0), SceneCamera(mount_height=0.4, pitch=math.radians(8.0)))

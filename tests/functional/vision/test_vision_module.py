@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from cone_scenes import Cone, Lighting, Scene, SceneCamera, SceneRenderer
 
 from robomagellan.executive import topics
 from robomagellan.functional.vision.module import VisionModule
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import ConeDetection, Diagnostic, Image, Level, Odometry, Pose2D
 from robomagellan.runtime.module import ModuleStatus
+from tests.functional.vision.cone_scenes import Cone, Lighting, Scene, SceneCamera, SceneRenderer
 
 CAM = SceneCamera(mount_height=0.2, pitch=math.radians(5.0))
 FOV = CAM.horizontal_fov
