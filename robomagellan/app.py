@@ -20,6 +20,10 @@ from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
 from .functional import dance, stubs, velocity
+from .functional.approach import actions as approach_actions
+from .functional.approach.module import ApproachModule
+from .functional.vision import actions as vision_actions
+from .functional.vision.module import VisionModule
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -32,9 +36,9 @@ from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, stubs)
+LIBRARY_SOURCES = (builtins, velocity, dance, vision_actions, approach_actions, stubs)
 #: functional modules every run hosts (the others join as they are written)
-FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance)
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, VisionModule, ApproachModule)
 
 
 class SetupError(Exception):

@@ -10,10 +10,6 @@ a module is written its group moves next to it.
 
 from __future__ import annotations
 
-import math
-
-from ..executive import topics
-from ..runtime.messages import ConeDetection
 from ..runtime.params import Param, ParamType
 from ..organizational.library import action, condition, variable
 
@@ -133,63 +129,3 @@ def _position_is_valid(runtime):
     module="trajectory", doc="Set the trajectory controller's mode.")
 def send_enable_path_follow(ctx, value: int) -> None:
     ctx.module("trajectory").set_mode(value)
-
-
-# --- vision ---------------------------------------------------------------------
-# module "vision" offers:
-#   cone_found(min_confidence, min_frames) -> bool   seen in the last min_frames frames
-#   insert_camera_reading()   the cone's position becomes the planner's goal
-
-
-@condition("cone_found", params=[
-    Param("min_confidence", ParamType.NUMBER, 0.5, "minimum detection confidence", minimum=0.0, maximum=1.0),
-    Param("min_frames", ParamType.INTEGER, 3, "consecutive frames with the cone", minimum=1)],
-    module="vision", doc="True while the camera sees the cone (level-based: reading it does not clear it).")
-def cone_found(ctx, min_confidence: float, min_frames: int) -> bool:
-    return bool(ctx.module("vision").cone_found(min_confidence, min_frames))
-
-
-@action("insert_camera_readings_in_map", module="vision",
-        doc="Make the cone's position, as the camera sees it, the planner's goal.")
-def insert_camera_readings_in_map(ctx) -> None:
-    ctx.module("vision").insert_camera_reading()
-
-
-def _cone(runtime) -> ConeDetection | None:
-    return runtime.bus.latest_message(topics.CONE)
-
-
-@variable("cone_encontrado", ParamType.BOOLEAN, "the latest camera frame shows the cone", module="vision")
-def _cone_found(runtime):
-    cone = _cone(runtime)
-    return None if cone is None else cone.found
-
-
-@variable("cameraReadDistance", ParamType.NUMBER, "distance to the cone (m), latest detection", module="vision")
-def _camera_distance(runtime):
-    cone = _cone(runtime)
-    return None if cone is None else cone.distance
-
-
-@variable("cameraReadOrientation", ParamType.NUMBER, "bearing of the cone (degrees, + left), latest detection",
-          module="vision")
-def _camera_bearing(runtime):
-    cone = _cone(runtime)
-    return None if cone is None else math.degrees(cone.bearing)
-
-
-# --- approach ---------------------------------------------------------------------
-# module "approach" offers: enable() / disable() (the Module interface): servo on the cone.
-
-
-@action("send_enable_follow_camera", params=[_FLAG], module="approach",
-        doc="Start (true) or stop (false) the camera approach; also sets the trajectory mode to 3 or 0.")
-def send_enable_follow_camera(ctx, value: bool) -> None:
-    approach = ctx.module("approach")
-    trajectory = ctx.module("trajectory")
-    if value:
-        trajectory.set_mode(3)
-        approach.enable()
-    else:
-        approach.disable()
-        trajectory.set_mode(0)

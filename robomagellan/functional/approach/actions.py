@@ -1,0 +1,36 @@
+"""The approach controller's action and condition (table 3.1)."""
+
+from __future__ import annotations
+
+from ...organizational.library import action, condition
+from ...runtime.params import Param, ParamType
+from .controller import ApproachMode
+
+MODULE = "approach"
+#: the route follower, stopped while the camera drives (the original's single mode switch)
+TRAJECTORY = "trajectory"
+
+
+@action("send_enable_follow_camera", params=[Param("value", ParamType.BOOLEAN)], module=MODULE,
+        doc="Start (true) or stop (false) the camera approach; the route follower goes to mode 3 or 0.")
+def send_enable_follow_camera(ctx, value: bool) -> None:
+    approach = ctx.module(MODULE)
+    # Like the original (follow_camera and enable_follow_path 3/0 together); a run
+    # without a route follower (a fine-approach test) has nothing to switch.
+    trajectory = ctx.module(TRAJECTORY) if ctx.runtime.has_module(TRAJECTORY) else None
+    if value:
+        if trajectory is not None:
+            trajectory.set_mode(3)
+        approach.enable()
+    else:
+        approach.disable()
+        if trajectory is not None:
+            trajectory.set_mode(0)
+
+
+@condition("approach_stopped", module=MODULE,
+           doc="True when the enabled approach has given up: cone lost and not found again, or crept without a touch.")
+def approach_stopped(ctx) -> bool:
+    approach = ctx.module(MODULE)
+    return bool(approach.enabled and approach.controller.mode is ApproachMode.STOPPED)
+
