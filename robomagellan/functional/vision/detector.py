@@ -237,7 +237,10 @@ class ConeDetector:
         # sensor noise, amplified in a dark frame, makes grey pixels look
         # saturated one by one: an opening by 2x2 drops them (and keeps any
         # part of a cone two pixels wide) ...
-        cv2.morphologyEx(strong, cv2.MORPH_OPEN, _OPEN_KERNEL, dst=self._seeds)
+        # (by hand: OpenCV opens with one anchor for both steps, which shifts the
+        # mask a pixel down and right with an even kernel - a biased base row)
+        cv2.erode(strong, _OPEN_KERNEL, dst=self._scratch, anchor=(0, 0))
+        cv2.dilate(self._scratch, _OPEN_KERNEL, dst=self._seeds, anchor=(1, 1))
         if c.grow_steps:
             # ... then the blobs grow into the faintly orange pixels around
             # them (hysteresis): the thin tip of a far cone, blurred against
