@@ -145,6 +145,9 @@ class DetectionTrace:
 class DetectionResult:
     #: cones found, best first
     detections: tuple[Detection, ...]
+    #: blobs shaped like a cone but rejected for where they stand: signs on poles -
+    #: or, frame after frame, a camera whose height or pitch is not what it is said to be
+    misplaced: int = 0
     trace: DetectionTrace | None = None
 
     @property
@@ -255,6 +258,7 @@ class ConeDetector:
 
         candidates: list[CandidateTrace] | None = [] if trace else None
         detections: list[Detection] = []
+        self._misplaced = 0
         boxes = [(cv2.boundingRect(contour), contour) for contour in contours]
         boxes = [(box, contour) for box, contour in boxes if box[3] >= c.min_height and box[2] * box[3] >= c.min_area]
         boxes.sort(key=lambda item: -item[0][2] * item[0][3])
@@ -266,7 +270,7 @@ class ConeDetector:
         result_trace = None
         if trace:
             result_trace = DetectionTrace(gains, self._closed.copy(), candidates or [])
-        return DetectionResult(tuple(detections), result_trace)
+        return DetectionResult(tuple(detections), misplaced=self._misplaced, trace=result_trace)
 
     def _lighting_gains(self, frame: np.ndarray, camera: PinholeCamera) -> tuple[float, float, float]:
         """Per-channel gains that bring the ground's median colour to a neutral grey.
@@ -359,6 +363,9 @@ class ConeDetector:
                 bearing = camera.azimuth(axis_x, axis_y)
                 detection = Detection(bearing, distance, sigma, confidence, box, truncated)
         confidence = math.prod(scores.values())
+        if detection is None and scores["ground"] < 0.2 and \
+                math.prod(v for k, v in scores.items() if k != "ground") >= 0.8:
+            self._misplaced += 1
         if candidates is not None:
             candidates.append(CandidateTrace(box, area, features, scores, confidence, verdict))
         return detection

@@ -33,13 +33,19 @@ from .camera import CameraMount
 from .detector import ConeDetector, ConeDetectorConfig, ConeModel, DetectionResult, FrameError
 
 _CONE = ConeModel()  # the defaults
-_MOUNT = CameraMount()
+#: Bruce's camera (robot profile bruce.yaml: 0.2 m high and ahead of the centre, 5 degrees down);
+#: a run on another robot configures its own
+_MOUNT = CameraMount(height=0.2, pitch=math.radians(5.0), forward=0.2)
 #: how many processed frames ``cone_found`` can look back on
 HISTORY = 64
 #: how much localization history is kept to place a detection at its frame's time (s)
 POSE_HISTORY = 3.0
 #: a frame's pose may be taken from the nearest estimate this far away in time (s)
 POSE_TOLERANCE = 0.25
+#: of the last MISPLACED_WINDOW frames, this share with cone shapes standing in the wrong place
+#: (and no cone found) suggests a wrong camera mount
+MISPLACED_WINDOW = 30
+MISPLACED_SHARE = 0.6
 #: the same problem is reported again at most this often (s)
 DIAGNOSTIC_INTERVAL = 5.0
 
@@ -103,6 +109,7 @@ class VisionModule(Module):
         self._poses = PoseHistory(POSE_HISTORY, POSE_TOLERANCE)
         self._pose_sigma = 0.0
         self._last_diagnostic: dict[str, float] = {}
+        self._misplaced: deque[bool] = deque(maxlen=MISPLACED_WINDOW)
         self._cone_pub = self.bus.advertise(topics.CONE, ConeDetection)
         self._unlisten = self.bus.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
 
@@ -155,6 +162,16 @@ class VisionModule(Module):
             self.frames.append(_Frame(stamp, 0.0))
         self.last_detection = detection
         self._cone_pub.publish(detection)
+        self._check_mount(result, detection.found)
+
+    def _check_mount(self, result: DetectionResult | None, found: bool) -> None:
+        """Warn when cone-shaped blobs keep failing the ground test: the mount is probably wrong."""
+        misplaced = self._misplaced
+        misplaced.append(result is not None and result.misplaced > 0 and not found)
+        if len(misplaced) == misplaced.maxlen and sum(misplaced) >= MISPLACED_SHARE * misplaced.maxlen:
+            p = self.params
+            self._diagnose(Level.WARN, "cone-shaped blobs keep failing the ground test: is the camera mount right? "
+                           f"(camera_height {p['camera_height']:.2f} m, camera_pitch {p['camera_pitch']:.1f} deg)")
 
     def _diagnose(self, level: Level, message: str, detail: str = "") -> None:
         key = message.split(":")[0]

@@ -30,7 +30,7 @@ def frames():
 
 def vision_runtime(**params):
     rt = Runtime(seed=1)
-    vision = rt.add_module(VisionModule, camera_height=CAM.mount_height, camera_pitch=5.0, **params)
+    vision = rt.add_module(VisionModule, **{"camera_height": CAM.mount_height, "camera_pitch": 5.0, **params})
     return rt, vision
 
 
@@ -210,3 +210,19 @@ def test_the_pose_at_a_frame_time_is_interpolated_across_the_heading_wrap():
     assert quarter.theta == pytest.approx(math.pi - 0.05)  # through pi, not through 0
     assert (near_end.x, near_end.y) == (1.0, 2.0)  # within 0.25 s: the nearest estimate
     assert too_late is None
+
+
+def test_a_wrong_camera_pitch_is_suspected_and_said(frames):
+    # the frames come from a camera 5 degrees down; the module is told it is level and 0.5 m high
+    rt, vision = vision_runtime(camera_height=0.5, camera_pitch=-10.0)
+
+    async def main(rt):
+        diags = rt.bus.subscribe(topics.DIAGNOSTICS, Diagnostic, maxlen=100)
+        await play(rt, [frames["cone"]] * 35)
+        assert not vision.cone_found(0.5, 1)
+        await rt.clock.sleep(0.2)
+        return [d for d in diags.drain() if d.name == "vision"]
+
+    diags = rt.run(main)
+    assert len(diags) == 1 and "is the camera mount right?" in diags[0].message
+    assert "camera_height 0.50 m, camera_pitch -10.0 deg" in diags[0].message
