@@ -19,16 +19,25 @@ from robomagellan.runtime.messages import ConeDetection, Pose2D, Twist
 from tests.functional.approach.kinematic_world import CameraModel, KinematicWorld
 
 
-def run_approach(world: KinematicWorld, *, until: float = 30.0, enable_at: float = 0.3, **params):
-    """Run the approach module in ``world`` until it touches the cone (or ``until``); return (module, modes)."""
+def approach_runtime(world: KinematicWorld, **params) -> tuple[Runtime, ApproachModule]:
     rt = Runtime(seed=world.seed)
-    approach = rt.add_module(ApproachModule, **params)
+    return rt, rt.add_module(ApproachModule, **params)
+
+
+async def start(rt: Runtime, world: KinematicWorld, approach: ApproachModule, after: float = 0.3) -> None:
+    """Put the world in motion, and enable the approach ``after`` seconds later (the camera has seen the cone)."""
+    world.install(rt)
+    await rt.clock.sleep(after)
+    approach.enable()
+
+
+def run_approach(world: KinematicWorld, *, until: float = 30.0, **params):
+    """Run the approach module in ``world`` until it touches the cone (or ``until``); return (module, modes)."""
+    rt, approach = approach_runtime(world, **params)
     modes: list[tuple[float, ApproachMode, str]] = []
 
     async def main(rt):
-        world.install(rt)
-        await rt.clock.sleep(enable_at)
-        approach.enable()
+        await start(rt, world, approach)
         while rt.clock.now() < until and world.touched_at is None:
             await rt.clock.sleep(0.05)
             cmd = approach.last_command
@@ -120,26 +129,23 @@ def test_the_last_stretch_is_crept_blind_but_bounded():
 def test_a_creep_that_finds_nothing_stops_within_its_budget():
     """The detections were wrong (the cone is not there): the blind creep ends after distance + margin."""
     world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(4.0, 0.0), seed=6, camera=CameraModel(min_distance=0.95))
-    rt = Runtime(seed=0)
-    approach = rt.add_module(ApproachModule)
+    rt, approach = approach_runtime(world)
 
     async def main(rt):
-        world.install(rt)
-        await rt.clock.sleep(0.3)
-        approach.enable()
+        await start(rt, world, approach)
         while approach.controller.mode is not ApproachMode.CREEPING:
             assert rt.clock.now() < 20.0, "never started creeping"
             await rt.clock.sleep(0.05)
         world.cone = (40.0, 0.0)  # the cone "disappears": nothing to touch
-        start = world.pose
+        creep_start = world.pose
         estimate = approach.last_command.target_distance
         while approach.controller.mode is ApproachMode.CREEPING and rt.clock.now() < 30.0:
             await rt.clock.sleep(0.05)
         await rt.clock.sleep(0.5)
-        return start, estimate, world.pose, approach.last_command
+        return creep_start, estimate, world.pose, approach.last_command
 
-    start, estimate, end, last = rt.run(main)
-    travelled = math.hypot(end.x - start.x, end.y - start.y)
+    creep_start, estimate, end, last = rt.run(main)
+    travelled = math.hypot(end.x - creep_start.x, end.y - creep_start.y)
     assert estimate + 0.3 <= travelled <= estimate + 0.4 + 0.1
     assert last.mode is ApproachMode.STOPPED and last.linear == 0.0 and "without touching" in last.reason
 
@@ -165,13 +171,10 @@ def test_without_odometry_it_dead_reckons_and_still_touches():
 
 def test_if_nobody_disables_it_it_stops_pushing_after_the_push_timeout():
     world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(3.0, 0.0), seed=9)
-    rt = Runtime(seed=0)
-    approach = rt.add_module(ApproachModule)
+    rt, approach = approach_runtime(world)
 
     async def main(rt):
-        world.install(rt)
-        await rt.clock.sleep(0.3)
-        approach.enable()
+        await start(rt, world, approach)
         while world.touched_at is None:
             assert rt.clock.now() < 20.0, "never touched"
             await rt.clock.sleep(0.05)
@@ -188,12 +191,10 @@ def test_if_nobody_disables_it_it_stops_pushing_after_the_push_timeout():
 
 def test_disabling_publishes_one_zero_and_then_nothing():
     world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(6.0, 0.0), seed=10)
-    rt = Runtime(seed=0)
-    approach = rt.add_module(ApproachModule)
+    rt, approach = approach_runtime(world)
 
     async def main(rt):
-        world.install(rt)
-        approach.enable()
+        await start(rt, world, approach, after=0.0)
         await rt.clock.sleep(1.0)
         commands = rt.bus.subscribe(topics.cmd_vel_source("approach"), Twist, maxlen=100)
         approach.disable()
