@@ -1,0 +1,414 @@
+"""Courses: what one simulated run happens in (``maps/<site>/courses/<course>/world.yaml``).
+
+A course names its start pose, its cones (bonus ones with a score multiplier,
+exactly one final), and what the world holds that the site's map does not:
+obstacles the robot does not know about, people walking back and forth,
+flat orange things that only the camera sees, the light, GPS conditions,
+sensor faults and scripted button presses or RF events. The full format is in
+``docs/sites.md``.
+
+Positions are WGS84 ``latitude``/``longitude`` by default (``[lat, lon]``
+pairs in lists); with ``coordinates: map`` at the top of the file they are
+``x``/``y`` metres in the site map's frame (``[x, y]`` pairs). Headings are
+compass degrees: 0 = north, 90 = east, clockwise.
+
+Courses are found by :func:`resolve_course`: ``site/course``, a bare course
+name if only one site has it, or the path of any ``world.yaml`` (or of its
+directory). A ``world.yaml``'s map is its ``map:`` key (relative to the
+``world.yaml``), or else the first ``map.yaml`` in its own directory or one of
+its three parents - which, for ``maps/<site>/courses/<course>/world.yaml``,
+is ``maps/<site>/map.yaml``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..executive.topics import SONAR_NAMES
+from ..fileio import ConfigError, YamlDoc, read_yaml
+from ..runtime.params import did_you_mean
+from .fields import Fields
+from .site import Site, load_site
+
+MAPS_ROOT = Path(__file__).resolve().parents[2] / "maps"
+DEFAULT_COURSE = "competition_field/default"
+CONE_HEIGHT = 0.457  # m: an 18-inch traffic cone
+CONE_BASE = 0.28  # m, side of its square base
+SENSORS = ("gps", "imu", "camera", "encoders", "bumper", *SONAR_NAMES)
+FAULT_MODES = ("ok", "off", "stuck")
+
+
+@dataclass(frozen=True)
+class Place:
+    """A point of the course, in world metres and WGS84."""
+
+    x: float
+    y: float
+    latitude: float
+    longitude: float
+
+
+@dataclass(frozen=True)
+class StartPose:
+    place: Place
+    theta: float  # world yaw, radians
+    heading: float  # compass degrees, as written
+
+
+@dataclass(frozen=True)
+class ConeSpec:
+    name: str
+    place: Place
+    final: bool
+    bonus: float | None  # score multiplier for touching it (bonus cones)
+    collar: bool = False  # a white reflective band (some 18-inch cones have one)
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A static body in the world but not on the map: a ``box`` or a ``cylinder``."""
+
+    name: str
+    shape: str
+    place: Place
+    theta: float
+    length: float  # box: along theta; cylinder: diameter
+    width: float
+    height: float
+    color: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class MoverSpec:
+    """Someone walking a polyline back and forth."""
+
+    name: str
+    path: tuple[tuple[float, float], ...]  # world metres
+    speed: float
+    radius: float
+    height: float
+    shirt: tuple[int, int, int]
+    trousers: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class BannerSpec:
+    """A flat vertical picture (a sign, a tarp) with no body: only the camera sees it."""
+
+    name: str
+    a: tuple[float, float]
+    b: tuple[float, float]
+    bottom: float
+    top: float
+    color: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class Lighting:
+    brightness: float = 1.0
+    color_temperature: float = 6500.0  # kelvin; 6500 = neutral daylight
+    sun_azimuth: float = 200.0  # compass degrees
+    sun_elevation: float = 45.0  # degrees
+    shadows: bool = False
+
+
+@dataclass(frozen=True)
+class GpsConditions:
+    cep: float | None = None  # overrides the robot profile's
+    bias_fraction: float = 0.8  # share of the error variance that wanders slowly
+    bias_time: float = 60.0  # s, correlation time of the wandering bias
+    outages: tuple[tuple[float, float], ...] = ()  # [from, until) in seconds of run time
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    sensor: str
+    mode: str = "ok"
+    dropout: float = 0.0  # probability of losing each reading
+    start: float = 0.0
+    until: float = math.inf
+
+
+@dataclass(frozen=True)
+class ButtonPress:
+    at: float
+    button: str  # green / black
+    duration: float
+
+
+@dataclass(frozen=True)
+class RfEvent:
+    at: float
+    trigger: bool | None
+    manual: bool | None
+
+
+@dataclass(frozen=True, eq=False)
+class Course:
+    """A parsed, checked ``world.yaml`` with its site."""
+
+    name: str
+    path: Path
+    site: Site
+    description: str
+    time_limit: float
+    start: StartPose
+    cones: tuple[ConeSpec, ...]
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    movers: tuple[MoverSpec, ...] = ()
+    banners: tuple[BannerSpec, ...] = ()
+    lighting: Lighting = Lighting()
+    gps: GpsConditions = GpsConditions()
+    faults: tuple[SensorFault, ...] = ()
+    buttons: tuple[ButtonPress, ...] = ()
+    rf_events: tuple[RfEvent, ...] = ()
+    doc: YamlDoc | None = field(default=None, repr=False)
+
+    @property
+    def final_cone(self) -> ConeSpec:
+        return next(c for c in self.cones if c.final)
+
+    def error(self, key_path: str, message: str) -> ConfigError:
+        """An error about one of this file's fields (with its line)."""
+        if self.doc is None:
+            return ConfigError(self.path, message, field_name=key_path)
+        return self.doc.error(key_path, message)
+
+
+# Finding courses ------------------------------------------------------------
+
+
+def list_courses(maps_root: Path = MAPS_ROOT) -> list[str]:
+    """Every ``site/course`` under ``maps_root``."""
+    return sorted(f"{p.parents[2].name}/{p.parent.name}" for p in maps_root.glob("*/courses/*/world.yaml"))
+
+
+def resolve_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Path:
+    """The ``world.yaml`` for ``site/course``, a unique bare course name, or a path."""
+    text = str(spec)
+    path = Path(text)
+    if path.is_dir() and (path / "world.yaml").is_file():
+        return path / "world.yaml"
+    if path.is_file() or text.endswith((".yaml", ".yml")):
+        if not path.is_file():
+            raise ConfigError(path, "course file not found")
+        return path
+    known = list_courses(maps_root)
+    if "/" in text:
+        site, _, course = text.partition("/")
+        candidate = maps_root / site / "courses" / course / "world.yaml"
+        if candidate.is_file():
+            return candidate
+    else:
+        matches = [k for k in known if k.split("/", 1)[1] == text]
+        if len(matches) == 1:
+            site, course = matches[0].split("/", 1)
+            return maps_root / site / "courses" / course / "world.yaml"
+        if len(matches) > 1:
+            raise ConfigError(f"course '{text}'", f"is in several sites: {', '.join(matches)}; say which")
+    bare = sorted({k.split("/", 1)[1] for k in known})
+    raise ConfigError(f"course '{text}'", f"is not a known course{did_you_mean(text, known + bare)} "
+                                          f"(known: {', '.join(known)}; or give the path of a world.yaml)")
+
+
+def find_map(world_yaml: Path, doc: YamlDoc) -> Path:
+    """The map of a course: its ``map:`` key, or the nearest ``map.yaml`` above it."""
+    if doc.get("map") is not None:
+        p = Path(doc.text("map"))
+        p = p if p.is_absolute() else world_yaml.parent / p
+        if not p.is_file():
+            raise doc.error("map", f"map file {str(p)!r} does not exist")
+        return p
+    for d in [world_yaml.parent, *list(world_yaml.parents)[1:4]]:
+        if (d / "map.yaml").is_file():
+            return d / "map.yaml"
+    raise ConfigError(world_yaml, "no map: key and no map.yaml in this directory or the three above it",
+                      field_name="map")
+
+
+# Parsing --------------------------------------------------------------------
+
+
+class _Reader:
+    def __init__(self, doc: YamlDoc, site: Site) -> None:
+        self.doc = doc
+        self.site = site
+        self.gps = doc.get("coordinates", "gps") == "gps"
+        self.w, self.h = site.costmap.size_m
+
+    def place(self, f: Fields, what: str, on_free_cell: bool = False) -> Place:
+        if self.gps:
+            lat = f.number("latitude", minimum=-90.0, maximum=90.0)
+            lon = f.number("longitude", minimum=-180.0, maximum=180.0)
+            x, y = (float(v) for v in self.site.to_world(lat, lon))
+            key = "latitude"
+        else:
+            x, y = f.number("x"), f.number("y")
+            lat, lon = (float(v) for v in self.site.to_lat_lon(x, y))
+            key = "x"
+        self.check_on_map(f, key, x, y, what)
+        if on_free_cell and self.site.costmap.value_at(x, y) != 0:
+            raise f.error(key, f"{what} is inside an obstacle of the map ({x:.1f}, {y:.1f} m in the map frame)")
+        return Place(x, y, lat, lon)
+
+    def check_on_map(self, f: Fields, key: str, x: float, y: float, what: str) -> None:
+        if not self.site.contains(x, y):
+            raise f.error(key, f"{what} is off the map: ({x:.1f}, {y:.1f}) m in the map frame, which covers "
+                               f"{self.w:.0f} x {self.h:.0f} m ({self.site.map_path})")
+
+    def points(self, f: Fields, key: str, what: str) -> tuple[tuple[float, float], ...]:
+        out = []
+        for a, b in f.points(key, minimum=2):
+            x, y = (float(v) for v in self.site.to_world(a, b)) if self.gps else (a, b)
+            self.check_on_map(f, key, x, y, what)
+            out.append((x, y))
+        return tuple(out)
+
+    def pair(self, f: Fields, key: str, what: str) -> tuple[float, float]:
+        a, b = f.numbers(key, 2)
+        x, y = (float(v) for v in self.site.to_world(a, b)) if self.gps else (a, b)
+        self.check_on_map(f, key, x, y, what)
+        return x, y
+
+    def theta(self, f: Fields, key: str = "heading") -> tuple[float, float]:
+        heading = f.number(key, 0.0)
+        return self.site.heading_to_world(heading), heading
+
+
+def _unique(names: list[tuple[str, Fields]], kind: str) -> None:
+    seen: set[str] = set()
+    for name, f in names:
+        if name in seen:
+            raise f.error("name", f"two {kind} are called {name!r}")
+        seen.add(name)
+
+
+def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
+    """Resolve, read and check a course; every mistake is a ``ConfigError`` naming file and field."""
+    path = resolve_course(spec, maps_root)
+    doc = read_yaml(path, "course file")
+    top = Fields(doc)
+    top.only("map", "coordinates", "name", "description", "time_limit", "start", "cones", "obstacles", "movers",
+             "banners", "lighting", "gps", "sensors", "buttons", "rf")
+    top.text("coordinates", "gps", choices=("gps", "map"))
+    site = load_site(find_map(path, doc))
+    r = _Reader(doc, site)
+    coord_keys = ("latitude", "longitude") if r.gps else ("x", "y")
+
+    start_f = top.node("start")
+    start_f.only(*coord_keys, "heading")
+    theta, heading = r.theta(start_f)
+    start = StartPose(r.place(start_f, "the start", on_free_cell=True), theta, heading)
+
+    cones = []
+    for f in top.nodes("cones"):
+        f.only("name", *coord_keys, "final", "bonus", "collar")
+        name = f.text("name")
+        final = f.boolean("final", False)
+        bonus = f.number("bonus", minimum=0.1, maximum=0.9) if f.has("bonus") else None
+        if final == (bonus is not None):
+            raise f.error("final" if final else "name", "a cone is either final (final: true) or a bonus cone "
+                                                        "(bonus: <score multiplier 0.1-0.9>), not both or neither")
+        cones.append((name, f, ConeSpec(name, r.place(f, f"cone {name!r}", on_free_cell=True), final, bonus,
+                                        f.boolean("collar", False))))
+    if not cones:
+        raise top.error("cones", "a course needs at least its final cone")
+    finals = [c for _, _, c in cones if c.final]
+    if len(finals) != 1:
+        raise top.error("cones", f"exactly one cone must be final (final: true); found {len(finals)}")
+    _unique([(n, f) for n, f, _ in cones], "cones")
+
+    obstacles = []
+    for f in top.nodes("obstacles"):
+        f.only("name", "shape", *coord_keys, "heading", "size", "radius", "height", "color")
+        name = f.text("name")
+        shape = f.text("shape", choices=("box", "cylinder"))
+        if shape == "box":
+            length, width = f.numbers("size", 2)
+            if not (length > 0 and width > 0):
+                raise f.error("size", f"must be positive [length, width] in metres, got {[length, width]}")
+        else:
+            length = width = 2 * f.number("radius", positive=True)
+        theta_o, _ = r.theta(f)
+        obstacles.append((name, f, ObstacleSpec(name, shape, r.place(f, f"obstacle {name!r}"), theta_o, length,
+                                                width, f.number("height", 1.0, positive=True),
+                                                f.color("color", (150, 110, 70)))))
+    _unique([(n, f) for n, f, _ in obstacles], "obstacles")
+
+    movers = []
+    for f in top.nodes("movers"):
+        f.only("name", "path", "speed", "radius", "height", "shirt", "trousers")
+        name = f.text("name")
+        movers.append((name, f, MoverSpec(name, r.points(f, "path", f"mover {name!r}"),
+                                          f.number("speed", 1.2, positive=True, maximum=10.0),
+                                          f.number("radius", 0.25, positive=True), f.number("height", 1.75, positive=True),
+                                          f.color("shirt", (60, 90, 150)), f.color("trousers", (40, 40, 60)))))
+    _unique([(n, f) for n, f, _ in movers], "movers")
+
+    banners = []
+    for f in top.nodes("banners"):
+        f.only("name", "from", "to", "bottom", "top", "color")
+        name = f.text("name")
+        ends = r.pair(f, "from", f"banner {name!r}"), r.pair(f, "to", f"banner {name!r}")
+        bottom = f.number("bottom", 0.0, minimum=0.0)
+        top_h = f.number("top", positive=True)
+        if not top_h > bottom:
+            raise f.error("top", f"must be above bottom ({bottom} m)")
+        banners.append(BannerSpec(name, ends[0], ends[1], bottom, top_h, f.color("color", (240, 110, 20))))
+
+    light_f = top.node("lighting", {})
+    light_f.only("brightness", "color_temperature", "sun_azimuth", "sun_elevation", "shadows")
+    lighting = Lighting(light_f.number("brightness", 1.0, minimum=0.05, maximum=3.0),
+                        light_f.number("color_temperature", 6500.0, minimum=1500.0, maximum=15000.0),
+                        light_f.number("sun_azimuth", 200.0), light_f.number("sun_elevation", 45.0, minimum=1.0,
+                                                                               maximum=90.0),
+                        light_f.boolean("shadows", False))
+
+    gps_f = top.node("gps", {})
+    gps_f.only("cep", "bias_fraction", "bias_time", "outages")
+    outages = []
+    for k, (a, b) in enumerate(gps_f.points("outages", minimum=1) if gps_f.has("outages") else []):
+        if not 0 <= a < b:
+            raise doc.error(f"{gps_f.path('outages')}[{k}]", f"must be [from, until] seconds with 0 <= from < until, "
+                                                               f"got {[a, b]}")
+        outages.append((a, b))
+    gps = GpsConditions(gps_f.number("cep", positive=True) if gps_f.has("cep") else None,
+                        gps_f.number("bias_fraction", 0.8, minimum=0.0, maximum=1.0),
+                        gps_f.number("bias_time", 60.0, positive=True), tuple(outages))
+
+    faults = []
+    sensors_f = top.node("sensors", {})
+    sensors_f.only(*SENSORS)
+    for name in sensors_f.data:
+        f = sensors_f.node(name)
+        f.only("mode", "dropout", "from", "until")
+        if isinstance(f.data.get("mode"), bool):  # YAML 1.1 reads a bare off / on as a boolean
+            f.data["mode"] = "ok" if f.data["mode"] else "off"
+        faults.append(SensorFault(name, f.text("mode", "ok", choices=FAULT_MODES),
+                                  f.number("dropout", 0.0, minimum=0.0, maximum=1.0), f.number("from", 0.0, minimum=0.0),
+                                  f.number("until", minimum=0.0) if f.has("until") else math.inf))
+
+    buttons = []
+    for f in top.nodes("buttons"):
+        f.only("at", "press", "duration")
+        buttons.append(ButtonPress(f.number("at", minimum=0.0), f.text("press", choices=("green", "black")),
+                                   f.number("duration", 0.5, positive=True)))
+    rf = []
+    for f in top.nodes("rf"):
+        f.only("at", "trigger", "mode")
+        mode = f.text("mode", choices=("manual", "autonomous")) if f.has("mode") else None
+        trigger = f.boolean("trigger") if f.has("trigger") else None
+        if mode is None and trigger is None:
+            raise f.error("at", "an RF event changes the trigger (trigger: true/false) or the mode (mode: manual)")
+        rf.append(RfEvent(f.number("at", minimum=0.0), trigger, None if mode is None else mode == "manual"))
+
+    name = top.text("name", f"{site.name}/{path.parent.name}")
+    return Course(
+        name=name, path=path, site=site, description=top.text("description", ""),
+        time_limit=top.number("time_limit", 600.0, positive=True), start=start,
+        cones=tuple(c for _, _, c in cones), obstacles=tuple(o for _, _, o in obstacles),
+        movers=tuple(m for _, _, m in movers), banners=tuple(banners), lighting=lighting, gps=gps,
+        faults=tuple(faults), buttons=tuple(buttons), rf_events=tuple(rf), doc=doc,
+    )

@@ -1,0 +1,230 @@
+"""Robot profiles: the simulated robot's geometry, drive and sensors, from a data file.
+
+Profiles live in ``robomagellan/data/robots/<name>.yaml`` and are selected by
+name (``bruce``, ``pioneer3at``) or given as a path to another ``.yaml``. The
+file is the single description of a robot: its body and wheels, the motor and
+wheel-speed controller, how wrong its own odometry geometry is, where its
+sonars, bumper, camera and GPS antenna are mounted, and its sensors' noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..executive.drive import DiffDrive
+from ..executive.topics import SONAR_NAMES
+from ..fileio import ConfigError, read_yaml
+from ..runtime.params import did_you_mean
+from .fields import Fields
+
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "data" / "robots"
+DRIVES = ("skid_steer", "differential")
+
+
+@dataclass(frozen=True)
+class SonarModel:
+    """An ultrasonic range sensor type: range limits, beam, noise, reporting resolution."""
+
+    name: str
+    min_range: float
+    max_range: float
+    beam: float  # full cone angle, radians
+    noise: float  # 1-sigma, metres
+    noise_fraction: float  # extra 1-sigma per metre of range
+    resolution: float  # what the board reports in (m)
+    #: beyond this angle of incidence (radians from the surface normal) the echo
+    #: is reflected away and the sensor hears nothing
+    specular_angle: float = math.radians(75)
+
+
+SONAR_MODELS = {
+    # HC-SR04: 2 cm - 4 m, 15 degree nominal cone (wider in practice), centimetre reports.
+    "hc_sr04": SonarModel("hc_sr04", 0.02, 4.0, math.radians(20), 0.01, 0.005, 0.01),
+    # MaxBotix LV-MaxSonar EZ: 6.45 m (254 in), wider beam, one-inch reports.
+    "maxbotix": SonarModel("maxbotix", 0.15, 6.45, math.radians(30), 0.02, 0.005, 0.0254),
+}
+
+
+@dataclass(frozen=True)
+class Mount:
+    """A sensor's pose on the robot (base_link: x forward, y left; yaw radians CCW)."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    mount: Mount
+    height: float  # m above the ground
+    pitch: float  # radians, positive = looking down
+    hfov: float  # radians
+    width: int
+    height_px: int
+    rate: float
+
+
+@dataclass(frozen=True)
+class GpsSpec:
+    mount: Mount
+    rate: float
+    cep: float  # m, radius holding 50 % of fixes
+
+
+@dataclass(frozen=True)
+class ImuSpec:
+    rate: float
+    yaw_noise: float  # radians
+    yaw_rate_noise: float  # rad/s
+    yaw_rate_bias: float  # rad/s
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """Everything the simulator needs to know about one robot."""
+
+    name: str
+    description: str
+    drive: str
+    length: float
+    width: float
+    mass: float
+    inertia: float
+    wheel_radius: float
+    wheels_per_side: int
+    track_width: float  # nominal effective track, what the robot believes
+    encoder_counts_per_rev: float
+    max_wheel_speed: float
+    motor_no_load_speed: float
+    motor_time_constant: float
+    traction: float
+    controller_rate: float
+    kp: float
+    ki: float
+    wheel_radius_error: float
+    track_width_error: float
+    slip: float
+    bumper_depth: float
+    bumper_height: float
+    sonar: SonarModel
+    sonar_rate: float
+    sonar_mounts: tuple[tuple[str, Mount], ...]
+    camera: CameraSpec
+    gps: GpsSpec
+    imu: ImuSpec
+    source: Path
+
+    def diff_drive(self) -> DiffDrive:
+        """The conversion layer's /cmd_vel -> wheel setpoints rule for this robot."""
+        return DiffDrive(self.track_width, self.max_wheel_speed)
+
+    @property
+    def true_track_width(self) -> float:
+        return self.track_width * (1.0 + self.track_width_error)
+
+    @property
+    def true_wheel_radius(self) -> float:
+        return self.wheel_radius * (1.0 + self.wheel_radius_error)
+
+
+def robot_names(directory: Path = ROBOTS_DIR) -> list[str]:
+    """The profiles shipped in ``robomagellan/data/robots``."""
+    return sorted(p.stem for p in directory.glob("*.yaml"))
+
+
+def load_robot(name_or_path: str | Path, directory: Path = ROBOTS_DIR) -> RobotProfile:
+    """A profile by name (``pioneer3at``) or by path; unknown names get the closest suggestion."""
+    text = str(name_or_path)
+    path = Path(text)
+    if not (text.endswith((".yaml", ".yml")) or path.is_file()):
+        path = directory / f"{text}.yaml"
+        if not path.is_file():
+            known = robot_names(directory)
+            raise ConfigError(f"robot '{text}'", f"is not a known robot{did_you_mean(text, known)} "
+                                                 f"(known: {', '.join(known)}; or give the path of a profile .yaml)")
+    return _parse(path)
+
+
+def _mount(f: Fields, key: str) -> Mount:
+    x, y, yaw = f.numbers(key, 3)
+    return Mount(x, y, math.radians(yaw))
+
+
+def _parse(path: Path) -> RobotProfile:
+    doc = read_yaml(path, "robot profile")
+    top = Fields(doc)
+    top.only("name", "description", "drive", "body", "wheels", "motors", "speed_controller", "odometry",
+             "bumper", "sonars", "camera", "gps", "imu")
+    body, wheels, motors = top.node("body"), top.node("wheels"), top.node("motors")
+    ctl, odo, bumper = top.node("speed_controller"), top.node("odometry", {}), top.node("bumper")
+    sonars, cam, gps, imu = top.node("sonars"), top.node("camera"), top.node("gps"), top.node("imu")
+    body.only("length", "width", "mass", "inertia")
+    wheels.only("radius", "per_side", "track_width", "encoder_counts_per_rev", "max_speed")
+    motors.only("no_load_speed", "time_constant", "traction")
+    ctl.only("rate", "kp", "ki")
+    odo.only("wheel_radius_error", "track_width_error", "slip")
+    bumper.only("depth", "height")
+    sonars.only("model", "rate", "mounts")
+    cam.only("x", "y", "height", "pitch", "hfov", "width", "height_px", "rate")
+    gps.only("x", "y", "rate", "cep")
+    imu.only("rate", "yaw_noise", "yaw_rate_noise", "yaw_rate_bias")
+
+    length, width = body.number("length", positive=True), body.number("width", positive=True)
+    mass = body.number("mass", positive=True)
+    inertia = body.number("inertia", mass * (length**2 + width**2) / 12.0, positive=True)
+    max_speed = wheels.number("max_speed", positive=True)
+    no_load = motors.number("no_load_speed", positive=True)
+    if no_load < max_speed:
+        raise motors.error("no_load_speed", f"must be at least wheels.max_speed ({max_speed} m/s), "
+                                            f"or the motors could never reach the commanded speed")
+    if not bumper.number("depth", positive=True) < length / 2:
+        raise bumper.error("depth", f"must be less than half the body's length ({length} m)")
+    model_name = sonars.text("model", choices=tuple(SONAR_MODELS))
+    mounts_node = sonars.node("mounts")
+    missing = [n for n in SONAR_NAMES if n not in mounts_node.data]
+    if missing:
+        raise mounts_node.error("", f"needs a mount for every sonar {SONAR_NAMES[0]}..{SONAR_NAMES[-1]}; "
+                                    f"missing {', '.join(missing)}")
+    mounts_node.only(*SONAR_NAMES)
+    mounts = tuple((n, _mount(mounts_node, n)) for n in SONAR_NAMES)
+    camera = CameraSpec(
+        Mount(cam.number("x"), cam.number("y", 0.0)),
+        cam.number("height", positive=True),
+        math.radians(cam.number("pitch", 0.0, minimum=-30.0, maximum=45.0)),
+        math.radians(cam.number("hfov", minimum=10.0, maximum=170.0)),
+        cam.integer("width", minimum=16), cam.integer("height_px", minimum=16),
+        cam.number("rate", positive=True),
+    )
+    return RobotProfile(
+        name=top.text("name"),
+        description=top.text("description", ""),
+        drive=top.text("drive", choices=DRIVES),
+        length=length, width=width, mass=mass, inertia=inertia,
+        wheel_radius=wheels.number("radius", positive=True),
+        wheels_per_side=wheels.integer("per_side", 2, minimum=1),
+        track_width=wheels.number("track_width", positive=True),
+        encoder_counts_per_rev=wheels.number("encoder_counts_per_rev", positive=True),
+        max_wheel_speed=max_speed,
+        motor_no_load_speed=no_load,
+        motor_time_constant=motors.number("time_constant", positive=True),
+        traction=motors.number("traction", positive=True, maximum=2.0),
+        controller_rate=ctl.number("rate", positive=True, maximum=1000.0),
+        kp=ctl.number("kp", minimum=0.0), ki=ctl.number("ki", minimum=0.0),
+        wheel_radius_error=odo.number("wheel_radius_error", 0.0, minimum=-0.5, maximum=0.5),
+        track_width_error=odo.number("track_width_error", 0.0, minimum=-0.5, maximum=0.5),
+        slip=odo.number("slip", 0.0, minimum=0.0, maximum=0.5),
+        bumper_depth=bumper.number("depth", positive=True),
+        bumper_height=bumper.number("height", positive=True),
+        sonar=SONAR_MODELS[model_name],
+        sonar_rate=sonars.number("rate", positive=True),
+        sonar_mounts=mounts,
+        camera=camera,
+        gps=GpsSpec(Mount(gps.number("x", 0.0), gps.number("y", 0.0)), gps.number("rate", positive=True),
+                    gps.number("cep", positive=True)),
+        imu=ImuSpec(imu.number("rate", positive=True), math.radians(imu.number("yaw_noise", minimum=0.0)),
+                    imu.number("yaw_rate_noise", minimum=0.0), imu.number("yaw_rate_bias", minimum=0.0)),
+        source=path,
+    )
