@@ -1,1 +1,15 @@
-"""Adapter: the pymunk world standing in for the robot's hardware."""
+"""The simulated robot: a pymunk world standing in for the hardware (the executive level).
+
+``SimBackend(course, robot)`` builds the world of a course (its site's cost
+map, cones, unmapped obstacles, people), the robot of a profile, and its
+sensors, and publishes exactly the executive topics the real boards do.
+"""
+
+from .backend import DEFAULT_ROBOT, GROUND_TRUTH_SERVICE, GroundTruth, SimBackend
+from .course import DEFAULT_COURSE, MAPS_ROOT, Course, list_courses, load_course, resolve_course
+from .robots import RobotProfile, load_robot, robot_names
+
+__all__ = [
+    "DEFAULT_COURSE", "DEFAULT_ROBOT", "GROUND_TRUTH_SERVICE", "MAPS_ROOT", "Course", "GroundTruth", "RobotProfile",
+    "SimBackend", "list_courses", "load_course", "load_robot", "resolve_course", "robot_names",
+]

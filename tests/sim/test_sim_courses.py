@@ -9,6 +9,7 @@ from simkit import OPEN_FIELD, write_course, write_site
 
 from robomagellan.fileio import ConfigError
 from robomagellan.geo.costmap import MapError
+from robomagellan.sim.backend import SimBackend
 from robomagellan.sim.course import DEFAULT_COURSE, MAPS_ROOT, list_courses, load_course, resolve_course
 from robomagellan.sim.robots import ROBOTS_DIR, load_robot, robot_names
 from robomagellan.sim.site import load_site
@@ -21,6 +22,21 @@ def test_the_shipped_courses_and_robots_are_listed():
     assert set(SHIPPED) <= set(list_courses())
     assert DEFAULT_COURSE == "competition_field/default"
     assert robot_names() == ["bruce", "pioneer3at"]
+
+
+@pytest.mark.parametrize("course", SHIPPED)
+@pytest.mark.parametrize("robot", ["bruce", "pioneer3at"])
+def test_every_shipped_course_builds_for_both_robots(course, robot):
+    backend = SimBackend(course, robot)
+    c = backend.course
+    assert c.final_cone.final and c.time_limit > 0
+    # The cone's GPS coordinates and its world position agree through the site's georeference.
+    cone = c.final_cone.place
+    x, y = c.site.to_world(cone.latitude, cone.longitude)
+    assert math.hypot(float(x) - cone.x, float(y) - cone.y) < 0.01
+    v = backend.course_variables()
+    assert v["final.latitude"] == cone.latitude and v["cone_count"] == len(c.cones)
+    assert backend.map_path() == MAPS_ROOT / course.split("/")[0] / "map.yaml"
 
 
 def test_course_distances_are_what_the_courses_promise():
@@ -103,6 +119,25 @@ def test_bad_course_files_name_the_file_and_the_field(tmp_path, what, body, fiel
     assert err.field_name == field_name
     assert phrase in str(err)
     assert re.match(rf"{re.escape(str(path))}(:\d+)?: field '{re.escape(field_name)}'", str(err)), str(err)
+
+
+def test_a_start_where_the_robot_does_not_fit_is_refused_before_anything_runs(tmp_path):
+    # The centre is free but the 0.5 m wide Pioneer would overlap the wall 0.15 m to its left.
+    path = _course(tmp_path, "start: {x: 5.0, y: 14.85, heading: 90}\n" + CONES, walls=((0.0, 15.0, 40.0, 16.0),))
+    load_course(path)  # fine as a course...
+    with pytest.raises(ConfigError, match=r"does not fit at the start pose") as info:
+        SimBackend(path, "pioneer3at")  # ...but not for this robot
+    assert info.value.field_name == "start" and info.value.path == str(path)
+
+
+def test_a_start_on_a_cone_or_an_obstacle_is_refused(tmp_path):
+    on_cone = _course(tmp_path, START + "cones:\n  - {name: final, x: 5.2, y: 10.0, final: true}\n")
+    with pytest.raises(ConfigError, match="start on cone 'final'"):
+        SimBackend(on_cone)
+    in_box = write_course(tmp_path / "other", START + CONES +
+                          "obstacles:\n  - {name: crate, shape: box, x: 5.3, y: 10, size: [1, 1]}\n")
+    with pytest.raises(ConfigError, match="inside obstacle 'crate'"):
+        SimBackend(in_box)
 
 
 def test_map_problems_name_the_map_file(tmp_path):

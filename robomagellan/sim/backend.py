@@ -1,0 +1,501 @@
+"""The simulated executive level: a pymunk world behind the conversion layer's topics.
+
+:class:`SimBackend` implements :class:`robomagellan.executive.backend.Backend`.
+It talks to the rest of the system only through the executive topics of
+:mod:`robomagellan.executive.topics` - exactly what the real boards offer:
+
+- it accepts ``/cmd_vel`` (Twist) and turns it into wheel setpoints with the
+  shared :class:`~robomagellan.executive.drive.DiffDrive` and
+  :class:`~robomagellan.executive.drive.CommandGate` (stale command,
+  dead-man released, manual mode -> zero); a PI wheel-speed loop on the
+  simulated encoders drives the motors;
+- it publishes ``/odom`` (dead reckoning from encoder ticks), ``/wheels/*``,
+  ``/sonar/us1..us11``, ``/gps/fix``, ``/imu``, ``/camera/image``,
+  ``/bumper``, ``/buttons``, ``/rf`` and ``/link``, each at its own rate, each
+  reading stamped when it was taken.
+
+Time: physics steps at a fixed rate (100 Hz by default) on the runtime clock,
+so a headless run goes as fast as the CPU allows and the same seed gives the
+same run. Noise comes from ``runtime.rng("sim/<sensor>")``.
+
+Ground truth (true pose, trajectory, contacts, cones, distance) stays on this
+object (:attr:`SimBackend.truth`); the runtime also offers it as
+``runtime.services["ground_truth"]`` for the run report and the viewer. No
+module of the robot may read it.
+
+Frames on the bus: ``/odom`` starts at (0, 0, 0) where the robot starts, x
+forward (the ROS odom convention); ``/imu`` yaw is the heading in the local
+east-north frame (radians counter-clockwise from east); ``/gps/fix`` is WGS84.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..executive import topics
+from ..executive.drive import CommandGate
+from ..runtime import Module, Runtime
+from ..runtime.messages import (
+    Bool,
+    Buttons,
+    FixStatus,
+    Image,
+    Imu,
+    NavSatFix,
+    Odometry,
+    Pose2D,
+    Range,
+    RfMode,
+    RfState,
+    Twist,
+    WheelSpeeds,
+)
+from .camera import CameraModel, CameraRenderer, FrameTruth
+from .course import DEFAULT_COURSE, MAPS_ROOT, SENSORS, Course, load_course
+from .dynamics import Encoder, SideDrive, WheelSpeedController
+from .robots import RobotProfile, load_robot
+from .sensors import GpsModel, ImuModel, SensorSwitch, WheelOdometry, sonar_ray_offsets, sonar_reading
+from .world import Contact, World
+
+DEFAULT_ROBOT = "pioneer3at"
+GROUND_TRUTH_SERVICE = "ground_truth"
+PANEL_RATE = 20.0  # Hz: bumper, buttons, RF and link, as the sensor board reports them
+TRAJECTORY_RATE = 10.0  # Hz: ground-truth samples kept for the report
+
+
+@dataclass
+class GroundTruth:
+    """What really happened in the simulated world (for tests, the report and the viewer only)."""
+
+    backend: "SimBackend"
+    #: (time, x, y, theta) in the world (map) frame, sampled at TRAJECTORY_RATE
+    trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)
+    #: the last camera frames' truth (what was in view), newest last
+    frames: deque = field(default_factory=lambda: deque(maxlen=64))
+
+    @property
+    def world(self) -> World:
+        return self.backend.world
+
+    def pose(self) -> Pose2D:
+        """True pose of the robot in the world (map) frame."""
+        x, y, th = self.world.pose()
+        return Pose2D(x=x, y=y, theta=th)
+
+    def lat_lon(self) -> tuple[float, float]:
+        x, y, _ = self.world.pose()
+        lat, lon = self.backend.course.site.to_lat_lon(x, y)
+        return float(lat), float(lon)
+
+    @property
+    def contacts(self) -> list[Contact]:
+        return list(self.world.contacts)
+
+    @property
+    def collisions(self) -> list[Contact]:
+        """Contacts with anything but a cone."""
+        return [c for c in self.world.contacts if c.is_collision]
+
+    @property
+    def distance(self) -> float:
+        """Distance driven (m) along the true path."""
+        return self.world.distance
+
+    def cone_states(self) -> list[dict[str, Any]]:
+        out = []
+        for c in self.world.cones:
+            x, y = c.position
+            out.append({"name": c.name, "final": c.spec.final, "bonus": c.spec.bonus, "x": x, "y": y,
+                        "touched_at": c.touched_at, "touched_by": c.touched_by,
+                        "moved": round(c.max_displacement, 3), "was_moved": c.moved,
+                        "knocked_over": c.knocked_over})
+        return out
+
+    def frame_at(self, stamp: float) -> FrameTruth | None:
+        """The truth of the frame with that stamp (recent frames only)."""
+        for f in reversed(self.frames):
+            if abs(f.stamp - stamp) < 1e-9:
+                return f
+        return None
+
+
+class SimulatorModule(Module):
+    """Hosts the simulator's loops in the runtime (the executive level is not switched off)."""
+
+    name = "simulator"
+    description = "the simulated robot and world (executive level)"
+    enabled_at_start = True
+
+    def attach(self, backend: "SimBackend") -> None:
+        self.backend = backend
+
+    async def run(self) -> None:
+        self.backend._start_tasks(self.runtime)
+
+    def on_stop(self) -> None:
+        self.backend._stop_wheels()
+
+
+class SimBackend:
+    """The simulated executive level for one course and one robot.
+
+    Everything a user can get wrong (course, map, robot, start pose) is
+    checked here, in the constructor, before anything runs.
+    """
+
+    name = "sim"
+
+    def __init__(self, course: str | Path = DEFAULT_COURSE, robot: str | Path = DEFAULT_ROBOT, *,
+                 physics_rate: float = 100.0, command_timeout: float = 0.5, camera: bool = True,
+                 maps_root: Path = MAPS_ROOT) -> None:
+        if not 10.0 <= physics_rate <= 2000.0:
+            raise ValueError(f"physics_rate must be within 10..2000 Hz, got {physics_rate!r}")
+        self.course: Course = load_course(course, maps_root)
+        self.profile: RobotProfile = load_robot(robot)
+        self._check_start()
+        self.physics_rate = physics_rate
+        self.command_timeout = command_timeout
+        self.camera_enabled = camera
+        self.world = World(self.course, self.profile)
+        self.drive = self.profile.diff_drive()
+        self.gate = CommandGate(command_timeout)
+        self.truth = GroundTruth(self)
+        self.camera_model = CameraModel.from_spec(self.profile.camera)
+        self.renderer: CameraRenderer | None = None  # built on install (it needs the seeded generator)
+        self.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=True)
+        self.buttons = Buttons()
+        self._button_release: dict[str, float] = {}
+        self.runtime: Runtime | None = None
+        self.switches: dict[str, SensorSwitch] = {}
+        self.setpoint = (0.0, 0.0)
+        self._imu_last: tuple[float, float] | None = None
+
+    def _check_start(self) -> None:
+        """The robot must fit where it starts: not in an obstacle, on a cone or off the map."""
+        c, p = self.course, self.profile
+        s = c.start
+        if c.site.footprint_blocked(s.place.x, s.place.y, s.theta, p.length, p.width):
+            raise c.error("start", f"the {p.name} ({p.length} x {p.width} m) does not fit at the start pose: it "
+                                   f"overlaps an obstacle of the map or its edge ({s.place.x:.1f}, {s.place.y:.1f} m)")
+        radius = 0.5 * math.hypot(p.length, p.width)
+        for cone in c.cones:
+            if math.hypot(cone.place.x - s.place.x, cone.place.y - s.place.y) < radius + 0.2:
+                raise c.error("start", f"the robot would start on cone {cone.name!r}")
+        for o in c.obstacles:
+            if math.hypot(o.place.x - s.place.x, o.place.y - s.place.y) < radius + 0.5 * math.hypot(o.length, o.width):
+                raise c.error("start", f"the robot would start inside obstacle {o.name!r}")
+
+    # Backend protocol ---------------------------------------------------------
+
+    def install(self, runtime: Runtime) -> None:
+        """Advertise the executive topics and add the simulator's loops to ``runtime``."""
+        if self.runtime is not None:
+            raise RuntimeError("a SimBackend drives one run; create a new one for another run")
+        self.runtime = runtime
+        bus = runtime.bus
+        self._pub = {name: bus.advertise(name, typ) for name, typ in topics.TYPES.items()
+                     if name in _PUBLISHED}
+        bus.listen(topics.CMD_VEL, Twist, self._on_cmd_vel)
+        for name in SENSORS:
+            self.switches[name] = SensorSwitch(name, runtime.rng(f"sim/{name}/faults"))
+        for fault in self.course.faults:
+            self.switches[fault.sensor].set(fault.mode, fault.dropout, fault.start, fault.until)
+        p = self.profile
+        self._sonar_rng = {name: runtime.rng(f"sim/{name}") for name, _ in p.sonar_mounts}
+        gps = self.course.gps
+        self._gps = GpsModel(gps.cep or p.gps.cep, gps.bias_fraction, gps.bias_time, runtime.rng("sim/gps"))
+        self._imu = ImuModel(p.imu.yaw_noise, p.imu.yaw_rate_noise, p.imu.yaw_rate_bias, runtime.rng("sim/imu"))
+        self._wheel_rng = runtime.rng("sim/wheels")
+        self.renderer = CameraRenderer(self.course, p.camera, rng=runtime.rng("sim/camera"))
+        self._sides = [self._side() for _ in range(2)]
+        self._slip = [p.slip, p.slip]
+        self._radius_scale = p.true_wheel_radius / p.wheel_radius
+        self._odometry = WheelOdometry(p.track_width)
+        self._ray_offsets = sonar_ray_offsets(p.sonar)
+        self._no_echo = (np.full(len(self._ray_offsets), math.inf), np.zeros(len(self._ray_offsets)))
+        self._fan_radius = max(math.hypot(m.x, m.y) for _, m in p.sonar_mounts)
+        runtime.services[GROUND_TRUTH_SERVICE] = self.truth
+        runtime.add_module(SimulatorModule).attach(self)
+
+    def course_variables(self) -> dict[str, Any]:
+        """What the course announces to the team: the cones' coordinates, in course order."""
+        out: dict[str, Any] = {}
+        for k, cone in enumerate(self.course.cones, start=1):
+            for prefix in (cone.name, f"cone{k}"):
+                out[f"{prefix}.latitude"] = cone.place.latitude
+                out[f"{prefix}.longitude"] = cone.place.longitude
+        final = self.course.final_cone
+        out["final.latitude"], out["final.longitude"] = final.place.latitude, final.place.longitude
+        out["cone_count"] = len(self.course.cones)
+        bl = self.course.site.costmap.geo.bottom_left  # type: ignore[union-attr]
+        out["map.bottom_left.latitude"], out["map.bottom_left.longitude"] = bl
+        out["time_limit"] = self.course.time_limit
+        return out
+
+    def map_path(self) -> Path:
+        return self.course.site.map_path
+
+    def summary(self) -> dict[str, Any]:
+        """Ground-truth figures for the run report."""
+        x, y, th = self.world.pose()
+        lat, lon = self.truth.lat_lon()
+        final = next(c for c in self.world.cones if c.spec.final)
+        fx, fy = final.position
+        return {
+            "backend": self.name,
+            "course": self.course.name,
+            "robot": self.profile.name,
+            "sim_time": round(self.world.time, 3),
+            "distance_driven": round(self.world.distance, 3),
+            "final_pose": {"x": round(x, 3), "y": round(y, 3), "theta": round(th, 4),
+                           "latitude": lat, "longitude": lon},
+            "distance_to_final_cone": round(math.hypot(fx - x, fy - y), 3),
+            "final_cone_touched": final.touched_at is not None,
+            "cones": self.truth.cone_states(),
+            "collisions": [_contact_dict(c) for c in self.truth.collisions],
+            "contacts": len(self.world.contacts),
+            "sensor_dropouts": {n: s.dropped for n, s in self.switches.items() if s.dropped},
+        }
+
+    # Controls for tests and the course script -----------------------------------
+
+    def sensor(self, name: str) -> SensorSwitch:
+        """The failure switches of one sensor (``gps``, ``camera``, ``us3`` ...)."""
+        try:
+            return self.switches[name]
+        except KeyError:
+            raise KeyError(f"no sensor {name!r} (sensors: {', '.join(SENSORS)})") from None
+
+    def set_rf(self, *, trigger: bool | None = None, manual: bool | None = None) -> None:
+        """Press or release the dead-man trigger, or switch the remote's mode."""
+        mode = self.rf.mode if manual is None else (RfMode.MANUAL if manual else RfMode.AUTONOMOUS)
+        self.rf = RfState(mode=mode, trigger=self.rf.trigger if trigger is None else trigger, stamp=self._now())
+        self.gate.rf = self.rf
+
+    def press(self, button: str, duration: float = 0.5) -> None:
+        """Press the ``green`` or ``black`` panel button for ``duration`` seconds."""
+        if button not in ("green", "black"):
+            raise ValueError(f"no button {button!r}: the panel has green and black")
+        now = self._now()
+        self._button_release[button] = now + duration
+        self.buttons = Buttons(green=self.buttons.green or button == "green",
+                               black=self.buttons.black or button == "black", stamp=now)
+
+    def set_lighting(self, **changes: Any) -> None:
+        """Change the light from the next frame (``brightness=0.5``, ``color_temperature=3500`` ...)."""
+        assert self.renderer is not None, "install() the backend first"
+        self.renderer.set_lighting(dataclasses.replace(self.renderer.lighting, **changes))
+
+    # Internals ---------------------------------------------------------------
+
+    def _now(self) -> float:
+        try:
+            return self.runtime.clock.now() if self.runtime is not None else 0.0
+        except RuntimeError:  # no loop running yet
+            return 0.0
+
+    def _side(self) -> SideDrive:
+        p = self.profile
+        return SideDrive(WheelSpeedController(p.kp, p.ki, p.motor_no_load_speed),
+                         Encoder(p.encoder_counts_per_rev, p.wheel_radius), p.motor_time_constant,
+                         p.motor_no_load_speed)
+
+    def _on_cmd_vel(self, twist: Twist) -> None:
+        self.gate.accept(twist, self.runtime.clock.now())  # type: ignore[union-attr]
+
+    def _stop_wheels(self) -> None:
+        for side in getattr(self, "_sides", ()):
+            side.duty = 0.0
+            side.controller.integral = 0.0
+
+    def _start_tasks(self, runtime: Runtime) -> None:
+        p = self.profile
+        self.gate.rf = self.rf
+        for press in self.course.buttons:
+            runtime.spawn(self._scripted(press.at, lambda b=press: self.press(b.button, b.duration)), "sim/script")
+        for event in self.course.rf_events:
+            runtime.spawn(self._scripted(event.at, lambda e=event: self.set_rf(trigger=e.trigger, manual=e.manual)),
+                          "sim/script")
+        jobs = [
+            _Periodic(p.controller_rate, self._control),  # first: it uses the encoders of the last period
+            _Periodic(TRAJECTORY_RATE, self._record),
+            _Periodic(p.sonar_rate, self._sonars),
+            _Periodic(p.gps.rate, self._gps_fix),
+            _Periodic(p.imu.rate, self._imu_reading),
+            _Periodic(p.camera.rate, self._camera_frame),
+            _Periodic(PANEL_RATE, self._panel),
+        ]
+        runtime.spawn(self._physics(jobs), "sim/physics", critical=True)
+
+    async def _scripted(self, at: float, action) -> None:
+        await self.runtime.clock.sleep_until(at)  # type: ignore[union-attr]
+        action()
+
+    async def _physics(self, jobs: list["_Periodic"]) -> None:
+        """The simulator's one loop: at each physics tick, the readings that are due, then a step.
+
+        Sensors keep their own rates but are sampled on physics ticks, in a
+        fixed order: one wake-up per step instead of one per reading, and a
+        reading whose rate does not divide the physics rate jitters by at
+        most one step.
+        """
+        dt = 1.0 / self.physics_rate
+        async for now in self.runtime.clock.rate(self.physics_rate):  # type: ignore[union-attr]
+            for job in jobs:
+                if now >= job.next_time - 1e-9:
+                    job.run(now)
+            self._step(dt)
+
+    def _record(self, now: float) -> None:
+        x, y, th = self.world.pose()
+        self.truth.trajectory.append((now, x, y, th))
+
+    def _control(self, now: float) -> None:
+        """The motor board's period: read encoders, publish odometry, obey the gate, update duties."""
+        dt = 1.0 / self.profile.controller_rate
+        p = self.profile
+        # Longitudinal slip of each side wanders slowly around the profile's mean (never negative).
+        noise = self._wheel_rng.standard_normal(2)
+        for k in range(2):
+            self._slip[k] = max(0.0, self._slip[k] + 0.04 * (p.slip - self._slip[k]) + 0.0007 * float(noise[k]))
+        linear, angular = self.gate.command(now)
+        left_sp, right_sp, _ = self.drive.wheel_speeds(linear, angular)
+        self.setpoint = (left_sp, right_sp)
+        (ml, tl), (mr, tr) = (side.control(sp, dt) for side, sp in zip(self._sides, (left_sp, right_sp)))
+        enc = self._sides[0].encoder
+        self._odometry.integrate(enc.counts_to_metres(tl), enc.counts_to_metres(tr))
+        if not self._silent("encoders", now):
+            self._publish("encoders", topics.WHEELS_MEASURED, WheelSpeeds(left=ml, right=mr, stamp=now))
+            o = self._odometry
+            v, w = self.drive.twist(ml, mr)
+            self._publish("encoders", topics.ODOM, Odometry(pose=Pose2D(x=o.x, y=o.y, theta=o.theta), linear=v,
+                                                            angular=w, covariance=o.covariance(), stamp=now))
+        self._pub[topics.WHEELS_SETPOINT].publish(WheelSpeeds(left=left_sp, right=right_sp, stamp=now))
+
+    def _step(self, dt: float) -> None:
+        scale = self._radius_scale
+        left, right = self._sides
+        left.advance(dt)
+        right.advance(dt)
+        self.world.step(dt, left.speed * scale * (1.0 - self._slip[0]), right.speed * scale * (1.0 - self._slip[1]))
+
+    def _silent(self, sensor: str, now: float) -> bool:
+        return self.switches[sensor].silent(now)
+
+    def _publish(self, sensor: str, topic: str, message: Any) -> None:
+        self._pub[topic].publish(self.switches[sensor].output(message.stamp, message))
+
+    # Sensors -------------------------------------------------------------------
+
+    def _sonars(self, now: float) -> None:
+        p = self.profile
+        model = p.sonar
+        x, y, th = self.world.pose()
+        c, s = math.cos(th), math.sin(th)
+        reach = model.max_range + 0.5
+        # One query first: with nothing within reach of the whole fan, every sonar hears no echo.
+        clear = self.world.clearance((x, y), reach + self._fan_radius) == math.inf
+        for name, mount in p.sonar_mounts:
+            if self._silent(name, now):
+                continue
+            if clear:
+                dist, incidence = self._no_echo
+            else:
+                origin = (x + c * mount.x - s * mount.y, y + s * mount.x + c * mount.y)
+                dist, incidence = self.world.raycast(origin, th + mount.yaw + self._ray_offsets, reach)
+            reading = sonar_reading(model, dist, incidence, self._sonar_rng[name])
+            self._publish(name, topics.sonar_topic(name), Range(
+                range=reading.range, min_range=model.min_range, max_range=model.max_range,
+                field_of_view=model.beam, frame_id=name, stamp=now))
+
+    def _gps_fix(self, now: float) -> None:
+        if self._silent("gps", now):
+            return
+        site = self.course.site
+        mount = self.profile.gps.mount
+        ax, ay = self.world.to_world(mount.x, mount.y)
+        east, north = (float(v) for v in site.enu_of(ax, ay))
+        e, n = self._gps.measure(now, east, north)  # the receiver's error runs on during outages
+        var = self._gps.sigma**2
+        if any(a <= now < b for a, b in self.course.gps.outages):
+            fix = NavSatFix(latitude=math.nan, longitude=math.nan, status=FixStatus.NO_FIX,
+                            position_covariance=(math.inf, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0, math.inf),
+                            stamp=now)
+        else:
+            lat, lon = site.frame.to_lat_lon(e, n)
+            fix = NavSatFix(latitude=float(lat), longitude=float(lon), altitude=0.0, status=FixStatus.FIX,
+                            position_covariance=(var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4.0 * var), stamp=now)
+        self._publish("gps", topics.GPS_FIX, fix)
+
+    def _imu_reading(self, now: float) -> None:
+        forward, _, yaw_rate = self.world.body_twist()
+        last = self._imu_last
+        accel = 0.0 if last is None else (forward - last[1]) / max(now - last[0], 1e-9)
+        self._imu_last = (now, forward)
+        if self._silent("imu", now):
+            return
+        _, _, th = self.world.pose()
+        yaw, rate, acc = self._imu.measure(self.course.site.world_to_enu_yaw(th), yaw_rate, accel)
+        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
+        p = self.profile.imu
+        self._publish("imu", topics.IMU, Imu(yaw=yaw, yaw_rate=rate, linear_acceleration=acc,
+                                             yaw_variance=p.yaw_noise**2, yaw_rate_variance=p.yaw_rate_noise**2,
+                                             stamp=now))
+
+    def _camera_frame(self, now: float) -> None:
+        if not self.camera_enabled or self._silent("camera", now):
+            return
+        assert self.renderer is not None
+        img, frame_truth = self.renderer.render(self.world.pose(), self.world.cones, self.world.movers, stamp=now)
+        self.truth.frames.append(frame_truth)
+        self._publish("camera", topics.CAMERA_IMAGE, Image(data=img, horizontal_fov=self.camera_model.hfov,
+                                                           stamp=now))
+
+    def _panel(self, now: float) -> None:
+        for button, until in list(self._button_release.items()):
+            if now >= until:
+                del self._button_release[button]
+                self.buttons = Buttons(green=self.buttons.green and button != "green",
+                                       black=self.buttons.black and button != "black", stamp=now)
+        if not self._silent("bumper", now):
+            self._publish("bumper", topics.BUMPER, Bool(data=self.world.bumper_pressed, stamp=now))
+        self._pub[topics.BUTTONS].publish(Buttons(green=self.buttons.green, black=self.buttons.black, stamp=now))
+        self._pub[topics.RF].publish(RfState(mode=self.rf.mode, trigger=self.rf.trigger, stamp=now))
+        self._pub[topics.LINK].publish(Bool(data=True, stamp=now))
+
+
+@dataclass
+class _Periodic:
+    """A reading (or control step) taken every ``1 / rate`` seconds, on absolute deadlines."""
+
+    rate: float
+    tick: Any  # Callable[[float], None]
+    count: int = 0
+
+    @property
+    def next_time(self) -> float:
+        return self.count / self.rate
+
+    def run(self, now: float) -> None:
+        self.tick(now)
+        self.count = max(self.count + 1, int(now * self.rate + 1e-9) + 1)  # skip deadlines already passed
+
+
+_PUBLISHED = {topics.ODOM, topics.WHEELS_MEASURED, topics.WHEELS_SETPOINT, topics.BUMPER, topics.BUTTONS, topics.RF,
+              topics.GPS_FIX, topics.IMU, topics.CAMERA_IMAGE, topics.LINK,
+              *(topics.sonar_topic(n) for n in topics.SONAR_NAMES)}
+
+
+def _contact_dict(c: Contact) -> dict[str, Any]:
+    return {"time": round(c.time, 3), "x": round(c.x, 3), "y": round(c.y, 3), "what": c.what, "part": c.part,
+            "speed": round(c.speed, 3)}
+
+
+__all__ = ["DEFAULT_ROBOT", "GROUND_TRUTH_SERVICE", "GroundTruth", "SimBackend", "SimulatorModule"]

@@ -1,0 +1,680 @@
+"""The simulated camera: a fast software renderer of what the robot's camera sees.
+
+It draws sky and ground, the site's obstacles as shaded vertical walls of
+their true height and colour, and, on top, the things that move or are
+thin - cones (orange, shaded, optionally with a white collar), people,
+banners - with their shadows, under a configurable light. The picture is
+good enough that finding the cone needs a real colour-and-shape detector:
+there are orange things that are not cones (a bin, a construction fence, a
+shirt, a sign), the light changes hue and brightness, and there is sensor
+noise.
+
+How it is fast (well under a millisecond per 320 x 240 frame): walls are
+found by casting one ray per image column through a precomputed *step
+field* of the occupancy grid (sphere tracing: each cell stores how far a ray
+may safely jump, zero inside obstacles), all columns at once in numpy; sky
+and ground are a precomputed background; sprites are a handful of OpenCV
+convex polygons drawn far to near, tested against the walls' per-column depth.
+
+Camera model (:class:`CameraModel`): a pinhole camera whose optical axis is
+level, with the principal point shifted up by ``f tan(pitch)``; a pitched
+camera is thus rendered as a y-shear, which keeps vertical edges vertical
+(within 1.5 % of a true pitch rotation for pitches up to 10 degrees). Row
+``v`` of a ground point at forward distance ``d`` is ``cy + f h / d``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .course import CONE_BASE, CONE_HEIGHT, BannerSpec, Course, Lighting, ObstacleSpec
+from .robots import CameraSpec
+
+NEAR = 0.05  # m: nothing closer than this to the lens is drawn
+MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
+#: How every column's ray is sampled, in cells: (up to distance, spacing, how many cells the
+#: grid is dilated by for those samples). Wider spacing far away, against a fattened grid, so
+#: thin walls are not stepped over; the fattening is under a pixel at those distances.
+SAMPLING = ((50.0, 0.5, 0), (150.0, 1.0, 1), (300.0, 2.0, 1), (math.inf, 4.0, 2))
+BISECTIONS = 5  # refinement of each column's hit between its last free and first blocked sample
+CONE_ORANGE = (250, 90, 10)  # sRGB of traffic-cone orange in daylight
+SKIN = (200, 160, 130)
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Intrinsics and mounting of the simulated camera (the projection every pixel obeys)."""
+
+    width: int
+    height: int
+    hfov: float
+    cam_height: float
+    pitch: float
+    mount_x: float
+    mount_y: float
+
+    @classmethod
+    def from_spec(cls, spec: CameraSpec) -> "CameraModel":
+        return cls(spec.width, spec.height_px, spec.hfov, spec.height, spec.pitch, spec.mount.x, spec.mount.y)
+
+    @property
+    def f(self) -> float:
+        return (self.width / 2.0) / math.tan(self.hfov / 2.0)
+
+    @property
+    def cx(self) -> float:
+        return self.width / 2.0
+
+    @property
+    def cy(self) -> float:
+        return self.height / 2.0 - self.f * math.tan(self.pitch)
+
+    def project(self, forward: float, left: float, up: float) -> tuple[float, float]:
+        """Camera-frame point (metres; up from the ground) -> pixel (u right, v down)."""
+        return self.cx - self.f * left / forward, self.cy + self.f * (self.cam_height - up) / forward
+
+    def column_bearings(self) -> np.ndarray:
+        """Bearing (radians, positive left) of each pixel column's centre."""
+        u = np.arange(self.width, dtype=np.float64) + 0.5
+        return np.arctan((self.cx - u) / self.f)
+
+    def bearing_of(self, u: float) -> float:
+        return math.atan((self.cx - u) / self.f)
+
+    def ground_distance(self, v: float) -> float:
+        """Forward distance of the ground point seen at row ``v`` (inf at or above the horizon)."""
+        return self.f * self.cam_height / (v - self.cy) if v > self.cy else math.inf
+
+
+@dataclass(frozen=True)
+class ConeInView:
+    """Ground truth about one cone for one frame: where it is and whether it can be seen."""
+
+    name: str
+    bearing: float  # radians, positive left, from the camera to the cone's axis
+    distance: float  # metres along the ground from the camera to the cone's axis
+    visible: bool  # some of it is in the image and not hidden behind a wall or a person
+    visible_fraction: float  # share of its silhouette's columns inside the image and unoccluded
+    bbox: tuple[int, int, int, int] | None  # u0, v0, u1, v1 (inclusive, clipped), None if off-image
+    knocked_over: bool = False
+
+
+@dataclass(frozen=True)
+class DistractorInView:
+    name: str
+    kind: str  # "obstacle", "person", "banner"
+    bbox: tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class FrameTruth:
+    """What was in view when a frame was rendered."""
+
+    stamp: float
+    camera_pose: tuple[float, float, float]  # world x, y, yaw
+    cones: tuple[ConeInView, ...]
+    orange_things: tuple[DistractorInView, ...] = ()
+
+
+@dataclass
+class Sprite:
+    """Something drawn over the walls, at ``depth`` metres."""
+
+    depth: float
+    kind: str  # cone / person / banner
+    name: str
+    data: dict = field(default_factory=dict)
+
+
+def color_temperature_gains(kelvin: float) -> np.ndarray:
+    """RGB multipliers of a light of that colour temperature, relative to 6500 K daylight.
+
+    Tanner Helland's fit of the Planckian locus in sRGB, normalised so
+    6500 K gives (1, 1, 1).
+    """
+
+    def rgb(k: float) -> np.ndarray:
+        t = k / 100.0
+        r = 255.0 if t <= 66 else 329.698727446 * (t - 60) ** -0.1332047592
+        g = 99.4708025861 * math.log(t) - 161.1195681661 if t <= 66 else 288.1221695283 * (t - 60) ** -0.0755148492
+        b = 255.0 if t >= 66 else (0.0 if t <= 19 else 138.5177312231 * math.log(t - 10) - 305.0447927307)
+        return np.clip(np.array([r, g, b]), 1.0, 255.0)
+
+    return rgb(kelvin) / rgb(6500.0)
+
+
+def _is_orange(rgb: tuple[int, int, int]) -> bool:
+    r, g, b = rgb
+    hsv = cv2.cvtColor(np.uint8([[[r, g, b]]]), cv2.COLOR_RGB2HSV)[0, 0]
+    return 5 <= int(hsv[0]) <= 22 and hsv[1] > 150 and hsv[2] > 120
+
+
+class CameraRenderer:
+    """Renders frames of one course for one camera. Build once per run; ``render`` per frame."""
+
+    def __init__(self, course: Course, spec: CameraSpec, lighting: Lighting | None = None,
+                 rng: np.random.Generator | None = None, noise: float = 4.0, ray_stride: int = 2) -> None:
+        self.course = course
+        self.model = CameraModel.from_spec(spec)
+        site = course.site
+        cm = site.costmap
+        self._res = cm.resolution
+        self._ox, self._oy, self._oyaw = cm.origin
+        self._inv_res = 1.0 / cm.resolution
+        heights = (np.round(site.heights * 10.0)).astype(np.uint8)  # decimetres
+        colors = site.colors.copy()
+        lethal = site.lethal.copy()
+        for obstacle in course.obstacles:
+            self._rasterise(obstacle, lethal, heights, colors)
+        h, w = lethal.shape
+        self._gw, self._gh = w, h
+        # Sample codes: 3 = impassable, 2 = within one cell of it, 1 = within two cells, 0 = free.
+        code = np.zeros((h, w), np.uint8)
+        blocked8 = lethal.astype(np.uint8)
+        code[cv2.dilate(blocked8, np.ones((5, 5), np.uint8)).astype(bool)] = 1
+        code[cv2.dilate(blocked8, np.ones((3, 3), np.uint8)).astype(bool)] = 2
+        code[lethal] = 3
+        self._code = code
+        self._code_flat = code.ravel()
+        free = np.ascontiguousarray((~lethal).astype(np.uint8))
+        dist, labels = cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+        blocked = np.flatnonzero(lethal.ravel())
+        # For every cell, its nearest impassable cell (labels number the zero pixels in raster order).
+        self._nearest = blocked[np.maximum(labels.ravel(), 1) - 1].astype(np.int32) if len(blocked) else \
+            np.zeros(h * w, np.int32)
+        self._dist = dist.ravel()
+        self._heights = heights.ravel()
+        self._colors = colors.reshape(-1, 3)
+        self._radii, self._thresholds = self._sample_radii(self._res)
+        # One wall ray per ``ray_stride`` columns, through the middle of each group of columns.
+        if ray_stride not in (1, 2, 4) or self.model.width % ray_stride:
+            raise ValueError(f"ray_stride must be 1, 2 or 4 and divide the image width, got {ray_stride!r}")
+        self._stride = ray_stride
+        u = np.arange(0, self.model.width, ray_stride, dtype=np.float64) + ray_stride / 2.0
+        self._bearings = np.arctan((self.model.cx - u) / self.model.f)
+        self._cos_b = np.cos(self.model.column_bearings())
+        self._px = (np.cos(self._bearings)[:, None] * self._radii[None, :]).astype(np.float32)
+        self._py = (np.sin(self._bearings)[:, None] * self._radii[None, :]).astype(np.float32)
+        hh, ww = self.model.height, self.model.width
+        self._rows16 = np.arange(hh, dtype=np.int16)[:, None]
+        self._top = np.empty(ww, np.int16)
+        self._span = np.empty(ww, np.uint16)
+        self._col_rgb = np.empty((ww, 3), np.uint8)
+        self._offset = np.empty((hh, ww), np.int16)
+        self._mask = np.empty((hh, ww), bool)
+        self._fill = np.empty((hh, ww, 3), np.uint8)
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._noise = self._noise_frames(noise)
+        self.orange_obstacles = tuple(o for o in course.obstacles if _is_orange(o.color))
+        self.set_lighting(lighting or course.lighting)
+
+    # Set-up --------------------------------------------------------------------
+
+    @staticmethod
+    def _sample_radii(resolution: float) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (cells) at which every column's ray is sampled, and the code each must reach to hit."""
+        end = MAX_RANGE / resolution
+        radii, codes, start = [], [], 0.25
+        for until, spacing, dilation in SAMPLING:
+            r = np.arange(start, min(until, end), spacing)
+            radii.append(r)
+            codes.append(np.full(len(r), 3 - dilation, np.uint8))
+            start = min(until, end)
+            if start >= end:
+                break
+        return np.concatenate(radii).astype(np.float32), np.concatenate(codes)[None, :]
+
+    def _rasterise(self, o: ObstacleSpec, lethal, heights, colors) -> None:
+        c, s = math.cos(o.theta), math.sin(o.theta)
+        if o.shape == "cylinder":
+            a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+            pts = np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
+        else:
+            hl, hw = o.length / 2, o.width / 2
+            pts = np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
+                            for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+        gx, gy = self.course.site.costmap.world_to_grid(pts[:, 0], pts[:, 1])
+        poly = np.round(np.stack([gx, gy], axis=1) * 8).astype(np.int32)
+        mask = np.zeros(lethal.shape, np.uint8)
+        cv2.fillPoly(mask, [poly], 1, cv2.LINE_8, 3)
+        if not mask.any():  # thinner than a cell: mark the cell under its centre
+            i, j = self.course.site.costmap.world_to_cell(o.place.x, o.place.y)
+            mask[int(j), int(i)] = 1
+        m = mask.astype(bool)
+        lethal[m] = True
+        heights[m] = min(255, int(round(o.height * 10)))
+        colors[m] = o.color
+
+    def _noise_frames(self, sigma: float, count: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
+        """A few precomputed sensor-noise patterns (positive part, negative part)."""
+        frames = []
+        shape = (self.model.height, self.model.width, 3)
+        gen = np.random.default_rng(12345)  # the pattern is fixed; which one a frame gets is seeded
+        for _ in range(count):
+            n = gen.normal(0.0, sigma, shape)
+            frames.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+        return frames
+
+    def set_lighting(self, lighting: Lighting) -> None:
+        """Change the light (brightness, colour temperature, sun, shadows) from the next frame."""
+        self.lighting = lighting
+        self._gain = color_temperature_gains(lighting.color_temperature) * lighting.brightness
+        self._gain_tuple = tuple(float(g) for g in self._gain)
+        az = math.radians(lighting.sun_azimuth)
+        # Direction *toward* the sun in the east-north frame, then in the world frame.
+        to_enu = self.course.site.to_enu.theta
+        east, north = math.sin(az), math.cos(az)
+        c, s = math.cos(-to_enu), math.sin(-to_enu)
+        self._sun = np.array([c * east - s * north, s * east + c * north])
+        self._sun_elev = math.radians(lighting.sun_elevation)
+        self._background = self._draw_background()
+        self._haze = np.array([200.0, 212.0, 225.0]) * self._gain
+
+    def _draw_background(self) -> np.ndarray:
+        m = self.model
+        img = np.zeros((m.height, m.width, 3), np.float32)
+        rows = np.arange(m.height, dtype=np.float32)
+        horizon = m.cy
+        sky_top, sky_low = np.array([70.0, 120.0, 200.0]), np.array([190.0, 210.0, 230.0])
+        t = np.clip((horizon - rows) / max(horizon, 1.0), 0.0, 1.0)[:, None]
+        sky = sky_low * (1 - t) + sky_top * t
+        grass_far, grass_near = np.array([120.0, 140.0, 100.0]), np.array([80.0, 120.0, 55.0])
+        g = np.clip((rows - horizon) / max(m.height - horizon, 1.0), 0.0, 1.0)[:, None] ** 0.5
+        ground = grass_far * (1 - g) + grass_near * g
+        above = (rows < horizon)[:, None]
+        img[:] = np.where(above, sky, ground)[:, None, :]
+        texture = np.random.default_rng(7).normal(0.0, 9.0, (m.height, m.width, 1)).astype(np.float32)
+        texture = cv2.GaussianBlur(texture, (3, 3), 0)[:, :, None]
+        img += np.where(above[:, :, None], 0.0, texture)
+        img *= self._gain
+        return np.clip(img, 0, 255).astype(np.uint8)
+
+    # Rendering ---------------------------------------------------------------
+
+    def camera_pose(self, robot_pose: tuple[float, float, float]) -> tuple[float, float, float]:
+        x, y, th = robot_pose
+        c, s = math.cos(th), math.sin(th)
+        m = self.model
+        return x + c * m.mount_x - s * m.mount_y, y + s * m.mount_x + c * m.mount_y, th
+
+    def cast_columns(self, cam: tuple[float, float, float]):
+        """Per image column: distance (m) to the first wall (inf if none), its cell (-1), the ray's direction.
+
+        Every column's ray is sampled at once with ``cv2.remap`` (a fixed cost,
+        whatever the scene), then each hit is refined by bisection between its
+        last free and first blocked sample.
+        """
+        x, y, yaw = cam
+        inv = self._inv_res
+        c0, s0 = math.cos(self._oyaw), math.sin(self._oyaw)
+        gx0 = (c0 * (x - self._ox) + s0 * (y - self._oy)) * inv
+        gy0 = (-s0 * (x - self._ox) + c0 * (y - self._oy)) * inv
+        a = yaw - self._oyaw
+        c, s = math.cos(a), math.sin(a)
+        # remap samples pixel centres at integer coordinates; cell i spans [i, i + 1).
+        map_x = cv2.addWeighted(self._px, c, self._py, -s, gx0 - 0.5)
+        map_y = cv2.addWeighted(self._px, s, self._py, c, gy0 - 0.5)
+        samples = cv2.remap(self._code, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=0)
+        hits = samples >= self._thresholds
+        k = np.argmax(hits, axis=1)
+        cols = np.arange(len(k))
+        has = hits[cols, k]
+        ang = a + self._bearings
+        dx, dy = np.cos(ang), np.sin(ang)
+        distance = np.full(len(k), np.inf)
+        cells = np.full(len(k), -1, np.int64)
+        if has.any():
+            idx = np.nonzero(has)[0]
+            kk = k[idx]
+            hi = self._radii[kk].astype(np.float64)
+            lo = np.where(kk > 0, self._radii[np.maximum(kk - 1, 0)], 0.0).astype(np.float64)
+            thr = self._thresholds[0, kk]
+            ddx, ddy = dx[idx], dy[idx]
+            for _ in range(BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                blocked = self._code_flat.take(self._flat(gx0 + mid * ddx, gy0 + mid * ddy), mode="clip") >= thr
+                hi = np.where(blocked, mid, hi)
+                lo = np.where(blocked, lo, mid)
+            cell = self._nearest.take(self._flat(gx0 + hi * ddx, gy0 + hi * ddy), mode="clip")
+            distance[idx] = hi * self._res
+            cells[idx] = cell
+        return distance, cells, dx, dy
+
+    def _flat(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+        """Flat cell index of grid coordinates inside the grid.
+
+        Points between the camera and a hit are inside the map (it is convex
+        and both ends are in it), so no clamping is needed; ``take(...,
+        mode="clip")`` guards the one exception, a camera poking past the edge.
+        """
+        return gy.astype(np.int64) * self._gw + gx.astype(np.int64)
+
+    def _wall_shading(self, cells: np.ndarray, distance: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """Per column RGB of the wall: its colour, lit by the sun on the face's normal, hazy with distance."""
+        base = self._colors[cells].astype(np.float64)
+        # Face normal from the distance field one cell in front of the hit (it grows away from the wall).
+        gw = self._gw
+        f = (cells // gw - np.round(dy).astype(np.int64)) * gw + cells % gw - np.round(dx).astype(np.int64)
+        d = self._dist
+        nx = d.take(f + 1, mode="clip") - d.take(f - 1, mode="clip")
+        ny = d.take(f + gw, mode="clip") - d.take(f - gw, mode="clip")
+        norm = np.hypot(nx, ny)
+        norm[norm == 0] = 1.0
+        lit = np.maximum((nx * self._sun[0] + ny * self._sun[1]) / norm, 0.0)
+        shade = (0.55 + 0.45 * lit * math.cos(self._sun_elev * 0.5))[:, None]
+        rgb = base * shade * self._gain
+        haze = (1.0 - np.exp(-distance / 250.0))[:, None]
+        return rgb * (1.0 - haze) + self._haze * haze
+
+    def render(self, robot_pose: tuple[float, float, float], cones, movers, stamp: float = 0.0):
+        """One frame (H x W x 3 uint8 RGB) and the truth about the cones in it.
+
+        ``cones`` are :class:`robomagellan.sim.world.ConeState`, ``movers``
+        :class:`robomagellan.sim.world.MoverState` (their current poses).
+        """
+        m = self.model
+        cam = self.camera_pose(robot_pose)
+        img = self._background.copy()
+        distance, cells, dx, dy = (np.repeat(a, self._stride) for a in self.cast_columns(cam))
+        depth = (distance * self._cos_b).astype(np.float32)  # along the optical axis
+        self._draw_walls(img, depth, distance, cells, dx, dy)
+        sprites = self._sprites(cam, cones, movers)
+        truths = self._draw_sprites(img, sprites, depth, cam)
+        pos, neg = self._noise[int(self._rng.integers(len(self._noise)))]
+        cv2.add(img, pos, dst=img)
+        cv2.subtract(img, neg, dst=img)
+        cone_truth = tuple(truths[c.name] for c in cones if c.name in truths)
+        orange = tuple(t for t in truths.values() if isinstance(t, DistractorInView))
+        return img, FrameTruth(stamp, cam, cone_truth, orange)
+
+    def _draw_walls(self, img, depth, distance, cells, dx, dy) -> None:
+        """Fill each column's wall, from its foot on the ground to its top, in one masked copy."""
+        m = self.model
+        wall_cols = np.nonzero(np.isfinite(depth))[0]
+        if not len(wall_cols):
+            return
+        z = depth[wall_cols]
+        h = self._heights.take(cells[wall_cols]) / 10.0
+        bottom = np.minimum(np.round(m.cy + m.f * m.cam_height / z), m.height)
+        top = np.minimum(np.maximum(np.round(m.cy - m.f * (h - m.cam_height) / z), 0.0), bottom)
+        rgb = self._wall_shading(cells[wall_cols], distance[wall_cols], dx[wall_cols], dy[wall_cols])
+        self._top[:] = m.height
+        self._top[wall_cols] = top
+        self._span[:] = 0
+        self._span[wall_cols] = bottom - top
+        self._col_rgb[:] = 0
+        self._col_rgb[wall_cols] = np.minimum(rgb, 255.0)
+        # row - top, read as unsigned, is below the span exactly for the wall's rows.
+        np.subtract(self._rows16, self._top, out=self._offset)
+        np.less(self._offset.view(np.uint16), self._span, out=self._mask)
+        self._fill[:] = self._col_rgb[None, :, :]
+        cv2.copyTo(self._fill, self._mask.view(np.uint8), img)
+
+    # Sprites -------------------------------------------------------------------
+
+    def _to_camera(self, cam, x: float, y: float) -> tuple[float, float]:
+        cx, cy, yaw = cam
+        dx, dy = x - cx, y - cy
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * dx + s * dy, -s * dx + c * dy  # forward, left
+
+    def _sprites(self, cam, cones, movers) -> list[Sprite]:
+        out = []
+        for cone in cones:
+            x, y = cone.position
+            fwd, left = self._to_camera(cam, x, y)
+            out.append(Sprite(fwd, "cone", cone.name, {"fwd": fwd, "left": left, "x": x, "y": y,
+                                                       "collar": cone.spec.collar, "down": cone.knocked_over}))
+        for mover in movers:
+            x, y = mover.position
+            fwd, left = self._to_camera(cam, x, y)
+            out.append(Sprite(fwd, "person", mover.spec.name, {"fwd": fwd, "left": left, "x": x, "y": y,
+                                                               "spec": mover.spec}))
+        for banner in self.course.banners:
+            fa, la = self._to_camera(cam, *banner.a)
+            fb, lb = self._to_camera(cam, *banner.b)
+            out.append(Sprite(max(fa, fb), "banner", banner.name, {"a": (fa, la), "b": (fb, lb), "spec": banner}))
+        out.sort(key=lambda s: -s.depth)  # painter's order: far first
+        return out
+
+    def _shade(self, rgb, factor: float = 1.0) -> tuple[int, int, int]:
+        g = self._gain_tuple
+        return (min(255, int(rgb[0] * g[0] * factor)), min(255, int(rgb[1] * g[1] * factor)),
+                min(255, int(rgb[2] * g[2] * factor)))
+
+    def _draw_sprites(self, img: np.ndarray, sprites: list[Sprite], wall_depth: np.ndarray, cam) -> dict:
+        m = self.model
+        truths: dict = {}
+        near_cover = np.full(m.width, np.inf, np.float32)  # depth of nearer people per column (occluders)
+        for sp in sprites:
+            if sp.kind == "cone":
+                truths[sp.name] = self._draw_cone(img, sp, wall_depth, cam)
+            elif sp.kind == "person":
+                box = self._draw_person(img, sp, wall_depth, cam)
+                if box is not None:
+                    u0, u1 = box[0], box[2]
+                    near_cover[u0:u1 + 1] = np.minimum(near_cover[u0:u1 + 1], sp.depth)
+                    if _is_orange(sp.data["spec"].shirt):
+                        truths[f"person:{sp.name}"] = DistractorInView(sp.name, "person", box)
+            else:
+                box = self._draw_banner(img, sp, wall_depth)
+                if box is not None and _is_orange(sp.data["spec"].color):
+                    truths[f"banner:{sp.name}"] = DistractorInView(sp.name, "banner", box)
+        # A cone is hidden by a person standing in front of it.
+        for name, t in list(truths.items()):
+            if isinstance(t, ConeInView) and t.bbox is not None and t.visible:
+                u0, u1 = t.bbox[0], t.bbox[2]
+                cover = near_cover[u0:u1 + 1] < t.distance
+                if cover.any():
+                    frac = t.visible_fraction * (1.0 - float(cover.mean()))
+                    truths[name] = ConeInView(t.name, t.bearing, t.distance, frac > 0.0, frac, t.bbox, t.knocked_over)
+        for o in self.orange_obstacles:
+            box = self._obstacle_box(o, cam, wall_depth)
+            if box is not None:
+                truths[f"obstacle:{o.name}"] = DistractorInView(o.name, "obstacle", box)
+        return truths
+
+    def _columns_visible(self, u0: float, u1: float, depth: float, wall_depth: np.ndarray):
+        """Integer column range of a sprite and which of its columns are in front of the walls."""
+        m = self.model
+        a, b = int(math.floor(u0)), int(math.ceil(u1))
+        a_c, b_c = max(a, 0), min(b, m.width - 1)
+        if b_c < a_c:
+            return a, b, a_c, b_c, np.zeros(0, bool)
+        return a, b, a_c, b_c, wall_depth[a_c:b_c + 1] > depth
+
+    def _paint(self, img: np.ndarray, polys: list[tuple[np.ndarray, tuple[int, int, int]]],
+               a_c: int, b_c: int, visible: np.ndarray) -> None:
+        """Fill convex polygons, only in the columns where the sprite is in front of the walls."""
+        if visible.all():
+            for pts, colour in polys:
+                cv2.fillConvexPoly(img, pts, colour, cv2.LINE_AA, 4)
+            return
+        if not visible.any():
+            return
+        strip = img[:, a_c:b_c + 1].copy()
+        for pts, colour in polys:
+            shifted = pts - np.array([a_c * 16, 0], np.int32)
+            cv2.fillConvexPoly(strip, shifted, colour, cv2.LINE_AA, 4)
+        cols = np.nonzero(visible)[0]
+        img[:, a_c + cols] = strip[:, cols]
+
+    @staticmethod
+    def _fx(points) -> np.ndarray:
+        return np.round(np.asarray(points, np.float64) * 16).astype(np.int32)
+
+    def _shadow(self, img, x: float, y: float, half_width: float, height: float, cam, a_c, b_c, visible) -> None:
+        if not self.lighting.shadows:
+            return
+        length = height / math.tan(self._sun_elev)
+        ax, ay = -self._sun  # shadows fall away from the sun
+        px, py = -ay, ax
+        corners = [(x + px * half_width, y + py * half_width), (x - px * half_width, y - py * half_width),
+                   (x - px * half_width * 0.2 + ax * length, y - py * half_width * 0.2 + ay * length),
+                   (x + px * half_width * 0.2 + ax * length, y + py * half_width * 0.2 + ay * length)]
+        pts = []
+        for wx, wy in corners:
+            fwd, left = self._to_camera(cam, wx, wy)
+            if fwd < NEAR:
+                return
+            pts.append(self.model.project(fwd, left, 0.0))
+        pts_arr = self._fx(pts)
+        row = int(np.clip(np.mean([p[1] for p in pts]), 0, self.model.height - 1))
+        col = int(np.clip(np.mean([p[0] for p in pts]), 0, self.model.width - 1))
+        ground = img[row, col].astype(float) * 0.55
+        colour = (int(ground[0]), int(ground[1]), int(ground[2]))
+        lo, hi = int(min(p[0] for p in pts)), int(max(p[0] for p in pts)) + 1
+        lo, hi = max(lo, 0), min(hi, self.model.width - 1)
+        if hi < lo:
+            return
+        depth_ok = np.ones(hi - lo + 1, bool)
+        self._paint(img, [(pts_arr, colour)], lo, hi, depth_ok)
+
+    def _draw_cone(self, img, sp: Sprite, wall_depth, cam) -> ConeInView:
+        m = self.model
+        fwd, left = sp.data["fwd"], sp.data["left"]
+        bearing = math.atan2(left, fwd)
+        distance = math.hypot(fwd, left)
+        if fwd < NEAR + CONE_BASE / 2:
+            return ConeInView(sp.name, bearing, distance, False, 0.0, None, sp.data["down"])
+        f = m.f
+        uc = m.cx - f * left / fwd
+        if sp.data["down"]:
+            profile = [(0.0, 0.23), (0.25, 0.05)]  # lying: a long low shape
+            half_base = 0.23
+        else:
+            profile = [(0.0, CONE_BASE / 2), (0.03, CONE_BASE / 2), (0.03, 0.125), (CONE_HEIGHT, 0.022)]
+            half_base = CONE_BASE / 2
+        u0, u1 = uc - f * half_base / fwd, uc + f * half_base / fwd
+        a, b, a_c, b_c, visible = self._columns_visible(u0, u1, fwd, wall_depth)
+        v_bottom = m.cy + f * m.cam_height / fwd
+        top_h = profile[-1][0]
+        v_top = m.cy + f * (m.cam_height - top_h) / fwd
+        if len(visible):
+            self._shadow(img, sp.data["x"], sp.data["y"], half_base, top_h, cam, a_c, b_c, visible)
+        polys = self._cone_polygons(uc, fwd, profile, sp.data["collar"] and not sp.data["down"], cam, sp)
+        if len(visible):
+            self._paint(img, polys, a_c, b_c, visible)
+        total = max(b - a + 1, 1)
+        frac = float(visible.sum()) / total if len(visible) else 0.0
+        bbox = None
+        if len(visible) and v_top < m.height and v_bottom >= 0:
+            bbox = (a_c, int(max(v_top, 0)), b_c, int(min(v_bottom, m.height - 1)))
+        return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
+
+    def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, sp: Sprite):
+        """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it."""
+        m = self.model
+        f = m.f
+        # Which side the sun lights, as seen from the camera: the sun's direction in the camera frame.
+        _, _, yaw = cam
+        c, s = math.cos(yaw), math.sin(yaw)
+        sun_left = -s * self._sun[0] + c * self._sun[1]
+        sun_fwd = c * self._sun[0] + s * self._sun[1]
+        strips = 4
+        polys = []
+        for k in range(strips):
+            a0, a1 = -1.0 + 2.0 * k / strips, -1.0 + 2.0 * (k + 1) / strips
+            # surface normal of this strip, as a unit vector (x right in the image, toward the camera)
+            mid = 0.5 * (a0 + a1)
+            normal_left = -mid
+            normal_fwd = -math.sqrt(max(0.0, 1.0 - mid * mid))
+            lit = max(0.0, normal_left * sun_left + normal_fwd * sun_fwd)
+            factor = 0.5 + 0.55 * lit
+            for (h0, r0), (h1, r1) in zip(profile, profile[1:]):
+                pts = [(uc + f * r0 * a0 / fwd, m.cy + f * (m.cam_height - h0) / fwd),
+                       (uc + f * r0 * a1 / fwd, m.cy + f * (m.cam_height - h0) / fwd),
+                       (uc + f * r1 * a1 / fwd, m.cy + f * (m.cam_height - h1) / fwd),
+                       (uc + f * r1 * a0 / fwd, m.cy + f * (m.cam_height - h1) / fwd)]
+                polys.append((self._fx(pts), self._shade(CONE_ORANGE, factor)))
+            if collar:
+                lo, hi = 0.22, 0.33
+                r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
+                r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
+                pts = [(uc + f * r_lo * a0 / fwd, m.cy + f * (m.cam_height - lo) / fwd),
+                       (uc + f * r_lo * a1 / fwd, m.cy + f * (m.cam_height - lo) / fwd),
+                       (uc + f * r_hi * a1 / fwd, m.cy + f * (m.cam_height - hi) / fwd),
+                       (uc + f * r_hi * a0 / fwd, m.cy + f * (m.cam_height - hi) / fwd)]
+                polys.append((self._fx(pts), self._shade((235, 235, 230), factor)))
+        return polys
+
+    def _draw_person(self, img, sp: Sprite, wall_depth, cam):
+        m = self.model
+        fwd, left = sp.data["fwd"], sp.data["left"]
+        spec = sp.data["spec"]
+        if fwd < NEAR + spec.radius:
+            return None
+        f = m.f
+        uc = m.cx - f * left / fwd
+        h = spec.height
+        parts = [  # (bottom, top, half width, colour)
+            (0.0, 0.48 * h, 0.16, spec.trousers),
+            (0.48 * h, 0.82 * h, 0.23, spec.shirt),
+            (0.86 * h, h, 0.09, SKIN),
+        ]
+        half = max(p[2] for p in parts)
+        a, b, a_c, b_c, visible = self._columns_visible(uc - f * half / fwd, uc + f * half / fwd, fwd, wall_depth)
+        if not len(visible):
+            return None
+        self._shadow(img, sp.data["x"], sp.data["y"], 0.2, h, cam, a_c, b_c, visible)
+        polys = []
+        for z0, z1, hw, colour in parts:
+            pts = [(uc - f * hw / fwd, m.cy + f * (m.cam_height - z0) / fwd),
+                   (uc + f * hw / fwd, m.cy + f * (m.cam_height - z0) / fwd),
+                   (uc + f * hw / fwd, m.cy + f * (m.cam_height - z1) / fwd),
+                   (uc - f * hw / fwd, m.cy + f * (m.cam_height - z1) / fwd)]
+            polys.append((self._fx(pts), self._shade(colour)))
+        self._paint(img, polys, a_c, b_c, visible)
+        if not visible.any():
+            return None
+        v_top = m.cy + f * (m.cam_height - 0.82 * h) / fwd
+        v_bot = m.cy + f * (m.cam_height - 0.48 * h) / fwd
+        if v_bot < 0 or v_top >= m.height:
+            return None
+        return (a_c, int(max(v_top, 0)), b_c, int(min(v_bot, m.height - 1)))
+
+    def _draw_banner(self, img, sp: Sprite, wall_depth):
+        m = self.model
+        (fa, la), (fb, lb) = sp.data["a"], sp.data["b"]
+        spec: BannerSpec = sp.data["spec"]
+        if fa < NEAR and fb < NEAR:
+            return None
+        if fa < NEAR or fb < NEAR:  # clip the banner at the near plane
+            k = (NEAR - fa) / (fb - fa)
+            if fa < NEAR:
+                fa, la = NEAR, la + k * (lb - la)
+            else:
+                fb, lb = NEAR, la + k * (lb - la)
+        pts = [m.project(fa, la, spec.bottom), m.project(fb, lb, spec.bottom),
+               m.project(fb, lb, spec.top), m.project(fa, la, spec.top)]
+        u0, u1 = min(p[0] for p in pts), max(p[0] for p in pts)
+        a, b, a_c, b_c, visible = self._columns_visible(u0, u1, max(fa, fb), wall_depth)
+        if not len(visible) or not visible.any():
+            return None
+        self._paint(img, [(self._fx(pts), self._shade(spec.color))], a_c, b_c, visible)
+        v0 = int(max(min(p[1] for p in pts), 0))
+        v1 = int(min(max(p[1] for p in pts), m.height - 1))
+        return (a_c, v0, b_c, v1) if v1 >= v0 else None
+
+    def _obstacle_box(self, o: ObstacleSpec, cam, wall_depth):
+        """Image box of an orange obstacle (a distractor), if some of it is in view."""
+        m = self.model
+        fwd, left = self._to_camera(cam, o.place.x, o.place.y)
+        r = 0.5 * math.hypot(o.length, o.width)
+        if fwd < NEAR + r:
+            return None
+        uc = m.cx - m.f * left / fwd
+        a, b, a_c, b_c, visible = self._columns_visible(uc - m.f * r / fwd, uc + m.f * r / fwd, fwd - r - 0.2,
+                                                        wall_depth)
+        if not len(visible) or not visible.any():
+            return None
+        v0 = m.cy + m.f * (m.cam_height - o.height) / fwd
+        v1 = m.cy + m.f * m.cam_height / fwd
+        if v1 < 0 or v0 >= m.height:
+            return None
+        return (a_c, int(max(v0, 0)), b_c, int(min(v1, m.height - 1)))
