@@ -3,7 +3,7 @@
 from pathlib import Path
 
 import pytest
-from simkit import OPEN_FIELD, write_course
+from .simkit import OPEN_FIELD, write_course
 
 
 @pytest.fixture

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +14,7 @@ import numpy as np
 from robomagellan.executive import topics
 from robomagellan.geo.geodesy import LocalFrame
 from robomagellan.runtime import Runtime
-from robomagellan.runtime.messages import Twist
+from robomagellan.runtime.messages import Odometry, Range, Twist
 
 RES = 0.2
 BOTTOM_LEFT = (37.6583, -121.888)
@@ -106,3 +107,21 @@ def heading_error(a: float, b: float) -> float:
 def at(samples: list[tuple[float, object]], t: float):
     """The probe's value at the sample nearest to time ``t``."""
     return min(samples, key=lambda s: abs(s[0] - t))[1]
+
+
+def fingerprint(course: str, seed: int, seconds: float = 20.0) -> str:
+    """A digest of the true trajectory, the contacts and the readings of a scripted drive."""
+    drive = start(course, "pioneer3at", seed=seed)
+    bus = drive.runtime.bus
+    odom = bus.subscribe(topics.ODOM, Odometry, maxlen=10_000)
+    sonar = bus.subscribe(topics.sonar_topic("us6"), Range, maxlen=10_000)
+    drive.run(seconds, lambda t: (0.7, 0.4 if int(t) % 6 < 3 else -0.4))
+    h = hashlib.sha256()
+    for sample in drive.backend.truth.trajectory:
+        h.update(repr(sample).encode())
+    h.update(repr([(c.time, c.x, c.y, c.what) for c in drive.backend.world.contacts]).encode())
+    h.update(repr([(m.pose, m.stamp) for m in odom.drain()]).encode())
+    h.update(repr([(m.range, m.stamp) for m in sonar.drain()]).encode())
+    h.update(repr(bus.latest_message(topics.GPS_FIX)).encode())
+    h.update(bus.latest_message(topics.CAMERA_IMAGE).data.tobytes())
+    return h.hexdigest()

@@ -10,7 +10,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from simkit import start, write_course
+from .simkit import start, write_course
 
 from robomagellan.executive import topics
 from robomagellan.runtime.messages import Image

@@ -5,7 +5,7 @@ import re
 import shutil
 
 import pytest
-from simkit import OPEN_FIELD, write_course, write_site
+from .simkit import OPEN_FIELD, write_course, write_site
 
 from robomagellan.fileio import ConfigError
 from robomagellan.geo.costmap import MapError

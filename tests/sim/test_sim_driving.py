@@ -7,7 +7,7 @@ robot's own sensors believe.
 import math
 
 import pytest
-from simkit import at, heading_error, speed, start, write_course
+from .simkit import at, heading_error, speed, start, write_course
 
 from robomagellan.executive import topics
 from robomagellan.sim.robots import load_robot

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from simkit import at, start, write_course
+from .simkit import at, start, write_course
 
 from robomagellan.executive import topics
 from robomagellan.runtime.messages import FixStatus, Range
