@@ -380,9 +380,17 @@ class CameraRenderer:
         m = self.model
         cam = self.camera_pose(robot_pose)
         img = self._background.copy()
-        distance, cells, dx, dy = (np.repeat(a, self._stride) for a in self.cast_columns(cam))
-        depth = (distance * self._cos_b).astype(np.float32)  # along the optical axis
-        self._draw_walls(img, depth, distance, cells, dx, dy)
+        distance, cells, dx, dy = self.cast_columns(cam)
+        walls = np.nonzero(cells >= 0)[0]
+        rgb = np.zeros((len(cells), 3))
+        heights = np.zeros(len(cells))
+        if len(walls):
+            rgb[walls] = self._wall_shading(cells[walls], distance[walls], dx[walls], dy[walls])
+            heights[walls] = self._heights.take(cells[walls]) / 10.0
+        k = self._stride
+        distance = np.repeat(distance, k)
+        depth = (distance * self._cos_b).astype(np.float32)  # along the optical axis, per pixel column
+        self._draw_walls(img, depth, np.repeat(heights, k), np.repeat(rgb, k, axis=0))
         sprites = self._sprites(cam, cones, movers)
         truths = self._draw_sprites(img, sprites, depth, cam)
         pos, neg = self._noise[int(self._rng.integers(len(self._noise)))]
@@ -392,17 +400,16 @@ class CameraRenderer:
         orange = tuple(t for t in truths.values() if isinstance(t, DistractorInView))
         return img, FrameTruth(stamp, cam, cone_truth, orange)
 
-    def _draw_walls(self, img, depth, distance, cells, dx, dy) -> None:
+    def _draw_walls(self, img, depth: np.ndarray, heights: np.ndarray, rgb: np.ndarray) -> None:
         """Fill each column's wall, from its foot on the ground to its top, in one masked copy."""
         m = self.model
         wall_cols = np.nonzero(np.isfinite(depth))[0]
         if not len(wall_cols):
             return
         z = depth[wall_cols]
-        h = self._heights.take(cells[wall_cols]) / 10.0
         bottom = np.minimum(np.round(m.cy + m.f * m.cam_height / z), m.height)
-        top = np.minimum(np.maximum(np.round(m.cy - m.f * (h - m.cam_height) / z), 0.0), bottom)
-        rgb = self._wall_shading(cells[wall_cols], distance[wall_cols], dx[wall_cols], dy[wall_cols])
+        top = np.minimum(np.maximum(np.round(m.cy - m.f * (heights[wall_cols] - m.cam_height) / z), 0.0), bottom)
+        rgb = rgb[wall_cols]
         self._top[:] = m.height
         self._top[wall_cols] = top
         self._span[:] = 0
@@ -508,7 +515,9 @@ class CameraRenderer:
     def _fx(points) -> np.ndarray:
         return np.round(np.asarray(points, np.float64) * 16).astype(np.int32)
 
-    def _shadow(self, img, x: float, y: float, half_width: float, height: float, cam, a_c, b_c, visible) -> None:
+    def _shadow(self, img, x: float, y: float, half_width: float, height: float, cam, depth: float,
+                wall_depth: np.ndarray) -> None:
+        """A darker quadrilateral on the ground, from the object's foot away from the sun."""
         if not self.lighting.shadows:
             return
         length = height / math.tan(self._sun_elev)
@@ -528,12 +537,10 @@ class CameraRenderer:
         col = int(np.clip(np.mean([p[0] for p in pts]), 0, self.model.width - 1))
         ground = img[row, col].astype(float) * 0.55
         colour = (int(ground[0]), int(ground[1]), int(ground[2]))
-        lo, hi = int(min(p[0] for p in pts)), int(max(p[0] for p in pts)) + 1
-        lo, hi = max(lo, 0), min(hi, self.model.width - 1)
-        if hi < lo:
-            return
-        depth_ok = np.ones(hi - lo + 1, bool)
-        self._paint(img, [(pts_arr, colour)], lo, hi, depth_ok)
+        _, _, a_c, b_c, visible = self._columns_visible(min(p[0] for p in pts), max(p[0] for p in pts), depth,
+                                                        wall_depth)
+        if len(visible):
+            self._paint(img, [(pts_arr, colour)], a_c, b_c, visible)
 
     def _draw_cone(self, img, sp: Sprite, wall_depth, cam) -> ConeInView:
         m = self.model
@@ -556,8 +563,8 @@ class CameraRenderer:
         top_h = profile[-1][0]
         v_top = m.cy + f * (m.cam_height - top_h) / fwd
         if len(visible):
-            self._shadow(img, sp.data["x"], sp.data["y"], half_base, top_h, cam, a_c, b_c, visible)
-        polys = self._cone_polygons(uc, fwd, profile, sp.data["collar"] and not sp.data["down"], cam, sp)
+            self._shadow(img, sp.data["x"], sp.data["y"], half_base, top_h, cam, fwd, wall_depth)
+        polys = self._cone_polygons(uc, fwd, profile, sp.data["collar"] and not sp.data["down"], cam)
         if len(visible):
             self._paint(img, polys, a_c, b_c, visible)
         total = max(b - a + 1, 1)
@@ -567,7 +574,7 @@ class CameraRenderer:
             bbox = (a_c, int(max(v_top, 0)), b_c, int(min(v_bottom, m.height - 1)))
         return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
 
-    def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, sp: Sprite):
+    def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam):
         """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it."""
         m = self.model
         f = m.f
@@ -621,7 +628,7 @@ class CameraRenderer:
         a, b, a_c, b_c, visible = self._columns_visible(uc - f * half / fwd, uc + f * half / fwd, fwd, wall_depth)
         if not len(visible):
             return None
-        self._shadow(img, sp.data["x"], sp.data["y"], 0.2, h, cam, a_c, b_c, visible)
+        self._shadow(img, sp.data["x"], sp.data["y"], 0.2, h, cam, fwd, wall_depth)
         polys = []
         for z0, z1, hw, colour in parts:
             pts = [(uc - f * hw / fwd, m.cy + f * (m.cam_height - z0) / fwd),
