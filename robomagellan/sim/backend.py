@@ -159,11 +159,11 @@ class SimBackend:
             raise ValueError(f"physics_rate must be within 10..2000 Hz, got {physics_rate!r}")
         self.course: Course = load_course(course, maps_root)
         self.profile: RobotProfile = load_robot(robot)
-        self._check_start()
         self.physics_rate = physics_rate
         self.command_timeout = command_timeout
         self.camera_enabled = camera
         self.world = World(self.course, self.profile)
+        self._check_start()
         self.drive = self.profile.diff_drive()
         self.gate = CommandGate(command_timeout)
         self.truth = GroundTruth(self)
@@ -176,6 +176,14 @@ class SimBackend:
         self.switches: dict[str, SensorSwitch] = {}
         self.setpoint = (0.0, 0.0)
         self._imu_last: tuple[float, float] | None = None
+        p = self.profile
+        self._sides = [self._side(), self._side()]  # left, right
+        self._slip = [p.slip, p.slip]
+        self._radius_scale = p.true_wheel_radius / p.wheel_radius
+        self._odometry = WheelOdometry(p.track_width)
+        self._ray_offsets = sonar_ray_offsets(p.sonar)
+        self._no_echo = (np.full(len(self._ray_offsets), math.inf), np.zeros(len(self._ray_offsets)))
+        self._fan_radius = max(math.hypot(m.x, m.y) for _, m in p.sonar_mounts)
 
     def _check_start(self) -> None:
         """The robot must fit where it starts: not in an obstacle, on a cone or off the map."""
@@ -184,13 +192,10 @@ class SimBackend:
         if c.site.footprint_blocked(s.place.x, s.place.y, s.theta, p.length, p.width):
             raise c.error("start", f"the {p.name} ({p.length} x {p.width} m) does not fit at the start pose: it "
                                    f"overlaps an obstacle of the map or its edge ({s.place.x:.1f}, {s.place.y:.1f} m)")
-        radius = 0.5 * math.hypot(p.length, p.width)
-        for cone in c.cones:
-            if math.hypot(cone.place.x - s.place.x, cone.place.y - s.place.y) < radius + 0.2:
-                raise c.error("start", f"the robot would start on cone {cone.name!r}")
-        for o in c.obstacles:
-            if math.hypot(o.place.x - s.place.x, o.place.y - s.place.y) < radius + 0.5 * math.hypot(o.length, o.width):
-                raise c.error("start", f"the robot would start inside obstacle {o.name!r}")
+        overlap = self.world.overlapping_robot()
+        if overlap:
+            what = overlap[0].replace(":", " '", 1) + "'" if ":" in overlap[0] else overlap[0]
+            raise c.error("start", f"the {p.name} would start touching {what}")
 
     # Backend protocol ---------------------------------------------------------
 
@@ -214,13 +219,6 @@ class SimBackend:
         self._imu = ImuModel(p.imu.yaw_noise, p.imu.yaw_rate_noise, p.imu.yaw_rate_bias, runtime.rng("sim/imu"))
         self._wheel_rng = runtime.rng("sim/wheels")
         self.renderer = CameraRenderer(self.course, p.camera, rng=runtime.rng("sim/camera"))
-        self._sides = [self._side() for _ in range(2)]
-        self._slip = [p.slip, p.slip]
-        self._radius_scale = p.true_wheel_radius / p.wheel_radius
-        self._odometry = WheelOdometry(p.track_width)
-        self._ray_offsets = sonar_ray_offsets(p.sonar)
-        self._no_echo = (np.full(len(self._ray_offsets), math.inf), np.zeros(len(self._ray_offsets)))
-        self._fan_radius = max(math.hypot(m.x, m.y) for _, m in p.sonar_mounts)
         runtime.services[GROUND_TRUTH_SERVICE] = self.truth
         runtime.add_module(SimulatorModule).attach(self)
 
@@ -311,7 +309,7 @@ class SimBackend:
         self.gate.accept(twist, self.runtime.clock.now())  # type: ignore[union-attr]
 
     def _stop_wheels(self) -> None:
-        for side in getattr(self, "_sides", ()):
+        for side in self._sides:
             side.duty = 0.0
             side.controller.integral = 0.0
 

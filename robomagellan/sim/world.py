@@ -350,6 +350,16 @@ class World:
         p = self.robot.body.local_to_world((x, y))
         return float(p.x), float(p.y)
 
+    def overlapping_robot(self) -> list[str]:
+        """What the robot's body or bumper overlaps now (labels, e.g. ``cone:final``)."""
+        body = self.robot.body
+        found = []
+        for shape in (self.robot.hull, self.robot.bumper):
+            for info in self.space.shape_query(shape):
+                if info.shape is not None and info.shape.body is not body and info.shape.body is not self.robot.drive:
+                    found.append(self._labels.get(info.shape, "unknown"))
+        return found
+
     def clearance(self, point: tuple[float, float], radius: float) -> float:
         """Distance from ``point`` to the nearest thing but the robot, or ``inf`` beyond ``radius``."""
         hit = self.space.point_query_nearest(point, radius, RAY_FILTER)

@@ -132,12 +132,16 @@ def test_a_start_where_the_robot_does_not_fit_is_refused_before_anything_runs(tm
 
 def test_a_start_on_a_cone_or_an_obstacle_is_refused(tmp_path):
     on_cone = _course(tmp_path, START + "cones:\n  - {name: final, x: 5.2, y: 10.0, final: true}\n")
-    with pytest.raises(ConfigError, match="start on cone 'final'"):
+    with pytest.raises(ConfigError, match="would start touching cone 'final'"):
         SimBackend(on_cone)
     in_box = write_course(tmp_path / "other", START + CONES +
                           "obstacles:\n  - {name: crate, shape: box, x: 5.3, y: 10, size: [1, 1]}\n")
-    with pytest.raises(ConfigError, match="inside obstacle 'crate'"):
+    with pytest.raises(ConfigError, match="would start touching obstacle 'crate'"):
         SimBackend(in_box)
+    # A long trailer half a metre beside the robot is fine: the test is on their outlines.
+    beside = write_course(tmp_path / "beside", START + CONES +
+                          "obstacles:\n  - {name: trailer, shape: box, x: 5, y: 11, size: [6, 0.4], heading: 90}\n")
+    SimBackend(beside)
 
 
 def test_map_problems_name_the_map_file(tmp_path):
