@@ -5,6 +5,7 @@ procedurally and deterministically (fixed seeds, no randomness from the
 environment): running this script again rewrites byte-identical files.
 
     python maps/tools/draw_sites.py            # rewrite maps/competition_field and maps/brasilia_block
+    python maps/tools/draw_sites.py --out DIR  # draw them elsewhere (the tests compare with maps/)
 
 A site is a directory with
 
@@ -387,8 +388,12 @@ movers:
 """)
 
 
-def main() -> None:
-    maps = ROOT / "maps"
+def main(argv: list[str] | None = None) -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Draw the project's sites and courses (deterministic).")
+    parser.add_argument("--out", type=Path, default=ROOT / "maps", help="directory to write the sites into")
+    maps = parser.parse_args(argv).out
     field = write_site(maps / "competition_field", competition_field(), (37.6583, -121.888),
                        "RoboMagellan competition field (drawn), next to the RoboGames venue in Pleasanton, CA")
     competition_courses(CourseWriter(maps / "competition_field", field))

@@ -77,7 +77,7 @@ class Site:
         i, j = self.costmap.world_to_cell(x, y)
         return bool(self.costmap.in_bounds(i, j))
 
-    def obstacle_outlines(self, epsilon_cells: float = 0.7) -> list[np.ndarray]:
+    def obstacle_outlines(self, epsilon_cells: float = 0.35) -> list[np.ndarray]:
         """Simplified outlines (N x 2 world metres, closed) of every impassable region.
 
         Holes (courtyards) come out as outlines of their own, so a region's
