@@ -120,3 +120,35 @@ def test_turning_in_place_turns_and_odometry_follows(open_field):
     odom = drive.runtime.bus.latest_message(topics.ODOM)
     # The robot believes a track width 5 % narrower than its true effective one: it over-counts turning.
     assert odom.pose.theta % (2 * math.pi) == pytest.approx(turned * 1.05, abs=0.1)
+
+
+def test_thesis_test_1_course_an_oracle_driver_touches_the_cone_and_the_bumper_tells():
+    """fine_approach, driven by a test-only controller that steers on the true cone bearing.
+
+    It shows the course and the robot work together: the cone is reachable, the bumper fires
+    on touching it, and stopping on the bumper leaves the cone upright where it was.
+    """
+    drive = start("fine_approach", "pioneer3at")
+    world = drive.backend.world
+    bus = drive.runtime.bus
+    stopped_at = []
+
+    def oracle(t):
+        bumper = bus.latest_message(topics.BUMPER)
+        if stopped_at or (bumper is not None and bumper.data):
+            stopped_at.append(t)
+            return 0.0, 0.0
+        x, y, th = world.pose()
+        cx, cy = world.cones[0].position
+        bearing = (math.atan2(cy - y, cx - x) - th + math.pi) % (2 * math.pi) - math.pi
+        return 0.4, 1.5 * bearing
+
+    drive.run(20.0, oracle, probes={"v": lambda d, t: speed(d)})
+    cone = world.cones[0]
+    assert stopped_at and stopped_at[0] < 18.0  # ~5.6 m at 0.4 m/s
+    assert cone.touched_at is not None and cone.touched_by == "bumper"
+    assert cone.max_displacement < 0.1 and not cone.knocked_over
+    assert at(drive.samples["v"], 20.0) < 0.01
+    assert not drive.backend.truth.collisions
+    summary = drive.backend.summary()
+    assert summary["final_cone_touched"] and summary["distance_to_final_cone"] < 0.6
