@@ -318,6 +318,8 @@ class SimBackend:
         self.gate.rf = self.rf
         for press in self.course.buttons:
             runtime.spawn(self._scripted(press.at, lambda b=press: self.press(b.button, b.duration)), "sim/script")
+        for at, lighting in self.course.lighting_changes:
+            runtime.spawn(self._scripted(at, lambda li=lighting: self.renderer.set_lighting(li)), "sim/script")
         for event in self.course.rf_events:
             runtime.spawn(self._scripted(event.at, lambda e=event: self.set_rf(trigger=e.trigger, manual=e.manual)),
                           "sim/script")

@@ -160,6 +160,8 @@ class Course:
     movers: tuple[MoverSpec, ...] = ()
     banners: tuple[BannerSpec, ...] = ()
     lighting: Lighting = Lighting()
+    #: (time, lighting from then on): clouds, dusk
+    lighting_changes: tuple[tuple[float, Lighting], ...] = ()
     gps: GpsConditions = GpsConditions()
     faults: tuple[SensorFault, ...] = ()
     buttons: tuple[ButtonPress, ...] = ()
@@ -277,6 +279,18 @@ class _Reader:
         return self.site.heading_to_world(heading), heading
 
 
+LIGHT_KEYS = ("brightness", "color_temperature", "sun_azimuth", "sun_elevation", "shadows")
+
+
+def _lighting(f: Fields, base: Lighting) -> Lighting:
+    """Lighting from ``f``'s keys, the others from ``base``."""
+    return Lighting(f.number("brightness", base.brightness, minimum=0.05, maximum=3.0),
+                    f.number("color_temperature", base.color_temperature, minimum=1500.0, maximum=15000.0),
+                    f.number("sun_azimuth", base.sun_azimuth),
+                    f.number("sun_elevation", base.sun_elevation, minimum=1.0, maximum=90.0),
+                    f.boolean("shadows", base.shadows))
+
+
 def _unique(names: list[tuple[str, Fields]], kind: str) -> None:
     seen: set[str] = set()
     for name, f in names:
@@ -359,12 +373,12 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         banners.append(BannerSpec(name, ends[0], ends[1], bottom, top_h, f.color("color", (240, 110, 20))))
 
     light_f = top.node("lighting", {})
-    light_f.only("brightness", "color_temperature", "sun_azimuth", "sun_elevation", "shadows")
-    lighting = Lighting(light_f.number("brightness", 1.0, minimum=0.05, maximum=3.0),
-                        light_f.number("color_temperature", 6500.0, minimum=1500.0, maximum=15000.0),
-                        light_f.number("sun_azimuth", 200.0), light_f.number("sun_elevation", 45.0, minimum=1.0,
-                                                                               maximum=90.0),
-                        light_f.boolean("shadows", False))
+    light_f.only(*LIGHT_KEYS, "changes")
+    lighting = _lighting(light_f, Lighting())
+    light_changes = []
+    for f in light_f.nodes("changes"):
+        f.only("at", *LIGHT_KEYS)
+        light_changes.append((f.number("at", minimum=0.0), _lighting(f, lighting)))
 
     gps_f = top.node("gps", {})
     gps_f.only("cep", "bias_fraction", "bias_time", "outages")
@@ -409,6 +423,7 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         name=name, path=path, site=site, description=top.text("description", ""),
         time_limit=top.number("time_limit", 600.0, positive=True), start=start,
         cones=tuple(c for _, _, c in cones), obstacles=tuple(o for _, _, o in obstacles),
-        movers=tuple(m for _, _, m in movers), banners=tuple(banners), lighting=lighting, gps=gps,
+        movers=tuple(m for _, _, m in movers), banners=tuple(banners), lighting=lighting,
+        lighting_changes=tuple(sorted(light_changes, key=lambda c: c[0])), gps=gps,
         faults=tuple(faults), buttons=tuple(buttons), rf_events=tuple(rf), doc=doc,
     )

@@ -176,3 +176,15 @@ def test_the_same_seed_renders_the_same_frames(tmp_path):
     a, b, c = last_frame(4), last_frame(4), last_frame(5)
     assert np.array_equal(a, b)
     assert not np.array_equal(a, c)  # the sensor noise differs with the seed
+
+
+def test_the_course_can_change_the_light_during_the_run(tmp_path):
+    course = cone_course(tmp_path, 11.0, extra="lighting:\n  brightness: 1.0\n"
+                         "  changes:\n    - {at: 0.5, brightness: 0.4, color_temperature: 3500}\n")
+    drive = start(course, "bruce")
+    frames = drive.runtime.bus.subscribe(topics.CAMERA_IMAGE, Image, maxlen=100)
+    drive.run(1.0, lambda t: None)
+    got = frames.drain()
+    before = [f.data.mean() for f in got if f.stamp < 0.5]
+    after = [f.data.mean() for f in got if f.stamp > 0.5]
+    assert min(before) > 2.0 * max(after)
