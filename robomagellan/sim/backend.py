@@ -168,7 +168,7 @@ class SimBackend:
         self.gate = CommandGate(command_timeout)
         self.truth = GroundTruth(self)
         self.camera_model = CameraModel.from_spec(self.profile.camera)
-        self.renderer: CameraRenderer | None = None  # built on install (it needs the seeded generator)
+        self._renderer: CameraRenderer | None = None
         self.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=True)
         self.buttons = Buttons()
         self._button_release: dict[str, float] = {}
@@ -218,7 +218,7 @@ class SimBackend:
         self._gps = GpsModel(gps.cep or p.gps.cep, gps.bias_fraction, gps.bias_time, runtime.rng("sim/gps"))
         self._imu = ImuModel(p.imu.yaw_noise, p.imu.yaw_rate_noise, p.imu.yaw_rate_bias, runtime.rng("sim/imu"))
         self._wheel_rng = runtime.rng("sim/wheels")
-        self.renderer = CameraRenderer(self.course, p.camera, rng=runtime.rng("sim/camera"))
+        self._camera_rng = runtime.rng("sim/camera")
         runtime.services[GROUND_TRUTH_SERVICE] = self.truth
         runtime.add_module(SimulatorModule).attach(self)
 
@@ -288,8 +288,16 @@ class SimBackend:
 
     def set_lighting(self, **changes: Any) -> None:
         """Change the light from the next frame (``brightness=0.5``, ``color_temperature=3500`` ...)."""
-        assert self.renderer is not None, "install() the backend first"
         self.renderer.set_lighting(dataclasses.replace(self.renderer.lighting, **changes))
+
+    @property
+    def renderer(self) -> CameraRenderer:
+        """The camera's renderer, built on first use (a run without the camera never pays for it)."""
+        if self._renderer is None:
+            if self.runtime is None:
+                raise RuntimeError("install() the backend on a runtime first: the camera's noise is seeded by it")
+            self._renderer = CameraRenderer(self.course, self.profile.camera, rng=self._camera_rng)
+        return self._renderer
 
     # Internals ---------------------------------------------------------------
 
@@ -452,7 +460,6 @@ class SimBackend:
     def _camera_frame(self, now: float) -> None:
         if not self.camera_enabled or self._silent("camera", now):
             return
-        assert self.renderer is not None
         img, frame_truth = self.renderer.render(self.world.pose(), self.world.cones, self.world.movers, stamp=now)
         self.truth.frames.append(frame_truth)
         self._publish("camera", topics.CAMERA_IMAGE, Image(data=img, horizontal_fov=self.camera_model.hfov,

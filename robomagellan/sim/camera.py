@@ -10,11 +10,13 @@ shirt, a sign), the light changes hue and brightness, and there is sensor
 noise.
 
 How it is fast (well under a millisecond per 320 x 240 frame): walls are
-found by casting one ray per image column through a precomputed *step
-field* of the occupancy grid (sphere tracing: each cell stores how far a ray
-may safely jump, zero inside obstacles), all columns at once in numpy; sky
-and ground are a precomputed background; sprites are a handful of OpenCV
-convex polygons drawn far to near, tested against the walls' per-column depth.
+found by casting one ray per pair of image columns, all sampled at once
+against the occupancy grid with ``cv2.remap`` (dense near the camera,
+sparser far away against a slightly fattened grid) and refined
+by a second, finer sampling; their faces' shading is a per-cell map computed when the light
+changes; sky and ground are a precomputed background; sprites are a handful
+of OpenCV convex polygons drawn far to near, tested against the walls'
+per-column depth.
 
 Camera model (:class:`CameraModel`): a pinhole camera whose optical axis is
 level, with the principal point shifted up by ``f tan(pitch)``; a pitched
@@ -40,7 +42,7 @@ MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
 #: grid is dilated by for those samples). Wider spacing far away, against a fattened grid, so
 #: thin walls are not stepped over; the fattening is under a pixel at those distances.
 SAMPLING = ((50.0, 0.5, 0), (150.0, 1.0, 1), (300.0, 2.0, 1), (math.inf, 4.0, 2))
-BISECTIONS = 5  # refinement of each column's hit between its last free and first blocked sample
+REFINE = 16  # each hit is refined by this many samples between its last free and first blocked one
 CONE_ORANGE = (250, 90, 10)  # sRGB of traffic-cone orange in daylight
 SKIN = (200, 160, 130)
 
@@ -182,14 +184,18 @@ class CameraRenderer:
         self._code_flat = code.ravel()
         free = np.ascontiguousarray((~lethal).astype(np.uint8))
         dist, labels = cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
-        blocked = np.flatnonzero(lethal.ravel())
+        blocked = np.flatnonzero(lethal.ravel()).astype(np.int32)
         # For every cell, its nearest impassable cell (labels number the zero pixels in raster order).
-        self._nearest = blocked[np.maximum(labels.ravel(), 1) - 1].astype(np.int32) if len(blocked) else \
-            np.zeros(h * w, np.int32)
-        self._dist = dist.ravel()
+        labels = labels.ravel()
+        np.maximum(labels, 1, out=labels)
+        labels -= 1
+        self._nearest = blocked[labels] if len(blocked) else np.zeros(h * w, np.int32)
+        del labels
+        self._dist = dist
         self._heights = heights.ravel()
         self._colors = colors.reshape(-1, 3)
         self._radii, self._thresholds = self._sample_radii(self._res)
+        self._refine_steps = (np.arange(1, REFINE + 1, dtype=np.float32) / REFINE)
         # One wall ray per ``ray_stride`` columns, through the middle of each group of columns.
         if ray_stride not in (1, 2, 4) or self.model.width % ray_stride:
             raise ValueError(f"ray_stride must be 1, 2 or 4 and divide the image width, got {ray_stride!r}")
@@ -272,7 +278,22 @@ class CameraRenderer:
         self._sun = np.array([c * east - s * north, s * east + c * north])
         self._sun_elev = math.radians(lighting.sun_elevation)
         self._background = self._draw_background()
+        self._face_shade = self._face_shading()
         self._haze = np.array([200.0, 212.0, 225.0]) * self._gain
+
+    def _face_shading(self) -> np.ndarray:
+        """Per free cell, how lit a wall face seen from it is (its normal is the distance field's gradient)."""
+        # float32 throughout and OpenCV's in-place arithmetic: this runs on the whole grid.
+        gx = cv2.Sobel(self._dist, cv2.CV_32F, 1, 0, ksize=1)
+        gy = cv2.Sobel(self._dist, cv2.CV_32F, 0, 1, ksize=1)
+        norm = cv2.magnitude(gx, gy)
+        np.maximum(norm, 1e-6, out=norm)
+        lit = cv2.addWeighted(gx, float(self._sun[0]), gy, float(self._sun[1]), 0.0)
+        del gx, gy
+        cv2.divide(lit, norm, dst=lit)
+        np.maximum(lit, 0.0, out=lit)
+        k = 0.45 * math.cos(self._sun_elev * 0.5)
+        return cv2.convertScaleAbs(lit, alpha=255.0 * k, beta=255.0 * 0.55).ravel()
 
     def _draw_background(self) -> np.ndarray:
         m = self.model
@@ -305,8 +326,8 @@ class CameraRenderer:
         """Per image column: distance (m) to the first wall (inf if none), its cell (-1), the ray's direction.
 
         Every column's ray is sampled at once with ``cv2.remap`` (a fixed cost,
-        whatever the scene), then each hit is refined by bisection between its
-        last free and first blocked sample.
+        whatever the scene), then each hit is refined between its last free
+        and first blocked sample, with a second remap.
         """
         x, y, yaw = cam
         inv = self._inv_res
@@ -329,20 +350,20 @@ class CameraRenderer:
         distance = np.full(len(k), np.inf)
         cells = np.full(len(k), -1, np.int64)
         if has.any():
+            # Refine each hit: REFINE more samples between the last free sample and the first blocked one,
+            # again in one remap; the first blocked of those is the wall's face (to 1/32 cell near by).
             idx = np.nonzero(has)[0]
             kk = k[idx]
-            hi = self._radii[kk].astype(np.float64)
-            lo = np.where(kk > 0, self._radii[np.maximum(kk - 1, 0)], 0.0).astype(np.float64)
-            thr = self._thresholds[0, kk]
-            ddx, ddy = dx[idx], dy[idx]
-            for _ in range(BISECTIONS):
-                mid = 0.5 * (lo + hi)
-                blocked = self._code_flat.take(self._flat(gx0 + mid * ddx, gy0 + mid * ddy), mode="clip") >= thr
-                hi = np.where(blocked, mid, hi)
-                lo = np.where(blocked, lo, mid)
-            cell = self._nearest.take(self._flat(gx0 + hi * ddx, gy0 + hi * ddy), mode="clip")
-            distance[idx] = hi * self._res
-            cells[idx] = cell
+            hi = self._radii[kk]
+            lo = np.where(kk > 0, self._radii[np.maximum(kk - 1, 0)], 0.0).astype(np.float32)
+            t = lo[:, None] + (hi - lo)[:, None] * self._refine_steps[None, :]
+            ddx, ddy = dx[idx].astype(np.float32)[:, None], dy[idx].astype(np.float32)[:, None]
+            fine = cv2.remap(self._code, t * ddx + np.float32(gx0 - 0.5), t * ddy + np.float32(gy0 - 0.5),
+                             cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            first = np.argmax(fine >= self._thresholds[0, kk][:, None], axis=1)
+            d = t[np.arange(len(idx)), first].astype(np.float64)
+            distance[idx] = d * self._res
+            cells[idx] = self._nearest.take(self._flat(gx0 + d * dx[idx], gy0 + d * dy[idx]), mode="clip")
         return distance, cells, dx, dy
 
     def _flat(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -357,16 +378,10 @@ class CameraRenderer:
     def _wall_shading(self, cells: np.ndarray, distance: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
         """Per column RGB of the wall: its colour, lit by the sun on the face's normal, hazy with distance."""
         base = self._colors[cells].astype(np.float64)
-        # Face normal from the distance field one cell in front of the hit (it grows away from the wall).
+        # The face's lighting, read one cell in front of the hit, along the ray.
         gw = self._gw
-        f = (cells // gw - np.round(dy).astype(np.int64)) * gw + cells % gw - np.round(dx).astype(np.int64)
-        d = self._dist
-        nx = d.take(f + 1, mode="clip") - d.take(f - 1, mode="clip")
-        ny = d.take(f + gw, mode="clip") - d.take(f - gw, mode="clip")
-        norm = np.hypot(nx, ny)
-        norm[norm == 0] = 1.0
-        lit = np.maximum((nx * self._sun[0] + ny * self._sun[1]) / norm, 0.0)
-        shade = (0.55 + 0.45 * lit * math.cos(self._sun_elev * 0.5))[:, None]
+        front = (cells // gw - np.round(dy).astype(np.int64)) * gw + cells % gw - np.round(dx).astype(np.int64)
+        shade = self._face_shade.take(front, mode="clip")[:, None] * (1.0 / 255.0)
         rgb = base * shade * self._gain
         haze = (1.0 - np.exp(-distance / 250.0))[:, None]
         return rgb * (1.0 - haze) + self._haze * haze
@@ -562,10 +577,12 @@ class CameraRenderer:
         v_bottom = m.cy + f * m.cam_height / fwd
         top_h = profile[-1][0]
         v_top = m.cy + f * (m.cam_height - top_h) / fwd
-        if len(visible):
+        if v_bottom - v_top < 1.0:  # under a pixel tall: nothing a camera would show
+            return ConeInView(sp.name, bearing, distance, False, 0.0, None, sp.data["down"])
+        if len(visible) and visible.any():
             self._shadow(img, sp.data["x"], sp.data["y"], half_base, top_h, cam, fwd, wall_depth)
-        polys = self._cone_polygons(uc, fwd, profile, sp.data["collar"] and not sp.data["down"], cam)
-        if len(visible):
+            strips = 1 if u1 - u0 < 4 else (2 if u1 - u0 < 10 else 4)  # shading detail only where it shows
+            polys = self._cone_polygons(uc, fwd, profile, sp.data["collar"] and not sp.data["down"], cam, strips)
             self._paint(img, polys, a_c, b_c, visible)
         total = max(b - a + 1, 1)
         frac = float(visible.sum()) / total if len(visible) else 0.0
@@ -574,7 +591,7 @@ class CameraRenderer:
             bbox = (a_c, int(max(v_top, 0)), b_c, int(min(v_bottom, m.height - 1)))
         return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
 
-    def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam):
+    def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, strips: int):
         """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it."""
         m = self.model
         f = m.f
@@ -583,7 +600,6 @@ class CameraRenderer:
         c, s = math.cos(yaw), math.sin(yaw)
         sun_left = -s * self._sun[0] + c * self._sun[1]
         sun_fwd = c * self._sun[0] + s * self._sun[1]
-        strips = 4
         polys = []
         for k in range(strips):
             a0, a1 = -1.0 + 2.0 * k / strips, -1.0 + 2.0 * (k + 1) / strips
