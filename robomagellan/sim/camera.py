@@ -9,14 +9,18 @@ there are orange things that are not cones (a bin, a construction fence, a
 shirt, a sign), the light changes hue and brightness, and there is sensor
 noise.
 
-How it is fast (well under a millisecond per 320 x 240 frame): walls are
+How it is fast (about half a millisecond per 320 x 240 frame): walls are
 found by casting one ray per pair of image columns, all sampled at once
 against the occupancy grid with ``cv2.remap`` (dense near the camera,
-sparser far away against a slightly fattened grid) and refined
-by a second, finer sampling; their faces' shading is a per-cell map computed when the light
-changes; sky and ground are a precomputed background; sprites are a handful
-of OpenCV convex polygons drawn far to near, tested against the walls'
-per-column depth.
+sparser far away against a slightly fattened grid), then refined by a
+second, finer sampling; their faces' shading is a per-cell map computed
+when the light changes; sky and ground are a precomputed background;
+sprites are a handful of OpenCV convex polygons drawn far to near, tested
+against the walls' per-column depth.
+
+Limits: one wall per column (a tall building behind a fence is hidden by
+the fence), no ground texture from the map, no occlusion between sprites
+other than drawing order.
 
 Camera model (:class:`CameraModel`): a pinhole camera whose optical axis is
 level, with the principal point shifted up by ``f tan(pitch)``; a pitched
