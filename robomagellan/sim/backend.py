@@ -174,7 +174,6 @@ class SimBackend:
         self._button_release: dict[str, float] = {}
         self.runtime: Runtime | None = None
         self.switches: dict[str, SensorSwitch] = {}
-        self.setpoint = (0.0, 0.0)
         self._imu_last: tuple[float, float] | None = None
         p = self.profile
         self._sides = [self._side(), self._side()]  # left, right
@@ -375,7 +374,6 @@ class SimBackend:
             self._slip[k] = max(0.0, self._slip[k] + 0.04 * (p.slip - self._slip[k]) + 0.0007 * float(noise[k]))
         linear, angular = self.gate.command(now)
         left_sp, right_sp, _ = self.drive.wheel_speeds(linear, angular)
-        self.setpoint = (left_sp, right_sp)
         (ml, tl), (mr, tr) = (side.control(sp, dt) for side, sp in zip(self._sides, (left_sp, right_sp)))
         enc = self._sides[0].encoder
         self._odometry.integrate(enc.counts_to_metres(tl), enc.counts_to_metres(tr))

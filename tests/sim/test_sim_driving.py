@@ -38,7 +38,6 @@ def test_a_wall_stops_the_robot_and_it_stays_stopped(tmp_path, robot):
                           walls=((10.0, 0.0, 11.0, 20.0),))
     drive = start(course, robot)
     front = load_robot(robot).length / 2
-    xs = []
     drive.run(20.0, lambda t: (0.6, 0.0), probes={"x": lambda d, t: d.backend.world.pose()[0]})
     xs = [x for _, x in drive.samples["x"]]
     # Never through the wall: the front (bumper) stays at or before its face.

@@ -50,7 +50,6 @@ def test_the_bumper_fires_on_touching_a_cone(tmp_path):
     course = write_course(tmp_path / "cone", "start: {x: 5.0, y: 10.0, heading: 90}\n"
                           "cones:\n  - {name: final, x: 8.0, y: 10.0, final: true}\n")
     drive = start(course)
-    bumper = []
     drive.run(13.0, lambda t: (0.3, 0.0) if t < 12.0 else None,
               probes={"bumper": lambda d, t: d.runtime.bus.latest_message(topics.BUMPER)})
     pressed = [t for t, b in drive.samples["bumper"] if b is not None and b.data]
@@ -65,7 +64,6 @@ def test_the_bumper_fires_on_touching_a_cone(tmp_path):
     assert cone.moved and not cone.knocked_over
     assert drive.backend.summary()["final_cone_touched"] is True
     assert not drive.backend.truth.collisions  # a cone is not a collision
-    bumper.extend(pressed)
 
 
 def test_a_fast_hit_knocks_a_cone_over(tmp_path):
