@@ -83,14 +83,34 @@ def _cmd_library(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _backend(args: argparse.Namespace):
+    """The executive level chosen on the command line (raises ConfigError on a bad course/robot)."""
+    if args.backend == "kinematic":
+        from .executive.kinematic import KinematicBackend
+
+        return KinematicBackend()
+    from .sim import SimBackend
+
+    return SimBackend(args.course, args.robot, camera=not args.no_camera)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .app import RunConfig, SetupError, run
+    from .fileio import ConfigError
 
     logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # diagnostics are printed by the run
-    config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=args.time_limit, rate=args.rate,
+    try:
+        backend = _backend(args)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    time_limit = args.time_limit
+    if time_limit is None:
+        time_limit = backend.course_variables().get("time_limit", 600.0)
+    config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=time_limit, rate=args.rate,
                        realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report)
     try:
-        outcome = run(config)
+        outcome = run(config, backend=backend)
     except SetupError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -108,6 +128,12 @@ def _positive(text: str) -> float:
     if not value > 0 or value != value or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
     return value
+
+
+def _default_course() -> str:
+    from .sim.course import DEFAULT_COURSE
+
+    return DEFAULT_COURSE
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -139,14 +165,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_library)
 
     p = sub.add_parser("run", help="run a behaviour (headless, on simulated time)",
-                       description="Run a behaviour on the kinematic stand-in robot. The run ends on "
-                                   "'terminate', at the time limit, or once the robot rests in a state "
-                                   "it cannot leave. Prints a JSON summary on stdout; diagnostics and "
-                                   "print() output go to stderr.")
+                       description="Run a behaviour on the simulated robot (pymunk world) of a course. "
+                                   "The run ends on 'terminate', at the time limit, or once the robot "
+                                   "rests in a state it cannot leave. Prints a JSON summary on stdout; "
+                                   "diagnostics and print() output go to stderr.")
     p.add_argument("file", metavar="FILE.fsm")
+    p.add_argument("--course", default=_default_course(), metavar="NAME|PATH",
+                   help="a shipped course ('site/course', or a course name found in one site only) or "
+                        "the path of any world.yaml (default %(default)s)")
+    p.add_argument("--robot", default="bruce", metavar="NAME|PATH",
+                   help="robot profile: bruce or pioneer3at, or the path of a profile file (default bruce)")
+    p.add_argument("--backend", choices=("sim", "kinematic"), default="sim",
+                   help="the executive level: the pymunk simulator, or a bare kinematic stand-in "
+                        "(no sensors but odometry) for quick behaviour tests (default sim)")
+    p.add_argument("--no-camera", action="store_true", help="do not render camera images (faster)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run; default 0)")
-    p.add_argument("--time-limit", type=_positive, default=600.0, metavar="S",
-                   help="simulated seconds before the run is stopped (default 600)")
+    p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
+                   help="simulated seconds before the run is stopped (default: the course's time "
+                        "limit, 600 s without a course)")
     p.add_argument("--rate", type=_positive, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
     p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
     p.add_argument("--watch", action="store_true",

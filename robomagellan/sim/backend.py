@@ -64,7 +64,7 @@ from .robots import RobotProfile, load_robot
 from .sensors import GpsModel, ImuModel, SensorSwitch, WheelOdometry, sonar_ray_offsets, sonar_reading
 from .world import Contact, World
 
-DEFAULT_ROBOT = "pioneer3at"
+DEFAULT_ROBOT = "bruce"  # the thesis's competition robot
 GROUND_TRUTH_SERVICE = "ground_truth"
 PANEL_RATE = 20.0  # Hz: bumper, buttons, RF and link, as the sensor board reports them
 TRAJECTORY_RATE = 10.0  # Hz: ground-truth samples kept for the report
