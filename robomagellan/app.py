@@ -41,6 +41,21 @@ LIBRARY_SOURCES = (builtins, velocity, dance, vision_actions, approach_actions, 
 FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, VisionModule, ApproachModule)
 
 
+def robot_module_params(backend: Backend) -> dict[str, dict[str, Any]]:
+    """Parameters of functional modules that depend on the robot: where its camera is.
+
+    A backend that knows its robot (the simulator) offers its profile as
+    ``backend.profile``; without one (the kinematic stand-in) the modules'
+    defaults, Bruce's, hold.
+    """
+    camera = getattr(getattr(backend, "profile", None), "camera", None)
+    if camera is None:
+        return {}
+    forward = {"camera_forward": camera.mount.x}
+    return {"vision": {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch), **forward},
+            "approach": forward}
+
+
 class SetupError(Exception):
     """Bad input found before the run starts; ``str()`` is what to print."""
 
@@ -221,8 +236,9 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     runtime.services["world"] = world
     runtime.services["library"] = library
     backend.install(runtime)
+    robot_params = robot_module_params(backend)
     for module_type in FUNCTIONAL_MODULES:
-        runtime.add_module(module_type)
+        runtime.add_module(module_type, **robot_params.get(module_type.name, {}))
     for plugin in plugins:
         for module_type in plugin.modules:
             try:
