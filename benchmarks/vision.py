@@ -1,16 +1,18 @@
 """Cone vision: speed on one core and detection quality against ground truth.
 
 Prints frames per second of ``ConeDetector`` at 320x240 and 640x480 (OpenCV
-limited to one thread), then precision and recall by distance band, bearing
-and distance errors, and false positives on frames that hold only orange
-distractors, for every lighting condition.
+limited to one thread), then, for two sources of labelled frames, precision
+and recall by distance band, bearing and distance errors by lighting, and
+false cones on frames that hold only orange distractors:
 
-The frames come from the synthetic renderer of the vision tests
-(``tests/functional/vision/cone_scenes.py``): a perspective cone of known
-size at a known bearing and distance on a textured ground, distractors of the
-wrong shape, and lighting, colour-temperature, noise and blur changes.
+- the simulator's camera (``robomagellan.sim``): the ``fine_approach`` and
+  ``distractors`` courses, both robot profiles, six lights; its own truth;
+- the synthetic renderer of the vision tests
+  (``tests/functional/vision/cone_scenes.py``), written independently of
+  both: a perspective cone on a textured ground, distractors of the wrong
+  shape, lighting, colour-temperature, noise and blur changes.
 
-    python benchmarks/vision.py [--frames N] [--seed S]
+    python benchmarks/vision.py [--frames N] [--seed S] [--repeats R]
 
 Goals (issue 5): >= 200 frames/s at 320x240; recall >= 0.95 within 10 m;
 no false positive on distractors.
@@ -23,7 +25,8 @@ import math
 import sys
 import time
 from collections import defaultdict
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -34,8 +37,9 @@ sys.path.insert(0, str(ROOT))
 
 from robomagellan.functional.vision.camera import CameraMount  # noqa: E402
 from robomagellan.functional.vision.detector import ConeDetector  # noqa: E402
-# the synthetic renderer lives with the tests that also use it (it is not product code)
+# the labelled-frame makers live with the tests that also use them (they are not product code)
 from tests.functional.vision.cone_scenes import LIGHTINGS, SceneCamera, SceneRenderer, random_scene  # noqa: E402
+from tests.functional.vision.sim_frames import LIGHTS, SimFrames  # noqa: E402
 
 BANDS = ((0.8, 3.0), (3.0, 6.0), (6.0, 10.0), (10.0, 15.0))
 #: the confidence at which the vision module reports a cone as found
@@ -43,25 +47,163 @@ FOUND_CONFIDENCE = 0.5
 #: a detection is of the cone if it is this close to the truth
 MATCH_BEARING = math.radians(2.5)
 MATCH_DISTANCE = 0.35  # relative
-MOUNTS = (("low, level", SceneCamera(mount_height=0.2, pitch=0.0)),
-          ("high, 8 deg down", SceneCamera(mount_height=0.4, pitch=math.radians(8.0))))
+SYNTHETIC_MOUNTS = (("low, level", SceneCamera(mount_height=0.2, pitch=0.0)),
+                    ("high, 8 deg down", SceneCamera(mount_height=0.4, pitch=math.radians(8.0))))
+SIM_RUNS = (("fine_approach", "bruce"), ("fine_approach", "pioneer3at"),
+            ("distractors", "bruce"), ("distractors", "pioneer3at"))
 
 
 @dataclass
 class Tally:
     frames: int = 0
     hits: int = 0
-    false_positives: int = 0
-    bearing_errors: list[float] | None = None
-    distance_errors: list[float] | None = None
+    wrong: int = 0  # found, but not the cone
+    bearing_errors: list[float] = field(default_factory=list)  # degrees
+    distance_errors: list[float] = field(default_factory=list)  # signed, relative
 
-    def __post_init__(self) -> None:
-        self.bearing_errors = []
-        self.distance_errors = []
+    def add(self, other: "Tally") -> None:
+        self.frames += other.frames
+        self.hits += other.hits
+        self.wrong += other.wrong
+        self.bearing_errors += other.bearing_errors
+        self.distance_errors += other.distance_errors
 
 
-def detector_for(cam: SceneCamera) -> ConeDetector:
-    return ConeDetector(CameraMount(height=cam.mount_height, pitch=cam.pitch))
+def score(detector: ConeDetector, frame: np.ndarray, fov: float, bearing: float, distance: float,
+          tallies: Iterable[Tally]) -> None:
+    best = detector.detect(frame, fov).best
+    found = best is not None and best.confidence >= FOUND_CONFIDENCE
+    hit = found and abs(best.bearing - bearing) <= MATCH_BEARING and \
+        abs(best.distance - distance) / distance <= MATCH_DISTANCE
+    for t in tallies:
+        t.frames += 1
+        if hit:
+            t.hits += 1
+            t.bearing_errors.append(math.degrees(abs(best.bearing - bearing)))
+            t.distance_errors.append((best.distance - distance) / distance)
+        elif found:
+            t.wrong += 1
+
+
+def false_cone(detector: ConeDetector, frame: np.ndarray, fov: float) -> bool:
+    best = detector.detect(frame, fov).best
+    return best is not None and best.confidence >= FOUND_CONFIDENCE
+
+
+def band_of(distance: float) -> tuple[float, float] | None:
+    return next((b for b in BANDS if b[0] <= distance < b[1]), None)
+
+
+# Printing ------------------------------------------------------------------------
+
+HEADER = (f"{'':>16} {'frames':>6} {'recall':>7} {'precision':>9} {'brg med':>8} {'brg p95':>7} "
+          f"{'dist bias':>9} {'|dist| p95':>10}")
+UNITS = f"{'':>16} {'':>6} {'':>7} {'':>9} {'(deg)':>8} {'(deg)':>7} {'(%)':>9} {'(%)':>10}"
+
+
+def line(label: str, t: Tally) -> str:
+    if t.frames == 0:
+        return f"{label:>16} {0:6d}"
+    found = t.hits + t.wrong
+    precision = f"{t.hits / found:9.3f}" if found else f"{'-':>9}"
+    if t.hits:
+        be, de = np.array(t.bearing_errors), 100.0 * np.array(t.distance_errors)
+        errors = (f"{np.median(be):8.2f} {np.percentile(be, 95):7.2f} {np.median(de):+9.1f} "
+                  f"{np.percentile(np.abs(de), 95):10.1f}")
+    else:
+        errors = ""
+    return f"{label:>16} {t.frames:6d} {t.hits / t.frames:7.3f} {precision} {errors}"
+
+
+def table(title: str, rows: dict[str, Tally]) -> None:
+    print(title)
+    print(HEADER)
+    print(UNITS)
+    for label, t in rows.items():
+        print(line(label, t))
+
+
+def report(by_band: dict, by_light: dict, extra: dict[str, Tally], false_cones: dict[str, list[int]]) -> None:
+    within = Tally()
+    for band in BANDS:
+        if band[1] <= 10.0:
+            within.add(by_band[band])
+    table("by distance band (all lights)", {**{f"{a:g}-{b:g} m": by_band[(a, b)] for a, b in BANDS},
+                                            "within 10 m": within, **extra})
+    table("by light (cones within 10 m)", dict(by_light))
+    print("frames of orange distractors only")
+    total = [0, 0]
+    for name, (n, fp) in false_cones.items():
+        total[0] += n
+        total[1] += fp
+        print(f"{name:>16} {n:6d} frames, {fp} with a false cone")
+    print(f"{'all':>16} {total[0]:6d} frames, {total[1]} with a false cone")
+
+
+# Sources -----------------------------------------------------------------------
+
+def evaluate_simulator(frames_per_cell: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    by_band: dict = defaultdict(Tally)
+    by_light: dict = defaultdict(Tally)
+    overlapping, partial = Tally(), Tally()
+    false_cones: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for course, robot in SIM_RUNS:
+        frames = SimFrames(course, robot)
+        cam = frames.camera
+        detector = ConeDetector(CameraMount(height=cam.height, pitch=cam.pitch, forward=cam.mount.x))
+        for light in LIGHTS:
+            for low, high in BANDS:
+                for view in frames.cone_views(frames_per_cell, rng, (low, high), light):
+                    cone = view.cone
+                    if cone is None or not cone.visible:
+                        continue  # a wall hides it
+                    if not view.cone_fully_visible:
+                        tallies = [partial]
+                    elif view.cone_overlaps_orange:
+                        tallies = [overlapping]
+                    else:
+                        band = band_of(cone.distance)
+                        if band is None:
+                            continue
+                        tallies = [by_band[band]] + ([by_light[light]] if band[1] <= 10.0 else [])
+                    score(detector, view.frame, view.horizontal_fov, cone.bearing, cone.distance, tallies)
+            if course == "distractors":
+                for view in frames.distractor_views(frames_per_cell, rng, light):
+                    counts = false_cones[light]
+                    counts[0] += 1
+                    counts[1] += false_cone(detector, view.frame, view.horizontal_fov)
+    print(f"\nsimulator frames ({', '.join(f'{c}/{r}' for c, r in SIM_RUNS)}; {len(LIGHTS)} lights;"
+          f" found = confidence >= {FOUND_CONFIDENCE})")
+    report(by_band, by_light, {"on orange (<15m)": overlapping, "cut by the frame": partial}, false_cones)
+
+
+def evaluate_synthetic(frames_per_cell: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    renderer = SceneRenderer(seed=seed)
+    by_band: dict = defaultdict(Tally)
+    by_light: dict = defaultdict(Tally)
+    false_cones: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for _, cam in SYNTHETIC_MOUNTS:
+        detector = ConeDetector(CameraMount(height=cam.mount_height, pitch=cam.pitch))
+        for lighting in LIGHTINGS:
+            for band in BANDS:
+                for _ in range(frames_per_cell):
+                    distance = float(rng.uniform(*band))
+                    scene = random_scene(rng, camera=cam, lighting=lighting, distance=distance,
+                                         n_distractors=int(rng.integers(0, 3)))
+                    frame, truth = renderer.render(scene, rng)
+                    tallies = [by_band[band]] + ([by_light[lighting.name]] if band[1] <= 10.0 else [])
+                    score(detector, frame, cam.horizontal_fov, truth[0].bearing, truth[0].distance, tallies)
+            for _ in range(frames_per_cell):
+                scene = random_scene(rng, camera=cam, lighting=lighting, distance=None, n_distractors=3)
+                frame, _ = renderer.render(scene, rng)
+                counts = false_cones[lighting.name]
+                counts[0] += 1
+                counts[1] += false_cone(detector, frame, cam.horizontal_fov)
+    print(f"\nsynthetic frames ({len(SYNTHETIC_MOUNTS)} camera mounts: "
+          + ", ".join(name for name, _ in SYNTHETIC_MOUNTS) + f"; {len(LIGHTINGS)} lights, 0-2 distractors each)")
+    report(by_band, by_light, {}, false_cones)
 
 
 def frames_per_second(width: int, height: int, repeats: int, rng: np.random.Generator) -> float:
@@ -72,7 +214,7 @@ def frames_per_second(width: int, height: int, repeats: int, rng: np.random.Gene
         scene = random_scene(rng, camera=cam, lighting=LIGHTINGS[k % len(LIGHTINGS)],
                              distance=float(rng.uniform(1.0, 12.0)), n_distractors=2)
         frames.append(renderer.render(scene, rng)[0])
-    detector = detector_for(cam)
+    detector = ConeDetector(CameraMount(height=cam.mount_height, pitch=cam.pitch))
     for f in frames:
         detector.detect(f, cam.horizontal_fov)  # warm up the buffers
     start = time.perf_counter()
@@ -81,88 +223,11 @@ def frames_per_second(width: int, height: int, repeats: int, rng: np.random.Gene
     return repeats / (time.perf_counter() - start)
 
 
-def evaluate(frames_per_cell: int, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    renderer = SceneRenderer(seed=seed)
-    by_band: dict[tuple[float, float], Tally] = defaultdict(Tally)
-    by_light: dict[str, Tally] = defaultdict(Tally)
-    distractor_frames: dict[str, list[int]] = defaultdict(lambda: [0, 0])
-    for _, cam in MOUNTS:
-        detector = detector_for(cam)
-        for lighting in LIGHTINGS:
-            for band in BANDS:
-                for _ in range(frames_per_cell):
-                    distance = float(rng.uniform(*band))
-                    scene = random_scene(rng, camera=cam, lighting=lighting, distance=distance,
-                                         n_distractors=int(rng.integers(0, 3)))
-                    frame, truth = renderer.render(scene, rng)
-                    best = detector.detect(frame, cam.horizontal_fov).best
-                    cone = truth[0]
-                    for tally in (by_band[band], by_light[lighting.name]) if band[1] <= 10.0 else (by_band[band],):
-                        tally.frames += 1
-                        if best is None or best.confidence < FOUND_CONFIDENCE:
-                            continue
-                        db = abs(best.bearing - cone.bearing)
-                        dd = abs(best.distance - cone.distance) / cone.distance
-                        if db <= MATCH_BEARING and dd <= MATCH_DISTANCE:
-                            tally.hits += 1
-                            tally.bearing_errors.append(math.degrees(db))
-                            tally.distance_errors.append(dd)
-                        else:
-                            tally.false_positives += 1
-            for _ in range(frames_per_cell):
-                scene = random_scene(rng, camera=cam, lighting=lighting, distance=None, n_distractors=3)
-                frame, _ = renderer.render(scene, rng)
-                best = detector.detect(frame, cam.horizontal_fov).best
-                counts = distractor_frames[lighting.name]
-                counts[0] += 1
-                counts[1] += int(best is not None and best.confidence >= FOUND_CONFIDENCE)
-
-    def line(label: str, t: Tally) -> str:
-        found = t.hits + t.false_positives
-        precision = t.hits / found if found else float("nan")
-        be = np.array(t.bearing_errors or [math.nan])
-        de = np.array(t.distance_errors or [math.nan]) * 100
-        return (f"{label:>14} {t.frames:6d} {t.hits / t.frames:7.3f} {precision:9.3f} "
-                f"{np.median(be):8.2f} {np.percentile(be, 95):7.2f} {np.median(de):8.1f} {np.percentile(de, 95):7.1f}")
-
-    header = f"{'':>14} {'frames':>6} {'recall':>7} {'precision':>9} {'brg med':>8} {'brg p95':>7} {'dist med':>8} {'dist p95':>7}"
-    units = f"{'':>14} {'':>6} {'':>7} {'':>9} {'(deg)':>8} {'(deg)':>7} {'(%)':>8} {'(%)':>7}"
-    print(f"\ndetection (found = confidence >= {FOUND_CONFIDENCE}; {len(MOUNTS)} camera mounts: "
-          + ", ".join(name for name, _ in MOUNTS) + ")")
-    print("by distance band (all lightings)")
-    print(header)
-    print(units)
-    for band in BANDS:
-        print(line(f"{band[0]:g}-{band[1]:g} m", by_band[band]))
-    within = Tally()
-    for band in BANDS:
-        if band[1] <= 10.0:
-            t = by_band[band]
-            within.frames += t.frames
-            within.hits += t.hits
-            within.false_positives += t.false_positives
-            within.bearing_errors += t.bearing_errors
-            within.distance_errors += t.distance_errors
-    print(line("within 10 m", within))
-    print("by lighting (cones within 10 m)")
-    print(header)
-    for name, t in by_light.items():
-        print(line(name, t))
-    print("distractor-only frames (3 orange distractors each)")
-    total = [0, 0]
-    for name, (n, fp) in distractor_frames.items():
-        total[0] += n
-        total[1] += fp
-        print(f"{name:>14} {n:6d} frames, {fp} with a false cone")
-    print(f"{'all':>14} {total[0]:6d} frames, {total[1]} with a false cone")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=30, help="frames per (mount, lighting, band) cell")
+    parser.add_argument("--frames", type=int, default=15, help="frames per (source, light, band) cell")
     parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--repeats", type=int, default=2000, help="timed detections per resolution")
+    parser.add_argument("--repeats", type=int, default=2000, help="timed detections at 320x240")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     rng = np.random.default_rng(args.seed)
@@ -170,8 +235,12 @@ def main() -> None:
     small = frames_per_second(320, 240, args.repeats, rng)
     large = frames_per_second(640, 480, max(1, args.repeats // 4), rng)
     print(f"  320x240: {small:7.0f} frames/s ({1000.0 / small:.2f} ms/frame)  goal >= 200")
-    print(f"  640x480: {large:7.0f} frames/s ({1000.0 / large:.2f} ms/frame)  ratio {small / large:.1f}x")
-    evaluate(args.frames, args.seed)
+    print(f"  640x480: {large:7.0f} frames/s ({1000.0 / large:.2f} ms/frame)  ({small / large:.1f}x slower)")
+    print(f"\nmatch: bearing within {math.degrees(MATCH_BEARING):g} deg and distance within "
+          f"{100 * MATCH_DISTANCE:g} %; recall = matched / frames; precision = matched / found; "
+          "dist bias = median signed error")
+    evaluate_simulator(args.frames, args.seed)
+    evaluate_synthetic(args.frames, args.seed)
 
 
 if __name__ == "__main__":

@@ -83,6 +83,9 @@ class ConeDetectorConfig:
     #: blobs smaller than this (pixels, rows) are not examined
     min_area: int = 10
     min_height: int = 5
+    #: a blob's shape says less the fewer rows it has: its confidence grows from
+    #: 0 at ``min_height`` to full at this height (a cone 10 m away is 12 rows tall at 320x240)
+    confident_height: int = 14
     #: the largest blobs examined per frame (bounds the work on cluttered frames)
     max_candidates: int = 8
     #: candidates below this confidence are dropped
@@ -321,18 +324,22 @@ class ConeDetector:
         top_ratio = extent[0] / body_width if truncated_top else _CONE_TOP_RATIO
         template = _template_overlap(first[:body] + x, last[:body] + x + 1.0, axis_x, body_width, top_ratio)
 
+        # down the body the width grows (a pole on an orange patch is narrow, then wide)
+        growth = float(np.median(extent[(3 * body) // 4:body])) / max(1.0, float(np.median(extent[:max(1, body // 4)])))
         features = {
             "aspect": h / w,
+            "growth": growth,
             "template": template,
             "solidity": area / float(outline),
             "taper": top_width / bottom_width,
         }
         scores = {
-            "size": ramp(h, 3.0, 10.0),
+            "size": ramp(h, c.min_height, c.confident_height),
             "aspect": ramp(features["aspect"], 0.6, 0.9) * ramp(features["aspect"], 3.0, 2.2),
             "template": ramp(template, 0.62, 0.78),
             "solidity": ramp(features["solidity"], 0.75, 0.9),
             "taper": ramp(features["taper"], 0.85, 0.6),
+            "growth": ramp(growth, 1.1, 1.3),
         }
 
         truncated = truncated_top or truncated_bottom or x <= 0 or x + w >= camera.width

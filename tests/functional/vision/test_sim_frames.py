@@ -1,0 +1,90 @@
+"""ConeDetector on the simulator's camera frames, against the simulator's ground truth.
+
+Frames of the ``fine_approach`` and ``distractors`` courses (an orange bin, a
+construction fence, a sign on a pole, a person in an orange shirt) for both
+robot profiles' cameras, under six lights. Bounds: recall >= 0.95 within
+10 m, no false cone on frames of the orange things, and the bearing and
+distance errors below. The distance bound is looser than on the synthetic
+frames: the simulator draws its cones about a pixel taller than its own
+geometry (OpenCV fills both boundary pixel centres and anti-aliases around
+them), which reads as a cone up to 10 % nearer at 10 m.
+
+Known limit, measured and not hidden: a cone that overlaps an orange thing
+in the image is one blob of neither shape and is often missed - but never
+reported elsewhere.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.functional.vision.camera import CameraMount
+from robomagellan.functional.vision.detector import ConeDetector
+from tests.functional.vision.sim_frames import LIGHTS, SimFrames
+
+FOUND = 0.5
+
+
+def detector_for(frames: SimFrames) -> ConeDetector:
+    cam = frames.camera
+    return ConeDetector(CameraMount(height=cam.height, pitch=cam.pitch, forward=cam.mount.x))
+
+
+def found(detector: ConeDetector, view):
+    best = detector.detect(view.frame, view.horizontal_fov).best
+    return best if best is not None and best.confidence >= FOUND else None
+
+
+@pytest.fixture(scope="module")
+def cone_views():
+    rng = np.random.default_rng(11)
+    views = []
+    for course, robot in (("fine_approach", "bruce"), ("fine_approach", "pioneer3at"), ("distractors", "bruce")):
+        frames = SimFrames(course, robot)
+        detector = detector_for(frames)
+        for light in LIGHTS:
+            views += [(detector, v) for v in frames.cone_views(8, rng, (0.8, 10.0), light)]
+    return views
+
+
+def test_recall_bearing_and_distance_on_simulator_frames_within_10_m(cone_views):
+    clear = [(d, v) for d, v in cone_views if v.cone_fully_visible and not v.cone_overlaps_orange]
+    assert len(clear) >= 100
+    hits, bearing_errors, distance_errors = 0, [], []
+    for detector, view in clear:
+        best = found(detector, view)
+        if best is None:
+            continue
+        assert abs(best.bearing - view.cone.bearing) < math.radians(2.0), "a confident detection that is not the cone"
+        hits += 1
+        bearing_errors.append(abs(best.bearing - view.cone.bearing))
+        distance_errors.append(abs(best.distance - view.cone.distance) / view.cone.distance)
+    assert hits / len(clear) >= 0.95
+    assert np.percentile(bearing_errors, 95) < math.radians(0.5)
+    assert np.median(distance_errors) < 0.08 and np.percentile(distance_errors, 95) < 0.16
+
+
+def test_a_cone_overlapping_an_orange_thing_may_be_missed_but_nothing_else_is_reported(cone_views):
+    overlapping = [(d, v) for d, v in cone_views if v.cone_fully_visible and v.cone_overlaps_orange]
+    assert overlapping  # the distractors course puts the cone near the bin and the fence
+    for detector, view in overlapping:
+        best = found(detector, view)
+        assert best is None or abs(best.bearing - view.cone.bearing) < math.radians(2.0)
+
+
+def test_no_false_cone_on_simulator_frames_of_orange_things():
+    rng = np.random.default_rng(12)
+    frames = SimFrames("distractors", "bruce")
+    detector = detector_for(frames)
+    false_cones = []
+    kinds = set()
+    for light in LIGHTS:
+        for view in frames.distractor_views(8, rng, light):
+            kinds.update(o.kind for o in view.orange_things)
+            if found(detector, view) is not None:
+                false_cones.append((light, [o.name for o in view.orange_things]))
+    assert kinds == {"obstacle", "person", "banner"}
+    assert false_cones == []
