@@ -262,11 +262,14 @@ class ConeDetector:
         candidates: list[CandidateTrace] | None = [] if trace else None
         detections: list[Detection] = []
         self._misplaced = 0
-        boxes = [(cv2.boundingRect(contour), contour) for contour in contours]
-        boxes = [(box, contour) for box, contour in boxes if box[3] >= c.min_height and box[2] * box[3] >= c.min_area]
-        boxes.sort(key=lambda item: -item[0][2] * item[0][3])
-        for box, contour in boxes[: c.max_candidates]:
-            found = self._examine(contour, box, camera, candidates)
+        pieces = [(cv2.boundingRect(contour), contour) for contour in contours]
+        pieces = [(box, contour) for box, contour in pieces if box[2] * box[3] >= _MIN_PIECE_AREA]
+        blobs = [(box, contour, (contour,)) for box, contour in pieces
+                 if box[3] >= c.min_height and box[2] * box[3] >= c.min_area]
+        blobs += _stacked(pieces)
+        blobs.sort(key=lambda item: -item[0][2] * item[0][3])
+        for box, contour, parts in blobs[: c.max_candidates]:
+            found = self._examine(contour, box, camera, candidates, parts)
             if found is not None:
                 detections.append(found)
         detections.sort(key=lambda d: -d.confidence)
@@ -295,12 +298,15 @@ class ConeDetector:
         return r, g, b
 
     def _examine(self, contour: np.ndarray, box: tuple[int, int, int, int], camera: PinholeCamera,
-                 candidates: list[CandidateTrace] | None) -> Detection | None:
+                 candidates: list[CandidateTrace] | None, parts: tuple[np.ndarray, ...]) -> Detection | None:
+        """Score one blob; ``parts`` are the pieces it is made of (two for a cone cut by a white collar)."""
         c = self.config
         x, y, w, h = box
         roi = np.zeros((h, w), np.uint8)
-        cv2.drawContours(roi, [contour], -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
-        outline = int(np.count_nonzero(roi))
+        cv2.drawContours(roi, list(parts), -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
+        outline = int(np.count_nonzero(roi))  # what should be orange: the pieces, holes filled
+        if len(parts) > 1:
+            cv2.drawContours(roi, [contour], -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
         area = int(np.count_nonzero(cv2.bitwise_and(roi, self._closed[y:y + h, x:x + w])))
         if area < c.min_area:
             return None
@@ -429,6 +435,55 @@ def _reflected_hsv_range(hue_min_deg: float, hue_max_deg: float, saturation: int
     """``inRange`` bounds for a hue band, in the red/blue-swapped HSV image (hue -> 240 - hue)."""
     lo, hi = (240.0 - hue_max_deg) / 2.0, (240.0 - hue_min_deg) / 2.0  # OpenCV's hue is degrees / 2
     return (math.ceil(lo), int(saturation), int(value)), (math.floor(hi), 255, 255)
+
+
+#: pieces smaller than this (pixels of box) are noise, even as the tip of a collared cone
+_MIN_PIECE_AREA = 6
+
+
+def _stacked(pieces: list[tuple[tuple[int, int, int, int], np.ndarray]]):
+    """Blobs made of two pieces one above the other: a cone cut by a white reflective collar.
+
+    The upper piece (the tip) narrows upward and is centred over the lower
+    one (the body and base), which is at least as wide where they face each
+    other and widens down too; between them a gap (the collar) of at least
+    a row and no taller than the pieces. Each pair becomes one blob (the convex hull of both);
+    the shape and ground tests then judge it like any other.
+    """
+    stacked = []
+    widths = {}
+    for (ub, upper) in pieces:
+        ux, uy, uw, uh = ub
+        if uh < 2:
+            continue
+        top, bottom = _piece_widths(widths, ub, upper)
+        if top > 0.75 * bottom:  # not a tip: a pole, a bar, a ball's upper half (or too few pixels to tell)
+            continue
+        centre = ux + 0.5 * uw
+        for (lb, lower) in pieces:
+            lx, ly, lw, lh = lb
+            gap = ly - (uy + uh)
+            if lb is ub or not (1 <= gap <= max(2, uh, 0.6 * lh)) or uw >= lw or not (lx < centre < lx + lw):
+                continue
+            lower_top, lower_bottom = _piece_widths(widths, lb, lower)
+            if lower_top + 1.0 < bottom or lower_top > 0.85 * lower_bottom:
+                continue  # narrower below the gap than above it, or not widening down: not one cone
+            hull = cv2.convexHull(np.vstack([upper, lower]))
+            stacked.append((cv2.boundingRect(hull), hull, (upper, lower)))
+    return stacked
+
+
+def _piece_widths(cache: dict, box: tuple[int, int, int, int], contour: np.ndarray) -> tuple[float, float]:
+    """Mean width (pixels) of a piece's top third and of its bottom third."""
+    key = id(contour)
+    if key not in cache:
+        x, y, w, h = box
+        roi = np.zeros((h, w), np.uint8)
+        cv2.drawContours(roi, [contour], -1, 1, thickness=cv2.FILLED, offset=(-x, -y))
+        rows = roi.sum(axis=1)
+        third = max(1, h // 3)
+        cache[key] = (float(rows[:third].mean()), float(rows[-third:].mean()))
+    return cache[key]
 
 
 def _body_rows(extent: np.ndarray) -> int:

@@ -23,7 +23,12 @@ import pytest
 
 from robomagellan.functional.vision.camera import CameraMount
 from robomagellan.functional.vision.detector import ConeDetector
+from robomagellan.sim.camera import CameraRenderer
+from robomagellan.sim.course import load_course
+from robomagellan.sim.robots import load_robot
+from robomagellan.sim.world import World
 from tests.functional.vision.sim_frames import LIGHTS, SimFrames
+from tests.sim.simkit import write_course
 
 FOUND = 0.5
 
@@ -88,3 +93,27 @@ def test_no_false_cone_on_simulator_frames_of_orange_things():
                 false_cones.append((light, [o.name for o in view.orange_things]))
     assert kinds == {"obstacle", "person", "banner"}
     assert false_cones == []
+
+
+@pytest.mark.parametrize("distance", [0.8, 1.5, 3.0, 4.0, 5.0])
+def test_a_cone_with_a_white_collar_is_one_cone_up_to_5_m(tmp_path, distance):
+    """The collar cuts the silhouette in two: a tip that stands on nothing, and a body with a wide top.
+
+    From 5.5 to 7.5 m it is found in about half the frames, farther not at all: the tip is then a
+    few pixels whose shape cannot be told from noise.
+    """
+    course = write_course(tmp_path, "start: {x: 5.0, y: 10.0, heading: 90}\n"
+                                    "cones:\n  - {name: final, x: 30.0, y: 10.0, final: true, collar: true}\n")
+    profile = load_robot("bruce")
+    world = World(load_course(course), profile)
+    renderer = CameraRenderer(load_course(course), profile.camera, rng=np.random.default_rng(0))
+    cam = profile.camera
+    detector = ConeDetector(CameraMount(height=cam.height, pitch=cam.pitch, forward=cam.mount.x))
+    for bearing in (-0.3, 0.0, 0.3):
+        robot = (30.0 - distance * math.cos(bearing) - cam.mount.x, 10.0 - distance * math.sin(bearing), bearing)
+        frame, truth = renderer.render(robot, world.cones, world.movers)
+        result = detector.detect(frame, cam.hfov, trace=True)
+        assert any(c.box[3] < 0.6 * result.best.box[3] for c in result.trace.candidates)  # the pieces were there
+        assert result.best.confidence >= FOUND
+        assert result.best.distance == pytest.approx(truth.cones[0].distance, rel=0.12)
+        assert result.best.bearing == pytest.approx(truth.cones[0].bearing, abs=math.radians(0.5))
