@@ -2,8 +2,9 @@
 
 The pipeline, in the order it runs:
 
-1. **Lighting.** Per-channel gains from the frame's own medians (grey world,
-   on a sparse grid of pixels) undo a colour cast and normalise exposure, so
+1. **Lighting.** Per-channel gains from the medians of the ground (grey
+   world, below the horizon, on a sparse grid of pixels: a blue sky would
+   tint the ground orange) undo a colour cast and normalise exposure, so
    the colour thresholds mean the same thing at dusk, at noon and under a
    warm or a cold light. The gains are clamped: a frame filled by the cone
    itself must not be "corrected" into grey.
@@ -16,8 +17,10 @@ The pipeline, in the order it runs:
    cone's thin tip, a small closing joins a cone split by noise; the
    external contours are the blobs.
 4. **Shape.** A cone's silhouette is taller than wide, narrow at the top and
-   wide at the base, and it overlaps an ideal trapezoid drawn in its box
-   (its width grows linearly from the tip down). Each property gives a score in [0, 1].
+   wide at the base, its width grows down the body, and it overlaps an ideal
+   trapezoid drawn in its box; its base slab is the jump at the bottom of the
+   width profile. Each property gives a score in [0, 1], and a blob of few
+   rows is trusted less (at that size a ball looks like a cone).
 5. **Geometry.** Three distance estimates from the blob's top and bottom
    rows: the blob's height against the cone's known height (independent of
    the camera's height, hardly affected by pitch), the base row where it
@@ -25,7 +28,10 @@ The pipeline, in the order it runs:
    (needs both, used when the base is out of the frame). They are combined
    by their variances, and their *agreement* is the ground-plausibility
    test: an orange triangle on a pole or a big sign far away is the wrong
-   size for where it stands.
+   size for where it stands. A cone too close to fit the frame gets the
+   bound the frame's edges give.
+6. **A white collar** cuts a cone in two; two pieces stacked like a tip over
+   a body are judged as one blob too.
 
 The confidence is the product of the scores. ``detect`` returns every
 candidate above ``min_confidence``, best first, and an optional trace that
@@ -266,7 +272,9 @@ class ConeDetector:
         pieces = [(box, contour) for box, contour in pieces if box[2] * box[3] >= _MIN_PIECE_AREA]
         blobs = [(box, contour, (contour,)) for box, contour in pieces
                  if box[3] >= c.min_height and box[2] * box[3] >= c.min_area]
-        blobs += _stacked(pieces)
+        # a collared cone's pieces are among the largest (bounds the pairing work on cluttered frames)
+        pieces.sort(key=lambda item: -item[0][2] * item[0][3])
+        blobs += _stacked(pieces[: 2 * c.max_candidates])
         blobs.sort(key=lambda item: -item[0][2] * item[0][3])
         for box, contour, parts in blobs[: c.max_candidates]:
             found = self._examine(contour, box, camera, candidates, parts)
