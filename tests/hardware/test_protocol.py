@@ -1,0 +1,151 @@
+"""The Python codec against the shared vectors, and its table against the C++ header."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from robomagellan.hardware import protocol as p
+
+FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
+
+VECTORS = FIRMWARE_DIR / "tests" / "protocol_vectors.txt"
+
+
+def _lines(kind: str) -> list[list[str]]:
+    rows = [line.split() for line in VECTORS.read_text().splitlines() if line and not line.startswith("#")]
+    return [row for row in rows if row[0] == kind]
+
+
+def _unhex(text: str) -> bytes:
+    return b"" if text == "-" else bytes.fromhex(text)
+
+
+def test_crc_matches_the_catalogue() -> None:
+    rows = _lines("crc")
+    assert rows
+    for _, text, expected in rows:
+        assert p.crc16(text.encode()) == int(expected, 16)
+
+
+@pytest.mark.parametrize("row", _lines("cobs"), ids=lambda r: r[1][:12])
+def test_cobs_vectors(row: list[str]) -> None:
+    data, encoded = _unhex(row[1]), _unhex(row[2])
+    assert p.cobs_encode(data) == encoded
+    assert p.cobs_decode(encoded) == data
+
+
+@pytest.mark.parametrize("row", _lines("frame"), ids=lambda r: r[1])
+def test_frame_vectors(row: list[str]) -> None:
+    _, _, seq, spec, wire = row
+    datums = tuple(p.Datum(int(i, 16), int(v)) for i, v in (item.split("=") for item in spec.split(",")))
+    assert p.encode_frame(int(seq), datums).hex() == wire
+    decoder = p.FrameDecoder()
+    decoder.feed(b"\x00")
+    frames = decoder.feed(bytes.fromhex(wire))
+    assert frames == [p.Frame(int(seq), datums)]
+
+
+@pytest.mark.parametrize("row", _lines("reject"), ids=lambda r: r[1])
+def test_reject_vectors(row: list[str]) -> None:
+    _, _, counter, wire = row
+    decoder = p.FrameDecoder()
+    decoder.feed(b"\x00")
+    assert decoder.feed(bytes.fromhex(wire)) == []
+    assert getattr(decoder.counters, counter) == 1
+    assert decoder.counters.resyncs == 1
+
+
+def _integer(expression: str) -> int:
+    """A C integer literal, or ``a - b`` (how the header writes INT32_MIN)."""
+    first, *rest = expression.split(" - ")
+    return int(first) - sum(int(term) for term in rest)
+
+
+def _header_table() -> dict[int, tuple[str, str, int, int, set[str]]]:
+    header = (FIRMWARE_DIR / "common" / "protocol.h").read_text()
+    rows = re.findall(
+        r'X\((0x[0-9A-F]{2}), (\w+), "([^"]*)", ([-\d ]+), ([-\d ]+), ([\w |]+)\)', header
+    )
+    table = {}
+    for ident, name, unit, lo, hi, links in rows:
+        table[int(ident, 16)] = (name, unit, _integer(lo), _integer(hi), {link.strip() for link in links.split("|")})
+    return table
+
+
+_LINK_NAMES = {
+    "kPiToSensor": p.Links.PI_TO_SENSOR,
+    "kSensorToPi": p.Links.SENSOR_TO_PI,
+    "kSensorToMotor": p.Links.SENSOR_TO_MOTOR,
+    "kMotorToSensor": p.Links.MOTOR_TO_SENSOR,
+}
+
+
+def test_identifier_table_is_the_same_in_cpp_and_python() -> None:
+    header = _header_table()
+    assert len(header) == len(p.DATUMS) > 40
+    for ident, (name, unit, lo, hi, links) in header.items():
+        spec = p.DATUMS[ident]
+        assert (spec.name, spec.unit, spec.minimum, spec.maximum) == (name, unit, lo, hi), name
+        expected = p.Links(0)
+        for link in links:
+            expected |= _LINK_NAMES[link]
+        assert spec.links == expected, name
+
+
+def test_stop_reasons_match_the_header() -> None:
+    header = (FIRMWARE_DIR / "common" / "protocol.h").read_text()
+    body = header[header.index("enum StopReason") :]
+    body = body[: body.index("};")]
+    found = [int(v) for v in re.findall(r"= (\d+),", body)]
+    assert found == [r.value for r in p.StopReason]
+
+
+def test_decoder_handles_frames_split_across_reads() -> None:
+    wire = p.encode_frame(3, [p.Datum(0x08, 1)]) + p.encode_frame(4, [p.Datum(0x00, -5)])
+    decoder = p.FrameDecoder()
+    decoder.feed(b"\x00")
+    frames = [f for k in range(len(wire)) for f in decoder.feed(wire[k : k + 1])]
+    assert [f.seq for f in frames] == [3, 4]
+    assert frames[1].datums == (p.Datum(0x00, -5),)
+
+
+def test_decoder_counts_a_long_stretch_once_and_recovers() -> None:
+    decoder = p.FrameDecoder()
+    decoder.feed(b"\x00")
+    for _ in range(10):
+        decoder.feed(b"\x55" * 100)  # 1000 bytes without a delimiter
+    frames = decoder.feed(b"\x00" + p.encode_frame(1, [p.Datum(0x08, 2)]))
+    assert [f.seq for f in frames] == [1]
+    assert decoder.counters.oversize == 1
+    assert decoder.counters.discarded_bytes == 1000
+
+
+def test_encoder_refuses_what_does_not_fit() -> None:
+    with pytest.raises(p.ProtocolError, match="1 to 16 datums"):
+        p.encode_frame(0, [])
+    with pytest.raises(p.ProtocolError, match="does not fit"):
+        p.encode_frame(0, [p.Datum(0x100, 0)])
+    with pytest.raises(p.ProtocolError, match="does not fit"):
+        p.encode_frame(0, [p.Datum(0x08, 2**63)])
+
+
+def test_firmware_version_unpacks() -> None:
+    version = p.FirmwareVersion.unpack(0x02010100)
+    assert version == p.FirmwareVersion(2, 1, 1, 0)
+    assert str(version) == "motor firmware 1.0 (protocol 1)"
+
+
+def test_vectors_are_what_the_generator_writes(tmp_path: Path) -> None:
+    """The committed vectors are current (regenerate with firmware/tests/make_vectors.py)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_vectors", FIRMWARE_DIR / "tests" / "make_vectors.py")
+    module = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(module)
+    module.OUT = tmp_path / "vectors.txt"
+    module.main()
+    assert module.OUT.read_text() == VECTORS.read_text()
