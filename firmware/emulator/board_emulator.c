@@ -48,6 +48,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "avr_extint.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
@@ -408,6 +409,10 @@ static void load_board(board_t *b, const char *name, const char *elf) {
   avr_init(b->avr);
   b->avr->log = LOG_WARNING;
   avr_load_firmware(b->avr, &firmware);
+  /* Neither firmware uses level-triggered external interrupts. Left on,
+   * simavr polls every low INT pin on every cycle from reset (when the mode
+   * is still "low level") - slow, and it raises spurious interrupts. */
+  for (uint8_t k = 0; k < 8; ++k) avr_extint_set_strict_lvl_trig(b->avr, k, 0);
   for (int u = 0; u < 4; ++u) {
     b->refs[u].board = b;
     b->refs[u].uart = u;
@@ -441,11 +446,11 @@ static void setup_sensor(void) {
     tcsetattr(slave, TCSANOW, &tio);
   }
 
-  for (int k = 0; k < 3; ++k) set_pin(avr, rc_pins[k].port, rc_pins[k].pin, 0);
+  /* RC and echo lines start low, as simavr's pins do: they are only raised
+   * once the firmware has configured its interrupts. */
   avr_cycle_timer_register(avr, (avr_cycle_count_t)RC_FRAME_US * CYCLES_PER_US, rc_frame, NULL);
   for (int k = 0; k < SONAR_COUNT; ++k) {
     sonar_metres[k] = -1.0;
-    set_pin(avr, sonar_pins[k].echo_port, sonar_pins[k].echo_pin, 0);
     avr_irq_register_notify(pin_irq(avr, sonar_pins[k].trig_port, sonar_pins[k].trig_pin), sonar_trigger_hook,
                             (void *)(intptr_t)k);
   }
@@ -453,7 +458,7 @@ static void setup_sensor(void) {
 }
 
 static void setup_motor(void) {
-  for (int s = 0; s < 2; ++s) show_count(motor.avr, &sides[s]);
+  /* The encoder lines start low (state 00 = count 0), as simavr's pins do. */
   avr_cycle_timer_register(motor.avr, MOTOR_STEP_US * CYCLES_PER_US, motor_step, NULL);
 }
 
