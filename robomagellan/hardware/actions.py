@@ -1,0 +1,20 @@
+"""Conditions a behaviour file can ask about the link to the boards."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..executive import topics
+from ..organizational.library import condition
+
+#: /link older than this counts as down (the conversion layer publishes it
+#: at 10 Hz; in simulation it is always up).
+LINK_MAX_AGE = 0.5
+
+
+@condition("link_ok", module="boards",
+           doc="True while the robot's boards answer over the serial link; when false the wheels are stopped.")
+def link_ok(ctx: Any) -> bool:
+    bus = ctx.runtime.bus
+    latest = bus.latest(topics.LINK)
+    return latest is not None and bool(latest.message.data) and bus.age(topics.LINK) <= LINK_MAX_AGE

@@ -1,0 +1,50 @@
+"""The hardware backend: ``run --hardware PORT`` drives the real boards.
+
+The upper levels are the same as in simulation; only the executive level
+changes, so installing this backend is all a run needs. It must run on the
+wall clock (``Runtime(simulated=False)``): the boards keep real time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..runtime import Runtime
+from .boards import BoardsModule
+
+
+class HardwareBackend:
+    """The serial boards as the executive level (implements ``executive.backend.Backend``).
+
+    ``board_params`` go to :class:`BoardsModule` (``wheel_radius``,
+    ``track_width``, ``max_wheel_speed``, ...). ``course`` holds the
+    world-model variables the course announces (cone coordinates) and
+    ``map_path`` the site's ``map.yaml``: on the robot nobody else knows them.
+    """
+
+    name = "hardware"
+
+    def __init__(self, port: str, *, map_path: Path | None = None, course: Mapping[str, Any] | None = None,
+                 **board_params: Any) -> None:
+        self.port = port
+        self._map_path = map_path
+        self._course = dict(course or {})
+        self._board_params = board_params
+        self._module: BoardsModule | None = None
+
+    def install(self, runtime: Runtime) -> None:
+        if runtime.simulated:
+            raise ValueError("the hardware backend runs on the wall clock: create the runtime with simulated=False")
+        self._module = runtime.add_module(BoardsModule, port=self.port, **self._board_params)
+
+    def course_variables(self) -> dict[str, Any]:
+        return dict(self._course)
+
+    def map_path(self) -> Path | None:
+        return self._map_path
+
+    def summary(self) -> dict[str, Any]:
+        """No ground truth on the robot: what the link saw instead."""
+        return {} if self._module is None else dict(self._module.summary())
