@@ -1,0 +1,138 @@
+"""The whole executive level end to end, on the wall clock.
+
+The runtime with the HardwareBackend talks over the emulator's pty to the
+real sensor-board firmware, wired to the real motor-board firmware, which
+drives the harness's motor models. What the wheels do is judged on the
+models (ground truth) and in emulated cycles; what the upper levels see is
+judged on the bus.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from robomagellan.executive import topics
+from robomagellan.hardware import HardwareBackend
+from robomagellan.hardware.emulator import BoardEmulator, seconds
+from robomagellan.runtime import Runtime
+from robomagellan.runtime.messages import Diagnostic, Twist
+
+WHEEL_RADIUS = 0.06
+
+
+async def _until(rt: Runtime, condition: Callable[[], bool], timeout: float, what: str) -> None:
+    deadline = rt.clock.now() + timeout
+    while not condition():
+        assert rt.clock.now() < deadline, f"timed out waiting for {what}"
+        await rt.clock.sleep(0.02)
+
+
+def _link_is(rt: Runtime, up: bool) -> Callable[[], bool]:
+    def check() -> bool:
+        link = rt.bus.latest_message(topics.LINK)
+        return link is not None and link.data == up
+
+    return check
+
+
+def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_built: None) -> None:
+    with BoardEmulator(sensor=True, motor=True, realtime=True) as emu:
+        emu.trace(5)
+        emu.rf(1000, 1900, 1500)  # autonomous, trigger held
+        emu.sonar(3, 1.25)
+        runtime = Runtime(simulated=False)
+        HardwareBackend(emu.port, wheel_radius=WHEEL_RADIUS).install(runtime)
+
+        async def main(rt: Runtime):
+            await _until(rt, _link_is(rt, True), 10.0, "the link")
+            start = rt.clock.now()
+            while rt.clock.now() - start < 1.5:
+                rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
+                await rt.clock.sleep(0.05)
+            driving = (rt.bus.latest_message(topics.WHEELS_MEASURED), rt.bus.latest_message(topics.ODOM),
+                       rt.bus.latest_message("/sonar/us3"), rt.bus.latest_message(topics.RF))
+            released = emu.rf(1000, 1500, 1500)
+            while rt.clock.now() - start < 2.5:
+                rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
+                await rt.clock.sleep(0.05)
+            return driving, released, rt.bus.latest_message(topics.RF)
+
+        (measured, odom, us3, rf), released, rf_after = runtime.run(main, until=30.0)
+
+        target = 0.3 / (2 * math.pi * WHEEL_RADIUS)  # rev/s
+        before = [m for m in emu.motor_samples() if m.cycle < released]
+        assert abs(before[-1].left - target) < 0.05 * target and abs(before[-1].right - target) < 0.05 * target
+        assert abs(measured.left - 0.3) < 0.02 and abs(measured.right - 0.3) < 0.02
+        assert 0.2 < odom.pose.x < 0.5 and abs(odom.pose.y) < 0.02  # about 1.2 s at 0.3 m/s, straight
+        assert abs(us3.range - 1.25) <= 0.003
+        assert rf.trigger and not rf_after.trigger
+
+        # the trigger let go: the motor board gets zero, and stops driving, within 100 ms of emulated time
+        zero = next(f for f in emu.frames("sensor", since=released) if f.value(0) == 0 and f.value(1) == 0)
+        assert seconds(zero.cycle - released) <= 0.100
+        braking = next(m for m in emu.motor_samples(since=released) if m.left_duty <= 0 and m.right_duty <= 0)
+        assert seconds(braking.cycle - released) <= 0.100
+        stopped = next(m for m in emu.motor_samples(since=released) if abs(m.left) < 0.05 * target)
+        assert seconds(stopped.cycle - released) <= 0.5
+
+
+def test_the_link_survives_the_board_vanishing_and_coming_back(firmware_built: None, tmp_path: Path) -> None:
+    port = tmp_path / "ttyROBOT"  # a stable name, as a udev rule would give the board
+    first = BoardEmulator(sensor=True, realtime=True).start()
+    os.symlink(first.port, port)
+    diagnostics: list[Diagnostic] = []
+    runtime = Runtime(simulated=False)
+    runtime.bus.listen(topics.DIAGNOSTICS, Diagnostic, diagnostics.append)
+    HardwareBackend(str(port)).install(runtime)
+    second: list[BoardEmulator] = []
+
+    async def main(rt: Runtime):
+        await _until(rt, _link_is(rt, True), 10.0, "the link")
+        first.kill()  # the USB cable pulled
+        await _until(rt, _link_is(rt, False), 2.0, "the link to drop")
+        setpoint_down = rt.bus.latest_message(topics.WHEELS_SETPOINT)
+        ticks_before = rt.bus.topics()[topics.WHEELS_SETPOINT]["published"]
+        await rt.clock.sleep(1.0)
+        alive = rt.bus.topics()[topics.WHEELS_SETPOINT]["published"] > ticks_before  # the runtime kept going
+        replacement = BoardEmulator(sensor=True, realtime=True).start()
+        second.append(replacement)
+        port.unlink()
+        os.symlink(replacement.port, port)
+        await _until(rt, _link_is(rt, True), 10.0, "the link to come back")
+        return setpoint_down, alive, rt.module("boards").link.counters.reconnects
+
+    try:
+        setpoint_down, alive, reconnects = runtime.run(main, until=40.0)
+    finally:
+        first.close()
+        for emulator in second:
+            emulator.close()
+    assert setpoint_down.left == 0.0 and setpoint_down.right == 0.0
+    assert alive
+    assert reconnects == 1
+    messages = [d.message for d in diagnostics if d.name == "boards"]
+    lost = next(k for k, m in enumerate(messages) if m.startswith(f"{port} lost: "))
+    assert any(m.startswith(f"cannot open {port}: No such file or directory") for m in messages[lost:])
+    assert f"sensor board answering on {port}" in messages[lost:]
+
+
+def test_a_port_that_does_not_exist_is_a_diagnostic_not_a_crash() -> None:
+    runtime = Runtime(simulated=False)
+    diagnostics: list[Diagnostic] = []
+    runtime.bus.listen(topics.DIAGNOSTICS, Diagnostic, diagnostics.append)
+    HardwareBackend("/dev/ttyDOES_NOT_EXIST").install(runtime)
+
+    async def main(rt: Runtime):
+        await rt.clock.sleep(0.5)
+        rt.bus.publish(topics.CMD_VEL, Twist(linear=1.0, stamp=rt.clock.now()))
+        await rt.clock.sleep(0.1)
+        return rt.bus.latest_message(topics.LINK), rt.bus.latest_message(topics.WHEELS_SETPOINT)
+
+    link, setpoint = runtime.run(main, until=5.0)
+    assert not link.data
+    assert setpoint.left == 0.0 and setpoint.right == 0.0
+    assert not runtime.module("boards").failed
+    assert diagnostics[0].message.startswith("cannot open /dev/ttyDOES_NOT_EXIST: No such file or directory")
