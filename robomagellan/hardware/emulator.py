@@ -20,6 +20,7 @@ Used by the tests and ``benchmarks/link_bench.py``; also handy by hand::
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import threading
@@ -46,7 +47,8 @@ def build_firmware(target: str = "all") -> None:
     """``make -C firmware <target>``; raises EmulatorError with make's output."""
     if not (FIRMWARE_DIR / "Makefile").is_file():
         raise EmulatorError(f"{FIRMWARE_DIR} not found: the emulator needs a source checkout")
-    result = subprocess.run(["make", "-s", "-C", str(FIRMWARE_DIR), target], capture_output=True, text=True)
+    jobs = f"-j{os.cpu_count() or 1}"
+    result = subprocess.run(["make", "-s", jobs, "-C", str(FIRMWARE_DIR), target], capture_output=True, text=True)
     if result.returncode != 0:
         raise EmulatorError(f"make -C firmware {target} failed:\n{result.stdout}\n{result.stderr}")
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import binascii
 import enum
 import struct
+from itertools import starmap
 from dataclasses import dataclass, field
 
 PROTOCOL_VERSION = 1
@@ -250,7 +251,28 @@ def cobs_encode(data: bytes) -> bytes:
 
 
 def cobs_decode(data: bytes) -> bytes | None:
-    """Inverse of :func:`cobs_encode`; None when ``data`` is not valid COBS."""
+    """Inverse of :func:`cobs_encode`; None when ``data`` is not valid COBS.
+
+    Decoding in place: every code byte but the first becomes the zero it
+    stands for (a frame never has a 254-byte run, so the slow path for
+    0xFF blocks, which imply no zero, is rare).
+    """
+    length = len(data)
+    out = bytearray(data)
+    read = 0
+    while read < length:
+        code = data[read]
+        if code == 0xFF:
+            return _cobs_decode_blocks(data)
+        end = read + code
+        if code == 0 or end > length:
+            return None
+        out[read] = 0
+        read = end
+    return bytes(out[1:])
+
+
+def _cobs_decode_blocks(data: bytes) -> bytes | None:
     out = bytearray()
     read, length = 0, len(data)
     while read < length:
@@ -368,7 +390,7 @@ class FrameDecoder:
             c.seq_gaps += (seq - self._expected_seq) & 0xFF
         self._expected_seq = (seq + 1) & 0xFF
         c.frames += 1
-        datums = tuple(Datum(i, v) for i, v in _DATUM.iter_unpack(body[1:-2]))
+        datums = tuple(starmap(Datum, _DATUM.iter_unpack(body[1:-2])))
         return Frame(seq, datums)
 
 
