@@ -149,3 +149,10 @@ def test_vectors_are_what_the_generator_writes(tmp_path: Path) -> None:
     module.OUT = tmp_path / "vectors.txt"
     module.main()
     assert module.OUT.read_text() == VECTORS.read_text()
+
+
+def test_the_documented_identifier_table_matches_the_code() -> None:
+    doc = (FIRMWARE_DIR.parent / "docs" / "hardware.md").read_text()
+    rows = re.findall(r"^\| (0x[0-9A-F]{2}) \| (\w+) \| [^|]+ \| (\S+) \| (-?\d+) \.\. (-?\d+) \|", doc, re.M)
+    documented = {int(i, 16): (name, unit, int(lo), int(hi)) for i, name, unit, lo, hi in rows}
+    assert documented == {s.id: (s.name, s.unit, s.minimum, s.maximum) for s in p.DATUMS.values()}
