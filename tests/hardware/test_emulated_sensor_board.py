@@ -9,7 +9,7 @@ import pytest
 from robomagellan.hardware import protocol as p
 from robomagellan.hardware.emulator import BoardEmulator, CapturedFrame, seconds
 
-from conftest import PiStandIn
+from .pi_stand_in import PiStandIn
 
 ID = p.DatumId
 AUTONOMOUS_HELD = (1000, 1900, 1500)  # mode switch autonomous, trigger held, steering centred

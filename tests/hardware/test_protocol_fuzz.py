@@ -8,9 +8,9 @@ from hypothesis import strategies as st
 
 from robomagellan.hardware import protocol as p
 
-# Deterministic: a random CRC collision (odds 1 in 65536 per damaged frame)
-# must not make CI flaky.
-FUZZ = settings(max_examples=300, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# The examples are fixed in CI (tests/conftest.py); a random CRC collision
+# (odds 1 in 65536 per well-formed damaged frame) cannot make it flaky.
+FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 datum = st.builds(p.Datum, st.integers(0, 255), st.integers(-(2**63), 2**63 - 1))
 frame_contents = st.lists(datum, min_size=1, max_size=p.MAX_DATUMS)
