@@ -3,6 +3,7 @@
 // board on UART2. The behaviour lives in common/motor_board.h (tested on the
 // host); this file is the wiring. Pins: docs/hardware.md, "Wiring".
 #include "motor_board.h"
+#include "serial_sink.h"
 
 namespace {
 
@@ -15,17 +16,7 @@ const uint8_t kLeftDirPin = 8;
 const uint8_t kRightDirPin = 9;
 const uint16_t kPwmTop = 799;  // 16 MHz / (799 + 1) = 20 kHz, above hearing
 
-class SerialSink : public rm::Sink {
- public:
-  explicit SerialSink(HardwareSerial& port) : port_(port) {}
-  size_t room() const override { return size_t(port_.availableForWrite()); }
-  void write(const uint8_t* data, size_t length) override { port_.write(data, length); }
-
- private:
-  HardwareSerial& port_;
-};
-
-SerialSink sensor_sink(Serial2);
+rm::SerialSink sensor_sink(Serial2);
 rm::MotorBoard board(sensor_sink);
 
 rm::QuadratureCounter left_encoder;

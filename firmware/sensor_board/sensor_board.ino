@@ -4,6 +4,7 @@
 // host); this file is the wiring: interrupts that time-stamp edges, and a
 // loop that never blocks. Pins: docs/hardware.md, "Wiring".
 #include "sensor_board.h"
+#include "serial_sink.h"
 
 namespace {
 
@@ -18,18 +19,8 @@ const uint8_t kBumperPin = A5;  // switches to ground, internal pull-ups
 const uint8_t kGreenPin = A4;
 const uint8_t kBlackPin = A3;
 
-class SerialSink : public rm::Sink {
- public:
-  explicit SerialSink(HardwareSerial& port) : port_(port) {}
-  size_t room() const override { return size_t(port_.availableForWrite()); }
-  void write(const uint8_t* data, size_t length) override { port_.write(data, length); }
-
- private:
-  HardwareSerial& port_;
-};
-
-SerialSink pi_sink(Serial);
-SerialSink motor_sink(Serial2);
+rm::SerialSink pi_sink(Serial);
+rm::SerialSink motor_sink(Serial2);
 rm::SensorBoard board(pi_sink, motor_sink);
 
 rm::EchoCapture echoes;
