@@ -159,6 +159,8 @@ def link_figures(echoes: int, window_s: float) -> dict[str, object]:
         runtime = Runtime(simulated=False)
         figures = runtime.run(lambda rt: _link_figures(rt, emulator.port, echoes, window_s))
         figures["emulator_speed"] = seconds(int(emulator.query()["cycle"]) - c0) / (time.monotonic() - w0)
+        beats = [f.cycle for f in emulator.frames("sensor", received=True) if f.value(p.DatumId.HEARTBEAT_PI) is not None]
+        figures["heartbeat_gaps"] = sorted(1000 * seconds(b - a) for a, b in zip(beats, beats[1:]))
         return figures
 
 
@@ -190,6 +192,11 @@ def main() -> int:
     print(f"  echoes pipelined 8 deep: {f['echo_rate']:.0f} round trips/s "
           f"({f['tx_rate']:.0f} frames/s out incl. heartbeats, {f['rx_rate']:.0f} frames/s in)")
     print(f"  damaged frames seen: {f['errors']}")
+    gaps = f["heartbeat_gaps"]
+    late = sum(g > 80.0 for g in gaps)  # type: ignore[union-attr]
+    print(f"  Pi heartbeats as the board received them (emulated time), {len(gaps)} gaps: median "
+          f"{statistics.median(gaps):.1f} ms, p99 {statistics.quantiles(gaps, n=100)[98]:.1f} ms, "
+          f"max {gaps[-1]:.1f} ms, {late} over the board's 80 ms timeout")
 
     stops = stop_latencies(args.stops)
     print()

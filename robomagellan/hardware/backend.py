@@ -25,6 +25,8 @@ class HardwareBackend:
     """
 
     name = "hardware"
+    #: the runtime it needs: the boards keep real time (Runtime(simulated=False))
+    simulated = False
 
     def __init__(self, port: str, *, map_path: Path | None = None, course: Mapping[str, Any] | None = None,
                  **board_params: Any) -> None:

@@ -52,6 +52,8 @@ _WATCHED_COUNTERS = {
     ID.MOTOR_RX_OUT_OF_RANGE: "out-of-range setpoints on the motor board (clamped)",
 }
 _HARMLESS_STOPS = (StopReason.DRIVING, StopReason.MANUAL_MODE)
+#: the two boards boot together: the motor board's silence only counts after this long (board uptime)
+MOTOR_BOOT_GRACE_MS = 1000
 
 
 class BoardsModule(Module):
@@ -108,6 +110,9 @@ class BoardsModule(Module):
 
     async def run(self) -> None:
         unsubscribe = self.bus.listen(topics.CMD_VEL, Twist, self._command)
+        # Wheel odometry starts at the origin: publish it before the boards
+        # answer, so a behaviour can set its reference at once.
+        self._odom_pub.publish(self.odometry.message(0.0, 0.0, self.clock.now()))
         link = asyncio.ensure_future(self.link.run())
         tick = 0
         try:
@@ -173,12 +178,8 @@ class BoardsModule(Module):
         for ident, board in ((ID.SENSOR_STOP_REASON, "sensor board"), (ID.MOTOR_STOP_REASON, "motor board")):
             if ident in values:
                 self._stop_reason(ident, board, values[ident])
-        if ID.MOTOR_LINK in values and values[ID.MOTOR_LINK] != self._motor_link:
-            self._motor_link = values[ID.MOTOR_LINK]
-            if self._motor_link:
-                self._event(Level.OK, "the motor board answers the sensor board")
-            else:
-                self._event(Level.ERROR, "the motor board does not answer the sensor board (UART2 wiring, power?)")
+        if ID.MOTOR_LINK in values:
+            self._motor_link_state(values[ID.MOTOR_LINK], values.get(ID.HEARTBEAT_SENSOR))
         if ID.FIRMWARE_VERSION in values:
             self._firmware(values[ID.FIRMWARE_VERSION])
         for ident in _WATCHED_COUNTERS:
@@ -204,6 +205,18 @@ class BoardsModule(Module):
             self._event(Level.OK, f"{board}: {stop_reason_text(reason)}")
         else:
             self._event(Level.WARN, f"{board}: motors stopped: {stop_reason_text(reason)}")
+
+    def _motor_link_state(self, up: int, sensor_uptime_ms: int | None) -> None:
+        if up == self._motor_link:
+            return
+        booting = sensor_uptime_ms is not None and sensor_uptime_ms < MOTOR_BOOT_GRACE_MS
+        if not up and self._motor_link is None and booting:
+            return  # both boards are still starting
+        self._motor_link = up
+        if up:
+            self._event(Level.OK, "the motor board answers the sensor board")
+        else:
+            self._event(Level.ERROR, "the motor board does not answer the sensor board (UART2 wiring, power?)")
 
     def _firmware(self, packed: int) -> None:
         version = FirmwareVersion.unpack(packed)

@@ -361,3 +361,23 @@ def test_odometry_drives_a_circle_back_home() -> None:
     assert math.hypot(odo.x, odo.y) < 0.01
     assert odo.distance == pytest.approx(2 * math.pi * 0.8, rel=1e-3)
     assert odo.position_variance > 0.0 and odo.heading_variance > 0.0
+
+
+def test_a_silent_motor_board_is_reported_once_the_boards_have_booted() -> None:
+    board = FakeBoard()
+    board.status[ID.MOTOR_LINK] = 0
+
+    async def script(rt: Runtime, module: BoardsModule):
+        await rt.clock.sleep(0)
+        first_odom = rt.bus.latest_message(topics.ODOM)  # the origin, before the board answers
+        seen: list[Diagnostic] = []
+        rt.bus.listen(topics.DIAGNOSTICS, Diagnostic, seen.append)
+        await rt.clock.sleep(0.5)
+        early = [m for m in _messages(seen) if "motor board does not answer" in m]
+        await rt.clock.sleep(1.5)
+        return first_odom, early
+
+    (first_odom, early), _, diagnostics = _run(board, script)
+    assert first_odom is not None and first_odom.pose.x == 0.0
+    assert early == []  # uptime under a second: both boards are still starting
+    assert sum("motor board does not answer" in m for m in _messages(diagnostics)) == 1

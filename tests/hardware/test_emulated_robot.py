@@ -14,6 +14,11 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
+import functools
+
+import pytest
+
+from robomagellan import app
 from robomagellan.executive import topics
 from robomagellan.hardware import HardwareBackend
 from robomagellan.hardware.emulator import BoardEmulator, seconds
@@ -136,3 +141,55 @@ def test_a_port_that_does_not_exist_is_a_diagnostic_not_a_crash() -> None:
     assert setpoint.left == 0.0 and setpoint.right == 0.0
     assert not runtime.module("boards").failed
     assert diagnostics[0].message.startswith("cannot open /dev/ttyDOES_NOT_EXIST: No such file or directory")
+
+
+DRIVE_HALF_A_METRE = """\
+@Actions
++ mudar_estado : change_state
++ definir_odometria : set_odometry
++ definir_velocidade : set_velocity
+
+@Conditions
++ odometria_x_maior : odometry_x_bigger
+
+@States
++ inicio
++ andar
++ parar
+
+@FSM
++ inicio
+    definir_odometria(x: 0, y: 0)
+    mudar_estado(next: andar)
++ andar
+    definir_velocidade(x: 0.5, angular: 0)
+    odometria_x_maior(value: 0.5) >> definir_velocidade(x: 0, angular: 0) && mudar_estado(next: parar)
++ parar
+    definir_velocidade(x: 0, angular: 0)
+"""
+
+
+def test_a_behaviour_file_drives_the_emulated_robot(firmware_built: None, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """``run --hardware``: the same behaviour file, the boards instead of the simulator.
+
+    ``app.run`` builds a simulated runtime today; with the hardware backend it
+    must be a wall-clock one - the one change the wiring needs, made here by
+    hand (``HardwareBackend.simulated`` says which).
+    """
+    behaviour = tmp_path / "drive.fsm"
+    behaviour.write_text(DRIVE_HALF_A_METRE, encoding="utf-8")
+    monkeypatch.setattr(app, "Runtime", functools.partial(Runtime, simulated=HardwareBackend.simulated))
+    with BoardEmulator(sensor=True, motor=True, realtime=True) as emu:
+        emu.trace(5)
+        emu.rf(1000, 1900, 1500)
+        outcome = app.run(app.RunConfig(behaviour=str(behaviour), time_limit=15.0),
+                          backend=HardwareBackend(emu.port, wheel_radius=WHEEL_RADIUS))
+        samples = emu.motor_samples()
+    assert outcome.final_state == "parar" and outcome.result == "settled"
+    assert outcome.backend == "hardware" and outcome.ground_truth["state"] in ("up", "closed")
+    # ground truth: the distance the modelled wheels rolled
+    rolled = sum(0.5 * (a.left + a.right) * seconds(b.cycle - a.cycle) for a, b in zip(samples, samples[1:]))
+    rolled *= 2 * math.pi * WHEEL_RADIUS
+    assert 0.5 < rolled < 0.65, f"the wheels rolled {rolled:.3f} m"
+    assert abs(samples[-1].left) < 0.02 and abs(samples[-1].right) < 0.02  # and stopped
