@@ -67,8 +67,8 @@ class BoardsModule(Module):
         Param("baudrate", ParamType.INTEGER, 115200, "must match the firmware (firmware/common/config.h)"),
         Param("wheel_radius", ParamType.NUMBER, 0.06, "m", minimum=0.01),
         Param("track_width", ParamType.NUMBER, 0.40, "effective track of the skid-steer robot, m", minimum=0.05),
-        Param("max_wheel_speed", ParamType.NUMBER, 2.0, "side speed limit, m/s (also capped by the firmware)",
-              minimum=0.0),
+        Param("max_wheel_speed", ParamType.NUMBER, 1.2, "side speed limit, m/s, as the simulator's Bruce "
+              "(the firmware caps it at 5.5 rev/s)", minimum=0.0),
         Param("command_timeout", ParamType.NUMBER, 0.5, "a /cmd_vel older than this stops the wheels, s",
               minimum=0.05),
         Param("heartbeat_period", ParamType.NUMBER, 0.02, "heartbeat and setpoint period, s (firmware times "

@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 from ..runtime.messages import Odometry, Pose2D, Range
 from .protocol import MAX_SETPOINT_MREV, SONAR_NO_ECHO, StopReason
 
-#: HC-SR04 range limits and beam: echoes beyond 4 m are reported as none.
+#: HC-SR04 range limits and beam (15 degrees nominal, wider in practice; the
+#: simulator's model uses 20): echoes beyond 4 m are reported as none.
 SONAR_MIN_RANGE = 0.02
 SONAR_MAX_RANGE = 4.0
-SONAR_FIELD_OF_VIEW = math.radians(30.0)
+SONAR_FIELD_OF_VIEW = math.radians(20.0)
 #: the motor board's sample period: every measured-speed pair covers this long
 SPEED_SAMPLE_PERIOD = 0.02
 
