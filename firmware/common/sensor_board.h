@@ -49,7 +49,7 @@ class SensorBoard {
   void begin(uint32_t now_ms) {
     pi_link.flush_line();
     motor_link.flush_line();
-    send_counters(now_ms);
+    send_counters();
     last_counters_ms_ = now_ms;
   }
 
@@ -150,7 +150,7 @@ class SensorBoard {
       status_due_ = false;
     }
     if (!fresh(now_ms, last_counters_ms_, kCountersPeriodMs - 1)) {
-      send_counters(now_ms);
+      send_counters();
       last_counters_ms_ = now_ms;
     }
     pi_link.send();  // queued sonar readings
@@ -190,7 +190,7 @@ class SensorBoard {
     out.add(first_id + 6, of.counters.tx_dropped);
   }
 
-  void send_counters(uint32_t) {
+  void send_counters() {
     pi_link.send();
     pi_link.add(FIRMWARE_VERSION, firmware_version(kSensorBoard, kFirmwareMajor, kFirmwareMinor));
     add_counters(pi_link, PI_RX_FRAMES, pi_link);

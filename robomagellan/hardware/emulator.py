@@ -93,6 +93,10 @@ class BoardEmulator:
     def __init__(self, *, sensor: bool = True, motor: bool = False, realtime: bool = False) -> None:
         if not (sensor or motor):
             raise ValueError("emulate the sensor board, the motor board, or both")
+        needed = [HARNESS] + [SENSOR_ELF] * sensor + [MOTOR_ELF] * motor
+        for path in needed:
+            if not path.is_file():
+                raise EmulatorError(f"{path} is missing: run make -C firmware")
         args = [str(HARNESS)]
         if sensor:
             args += ["--sensor", str(SENSOR_ELF)]
@@ -100,9 +104,6 @@ class BoardEmulator:
             args += ["--motor", str(MOTOR_ELF)]
         if realtime:
             args.append("--realtime")
-        for path in (HARNESS, SENSOR_ELF if sensor else HARNESS, MOTOR_ELF if motor else HARNESS):
-            if not path.is_file():
-                raise EmulatorError(f"{path} is missing: run make -C firmware")
         self._args = args
         self._process: subprocess.Popen[str] | None = None
         self._lock = threading.Condition()
@@ -110,8 +111,6 @@ class BoardEmulator:
         self._motor: list[MotorSample] = []
         self._replies: list[str] = []
         self._decoders: dict[tuple[str, str, int], FrameDecoder] = {}
-        self._listeners: list[Callable[[CapturedFrame], None]] = []
-        self._reader: threading.Thread | None = None
         self.port: str = ""
         self.stderr_tail: list[str] = []
 
@@ -121,8 +120,7 @@ class BoardEmulator:
         self._process = subprocess.Popen(
             self._args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1
         )
-        self._reader = threading.Thread(target=self._read_stdout, name="board-emulator-stdout", daemon=True)
-        self._reader.start()
+        threading.Thread(target=self._read_stdout, name="board-emulator-stdout", daemon=True).start()
         threading.Thread(target=self._read_stderr, name="board-emulator-stderr", daemon=True).start()
         ready = self._wait_reply(lambda line: line.startswith("ready "), timeout)
         fields = dict(part.split("=", 1) for part in ready.split()[2:] if "=" in part)
@@ -165,14 +163,19 @@ class BoardEmulator:
 
     # Commands ------------------------------------------------------------
 
-    def command(self, text: str, timeout: float = 5.0) -> int:
-        """Send one command; returns the emulated cycle at which it took effect."""
+    def _send(self, text: str) -> int:
+        """Write one command line; returns how many replies came before it."""
         if self._process is None or self._process.stdin is None:
             raise EmulatorError("the emulator is not running")
         with self._lock:
             start = len(self._replies)
         self._process.stdin.write(text + "\n")
         self._process.stdin.flush()
+        return start
+
+    def command(self, text: str, timeout: float = 5.0) -> int:
+        """Send one command; returns the emulated cycle at which it took effect."""
+        start = self._send(text)
         reply = self._wait_reply(lambda line: line.endswith(" " + text) or line == f"error cannot do: {text}",
                                  timeout, start)
         if reply.startswith("error"):
@@ -203,11 +206,8 @@ class BoardEmulator:
         return self.command(f"trace {period_ms:g}")
 
     def query(self) -> dict[str, str]:
-        with self._lock:
-            start = len(self._replies)
-        assert self._process is not None and self._process.stdin is not None
-        self._process.stdin.write("query\n")
-        self._process.stdin.flush()
+        """The harness's state line: ``cycle``, per-board cycles, sonar pings, model speeds."""
+        start = self._send("query")
         line = self._wait_reply(lambda line: line.startswith("state "), 5.0, start)
         fields = dict(part.split("=", 1) for part in line.split()[2:])
         fields["cycle"] = line.split()[1]
@@ -227,11 +227,6 @@ class BoardEmulator:
     def motor_samples(self, since: int = 0) -> list[MotorSample]:
         with self._lock:
             return [m for m in self._motor if m.cycle >= since]
-
-    def on_frame(self, callback: Callable[[CapturedFrame], None]) -> None:
-        """Call ``callback`` (from the reader thread) for every captured frame."""
-        with self._lock:
-            self._listeners.append(callback)
 
     def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
         """Wait (wall clock) until ``predicate()`` holds; EmulatorError naming ``what`` if not."""
@@ -269,8 +264,6 @@ class BoardEmulator:
                     frame = self._parse_frame(line)
                     if frame is not None:
                         self._frames.append(frame)
-                        for listener in self._listeners:
-                            listener(frame)
                 elif kind == "motor":
                     _, cycle, left, right, dl, dr = line.split()
                     self._motor.append(MotorSample(int(cycle), float(left), float(right), float(dl), float(dr)))

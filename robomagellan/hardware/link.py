@@ -218,23 +218,22 @@ class SerialLink:
     async def run(self) -> None:
         """Forever: open the port, serve it until it fails, back off, retry."""
         delay = self.backoff_initial
-        first = True
+        opened_before = False
         while True:
             receiver = _Receiver(self)
             try:
                 self._transport = await self._opener(self.port, self.baudrate, receiver)
             except (OSError, serial.SerialException, ValueError) as exc:
                 self.counters.open_failures += 1
-                if first or self.counters.open_failures % 10 == 1:
+                if self.counters.open_failures % 10 == 1:  # the first failure, then every tenth
                     self._on_event(Level.ERROR, f"cannot open {self.port}: {_describe(exc)}; retrying every "
-                                                f"{min(delay * 2, self.backoff_max):.1f} s at most")
-                first = False
+                                                f"{self.backoff_initial:g} s to {self.backoff_max:g} s")
                 await self.clock.sleep(delay)
                 delay = min(delay * 2, self.backoff_max)
                 continue
-            if not first:
+            if opened_before:
                 self.counters.reconnects += 1
-            first = False
+            opened_before = True
             delay = self.backoff_initial
             self.counters.open_failures = 0
             self._on_event(Level.OK, f"{self.port} open; waiting for the sensor board's heartbeat")

@@ -154,8 +154,9 @@ def test_missing_port_backs_off_then_connects_when_it_appears() -> None:
     assert gaps[:4] == pytest.approx([0.1, 0.2, 0.4, 0.8])
     assert max(gaps) == pytest.approx(2.0)  # capped
     errors = [m for m in _messages(diagnostics) if m.startswith("cannot open")]
-    assert errors[0] == f"cannot open {PORT}: No such file or directory; retrying every 0.2 s at most"
+    assert errors[0] == f"cannot open {PORT}: No such file or directory; retrying every 0.1 s to 2 s"
     assert len(errors) < len(board.open_attempts)  # not one diagnostic per attempt
+    assert module.link.counters.reconnects == 0  # the first connection is not a reconnection
 
 
 def test_port_vanishing_mid_run_stops_commanding_and_reconnects() -> None:
