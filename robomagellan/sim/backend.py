@@ -41,6 +41,7 @@ import numpy as np
 
 from ..executive import topics
 from ..executive.drive import CommandGate
+from ..executive.odometry import WheelOdometry
 from ..runtime import Module, Runtime
 from ..runtime.messages import (
     Bool,
@@ -61,7 +62,7 @@ from .camera import CameraModel, CameraRenderer, FrameTruth
 from .course import DEFAULT_COURSE, MAPS_ROOT, SENSORS, Course, load_course
 from .dynamics import Encoder, SideDrive, WheelSpeedController
 from .robots import RobotProfile, load_robot
-from .sensors import GpsModel, ImuModel, SensorSwitch, WheelOdometry, sonar_ray_offsets, sonar_reading
+from .sensors import GpsModel, ImuModel, SensorSwitch, sonar_ray_offsets, sonar_reading
 from .world import Contact, World
 
 DEFAULT_ROBOT = "pioneer3at"
