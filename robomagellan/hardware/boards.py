@@ -23,10 +23,11 @@ from typing import Any, ClassVar
 
 from ..executive import topics
 from ..executive.drive import CommandGate, DiffDrive
-from ..runtime.messages import Bool, Buttons, Level, Odometry, Range, RfMode, RfState, Twist, WheelSpeeds
+from ..executive.odometry import WheelOdometry
+from ..runtime.messages import Bool, Buttons, Level, Odometry, Pose2D, Range, RfMode, RfState, Twist, WheelSpeeds
 from ..runtime.module import Module
 from ..runtime.params import Param, ParamType
-from .conversion import SPEED_SAMPLE_PERIOD, WheelGeometry, WheelOdometry, sonar_range, stop_reason_text
+from .conversion import SPEED_SAMPLE_PERIOD, WheelGeometry, sonar_range, stop_reason_text
 from .link import LinkState, Opener, SerialLink, open_serial_port
 from .protocol import (
     BUTTON_BLACK,
@@ -112,7 +113,7 @@ class BoardsModule(Module):
         unsubscribe = self.bus.listen(topics.CMD_VEL, Twist, self._command)
         # Wheel odometry starts at the origin: publish it before the boards
         # answer, so a behaviour can set its reference at once.
-        self._odom_pub.publish(self.odometry.message(0.0, 0.0, self.clock.now()))
+        self._publish_odometry(0.0, 0.0, self.clock.now())
         link = asyncio.ensure_future(self.link.run())
         tick = 0
         try:
@@ -165,8 +166,9 @@ class BoardsModule(Module):
             left = self.geometry.speed(values[ID.MEASURED_LEFT])
             right = self.geometry.speed(values[ID.MEASURED_RIGHT])
             self._measured_pub.publish(WheelSpeeds(left=left, right=right, stamp=now))
-            linear, angular = self.odometry.step(left, right, SPEED_SAMPLE_PERIOD)
-            self._odom_pub.publish(self.odometry.message(linear, angular, now))
+            # each measured pair covers one motor-board sample exactly (arrival times jitter)
+            self.odometry.integrate(left * SPEED_SAMPLE_PERIOD, right * SPEED_SAMPLE_PERIOD)
+            self._publish_odometry(*self.drive.twist(left, right), now)
         if ID.BUMPER in values:
             self._bumper_pub.publish(Bool(data=bool(values[ID.BUMPER]), stamp=now))
         if ID.BUTTONS in values:
@@ -187,6 +189,11 @@ class BoardsModule(Module):
                 self._board_counters[ident] = values[ident]
         if ID.PI_RX_FRAMES in values or ID.MOTOR_RX_FRAMES in values:
             self._counters_grew()
+
+    def _publish_odometry(self, linear: float, angular: float, now: float) -> None:
+        o = self.odometry
+        self._odom_pub.publish(Odometry(pose=Pose2D(x=o.x, y=o.y, theta=o.theta), linear=linear, angular=angular,
+                                        covariance=o.covariance(), stamp=now))
 
     def _rf(self, mode: int, trigger: int, now: float) -> None:
         if mode == RfModeValue.NO_SIGNAL:

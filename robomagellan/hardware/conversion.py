@@ -9,9 +9,9 @@ without a port.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from ..runtime.messages import Odometry, Pose2D, Range
+from ..runtime.messages import Range
 from .protocol import MAX_SETPOINT_MREV, SONAR_NO_ECHO, StopReason
 
 #: HC-SR04 range limits and beam (15 degrees nominal, wider in practice; the
@@ -80,45 +80,3 @@ def stop_reason_text(value: int) -> str:
         return _STOP_TEXT[StopReason(value)]
     except ValueError:
         return f"unknown reason {value}"
-
-
-@dataclass
-class WheelOdometry:
-    """Dead reckoning from measured side speeds, one motor-board sample at a time.
-
-    The covariance is a rough random-walk model: position variance grows by
-    ``position_noise`` m^2 per metre travelled plus the heading uncertainty
-    projected along the step, heading variance by ``turn_noise`` rad^2 per
-    radian turned and ``heading_noise`` rad^2 per metre (skid steering slips,
-    most when turning).
-    """
-
-    track_width: float
-    position_noise: float = 0.01
-    turn_noise: float = 0.05
-    heading_noise: float = 0.001
-    x: float = 0.0
-    y: float = 0.0
-    theta: float = 0.0
-    position_variance: float = 0.0
-    heading_variance: float = 0.0
-    distance: float = field(default=0.0)
-
-    def step(self, left: float, right: float, dt: float) -> tuple[float, float]:
-        """Advance by one sample of side speeds (m/s); returns (linear, angular)."""
-        linear = 0.5 * (left + right)
-        angular = (right - left) / self.track_width
-        ds, dtheta = linear * dt, angular * dt
-        heading = self.theta + 0.5 * dtheta  # midpoint: exact for constant-curvature steps to second order
-        self.x += ds * math.cos(heading)
-        self.y += ds * math.sin(heading)
-        self.theta = math.remainder(self.theta + dtheta, math.tau)
-        self.heading_variance += self.turn_noise * abs(dtheta) + self.heading_noise * abs(ds)
-        self.position_variance += self.position_noise * abs(ds) + ds * ds * self.heading_variance
-        self.distance += abs(ds)
-        return linear, angular
-
-    def message(self, linear: float, angular: float, stamp: float) -> Odometry:
-        pv, hv = self.position_variance, self.heading_variance
-        return Odometry(pose=Pose2D(x=self.x, y=self.y, theta=self.theta), linear=linear, angular=angular,
-                        covariance=(pv, 0.0, 0.0, 0.0, pv, 0.0, 0.0, 0.0, hv), stamp=stamp)

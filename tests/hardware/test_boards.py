@@ -19,7 +19,7 @@ from robomagellan.hardware import protocol as p
 from robomagellan.hardware.actions import link_ok
 from robomagellan.hardware.backend import HardwareBackend
 from robomagellan.hardware.boards import BoardsModule
-from robomagellan.hardware.conversion import WheelGeometry, WheelOdometry
+from robomagellan.hardware.conversion import WheelGeometry
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import Bool, Diagnostic, Level, RfMode, Twist
 
@@ -351,17 +351,6 @@ def test_geometry_clamps_to_the_motor_limit() -> None:
     g = WheelGeometry(0.06, 0.4)
     assert g.setpoint(g.max_speed * 3) == (p.MAX_SETPOINT_MREV, True)
     assert g.setpoint(-1.0) == (round(-1.0 / (2 * math.pi * 0.06) * 1000), False)
-
-
-def test_odometry_drives_a_circle_back_home() -> None:
-    odo = WheelOdometry(track_width=0.4)
-    left, right = 0.3, 0.5  # 0.4 m/s at 0.5 rad/s: a circle of radius 0.8 m in 4 pi s
-    steps = round(4 * math.pi / 0.02)
-    for _ in range(steps):
-        odo.step(left, right, 0.02)
-    assert math.hypot(odo.x, odo.y) < 0.01
-    assert odo.distance == pytest.approx(2 * math.pi * 0.8, rel=1e-3)
-    assert odo.position_variance > 0.0 and odo.heading_variance > 0.0
 
 
 def test_a_silent_motor_board_is_reported_once_the_boards_have_booted() -> None:
