@@ -57,8 +57,8 @@ class WheelGeometry:
 
 
 def sonar_range(millimetres: int, name: str, stamp: float) -> Range:
-    """A sonar datum as a Range; ``inf`` when there was no echo."""
-    distance = math.inf if millimetres == SONAR_NO_ECHO else millimetres / 1000.0
+    """A sonar datum as a Range; ``inf`` when there was no echo, never below the minimum range."""
+    distance = math.inf if millimetres == SONAR_NO_ECHO else max(SONAR_MIN_RANGE, millimetres / 1000.0)
     return Range(range=distance, min_range=SONAR_MIN_RANGE, max_range=SONAR_MAX_RANGE,
                  field_of_view=SONAR_FIELD_OF_VIEW, frame_id=name, stamp=stamp)
 

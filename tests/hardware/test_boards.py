@@ -254,11 +254,12 @@ def test_board_readings_become_the_simulator_topics() -> None:
     async def script(rt: Runtime, module: BoardsModule):
         await rt.clock.sleep(0.2)
         board.status.update({ID.BUMPER: 1, ID.BUTTONS: p.BUTTON_GREEN})
-        board.send(p.Datum(ID.SONAR_3, 1250), p.Datum(ID.SONAR_11, p.SONAR_NO_ECHO))
+        board.send(p.Datum(ID.SONAR_3, 1250), p.Datum(ID.SONAR_11, p.SONAR_NO_ECHO), p.Datum(ID.SONAR_6, 4))
         for _ in range(50):  # one second of samples at 1 rev/s forward
             board.send(p.Datum(ID.MEASURED_LEFT, 1000), p.Datum(ID.MEASURED_RIGHT, 1000))
             await rt.clock.sleep(0.02)
         bus = rt.bus
+        assert bus.latest_message("/sonar/us6").range == 0.02  # 4 mm: below what an HC-SR04 can tell
         return (bus.latest_message("/sonar/us3"), bus.latest_message("/sonar/us11"), bus.latest_message(topics.BUMPER),
                 bus.latest_message(topics.BUTTONS), bus.latest_message(topics.WHEELS_MEASURED),
                 bus.latest_message(topics.ODOM))
