@@ -4,6 +4,7 @@
 #   make -C firmware            everything below
 #   make -C firmware firmware   build/sensor_board.{elf,hex}, build/motor_board.{elf,hex}
 #   make -C firmware check      build and run the host unit tests
+#   make -C firmware check-sanitized   the same under AddressSanitizer and UBSan
 #   make -C firmware emulator   build/board_emulator
 #   make -C firmware flash-sensor PORT=/dev/ttyACM0   (needs avrdude)
 #   make -C firmware flash-motor  PORT=/dev/ttyACM1
@@ -38,9 +39,11 @@ AVR_LDFLAGS := -mmcu=$(MCU) -Os -Wl,--gc-sections
 SKETCH_FLAGS := -Wall -Wextra -Werror -Icommon
 
 HOST_CXX ?= g++
-# The host tests run under AddressSanitizer and UBSan: the decoder must never
-# touch memory it does not own, whatever arrives on the line.
-HOST_CXXFLAGS := -std=c++14 -O1 -g -Wall -Wextra -Werror -fsanitize=address,undefined -fno-sanitize-recover=all
+HOST_CXXFLAGS := -std=c++14 -O1 -g -Wall -Wextra -Werror
+# check-sanitized: the decoder must never touch memory it does not own,
+# whatever arrives on the line. Not the default: GCC 12's ASan can hang at
+# start on kernels with vm.mmap_rnd_bits=32 (Ubuntu 24.04 hosts, many CI runners).
+SANITIZE_FLAGS := -fsanitize=address,undefined -fno-sanitize-recover=all
 HOST_CC ?= gcc
 SIMAVR_FLAGS := $(shell pkg-config --cflags simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -I/usr/include/simavr/parts)
 SIMAVR_LIBS := $(shell pkg-config --libs simavr simavrparts 2>/dev/null || echo -lsimavr -lsimavrparts) -lelf -lpthread -lutil -lm
@@ -52,7 +55,7 @@ HOST_TEST_SOURCES := $(wildcard tests/*.cpp)
 
 BOARDS := sensor_board motor_board
 
-.PHONY: all firmware check emulator host-tests clean flash-sensor flash-motor
+.PHONY: all firmware check check-sanitized emulator host-tests clean flash-sensor flash-motor
 
 all: firmware host-tests emulator
 
@@ -64,6 +67,9 @@ emulator: $(BUILD)/board_emulator
 
 check: $(BUILD)/host_tests
 	$(BUILD)/host_tests tests/protocol_vectors.txt
+
+check-sanitized: $(BUILD)/host_tests_sanitized
+	$(BUILD)/host_tests_sanitized tests/protocol_vectors.txt
 
 # --- Arduino core -------------------------------------------------------------
 
@@ -104,6 +110,10 @@ $(BUILD)/%.hex: $(BUILD)/%.elf
 $(BUILD)/host_tests: $(HOST_TEST_SOURCES) $(COMMON_HEADERS) $(wildcard tests/*.h)
 	@mkdir -p $(BUILD)
 	$(HOST_CXX) $(HOST_CXXFLAGS) -o $@ $(HOST_TEST_SOURCES)
+
+$(BUILD)/host_tests_sanitized: $(HOST_TEST_SOURCES) $(COMMON_HEADERS) $(wildcard tests/*.h)
+	@mkdir -p $(BUILD)
+	$(HOST_CXX) $(HOST_CXXFLAGS) $(SANITIZE_FLAGS) -o $@ $(HOST_TEST_SOURCES)
 
 $(BUILD)/board_emulator: emulator/board_emulator.c
 	@mkdir -p $(BUILD)

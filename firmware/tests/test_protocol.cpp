@@ -234,9 +234,9 @@ TEST(datum_table_knows_ranges_and_links) {
   CHECK_EQ(rm::firmware_version(rm::kMotorBoard, 1, 2), int32_t(0x02010102));
 }
 
-// Random bytes, flips and truncations must never make the decoder touch
-// memory it does not own (the host tests run under AddressSanitizer) nor
-// produce a frame from noise.
+// Random bytes must never make the decoder touch memory it does not own
+// (make check-sanitized runs this under AddressSanitizer) nor produce a
+// frame from noise.
 TEST(decoder_survives_random_noise) {
   uint32_t state = 12345;
   auto next = [&state]() {
