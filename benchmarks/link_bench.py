@@ -27,7 +27,6 @@ from robomagellan.hardware import protocol as p  # noqa: E402
 from robomagellan.hardware.emulator import BoardEmulator, build_firmware, seconds  # noqa: E402
 from robomagellan.hardware.link import LinkState, SerialLink  # noqa: E402
 from robomagellan.runtime import Runtime  # noqa: E402
-from robomagellan.runtime.messages import Level  # noqa: E402
 
 
 def decoder_throughput(megabytes: int) -> list[tuple[str, float, float]]:

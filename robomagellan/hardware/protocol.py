@@ -410,6 +410,7 @@ __all__ = [
     "MAX_DATUMS",
     "MAX_FRAME",
     "MAX_SETPOINT_MREV",
+    "PROTOCOL_VERSION",
     "ProtocolError",
     "RfModeValue",
     "SONAR_NO_ECHO",
