@@ -20,6 +20,7 @@ from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
 from .functional import dance, stubs, velocity
+from .hardware import actions as hardware_actions
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -32,7 +33,7 @@ from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, stubs)
+LIBRARY_SOURCES = (builtins, velocity, dance, stubs, hardware_actions)
 #: functional modules every run hosts (the others join as they are written)
 FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance)
 
@@ -212,7 +213,10 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     if any(p.severity == "warning" for p in result.problems):
         out.write(format_report(result.path, result.problems, result.lines))
     backend = backend or KinematicBackend()
-    runtime = Runtime(seed=config.seed, realtime_factor=1.0 if config.realtime else None)
+    # The boards keep real time; every other backend runs on simulated time.
+    simulated = getattr(backend, "simulated", True)
+    runtime = Runtime(seed=config.seed, simulated=simulated,
+                      realtime_factor=1.0 if config.realtime and simulated else None)
     world = WorldModel(runtime, library, backend.course_variables())
     runtime.services["world"] = world
     runtime.services["library"] = library

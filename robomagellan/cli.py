@@ -17,6 +17,7 @@ import argparse
 import importlib
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -85,6 +86,22 @@ def _cmd_library(args: argparse.Namespace) -> int:
 
 def _backend(args: argparse.Namespace):
     """The executive level chosen on the command line (raises ConfigError on a bad course/robot)."""
+    from .fileio import ConfigError
+
+    if args.hardware:
+        from .hardware import HardwareBackend
+
+        if args.hardware.startswith("/dev/") and not os.path.exists(args.hardware):
+            raise ConfigError(args.hardware, "serial port does not exist (is the board plugged in? "
+                                             "look for it with: ls /dev/ttyACM* /dev/ttyUSB*)")
+        from .sim.course import load_course
+        from .sim.robots import load_robot
+
+        # On the robot the course is still needed: its cones' coordinates and its map.
+        course, robot = load_course(args.course), load_robot(args.robot)
+        return HardwareBackend(args.hardware, course=course.announced_variables(), map_path=course.site.map_path,
+                               wheel_radius=robot.wheel_radius, track_width=robot.track_width,
+                               max_wheel_speed=robot.max_wheel_speed)
     if args.backend == "kinematic":
         from .executive.kinematic import KinematicBackend
 
@@ -178,11 +195,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("sim", "kinematic"), default="sim",
                    help="the executive level: the pymunk simulator, or a bare kinematic stand-in "
                         "(no sensors but odometry) for quick behaviour tests (default sim)")
+    p.add_argument("--hardware", metavar="PORT",
+                   help="drive the real boards on this serial port (e.g. /dev/ttyACM0) on the wall clock, "
+                        "instead of the simulator; --course still gives the cones and the map")
     p.add_argument("--no-camera", action="store_true", help="do not render camera images (faster)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run; default 0)")
     p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
-                   help="simulated seconds before the run is stopped (default: the course's time "
-                        "limit, 600 s without a course)")
+                   help="seconds (simulated, or wall-clock with --hardware) before the run is stopped "
+                        "(default: the course's time limit, 600 s without a course)")
     p.add_argument("--rate", type=_positive, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
     p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
     p.add_argument("--watch", action="store_true",

@@ -223,19 +223,8 @@ class SimBackend:
         runtime.add_module(SimulatorModule).attach(self)
 
     def course_variables(self) -> dict[str, Any]:
-        """What the course announces to the team: the cones' coordinates, in course order."""
-        out: dict[str, Any] = {}
-        for k, cone in enumerate(self.course.cones, start=1):
-            for prefix in (cone.name, f"cone{k}"):
-                out[f"{prefix}.latitude"] = cone.place.latitude
-                out[f"{prefix}.longitude"] = cone.place.longitude
-        final = self.course.final_cone
-        out["final.latitude"], out["final.longitude"] = final.place.latitude, final.place.longitude
-        out["cone_count"] = len(self.course.cones)
-        bl = self.course.site.costmap.geo.bottom_left  # type: ignore[union-attr]
-        out["map.bottom_left.latitude"], out["map.bottom_left.longitude"] = bl
-        out["time_limit"] = self.course.time_limit
-        return out
+        """What the course announces to the team (see ``Course.announced_variables``)."""
+        return self.course.announced_variables()
 
     def map_path(self) -> Path:
         return self.course.site.map_path

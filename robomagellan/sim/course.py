@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..executive.topics import SONAR_NAMES
 from ..fileio import ConfigError, YamlDoc, read_yaml
@@ -171,6 +172,26 @@ class Course:
     @property
     def final_cone(self) -> ConeSpec:
         return next(c for c in self.cones if c.final)
+
+    def announced_variables(self) -> dict[str, Any]:
+        """What the course announces to the teams, as world-model variables.
+
+        The cones' coordinates by name and in course order (``final.latitude``,
+        ``cone1.latitude``, ...), the map's bottom-left corner and the run's
+        time limit: the same on the simulator and on the real robot.
+        """
+        out: dict[str, Any] = {}
+        for k, cone in enumerate(self.cones, start=1):
+            for prefix in (cone.name, f"cone{k}"):
+                out[f"{prefix}.latitude"] = cone.place.latitude
+                out[f"{prefix}.longitude"] = cone.place.longitude
+        final = self.final_cone
+        out["final.latitude"], out["final.longitude"] = final.place.latitude, final.place.longitude
+        out["cone_count"] = len(self.cones)
+        bl = self.site.costmap.geo.bottom_left  # type: ignore[union-attr]
+        out["map.bottom_left.latitude"], out["map.bottom_left.longitude"] = bl
+        out["time_limit"] = self.time_limit
+        return out
 
     def error(self, key_path: str, message: str) -> ConfigError:
         """An error about one of this file's fields (with its line)."""

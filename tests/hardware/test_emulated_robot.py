@@ -14,7 +14,6 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-import functools
 
 import pytest
 
@@ -169,17 +168,14 @@ DRIVE_HALF_A_METRE = """\
 """
 
 
-def test_a_behaviour_file_drives_the_emulated_robot(firmware_built: None, tmp_path: Path,
-                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_behaviour_file_drives_the_emulated_robot(firmware_built: None, tmp_path: Path) -> None:
     """``run --hardware``: the same behaviour file, the boards instead of the simulator.
 
-    ``app.run`` builds a simulated runtime today; with the hardware backend it
-    must be a wall-clock one - the one change the wiring needs, made here by
-    hand (``HardwareBackend.simulated`` says which).
+    ``app.run`` gives the hardware backend a wall-clock runtime
+    (``HardwareBackend.simulated`` is False).
     """
     behaviour = tmp_path / "drive.fsm"
     behaviour.write_text(DRIVE_HALF_A_METRE, encoding="utf-8")
-    monkeypatch.setattr(app, "Runtime", functools.partial(Runtime, simulated=HardwareBackend.simulated))
     with BoardEmulator(sensor=True, motor=True, realtime=True) as emu:
         emu.trace(5)
         emu.rf(1000, 1900, 1500)
