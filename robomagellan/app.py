@@ -20,6 +20,10 @@ from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
 from .functional import dance, stubs, velocity
+from .functional.approach import actions as approach_actions
+from .functional.approach.module import ApproachModule
+from .functional.vision import actions as vision_actions
+from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
@@ -33,9 +37,24 @@ from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, stubs, hardware_actions)
+LIBRARY_SOURCES = (builtins, velocity, dance, vision_actions, approach_actions, stubs, hardware_actions)
 #: functional modules every run hosts (the others join as they are written)
-FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance)
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, VisionModule, ApproachModule)
+
+
+def robot_module_params(backend: Backend) -> dict[str, dict[str, Any]]:
+    """Parameters of functional modules that depend on the robot: where its camera is.
+
+    A backend that knows its robot (the simulator) offers its profile as
+    ``backend.profile``; without one (the kinematic stand-in) the modules'
+    defaults, Bruce's, hold.
+    """
+    camera = getattr(getattr(backend, "profile", None), "camera", None)
+    if camera is None:
+        return {}
+    forward = {"camera_forward": camera.mount.x}
+    return {"vision": {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch), **forward},
+            "approach": forward}
 
 
 class SetupError(Exception):
@@ -221,8 +240,9 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     runtime.services["world"] = world
     runtime.services["library"] = library
     backend.install(runtime)
+    robot_params = robot_module_params(backend)
     for module_type in FUNCTIONAL_MODULES:
-        runtime.add_module(module_type)
+        runtime.add_module(module_type, **robot_params.get(module_type.name, {}))
     for plugin in plugins:
         for module_type in plugin.modules:
             try:
