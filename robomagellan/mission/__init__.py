@@ -1,0 +1,1 @@
+"""The RoboMagellan run as a competition: scoring, the run report, progress."""
