@@ -1,0 +1,627 @@
+"""An extended Kalman filter for a planar ground robot: wheels, gyro, compass, GPS.
+
+State ``[x, y, theta, v, omega, gyro_bias, gps_bias_east, gps_bias_north]``:
+position (m, local east-north frame), heading (rad, counter-clockwise from
+east), forward speed (m/s), yaw rate (rad/s), the gyro's additive bias
+(rad/s) and the GPS receiver's slowly wandering error (m, a first-order
+Gauss-Markov process: multipath and atmosphere move a hobby receiver's fix
+by metres over minutes, and treating that as white noise makes a filter
+claim centimetres it does not have). The motion model is a constant-velocity
+unicycle; wheel odometry measures ``(v, omega)``, the gyro
+``omega + gyro_bias``, a compass/AHRS ``theta`` and GPS ``(x, y) + gps_bias``.
+
+What the original robot's filter lacked, this one does:
+
+* GPS keeps correcting the pose after setup (the original used it only to
+  pick the origin, then dead-reckoned for the whole run);
+* each GPS fix and compass reading is gated on its innovation's Mahalanobis
+  distance, so an outlier does not yank the pose; a run of consistent
+  rejections (the estimate, not the sensor, is wrong) resets the position;
+* a reading that arrives late is fused at its own stamp: the filter rewinds
+  to the snapshot before it and replays what came after (bounded history);
+* readings that are not finite, or too old, are refused with a reason;
+* with no absolute heading sensor, the heading is found from GPS motion.
+
+The filter is pure: no clock, no bus, no logging. ``fuse()`` returns what it
+did with each reading; the module turns that into diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+X, Y, THETA, V, OMEGA, BIAS, GPS_E, GPS_N = range(8)
+STATE_SIZE = 8
+
+#: chi-square thresholds (99.9 %) for gating, by measurement dimension
+CHI2_999 = {1: 10.83, 2: 13.82}
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped into [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# Measurements -----------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class WheelTwist:
+    """Body speed measured by the wheel encoders."""
+
+    stamp: float
+    linear: float
+    angular: float
+
+
+@dataclass(frozen=True, slots=True)
+class GyroRate:
+    """Yaw rate from the IMU's gyro (bias included). ``variance`` 0 = use the default."""
+
+    stamp: float
+    rate: float
+    variance: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class CompassHeading:
+    """Absolute heading (rad CCW from east) from a magnetometer-aided IMU."""
+
+    stamp: float
+    yaw: float
+    variance: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class PositionFix:
+    """A GPS position in the local frame. ``covariance`` (ee, en, ne, nn); zeros = default."""
+
+    stamp: float
+    east: float
+    north: float
+    covariance: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+
+Measurement = WheelTwist | GyroRate | CompassHeading | PositionFix
+
+
+def _values(m: Measurement) -> tuple[float, ...]:
+    if isinstance(m, WheelTwist):
+        return (m.stamp, m.linear, m.angular)
+    if isinstance(m, GyroRate):
+        return (m.stamp, m.rate, m.variance)
+    if isinstance(m, CompassHeading):
+        return (m.stamp, m.yaw, m.variance)
+    return (m.stamp, m.east, m.north, *m.covariance)
+
+
+# Configuration and results ---------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class FilterConfig:
+    """Noise model and policies. Defaults suit a 1-2 m/s skid-steer robot with a hobby GPS."""
+
+    #: process noise: white acceleration (m/s^2/sqrt(s)), yaw acceleration
+    #: (rad/s^2/sqrt(s)) and gyro bias random walk (rad/s/sqrt(s))
+    accel_noise: float = 0.8
+    yaw_accel_noise: float = 1.5
+    bias_walk: float = 0.0003
+    #: wheel slip: position (m/sqrt(m)) and heading (rad/sqrt(m)) noise per metre travelled
+    slip_noise: float = 0.1
+    heading_slip_noise: float = 0.02
+    #: wheel odometry: speed sigma = base + fraction * |reading|
+    odom_linear_sigma: float = 0.03
+    odom_linear_fraction: float = 0.03
+    #: skid-steer wheels measure yaw rate poorly (scrubbing): a loose sigma
+    odom_angular_sigma: float = 0.1
+    odom_angular_fraction: float = 0.2
+    #: wheels at rest (both speeds below this, m/s and rad/s) = the robot is
+    #: not turning either: a tight zero-rate update that calibrates the gyro
+    stationary_threshold: float = 0.005
+    stationary_sigma: float = 0.002
+    #: a gyro reading this recent (s) makes the wheels' yaw rate redundant
+    gyro_fresh: float = 0.5
+    gyro_sigma: float = 0.02
+    heading_sigma: float = math.radians(3.0)
+    gps_sigma: float = 1.5
+    #: the GPS error's slowly wandering part: its sigma (m) and correlation time (s)
+    gps_bias_sigma: float = 0.7
+    gps_bias_time: float = 60.0
+    #: gates: squared Mahalanobis distances above these are rejected
+    gps_gate: float = CHI2_999[2]
+    heading_gate: float = CHI2_999[1]
+    #: this many consecutive rejected fixes (headings) reset the position (heading)
+    reset_after: int = 10
+    #: late readings up to this old (s) are fused at their stamp
+    history: float = 1.0
+    #: the longest single prediction step (s); longer gaps are sub-stepped
+    max_step: float = 0.05
+    #: GPS-motion heading: fixes spread this much (RMS, m) along the driven track fix the heading
+    heading_init_spread: float = 2.0
+    heading_init_min_speed: float = 0.2
+    heading_init_min_sigma: float = math.radians(3.0)
+    #: while the heading is unknown, odometry motion makes the position this
+    #: many seconds' worth of travel uncertain (a direction-free random walk)
+    unknown_heading_coherence: float = 5.0
+    #: the initial gyro-bias sigma (rad/s)
+    initial_bias_sigma: float = 0.02
+
+
+@dataclass(frozen=True, slots=True)
+class FusionResult:
+    """What ``fuse`` did with a reading."""
+
+    accepted: bool
+    reason: str = ""
+    #: Mahalanobis distance of the innovation (gated readings; NaN otherwise)
+    mahalanobis: float = math.nan
+    #: the reading reset the position or heading (the estimate was wrong)
+    reset: bool = False
+    #: the reading arrived late and was fused by rewinding and replaying
+    replayed: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    """The filter's belief at ``time``."""
+
+    time: float
+    state: np.ndarray
+    covariance: np.ndarray
+    heading_known: bool
+
+    @property
+    def x(self) -> float:
+        return float(self.state[X])
+
+    @property
+    def y(self) -> float:
+        return float(self.state[Y])
+
+    @property
+    def theta(self) -> float:
+        return float(self.state[THETA])
+
+    @property
+    def linear(self) -> float:
+        return float(self.state[V])
+
+    @property
+    def angular(self) -> float:
+        return float(self.state[OMEGA])
+
+    @property
+    def gyro_bias(self) -> float:
+        return float(self.state[BIAS])
+
+    @property
+    def pose_covariance(self) -> np.ndarray:
+        """3x3 covariance of (x, y, theta)."""
+        return self.covariance[:3, :3].copy()
+
+    @property
+    def position_sigma(self) -> float:
+        """1-sigma radius (m): square root of the position covariance's larger eigenvalue."""
+        return math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.covariance[:2, :2])[-1])))
+
+    @property
+    def heading_sigma(self) -> float:
+        return math.sqrt(max(0.0, float(self.covariance[THETA, THETA])))
+
+
+# The filter ------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _MotionTrack:
+    """The driven track twice: dead-reckoned with the relative heading, and by GPS.
+
+    While the absolute heading is unknown the filter still integrates the
+    heading's changes; the rotation that best maps the dead-reckoned track
+    onto the GPS track is the missing heading offset (straight or curved).
+    """
+
+    reckoned: tuple[tuple[float, float], ...] = ()
+    gps: tuple[tuple[float, float], ...] = ()
+    #: the current dead-reckoned point
+    here: tuple[float, float] = (0.0, 0.0)
+
+    def moved(self, x: np.ndarray, dt: float) -> "_MotionTrack":
+        mid = x[THETA] + 0.5 * x[OMEGA] * dt
+        step = x[V] * dt
+        return replace(self, here=(self.here[0] + step * math.cos(mid), self.here[1] + step * math.sin(mid)))
+
+    def with_fix(self, east: float, north: float) -> "_MotionTrack":
+        return replace(self, reckoned=(*self.reckoned, self.here), gps=(*self.gps, (east, north)))
+
+    def spread(self) -> float:
+        a = np.array(self.reckoned)
+        return math.sqrt(float(np.mean(np.sum((a - a.mean(axis=0)) ** 2, axis=1))))
+
+    def rotation(self) -> tuple[float, float]:
+        """(angle, sigma): the rotation from the dead-reckoned track to the GPS track."""
+        a = np.array(self.reckoned)
+        b = np.array(self.gps)
+        a = a - a.mean(axis=0)
+        b = b - b.mean(axis=0)
+        angle = math.atan2(float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])), float(np.sum(a * b)))
+        c, s = math.cos(angle), math.sin(angle)
+        residual = b - a @ np.array([[c, s], [-s, c]])
+        dof = max(1, 2 * len(a) - 3)
+        sigma = math.sqrt(float(np.sum(residual**2)) / dof / max(float(np.sum(a**2)), 1e-9))
+        return angle, sigma
+
+
+@dataclass(slots=True)
+class _Snapshot:
+    """Everything ``fuse`` changes, so a late reading can rewind to it."""
+
+    time: float
+    x: np.ndarray
+    P: np.ndarray
+    heading_known: bool
+    last_gyro: float = -math.inf
+    gps_rejections: int = 0
+    heading_rejections: int = 0
+    track: _MotionTrack | None = None
+
+    def copy(self) -> "_Snapshot":
+        return replace(self, x=self.x.copy(), P=self.P.copy())
+
+
+class _UnicycleEKF(ExtendedKalmanFilter):
+    """filterpy's EKF with the unicycle as its (non-linear) state transition.
+
+    ``predict(u=dt)`` moves the mean with :func:`propagate`; the caller sets
+    ``F`` (the Jacobian there) and ``Q`` before each call.
+    """
+
+    heading_known: bool = True
+    gps_decay: float = 1.0
+
+    def predict_x(self, u=0.0):
+        self.x = propagate(self.x, float(u), self.heading_known, self.gps_decay)
+
+
+def propagate(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
+    """The motion model: constant speed and yaw rate over ``dt`` (midpoint heading)."""
+    out = x.copy()
+    if heading_known:
+        mid = x[THETA] + 0.5 * x[OMEGA] * dt
+        out[X] += x[V] * dt * math.cos(mid)
+        out[Y] += x[V] * dt * math.sin(mid)
+    out[THETA] = wrap_angle(x[THETA] + x[OMEGA] * dt)
+    out[GPS_E:GPS_N + 1] *= gps_decay
+    return out
+
+
+def motion_jacobian(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
+    """d propagate / d x."""
+    F = np.eye(STATE_SIZE)
+    F[GPS_E, GPS_E] = F[GPS_N, GPS_N] = gps_decay
+    F[THETA, OMEGA] = dt
+    if heading_known:
+        mid = x[THETA] + 0.5 * x[OMEGA] * dt
+        c, s = math.cos(mid), math.sin(mid)
+        vdt = x[V] * dt
+        F[X, THETA] = -vdt * s
+        F[X, V] = dt * c
+        F[X, OMEGA] = -vdt * s * 0.5 * dt
+        F[Y, THETA] = vdt * c
+        F[Y, V] = dt * s
+        F[Y, OMEGA] = vdt * c * 0.5 * dt
+    return F
+
+
+_H_TWIST = np.zeros((2, STATE_SIZE))
+_H_TWIST[0, V] = 1.0
+_H_TWIST[1, OMEGA] = 1.0
+_H_GYRO = np.zeros((1, STATE_SIZE))
+_H_GYRO[0, OMEGA] = 1.0
+_H_GYRO[0, BIAS] = 1.0
+_H_HEADING = np.zeros((1, STATE_SIZE))
+_H_HEADING[0, THETA] = 1.0
+_H_POSITION = np.zeros((2, STATE_SIZE))
+_H_POSITION[0, X] = _H_POSITION[0, GPS_E] = 1.0
+_H_POSITION[1, Y] = _H_POSITION[1, GPS_N] = 1.0
+
+
+def _angle_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([wrap_angle(float(a[0] - b[0]))])
+
+
+class PoseFilter:
+    """The localization EKF. Feed readings with ``fuse``; read ``estimate(t)``.
+
+    ``position`` and ``position_sigma`` set where the robot starts (the
+    local frame's origin until the localization module aligns it with GPS);
+    ``heading`` None means unknown (found later from a compass or GPS motion).
+    """
+
+    def __init__(
+        self,
+        config: FilterConfig | None = None,
+        *,
+        time: float = 0.0,
+        position: tuple[float, float] = (0.0, 0.0),
+        position_sigma: float = 0.05,
+        heading: float | None = None,
+        heading_sigma: float = math.radians(5.0),
+    ) -> None:
+        self.config = config or FilterConfig()
+        x = np.zeros(STATE_SIZE)
+        x[X], x[Y] = position
+        b2 = self.config.gps_bias_sigma**2
+        P = np.diag([position_sigma**2, position_sigma**2, 0.0, 0.05**2, 0.05**2,
+                     self.config.initial_bias_sigma**2, b2, b2])
+        known = heading is not None
+        if known:
+            x[THETA] = wrap_angle(heading)
+            P[THETA, THETA] = heading_sigma**2
+        else:
+            P[THETA, THETA] = math.pi**2 / 3.0  # uniform over the circle
+        self._ekf = _UnicycleEKF(dim_x=STATE_SIZE, dim_z=2)
+        self._state = _Snapshot(time=time, x=x, P=P, heading_known=known)
+        #: (reading, snapshot after fusing it), oldest first, within ``history``
+        self._log: deque[tuple[Measurement, _Snapshot]] = deque()
+        self._base = self._state.copy()
+
+    # Reading the belief --------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Stamp of the newest reading fused."""
+        return self._state.time
+
+    @property
+    def heading_known(self) -> bool:
+        return self._state.heading_known
+
+    def estimate(self, at: float | None = None) -> Estimate:
+        """The belief extrapolated to ``at`` (never earlier than the last reading)."""
+        s = self._state
+        x, P = s.x.copy(), s.P.copy()
+        if at is not None and at > s.time:
+            x, P = self._predicted(x, P, at - s.time, s.heading_known)
+        return Estimate(time=max(s.time, at if at is not None else s.time), state=x, covariance=P,
+                        heading_known=s.heading_known)
+
+    # Changing the frame ----------------------------------------------------------
+
+    def translate(self, dx: float, dy: float) -> None:
+        """Shift the position (the local frame moved); the history moves with it."""
+        for snap in [self._state, self._base, *(s for _, s in self._log)]:
+            snap.x[X] += dx
+            snap.x[Y] += dy
+            if snap.track is not None:
+                snap.track = replace(snap.track, gps=tuple((e + dx, n + dy) for e, n in snap.track.gps))
+
+    def set_position_from_gps(self, east: float, north: float, covariance: np.ndarray) -> None:
+        """Reset the position to a GPS-derived one (``covariance``: its white-noise part).
+
+        The GPS bias then is unknown (its prior) and the position is uncertain by
+        as much, the two perfectly anti-correlated: their sum is what GPS said.
+        """
+        self._reset_to_gps(self._state, np.array([east, north]), np.asarray(covariance, float))
+        self._forget_history()
+
+    # Fusing ------------------------------------------------------------------------
+
+    def fuse(self, m: Measurement) -> FusionResult:
+        """Fuse one reading (at its stamp, rewinding if it is late)."""
+        if not all(math.isfinite(v) for v in _values(m)):
+            return FusionResult(False, "reading is not finite (NaN or infinity)")
+        if m.stamp >= self._state.time:
+            result = self._apply(self._state, m)
+            self._log.append((m, self._state.copy()))
+            self._prune()
+            return result
+        if m.stamp < self._state.time - self.config.history or m.stamp < self._base.time:
+            return FusionResult(False, f"reading is {self._state.time - m.stamp:.2f} s late (history is "
+                                       f"{self.config.history:.2f} s)")
+        return self._replay_with(m)
+
+    def _replay_with(self, late: Measurement) -> FusionResult:
+        entries = list(self._log)
+        split = len(entries)
+        while split > 0 and entries[split - 1][0].stamp > late.stamp:
+            split -= 1
+        state = (entries[split - 1][1] if split > 0 else self._base).copy()
+        kept, later = entries[:split], entries[split:]
+        result = self._apply(state, late)
+        rebuilt = [*kept, (late, state.copy())]
+        for m, _ in later:
+            self._apply(state, m)
+            rebuilt.append((m, state.copy()))
+        self._state = state
+        self._log = deque(rebuilt)
+        return replace(result, replayed=True)
+
+    def _prune(self) -> None:
+        horizon = self._state.time - self.config.history
+        while self._log and self._log[0][0].stamp < horizon:
+            _, snap = self._log.popleft()
+            self._base = snap
+
+    def _forget_history(self) -> None:
+        self._log.clear()
+        self._base = self._state.copy()
+
+    # One step: predict to the reading, then update -----------------------------------
+
+    def _predicted(self, x: np.ndarray, P: np.ndarray, dt: float, heading_known: bool):
+        c = self.config
+        ekf = self._ekf
+        ekf.heading_known = heading_known
+        ekf.x, ekf.P = x, P
+        remaining = dt
+        while remaining > 1e-12:
+            step = min(remaining, c.max_step)
+            remaining -= step
+            ekf.gps_decay = math.exp(-step / c.gps_bias_time)
+            ekf.F = motion_jacobian(ekf.x, step, heading_known, ekf.gps_decay)
+            ekf.Q = self._process_noise(ekf.x, step, heading_known)
+            ekf.predict(u=step)
+        return ekf.x.copy(), ekf.P.copy()
+
+    def _process_noise(self, x: np.ndarray, dt: float, heading_known: bool) -> np.ndarray:
+        c = self.config
+        travelled = abs(x[V]) * dt
+        Q = np.zeros((STATE_SIZE, STATE_SIZE))
+        decay = math.exp(-dt / c.gps_bias_time)
+        Q[GPS_E, GPS_E] = Q[GPS_N, GPS_N] = c.gps_bias_sigma**2 * (1.0 - decay * decay)
+        Q[V, V] = c.accel_noise**2 * dt
+        Q[OMEGA, OMEGA] = c.yaw_accel_noise**2 * dt
+        Q[BIAS, BIAS] = c.bias_walk**2 * dt
+        q_pos = c.slip_noise**2 * travelled
+        if not heading_known:
+            q_pos += x[V] ** 2 * dt * c.unknown_heading_coherence
+        Q[X, X] = Q[Y, Y] = q_pos
+        Q[THETA, THETA] = c.heading_slip_noise**2 * (travelled + abs(x[OMEGA]) * dt)
+        return Q
+
+    def _apply(self, s: _Snapshot, m: Measurement) -> FusionResult:
+        if m.stamp > s.time:
+            if s.track is not None:
+                s.track = s.track.moved(s.x, m.stamp - s.time)
+            s.x, s.P = self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known)
+            s.time = m.stamp
+        c = self.config
+        if isinstance(m, WheelTwist):
+            return self._fuse_wheels(s, m)
+        if isinstance(m, GyroRate):
+            s.last_gyro = m.stamp
+            var = m.variance if m.variance > 0 else c.gyro_sigma**2
+            return self._update(s, np.array([m.rate]), _H_GYRO, np.array([[var]]))
+        if isinstance(m, CompassHeading):
+            return self._fuse_heading(s, m)
+        return self._fuse_position(s, m)
+
+    def _update(self, s: _Snapshot, z: np.ndarray, H: np.ndarray, R: np.ndarray, *, gate: float | None = None,
+                angular: bool = False) -> FusionResult:
+        hx = H @ s.x
+        y = _angle_residual(z, hx) if angular else z - hx
+        S = H @ s.P @ H.T + R
+        d2 = float(y @ np.linalg.solve(S, y))
+        if gate is not None and d2 > gate:
+            return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
+        ekf = self._ekf
+        ekf.x, ekf.P = s.x, s.P
+        ekf.update(z, lambda _x: H, lambda _x: hx, R=R, residual=_angle_residual if angular else np.subtract)
+        s.x, s.P = ekf.x.copy(), ekf.P.copy()
+        s.x[THETA] = wrap_angle(s.x[THETA])
+        s.P = 0.5 * (s.P + s.P.T)
+        return FusionResult(True, "", math.sqrt(d2))
+
+    def _fuse_wheels(self, s: _Snapshot, m: WheelTwist) -> FusionResult:
+        """Speed from the wheels; their yaw rate only at rest or without a gyro.
+
+        A skid-steer robot's wheels misjudge its yaw rate by tens of percent
+        (the middle wheels scrub), and fusing that next to a gyro would teach
+        the filter a wrong gyro bias. At rest, though, they are exact: a robot
+        whose wheels stand still is not turning.
+        """
+        c = self.config
+        if abs(m.linear) < c.stationary_threshold and abs(m.angular) < c.stationary_threshold:
+            sig = c.stationary_sigma
+            return self._update(s, np.array([m.linear, m.angular]), _H_TWIST, np.diag([sig * sig, sig * sig]))
+        sv = c.odom_linear_sigma + c.odom_linear_fraction * abs(m.linear)
+        if m.stamp - s.last_gyro <= c.gyro_fresh:
+            return self._update(s, np.array([m.linear]), _H_TWIST[:1], np.array([[sv * sv]]))
+        sw = c.odom_angular_sigma + c.odom_angular_fraction * abs(m.angular)
+        return self._update(s, np.array([m.linear, m.angular]), _H_TWIST, np.diag([sv * sv, sw * sw]))
+
+    def _fuse_heading(self, s: _Snapshot, m: CompassHeading) -> FusionResult:
+        c = self.config
+        var = m.variance if m.variance > 0 else c.heading_sigma**2
+        if not s.heading_known:
+            self._reset_block(s, slice(THETA, THETA + 1), np.array([wrap_angle(m.yaw)]), np.array([[var]]))
+            s.heading_known = True
+            s.track = None
+            return FusionResult(True, "heading initialised from the compass", reset=True)
+        result = self._update(s, np.array([m.yaw]), _H_HEADING, np.array([[var]]), gate=c.heading_gate, angular=True)
+        if result.accepted:
+            s.heading_rejections = 0
+            return result
+        s.heading_rejections += 1
+        if s.heading_rejections >= c.reset_after:
+            self._reset_block(s, slice(THETA, THETA + 1), np.array([wrap_angle(m.yaw)]), np.array([[var]]))
+            s.heading_rejections = 0
+            return FusionResult(True, f"heading reset to the compass after {c.reset_after} disagreeing readings",
+                                result.mahalanobis, reset=True)
+        return result
+
+    def _fuse_position(self, s: _Snapshot, m: PositionFix) -> FusionResult:
+        c = self.config
+        R = np.array(m.covariance, dtype=float).reshape(2, 2)
+        if not (R[0, 0] > 0 and R[1, 1] > 0 and np.linalg.det(R) > 0):
+            R = np.eye(2) * c.gps_sigma**2
+        z = np.array([m.east, m.north])
+        result = self._update(s, z, _H_POSITION, R, gate=c.gps_gate)
+        if result.accepted:
+            s.gps_rejections = 0
+            if not s.heading_known:
+                self._heading_from_motion(s, m, R)
+            return result
+        s.gps_rejections += 1
+        if s.gps_rejections >= c.reset_after:
+            self._reset_to_gps(s, z, R)
+            s.gps_rejections = 0
+            s.track = None
+            return FusionResult(True, f"position reset to GPS after {c.reset_after} disagreeing fixes",
+                                result.mahalanobis, reset=True)
+        return result
+
+    def _heading_from_motion(self, s: _Snapshot, m: PositionFix, R: np.ndarray) -> None:
+        """Find the heading by fitting the dead-reckoned track onto the GPS track."""
+        c = self.config
+        if s.track is None:
+            if abs(s.x[V]) < c.heading_init_min_speed:
+                return
+            s.track = _MotionTrack()
+        s.track = s.track.with_fix(m.east, m.north)
+        if len(s.track.gps) < 5 or s.track.spread() < c.heading_init_spread:
+            return
+        angle, sigma = s.track.rotation()
+        sigma = max(sigma, c.heading_init_min_sigma)
+        theta = wrap_angle(s.x[THETA] + angle)
+        self._reset_block(s, slice(THETA, THETA + 1), np.array([theta]), np.array([[sigma * sigma]]))
+        s.heading_known = True
+        s.track = None
+
+    def _reset_to_gps(self, s: _Snapshot, z: np.ndarray, R: np.ndarray) -> None:
+        b2 = self.config.gps_bias_sigma**2
+        s.x[[X, Y, GPS_E, GPS_N]] = [z[0], z[1], 0.0, 0.0]
+        for block in (slice(X, Y + 1), slice(GPS_E, GPS_N + 1)):
+            s.P[block, :] = 0.0
+            s.P[:, block] = 0.0
+        s.P[X:Y + 1, X:Y + 1] = R + b2 * np.eye(2)
+        s.P[GPS_E:GPS_N + 1, GPS_E:GPS_N + 1] = b2 * np.eye(2)
+        s.P[X:Y + 1, GPS_E:GPS_N + 1] = s.P[GPS_E:GPS_N + 1, X:Y + 1] = -b2 * np.eye(2)
+
+    @staticmethod
+    def _reset_block(s: _Snapshot, block: slice, value: np.ndarray, cov: np.ndarray) -> None:
+        s.x[block] = value
+        s.P[block, :] = 0.0
+        s.P[:, block] = 0.0
+        s.P[block, block] = cov
+
+
+__all__ = [
+    "CompassHeading",
+    "Estimate",
+    "FilterConfig",
+    "FusionResult",
+    "GyroRate",
+    "Measurement",
+    "PoseFilter",
+    "PositionFix",
+    "WheelTwist",
+    "wrap_angle",
+]

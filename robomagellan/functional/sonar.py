@@ -1,0 +1,77 @@
+"""The sonar fan's geometry: where each sensor sits and what its echo means.
+
+A sonar echo says "something is at range r, somewhere inside my cone". The
+avoidance treats the whole arc at r as occupied (a few points across the
+cone), which is conservative: it never assumes a gap a 20-degree beam
+cannot see. Shared by the trajectory controller's avoidance and whoever
+puts sonar obstacles into a map.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..executive.topics import SONAR_NAMES
+
+
+@dataclass(frozen=True, slots=True)
+class SonarMount:
+    """One sonar: name (``us1``..), position on the body (m), axis yaw and cone width (rad)."""
+
+    name: str
+    x: float
+    y: float
+    yaw: float
+    field_of_view: float = math.radians(20.0)
+    max_range: float = 4.0
+    min_range: float = 0.02
+
+
+def sonar_fan(
+    count: int = 11,
+    *,
+    center: tuple[float, float] = (0.07, 0.0),
+    radius: float = 0.15,
+    first_yaw: float = -math.pi / 2,
+    last_yaw: float = math.pi / 2,
+    field_of_view: float = math.radians(20.0),
+    max_range: float = 4.0,
+) -> tuple[SonarMount, ...]:
+    """``count`` sonars on an arc around ``center``, pointing outwards, right to left."""
+    yaws = np.linspace(first_yaw, last_yaw, count)
+    return tuple(
+        SonarMount(SONAR_NAMES[k] if k < len(SONAR_NAMES) else f"us{k + 1}",
+                   center[0] + radius * math.cos(a), center[1] + radius * math.sin(a), float(a),
+                   field_of_view, max_range)
+        for k, a in enumerate(yaws)
+    )
+
+
+def bruce_sonar_fan() -> tuple[SonarMount, ...]:
+    """Bruce's 11 sonars: us1 at -90 deg (right) to us11 at +90 deg (left), 18-degree steps,
+    on the front half of the 0.43 x 0.30 m body (the front sonar at the front edge)."""
+    return sonar_fan()
+
+
+def echo_points(mounts: Sequence[SonarMount], ranges: Sequence[float], arc_points: int = 3) -> np.ndarray:
+    """Body-frame points (N x 2) occupied according to the echoes.
+
+    ``ranges[k]`` belongs to ``mounts[k]``: finite = an echo (clamped up to the
+    sensor's minimum range), ``inf`` or beyond the maximum = nothing seen,
+    NaN = unknown (the caller decides what unknown means; no points here).
+    Each echo gives ``arc_points`` points across the cone at that range.
+    """
+    pts = []
+    for mount, r in zip(mounts, ranges):
+        if not math.isfinite(r) or r > mount.max_range:
+            continue
+        r = max(r, mount.min_range)
+        offsets = np.linspace(-mount.field_of_view / 2, mount.field_of_view / 2, arc_points) if arc_points > 1 else [0.0]
+        for a in offsets:
+            ang = mount.yaw + a
+            pts.append((mount.x + r * math.cos(ang), mount.y + r * math.sin(ang)))
+    return np.array(pts, dtype=float).reshape(-1, 2)

@@ -1,0 +1,91 @@
+"""Shared scaffolding for the functional tests: a synthetic robot on a runtime, driven by a script."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robomagellan.executive.topics import CMD_VEL, DIAGNOSTICS
+from robomagellan.functional.localization import LocalizationModule
+from robomagellan.functional.synthetic import SITE, SensorNoise, SyntheticRobot, UnicycleTruth
+from robomagellan.runtime import Runtime
+from robomagellan.runtime.messages import Diagnostic, Twist
+
+
+@dataclass
+class Sample:
+    time: float
+    error: float  # m, estimate vs truth, in the localization's frame
+    heading_error: float  # rad
+    sigma: float
+    mode: str
+
+
+@dataclass
+class DriveResult:
+    samples: list[Sample]
+    diagnostics: list[Diagnostic]
+    robot: SyntheticRobot
+    localization: LocalizationModule
+    extra: dict = field(default_factory=dict)
+
+    def errors(self, start: float = 0.0, end: float = math.inf) -> np.ndarray:
+        return np.array([s.error for s in self.samples if start <= s.time < end])
+
+    def at(self, t: float) -> Sample:
+        return min(self.samples, key=lambda s: abs(s.time - t))
+
+    def messages(self, name: str = "localization") -> list[str]:
+        return [d.message for d in self.diagnostics if d.name == name]
+
+
+def truth_in_frame(loc: LocalizationModule, robot: SyntheticRobot) -> tuple[float, float]:
+    """The robot's true position in the localization's frame (through the geodesy)."""
+    lat, lon = SITE.to_lat_lon(robot.truth.x, robot.truth.y)
+    return loc.frame.to_xy(lat, lon)
+
+
+def weave(t: float) -> tuple[float, float]:
+    """Stand still for 3 s (origin averaging), then drive at 1 m/s weaving gently."""
+    return (0.0, 0.0) if t < 3.0 else (1.0, 0.3 * math.sin(0.2 * t))
+
+
+def drive_with_localization(seed: int, seconds: float, *, noise: SensorNoise | None = None,
+                            command: Callable[[float], tuple[float, float]] = weave,
+                            truth: UnicycleTruth | None = None, during: Callable | None = None,
+                            **loc_params) -> DriveResult:
+    """Run the synthetic robot and the localization; sample the error once a second.
+
+    ``during(rt, t)`` is called every control tick (20 Hz) for tests that poke at the module.
+    """
+    rt = Runtime(seed=seed)
+    robot = rt.add_module(SyntheticRobot, truth=truth or UnicycleTruth(x=3.0, y=-2.0, theta=0.7),
+                          noise=noise or SensorNoise())
+    loc = rt.add_module(LocalizationModule, **loc_params)
+    samples: list[Sample] = []
+
+    async def main(rt):
+        diags = rt.bus.subscribe(DIAGNOSTICS, Diagnostic, maxlen=10_000)
+        pub = rt.bus.advertise(CMD_VEL, Twist)
+        k = 0
+        async for now in rt.clock.rate(20):
+            if now > seconds:
+                break
+            v, w = command(now)
+            pub.publish(Twist(linear=v, angular=w, stamp=now))
+            if during is not None:
+                during(rt, now)
+            if loc.frame is not None and k % 20 == 0:
+                est = loc.estimate()
+                tx, ty = truth_in_frame(loc, robot)
+                samples.append(Sample(now, math.hypot(est.x - tx, est.y - ty),
+                                      abs(math.remainder(est.theta - robot.truth.theta, 2 * math.pi)),
+                                      est.position_sigma, loc.mode))
+            k += 1
+        return diags.drain()
+
+    diagnostics = rt.run(main)
+    return DriveResult(samples, diagnostics, robot, loc)

@@ -1,0 +1,164 @@
+"""The localization module on a runtime, against the synthetic robot's ground truth."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.executive.topics import GPS_FIX, IMU, ODOM, ODOM_FILTERED, ORIGIN, ROUTE
+from robomagellan.functional.synthetic import SITE, SensorNoise
+from robomagellan.runtime.messages import Imu, Level, NavSatFix, Odometry, Path, Pose2D
+
+from ..helpers import drive_with_localization
+
+
+def test_with_gps_the_error_is_within_bounds_and_the_estimate_is_published_in_the_map_frame():
+    result = drive_with_localization(seed=1, seconds=90)
+    errors = result.errors(start=10)
+    assert np.median(errors) < 0.9 and np.percentile(errors, 95) < 1.5
+    sigmas = np.array([s.sigma for s in result.samples if s.time >= 10])
+    assert np.mean(errors < 3 * sigmas) > 0.95  # the covariance is honest
+    odom = result.robot.bus.latest_message(ODOM_FILTERED)
+    assert odom.frame_id == "map" and odom.position_sigma == pytest.approx(result.samples[-1].sigma, rel=0.05)
+    assert all(s.mode == "gps" for s in result.samples)
+
+
+def test_through_a_30_s_gps_outage_it_dead_reckons_says_so_and_recovers():
+    result = drive_with_localization(seed=2, seconds=120, noise=SensorNoise(gps_outages=((50.0, 80.0),)))
+    before = result.at(49.0)
+    during = [s for s in result.samples if 53.0 <= s.time < 80.0]
+    assert all(s.mode == "dead_reckoning" for s in during)
+    sigmas = [s.sigma for s in during]
+    assert all(b > a for a, b in zip(sigmas, sigmas[1:]))  # the uncertainty grows all along
+    assert sigmas[-1] > before.sigma + 0.15
+    assert max(s.error for s in during) < 2.0  # bounded drift over ~30 m driven
+    assert any("no GPS fix fused" in m and "dead reckoning" in m for m in result.messages())
+    after = [s for s in result.samples if s.time >= 90.0]
+    assert all(s.mode == "gps" for s in after)
+    assert max(s.error for s in after) < 1.5 and after[-1].sigma < 1.1 * before.sigma
+
+
+def test_an_outlier_fix_is_rejected_reported_and_does_not_yank_the_pose():
+    result = drive_with_localization(seed=3, seconds=60,
+                                     noise=SensorNoise(gps_outlier_times=(30.0,), gps_outlier_offset=(25.0, -15.0)))
+    assert result.localization.counts["rejected_fixes"] == 1
+    assert any("rejected as an outlier" in m for m in result.messages())
+    assert max(s.error for s in result.samples if 29.0 <= s.time <= 33.0) < 1.5
+
+
+def test_without_a_compass_the_heading_comes_from_gps_motion():
+    result = drive_with_localization(seed=4, seconds=60, noise=SensorNoise(compass_sigma=None))
+    late = [s for s in result.samples if s.time >= 30.0]
+    assert max(s.heading_error for s in late) < math.radians(10)
+    assert max(s.error for s in late) < 1.5
+    assert result.localization.filter.heading_known
+
+
+def test_request_set_origin_averages_the_current_position_and_confirms():
+    """State (b) of the strategy: ask, wait for check_origin_received."""
+    seen = {}
+
+    def during(rt, t):
+        loc = rt.module("localization")
+        if 2.5 <= t < 2.55:
+            seen["auto"] = loc.origin_received  # the automatic origin, from the first fixes
+        if 5.0 <= t < 5.05:
+            seen["started"] = loc.request_set_origin()
+            seen["received_right_after"] = loc.origin_received
+            seen["again"] = loc.request_set_origin()  # a repeat while averaging does not restart
+        if 7.5 <= t < 7.55:
+            seen["received_later"] = loc.origin_received
+            seen["repeat_at_once"] = loc.request_set_origin()  # within the hold-off: ignored
+            seen["origin"] = rt.bus.latest_message(ORIGIN)
+            seen["robot"] = SITE.to_lat_lon(rt.module("synthetic_robot").truth.x, rt.module("synthetic_robot").truth.y)
+            seen["odom_ok"] = loc.odom_ok()
+
+    drive_with_localization(seed=5, seconds=8.1, command=lambda t: (0.0, 0.0), during=during, origin_fixes=10)
+    assert seen["auto"] is True
+    assert seen["started"] is True and seen["received_right_after"] is False and seen["again"] is False
+    assert seen["received_later"] is True and seen["repeat_at_once"] is False
+    origin: NavSatFix = seen["origin"]
+    assert 6.7 <= origin.stamp <= 7.0  # 10 fixes at 5 Hz after t = 5
+    # The origin is where the robot stands, to GPS accuracy (white 0.8 m + wandering bias).
+    from robomagellan.geo.geodesy import geodesic_distance
+    assert geodesic_distance(origin.latitude, origin.longitude, *seen["robot"]) < 2.0
+    assert seen["odom_ok"] is True
+
+
+def test_without_auto_origin_nothing_is_fused_from_gps_until_asked():
+    seen = {}
+
+    def during(rt, t):
+        loc = rt.module("localization")
+        if 2.0 <= t < 2.05:
+            seen["before"] = (loc.origin_received, loc.odom_ok(), rt.bus.latest_message(ODOM_FILTERED).frame_id)
+            loc.request_set_origin()
+        if 5.0 <= t < 5.05:
+            seen["after"] = (loc.origin_received, rt.bus.latest_message(ODOM_FILTERED).frame_id)
+
+    drive_with_localization(seed=6, seconds=5.1, command=lambda t: (0.0, 0.0), during=during, auto_origin=False)
+    assert seen["before"] == (False, False, "odom")
+    assert seen["after"] == (True, "map")
+
+
+def test_bad_readings_are_refused_with_a_diagnostic_and_the_module_keeps_running():
+    def during(rt, t):
+        if 20.0 <= t < 20.05:
+            rt.bus.publish(ODOM, Odometry(linear=math.nan, angular=0.0, stamp=t))
+            rt.bus.publish(IMU, Imu(yaw=math.inf, yaw_rate=math.nan, stamp=t))
+            rt.bus.publish(GPS_FIX, NavSatFix(latitude=math.nan, longitude=10.0, stamp=t))
+            rt.bus.publish(GPS_FIX, NavSatFix(latitude=95.0, longitude=10.0, stamp=t))
+
+    result = drive_with_localization(seed=7, seconds=30, during=during)
+    loc = result.localization
+    messages = result.messages()
+    assert any("odometry: refused a reading that is not a number" in m for m in messages)
+    assert any("imu: refused" in m for m in messages)
+    assert any("gps: refused a fix that is not a valid position" in m for m in messages)
+    assert loc.enabled and not loc.failed and loc.counts["refused"] >= 4
+    assert max(s.error for s in result.samples if s.time > 20) < 1.5
+    assert not [d for d in result.diagnostics if d.level == Level.ERROR]
+
+
+def test_stale_inputs_are_reported_and_the_covariance_grows_without_an_exception():
+    def silence(t):
+        return (0.0, 0.0) if t < 3.0 else (0.8, 0.0)
+
+    seen = {}
+
+    def during(rt, t):
+        robot = rt.module("synthetic_robot")
+        if 20.0 <= t < 20.05:
+            robot.muted |= {"odom", "imu", "gps"}  # every sensor goes quiet; the robot drives on
+            seen["sigma_before"] = rt.module("localization").position_sigma
+        if 29.9 <= t < 29.95:
+            seen["sigma_after"] = rt.module("localization").position_sigma
+            seen["published_age"] = rt.bus.age(ODOM_FILTERED)
+
+    result = drive_with_localization(seed=8, seconds=30, command=silence, during=during)
+    messages = result.messages()
+    assert any(m.startswith("odom input stale") for m in messages)
+    assert any(m.startswith("imu input stale") for m in messages)
+    assert seen["sigma_after"] > 2 * seen["sigma_before"]
+    assert seen["published_age"] < 0.1  # still publishing, with the growing covariance
+    assert not result.localization.failed
+
+
+def test_distance_from_route_is_the_cross_track_distance_and_nan_without_a_route():
+    seen = {}
+
+    def during(rt, t):
+        loc = rt.module("localization")
+        if 4.0 <= t < 4.05:
+            seen["none"] = loc.distance_from_route()
+            est = loc.estimate()
+            # A route passing 3 m north of the robot, east-west.
+            rt.bus.publish(ROUTE, Path(poses=(Pose2D(x=est.x - 50, y=est.y + 3), Pose2D(x=est.x + 50, y=est.y + 3))))
+            seen["route"] = loc.distance_from_route()
+            rt.bus.publish(ROUTE, Path(poses=()))
+            seen["empty"] = loc.distance_from_route()
+
+    result = drive_with_localization(seed=9, seconds=4.1, command=lambda t: (0.0, 0.0), during=during)
+    assert math.isnan(seen["none"]) and math.isnan(seen["empty"])
+    assert seen["route"] == pytest.approx(3.0, abs=1e-6)
+    assert any("/route is empty" in m for m in result.messages())
