@@ -89,3 +89,48 @@ def drive_with_localization(seed: int, seconds: float, *, noise: SensorNoise | N
 
     diagnostics = rt.run(main)
     return DriveResult(samples, diagnostics, robot, loc)
+
+
+@dataclass
+class FollowResult:
+    robot: SyntheticRobot
+    trajectory: "TrajectoryModule"
+    diagnostics: list[Diagnostic]
+    commands: list[tuple[float, float, float]]  # (t, linear, angular) on /cmd_vel/path
+    ended: float
+
+    def messages(self, name: str = "trajectory") -> list[str]:
+        return [d.message for d in self.diagnostics if d.name == name]
+
+
+def follow_route(seed: int, route: list[tuple[float, float]] | None, *, boxes=(), truth: UnicycleTruth | None = None,
+                 seconds: float = 60.0, during: Callable | None = None, stop_at_goal: bool = True,
+                 noise: SensorNoise | None = None, **traj_params) -> FollowResult:
+    """The synthetic robot obeying /cmd_vel/path, a perfect pose, the trajectory module in mode 1."""
+    from robomagellan.executive.topics import ROUTE, cmd_vel_source
+    from robomagellan.functional.synthetic import PerfectLocalization
+    from robomagellan.functional.trajectory import TrajectoryModule
+    from robomagellan.runtime.messages import Path, Pose2D
+
+    rt = Runtime(seed=seed)
+    robot = rt.add_module(SyntheticRobot, truth=truth or UnicycleTruth(), boxes=tuple(boxes), noise=noise,
+                          command_topic=cmd_vel_source("path"))
+    rt.add_module(PerfectLocalization, robot=robot)
+    traj = rt.add_module(TrajectoryModule, **traj_params)
+    commands: list[tuple[float, float, float]] = []
+    rt.bus.listen(cmd_vel_source("path"), Twist, lambda m: commands.append((m.stamp, m.linear, m.angular)))
+
+    async def main(rt):
+        diags = rt.bus.subscribe(DIAGNOSTICS, Diagnostic, maxlen=10_000)
+        if route is not None:
+            rt.bus.publish(ROUTE, Path(poses=tuple(Pose2D(x=x, y=y) for x, y in route), frame_id="map"))
+        await rt.clock.sleep(0.1)
+        traj.set_mode(1)
+        async for now in rt.clock.rate(20):
+            if during is not None:
+                during(rt, now)
+            if (stop_at_goal and traj.goal_reached) or now > seconds:
+                return diags.drain(), now
+
+    diagnostics, ended = rt.run(main)
+    return FollowResult(robot, traj, diagnostics, commands, ended)

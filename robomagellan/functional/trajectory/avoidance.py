@@ -1,0 +1,402 @@
+"""Reactive avoidance with the sonars: bend or slow the path tracker's command.
+
+The thesis left this unfinished (its simulated robot hit a building). Here:
+
+* :class:`ObstacleMemory` keeps recent echoes in the odometry frame, so a box
+  the robot is passing stays known after it leaves the front sonar fan, and
+  forgets an echo once a sonar sees through the place it was (people move);
+* :func:`free_distance` sweeps the robot's footprint (plus a margin) along
+  candidate arcs and says how far each can go before touching an obstacle;
+* :class:`ReactiveAvoider` keeps the tracker's arc when it is clear, and
+  otherwise picks the clear arc nearest to it, at a speed from which the
+  robot can still stop before the obstacle; with no clear arc it turns in
+  place toward the more open side, or stops;
+* :class:`CollisionMonitor` is the last word: forward motion stops when the
+  footprint would touch something within ``stop_distance`` along the
+  commanded arc, and a turn in place is refused if the swinging corners
+  would hit. It applies no matter who computed the command.
+
+Everything here is pure: points in, command and trace out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..sonar import SonarMount
+
+
+@dataclass(frozen=True, slots=True)
+class Footprint:
+    """The robot's rectangle around its reference point (x forward, y left)."""
+
+    front: float = 0.215
+    rear: float = 0.215
+    half_width: float = 0.15
+
+    @classmethod
+    def rectangle(cls, length: float, width: float, reference_from_rear: float | None = None) -> "Footprint":
+        """A ``length`` x ``width`` box; the reference point in the middle unless told."""
+        rear = length / 2 if reference_from_rear is None else reference_from_rear
+        return cls(front=length - rear, rear=rear, half_width=width / 2)
+
+    @property
+    def radius(self) -> float:
+        """Distance from the reference point to the farthest corner (what a turn in place sweeps)."""
+        return math.hypot(max(self.front, self.rear), self.half_width)
+
+    def reversed(self) -> "Footprint":
+        """The same rectangle seen driving backwards (front and rear swapped)."""
+        return Footprint(front=self.rear, rear=self.front, half_width=self.half_width)
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance (m) from each body-frame point (..., 2) to the footprint (0 inside)."""
+        px, py = points[..., 0], points[..., 1]
+        dx = np.maximum(np.maximum(px - self.front, -self.rear - px), 0.0)
+        dy = np.maximum(np.abs(py) - self.half_width, 0.0)
+        return np.hypot(dx, dy)
+
+    def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Which body-frame points (..., 2) lie inside the footprint grown by ``margin``."""
+        px, py = points[..., 0], points[..., 1]
+        return (px <= self.front + margin) & (px >= -self.rear - margin) & (np.abs(py) <= self.half_width + margin)
+
+
+def arc_poses(curvatures: np.ndarray, distances: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Poses (x, y, heading), shape (K, M), after ``distances`` along arcs of ``curvatures``."""
+    k = curvatures[:, None]
+    s = distances[None, :]
+    heading = k * s
+    small = np.abs(k) < 1e-6
+    safe_k = np.where(small, 1.0, k)
+    x = np.where(small, s, np.sin(heading) / safe_k)
+    y = np.where(small, 0.5 * k * s * s, (1.0 - np.cos(heading)) / safe_k)
+    return x, y, heading
+
+
+def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footprint, margin: float,
+                  horizon: float, step: float = 0.05, max_turn: float = math.pi / 2) -> np.ndarray:
+    """How far (m) the footprint can go along each arc before a point comes within ``margin``.
+
+    ``points`` are body-frame obstacle points (N x 2). Each arc is looked at
+    up to ``horizon`` metres or ``max_turn`` radians of heading change,
+    whichever comes first; an arc clear that far gets its full length. A
+    point already nearer than ``margin`` stops an arc only if the arc brings
+    it nearer still (the robot may drive away from what it is close to). A
+    point touching the footprint ahead of the reference point blocks every
+    forward arc; one touching it behind is left behind.
+    """
+    curvatures = np.asarray(curvatures, dtype=float)
+    limits = np.minimum(horizon, max_turn / np.maximum(np.abs(curvatures), 1e-9))
+    if len(points) == 0:
+        return limits
+    now = footprint.distance(points)
+    if np.any((now <= 0.0) & (points[:, 0] >= 0.0)):
+        return np.zeros_like(curvatures)
+    # Only points the swept footprint could reach at all.
+    keep = (now > 0.0) & (np.hypot(points[:, 0], points[:, 1]) <= horizon + footprint.radius + margin)
+    pts, now = points[keep], now[keep]
+    if len(pts) == 0:
+        return limits
+    threshold = np.minimum(margin, now - 1e-9)
+    s = np.arange(step, horizon + 1e-9, step)
+    x, y, h = arc_poses(curvatures, s)  # (K, M)
+    c, sn = np.cos(h)[..., None], np.sin(h)[..., None]
+    dx = pts[None, None, :, 0] - x[..., None]
+    dy = pts[None, None, :, 1] - y[..., None]
+    local = np.stack((c * dx + sn * dy, -sn * dx + c * dy), axis=-1)  # (K, M, N, 2)
+    gap = footprint.distance(local)
+    hit = ((gap < threshold) | (gap <= 0.0)).any(axis=2)  # (K, M)
+    hit &= s[None, :] <= limits[:, None] + 1e-9
+    first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
+    free = np.where(first >= 0, s[np.maximum(first, 0)] - step, limits)
+    return np.maximum(free, 0.0)
+
+
+def free_rotation(points: np.ndarray, footprint: Footprint, margin: float, direction: float,
+                  max_angle: float = math.pi / 2, step: float = math.radians(3.0)) -> float:
+    """How far (rad) the robot can turn in place toward ``direction`` (sign) before a point comes
+    within ``margin`` (or nearer, for a point already that near)."""
+    if len(points) == 0:
+        return max_angle
+    near = points[np.hypot(points[:, 0], points[:, 1]) <= footprint.radius + margin]
+    now = footprint.distance(near)
+    near, now = near[now > 0.0], now[now > 0.0]
+    if len(near) == 0:
+        return max_angle
+    threshold = np.minimum(margin, now - 1e-9)
+    angles = np.arange(step, max_angle + 1e-9, step) * (1.0 if direction >= 0 else -1.0)
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    local = np.stack((c * near[None, :, 0] + s * near[None, :, 1], -s * near[None, :, 0] + c * near[None, :, 1]),
+                     axis=-1)
+    gap = footprint.distance(local)
+    hit = ((gap < threshold) | (gap <= 0.0)).any(axis=1)
+    if not hit.any():
+        return max_angle
+    return float(abs(angles[int(hit.argmax())]) - step)
+
+
+def stopping_speed(distance: float, reaction_time: float, decel: float) -> float:
+    """The highest speed from which the robot stops within ``distance`` (reaction, then braking)."""
+    if distance <= 0.0:
+        return 0.0
+    return decel * (-reaction_time + math.sqrt(reaction_time**2 + 2.0 * distance / decel))
+
+
+# Memory ----------------------------------------------------------------------------
+
+
+@dataclass
+class ObstacleMemory:
+    """Recent echo points in the odometry frame, thinned to one per grid cell.
+
+    ``remember`` adds the echoes seen from a pose and forgets remembered
+    points that a sonar now sees through (inside its cone, nearer than its
+    current reading by more than ``clear_tolerance``).
+    """
+
+    lifetime: float = 5.0
+    cell: float = 0.1
+    radius: float = 6.0
+    clear_tolerance: float = 0.15
+    _points: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    def clear(self) -> None:
+        self._points.clear()
+
+    def remember(self, pose: tuple[float, float, float], mounts: Sequence[SonarMount], ranges: Sequence[float],
+                 echoes_body: np.ndarray, now: float) -> None:
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        # Forget what the sonars now see through, and what is old or far.
+        if self._points:
+            keys = list(self._points)
+            world = np.array([self._points[k][:2] for k in keys])
+            body = np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
+                             -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
+            stamps = np.array([self._points[k][2] for k in keys])
+            drop = (now - stamps > self.lifetime) | (np.hypot(body[:, 0], body[:, 1]) > self.radius)
+            for mount, r in zip(mounts, ranges):
+                if math.isnan(r):
+                    continue
+                seen = min(r, mount.max_range) - self.clear_tolerance
+                rel = body - [mount.x, mount.y]
+                dist = np.hypot(rel[:, 0], rel[:, 1])
+                bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - mount.yaw))))
+                drop |= (bearing <= mount.field_of_view / 2) & (dist < seen)
+            for key, d in zip(keys, drop):
+                if d:
+                    del self._points[key]
+        for bx, by in echoes_body:
+            wx, wy = x + c * bx - s * by, y + s * bx + c * by
+            self._points[(math.floor(wx / self.cell), math.floor(wy / self.cell))] = (wx, wy, now)
+
+    def body_points(self, pose: tuple[float, float, float]) -> np.ndarray:
+        """The remembered points in the body frame at ``pose`` (N x 2)."""
+        if not self._points:
+            return np.zeros((0, 2))
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        world = np.array([p[:2] for p in self._points.values()])
+        return np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
+                         -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
+
+
+# Avoider and monitor -------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceConfig:
+    """How the avoider bends and slows. Distances in m, speeds m/s, curvature 1/m."""
+
+    margin: float = 0.12
+    horizon: float = 3.0
+    step: float = 0.1  # sampling along the arcs; the margin absorbs what falls between samples
+    candidate_count: int = 25
+    max_curvature: float = 2.0
+    #: the tracker's arc clear this far: no bending, just the speed limit
+    clear_distance: float = 2.0
+    reaction_time: float = 0.3
+    decel: float = 0.8
+    #: within this free distance the speed also scales down linearly
+    slow_distance: float = 1.5
+    #: the collision monitor's stop distance along the commanded arc
+    stop_distance: float = 0.15
+    #: slower than this along the best arc = blocked: turn in place or stop
+    min_speed: float = 0.08
+    turn_speed: float = 0.6
+    turn_weight: float = 0.6
+    #: once bending to one side, arcs on the other side are penalised by this
+    #: until the tracker's own arc has been clear for ``release_ticks`` calls
+    side_penalty: float = 0.5
+    release_ticks: int = 10
+    #: stay engaged (no turning in place by the tracker) while anything is this close
+    engage_distance: float = 0.6
+    #: blocked both ways: back off this slowly, this far at most (checked
+    #: against the remembered echoes; nothing looks backwards)
+    backoff_speed: float = 0.1
+    backoff_distance: float = 0.4
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceResult:
+    """The command after avoidance, and why."""
+
+    linear: float
+    angular: float
+    #: free distance (m) along the chosen arc
+    clearance: float
+    #: "clear", "slowed", "bending", "turning", "blocked"
+    action: str
+    curvature: float = 0.0
+
+
+class ReactiveAvoider:
+    """Bends or slows a (v, w) command so the footprint keeps clear of the points."""
+
+    def __init__(self, footprint: Footprint, config: AvoidanceConfig | None = None) -> None:
+        self.footprint = footprint
+        self.config = config or AvoidanceConfig()
+        c = self.config
+        self.candidates = np.linspace(-c.max_curvature, c.max_curvature, c.candidate_count)
+        #: the side chosen (+1 arcs left of the tracker's, -1 right), 0 when not avoiding
+        self.side = 0.0
+        self._clear_ticks = 0
+        self._backed = 0.0
+
+    @property
+    def engaged(self) -> bool:
+        """Avoiding an obstacle (committed to a side)."""
+        return self.side != 0.0
+
+    def speed_limit(self, free: float, max_speed: float) -> float:
+        c = self.config
+        v = stopping_speed(free - c.stop_distance, c.reaction_time, c.decel)
+        return min(v, max_speed * min(1.0, max(0.0, free - c.stop_distance) / c.slow_distance))
+
+    def adjust(self, linear: float, angular: float, points: np.ndarray, max_speed: float,
+               dt: float = 0.05) -> AvoidanceResult:
+        """The avoided command for the tracker's (``linear``, ``angular``); ``dt`` = the control period."""
+        c = self.config
+        fp = self.footprint
+        if linear <= 1e-3:
+            return self._turn_in_place(angular, points, dt)
+        wanted = angular / linear
+        free_wanted = float(free_distance(points, np.array([wanted]), fp, c.margin, c.horizon, c.step)[0])
+        limit = min(c.horizon, math.pi / 2 / max(abs(wanted), 1e-9))
+        if free_wanted >= min(c.clear_distance, limit):
+            v = min(linear, self.speed_limit(free_wanted, max_speed))
+            near = len(points) > 0 and float(fp.distance(points).min()) < c.engage_distance
+            self._clear_ticks = 0 if near else self._clear_ticks + 1
+            if self._clear_ticks >= c.release_ticks:
+                self.side = 0.0
+            if v >= c.min_speed:
+                self._backed = 0.0
+            return AvoidanceResult(v, v * wanted, free_wanted, "clear" if v >= linear else "slowed", wanted)
+        self._clear_ticks = 0
+        ks = self.candidates
+        free = free_distance(points, ks, fp, c.margin, c.horizon, c.step)
+        limits = np.minimum(c.horizon, math.pi / 2 / np.maximum(np.abs(ks), 1e-9))
+        reach = np.minimum(free / np.minimum(limits, c.clear_distance), 1.0)
+        score = reach - c.turn_weight * np.abs(ks - wanted) / (2 * c.max_curvature)
+        if self.side != 0.0:
+            score -= c.side_penalty * (np.sign(ks - wanted) == -self.side)
+        wanted_score = min(free_wanted / min(limit, c.clear_distance), 1.0)
+        best = int(np.argmax(score))
+        if score[best] <= wanted_score or free[best] <= free_wanted:
+            k, f = wanted, free_wanted
+        else:
+            k, f = float(ks[best]), float(free[best])
+            if self.side == 0.0:
+                self.side = float(np.sign(k - wanted))
+        v = min(linear, self.speed_limit(f, max_speed))
+        if v < c.min_speed:
+            # No arc worth driving: turn toward the chosen side (or the more open one).
+            if self.side == 0.0:
+                left = float(free[ks > wanted].max(initial=0.0))
+                right = float(free[ks < wanted].max(initial=0.0))
+                self.side = 1.0 if left >= right else -1.0
+            return self._turn_in_place(self.side * c.turn_speed, points, dt, blocked_ahead=True)
+        self._backed = 0.0
+        return AvoidanceResult(v, v * k, f, "bending" if k != wanted else "slowed", k)
+
+    def _turn_in_place(self, angular: float, points: np.ndarray, dt: float,
+                       blocked_ahead: bool = False) -> AvoidanceResult:
+        c = self.config
+        if abs(angular) < 1e-6:
+            return self._back_off(points, dt) if blocked_ahead else AvoidanceResult(0.0, 0.0, 0.0, "clear")
+        for direction in (angular, -angular) if blocked_ahead else (angular,):
+            if free_rotation(points, self.footprint, c.margin / 2, direction) >= math.radians(10.0):
+                if blocked_ahead and direction != angular:
+                    self.side = -self.side
+                return AvoidanceResult(0.0, direction, 0.0, "turning" if blocked_ahead else "clear")
+        return self._back_off(points, dt) if blocked_ahead else AvoidanceResult(0.0, 0.0, 0.0, "blocked")
+
+    def _back_off(self, points: np.ndarray, dt: float) -> AvoidanceResult:
+        """Blocked ahead and both ways round: reverse a little, if nothing remembered is behind."""
+        c = self.config
+        if self._backed >= c.backoff_distance:
+            return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
+        behind = points * [-1.0, 1.0]
+        room = float(free_distance(behind, np.array([0.0]), self.footprint.reversed(), c.margin / 2,
+                                   c.backoff_distance, c.step)[0])
+        if room < 0.1:
+            return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
+        self._backed += c.backoff_speed * dt
+        return AvoidanceResult(-c.backoff_speed, 0.0, room, "backing")
+
+
+@dataclass(frozen=True, slots=True)
+class MonitorResult:
+    linear: float
+    angular: float
+    #: empty when the command passed unchanged, otherwise why it was cut
+    reason: str = ""
+
+
+class CollisionMonitor:
+    """The last check before a command leaves: no forward motion into an obstacle.
+
+    Forward motion stops when the footprint grown by ``margin`` would touch a
+    point within ``stop_distance`` along the commanded arc; a turn in place
+    stops when the swinging corners would. Reverse motion (the avoider's
+    back-off) is limited to ``max_reverse`` and checked the same way
+    against the points (which, behind the robot, can only be remembered
+    ones: no sonar looks backwards).
+    """
+
+    def __init__(self, footprint: Footprint, stop_distance: float = 0.15, margin: float = 0.05,
+                 max_reverse: float = 0.1) -> None:
+        self.footprint = footprint
+        self.stop_distance = stop_distance
+        self.margin = margin
+        self.max_reverse = max_reverse
+
+    def check(self, linear: float, angular: float, points: np.ndarray) -> MonitorResult:
+        if linear < -1e-3:
+            if linear < -self.max_reverse:
+                return MonitorResult(0.0, 0.0, f"reverse faster than {self.max_reverse:.2f} m/s refused")
+            free = float(free_distance(points * [-1.0, 1.0], np.array([angular / linear]), self.footprint.reversed(),
+                                       self.margin, self.stop_distance + 0.05, 0.025)[0])
+            if free < self.stop_distance:
+                return MonitorResult(0.0, 0.0, f"obstacle within {self.stop_distance:.2f} m behind: stopped")
+            return MonitorResult(linear, angular)
+        if linear > 1e-3:
+            k = angular / linear
+            free = float(free_distance(points, np.array([k]), self.footprint, self.margin,
+                                       self.stop_distance + 0.05, 0.025)[0])
+            if free < self.stop_distance:
+                room = free_rotation(points, self.footprint, self.margin / 2, angular) if abs(angular) > 1e-6 else 0
+                keep = angular if room >= math.radians(10.0) else 0.0
+                return MonitorResult(0.0, keep, f"obstacle within {self.stop_distance:.2f} m ahead: stopped")
+            return MonitorResult(linear, angular)
+        if abs(angular) > 1e-6 and free_rotation(points, self.footprint, self.margin / 2, angular) < math.radians(5.0):
+            return MonitorResult(0.0, 0.0, "turning in place would hit an obstacle: stopped")
+        return MonitorResult(linear, angular)

@@ -1,0 +1,325 @@
+"""The trajectory module: follows /route with reactive avoidance (the thesis's ``robo_virtual``).
+
+Modes, as the original's ``send_enable_path_follow`` values:
+
+====  =====================================================================
+0     stop: one zero request on ``/cmd_vel/path`` (the robot stops now, not
+      when the arbiter's timeout lapses), then silent
+1     follow ``/route``
+2     follow ``/route`` to the camera goal (the same tracking)
+3     camera approach: silent, the approach module drives
+4     free velocity: silent, the behaviour's ``set_velocity`` drives
+====  =====================================================================
+
+While following, every tick: the tracker's command for the pose on
+``/odom/filtered``, bent or slowed by the avoider for the sonar echoes (and
+the ones remembered in the ``/odom`` frame), limited in acceleration, and
+finally checked by the collision monitor, published on ``/cmd_vel/path``.
+Bad input holds the robot (a zero request) with a diagnostic saying why:
+no route or an empty one, no pose or a stale one, a pose not in the route's
+frame. A sonar that is silent, stale or NaN counts as blind: blind ahead
+means no forward motion, blind at the side means ``blind_speed`` at most.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ...executive.topics import ODOM, ODOM_FILTERED, ROUTE, SONAR_NAMES, cmd_vel_source, sonar_topic
+from ...runtime.messages import Level, Odometry, Path, Range, Twist
+from ...runtime.module import Module, Param
+from ...runtime.params import ParamType
+from ..polyline import Polyline
+from ..sonar import SonarMount, echo_points, sonar_fan
+from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider
+from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
+
+N = ParamType.NUMBER
+PATH_SOURCE = "path"
+MODES = {0: "stop", 1: "follow", 2: "follow_to_camera_goal", 3: "camera_approach", 4: "free_velocity"}
+FOLLOWING = (1, 2)
+
+
+class TrajectoryModule(Module):
+    """Route following (regulated pure pursuit) with sonar avoidance and a collision monitor."""
+
+    name = "trajectory"
+    description = "follows /route (pure pursuit), avoiding what the sonars see"
+    enabled_at_start = True
+    PARAMETERS = (
+        Param("rate", N, 20.0, "control rate, Hz", minimum=1.0, maximum=200.0),
+        Param("max_speed", N, 1.0, "cruise speed, m/s", minimum=0.05),
+        Param("min_speed", N, 0.15, "slowest useful driving speed, m/s", minimum=0.0),
+        Param("max_angular", N, 1.2, "yaw rate limit, rad/s", minimum=0.05),
+        Param("max_accel", N, 0.8, "speed-up limit, m/s^2 (slowing down is never limited)", minimum=0.05),
+        Param("max_angular_accel", N, 4.0, "yaw acceleration limit, rad/s^2", minimum=0.1),
+        Param("lookahead_time", N, 1.5, "pursuit lookahead = speed x this, s", minimum=0.1),
+        Param("min_lookahead", N, 0.6, "m", minimum=0.1),
+        Param("max_lookahead", N, 2.5, "m", minimum=0.1),
+        Param("rotate_threshold_deg", N, 60.0, "heading error that turns the robot in place, degrees",
+              minimum=5.0, maximum=180.0),
+        Param("goal_tolerance", N, 0.4, "the goal is reached within this distance, m", minimum=0.05),
+        Param("robot_length", N, 0.43, "footprint length, m", minimum=0.05),
+        Param("robot_width", N, 0.30, "footprint width, m", minimum=0.05),
+        Param("reference_offset", N, 0.0, "the pose's reference point ahead of the footprint's centre, m"),
+        Param("margin", N, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0),
+        Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0),
+        Param("sonar_timeout", N, 0.5, "a sonar reading older than this is blind, s", minimum=0.01),
+        Param("blind_speed", N, 0.25, "speed limit while a side sonar is blind, m/s", minimum=0.0),
+        Param("blind_sector_deg", N, 45.0, "sonars within this of straight ahead are 'ahead', degrees",
+              minimum=0.0, maximum=90.0),
+        Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0),
+        Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01),
+        Param("odom_timeout", N, 0.5, "/odom older than this: remember echoes in the estimate's frame, s",
+              minimum=0.01),
+    )
+
+    def __init__(self, runtime, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
+        super().__init__(runtime, **params)
+        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        if len(self.sonars) > len(SONAR_NAMES):
+            raise ValueError(f"module trajectory: {len(self.sonars)} sonars given; the topic table has "
+                             f"{len(SONAR_NAMES)}")
+        self.mode = 0
+        self.route: Polyline | None = None
+        self._route_msg: Path | None = None
+        self._route_problem = "no route received yet"
+        self.tracker: RouteTracker | None = None
+        self.memory = ObstacleMemory()
+        self._memory_frame = ""
+        self._build()
+        self._last_cmd = (0.0, 0.0)
+        self._hold_reason = ""
+        self._problems: dict[str, str] = {}
+        self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
+        self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
+        self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route)]
+        # Fix the types of the topics read through ``latest``: a publisher of
+        # anything else then fails at its end, not here mid-control.
+        for topic, type_ in [*((t, Range) for t in self._sonar_topics), (ODOM_FILTERED, Odometry), (ODOM, Odometry)]:
+            self.bus.subscribe(topic, type_, maxlen=1).close()
+
+    def _build(self) -> None:
+        p = self.params
+        rear = p["robot_length"] / 2 + p["reference_offset"]
+        self.footprint = Footprint.rectangle(p["robot_length"], p["robot_width"], reference_from_rear=rear)
+        self.tracker_config = TrackerConfig(
+            max_speed=p["max_speed"], min_speed=min(p["min_speed"], p["max_speed"]), max_angular=p["max_angular"],
+            lookahead_time=p["lookahead_time"], min_lookahead=p["min_lookahead"],
+            max_lookahead=max(p["max_lookahead"], p["min_lookahead"]),
+            rotate_threshold=math.radians(p["rotate_threshold_deg"]),
+            rotate_exit=min(math.radians(25.0), 0.5 * math.radians(p["rotate_threshold_deg"])),
+            goal_tolerance=p["goal_tolerance"])
+        self.avoider = ReactiveAvoider(self.footprint, AvoidanceConfig(margin=p["margin"],
+                                                                       stop_distance=p["stop_distance"]))
+        self.monitor = CollisionMonitor(self.footprint, stop_distance=p["stop_distance"],
+                                        margin=min(p["margin"], 0.05))
+        self.memory.lifetime = p["memory_time"]
+        if self.route is not None:
+            self.tracker = RouteTracker(self.route, self.tracker_config)
+
+    def on_configure(self, changed) -> None:
+        self._build()
+
+    # The upper level's interface ---------------------------------------------------
+
+    def set_mode(self, value: int) -> None:
+        """The original's ``send_enable_path_follow``: 0 stop, 1/2 follow, 3 camera, 4 free velocity."""
+        if isinstance(value, bool) or value not in MODES:
+            raise ValueError(f"trajectory mode must be one of {', '.join(f'{k} ({v})' for k, v in MODES.items())};"
+                             f" got {value!r}")
+        value = int(value)
+        was_following = self.mode in FOLLOWING
+        if value in FOLLOWING:
+            self.enable()
+            if not was_following and self.tracker is not None:
+                self.tracker.reset()
+        elif value == 0 and self.mode != 0:
+            self._publish(0.0, 0.0)
+        self.mode = value
+        self.report(mode=MODES[value])
+
+    @property
+    def following(self) -> bool:
+        return self.enabled and self.mode in FOLLOWING
+
+    @property
+    def goal_reached(self) -> bool:
+        return self.tracker is not None and self.tracker.goal_reached
+
+    def on_disable(self) -> None:
+        if self.mode != 0:
+            self._publish(0.0, 0.0)
+        self.mode = 0
+
+    # Inputs ----------------------------------------------------------------------------
+
+    def _on_route(self, msg: Path) -> None:
+        if self._route_msg is not None and msg.poses == self._route_msg.poses and msg.frame_id == \
+                self._route_msg.frame_id:
+            return  # the same route again: keep the progress
+        self._route_msg = msg
+        pts = msg.points
+        if len(pts) == 0:
+            self._set_route(None, "the route is empty (the planner found none?)")
+        elif not np.all(np.isfinite(pts)):
+            self._set_route(None, "the route has non-finite points")
+        else:
+            self._set_route(Polyline(pts), "")
+
+    def _set_route(self, route: Polyline | None, problem: str) -> None:
+        self.route = route
+        self._route_problem = problem
+        self.tracker = RouteTracker(route, self.tracker_config) if route is not None else None
+
+    def _sonar_ranges(self, now: float) -> tuple[list[float], list[str]]:
+        """Ranges (NaN = blind) and the names of blind sonars."""
+        ranges, blind = [], []
+        timeout = self.params["sonar_timeout"]
+        for mount, topic in zip(self.sonars, self._sonar_topics):
+            latest = self.bus.latest(topic)
+            r = math.nan
+            if latest is not None and now - latest.time <= timeout:
+                value = latest.message.range
+                if not math.isnan(value):
+                    r = value if value >= 0 else math.nan
+            if math.isnan(r):
+                blind.append(mount.name)
+            ranges.append(r)
+        return ranges, blind
+
+    def _memory_pose(self, now: float, estimate: Odometry) -> tuple[float, float, float]:
+        latest = self.bus.latest(ODOM)
+        if latest is not None and now - latest.time <= self.params["odom_timeout"]:
+            p = latest.message.pose
+            if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta):
+                if self._memory_frame != "odom":
+                    self.memory.clear()
+                    self._memory_frame = "odom"
+                return p.x, p.y, p.theta
+        if self._memory_frame != "estimate":
+            self.memory.clear()
+            self._memory_frame = "estimate"
+        p = estimate.pose
+        return p.x, p.y, p.theta
+
+    # The loop ------------------------------------------------------------------------
+
+    async def run(self) -> None:
+        period = 1.0 / self.params["rate"]
+        k = 0
+        async for now in self.clock.rate(self.params["rate"]):
+            if not self.following:
+                self._last_cmd = (0.0, 0.0)
+                continue
+            self._step(now, period, report=k % max(1, round(0.2 / period)) == 0)
+            k += 1
+
+    def _hold(self, why: str, key: str) -> None:
+        """Publish a zero request and say why (once per distinct reason)."""
+        self._publish(0.0, 0.0)
+        if self._problems.get(key) != why:
+            self._problems[key] = why
+            self.runtime.diagnose(self.name, Level.WARN, f"holding still: {why}")
+        self._hold_reason = why
+
+    def _clear_problem(self, key: str, back: str) -> None:
+        if key in self._problems:
+            del self._problems[key]
+            self.runtime.diagnose(self.name, Level.OK, back)
+
+    def _step(self, now: float, dt: float, report: bool) -> None:
+        p = self.params
+        if self.tracker is None:
+            self._hold(self._route_problem, "route")
+            return
+        self._clear_problem("route", "following the route")
+        latest = self.bus.latest(ODOM_FILTERED)
+        if latest is None or now - latest.time > p["pose_timeout"]:
+            age = math.inf if latest is None else now - latest.time
+            self._hold("no pose estimate" if latest is None else f"the pose estimate is {age:.1f} s old", "pose")
+            return
+        est: Odometry = latest.message
+        pose = est.pose
+        if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.theta)):
+            self._hold("the pose estimate is not a number", "pose")
+            return
+        if est.frame_id != self._route_msg.frame_id:
+            self._hold(f"the pose is in frame '{est.frame_id}' and the route in '{self._route_msg.frame_id}' "
+                       "(no localization origin yet?)", "pose")
+            return
+        self._clear_problem("pose", "pose estimate back")
+        ranges, blind = self._sonar_ranges(now)
+        echoes = echo_points(self.sonars, ranges)
+        mpose = self._memory_pose(now, est)
+        self.memory.remember(mpose, self.sonars, ranges, echoes, now)
+        points = self.memory.body_points(mpose)
+        if len(echoes):
+            points = np.vstack((points, echoes))
+        cmd = self.tracker.command(pose.x, pose.y, pose.theta, est.linear, allow_rotation=not self.avoider.engaged)
+        linear, angular = self._limit_rates(cmd.linear, cmd.angular, dt)
+        linear, angular, action, clearance = self._avoid(cmd, linear, angular, points)
+        linear, angular, blind_note = self._blind_limits(linear, angular, blind)
+        checked = self.monitor.check(linear, angular, points)
+        linear, angular = checked.linear, checked.angular
+        self._publish(linear, angular)
+        self._hold_reason = checked.reason or blind_note
+        if blind:
+            self._problems.setdefault("sonar", "")
+            if self._problems["sonar"] != ",".join(blind):
+                self._problems["sonar"] = ",".join(blind)
+                self.runtime.diagnose(self.name, Level.STALE, f"sonar blind (silent, stale or NaN): {', '.join(blind)}"
+                                      f"; {blind_note}")
+        else:
+            self._clear_problem("sonar", "all sonars reading")
+        if report or cmd.goal_reached:
+            self._report(cmd, action, clearance, blind, checked.reason)
+
+    def _avoid(self, cmd: TrackerCommand, linear: float, angular: float,
+               points: np.ndarray) -> tuple[float, float, str, float]:
+        if cmd.goal_reached:
+            return 0.0, 0.0, "goal", math.inf
+        result = self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
+        return result.linear, result.angular, result.action, result.clearance
+
+    def _blind_limits(self, linear: float, angular: float, blind: list[str]) -> tuple[float, float, str]:
+        if not blind:
+            return linear, angular, ""
+        if len(blind) == len(self.sonars):
+            return 0.0, 0.0, "every sonar blind: stopped"
+        sector = math.radians(self.params["blind_sector_deg"])
+        ahead = [m.name for m in self.sonars if m.name in blind and abs(m.yaw) <= sector]
+        if ahead:
+            return 0.0, angular, f"blind ahead ({', '.join(ahead)}): no forward motion"
+        return min(linear, self.params["blind_speed"]), angular, f"blind at the side: at most " \
+                                                                 f"{self.params['blind_speed']:.2f} m/s"
+
+    def _limit_rates(self, linear: float, angular: float, dt: float) -> tuple[float, float]:
+        """Speed up gently, keeping the arc's curvature; slowing down is never delayed."""
+        last_v, last_w = self._last_cmd
+        p = self.params
+        scale = 1.0
+        if linear > last_v + p["max_accel"] * dt:
+            scale = (last_v + p["max_accel"] * dt) / linear
+        dw = p["max_angular_accel"] * dt
+        if abs(angular) > abs(last_w) + dw:
+            scale = min(scale, (abs(last_w) + dw) / abs(angular))
+        return linear * scale, angular * scale
+
+    def _publish(self, linear: float, angular: float) -> None:
+        self._last_cmd = (linear, angular)
+        self._pub.publish(Twist(linear=linear, angular=angular, stamp=self.clock.now()))
+
+    def _report(self, cmd: TrackerCommand, action: str, clearance: float, blind: list[str], stop: str) -> None:
+        self.report(mode=MODES[self.mode], along=cmd.along, remaining=cmd.remaining, cross_track=cmd.cross_track,
+                    heading_error=cmd.heading_error, goal_reached=cmd.goal_reached, rotating=cmd.rotating,
+                    avoidance=action, clearance=clearance, blind=tuple(blind), stopped_by=stop,
+                    remembered=len(self.memory))
+
+    def on_stop(self) -> None:
+        for unlisten in self._unlisten:
+            unlisten()

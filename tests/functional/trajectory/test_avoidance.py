@@ -1,0 +1,139 @@
+"""Footprint sweeps, the obstacle memory, the avoider and the collision monitor, on their own."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.functional.sonar import bruce_sonar_fan, echo_points
+from robomagellan.functional.trajectory.avoidance import (
+    AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, free_distance, free_rotation,
+    stopping_speed,
+)
+
+BRUCE = Footprint.rectangle(0.43, 0.30)
+
+
+def test_free_distance_straight_ahead_is_the_gap_to_the_front_edge():
+    points = np.array([[2.0, 0.0]])
+    free = free_distance(points, np.array([0.0]), BRUCE, margin=0.1, horizon=3.0, step=0.01)
+    assert free[0] == pytest.approx(2.0 - 0.215 - 0.1, abs=0.011)
+
+
+def test_a_point_beside_the_straight_path_leaves_it_free_but_blocks_the_arc_toward_it():
+    points = np.array([[1.0, 0.5]])
+    free = free_distance(points, np.array([0.0, 0.8]), BRUCE, margin=0.1, horizon=3.0, step=0.02)
+    assert free[0] == pytest.approx(3.0)  # 0.5 m to the left: the 0.25 m half-width plus margin passes
+    assert free[1] < 1.0  # curving left runs into it
+
+
+def test_an_arc_is_only_looked_at_up_to_a_quarter_turn():
+    free = free_distance(np.zeros((0, 2)), np.array([0.0, 2.0]), BRUCE, 0.1, horizon=3.0)
+    assert free == pytest.approx([3.0, math.pi / 4])
+
+
+def test_a_point_already_inside_ahead_blocks_everything_one_behind_is_ignored():
+    ahead = np.array([[0.25, 0.0]])
+    behind = np.array([[-0.25, 0.1]])
+    ks = np.array([-1.0, 0.0, 1.0])
+    assert np.all(free_distance(ahead, ks, BRUCE, 0.1, 3.0) == 0.0)
+    assert np.all(free_distance(behind, ks, BRUCE, 0.1, 3.0) > 0.7)
+
+
+def test_free_rotation_sees_the_swinging_corners():
+    # A post just beside the front-left corner: turning left swings the corner into it,
+    # turning right swings it away.
+    post = np.array([[0.16, 0.17]])
+    assert free_rotation(post, BRUCE, 0.0, +1.0) < math.radians(10)
+    assert free_rotation(post, BRUCE, 0.0, -1.0) == pytest.approx(math.pi / 2)
+    assert free_rotation(np.array([[0.0, 0.5]]), BRUCE, 0.0, +1.0) == pytest.approx(math.pi / 2)
+
+
+def test_stopping_speed_solves_reaction_plus_braking():
+    v = stopping_speed(1.0, reaction_time=0.3, decel=1.0)
+    assert v * 0.3 + v * v / 2 == pytest.approx(1.0)
+    assert stopping_speed(0.0, 0.3, 1.0) == 0.0
+
+
+def test_echo_points_span_the_cone_and_skip_no_echo():
+    fan = bruce_sonar_fan()
+    assert [m.name for m in fan] == [f"us{k}" for k in range(1, 12)]
+    assert math.degrees(fan[0].yaw) == pytest.approx(-90) and math.degrees(fan[10].yaw) == pytest.approx(90)
+    ranges = [math.inf] * 11
+    ranges[5] = 1.0  # us6, straight ahead
+    ranges[0] = math.nan  # unknown: no points either
+    pts = echo_points(fan, ranges, arc_points=3)
+    assert pts.shape == (3, 2)
+    assert np.hypot(pts[:, 0] - fan[5].x, pts[:, 1] - fan[5].y) == pytest.approx([1.0, 1.0, 1.0])
+    assert pts[:, 1].min() < -0.15 and pts[:, 1].max() > 0.15  # +-10 degrees at 1 m
+
+
+def test_memory_remembers_what_left_the_fan_and_forgets_what_a_sonar_sees_through():
+    fan = bruce_sonar_fan()
+    memory = ObstacleMemory(lifetime=5.0)
+    none = [math.inf] * 11
+    ranges = list(none)
+    ranges[5] = 1.0
+    memory.remember((0.0, 0.0, 0.0), fan, ranges, echo_points(fan, ranges), now=0.0)
+    assert len(memory) > 0
+    # Turned 90 degrees left: the obstacle is now to the right, outside every cone that reports.
+    side = list(none)
+    side[0] = math.nan  # us1 (the right one) says nothing
+    memory.remember((0.0, 0.0, math.pi / 2), fan, side, echo_points(fan, side), now=1.0)
+    body = memory.body_points((0.0, 0.0, math.pi / 2))
+    assert len(body) > 0 and np.all(body[:, 1] < -0.8)  # remembered on the right
+    # Turn back: the front sonar now reads no echo through that place -> forgotten.
+    memory.remember((0.0, 0.0, 0.0), fan, none, echo_points(fan, none), now=2.0)
+    assert len(memory) == 0
+    # And anything expires.
+    memory.remember((0.0, 0.0, 0.0), fan, ranges, echo_points(fan, ranges), now=3.0)
+    memory.remember((0.0, 0.0, math.pi), fan, [math.nan] * 11, np.zeros((0, 2)), now=9.0)
+    assert len(memory) == 0
+
+
+def test_the_avoider_keeps_a_clear_command_and_bends_around_a_post():
+    avoider = ReactiveAvoider(BRUCE)
+    clear = avoider.adjust(1.0, 0.0, np.zeros((0, 2)), max_speed=1.0)
+    assert (clear.linear, clear.angular, clear.action) == (1.0, 0.0, "clear")
+    post = np.array([[1.5, 0.0], [1.5, 0.1], [1.5, -0.1]])
+    bent = avoider.adjust(1.0, 0.0, post, max_speed=1.0)
+    assert bent.action == "bending" and bent.angular != 0.0 and avoider.engaged
+    k = bent.angular / bent.linear
+    assert free_distance(post, np.array([k]), BRUCE, 0.12, 3.0)[0] >= bent.clearance - 1e-9
+    assert bent.linear <= stopping_speed(bent.clearance - 0.15, 0.3, 0.8) + 1e-9
+
+
+def test_the_avoider_slows_in_front_of_a_wall_and_turns_when_blocked():
+    wall = np.array([[0.8, y] for y in np.linspace(-3, 3, 61)])
+    avoider = ReactiveAvoider(BRUCE)
+    result = avoider.adjust(1.0, 0.0, wall, max_speed=1.0)
+    assert result.linear < 0.5
+    k = result.angular / result.linear
+    assert free_distance(wall, np.array([k]), BRUCE, 0.12, 3.0)[0] >= result.clearance - 1e-9
+    close = wall - [0.35, 0.0]  # 0.45 m ahead of the centre: no arc is worth driving
+    result = avoider.adjust(0.5, 0.0, close, max_speed=1.0)
+    assert result.action == "turning" and result.linear == 0.0 and result.angular != 0.0
+
+
+def test_boxed_in_the_avoider_backs_off_a_little_then_gives_up():
+    around = np.array([[0.3, y] for y in np.linspace(-0.5, 0.5, 11)]
+                      + [[x, s * 0.25] for x in np.linspace(-0.2, 0.3, 6) for s in (-1, 1)])
+    avoider = ReactiveAvoider(BRUCE, AvoidanceConfig(backoff_distance=0.2))
+    actions = [avoider.adjust(0.5, 0.0, around, max_speed=1.0, dt=0.5).action for _ in range(8)]
+    assert actions[0] == "backing" and actions[-1] == "blocked"
+    assert actions.count("backing") == 4  # 0.2 m at 0.1 m/s, 0.5 s a call
+    walled_behind = np.vstack((around, [[-0.3, y] for y in np.linspace(-0.3, 0.3, 7)]))
+    assert ReactiveAvoider(BRUCE).adjust(0.5, 0.0, walled_behind, max_speed=1.0).action == "blocked"
+
+
+def test_the_collision_monitor_stops_forward_motion_and_unsafe_turns():
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    ahead = np.array([[0.215 + 0.05 + 0.1, 0.0]])  # 10 cm in front of the grown footprint
+    r = monitor.check(0.5, 0.0, ahead)
+    assert r.linear == 0.0 and "stopped" in r.reason
+    assert monitor.check(0.5, 0.0, ahead + [0.3, 0.0]).reason == ""  # 40 cm: fine
+    assert monitor.check(0.5, 0.0, np.array([[0.36, 0.6]])).linear == 0.5  # beside, not ahead
+    corner_post = np.array([[0.16, 0.17]])
+    assert monitor.check(0.0, 1.0, corner_post).angular == 0.0
+    assert monitor.check(-0.5, 0.0, np.zeros((0, 2))).linear == 0.0  # fast reverse refused
+    assert monitor.check(-0.1, 0.0, np.array([[-0.35, 0.0]])).linear == 0.0  # remembered post behind

@@ -1,0 +1,160 @@
+"""The trajectory module on a runtime: avoidance against ground truth, modes, and bad inputs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.executive.topics import ODOM_FILTERED, ROUTE, cmd_vel_source, sonar_topic
+from robomagellan.functional.synthetic import Box, UnicycleTruth
+from robomagellan.functional.trajectory import TrajectoryModule
+from robomagellan.runtime import Runtime
+from robomagellan.runtime.messages import Odometry, Path, Pose2D, Range, Twist
+
+from ..helpers import follow_route
+
+STRAIGHT = [(0.0, 0.0), (13.0, 0.0)]
+
+
+def box_on_the_route(seed: int) -> Box:
+    """A box of random size and angle, across the route 5 to 8 m ahead."""
+    rng = np.random.default_rng(1000 + seed)
+    return Box(x=rng.uniform(5.0, 8.0), y=rng.uniform(-0.4, 0.4), half_length=rng.uniform(0.15, 0.7),
+               half_width=rng.uniform(0.15, 0.9), angle=rng.uniform(0.0, math.pi))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_box_on_the_route_is_never_touched_and_the_goal_is_reached(seed):
+    box = box_on_the_route(seed)
+    start = UnicycleTruth(theta=np.random.default_rng(seed).uniform(-0.3, 0.3))
+    result = follow_route(seed, STRAIGHT, boxes=[box], truth=start)
+    assert result.robot.min_clearance > 0.05, f"came within {result.robot.min_clearance:.3f} m of {box}"
+    assert result.trajectory.goal_reached, f"goal not reached in {result.ended:.0f} s past {box}"
+
+
+def test_progress_is_reported():
+    result = follow_route(0, [(0, 0), (10, 0), (10, 5)], truth=UnicycleTruth(y=0.3))
+    report = result.trajectory.last_report
+    assert report["goal_reached"] is True and report["mode"] == "follow"
+    assert report["along"] == pytest.approx(15.0, abs=0.5) and report["remaining"] < 0.5
+    assert abs(report["cross_track"]) < 0.3
+
+
+def test_a_wall_that_appears_ahead_is_never_touched():
+    """At cruise speed a wall appears 1 m ahead: no room to plan; slow, turn, never touch."""
+    seen = {"x_speeds": []}
+
+    def during(rt, t):
+        robot = rt.module("synthetic_robot")
+        if 4.0 <= t < 4.05:
+            seen["speed"] = robot.truth.linear
+            seen["wall"] = robot.truth.x + 0.215 + 1.0
+            robot.boxes = (Box(x=seen["wall"] + 0.1, y=0.0, half_length=0.1, half_width=8.0),)
+        if t >= 5.0:
+            seen["x_speeds"].append(robot.truth.linear * math.cos(robot.truth.theta))
+
+    result = follow_route(1, [(0, 0), (30, 0)], seconds=14.0, during=during, stop_at_goal=False)
+    robot = result.robot
+    assert seen["speed"] > 0.9
+    assert robot.min_clearance > 0.05
+    assert max(seen["x_speeds"]) < 0.35  # it no longer drives at the wall
+    assert robot.truth.x < seen["wall"]
+
+
+def test_stale_sonar_stops_forward_motion_with_a_diagnostic():
+    def during(rt, t):
+        if 5.0 <= t < 5.05:
+            rt.module("synthetic_robot").muted.add("sonar")
+        if 6.5 <= t < 6.55:
+            during.speed = rt.module("synthetic_robot").truth.linear
+
+    result = follow_route(2, [(0, 0), (30, 0)], seconds=7.0, during=during, stop_at_goal=False)
+    assert during.speed == pytest.approx(0.0, abs=0.02)
+    assert any("sonar blind" in m and "every sonar blind: stopped" in m for m in result.messages())
+    assert [c for c in result.commands if c[0] > 6.0 and c[1] != 0.0] == []
+
+
+def test_nan_readings_on_the_front_sonars_mean_blind_ahead():
+    def during(rt, t):
+        if t >= 5.0:
+            for name in ("us5", "us6", "us7"):
+                rt.bus.publish(sonar_topic(name), Range(range=math.nan, stamp=t))
+
+    result = follow_route(3, [(0, 0), (30, 0)], seconds=7.0, during=during, stop_at_goal=False)
+    assert result.robot.truth.linear == pytest.approx(0.0, abs=0.02)
+    assert any("us5, us6, us7" in m and "blind ahead" in m for m in result.messages())
+
+
+def test_a_stale_pose_stops_the_robot():
+    def during(rt, t):
+        if 5.0 <= t < 5.05:
+            rt.module("perfect_localization").disable()
+
+    result = follow_route(4, [(0, 0), (30, 0)], seconds=7.0, during=during, stop_at_goal=False)
+    assert result.robot.truth.linear == pytest.approx(0.0, abs=0.02)
+    assert any("holding still: the pose estimate is 0.5 s old" in m for m in result.messages())
+
+
+@pytest.mark.parametrize("route, message", [
+    (None, "holding still: no route received yet"),
+    ([], "holding still: the route is empty"),
+])
+def test_no_route_or_an_empty_one_holds_still_with_a_diagnostic(route, message):
+    result = follow_route(5, route, seconds=3.0, stop_at_goal=False)
+    assert any(m.startswith(message) for m in result.messages())
+    assert result.robot.truth.x == pytest.approx(0.0, abs=1e-9)
+    assert result.commands and all(c[1] == 0.0 and c[2] == 0.0 for c in result.commands)
+
+
+def test_a_pose_without_an_origin_is_not_mixed_with_a_map_route():
+    rt = Runtime(seed=6)
+    traj = rt.add_module(TrajectoryModule)
+    out = []
+    rt.bus.listen(cmd_vel_source("path"), Twist, out.append)
+
+    async def main(rt):
+        rt.bus.publish(ROUTE, Path(poses=(Pose2D(), Pose2D(x=5.0)), frame_id="map"))
+        traj.set_mode(1)
+        async for now in rt.clock.rate(20):
+            rt.bus.publish(ODOM_FILTERED, Odometry(frame_id="odom", stamp=now))
+            for k in range(1, 12):
+                rt.bus.publish(sonar_topic(f"us{k}"), Range(range=math.inf, stamp=now))
+            if now > 1.0:
+                return traj.last_report
+
+    rt.run(main)
+    assert out and all(t.linear == 0.0 for t in out)
+
+
+def test_modes_follow_stop_and_hand_over():
+    rt = Runtime(seed=7)
+    traj = rt.add_module(TrajectoryModule)
+    out: list[tuple[float, Twist]] = []
+    rt.bus.listen(cmd_vel_source("path"), Twist, lambda m: out.append((rt.clock.now(), m)))
+
+    async def main(rt):
+        rt.bus.publish(ROUTE, Path(poses=(Pose2D(), Pose2D(x=5.0)), frame_id="map"))
+
+        async def feed():
+            async for now in rt.clock.rate(20):
+                rt.bus.publish(ODOM_FILTERED, Odometry(frame_id="map", stamp=now))
+                for k in range(1, 12):
+                    rt.bus.publish(sonar_topic(f"us{k}"), Range(range=math.inf, stamp=now))
+
+        rt.spawn(feed(), "feed")
+        counts = {}
+        for mode in (1, 0, 3, 4, 2, 0):
+            before = len(out)
+            traj.set_mode(mode)
+            await rt.clock.sleep(1.0)
+            counts[mode if mode not in counts else f"{mode} again"] = (len(out) - before, out[-1][1])
+        with pytest.raises(ValueError, match="trajectory mode must be one of 0 \\(stop\\), 1 \\(follow\\)"):
+            traj.set_mode(7)
+        return counts
+
+    counts = rt.run(main)
+    assert counts[1][0] >= 19 and counts[1][1].linear > 0.0  # following: 20 Hz requests, driving
+    assert counts[0][0] == 1 and counts[0][1].linear == 0.0  # stop: one zero request, then silent
+    assert counts[3][0] == 0 and counts[4][0] == 0  # the approach / set_velocity drive
+    assert counts[2][0] >= 19  # following to the camera goal
+    assert counts["0 again"][0] == 1
