@@ -134,3 +134,22 @@ def follow_route(seed: int, route: list[tuple[float, float]] | None, *, boxes=()
 
     diagnostics, ended = rt.run(main)
     return FollowResult(robot, traj, diagnostics, commands, ended)
+
+
+class FakeContext:
+    """The CallContext an action sees, minus the controller: modules by name, warnings collected."""
+
+    def __init__(self, runtime: Runtime) -> None:
+        self.runtime = runtime
+        self.world = None
+        self.warnings: list[str] = []
+        self.transitions: list[str] = []
+
+    def module(self, name: str):
+        return self.runtime.module(name)
+
+    def change_state(self, target: str) -> None:
+        self.transitions.append(target)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
