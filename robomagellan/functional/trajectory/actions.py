@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ...organizational.library import action, variable
+from ...organizational.library import action, condition, variable
 from ...runtime.params import Param, ParamType
 
 MODULE = "trajectory"
@@ -25,3 +25,9 @@ def _route_remaining(runtime):
           module=MODULE)
 def _route_goal_reached(runtime):
     return bool(runtime.module(MODULE).goal_reached)
+
+
+@condition("route_completed", module=MODULE,
+           doc="True when the route being followed has been driven to its end (within the goal tolerance).")
+def route_completed(ctx) -> bool:
+    return bool(ctx.module(MODULE).goal_reached)

@@ -12,6 +12,7 @@ def test_declared_with_the_original_name_and_parameter():
     assert [s.signature() for s in library.actions()] == ["send_enable_path_follow(value: integer)"]
     spec = library.get("send_enable_path_follow")
     assert spec.params.lookup("value").maximum == 4
+    assert [s.signature() for s in library.conditions()] == ["route_completed()"]
     assert {v.name for v in library.variables()} == {"route_remaining", "route_goal_reached"}
 
 
@@ -21,6 +22,7 @@ def test_send_enable_path_follow_stops_and_resumes_the_robot():
     def during(rt, t):
         ctx = FakeContext(rt)
         if 3.0 <= t < 3.05:
+            seen["completed_early"] = actions.route_completed(ctx)
             actions.send_enable_path_follow(ctx, value=0)
             seen["remaining"] = actions._route_remaining(rt)
         if 4.5 <= t < 4.55:
@@ -28,6 +30,7 @@ def test_send_enable_path_follow_stops_and_resumes_the_robot():
             actions.send_enable_path_follow(ctx, value=1)
 
     result = follow_route(12, [(0, 0), (8, 0)], seconds=30.0, during=during)
-    assert 4.0 < seen["remaining"] < 7.0
+    assert 4.0 < seen["remaining"] < 7.0 and seen["completed_early"] is False
     assert abs(seen["stopped_speed"]) < 0.02
     assert result.trajectory.goal_reached and actions._route_goal_reached(result.robot.runtime) is True
+    assert actions.route_completed(FakeContext(result.robot.runtime)) is True
