@@ -259,6 +259,8 @@ class LocalizationModule(Module):
         self._route = Polyline(pts)
 
     def _adopt(self, frame: LocalFrame, *, by_request: bool) -> None:
+        if self.frame is not None and frame != self.frame:
+            self._route = None  # planned in the old frame
         self.frame = frame
         self._origin_set_at = self.clock.now()
         self._origin_by_request = by_request

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from ...executive.topics import ODOM, ODOM_FILTERED, ROUTE, SONAR_NAMES, cmd_vel_source, sonar_topic
-from ...runtime.messages import Level, Odometry, Path, Range, Twist
+from ...executive.topics import ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_NAMES, cmd_vel_source, sonar_topic
+from ...runtime.messages import Level, NavSatFix, Odometry, Path, Range, Twist
 from ...runtime.module import Module, Param
 from ...runtime.params import ParamType
 from ..polyline import Polyline
@@ -97,7 +97,9 @@ class TrajectoryModule(Module):
         self._problems: dict[str, str] = {}
         self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
         self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
-        self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route)]
+        self._origin: tuple[float, float] | None = None
+        self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route), self.bus.listen(ORIGIN, NavSatFix,
+                                                                                        self._on_origin)]
         # Fix the types of the topics read through ``latest``: a publisher of
         # anything else then fails at its end, not here mid-control.
         for topic, type_ in [*((t, Range) for t in self._sonar_topics), (ODOM_FILTERED, Odometry), (ODOM, Odometry)]:
@@ -159,17 +161,27 @@ class TrajectoryModule(Module):
     # Inputs ----------------------------------------------------------------------------
 
     def _on_route(self, msg: Path) -> None:
-        if self._route_msg is not None and msg.poses == self._route_msg.poses and msg.frame_id == \
-                self._route_msg.frame_id:
+        previous = self._route_msg
+        if previous is not None and msg.poses == previous.poses and msg.frame_id == previous.frame_id:
             return  # the same route again: keep the progress
         self._route_msg = msg
         pts = msg.points
-        if len(pts) == 0:
+        if msg.frame_id != "map":
+            self._set_route(None, f"the route is in frame '{msg.frame_id}'; routes must be in 'map'")
+        elif len(pts) == 0:
             self._set_route(None, "the route is empty (the planner found none?)")
         elif not np.all(np.isfinite(pts)):
             self._set_route(None, "the route has non-finite points")
         else:
             self._set_route(Polyline(pts), "")
+
+    def _on_origin(self, msg: NavSatFix) -> None:
+        """A new origin moves the map frame: a route planned in the old one is void."""
+        origin = (msg.latitude, msg.longitude)
+        if self._origin is not None and origin != self._origin and self.route is not None:
+            self._route_msg = None
+            self._set_route(None, "the local frame's origin changed: waiting for a route planned in the new frame")
+        self._origin = origin
 
     def _set_route(self, route: Polyline | None, problem: str) -> None:
         self.route = route
@@ -184,9 +196,12 @@ class TrajectoryModule(Module):
             latest = self.bus.latest(topic)
             r = math.nan
             if latest is not None and now - latest.time <= timeout:
-                value = latest.message.range
+                reading: Range = latest.message
+                value = reading.range
                 if not math.isnan(value):
                     r = value if value >= 0 else math.nan
+                    if value >= reading.max_range:
+                        r = math.inf  # some drivers report "nothing" as the maximum range
             if math.isnan(r):
                 blind.append(mount.name)
             ranges.append(r)
@@ -248,9 +263,9 @@ class TrajectoryModule(Module):
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.theta)):
             self._hold("the pose estimate is not a number", "pose")
             return
-        if est.frame_id != self._route_msg.frame_id:
-            self._hold(f"the pose is in frame '{est.frame_id}' and the route in '{self._route_msg.frame_id}' "
-                       "(no localization origin yet?)", "pose")
+        if est.frame_id != "map":
+            self._hold(f"the pose is in frame '{est.frame_id}', the route in 'map' (no localization origin yet?)",
+                       "pose")
             return
         self._clear_problem("pose", "pose estimate back")
         ranges, blind = self._sonar_ranges(now)

@@ -157,8 +157,15 @@ def test_distance_from_route_is_the_cross_track_distance_and_nan_without_a_route
             seen["route"] = loc.distance_from_route()
             rt.bus.publish(ROUTE, Path(poses=()))
             seen["empty"] = loc.distance_from_route()
+            rt.bus.publish(ROUTE, Path(poses=(Pose2D(x=est.x - 50, y=est.y + 3), Pose2D(x=est.x + 50, y=est.y + 3))))
+            lat, lon = loc.frame.to_lat_lon(est.x + 1.0, est.y)
+            loc.set_origin(lat, lon)  # the frame moves: the route was planned in the old one
+            seen["after_new_origin"] = loc.distance_from_route()
+            moved = loc.estimate()
+            seen["moved"] = (moved.x, moved.y)  # the robot is 1 m west of the new origin
 
     result = drive_with_localization(seed=9, seconds=4.1, command=lambda t: (0.0, 0.0), during=during)
-    assert math.isnan(seen["none"]) and math.isnan(seen["empty"])
+    assert math.isnan(seen["none"]) and math.isnan(seen["empty"]) and math.isnan(seen["after_new_origin"])
+    assert seen["moved"] == pytest.approx((-1.0, 0.0), abs=1e-3)  # the estimate is carried into the new frame
     assert seen["route"] == pytest.approx(3.0, abs=1e-6)
     assert any("/route is empty" in m for m in result.messages())

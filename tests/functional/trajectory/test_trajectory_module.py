@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from robomagellan.executive.topics import ODOM_FILTERED, ROUTE, cmd_vel_source, sonar_topic
+from robomagellan.executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, cmd_vel_source, sonar_topic
 from robomagellan.functional.synthetic import Box, UnicycleTruth
 from robomagellan.functional.trajectory import TrajectoryModule
 from robomagellan.runtime import Runtime
-from robomagellan.runtime.messages import Odometry, Path, Pose2D, Range, Twist
+from robomagellan.runtime.messages import NavSatFix, Odometry, Path, Pose2D, Range, Twist
 
 from ..helpers import follow_route
 
@@ -158,3 +158,27 @@ def test_modes_follow_stop_and_hand_over():
     assert counts[3][0] == 0 and counts[4][0] == 0  # the approach / set_velocity drive
     assert counts[2][0] >= 19  # following to the camera goal
     assert counts["0 again"][0] == 1
+
+
+def test_a_new_origin_voids_the_route_and_max_range_means_no_echo():
+    def during(rt, t):
+        if 1.0 <= t < 1.05:
+            rt.bus.publish(ORIGIN, NavSatFix(latitude=-15.0, longitude=-47.0, stamp=t))
+        if t >= 1.0:  # the front sonar reports "nothing" as its maximum range
+            rt.bus.publish(sonar_topic("us6"), Range(range=4.0, max_range=4.0, stamp=t))
+        if 3.0 <= t < 3.05:
+            during.speed = rt.module("synthetic_robot").truth.linear
+            rt.bus.publish(ORIGIN, NavSatFix(latitude=-15.001, longitude=-47.0, stamp=t))
+
+    result = follow_route(8, [(0, 0), (30, 0)], seconds=5.0, during=during, stop_at_goal=False)
+    assert during.speed > 0.9  # us6 at max range did not read as a wall 4 m ahead
+    assert result.robot.truth.linear == pytest.approx(0.0, abs=0.02)
+    assert any("origin changed" in m for m in result.messages())
+
+
+def test_a_route_in_another_frame_is_refused():
+    result = follow_route(9, None, seconds=2.0, stop_at_goal=False,
+                          during=lambda rt, t: t < 0.2 and rt.bus.publish(
+                              ROUTE, Path(poses=(Pose2D(), Pose2D(x=5.0)), frame_id="odom")))
+    assert any("routes must be in 'map'" in m for m in result.messages())
+    assert result.robot.truth.x == pytest.approx(0.0, abs=1e-9)
