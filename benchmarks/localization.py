@@ -7,7 +7,7 @@ biased gyro, a compass (or none), GPS at 5 Hz with 0.8 m white noise plus a
 0.6 m wandering bias. The error is the estimate against ground truth in the
 localization's frame, sampled once a second after the origin is set.
 
-    python benchmarks/localization.py [--seconds 300] [--seed 1]
+    python benchmarks/localization.py [--seconds 300] [--seeds 3]
 
 Figures only; nothing here is a test. (The simulator's version replaces the
 synthetic world when the simulator backend is merged.)
@@ -82,23 +82,34 @@ def drive(scenario: Scenario, seconds: float, seed: int) -> dict:
     wall = time.perf_counter() - started
     err = np.array([r[1] for r in rows])
     head = np.degrees([r[2] for r in rows])
-    out = {"raw": float(np.median(raw)), "median": float(np.median(err)), "p95": float(np.percentile(err, 95)), "max": float(err.max()),
-           "heading_p95": float(np.percentile(head, 95)), "sigma_median": float(np.median([r[3] for r in rows])),
-           "within_3_sigma": float(np.mean([r[1] < 3 * r[3] for r in rows])),
+    out = {"raw": raw, "error": err, "heading": head, "sigma": [r[3] for r in rows],
            "distance": sum(abs(s.linear) * 0.01 for s in robot.truth.history), "wall": wall,
            "rejected": loc.counts["rejected_fixes"]}
     if scenario.outage is not None:
         a, b = scenario.outage
-        inside = np.array([r[1] for r in rows if a <= r[0] < b])
-        out["outage_max"] = float(inside.max())
-        out["outage_sigma_end"] = float([r[3] for r in rows if r[0] < b][-1])
+        out["outage"] = [r[1] for r in rows if a <= r[0] < b]
+    return out
+
+
+def pooled(runs: list[dict]) -> dict:
+    """Figures over every sample of every run."""
+    err = np.concatenate([r["error"] for r in runs])
+    sigma = np.concatenate([r["sigma"] for r in runs])
+    out = {"raw": float(np.median(np.concatenate([r["raw"] for r in runs]))), "median": float(np.median(err)),
+           "p95": float(np.percentile(err, 95)), "max": float(err.max()),
+           "heading_p95": float(np.percentile(np.concatenate([r["heading"] for r in runs]), 95)),
+           "sigma_median": float(np.median(sigma)), "within_3_sigma": float(np.mean(err < 3 * sigma)),
+           "distance": float(np.mean([r["distance"] for r in runs])), "wall": float(sum(r["wall"] for r in runs)),
+           "rejected": sum(r["rejected"] for r in runs)}
+    if "outage" in runs[0]:
+        out["outage_max"] = float(max(max(r["outage"]) for r in runs))
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=300.0, help="drive length, simulated seconds")
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seeds", type=int, default=3, help="runs per scenario (seeds 1..N), pooled")
     args = parser.parse_args()
     logging.getLogger("robomagellan").setLevel(logging.ERROR)  # diagnostics are expected here
     start = min(120.0, 0.4 * args.seconds)
@@ -109,13 +120,13 @@ def main() -> None:
         Scenario("GPS + compass, 30 s outage", SensorNoise(gps_outages=(outage,)), outage),
         Scenario("GPS, no compass, 30 s outage", SensorNoise(compass_sigma=None, gps_outages=(outage,)), outage),
     ]
-    print(f"localization error over a {args.seconds:.0f} s drive (synthetic world, seed {args.seed}); metres "
-          "unless said")
+    print(f"localization error over a {args.seconds:.0f} s drive (synthetic world, {args.seeds} seeds pooled); "
+          "metres unless said")
     header = (f"{'scenario':30} {'raw GPS':>7} {'median':>7} {'p95':>6} {'max':>6} {'head p95':>9} {'sigma':>6} {'<3sig':>6} "
               f"{'outage max':>10} {'rejected':>8} {'driven':>7} {'wall s':>7}")
     print(header)
     for sc in scenarios:
-        r = drive(sc, args.seconds, args.seed)
+        r = pooled([drive(sc, args.seconds, seed) for seed in range(1, args.seeds + 1)])
         outage_max = f"{r['outage_max']:10.2f}" if "outage_max" in r else f"{'-':>10}"
         print(f"{sc.name:30} {r['raw']:7.2f} {r['median']:7.2f} {r['p95']:6.2f} {r['max']:6.2f} {r['heading_p95']:8.1f}° "
               f"{r['sigma_median']:6.2f} {r['within_3_sigma']:6.0%} {outage_max} {r['rejected']:8d} "
@@ -123,7 +134,10 @@ def main() -> None:
     print("raw GPS = median error of the fixes themselves; median/p95/max = the filter's position error; "
           "head p95 = its heading error;")
     print("sigma = the filter's median 1-sigma; <3sig = share of samples with error < 3 sigma; outage max = "
-          "largest error during the outage; rejected = outlier fixes rejected (2 injected without outage).")
+          "largest error during the outage;")
+    print(f"rejected = fixes rejected as outliers (2 injected per run without outage); driven = per run; "
+          f"GPS: {SensorNoise().gps_sigma} m per axis, {SensorNoise().gps_bias_fraction:.0%} of the variance a "
+          f"bias wandering over {SensorNoise().gps_bias_time:.0f} s.")
 
 
 if __name__ == "__main__":

@@ -111,10 +111,13 @@ class SensorNoise:
     compass_sigma: float | None = math.radians(2.0)
     compass_bias: float = math.radians(1.0)
     gps_rate: float = 5.0
-    gps_sigma: float = 0.8  # white noise per fix, m
-    gps_bias_sigma: float = 0.6  # slowly wandering bias, m
-    gps_bias_time: float = 60.0  # its correlation time, s
-    gps_reported_sigma: float = 1.2  # what the receiver claims (its covariance)
+    #: per-axis 1-sigma of a fix's error (CEP = 1.18 sigma), of which
+    #: ``gps_bias_fraction`` of the variance wanders slowly (correlation time
+    #: ``gps_bias_time``) and the rest is white: the simulator's model. The
+    #: receiver reports the total as its covariance.
+    gps_sigma: float = 1.5
+    gps_bias_fraction: float = 0.8
+    gps_bias_time: float = 60.0
     #: (start, end) windows without fixes, s
     gps_outages: tuple[tuple[float, float], ...] = ()
     #: times at which one fix is off by ``gps_outlier_offset`` metres
@@ -198,7 +201,11 @@ class SyntheticRobot(Module):
         self.min_clearance = math.inf
         self.sonar_trace: list[tuple[float, tuple[float, ...]]] = []
         self._gyro_bias = self.noise.gyro_bias
-        self._gps_bias = np.zeros(2)
+        # One noise stream per sensor: turning one off leaves the others' noise unchanged.
+        self._noise_rng = {k: runtime.rng(f"{self.name}/{k}") for k in ("odom", "imu", "compass", "gps", "sonar")}
+        # The receiver's wandering error, stationary from the start.
+        bias_sigma = self.noise.gps_sigma * math.sqrt(self.noise.gps_bias_fraction)
+        self._gps_bias = self._noise_rng["gps"].normal(0.0, bias_sigma, 2)
         self._pub_odom = self.bus.advertise(ODOM, Odometry)
         self._pub_imu = self.bus.advertise(IMU, Imu)
         self._pub_gps = self.bus.advertise(GPS_FIX, NavSatFix)
@@ -277,8 +284,8 @@ class SyntheticRobot(Module):
 
     def _odom_twist(self) -> tuple[float, float]:
         t, n = self.truth, self.noise
-        v = t.linear * (1 + n.odom_scale_error) + self.rng.normal(0, n.odom_speed_sigma) * (abs(t.linear) > 1e-3)
-        w = t.angular * n.odom_yaw_rate_gain + self.rng.normal(0, n.odom_yaw_rate_sigma) * (abs(t.angular) > 1e-3)
+        v = t.linear * (1 + n.odom_scale_error) + self._noise_rng["odom"].normal(0, n.odom_speed_sigma) * (abs(t.linear) > 1e-3)
+        w = t.angular * n.odom_yaw_rate_gain + self._noise_rng["odom"].normal(0, n.odom_yaw_rate_sigma) * (abs(t.angular) > 1e-3)
         return v, w
 
     def _integrate_odometry(self, dt: float) -> None:
@@ -296,27 +303,29 @@ class SyntheticRobot(Module):
 
     def _publish_imu(self, now: float) -> None:
         t, n = self.truth, self.noise
-        rate = t.angular + self._gyro_bias + self.rng.normal(0, n.gyro_sigma)
+        rate = t.angular + self._gyro_bias + self._noise_rng["imu"].normal(0, n.gyro_sigma)
         yaw = math.nan
         if n.compass_sigma is not None:
-            yaw = (t.theta + n.compass_bias + self.rng.normal(0, n.compass_sigma) + math.pi) % (2 * math.pi) - math.pi
+            yaw = (t.theta + n.compass_bias + self._noise_rng["compass"].normal(0, n.compass_sigma) + math.pi) % (2 * math.pi) - math.pi
         self._pub_imu.publish(Imu(yaw=yaw, yaw_rate=rate, yaw_variance=(n.compass_sigma or 0.0) ** 2,
                                   yaw_rate_variance=n.gyro_sigma**2, stamp=now))
 
     def _advance_gps_bias(self, dt: float) -> None:
         n = self.noise
         a = math.exp(-dt / n.gps_bias_time)
-        self._gps_bias = a * self._gps_bias + math.sqrt(1 - a * a) * n.gps_bias_sigma * self.rng.normal(size=2)
+        sigma = n.gps_sigma * math.sqrt(n.gps_bias_fraction)
+        self._gps_bias = a * self._gps_bias + math.sqrt(1 - a * a) * sigma * self._noise_rng["gps"].normal(size=2)
 
     def _publish_gps(self, now: float, outlier: bool) -> None:
         n = self.noise
-        e = self.truth.x + self._gps_bias[0] + self.rng.normal(0, n.gps_sigma)
-        nn = self.truth.y + self._gps_bias[1] + self.rng.normal(0, n.gps_sigma)
+        white = n.gps_sigma * math.sqrt(1.0 - n.gps_bias_fraction)
+        e = self.truth.x + self._gps_bias[0] + self._noise_rng["gps"].normal(0, white)
+        nn = self.truth.y + self._gps_bias[1] + self._noise_rng["gps"].normal(0, white)
         if outlier:
             e += n.gps_outlier_offset[0]
             nn += n.gps_outlier_offset[1]
         lat, lon = SITE.to_lat_lon(e, nn)
-        var = n.gps_reported_sigma**2
+        var = n.gps_sigma**2
         self._pub_gps.publish(NavSatFix(latitude=lat, longitude=lon, stamp=now,
                                         position_covariance=(var, 0, 0, 0, var, 0, 0, 0, 4 * var)))
 
@@ -335,7 +344,7 @@ class SyntheticRobot(Module):
         out = []
         for best in hits.reshape(len(self.sonars), n.sonar_rays).min(axis=1):
             if best <= n.sonar_max_range:
-                best = max(0.02, best + self.rng.normal(0, n.sonar_sigma))
+                best = max(0.02, best + self._noise_rng["sonar"].normal(0, n.sonar_sigma))
             out.append(float(best) if best <= n.sonar_max_range else math.inf)
         return out
 

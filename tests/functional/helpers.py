@@ -8,11 +8,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from robomagellan.executive.topics import CMD_VEL, DIAGNOSTICS
+from robomagellan.executive.topics import CMD_VEL, DIAGNOSTICS, GPS_FIX
 from robomagellan.functional.localization import LocalizationModule
 from robomagellan.functional.synthetic import SITE, SensorNoise, SyntheticRobot, UnicycleTruth
 from robomagellan.runtime import Runtime
-from robomagellan.runtime.messages import Diagnostic, Twist
+from robomagellan.runtime.messages import Diagnostic, NavSatFix, Twist
 
 
 @dataclass
@@ -30,7 +30,11 @@ class DriveResult:
     diagnostics: list[Diagnostic]
     robot: SyntheticRobot
     localization: LocalizationModule
-    extra: dict = field(default_factory=dict)
+    #: (stamp, error) of every GPS fix itself, against the truth
+    raw_fixes: list[tuple[float, float]] = field(default_factory=list)
+
+    def raw_errors(self, start: float = 0.0, end: float = math.inf) -> np.ndarray:
+        return np.array([e for t, e in self.raw_fixes if start <= t < end])
 
     def errors(self, start: float = 0.0, end: float = math.inf) -> np.ndarray:
         return np.array([s.error for s in self.samples if start <= s.time < end])
@@ -66,6 +70,14 @@ def drive_with_localization(seed: int, seconds: float, *, noise: SensorNoise | N
                           noise=noise or SensorNoise())
     loc = rt.add_module(LocalizationModule, **loc_params)
     samples: list[Sample] = []
+    raw: list[tuple[float, float]] = []
+
+    def raw_fix(fix: NavSatFix) -> None:
+        if math.isfinite(fix.latitude) and abs(fix.latitude) <= 90:
+            e, n = SITE.to_xy(fix.latitude, fix.longitude)
+            raw.append((fix.stamp, math.hypot(e - robot.truth.x, n - robot.truth.y)))
+
+    rt.bus.listen(GPS_FIX, NavSatFix, raw_fix)
 
     async def main(rt):
         diags = rt.bus.subscribe(DIAGNOSTICS, Diagnostic, maxlen=10_000)
@@ -88,7 +100,7 @@ def drive_with_localization(seed: int, seconds: float, *, noise: SensorNoise | N
         return diags.drain()
 
     diagnostics = rt.run(main)
-    return DriveResult(samples, diagnostics, robot, loc)
+    return DriveResult(samples, diagnostics, robot, loc, raw)
 
 
 @dataclass

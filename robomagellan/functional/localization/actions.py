@@ -10,6 +10,7 @@ import math
 
 from ...organizational.library import action, condition, variable
 from ...runtime.params import Param, ParamType
+from .module import DEFAULT_MAX_SIGMA
 
 MODULE = "localization"
 
@@ -27,7 +28,8 @@ def check_origin_received(ctx) -> bool:
 
 
 @condition("odom_ok", params=[
-    Param("max_sigma", ParamType.NUMBER, 1.0, "largest acceptable 1-sigma position error (m)", minimum=0.0)],
+    Param("max_sigma", ParamType.NUMBER, DEFAULT_MAX_SIGMA, "largest acceptable 1-sigma position error (m)",
+          minimum=0.0)],
     module=MODULE, doc="True when the origin is set and the pose estimate is accurate enough to plan from.")
 def odom_ok(ctx, max_sigma: float) -> bool:
     return bool(ctx.module(MODULE).odom_ok(max_sigma))
@@ -48,9 +50,10 @@ def _origin_received(runtime):
     return bool(runtime.module(MODULE).origin_received)
 
 
-@variable("position_is_valid", ParamType.BOOLEAN, "what odom_ok() tests with its default (1 m)", module=MODULE)
+@variable("position_is_valid", ParamType.BOOLEAN, f"what odom_ok() tests with its default ({DEFAULT_MAX_SIGMA} m)",
+          module=MODULE)
 def _position_is_valid(runtime):
-    return bool(runtime.module(MODULE).odom_ok(1.0))
+    return bool(runtime.module(MODULE).odom_ok(DEFAULT_MAX_SIGMA))
 
 
 @variable("position_sigma", ParamType.NUMBER, "1-sigma position uncertainty of the estimate (m)", module=MODULE)

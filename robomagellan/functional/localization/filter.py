@@ -129,9 +129,12 @@ class FilterConfig:
     gyro_fresh: float = 0.5
     gyro_sigma: float = 0.02
     heading_sigma: float = math.radians(3.0)
+    #: a fix's total 1-sigma (m) when it reports no covariance
     gps_sigma: float = 1.5
-    #: the GPS error's slowly wandering part: its sigma (m) and correlation time (s)
-    gps_bias_sigma: float = 0.7
+    #: the share of a fix's error variance that wanders slowly (multipath,
+    #: atmosphere: a hobby receiver's error is mostly this), and its correlation
+    #: time (s); the rest is white
+    gps_bias_fraction: float = 0.8
     gps_bias_time: float = 60.0
     #: gates: squared Mahalanobis distances above these are rejected
     gps_gate: float = CHI2_999[2]
@@ -266,6 +269,8 @@ class _Snapshot:
     x: np.ndarray
     P: np.ndarray
     heading_known: bool
+    #: stationary variance (m^2 per axis) of the GPS bias, from the latest fix's covariance
+    gps_bias_var: float = 1.0
     last_gyro: float = -math.inf
     gps_rejections: int = 0
     heading_rejections: int = 0
@@ -357,7 +362,7 @@ class PoseFilter:
         self.config = config or FilterConfig()
         x = np.zeros(STATE_SIZE)
         x[X], x[Y] = position
-        b2 = self.config.gps_bias_sigma**2
+        b2 = self.config.gps_bias_fraction * self.config.gps_sigma**2
         P = np.diag([position_sigma**2, position_sigma**2, 0.0, 0.05**2, 0.05**2,
                      self.config.initial_bias_sigma**2, b2, b2])
         known = heading is not None
@@ -367,7 +372,7 @@ class PoseFilter:
         else:
             P[THETA, THETA] = math.pi**2 / 3.0  # uniform over the circle
         self._ekf = _UnicycleEKF(dim_x=STATE_SIZE, dim_z=2)
-        self._state = _Snapshot(time=time, x=x, P=P, heading_known=known)
+        self._state = _Snapshot(time=time, x=x, P=P, heading_known=known, gps_bias_var=b2)
         #: (reading, snapshot after fusing it), oldest first, within ``history``
         self._log: deque[tuple[Measurement, _Snapshot]] = deque()
         self._base = self._state.copy()
@@ -388,7 +393,7 @@ class PoseFilter:
         s = self._state
         x, P = s.x.copy(), s.P.copy()
         if at is not None and at > s.time:
-            x, P = self._predicted(x, P, at - s.time, s.heading_known)
+            x, P = self._predicted(x, P, at - s.time, s.heading_known, s.gps_bias_var)
         return Estimate(time=max(s.time, at if at is not None else s.time), state=x, covariance=P,
                         heading_known=s.heading_known)
 
@@ -402,13 +407,16 @@ class PoseFilter:
             if snap.track is not None:
                 snap.track = replace(snap.track, gps=tuple((e + dx, n + dy) for e, n in snap.track.gps))
 
-    def set_position_from_gps(self, east: float, north: float, covariance: np.ndarray) -> None:
-        """Reset the position to a GPS-derived one (``covariance``: its white-noise part).
+    def set_position_from_gps(self, east: float, north: float, covariance: np.ndarray, fixes: int = 1) -> None:
+        """Reset the position to the mean of ``fixes`` GPS fixes of ``covariance`` (each).
 
-        The GPS bias then is unknown (its prior) and the position is uncertain by
-        as much, the two perfectly anti-correlated: their sum is what GPS said.
+        Averaging shrinks only the white part of their error; the slowly
+        wandering part (the bias) stays unknown, and the position is uncertain
+        by as much, the two anti-correlated: their sum is what GPS said.
         """
-        self._reset_to_gps(self._state, np.array([east, north]), np.asarray(covariance, float))
+        s = self._state
+        R = self._split_fix_covariance(s, np.asarray(covariance, float))
+        self._reset_to_gps(s, np.array([east, north]), R / max(1, fixes))
         self._forget_history()
 
     # Fusing ------------------------------------------------------------------------
@@ -455,7 +463,7 @@ class PoseFilter:
 
     # One step: predict to the reading, then update -----------------------------------
 
-    def _predicted(self, x: np.ndarray, P: np.ndarray, dt: float, heading_known: bool):
+    def _predicted(self, x: np.ndarray, P: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float):
         c = self.config
         ekf = self._ekf
         ekf.heading_known = heading_known
@@ -466,16 +474,16 @@ class PoseFilter:
             remaining -= step
             ekf.gps_decay = math.exp(-step / c.gps_bias_time)
             ekf.F = motion_jacobian(ekf.x, step, heading_known, ekf.gps_decay)
-            ekf.Q = self._process_noise(ekf.x, step, heading_known)
+            ekf.Q = self._process_noise(ekf.x, step, heading_known, gps_bias_var)
             ekf.predict(u=step)
         return ekf.x.copy(), ekf.P.copy()
 
-    def _process_noise(self, x: np.ndarray, dt: float, heading_known: bool) -> np.ndarray:
+    def _process_noise(self, x: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float) -> np.ndarray:
         c = self.config
         travelled = abs(x[V]) * dt
         Q = np.zeros((STATE_SIZE, STATE_SIZE))
         decay = math.exp(-dt / c.gps_bias_time)
-        Q[GPS_E, GPS_E] = Q[GPS_N, GPS_N] = c.gps_bias_sigma**2 * (1.0 - decay * decay)
+        Q[GPS_E, GPS_E] = Q[GPS_N, GPS_N] = gps_bias_var * (1.0 - decay * decay)
         Q[V, V] = c.accel_noise**2 * dt
         Q[OMEGA, OMEGA] = c.yaw_accel_noise**2 * dt
         Q[BIAS, BIAS] = c.bias_walk**2 * dt
@@ -490,7 +498,7 @@ class PoseFilter:
         if m.stamp > s.time:
             if s.track is not None:
                 s.track = s.track.moved(s.x, m.stamp - s.time)
-            s.x, s.P = self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known)
+            s.x, s.P = self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known, s.gps_bias_var)
             s.time = m.stamp
         c = self.config
         if isinstance(m, WheelTwist):
@@ -557,11 +565,17 @@ class PoseFilter:
                                 result.mahalanobis, reset=True)
         return result
 
+    def _split_fix_covariance(self, s: _Snapshot, total: np.ndarray) -> np.ndarray:
+        """The white part of a fix's covariance; the bias part sets the bias's variance."""
+        c = self.config
+        if not (total[0, 0] > 0 and total[1, 1] > 0 and np.linalg.det(total) > 0):
+            total = np.eye(2) * c.gps_sigma**2
+        s.gps_bias_var = c.gps_bias_fraction * 0.5 * float(total[0, 0] + total[1, 1])
+        return np.maximum(1.0 - c.gps_bias_fraction, 0.01) * total
+
     def _fuse_position(self, s: _Snapshot, m: PositionFix) -> FusionResult:
         c = self.config
-        R = np.array(m.covariance, dtype=float).reshape(2, 2)
-        if not (R[0, 0] > 0 and R[1, 1] > 0 and np.linalg.det(R) > 0):
-            R = np.eye(2) * c.gps_sigma**2
+        R = self._split_fix_covariance(s, np.array(m.covariance, dtype=float).reshape(2, 2))
         z = np.array([m.east, m.north])
         result = self._update(s, z, _H_POSITION, R, gate=c.gps_gate)
         if result.accepted:
@@ -596,7 +610,7 @@ class PoseFilter:
         s.track = None
 
     def _reset_to_gps(self, s: _Snapshot, z: np.ndarray, R: np.ndarray) -> None:
-        b2 = self.config.gps_bias_sigma**2
+        b2 = s.gps_bias_var
         s.x[[X, Y, GPS_E, GPS_N]] = [z[0], z[1], 0.0, 0.0]
         for block in (slice(X, Y + 1), slice(GPS_E, GPS_N + 1)):
             s.P[block, :] = 0.0

@@ -40,6 +40,9 @@ from .filter import CompassHeading, Estimate, FilterConfig, FusionResult, GyroRa
 from .origin import OriginAverager, OriginFix
 
 N = ParamType.NUMBER
+#: odom_ok's default: a hobby GPS's circular error probable. A 1-sigma below
+#: 1 m needs a better receiver (RTK, SBAS) than the robot carries.
+DEFAULT_MAX_SIGMA = 2.5
 
 
 class LocalizationModule(Module):
@@ -54,9 +57,10 @@ class LocalizationModule(Module):
         Param("auto_origin", ParamType.BOOLEAN, True, "set the origin from the first good fixes if none is requested"),
         Param("origin_hold_off", N, 1.0, "a new origin request this soon after one was set is ignored, s",
               minimum=0.0),
-        Param("odom_ok_sigma", N, 1.5, "odom_ok: position 1-sigma must be below this, m", minimum=0.0),
+        Param("odom_ok_sigma", N, DEFAULT_MAX_SIGMA, "odom_ok: position 1-sigma must be below this, m", minimum=0.0),
         Param("gps_sigma", N, 1.5, "GPS 1-sigma when a fix reports no covariance, m", minimum=0.01),
-        Param("gps_bias_sigma", N, 0.7, "sigma of the GPS error's slowly wandering part, m", minimum=0.0),
+        Param("gps_bias_fraction", N, 0.8, "share of a fix's error variance that wanders slowly (the rest is white)",
+              minimum=0.0, maximum=0.99),
         Param("gps_bias_time", N, 60.0, "correlation time of that wandering, s", minimum=1.0),
         Param("gps_gate", N, 13.8, "squared Mahalanobis distance above which a fix is an outlier", minimum=1.0),
         Param("use_compass", ParamType.BOOLEAN, True, "fuse the IMU's absolute heading when it gives one"),
@@ -97,14 +101,14 @@ class LocalizationModule(Module):
     def _filter_config(self) -> FilterConfig:
         p = self.params
         return FilterConfig(gps_sigma=p["gps_sigma"], gps_gate=p["gps_gate"], history=p["history"],
-                            gps_bias_sigma=p["gps_bias_sigma"], gps_bias_time=p["gps_bias_time"])
+                            gps_bias_fraction=p["gps_bias_fraction"], gps_bias_time=p["gps_bias_time"])
 
     def _new_filter(self) -> PoseFilter:
         heading = self.params["initial_heading"]
         return PoseFilter(self._filter_config(), time=0.0, heading=None if math.isnan(heading) else heading)
 
     def on_configure(self, changed: Mapping[str, Any]) -> None:
-        if set(changed) & {"gps_sigma", "gps_gate", "history", "gps_bias_sigma", "gps_bias_time"}:
+        if set(changed) & {"gps_sigma", "gps_gate", "history", "gps_bias_fraction", "gps_bias_time"}:
             self.filter.config = self._filter_config()
 
     # The upper level's interface -------------------------------------------------
@@ -223,7 +227,7 @@ class LocalizationModule(Module):
             if origin is not None:
                 self.filter.translate(*origin.shift)
                 est = self.filter.estimate()
-                self.filter.set_position_from_gps(est.x, est.y, np.eye(2) * origin.variance)
+                self.filter.set_position_from_gps(est.x, est.y, np.eye(2) * origin.variance, origin.fixes)
                 self._averager = None
                 self._adopt(origin.frame, by_request=self._requested)
             return

@@ -29,7 +29,7 @@ class Origin:
     frame: LocalFrame
     #: add to the filter's position to express it in ``frame``
     shift: tuple[float, float]
-    #: variance (m^2) of the averaged position
+    #: the fixes' mean variance (m^2 per axis)
     variance: float
     fixes: int
 
@@ -72,5 +72,5 @@ class OriginAverager:
         fe, fn = frame.to_xy(np.array([f.latitude for f in kept]), np.array([f.longitude for f in kept]))
         shift = (float(np.mean(fe)) - float(np.mean([f.filter_east for f in kept])),
                  float(np.mean(fn)) - float(np.mean([f.filter_north for f in kept])))
-        variance = float(np.mean([f.variance for f in kept])) / len(kept)
+        variance = float(np.mean([f.variance for f in kept]))
         return Origin(frame=frame, shift=shift, variance=variance, fixes=len(kept))

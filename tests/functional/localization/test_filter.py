@@ -43,7 +43,7 @@ def weave(t: float) -> tuple[float, float]:
 
 def test_with_gps_the_error_stays_within_a_metre_and_the_covariance_covers_it():
     rng = np.random.default_rng(1)
-    filt = PoseFilter(FilterConfig(gps_bias_sigma=0.3), heading=0.0)
+    filt = PoseFilter(FilterConfig(gps_bias_fraction=0.01), heading=0.0)  # white GPS, as the drive makes it
     _, errors = drive(filt, rng, seconds=120, command=weave)
     assert np.median(errors) < 0.4 and errors.max() < 1.0
     assert filt.estimate().position_sigma > np.median(errors) / 2  # honest: not claiming centimetres

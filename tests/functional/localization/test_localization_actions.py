@@ -15,7 +15,7 @@ def test_declared_with_the_original_names_and_parameters():
     library.add_from(actions)
     assert [s.name for s in library.actions()] == ["request_set_origin"]
     assert [s.signature() for s in library.conditions()] == [
-        "check_origin_received()", "distant_from_route(distance: number)", "odom_ok(max_sigma: number = 1.0)"]
+        "check_origin_received()", "distant_from_route(distance: number)", "odom_ok(max_sigma: number = 2.5)"]
     assert {v.name for v in library.variables()} == {"origin_received", "position_is_valid", "position_sigma"}
 
 
@@ -25,13 +25,13 @@ def test_the_strategy_states_b_c_and_e_through_the_library():
     def during(rt, t):
         ctx = FakeContext(rt)
         if 0.5 <= t < 0.55:
-            seen["ok_at_start"] = actions.odom_ok(ctx, max_sigma=1.0)
+            seen["ok_at_start"] = actions.odom_ok(ctx, max_sigma=2.5)
         if 3.0 <= t < 3.05:
             actions.request_set_origin(ctx)
             seen["received_while_averaging"] = actions.check_origin_received(ctx)
         if 6.0 <= t < 6.05:
             seen["received"] = actions.check_origin_received(ctx)
-            seen["ok"] = actions.odom_ok(ctx, max_sigma=1.0)
+            seen["ok"] = actions.odom_ok(ctx, max_sigma=2.5)
             seen["strict"] = actions.odom_ok(ctx, max_sigma=0.05)
             seen["no_route"] = actions.distant_from_route(ctx, distance=5.0)
             seen["warnings"] = list(ctx.warnings)
@@ -49,4 +49,4 @@ def test_the_strategy_states_b_c_and_e_through_the_library():
     assert seen["no_route"] is False and seen["warnings"] == ["distant_from_route: no route yet (or an empty one): false"]
     assert seen["far"] is True and seen["near"] is False
     origin_received, valid, sigma = seen["variables"]
-    assert origin_received is True and valid is True and 0.0 < sigma < 1.0 and not math.isnan(sigma)
+    assert origin_received is True and valid is True and 0.0 < sigma < 2.5 and not math.isnan(sigma)

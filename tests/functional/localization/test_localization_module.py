@@ -7,17 +7,23 @@ import pytest
 
 from robomagellan.executive.topics import GPS_FIX, IMU, ODOM, ODOM_FILTERED, ORIGIN, ROUTE
 from robomagellan.functional.synthetic import SITE, SensorNoise
+from robomagellan.geo.geodesy import geodesic_distance
 from robomagellan.runtime.messages import Imu, Level, NavSatFix, Odometry, Path, Pose2D
 
 from ..helpers import drive_with_localization
 
 
-def test_with_gps_the_error_is_within_bounds_and_the_estimate_is_published_in_the_map_frame():
+def test_with_gps_the_error_beats_the_raw_fixes_and_the_estimate_is_published_in_the_map_frame():
+    """GPS: 1.5 m per axis, 80 % of it a bias wandering over a minute (the simulator's model)."""
     result = drive_with_localization(seed=1, seconds=90)
     errors = result.errors(start=10)
-    assert np.median(errors) < 0.9 and np.percentile(errors, 95) < 1.5
+    raw = result.raw_errors(start=10)
+    # Most of the GPS error is a slow bias no filter can average away: better, not much better.
+    assert np.median(errors) < 0.9 * np.median(raw) and np.percentile(errors, 95) < np.percentile(raw, 95)
+    assert np.percentile(errors, 95) < 2.5
     sigmas = np.array([s.sigma for s in result.samples if s.time >= 10])
     assert np.mean(errors < 3 * sigmas) > 0.95  # the covariance is honest
+    assert np.all(sigmas < 1.5 * 1.5)  # and not hopelessly pessimistic either
     odom = result.robot.bus.latest_message(ODOM_FILTERED)
     assert odom.frame_id == "map" and odom.position_sigma == pytest.approx(result.samples[-1].sigma, rel=0.05)
     assert all(s.mode == "gps" for s in result.samples)
@@ -30,27 +36,29 @@ def test_through_a_30_s_gps_outage_it_dead_reckons_says_so_and_recovers():
     assert all(s.mode == "dead_reckoning" for s in during)
     sigmas = [s.sigma for s in during]
     assert all(b > a for a, b in zip(sigmas, sigmas[1:]))  # the uncertainty grows all along
-    assert sigmas[-1] > before.sigma + 0.15
-    assert max(s.error for s in during) < 2.0  # bounded drift over ~30 m driven
+    assert sigmas[-1] ** 2 - before.sigma**2 > 0.2  # by the dead reckoning over ~30 m
+    assert max(s.error for s in during) < before.error + 1.0  # bounded drift over ~30 m driven
+    assert all(s.error < 3 * s.sigma for s in during)
     assert any("no GPS fix fused" in m and "dead reckoning" in m for m in result.messages())
     after = [s for s in result.samples if s.time >= 90.0]
     assert all(s.mode == "gps" for s in after)
-    assert max(s.error for s in after) < 1.5 and after[-1].sigma < 1.1 * before.sigma
+    assert all(s.error < 3 * s.sigma for s in after) and after[-1].sigma < 1.1 * before.sigma
 
 
 def test_an_outlier_fix_is_rejected_reported_and_does_not_yank_the_pose():
-    result = drive_with_localization(seed=3, seconds=60,
+    result = drive_with_localization(seed=3, seconds=40,
                                      noise=SensorNoise(gps_outlier_times=(30.0,), gps_outlier_offset=(25.0, -15.0)))
-    assert result.localization.counts["rejected_fixes"] == 1
-    assert any("rejected as an outlier" in m for m in result.messages())
-    assert max(s.error for s in result.samples if 29.0 <= s.time <= 33.0) < 1.5
+    rejected = [d for d in result.diagnostics if "rejected as an outlier" in d.message]
+    assert [d.stamp for d in rejected if abs(d.stamp - 30.0) < 0.01] == [30.0]
+    errors = {round(s.time): s.error for s in result.samples}
+    assert abs(errors[31] - errors[29]) < 0.3  # no jump toward the 29 m-off fix
 
 
 def test_without_a_compass_the_heading_comes_from_gps_motion():
     result = drive_with_localization(seed=4, seconds=60, noise=SensorNoise(compass_sigma=None))
     late = [s for s in result.samples if s.time >= 30.0]
     assert max(s.heading_error for s in late) < math.radians(10)
-    assert max(s.error for s in late) < 1.5
+    assert all(s.error < 3 * s.sigma for s in late)
     assert result.localization.filter.heading_known
 
 
@@ -79,9 +87,8 @@ def test_request_set_origin_averages_the_current_position_and_confirms():
     assert seen["received_later"] is True and seen["repeat_at_once"] is False
     origin: NavSatFix = seen["origin"]
     assert 6.7 <= origin.stamp <= 7.0  # 10 fixes at 5 Hz after t = 5
-    # The origin is where the robot stands, to GPS accuracy (white 0.8 m + wandering bias).
-    from robomagellan.geo.geodesy import geodesic_distance
-    assert geodesic_distance(origin.latitude, origin.longitude, *seen["robot"]) < 2.0
+    # The origin is where the robot stands, to GPS accuracy (1.5 m per axis, mostly bias: 3 sigma).
+    assert geodesic_distance(origin.latitude, origin.longitude, *seen["robot"]) < 4.5
     assert seen["odom_ok"] is True
 
 
@@ -116,7 +123,7 @@ def test_bad_readings_are_refused_with_a_diagnostic_and_the_module_keeps_running
     assert any("imu: refused" in m for m in messages)
     assert any("gps: refused a fix that is not a valid position" in m for m in messages)
     assert loc.enabled and not loc.failed and loc.counts["refused"] >= 4
-    assert max(s.error for s in result.samples if s.time > 20) < 1.5
+    assert all(s.error < 3 * s.sigma for s in result.samples if s.time > 20)
     assert not [d for d in result.diagnostics if d.level == Level.ERROR]
 
 

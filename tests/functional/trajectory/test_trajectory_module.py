@@ -50,14 +50,14 @@ def test_a_wall_that_appears_ahead_is_never_touched():
             seen["speed"] = robot.truth.linear
             seen["wall"] = robot.truth.x + 0.215 + 1.0
             robot.boxes = (Box(x=seen["wall"] + 0.1, y=0.0, half_length=0.1, half_width=8.0),)
-        if t >= 5.0:
+        if t >= 6.0:
             seen["x_speeds"].append(robot.truth.linear * math.cos(robot.truth.theta))
 
     result = follow_route(1, [(0, 0), (30, 0)], seconds=14.0, during=during, stop_at_goal=False)
     robot = result.robot
     assert seen["speed"] > 0.9
     assert robot.min_clearance > 0.05
-    assert max(seen["x_speeds"]) < 0.35  # it no longer drives at the wall
+    assert max(seen["x_speeds"]) < 0.1  # two seconds on, it no longer drives at the wall (it follows it)
     assert robot.truth.x < seen["wall"]
 
 
