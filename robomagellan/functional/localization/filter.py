@@ -43,8 +43,8 @@ CHI2_999 = {1: 10.83, 2: 13.82}
 
 
 def wrap_angle(a: float) -> float:
-    """``a`` wrapped into [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    """``a`` wrapped into [-pi, pi]."""
+    return math.remainder(a, 2.0 * math.pi)
 
 
 # Measurements -----------------------------------------------------------------

@@ -28,10 +28,6 @@ from dataclasses import dataclass
 from ..polyline import Polyline
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 @dataclass(frozen=True, slots=True)
 class TrackerConfig:
     """Speeds in m/s, rates in rad/s, distances in m."""
@@ -127,7 +123,7 @@ class RouteTracker:
             carrot = (ex, ey)
         dx, dy = carrot[0] - x, carrot[1] - y
         distance = math.hypot(dx, dy)
-        error = _wrap(math.atan2(dy, dx) - theta) if distance > 1e-6 else 0.0
+        error = math.remainder(math.atan2(dy, dx) - theta, 2.0 * math.pi) if distance > 1e-6 else 0.0
         if not allow_rotation:
             self.rotating = False
         elif self.rotating:
