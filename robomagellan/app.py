@@ -20,6 +20,10 @@ from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
 from .functional import dance, stubs, velocity
+from .functional.localization import LocalizationModule
+from .functional.localization import actions as localization_actions
+from .functional.trajectory import TrajectoryModule
+from .functional.trajectory import actions as trajectory_actions
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -32,9 +36,10 @@ from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, stubs)
+LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, trajectory_actions, stubs)
 #: functional modules every run hosts (the others join as they are written)
-FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance)
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
+                                                 TrajectoryModule)
 
 
 class SetupError(Exception):

@@ -78,63 +78,6 @@ def _calculating_route(runtime):
     return bool(runtime.module("planner").calculating)
 
 
-# --- localization -------------------------------------------------------------
-# module "localization" offers:
-#   request_set_origin()     the current position becomes the local frame's origin
-#   origin_received: bool    the origin is set
-#   position_sigma: float    1-sigma position uncertainty (m)
-#   distance_from_route() -> float   distance from the pose to the current route (m)
-
-
-@action("request_set_origin", module="localization",
-        doc="Make the current position the origin of the local frame.")
-def request_set_origin(ctx) -> None:
-    ctx.module("localization").request_set_origin()
-
-
-@condition("check_origin_received", module="localization", doc="True once the local frame's origin is set.")
-def check_origin_received(ctx) -> bool:
-    return bool(ctx.module("localization").origin_received)
-
-
-@condition("odom_ok", params=[
-    Param("max_sigma", ParamType.NUMBER, 1.0, "largest acceptable 1-sigma position error (m)", minimum=0.0)],
-    module="localization", doc="True when the pose estimate is accurate enough to plan from.")
-def odom_ok(ctx, max_sigma: float) -> bool:
-    return ctx.module("localization").position_sigma <= max_sigma
-
-
-@condition("distant_from_route", params=[Param("distance", ParamType.NUMBER, doc="metres", minimum=0.0)],
-           module="localization", doc="True when the robot is farther than `distance` from the planned route.")
-def distant_from_route(ctx, distance: float) -> bool:
-    return ctx.module("localization").distance_from_route() > distance
-
-
-@variable("origin_received", ParamType.BOOLEAN, "the local frame's origin is set", module="localization")
-def _origin_received(runtime):
-    return bool(runtime.module("localization").origin_received)
-
-
-@variable("position_is_valid", ParamType.BOOLEAN, "position sigma <= 1 m (what odom_ok() tests)",
-          module="localization")
-def _position_is_valid(runtime):
-    return runtime.module("localization").position_sigma <= 1.0
-
-
-# --- trajectory -----------------------------------------------------------------
-# module "trajectory" offers:
-#   set_mode(value)   0 stop, 1 follow the route, 2 follow the route to the camera goal,
-#                     3 camera approach, 4 free velocity (the original's enable_follow_path)
-
-
-@action("send_enable_path_follow", params=[
-    Param("value", ParamType.INTEGER, doc="0 stop, 1 route, 2 route to camera goal, 3 camera, 4 free velocity",
-          minimum=0, maximum=4)],
-    module="trajectory", doc="Set the trajectory controller's mode.")
-def send_enable_path_follow(ctx, value: int) -> None:
-    ctx.module("trajectory").set_mode(value)
-
-
 # --- vision ---------------------------------------------------------------------
 # module "vision" offers:
 #   cone_found(min_confidence, min_frames) -> bool   seen in the last min_frames frames

@@ -191,7 +191,8 @@ class SyntheticRobot(Module):
     )
 
     def __init__(self, runtime, *, truth: UnicycleTruth | None = None, noise: SensorNoise | None = None,
-                 boxes: tuple[Box, ...] = (), sonars: tuple[SonarMount, ...] | None = None, **params) -> None:
+                 boxes: tuple[Box, ...] = (), sonars: tuple[SonarMount, ...] | None = None,
+                 muted: tuple[str, ...] = (), **params) -> None:
         super().__init__(runtime, **params)
         self.truth = truth or UnicycleTruth()
         self.noise = noise or SensorNoise()
@@ -214,7 +215,7 @@ class SyntheticRobot(Module):
         self._unlisten = self.bus.listen(self.params["command_topic"], Twist, self._on_command)
         self._push: tuple[float, float, float] | None = None
         #: sensors that stay silent ("odom", "imu", "gps", "sonar"): a test's stale input
-        self.muted: set[str] = set()
+        self.muted: set[str] = set(muted)
 
     def _on_command(self, twist: Twist) -> None:
         self.gate.accept(twist, self.clock.now())

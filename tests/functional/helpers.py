@@ -60,14 +60,14 @@ def weave(t: float) -> tuple[float, float]:
 def drive_with_localization(seed: int, seconds: float, *, noise: SensorNoise | None = None,
                             command: Callable[[float], tuple[float, float]] = weave,
                             truth: UnicycleTruth | None = None, during: Callable | None = None,
-                            **loc_params) -> DriveResult:
+                            muted: tuple[str, ...] = (), **loc_params) -> DriveResult:
     """Run the synthetic robot and the localization; sample the error once a second.
 
     ``during(rt, t)`` is called every control tick (20 Hz) for tests that poke at the module.
     """
     rt = Runtime(seed=seed)
     robot = rt.add_module(SyntheticRobot, truth=truth or UnicycleTruth(x=3.0, y=-2.0, theta=0.7),
-                          noise=noise or SensorNoise())
+                          noise=noise or SensorNoise(), muted=muted)
     loc = rt.add_module(LocalizationModule, **loc_params)
     samples: list[Sample] = []
     raw: list[tuple[float, float]] = []

@@ -407,6 +407,20 @@ class PoseFilter:
             if snap.track is not None:
                 snap.track = replace(snap.track, gps=tuple((e + dx, n + dy) for e, n in snap.track.gps))
 
+    def forget_heading(self) -> None:
+        """The heading becomes unknown (a relative heading meets an absolute frame).
+
+        The filter keeps integrating the heading's changes; a compass reading
+        or the GPS track then fixes the offset.
+        """
+        s = self._state
+        s.P[THETA, :] = 0.0
+        s.P[:, THETA] = 0.0
+        s.P[THETA, THETA] = math.pi**2 / 3.0
+        s.heading_known = False
+        s.track = None
+        self._forget_history()
+
     def set_position_from_gps(self, east: float, north: float, covariance: np.ndarray, fixes: int = 1) -> None:
         """Reset the position to the mean of ``fixes`` GPS fixes of ``covariance`` (each).
 

@@ -15,9 +15,16 @@ ignored: a behaviour line that asks on every tick does not restart the
 averaging forever. Before any origin exists the estimate is relative to the
 start pose (``frame_id`` ``odom``) and GPS cannot be used.
 
+Heading. With no compass and no ``initial_heading``, the heading starts at
+0 relative to the start pose (the estimate is then plain dead reckoning in
+the ``odom`` frame, as on a robot without GPS); when the GPS origin is
+adopted it becomes unknown and is found from the GPS track. A compass
+reading, whenever the first one comes, sets the absolute heading.
+
 Bad inputs never stop the module: a NaN reading, a fix without a solution,
 a late or outlying reading is refused and counted, and a diagnostic says
-so. A sensor that goes quiet is reported stale; without GPS the filter dead
+so. A sensor that goes quiet is reported stale (one never heard from is not: the
+report's ``inputs_seen`` lists what the robot has); without GPS the filter dead
 reckons and says so (``mode`` ``dead_reckoning`` in the report, a warning
 on /diagnostics), its covariance visibly growing.
 """
@@ -68,7 +75,8 @@ class LocalizationModule(Module):
         Param("odom_timeout", N, 0.5, "wheel odometry older than this is stale, s", minimum=0.01),
         Param("imu_timeout", N, 0.5, "IMU readings older than this are stale, s", minimum=0.01),
         Param("gps_timeout", N, 2.0, "no accepted fix for this long = dead reckoning, s", minimum=0.01),
-        Param("initial_heading", N, math.nan, "heading at start (rad CCW from east); leave out if unknown"),
+        Param("initial_heading", N, math.nan, "heading at start (rad CCW from east); leave out if unknown "
+              "(then the start heading is 0 until a compass or GPS motion says)"),
     )
 
     def __init__(self, runtime, **params: Any) -> None:
@@ -105,7 +113,9 @@ class LocalizationModule(Module):
 
     def _new_filter(self) -> PoseFilter:
         heading = self.params["initial_heading"]
-        return PoseFilter(self._filter_config(), time=0.0, heading=None if math.isnan(heading) else heading)
+        #: the heading is absolute (map frame), not just relative to the start pose
+        self._heading_absolute = not math.isnan(heading)
+        return PoseFilter(self._filter_config(), time=0.0, heading=heading if self._heading_absolute else 0.0)
 
     def on_configure(self, changed: Mapping[str, Any]) -> None:
         if set(changed) & {"gps_sigma", "gps_gate", "history", "gps_bias_fraction", "gps_bias_time"}:
@@ -201,6 +211,9 @@ class LocalizationModule(Module):
         self.counts["imu"] += 1
         self._fuse("imu", GyroRate(msg.stamp, msg.yaw_rate, msg.yaw_rate_variance))
         if self.params["use_compass"] and not math.isnan(msg.yaw):
+            if not self._heading_absolute and math.isfinite(msg.yaw):
+                self.filter.forget_heading()  # the first compass reading sets it
+                self._heading_absolute = True
             result = self._fuse("compass", CompassHeading(msg.stamp, msg.yaw, msg.yaw_variance))
             if result is not None and not result.accepted and result.reason.startswith("outlier"):
                 self.counts["rejected_headings"] += 1
@@ -265,6 +278,11 @@ class LocalizationModule(Module):
     def _adopt(self, frame: LocalFrame, *, by_request: bool) -> None:
         if self.frame is not None and frame != self.frame:
             self._route = None  # planned in the old frame
+        if not self._heading_absolute:
+            # The start-relative heading means nothing in the east-north frame:
+            # the GPS track will tell (or a compass, if one speaks up).
+            self.filter.forget_heading()
+            self._heading_absolute = True
         self.frame = frame
         self._origin_set_at = self.clock.now()
         self._origin_by_request = by_request
@@ -306,6 +324,8 @@ class LocalizationModule(Module):
         p = self.params
         timeouts = {"odom": p["odom_timeout"], "imu": p["imu_timeout"], "gps": p["gps_timeout"]}
         for source, timeout in timeouts.items():
+            if self._last_input[source] == -math.inf:
+                continue  # never heard from: this robot may not have one (the report lists what it has)
             if source == "gps":
                 age = now - (self._last_fix_accepted if self.frame is not None else self._last_input["gps"])
             else:
@@ -327,6 +347,7 @@ class LocalizationModule(Module):
         self.report(mode=self.mode, origin_received=self.origin_received, position_sigma=est.position_sigma,
                     heading_sigma=est.heading_sigma, heading_known=est.heading_known,
                     gyro_bias=est.gyro_bias, stale=tuple(s for s, v in self._stale.items() if v),
+                    inputs_seen=tuple(s for s, t in self._last_input.items() if t > -math.inf),
                     **{k: v for k, v in self.counts.items()})
 
     def on_stop(self) -> None:

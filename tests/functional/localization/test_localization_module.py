@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robomagellan.executive.topics import GPS_FIX, IMU, ODOM, ODOM_FILTERED, ORIGIN, ROUTE
-from robomagellan.functional.synthetic import SITE, SensorNoise
+from robomagellan.functional.synthetic import SITE, SensorNoise, UnicycleTruth
 from robomagellan.geo.geodesy import geodesic_distance
 from robomagellan.runtime.messages import Imu, Level, NavSatFix, Odometry, Path, Pose2D
 
@@ -176,3 +176,42 @@ def test_distance_from_route_is_the_cross_track_distance_and_nan_without_a_route
     assert seen["moved"] == pytest.approx((-1.0, 0.0), abs=1e-3)  # the estimate is carried into the new frame
     assert seen["route"] == pytest.approx(3.0, abs=1e-6)
     assert any("/route is empty" in m for m in result.messages())
+
+
+def test_with_wheels_only_it_dead_reckons_from_the_start_pose_without_complaint():
+    """A robot with no GPS and no IMU (the kinematic stand-in): plain odometry in the 'odom' frame."""
+    seen = {}
+
+    def during(rt, t):
+        robot = rt.module("synthetic_robot")
+        if 19.9 <= t < 19.95:
+            est, truth = rt.module("localization").estimate(), robot.truth
+            seen["error"] = math.hypot(est.x - truth.x, est.y - truth.y)
+            seen["frame"] = rt.bus.latest_message(ODOM_FILTERED).frame_id
+
+    result = drive_with_localization(seed=12, seconds=20.0, truth=UnicycleTruth(), during=during, muted=("gps", "imu"),
+                                     noise=SensorNoise(odom_yaw_rate_gain=1.0, odom_scale_error=0.0))
+    assert seen["frame"] == "odom"
+    assert seen["error"] < 0.05 * 17.0  # 17 m driven
+    assert result.messages() == []  # no GPS, no IMU on this robot: nothing to warn about
+    assert result.localization.last_report["inputs_seen"] == ("odom",)
+
+
+def test_a_compass_that_speaks_up_late_sets_the_absolute_heading():
+    seen = {}
+
+    def during(rt, t):
+        robot = rt.module("synthetic_robot")
+        if 2.5 <= t < 2.55:
+            seen["known_before"] = rt.module("localization").filter.heading_known
+        if 25.0 <= t < 25.05:
+            robot.noise.compass_sigma = math.radians(2.0)
+        if 26.0 <= t < 26.05:
+            est = rt.module("localization").estimate()
+            seen["heading_error"] = abs(math.remainder(est.theta - robot.truth.theta, 2 * math.pi))
+
+    drive_with_localization(seed=13, seconds=26.1, during=during, truth=UnicycleTruth(theta=2.5),
+                            noise=SensorNoise(compass_sigma=None),  # the IMU's yaw is NaN until 25 s
+                            command=lambda t: (0.0, 0.0))  # standing still: GPS motion cannot tell
+    assert seen["known_before"] is False  # the origin came, the start-relative heading was dropped
+    assert seen["heading_error"] < math.radians(5)
