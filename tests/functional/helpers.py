@@ -165,3 +165,26 @@ class FakeContext:
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)
+
+
+class SyntheticBackend:
+    """A Backend (the executive level) made of the synthetic robot: for behaviour runs without the simulator."""
+
+    name = "synthetic"
+
+    def __init__(self, *, boxes=(), truth: UnicycleTruth | None = None, noise: SensorNoise | None = None) -> None:
+        self._kwargs = {"boxes": tuple(boxes), "truth": truth or UnicycleTruth(), "noise": noise}
+        self.robot: SyntheticRobot | None = None
+
+    def install(self, runtime: Runtime) -> None:
+        self.robot = runtime.add_module(SyntheticRobot, **self._kwargs)
+
+    def course_variables(self) -> dict:
+        return {}
+
+    def map_path(self):
+        return None
+
+    def summary(self) -> dict:
+        t = self.robot.truth
+        return {"pose": {"x": t.x, "y": t.y}, "min_clearance_m": self.robot.min_clearance}
