@@ -34,27 +34,36 @@ class SonarMount:
 def sonar_fan(
     count: int = 11,
     *,
-    center: tuple[float, float] = (0.07, 0.0),
-    radius: float = 0.15,
+    center: tuple[float, float] = (0.12, 0.0),
+    radii: tuple[float, float] = (0.095, 0.15),
     first_yaw: float = -math.pi / 2,
     last_yaw: float = math.pi / 2,
     field_of_view: float = math.radians(20.0),
     max_range: float = 4.0,
 ) -> tuple[SonarMount, ...]:
-    """``count`` sonars on an arc around ``center``, pointing outwards, right to left."""
+    """``count`` sonars on a half-ellipse around ``center`` (semi-axes ``radii`` along x and y),
+    each pointing along its angle from the centre, right to left."""
     yaws = np.linspace(first_yaw, last_yaw, count)
     return tuple(
         SonarMount(SONAR_NAMES[k] if k < len(SONAR_NAMES) else f"us{k + 1}",
-                   center[0] + radius * math.cos(a), center[1] + radius * math.sin(a), float(a),
+                   center[0] + radii[0] * math.cos(a), center[1] + radii[1] * math.sin(a), float(a),
                    field_of_view, max_range)
         for k, a in enumerate(yaws)
     )
 
 
 def bruce_sonar_fan() -> tuple[SonarMount, ...]:
-    """Bruce's 11 sonars: us1 at -90 deg (right) to us11 at +90 deg (left), 18-degree steps,
-    on the front half of the 0.43 x 0.30 m body (the front sonar at the front edge)."""
+    """Bruce's 11 sonars: us1 at -90 deg (right) to us11 at +90 deg (left), 18-degree steps, on
+    the front of the 0.43 x 0.30 m body: us6 at the front edge, us1/us11 on the sides 0.12 m
+    ahead of the centre (the simulator's robots/bruce.yaml)."""
     return sonar_fan()
+
+
+def mounts_from_profile(mounts, field_of_view: float, max_range: float,
+                        min_range: float = 0.02) -> tuple[SonarMount, ...]:
+    """Mounts from ``(name, x, y, yaw)`` entries (metres, radians), as a robot profile lists them."""
+    return tuple(SonarMount(str(name), float(x), float(y), float(yaw), field_of_view, max_range, min_range)
+                 for name, x, y, yaw in mounts)
 
 
 def echo_points(mounts: Sequence[SonarMount], ranges: Sequence[float], arc_points: int = 3) -> np.ndarray:

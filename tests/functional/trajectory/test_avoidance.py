@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from robomagellan.functional.sonar import bruce_sonar_fan, echo_points
+from robomagellan.functional.sonar import bruce_sonar_fan, echo_points, mounts_from_profile
 from robomagellan.functional.trajectory.avoidance import (
     AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, free_distance, free_rotation,
     stopping_speed,
@@ -137,3 +137,11 @@ def test_the_collision_monitor_stops_forward_motion_and_unsafe_turns():
     assert monitor.check(0.0, 1.0, corner_post).angular == 0.0
     assert monitor.check(-0.5, 0.0, np.zeros((0, 2))).linear == 0.0  # fast reverse refused
     assert monitor.check(-0.1, 0.0, np.array([[-0.35, 0.0]])).linear == 0.0  # remembered post behind
+
+
+def test_mounts_from_a_robot_profile():
+    mounts = mounts_from_profile([("us6", 0.25, 0.0, 0.0), ("us11", 0.15, 0.245, math.pi / 2)],
+                                 field_of_view=math.radians(20), max_range=4.0)
+    assert [m.name for m in mounts] == ["us6", "us11"]
+    pts = echo_points(mounts, [1.0, math.inf], arc_points=1)
+    assert pts == pytest.approx(np.array([[1.25, 0.0]]))
