@@ -194,6 +194,14 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
     return write
 
 
+def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
+    """Per-module parameters from the backend's robot profile (its size, its sensors' mounts), if it has one."""
+    profile = getattr(backend, "profile", None)
+    if profile is None:
+        return {}
+    return {TrajectoryModule.name: TrajectoryModule.parameters_for(profile)}
+
+
 #: why a run ended -> the report's ``result``
 _RESULTS = {"terminated": "terminated", "settled": "settled", "time limit": "time_limit"}
 
@@ -222,8 +230,9 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     runtime.services["world"] = world
     runtime.services["library"] = library
     backend.install(runtime)
+    robot = robot_parameters(backend)
     for module_type in FUNCTIONAL_MODULES:
-        runtime.add_module(module_type)
+        runtime.add_module(module_type, **robot.get(module_type.name, {}))
     for plugin in plugins:
         for module_type in plugin.modules:
             try:

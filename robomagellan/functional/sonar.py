@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -84,3 +84,33 @@ def echo_points(mounts: Sequence[SonarMount], ranges: Sequence[float], arc_point
             ang = mount.yaw + a
             pts.append((mount.x + r * math.cos(ang), mount.y + r * math.sin(ang)))
     return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+@dataclass
+class StuckSonarDetector:
+    """Flags a sonar whose finite reading stays identical while the robot drives toward what it saw.
+
+    A sensor (or its driver) that hangs may keep reporting its last value
+    with fresh stamps: no staleness check sees it. A real echo from a
+    static object shortens as the robot closes in; an identical reading
+    after ``distance`` metres driven along the sensor's axis is a stuck one.
+    (Something moving away at the robot's speed - a person walking ahead -
+    looks the same; treating it as blind is the safe mistake.)
+    """
+
+    distance: float = 0.5
+    #: per sonar: (the reading, where the robot was when it first gave it)
+    _since: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+
+    def stuck(self, mount: SonarMount, reading: float, pose: tuple[float, float, float]) -> bool:
+        x, y, theta = pose
+        if not math.isfinite(reading):
+            self._since.pop(mount.name, None)
+            return False
+        first = self._since.get(mount.name)
+        if first is None or first[0] != reading:
+            self._since[mount.name] = (reading, x, y)
+            return False
+        axis = theta + mount.yaw
+        along = (x - first[1]) * math.cos(axis) + (y - first[2]) * math.sin(axis)
+        return along > self.distance

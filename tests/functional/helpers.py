@@ -188,3 +188,60 @@ class SyntheticBackend:
     def summary(self) -> dict:
         t = self.robot.truth
         return {"pose": {"x": t.x, "y": t.y}, "min_clearance_m": self.robot.min_clearance}
+
+
+@dataclass
+class SimFollowResult:
+    backend: "SimBackend"  # noqa: F821
+    trajectory: "TrajectoryModule"  # noqa: F821
+    localization: LocalizationModule
+    ended: float
+    diagnostics: list[Diagnostic]
+
+    def min_clearance(self, obstacle) -> float:
+        """Smallest ground-truth distance (m) between the robot's footprint and a box obstacle of the course."""
+        from robomagellan.functional.synthetic import Box, polygon_distance
+
+        box = Box(obstacle.place.x, obstacle.place.y, obstacle.length / 2, obstacle.width / 2, obstacle.theta)
+        p = self.backend.profile
+        best = math.inf
+        for _, x, y, th in self.backend.truth.trajectory:
+            body = UnicycleTruth(x=x, y=y, theta=th).footprint(p.length, p.width)
+            best = min(best, polygon_distance(box.corners(), body))
+        return best
+
+
+def follow_in_simulator(course, seed: int, *, robot: str = "bruce", route_length: float = 16.0,
+                        seconds: float = 60.0) -> SimFollowResult:
+    """The simulator, the localization, the trajectory (the profile's geometry) and the velocity arbiter.
+
+    Once localized, a straight route of ``route_length`` metres along the estimated heading is
+    published and followed until its end or ``seconds``.
+    """
+    from robomagellan.executive.topics import ROUTE
+    from robomagellan.functional.trajectory import TrajectoryModule
+    from robomagellan.functional.velocity import VelocityArbiter
+    from robomagellan.runtime.messages import Path, Pose2D
+    from robomagellan.sim.backend import SimBackend
+
+    backend = SimBackend(course, robot, camera=False)
+    rt = Runtime(seed=seed)
+    backend.install(rt)
+    rt.add_module(VelocityArbiter)
+    loc = rt.add_module(LocalizationModule)
+    traj = rt.add_module(TrajectoryModule, **TrajectoryModule.parameters_for(backend.profile))
+
+    async def main(rt):
+        diags = rt.bus.subscribe(DIAGNOSTICS, Diagnostic, maxlen=10_000)
+        while not loc.origin_received:
+            await rt.clock.sleep(0.1)
+        est = loc.estimate()
+        end = (est.x + route_length * math.cos(est.theta), est.y + route_length * math.sin(est.theta))
+        rt.bus.publish(ROUTE, Path(poses=(Pose2D(x=est.x, y=est.y), Pose2D(x=end[0], y=end[1]))))
+        traj.set_mode(1)
+        async for now in rt.clock.rate(10):
+            if traj.goal_reached or now > seconds:
+                return now, diags.drain()
+
+    ended, diagnostics = rt.run(main)
+    return SimFollowResult(backend, traj, loc, ended, diagnostics)

@@ -17,7 +17,8 @@ the ones remembered in the ``/odom`` frame), limited in acceleration, and
 finally checked by the collision monitor, published on ``/cmd_vel/path``.
 Bad input holds the robot (a zero request) with a diagnostic saying why:
 no route or an empty one, no pose or a stale one, a pose not in the route's
-frame. A sonar that is silent, stale or NaN counts as blind: blind ahead
+frame. A sonar that is silent, stale, NaN or stuck (the same finite reading while
+the robot drives toward it) counts as blind: blind ahead
 means no forward motion, blind at the side means ``blind_speed`` at most.
 """
 
@@ -34,7 +35,7 @@ from ...runtime.messages import Level, NavSatFix, Odometry, Path, Range, Twist
 from ...runtime.module import Module, Param
 from ...runtime.params import ParamType
 from ..polyline import Polyline
-from ..sonar import SonarMount, echo_points, sonar_fan
+from ..sonar import SonarMount, StuckSonarDetector, echo_points, mounts_from_profile, sonar_fan
 from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
@@ -90,6 +91,7 @@ class TrajectoryModule(Module):
         self._route_problem = "no route received yet"
         self.tracker: RouteTracker | None = None
         self.memory = ObstacleMemory()
+        self.stuck_detector = StuckSonarDetector()
         self._memory_frame = ""
         self._build()
         self._last_cmd = (0.0, 0.0)
@@ -104,6 +106,15 @@ class TrajectoryModule(Module):
         # anything else then fails at its end, not here mid-control.
         for topic, type_ in [*((t, Range) for t in self._sonar_topics), (ODOM_FILTERED, Odometry), (ODOM, Odometry)]:
             self.bus.subscribe(topic, type_, maxlen=1).close()
+
+    @staticmethod
+    def parameters_for(profile: Any) -> dict[str, Any]:
+        """Module parameters for a robot profile (``robomagellan.sim.robots.RobotProfile`` or alike):
+        its footprint and its sonars' mounts, beam and range."""
+        sonar = profile.sonar
+        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
+        return {"robot_length": profile.length, "robot_width": profile.width,
+                "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
 
     def _build(self) -> None:
         p = self.params
@@ -269,8 +280,12 @@ class TrajectoryModule(Module):
             return
         self._clear_problem("pose", "pose estimate back")
         ranges, blind = self._sonar_ranges(now)
-        echoes = echo_points(self.sonars, ranges)
         mpose = self._memory_pose(now, est)
+        for k, mount in enumerate(self.sonars):
+            if self.stuck_detector.stuck(mount, ranges[k], mpose):
+                ranges[k] = math.nan
+                blind.append(mount.name)
+        echoes = echo_points(self.sonars, ranges)
         self.memory.remember(mpose, self.sonars, ranges, echoes, now)
         points = self.memory.body_points(mpose)
         if len(echoes):
@@ -287,8 +302,8 @@ class TrajectoryModule(Module):
             self._problems.setdefault("sonar", "")
             if self._problems["sonar"] != ",".join(blind):
                 self._problems["sonar"] = ",".join(blind)
-                self.runtime.diagnose(self.name, Level.STALE, f"sonar blind (silent, stale or NaN): {', '.join(blind)}"
-                                      f"; {blind_note}")
+                self.runtime.diagnose(self.name, Level.STALE, f"sonar blind (silent, stale, NaN or stuck): "
+                                      f"{', '.join(blind)}; {blind_note}")
         else:
             self._clear_problem("sonar", "all sonars reading")
         if report or cmd.goal_reached:

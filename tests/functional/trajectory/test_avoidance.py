@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from robomagellan.functional.sonar import bruce_sonar_fan, echo_points, mounts_from_profile
+from robomagellan.functional.sonar import StuckSonarDetector, bruce_sonar_fan, echo_points, mounts_from_profile
 from robomagellan.functional.trajectory.avoidance import (
     AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, free_distance, free_rotation,
     stopping_speed,
@@ -145,3 +145,15 @@ def test_mounts_from_a_robot_profile():
     assert [m.name for m in mounts] == ["us6", "us11"]
     pts = echo_points(mounts, [1.0, math.inf], arc_points=1)
     assert pts == pytest.approx(np.array([[1.25, 0.0]]))
+
+
+def test_a_reading_that_does_not_shorten_as_the_robot_closes_in_is_stuck():
+    front, side = bruce_sonar_fan()[5], bruce_sonar_fan()[10]
+    detector = StuckSonarDetector(distance=0.5)
+    assert not detector.stuck(front, 2.0, (0.0, 0.0, 0.0))
+    assert not detector.stuck(front, 2.0, (0.4, 0.0, 0.0))
+    assert detector.stuck(front, 2.0, (0.6, 0.0, 0.0))  # 0.6 m closer, the same 2.0 m: stuck
+    assert not detector.stuck(front, 1.4, (0.6, 0.0, 0.0))  # it changed: fine again
+    assert not detector.stuck(side, 1.0, (0.0, 0.0, 0.0))
+    assert not detector.stuck(side, 1.0, (3.0, 0.0, 0.0))  # driving past a wall: a side sonar may read constant
+    assert not detector.stuck(front, math.inf, (5.0, 0.0, 0.0)) and not detector.stuck(front, math.inf, (9.0, 0, 0))
