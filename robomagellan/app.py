@@ -232,7 +232,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     backend.install(runtime)
     robot = robot_parameters(backend)
     for module_type in FUNCTIONAL_MODULES:
-        runtime.add_module(module_type, **robot.get(module_type.name, {}))
+        if not runtime.has_module(module_type.name):  # a backend may bring its own stand-in
+            runtime.add_module(module_type, **robot.get(module_type.name, {}))
     for plugin in plugins:
         for module_type in plugin.modules:
             try:
