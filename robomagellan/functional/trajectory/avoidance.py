@@ -243,6 +243,8 @@ class AvoidanceConfig:
     #: against the remembered echoes; nothing looks backwards)
     backoff_speed: float = 0.1
     backoff_distance: float = 0.4
+    #: blocked this long after a back-off: try another one (things move, the map changes)
+    backoff_retry: float = 3.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,9 +269,14 @@ class ReactiveAvoider:
         c = self.config
         self.candidates = np.linspace(-c.max_curvature, c.max_curvature, c.candidate_count)
         #: the side chosen (+1 arcs left of the tracker's, -1 right), 0 when not avoiding
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the chosen side and the back-off budget (a new route: a fresh start)."""
         self.side = 0.0
         self._clear_ticks = 0
         self._backed = 0.0
+        self._blocked_for = 0.0
 
     @property
     def engaged(self) -> bool:
@@ -343,7 +350,10 @@ class ReactiveAvoider:
         """Blocked ahead and both ways round: reverse a little, if nothing remembered is behind."""
         c = self.config
         if self._backed >= c.backoff_distance:
-            return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
+            self._blocked_for += dt
+            if self._blocked_for < c.backoff_retry:
+                return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
+            self._backed = self._blocked_for = 0.0
         behind = points * [-1.0, 1.0]
         room = float(free_distance(behind, np.array([0.0]), self.footprint.reversed(), c.margin / 2,
                                    c.backoff_distance, c.step)[0])

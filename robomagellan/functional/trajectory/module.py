@@ -198,6 +198,7 @@ class TrajectoryModule(Module):
         self.route = route
         self._route_problem = problem
         self.tracker = RouteTracker(route, self.tracker_config) if route is not None else None
+        self.avoider.reset()
 
     def _sonar_ranges(self, now: float) -> tuple[list[float], list[str]]:
         """Ranges (NaN = blind) and the names of blind sonars."""

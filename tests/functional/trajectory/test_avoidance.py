@@ -118,10 +118,10 @@ def test_the_avoider_slows_in_front_of_a_wall_and_turns_when_blocked():
 def test_boxed_in_the_avoider_backs_off_a_little_then_gives_up():
     around = np.array([[0.3, y] for y in np.linspace(-0.5, 0.5, 11)]
                       + [[x, s * 0.25] for x in np.linspace(-0.2, 0.3, 6) for s in (-1, 1)])
-    avoider = ReactiveAvoider(BRUCE, AvoidanceConfig(backoff_distance=0.2))
-    actions = [avoider.adjust(0.5, 0.0, around, max_speed=1.0, dt=0.5).action for _ in range(8)]
-    assert actions[0] == "backing" and actions[-1] == "blocked"
-    assert actions.count("backing") == 4  # 0.2 m at 0.1 m/s, 0.5 s a call
+    avoider = ReactiveAvoider(BRUCE, AvoidanceConfig(backoff_distance=0.2, backoff_retry=3.0))
+    actions = [avoider.adjust(0.5, 0.0, around, max_speed=1.0, dt=0.5).action for _ in range(14)]
+    # 0.2 m at 0.1 m/s, 0.5 s a call; blocked for 3 s; then another try
+    assert actions == ["backing"] * 4 + ["blocked"] * 5 + ["backing"] * 4 + ["blocked"]
     walled_behind = np.vstack((around, [[-0.3, y] for y in np.linspace(-0.3, 0.3, 7)]))
     assert ReactiveAvoider(BRUCE).adjust(0.5, 0.0, walled_behind, max_speed=1.0).action == "blocked"
 
