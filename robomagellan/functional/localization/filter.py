@@ -38,8 +38,9 @@ from filterpy.kalman import ExtendedKalmanFilter
 X, Y, THETA, V, OMEGA, BIAS, GPS_E, GPS_N = range(8)
 STATE_SIZE = 8
 
-#: chi-square thresholds (99.9 %) for gating, by measurement dimension
+#: chi-square thresholds (99.9 % and 99 %), by dimension
 CHI2_999 = {1: 10.83, 2: 13.82}
+CHI2_99 = {1: 6.63, 2: 9.21}
 
 
 def wrap_angle(a: float) -> float:
@@ -141,6 +142,13 @@ class FilterConfig:
     heading_gate: float = CHI2_999[1]
     #: this many consecutive rejected fixes (headings) reset the position (heading)
     reset_after: int = 10
+    #: consistency: the fixes' innovations should be white. When their running
+    #: mean (smoothing factor ``drift_smoothing`` per fix) is significant
+    #: (its chi-square above ``drift_limit``), the model is wrong - the robot
+    #: slides sideways, is pushed, slips - and the position's covariance is
+    #: grown by that mean, so GPS moves the position instead of the bias
+    drift_smoothing: float = 0.2
+    drift_limit: float = CHI2_99[2]
     #: late readings up to this old (s) are fused at their stamp
     history: float = 1.0
     #: the longest single prediction step (s); longer gaps are sub-stepped
@@ -274,6 +282,8 @@ class _Snapshot:
     last_gyro: float = -math.inf
     gps_rejections: int = 0
     heading_rejections: int = 0
+    #: running mean of the fixes' innovations (expected: zero)
+    drift: tuple[float, float] = (0.0, 0.0)
     track: _MotionTrack | None = None
 
     def copy(self) -> "_Snapshot":
@@ -591,6 +601,7 @@ class PoseFilter:
         c = self.config
         R = self._split_fix_covariance(s, np.array(m.covariance, dtype=float).reshape(2, 2))
         z = np.array([m.east, m.north])
+        self._keep_consistent(s, z, R)
         result = self._update(s, z, _H_POSITION, R, gate=c.gps_gate)
         if result.accepted:
             s.gps_rejections = 0
@@ -605,6 +616,20 @@ class PoseFilter:
             return FusionResult(True, f"position reset to GPS after {c.reset_after} disagreeing fixes",
                                 result.mahalanobis, reset=True)
         return result
+
+    def _keep_consistent(self, s: _Snapshot, z: np.ndarray, R: np.ndarray) -> None:
+        """Grow the position covariance while the fixes keep disagreeing the same way."""
+        c = self.config
+        y = z - _H_POSITION @ s.x
+        S = _H_POSITION @ s.P @ _H_POSITION.T + R
+        if float(y @ np.linalg.solve(S, y)) > c.gps_gate:
+            return  # an outlier (or a jump): the gate and the reset deal with it
+        a = c.drift_smoothing
+        drift = (1.0 - a) * np.array(s.drift) + a * y
+        s.drift = (float(drift[0]), float(drift[1]))
+        # For white innovations the running mean has covariance S * a / (2 - a).
+        if float(drift @ np.linalg.solve(S, drift)) * (2.0 - a) / a > c.drift_limit:
+            s.P[X:Y + 1, X:Y + 1] += np.outer(drift, drift)
 
     def _heading_from_motion(self, s: _Snapshot, m: PositionFix, R: np.ndarray) -> None:
         """Find the heading by fitting the dead-reckoned track onto the GPS track."""

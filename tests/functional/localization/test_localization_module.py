@@ -215,3 +215,30 @@ def test_a_compass_that_speaks_up_late_sets_the_absolute_heading():
                             command=lambda t: (0.0, 0.0))  # standing still: GPS motion cannot tell
     assert seen["known_before"] is False  # the origin came, the start-relative heading was dropped
     assert seen["heading_error"] < math.radians(5)
+
+
+def test_a_sideways_slide_the_wheels_do_not_see_is_followed():
+    """Pushed 6 m to the left in 4 s: GPS alone tells, against wheels that say 'straight on'.
+
+    The fixes then keep disagreeing the same way; the filter must move the
+    position, not blame the receiver's wandering bias for it.
+    """
+    seen = {}
+
+    def during(rt, t):
+        robot, loc = rt.module("synthetic_robot"), rt.module("localization")
+        if 30.0 <= t < 30.05:
+            th = robot.truth.theta
+            robot.push(-1.5 * math.sin(th), 1.5 * math.cos(th), 4.0)
+            seen["before"] = (loc.estimate(), (robot.truth.x, robot.truth.y), th)
+        if 40.0 <= t < 40.05:
+            seen["after"] = (loc.estimate(), (robot.truth.x, robot.truth.y))
+
+    drive_with_localization(seed=14, seconds=40.1, during=during, noise=SensorNoise(gps_sigma=2.12),
+                            command=lambda t: (0.0, 0.0) if t < 3 else (1.0, 0.0))
+    (est0, true0, th), (est1, true1) = seen["before"], seen["after"]
+    left = (-math.sin(th), math.cos(th))
+    true_slide = (true1[0] - true0[0]) * left[0] + (true1[1] - true0[1]) * left[1]
+    seen_slide = (est1.x - est0.x) * left[0] + (est1.y - est0.y) * left[1]
+    assert true_slide == pytest.approx(6.0, abs=0.1)
+    assert seen_slide > 0.6 * true_slide  # (without the consistency check: 0.4)
