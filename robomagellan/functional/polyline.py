@@ -111,14 +111,6 @@ class Polyline:
         p = self.points[i] + t * self._seg[i]
         return float(p[0]), float(p[1])
 
-    def heading_at(self, along: float) -> float:
-        """Direction (rad) of the segment at arc length ``along``."""
-        if self.segment_count == 0:
-            return 0.0
-        i = int(np.searchsorted(self.cumulative, along, side="right")) - 1
-        i = max(0, min(i, self.segment_count - 1))
-        return math.atan2(float(self._seg[i, 1]), float(self._seg[i, 0]))
-
     def segment_at(self, along: float) -> int:
         """Index of the segment holding arc length ``along``."""
         if self.segment_count == 0:

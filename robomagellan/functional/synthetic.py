@@ -200,7 +200,6 @@ class SyntheticRobot(Module):
         self.sonars = bruce_sonar_fan() if sonars is None else tuple(sonars)
         self.gate = CommandGate(timeout=0.5)
         self.min_clearance = math.inf
-        self.sonar_trace: list[tuple[float, tuple[float, ...]]] = []
         self._gyro_bias = self.noise.gyro_bias
         # One noise stream per sensor: turning one off leaves the others' noise unchanged.
         self._noise_rng = {k: runtime.rng(f"{self.name}/{k}") for k in ("odom", "imu", "compass", "gps", "sonar")}
@@ -351,7 +350,6 @@ class SyntheticRobot(Module):
 
     def _publish_sonar(self, now: float) -> None:
         ranges = self.sonar_ranges()
-        self.sonar_trace.append((now, tuple(ranges)))
         for pub, mount, r in zip(self._pub_sonar, self.sonars, ranges):
             pub.publish(Range(range=r, max_range=self.noise.sonar_max_range, field_of_view=mount.field_of_view,
                               frame_id=mount.name, stamp=now))

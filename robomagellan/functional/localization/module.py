@@ -88,7 +88,6 @@ class LocalizationModule(Module):
         self._origin_set_at = -math.inf
         self._origin_by_request = False
         self._route: Polyline | None = None
-        self._route_empty = False
         self._last_fix_accepted = -math.inf
         self._last_input: dict[str, float] = {"odom": -math.inf, "imu": -math.inf, "gps": -math.inf}
         self._stale: dict[str, bool] = {"odom": False, "imu": False, "gps": False}

@@ -95,7 +95,6 @@ class TrajectoryModule(Module):
         self._memory_frame = ""
         self._build()
         self._last_cmd = (0.0, 0.0)
-        self._hold_reason = ""
         self._problems: dict[str, str] = {}
         self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
         self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
@@ -252,7 +251,7 @@ class TrajectoryModule(Module):
         if self._problems.get(key) != why:
             self._problems[key] = why
             self.runtime.diagnose(self.name, Level.WARN, f"holding still: {why}")
-        self._hold_reason = why
+            self.report(mode=MODES[self.mode], holding=why)
 
     def _clear_problem(self, key: str, back: str) -> None:
         if key in self._problems:
@@ -298,7 +297,6 @@ class TrajectoryModule(Module):
         checked = self.monitor.check(linear, angular, points)
         linear, angular = checked.linear, checked.angular
         self._publish(linear, angular)
-        self._hold_reason = checked.reason or blind_note
         if blind:
             self._problems.setdefault("sonar", "")
             if self._problems["sonar"] != ",".join(blind):
@@ -348,7 +346,7 @@ class TrajectoryModule(Module):
     def _report(self, cmd: TrackerCommand, action: str, clearance: float, blind: list[str], stop: str) -> None:
         self.report(mode=MODES[self.mode], along=cmd.along, remaining=cmd.remaining, cross_track=cmd.cross_track,
                     heading_error=cmd.heading_error, goal_reached=cmd.goal_reached, rotating=cmd.rotating,
-                    avoidance=action, clearance=clearance, blind=tuple(blind), stopped_by=stop,
+                    avoidance=action, clearance=clearance, blind=tuple(blind), stopped_by=stop, holding="",
                     remembered=len(self.memory))
 
     def on_stop(self) -> None:
