@@ -22,6 +22,10 @@ from .executive.kinematic import KinematicBackend
 from .functional import dance, stubs, velocity
 from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
+from .functional.localization import LocalizationModule
+from .functional.localization import actions as localization_actions
+from .functional.trajectory import TrajectoryModule
+from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
@@ -37,24 +41,11 @@ from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, vision_actions, approach_actions, stubs, hardware_actions)
+LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, trajectory_actions, vision_actions,
+                   approach_actions, stubs, hardware_actions)
 #: functional modules every run hosts (the others join as they are written)
-FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, VisionModule, ApproachModule)
-
-
-def robot_module_params(backend: Backend) -> dict[str, dict[str, Any]]:
-    """Parameters of functional modules that depend on the robot: where its camera is.
-
-    A backend that knows its robot (the simulator) offers its profile as
-    ``backend.profile``; without one (the kinematic stand-in) the modules'
-    defaults, Bruce's, hold.
-    """
-    camera = getattr(getattr(backend, "profile", None), "camera", None)
-    if camera is None:
-        return {}
-    forward = {"camera_forward": camera.mount.x}
-    return {"vision": {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch), **forward},
-            "approach": forward}
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
+                                                 TrajectoryModule, VisionModule, ApproachModule)
 
 
 class SetupError(Exception):
@@ -209,6 +200,25 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
     return write
 
 
+def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
+    """Per-module parameters from the backend's robot profile: its size, its sonar and camera mounts.
+
+    A backend that knows its robot (the simulator) offers its profile as
+    ``backend.profile``; without one the modules' defaults, Bruce's, hold.
+    """
+    profile = getattr(backend, "profile", None)
+    if profile is None:
+        return {}
+    out = {TrajectoryModule.name: TrajectoryModule.parameters_for(profile)}
+    camera = getattr(profile, "camera", None)
+    if camera is not None:
+        forward = {"camera_forward": camera.mount.x}
+        out[VisionModule.name] = {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch),
+                                  **forward}
+        out[ApproachModule.name] = forward
+    return out
+
+
 #: why a run ended -> the report's ``result``
 _RESULTS = {"terminated": "terminated", "settled": "settled", "time limit": "time_limit"}
 
@@ -240,9 +250,10 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     runtime.services["world"] = world
     runtime.services["library"] = library
     backend.install(runtime)
-    robot_params = robot_module_params(backend)
+    robot = robot_parameters(backend)
     for module_type in FUNCTIONAL_MODULES:
-        runtime.add_module(module_type, **robot_params.get(module_type.name, {}))
+        if not runtime.has_module(module_type.name):  # a backend may bring its own stand-in
+            runtime.add_module(module_type, **robot.get(module_type.name, {}))
     for plugin in plugins:
         for module_type in plugin.modules:
             try:

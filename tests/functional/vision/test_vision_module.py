@@ -230,11 +230,11 @@ def test_a_wrong_camera_pitch_is_suspected_and_said(frames):
 
 @pytest.mark.parametrize(("robot", "height", "pitch", "forward"), [("bruce", 0.2, 5.0, 0.2), ("pioneer3at", 0.4, 8.0, 0.18)])
 def test_a_run_gives_vision_and_approach_the_camera_mount_of_its_robot_profile(robot, height, pitch, forward):
-    from robomagellan.app import robot_module_params
+    from robomagellan.app import robot_parameters
     from robomagellan.executive.kinematic import KinematicBackend
     from robomagellan.sim import SimBackend
 
-    params = robot_module_params(SimBackend("fine_approach", robot))
+    params = robot_parameters(SimBackend("fine_approach", robot))
     assert params["vision"] == pytest.approx({"camera_height": height, "camera_pitch": pitch, "camera_forward": forward})
     assert params["approach"] == pytest.approx({"camera_forward": forward})
-    assert robot_module_params(KinematicBackend()) == {}  # no robot profile: the defaults (Bruce's) hold
+    assert robot_parameters(KinematicBackend()) == {}  # no robot profile: the defaults (Bruce's) hold
