@@ -13,7 +13,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, TextIO
 
 from .executive import topics
@@ -29,6 +29,7 @@ from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
+from .mission.report import build_report
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -38,6 +39,7 @@ from .organizational.plugins import Plugin, PluginError, add_plugin, load_plugin
 from .organizational.world import WorldModel
 from .runtime import Runtime
 from .runtime.messages import Diagnostic, Level, Twist
+from .runtime.messages import Path as PathMsg
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
@@ -92,23 +94,65 @@ class RunConfig:
 
 @dataclass
 class RunOutcome:
-    result: str
-    final_state: str
-    sim_time_s: float
-    wall_time_s: float
-    transitions: list[dict[str, Any]]
-    seed: int
-    backend: str
-    ground_truth: dict[str, Any]
-    diagnostics: list[dict[str, Any]] = field(default_factory=list)
+    """How a run ended, and its report (``mission.report.build_report``)."""
+
+    report: dict[str, Any]
+
+    @property
+    def result(self) -> str:
+        """finished (touched the final cone), timeout, stopped or error."""
+        return self.report["result"]
+
+    @property
+    def end_reason(self) -> str:
+        """Why the run stopped: terminated, settled, time_limit, interrupted or error."""
+        return self.report["end_reason"]
+
+    @property
+    def final_state(self) -> str:
+        return self.report["final_state"]
+
+    @property
+    def transitions(self) -> list[dict[str, Any]]:
+        return self.report["transitions"]
+
+    @property
+    def ground_truth(self) -> dict[str, Any]:
+        return self.report["ground_truth"]
+
+    @property
+    def backend(self) -> str:
+        return self.report["backend"]
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.report["sim_time_s"]
+
+    @property
+    def diagnostics(self) -> list[dict[str, Any]]:
+        return self.report["diagnostics"]
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "result": self.result, "final_state": self.final_state,
-            "sim_time_s": round(self.sim_time_s, 6), "wall_time_s": round(self.wall_time_s, 3),
-            "seed": self.seed, "backend": self.backend, "transitions": self.transitions,
-            "ground_truth": self.ground_truth, "diagnostics": self.diagnostics,
-        }
+        return self.report
+
+
+class RouteCounter:
+    """Counts the routes published and the goals they went to (a new goal = a new end point)."""
+
+    def __init__(self, new_goal_distance: float = 2.0) -> None:
+        self.routes = 0
+        self.goals = 0
+        self._end: tuple[float, float] | None = None
+        self._distance = new_goal_distance
+
+    def __call__(self, route: PathMsg) -> None:
+        if not route.poses:
+            return
+        self.routes += 1
+        end = (route.poses[-1].x, route.poses[-1].y)
+        if self._end is None or math.dist(end, self._end) > self._distance:
+            self.goals += 1
+        self._end = end
 
 
 def check_report_path(path: str | None) -> None:
@@ -219,7 +263,7 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     return out
 
 
-#: why a run ended -> the report's ``result``
+#: why a run ended (the runtime's stop reason) -> the report's ``end_reason``
 _RESULTS = {"terminated": "terminated", "settled": "settled", "time limit": "time_limit"}
 
 
@@ -271,6 +315,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         printer(d)
 
     runtime.bus.listen(topics.DIAGNOSTICS, Diagnostic, keep)
+    routes = RouteCounter()
+    runtime.bus.listen(topics.ROUTE, PathMsg, routes)
     watcher = FileWatcher(runtime, controller, library, config.behaviour, out) if config.watch else None
 
     ended = {"t": 0.0}
@@ -289,14 +335,20 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
             ended["t"] = rt.clock.now()
 
     started = time.perf_counter()
-    reason = runtime.run(main, until=config.time_limit)
+    try:
+        reason = runtime.run(main, until=config.time_limit)
+    except KeyboardInterrupt:
+        reason = "interrupted"
     wall = time.perf_counter() - started
-    sim_time = ended["t"]
-    outcome = RunOutcome(
-        result=_RESULTS.get(str(reason), f"stopped: {reason}"), final_state=controller.current, sim_time_s=sim_time, wall_time_s=wall,
-        transitions=[t.as_dict() for t in controller.transitions], seed=config.seed, backend=backend.name,
-        ground_truth=backend.summary(), diagnostics=diagnostics,
-    )
+    if runtime.fatal_error is not None:
+        reason = "error"
+    outcome = RunOutcome(build_report(
+        end_reason=_RESULTS.get(str(reason), str(reason)), final_state=controller.current,
+        initial_state=result.machine.initial, sim_time_s=ended["t"], wall_time_s=wall,
+        transitions=[t.as_dict() for t in controller.transitions], truth=backend.summary(),
+        routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
+        seed=config.seed, diagnostics=diagnostics,
+    ))
     if config.report is not None:
         with open(config.report, "w", encoding="utf-8") as f:
             json.dump(outcome.as_dict(), f, indent=2, ensure_ascii=False)

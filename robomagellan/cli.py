@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import os
 import sys
@@ -131,9 +130,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except SetupError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
-    summary = {k: v for k, v in outcome.as_dict().items() if k not in ("transitions", "diagnostics")}
-    summary["transitions"] = len(outcome.transitions)
-    print(json.dumps(summary, ensure_ascii=False))
+    from .mission.report import format_summary
+
+    sys.stdout.write(format_summary(outcome.report))
     return EXIT_OK
 
 
@@ -184,8 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a behaviour (headless, on simulated time)",
                        description="Run a behaviour on the simulated robot (pymunk world) of a course. "
                                    "The run ends on 'terminate', at the time limit, or once the robot "
-                                   "rests in a state it cannot leave. Prints a JSON summary on stdout; "
-                                   "diagnostics and print() output go to stderr.")
+                                   "rests in a state it cannot leave. Prints the run's summary table on "
+                                   "stdout (--report writes it as JSON); diagnostics and print() output "
+                                   "go to stderr.")
     p.add_argument("file", metavar="FILE.fsm")
     p.add_argument("--course", default=_default_course(), metavar="NAME|PATH",
                    help="a shipped course ('site/course', or a course name found in one site only) or "

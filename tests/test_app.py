@@ -19,7 +19,7 @@ def test_square_dance_drives_5_m_turns_90_right_and_ends_in_desligar(tmp_path, c
     report = tmp_path / "report.json"
     outcome = run(RunConfig(behaviour=str(SQUARE_DANCE), report=str(report)))
     assert outcome.final_state == "desligar"
-    assert outcome.result == "settled"
+    assert outcome.end_reason == "settled"
     truth = outcome.ground_truth  # the stand-in's own pose, not what the robot believes
     # Detection latency bounds the overshoot: /odom is up to one robot step old
     # (1/50 s), the controller sees it on its next tick (up to 1/20 s), and the
@@ -38,7 +38,7 @@ def test_square_dance_drives_5_m_turns_90_right_and_ends_in_desligar(tmp_path, c
         ("virar_para_direita", "comemorar"),
         ("comemorar", "desligar"),
     ]
-    assert data["final_state"] == "desligar" and data["result"] == "settled"
+    assert data["final_state"] == "desligar" and data["end_reason"] == "settled" and data["result"] == "stopped"
     assert 5.0 < data["transitions"][1]["t"] < 5.2  # 5 m at 1 m/s
     assert data["sim_time_s"] > data["transitions"][-1]["t"]
     assert data["wall_time_s"] >= 0 and data["diagnostics"] == []
@@ -183,7 +183,7 @@ def test_plugin_action_condition_and_module(tmp_path, capsys):
     fsm.write_text(PLUGIN_BEHAVIOUR)
     outcome = run(RunConfig(behaviour=str(fsm), plugins=[str(plugin)]))
     err = capsys.readouterr().err
-    assert outcome.result == "terminated"
+    assert outcome.end_reason == "terminated"
     assert [(t["from"], t["to"]) for t in outcome.transitions] == [("waiting", "done"), ("done", "terminate")]
     assert outcome.transitions[0]["t"] == pytest.approx(0.3, abs=0.051)
     assert "LISTO" in err

@@ -28,7 +28,8 @@ def test_help_everywhere():
 def test_run_prints_a_summary_and_exits_0():
     done = cli("run", str(SQUARE_DANCE), "--time-limit", "30")
     assert done.returncode == 0, done.stderr
-    assert '"final_state": "desligar"' in done.stdout
+    assert "final state    desligar" in done.stdout
+    assert "result         stopped" in done.stdout  # no cone to touch in the thesis example
     assert "Traceback" not in done.stderr
 
 

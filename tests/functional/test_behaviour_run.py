@@ -62,7 +62,7 @@ def test_a_behaviour_follows_a_route_past_a_box_and_stops_at_its_end(tmp_path):
         runtime.spawn(give_route(), "route giver")
 
     outcome = run(RunConfig(behaviour=str(path), time_limit=90.0), backend=backend, on_start=on_start)
-    assert outcome.final_state == "fim" and outcome.result == "settled"
+    assert outcome.final_state == "fim" and outcome.end_reason == "settled"
     assert [(t["from"], t["to"]) for t in outcome.transitions] == [("esperar", "seguir_rota"), ("seguir_rota", "fim")]
     truth = outcome.ground_truth
     assert truth["min_clearance_m"] > 0.05

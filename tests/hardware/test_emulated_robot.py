@@ -182,7 +182,7 @@ def test_a_behaviour_file_drives_the_emulated_robot(firmware_built: None, tmp_pa
         outcome = app.run(app.RunConfig(behaviour=str(behaviour), time_limit=15.0),
                           backend=HardwareBackend(emu.port, wheel_radius=WHEEL_RADIUS))
         samples = emu.motor_samples()
-    assert outcome.final_state == "parar" and outcome.result == "settled"
+    assert outcome.final_state == "parar" and outcome.end_reason == "settled"
     assert outcome.backend == "hardware" and outcome.ground_truth["state"] in ("up", "closed")
     # ground truth: the distance the modelled wheels rolled
     rolled = sum(0.5 * (a.left + a.right) * seconds(b.cycle - a.cycle) for a, b in zip(samples, samples[1:]))

@@ -53,7 +53,7 @@ def test_thesis_fine_approach_touches_the_cone_and_the_controller_stops_it_on_th
                   on_start=on_start)
     truth = backend.truth
     assert [t["to"] for t in outcome.transitions] == ["seguir_cone", "parar"]
-    assert outcome.final_state == "parar" and outcome.result == "settled"
+    assert outcome.final_state == "parar" and outcome.end_reason == "settled" and outcome.result == "finished"
     (cone,) = truth.cone_states()
     # it touched the cone with its bumper, at touch speed, without bulldozing it or hitting anything else
     assert cone["touched_by"] == "bumper" and cone["touched_at"] < 20.0
