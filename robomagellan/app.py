@@ -13,15 +13,25 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, TextIO
 
 from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
-from .functional import dance, stubs, velocity
+from .functional import dance, velocity
+from .functional.approach import actions as approach_actions
+from .functional.approach.module import ApproachModule
+from .functional.localization import LocalizationModule
+from .functional.localization import actions as localization_actions
 from .functional.planner import actions as planner_actions
 from .functional.planner.module import MAP_PATH_SERVICE, PlannerModule
+from .functional.trajectory import TrajectoryModule
+from .functional.trajectory import actions as trajectory_actions
+from .functional.vision import actions as vision_actions
+from .functional.vision.module import VisionModule
+from .hardware import actions as hardware_actions
+from .mission.report import build_report
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -31,12 +41,15 @@ from .organizational.plugins import Plugin, PluginError, add_plugin, load_plugin
 from .organizational.world import WorldModel
 from .runtime import Runtime
 from .runtime.messages import Diagnostic, Level, Twist
+from .runtime.messages import Path as PathMsg
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, planner_actions, stubs)
-#: functional modules every run hosts (the others join as they are written)
-FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, PlannerModule)
+LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
+                   vision_actions, approach_actions, hardware_actions)
+#: functional modules every run hosts
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
+                                                 PlannerModule, TrajectoryModule, VisionModule, ApproachModule)
 
 
 class SetupError(Exception):
@@ -83,23 +96,65 @@ class RunConfig:
 
 @dataclass
 class RunOutcome:
-    result: str
-    final_state: str
-    sim_time_s: float
-    wall_time_s: float
-    transitions: list[dict[str, Any]]
-    seed: int
-    backend: str
-    ground_truth: dict[str, Any]
-    diagnostics: list[dict[str, Any]] = field(default_factory=list)
+    """How a run ended, and its report (``mission.report.build_report``)."""
+
+    report: dict[str, Any]
+
+    @property
+    def result(self) -> str:
+        """finished (touched the final cone), timeout, stopped or error."""
+        return self.report["result"]
+
+    @property
+    def end_reason(self) -> str:
+        """Why the run stopped: terminated, settled, time_limit, interrupted or error."""
+        return self.report["end_reason"]
+
+    @property
+    def final_state(self) -> str:
+        return self.report["final_state"]
+
+    @property
+    def transitions(self) -> list[dict[str, Any]]:
+        return self.report["transitions"]
+
+    @property
+    def ground_truth(self) -> dict[str, Any]:
+        return self.report["ground_truth"]
+
+    @property
+    def backend(self) -> str:
+        return self.report["backend"]
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.report["sim_time_s"]
+
+    @property
+    def diagnostics(self) -> list[dict[str, Any]]:
+        return self.report["diagnostics"]
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "result": self.result, "final_state": self.final_state,
-            "sim_time_s": round(self.sim_time_s, 6), "wall_time_s": round(self.wall_time_s, 3),
-            "seed": self.seed, "backend": self.backend, "transitions": self.transitions,
-            "ground_truth": self.ground_truth, "diagnostics": self.diagnostics,
-        }
+        return self.report
+
+
+class RouteCounter:
+    """Counts the routes published and the goals they went to (a new goal = a new end point)."""
+
+    def __init__(self, new_goal_distance: float = 2.0) -> None:
+        self.routes = 0
+        self.goals = 0
+        self._end: tuple[float, float] | None = None
+        self._distance = new_goal_distance
+
+    def __call__(self, route: PathMsg) -> None:
+        if not route.poses:
+            return
+        self.routes += 1
+        end = (route.poses[-1].x, route.poses[-1].y)
+        if self._end is None or math.dist(end, self._end) > self._distance:
+            self.goals += 1
+        self._end = end
 
 
 def check_report_path(path: str | None) -> None:
@@ -191,7 +246,27 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
     return write
 
 
-#: why a run ended -> the report's ``result``
+def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
+    """Per-module parameters from the backend's robot profile: its size, its sonar and camera mounts.
+
+    A backend that knows its robot (the simulator) offers its profile as
+    ``backend.profile``; without one the modules' defaults, Bruce's, hold.
+    """
+    profile = getattr(backend, "profile", None)
+    if profile is None:
+        return {}
+    out = {TrajectoryModule.name: TrajectoryModule.parameters_for(profile),
+           PlannerModule.name: PlannerModule.parameters_for(profile)}
+    camera = getattr(profile, "camera", None)
+    if camera is not None:
+        forward = {"camera_forward": camera.mount.x}
+        out[VisionModule.name] = {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch),
+                                  **forward}
+        out[ApproachModule.name] = forward
+    return out
+
+
+#: why a run ended (the runtime's stop reason) -> the report's ``end_reason``
 _RESULTS = {"terminated": "terminated", "settled": "settled", "time limit": "time_limit"}
 
 
@@ -214,14 +289,19 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     if any(p.severity == "warning" for p in result.problems):
         out.write(format_report(result.path, result.problems, result.lines))
     backend = backend or KinematicBackend()
-    runtime = Runtime(seed=config.seed, realtime_factor=1.0 if config.realtime else None)
+    # The boards keep real time; every other backend runs on simulated time.
+    simulated = getattr(backend, "simulated", True)
+    runtime = Runtime(seed=config.seed, simulated=simulated,
+                      realtime_factor=1.0 if config.realtime and simulated else None)
     world = WorldModel(runtime, library, backend.course_variables())
     runtime.services["world"] = world
     runtime.services["library"] = library
     runtime.services[MAP_PATH_SERVICE] = backend.map_path()
     backend.install(runtime)
+    robot = robot_parameters(backend)
     for module_type in FUNCTIONAL_MODULES:
-        runtime.add_module(module_type)
+        if not runtime.has_module(module_type.name):  # a backend may bring its own stand-in
+            runtime.add_module(module_type, **robot.get(module_type.name, {}))
     for plugin in plugins:
         for module_type in plugin.modules:
             try:
@@ -239,6 +319,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         printer(d)
 
     runtime.bus.listen(topics.DIAGNOSTICS, Diagnostic, keep)
+    routes = RouteCounter()
+    runtime.bus.listen(topics.ROUTE, PathMsg, routes)
     watcher = FileWatcher(runtime, controller, library, config.behaviour, out) if config.watch else None
 
     ended = {"t": 0.0}
@@ -257,14 +339,20 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
             ended["t"] = rt.clock.now()
 
     started = time.perf_counter()
-    reason = runtime.run(main, until=config.time_limit)
+    try:
+        reason = runtime.run(main, until=config.time_limit)
+    except KeyboardInterrupt:
+        reason = "interrupted"
     wall = time.perf_counter() - started
-    sim_time = ended["t"]
-    outcome = RunOutcome(
-        result=_RESULTS.get(str(reason), f"stopped: {reason}"), final_state=controller.current, sim_time_s=sim_time, wall_time_s=wall,
-        transitions=[t.as_dict() for t in controller.transitions], seed=config.seed, backend=backend.name,
-        ground_truth=backend.summary(), diagnostics=diagnostics,
-    )
+    if runtime.fatal_error is not None:
+        reason = "error"
+    outcome = RunOutcome(build_report(
+        end_reason=_RESULTS.get(str(reason), str(reason)), final_state=controller.current,
+        initial_state=result.machine.initial, sim_time_s=ended["t"], wall_time_s=wall,
+        transitions=[t.as_dict() for t in controller.transitions], truth=backend.summary(),
+        routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
+        seed=config.seed, diagnostics=diagnostics,
+    ))
     if config.report is not None:
         with open(config.report, "w", encoding="utf-8") as f:
             json.dump(outcome.as_dict(), f, indent=2, ensure_ascii=False)

@@ -46,20 +46,22 @@ import asyncio
 import dataclasses
 import math
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
 
-from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, SONAR_NAMES, sonar_topic
+from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, sonar_topic
 from ...geo.costmap import CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
 from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from .cspace import ConfigurationSpace, InflationSettings
-from .obstacles import Echo, SonarArc, disc_cells, echo_obstacle_centres, north_aligned_corners
+from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from .obstacles import Echo, disc_cells, echo_obstacle_centres, north_aligned_corners
 from .rrt import PlannerSettings, PlanResult, RoutePlanner
 
 N = ParamType.NUMBER
@@ -77,6 +79,15 @@ class PlanTrace:
     to_local: Transform2D
     #: the temporary obstacle discs the plan saw: (centres in the map's own frame, radius) per insertion
     obstacles: tuple[tuple[np.ndarray, float], ...]
+
+    @property
+    def trees(self) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+        """Both search trees as ``(nodes, parents)`` in the robot's ``map`` frame (what a viewer draws)."""
+        out = []
+        for tree in self.result.trees or ():
+            x, y = self.to_local.apply(tree.nodes[:, 0], tree.nodes[:, 1])
+            out.append((np.column_stack([x, y]), tree.parents))
+        return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -130,14 +141,14 @@ class PlannerModule(Module):
               "a bottom-left corner farther than this from the map's geo block is reported (m)", minimum=0.0),
         Param("sonar_timeout", N, 0.5, "sonar readings older than this are ignored (s)", minimum=0.01),
         Param("sonar_obstacle_range", N, 1.9, "echoes nearer than this become obstacles (m)", minimum=0.0),
-        Param("sonar_arc_x", N, SonarArc.centre_x, "the sonar arc's centre, ahead of the robot's centre (m)"),
-        Param("sonar_arc_radius", N, SonarArc.radius, "the sonar arc's radius (m)", minimum=0.0),
         Param("obstacle_cooldown", N, 5.0,
               "after a plan with sonar obstacles, new insertions are refused for this long (s)", minimum=0.0),
     )
 
-    def __init__(self, runtime, **params: Any) -> None:
+    def __init__(self, runtime, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
+        """``sonars``: where each sonar sits (default Bruce's fan; a robot profile gives its own)."""
         super().__init__(runtime, **params)
+        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
         self._route_pub = self.bus.advertise(ROUTE, Path)
         self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
         self._site: _Site | None = None
@@ -163,6 +174,15 @@ class PlannerModule(Module):
         #: why the latest finished request has no route ('' when it has one)
         self.problem = ""
         self.last_trace: PlanTrace | None = None
+
+    @staticmethod
+    def parameters_for(profile: Any) -> dict[str, Any]:
+        """Module parameters for a robot profile (``robomagellan.sim.robots.RobotProfile`` or alike): the
+        radius of the disc round its body, and its sonars' mounts, beam and range."""
+        sonar = profile.sonar
+        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
+        return {"robot_radius": math.hypot(profile.length / 2, profile.width / 2),
+                "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
 
     # The library's interface ------------------------------------------------------------
 
@@ -237,8 +257,7 @@ class PlannerModule(Module):
         echoes = self._echoes(now)
         if not echoes:
             return ""
-        arc = SonarArc(self.params["sonar_arc_x"], self.params["sonar_arc_radius"])
-        local = echo_obstacle_centres((pose.x, pose.y, pose.theta), echoes, float(inflation), arc)
+        local = echo_obstacle_centres((pose.x, pose.y, pose.theta), echoes, float(inflation))
         mx, my = self._transform.inverse(local[:, 0], local[:, 1])
         self._obstacles.append((np.column_stack([mx, my]), float(inflation)))
         self._obstacles_version += 1
@@ -315,14 +334,15 @@ class PlannerModule(Module):
 
     def _echoes(self, now: float) -> list[Echo]:
         out = []
-        for index, name in enumerate(SONAR_NAMES):
-            latest = self.bus.latest(sonar_topic(name))
+        for mount in self.sonars:
+            latest = self.bus.latest(sonar_topic(mount.name))
             if latest is None or now - latest.time > self.params["sonar_timeout"]:
                 continue
             reading: Range = latest.message
             r = reading.range
-            if math.isfinite(r) and r < min(reading.max_range, self.params["sonar_obstacle_range"]):
-                out.append(Echo(index, max(r, reading.min_range), reading.field_of_view))
+            # At or beyond the maximum range a sonar heard no echo (nothing there, as far as it knows).
+            if math.isfinite(r) and r < min(reading.max_range, mount.max_range, self.params["sonar_obstacle_range"]):
+                out.append(Echo(mount, max(r, reading.min_range, mount.min_range)))
         return out
 
     # Planning ----------------------------------------------------------------------------

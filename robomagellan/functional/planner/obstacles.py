@@ -21,40 +21,18 @@ import numpy as np
 
 from ...geo.costmap import CORNERS, CostMap, GeoCorners
 from ...geo.geodesy import LocalFrame
-
-
-@dataclass(frozen=True)
-class SonarArc:
-    """Where the sonars sit on the robot: on an arc at its front, pointing outwards.
-
-    Bruce's defaults: 11 sonars, ``us1`` at -90 degrees (right) to ``us11``
-    at +90 degrees (left) in 18-degree steps, on an arc of radius 0.15 m
-    centred 0.07 m ahead of the robot's centre (the front sonar at the
-    front edge of the 0.43 m body).
-    """
-
-    centre_x: float = 0.07
-    radius: float = 0.15
-    first_yaw_deg: float = -90.0
-    step_deg: float = 18.0
-
-    def mount(self, index: int) -> tuple[float, float, float]:
-        """Body-frame ``(x, y, yaw)`` of sonar ``index`` (0 = ``us1``)."""
-        yaw = math.radians(self.first_yaw_deg + self.step_deg * index)
-        return self.centre_x + self.radius * math.cos(yaw), self.radius * math.sin(yaw), yaw
+from ..sonar import SonarMount
 
 
 @dataclass(frozen=True)
 class Echo:
-    """One sonar's reading: which sonar (0 = ``us1``), the range (m) and the cone's full width (rad)."""
+    """One sonar's echo: where the sonar sits (its mount: position, axis, cone) and the range (m)."""
 
-    index: int
+    mount: SonarMount
     range: float
-    field_of_view: float
 
 
-def echo_obstacle_centres(pose: tuple[float, float, float], echoes: Sequence[Echo], inflation: float,
-                          arc: SonarArc = SonarArc()) -> np.ndarray:
+def echo_obstacle_centres(pose: tuple[float, float, float], echoes: Sequence[Echo], inflation: float) -> np.ndarray:
     """Centres (N x 2, the pose's frame) of the obstacle discs of radius ``inflation`` for ``echoes``.
 
     ``pose`` is the robot's ``(x, y, heading)``; three discs per echo, on the
@@ -64,11 +42,11 @@ def echo_obstacle_centres(pose: tuple[float, float, float], echoes: Sequence[Ech
     c, s = math.cos(heading), math.sin(heading)
     out = []
     for echo in echoes:
-        mx, my, yaw = arc.mount(echo.index)
+        m = echo.mount
         reach = echo.range + inflation
-        for off in (-0.5 * echo.field_of_view, 0.0, 0.5 * echo.field_of_view):
-            bx = mx + reach * math.cos(yaw + off)
-            by = my + reach * math.sin(yaw + off)
+        for off in (-0.5 * m.field_of_view, 0.0, 0.5 * m.field_of_view):
+            bx = m.x + reach * math.cos(m.yaw + off)
+            by = m.y + reach * math.sin(m.yaw + off)
             out.append((px + c * bx - s * by, py + s * bx + c * by))
     return np.array(out, float).reshape(-1, 2)
 

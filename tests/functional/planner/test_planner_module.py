@@ -9,6 +9,7 @@ from robomagellan.app import RunConfig, run
 from robomagellan.executive.topics import DIAGNOSTICS, ROUTE, sonar_topic
 from robomagellan.functional.planner.cspace import ConfigurationSpace, InflationSettings
 from robomagellan.functional.planner.module import PlannerModule
+from robomagellan.functional.sonar import sonar_fan
 from robomagellan.geo.geodesy import LocalFrame
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import Diagnostic, Path, Pose2D, Range
@@ -89,10 +90,10 @@ def test_a_behaviour_plans_to_the_cone_then_replans_around_a_sonar_echo():
         headings = [p.theta for p in route.poses]
         d = np.diff(points, axis=0)
         assert headings[:-1] == pytest.approx(list(np.arctan2(d[:, 1], d[:, 0])))
-    # us9 (54 degrees left, 0.15 m out on an arc 0.07 m ahead of the centre) echoes at 1 m: the
-    # second route keeps the robot's radius and margin from that surface; the first went through it.
-    yaw = math.radians(54.0)
-    echo = np.array([0.07 + 0.15 * math.cos(yaw) + 1.0 * math.cos(yaw), 0.15 * math.sin(yaw) + math.sin(yaw)])
+    # us9 (54 degrees left, on Bruce's fan) echoes at 1 m: the second route keeps the robot's radius
+    # and margin from that surface; the first went through it.
+    us9 = {m.name: m for m in sonar_fan()}["us9"]
+    echo = np.array([us9.x + math.cos(us9.yaw), us9.y + math.sin(us9.yaw)])
     assert _distance_to_route(first.points, echo) < INFLATION
     assert _distance_to_route(second.points, echo) >= INFLATION - 0.2  # within a cell
 
@@ -190,8 +191,8 @@ def test_sonar_obstacles_serve_one_plan_then_insertions_are_refused_for_the_cool
     assert len(straight) == 2 and straight[-1] == pytest.approx(goal, abs=1e-6)  # the straight line
     for bent in (around, around_again):
         assert len(bent) > 2 and bent[-1] == pytest.approx(goal, abs=1e-6)
-        # The echo at 1 m from the front sonar (0.22 m ahead): the surface at y = 1.22 m is kept clear.
-        assert _distance_to_route(bent, np.array([0.0, 1.22])) >= INFLATION - 0.2
+        # The echo at 1 m from the front sonar (0.215 m ahead): that surface is kept clear.
+        assert _distance_to_route(bent, np.array([0.0, 1.215])) >= INFLATION - 0.2
     assert seen["refused"] == 1 and seen["around"].obstacles and planner.last_trace.obstacles
     assert diagnostics == []
 
