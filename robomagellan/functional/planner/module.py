@@ -34,8 +34,10 @@ removed and new insertions are refused for ``obstacle_cooldown`` seconds, so
 a state that inserts and replans on every visit cannot wall the robot in
 with its own echoes.
 
-The map is loaded and inflated once, off the loop, when the module starts;
-temporary obstacles are a local update of that C-space. The last plan -
+The map is read when the module starts (a bad file is reported then) and
+inflated, with its roadmap, once, off the loop, when the planner is first
+used (a run that never plans never pays for it); temporary obstacles are a
+local update of that C-space. The last plan -
 its trees, candidates and the obstacles it saw - is kept in
 :attr:`PlannerModule.last_trace` for a viewer; nothing is logged.
 """
@@ -100,9 +102,8 @@ class _Request:
 
 @dataclass(frozen=True)
 class _Site:
-    """The loaded map, its C-space and planner: built once."""
+    """The map's C-space and planner (tables, roadmap): built once, when the planner is first used."""
 
-    costmap: CostMap
     cspace: ConfigurationSpace
     planner: RoutePlanner
 
@@ -151,8 +152,10 @@ class PlannerModule(Module):
         self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
         self._route_pub = self.bus.advertise(ROUTE, Path)
         self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
+        self._costmap: CostMap | None = None
         self._site: _Site | None = None
         self._site_problem = ""
+        self._needed = False
         self._bottom_left: tuple[float, float] | None = None
         self._corners_problem = ""
         self._frame: LocalFrame | None = None
@@ -164,7 +167,7 @@ class PlannerModule(Module):
         self._ready = 0  # number of the request whose route is on /route
         self._pending: _Request | None = None
         self._computing: _Request | None = None
-        self._wake: asyncio.Event | None = None
+        self._wake = asyncio.Event()
         # temporary obstacles: disc centres (map's own frame) of each insertion, and their radius
         self._obstacles: list[tuple[np.ndarray, float]] = []
         self._obstacles_version = 0
@@ -196,6 +199,7 @@ class PlannerModule(Module):
 
     def set_goal_gps(self, latitude: float, longitude: float) -> None:
         """The goal of the next request (ignored while calculating, as on the original robot)."""
+        self._need()
         if not self.calculating:
             self.goal = (float(latitude), float(longitude))
 
@@ -206,11 +210,12 @@ class PlannerModule(Module):
         behaviour repeats this line every tick: the same corner again
         changes nothing.
         """
+        self._need()
         corner = (float(latitude), float(longitude))
         if corner == self._bottom_left:
             return self._corners_problem
         self._bottom_left = corner
-        if self._site is not None:
+        if self._costmap is not None:
             self._georeference()
         return self._corners_problem
 
@@ -220,6 +225,7 @@ class PlannerModule(Module):
         Ignored while calculating. The same request again while its plan
         is being computed (same goal, no new obstacles) changes nothing.
         """
+        self._need()
         if self.calculating:
             return ""
         if not self.enabled:
@@ -232,8 +238,7 @@ class PlannerModule(Module):
                 return ""
         self._requested += 1
         self._pending = _Request(self._requested, self.goal, self._obstacles_version)
-        if self._wake is not None:
-            self._wake.set()
+        self._wake.set()
         return ""
 
     def insert_sonar_obstacles(self, inflation: float) -> str:
@@ -242,6 +247,7 @@ class PlannerModule(Module):
         Ignored while calculating, refused during the cool-down after a plan
         that used obstacles.
         """
+        self._need()
         if self.calculating:
             return ""
         now = self.clock.now()
@@ -279,21 +285,27 @@ class PlannerModule(Module):
             self._ready = 0  # the route was planned in the old frame: void
         self._fit()
 
+    def _need(self) -> None:
+        """The planner is in use: build its C-space and roadmap (once; a run that never plans never pays)."""
+        if not self._needed:
+            self._needed = True
+            self._wake.set()
+
     def _georeference(self) -> None:
         """The map's GPS corners from its geo block or the behaviour's bottom-left corner."""
-        site = self._site
-        if site is None or self._bottom_left is None:
+        costmap = self._costmap
+        if costmap is None or self._bottom_left is None:
             self._fit()
             return
-        geo = site.costmap.geo
+        geo = costmap.geo
         problem = ""
         if geo is None:
             try:
-                corners = north_aligned_corners(site.costmap, self._bottom_left)
+                corners = north_aligned_corners(costmap, self._bottom_left)
             except GeodesyError as exc:
                 problem = f"bottom-left corner refused: {exc}"
             else:
-                self._site = dataclasses.replace(site, costmap=dataclasses.replace(site.costmap, geo=corners))
+                self._costmap = dataclasses.replace(costmap, geo=corners)
         else:
             off = geodesic_distance(*self._bottom_left, *geo.bottom_left)
             if off > self.params["corner_tolerance"]:
@@ -307,14 +319,14 @@ class PlannerModule(Module):
 
     def _fit(self) -> None:
         """The map -> local transform, once per origin (and per georeference)."""
-        site, frame = self._site, self._frame
-        if site is None or frame is None or site.costmap.geo is None:
+        costmap, frame = self._costmap, self._frame
+        if costmap is None or frame is None or costmap.geo is None:
             self._transform = None
             return
-        self._transform = site.costmap.local_transform(frame)
+        self._transform = costmap.local_transform(frame)
 
     def _frames_problem(self) -> str:
-        if self._site is None:
+        if self._costmap is None or self._site_problem:
             return self._site_problem or "the map is still being loaded"
         if self._frame is None:
             return "no localization origin yet (/localization/origin)"
@@ -354,12 +366,11 @@ class PlannerModule(Module):
         path = self.runtime.services.get(MAP_PATH_SERVICE)
         return None if path is None else FilePath(path)
 
-    def _build_site(self, path: FilePath) -> _Site:
-        costmap = load_map(path)
+    def _build_site(self, costmap: CostMap) -> _Site:
         cspace = ConfigurationSpace(costmap, InflationSettings(
             robot_radius=self.params["robot_radius"], margin=self.params["margin"],
             unknown_is_free=self.params["unknown_is_free"], cost_weight=self.params["cost_weight"]))
-        return _Site(costmap, cspace, RoutePlanner(cspace, self._settings()))
+        return _Site(cspace, RoutePlanner(cspace, self._settings()))
 
     def _settings(self) -> PlannerSettings:
         simulated = self.runtime.simulated
@@ -367,26 +378,28 @@ class PlannerModule(Module):
                                time_limit_s=None if simulated else self.params["time_limit"])
 
     async def run(self) -> None:
-        self._wake = asyncio.Event()
+        # The map is read at once (a bad file is reported at the start), off the loop like all heavy
+        # work; its C-space and roadmap wait until the planner is first used.
         path = self._map_path()
         if path is None:
             self._site_problem = "no map: the backend has none and the planner's 'map' parameter is empty"
         else:
             try:
-                self._site = await self.clock.offload(self._build_site, path)
+                self._costmap = await self.clock.offload(load_map, path)
             except MapError as exc:
                 self._site_problem = f"no map: {exc}"
                 self.runtime.diagnose(self.name, Level.ERROR, self._site_problem)
-            except Exception as exc:  # not the user's file: a bug, with its trace; the run goes on
-                self._site_problem = f"no map: building the planner failed ({type(exc).__name__}: {exc})"
-                self.runtime.diagnose(self.name, Level.ERROR, self._site_problem, traceback.format_exc())
             else:
                 self._georeference()
-        if self._pending is not None:
-            self._wake.set()
         while True:
             await self._wake.wait()
             self._wake.clear()
+            if self._needed and self._site is None and self._costmap is not None and not self._site_problem:
+                try:
+                    self._site = await self.clock.offload(self._build_site, self._costmap)
+                except Exception as exc:  # not the user's file: a bug, with its trace; the run goes on
+                    self._site_problem = f"no map: building the planner failed ({type(exc).__name__}: {exc})"
+                    self.runtime.diagnose(self.name, Level.ERROR, self._site_problem, traceback.format_exc())
             while self._pending is not None:
                 request, self._pending = self._pending, None
                 self._computing = request
@@ -413,7 +426,7 @@ class PlannerModule(Module):
     def _job(self, request: _Request) -> _Job | str:
         """The inputs of a plan, or why it cannot be made."""
         if self._site is None or self._transform is None:
-            return self._frames_problem()
+            return self._frames_problem()  # (the site is built before any request is served)
         pose = self._pose()
         if isinstance(pose, str):
             return pose

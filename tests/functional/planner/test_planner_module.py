@@ -69,7 +69,7 @@ def test_a_behaviour_plans_to_the_cone_then_replans_around_a_sonar_echo():
     assert [(t["from"], t["to"]) for t in outcome.transitions] == [
         ("setup", "calcular_rota_primeiro_cone"), ("calcular_rota_primeiro_cone", "desviar"),
         ("desviar", "pronto"), ("pronto", "terminate")]
-    assert outcome.result == "terminated" and outcome.diagnostics == []
+    assert outcome.end_reason == "terminated" and outcome.diagnostics == []
     first, second = routes
     # Planned off the event loop with the modelled 0.2 s latency: the controller ticked meanwhile.
     asked, got = outcome.transitions[0]["t"], outcome.transitions[1]["t"]
@@ -114,7 +114,7 @@ def test_same_seed_same_route():
 
 def test_an_unreachable_goal_is_no_route_a_diagnostic_and_an_empty_route_never_an_exception():
     outcome, routes = behaviour_run(FieldBackend(goal_on_map=(31.0, 6.0)), time_limit=3.0)  # inside the pen
-    assert outcome.result == "time_limit" and outcome.final_state == "calcular_rota_primeiro_cone"
+    assert outcome.end_reason == "time_limit" and outcome.final_state == "calcular_rota_primeiro_cone"
     (diagnostic,) = outcome.diagnostics
     assert diagnostic["source"] == "planner" and diagnostic["level"] == "warn"
     assert diagnostic["message"].startswith("no route: ") and "not reachable" in diagnostic["message"]
@@ -123,7 +123,7 @@ def test_an_unreachable_goal_is_no_route_a_diagnostic_and_an_empty_route_never_a
 
 def test_a_map_without_geo_block_is_placed_by_the_behaviours_bottom_left_corner():
     outcome, routes = behaviour_run(FieldBackend(map_yaml=SITE_NO_GEO))
-    assert outcome.result == "terminated" and outcome.diagnostics == []
+    assert outcome.end_reason == "terminated" and outcome.diagnostics == []
     assert routes[0].points[-1] == pytest.approx(local_of((35.0, 20.0)), abs=0.01)
     assert route_is_free(field_cspace(), to_map(routes[0].points))
 
