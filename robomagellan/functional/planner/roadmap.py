@@ -77,13 +77,13 @@ class RoadmapSettings:
     """Density of the roadmap (metres)."""
 
     #: a node at least every this far along the skeleton
-    spacing: float = 5.0
+    spacing: float = 8.0
     #: straight edges to nodes in sight up to this far ...
     reach: float = 40.0
     #: ... the farthest in each of this many directions round a node
-    shortcuts: int = 12
+    shortcuts: int = 8
     #: ... and to this many of the nearest in sight, whatever their direction
-    nearest: int = 6
+    nearest: int = 4
 
     def __post_init__(self) -> None:
         for name, ok in (("spacing", self.spacing > 0), ("reach", self.reach >= 0),
