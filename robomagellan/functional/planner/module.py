@@ -61,12 +61,14 @@ from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
 from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
-from .cspace import ConfigurationSpace, InflationSettings
 from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from .cspace import ConfigurationSpace, InflationSettings
 from .obstacles import Echo, disc_cells, echo_obstacle_centres, north_aligned_corners
 from .rrt import PlannerSettings, PlanResult, RoutePlanner
 
 N = ParamType.NUMBER
+#: the parameters the C-space and planner are built with
+_SITE_PARAMETERS = {"robot_radius", "margin", "unknown_is_free", "cost_weight", "iterations", "time_limit"}
 #: the service under which a run publishes its backend's ``map_path()`` (None: no map)
 MAP_PATH_SERVICE = "map_path"
 
@@ -465,6 +467,10 @@ class PlannerModule(Module):
         self.problem = ""
         self.report(route="ready", request=request.number, length_m=round(result.length_m, 3),
                     waypoints=len(route.poses), iterations=result.iterations, notes=" / ".join(result.notes))
+
+    def on_configure(self, changed) -> None:
+        if _SITE_PARAMETERS & set(changed):
+            self._site = None  # built again, with the new settings, when next needed
 
     def on_stop(self) -> None:
         for unlisten in self._unlisten:

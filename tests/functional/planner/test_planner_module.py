@@ -294,3 +294,17 @@ def test_a_no_route_repeated_every_tick_is_reported_once():
     _, routes, diagnostics, calculated = rig(script)
     assert not calculated and len(diagnostics) == 1 and "not reachable" in diagnostics[0].message
     assert [r.poses for r in routes] == [()]
+
+
+def test_a_new_robot_radius_rebuilds_the_cspace_before_the_next_plan():
+    async def script(rt, planner):
+        planner.set_goal_gps(*gps_of((25.0, 23.5)))  # just through the 3 m gap
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+        planner.configure(robot_radius=1.6)  # too wide for the gap now
+        planner.request_route()
+        await rt.clock.sleep(0.5)
+        return planner.route_calculated, planner.problem
+
+    calculated, problem = rig(script)[3]
+    assert not calculated and "no route" in problem
