@@ -58,6 +58,9 @@ def to_markdown(library: Library) -> str:
     out += ["## World-model variables", "", "| name | type | doc |", "|---|---|---|"]
     for var in library.variables():
         out.append(f"| `{var.name}` | {var.type.value} | {var.doc}" + (f" *(module `{var.module}`)*" if var.module else "") + " |")
-    out += ["", "Course variables announced by the backend (`final.latitude`, `bonus1.longitude`, "
-            "`start.*`, `waypoint<N>.*`) are accepted by `check` before the course is known.", ""]
+    out += ["", "Course variables announced by the backend are accepted by `check` before the course is known: "
+            "`final.latitude` / `.longitude` (the final cone), `cone<N>.latitude` / `.longitude` (the cones in "
+            "course order), `<cone name>.latitude` / `.longitude`, `cone_count`, "
+            "`map.bottom_left.latitude` / `.longitude` (the map's corner), `time_limit` (s); also `start.*`, "
+            "`bonus<N>.*`, `waypoint<N>.*`.", ""]
     return "\n".join(out)

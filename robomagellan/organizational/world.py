@@ -6,7 +6,7 @@ Three kinds of variables share one namespace:
   (``pose.x``, ``us3``, ``sensor_toque`` ...): read from the bus or a module
   each time they are used;
 - *course* variables, announced by the backend (``final.latitude``,
-  ``bonus1.longitude`` ...): constants of the run;
+  ``cone1.longitude``, ``map.bottom_left.latitude`` ...): constants of the run;
 - *stored* variables, set by actions (``correcao``): whatever was last set.
 
 The controller's timers (runtime-clock seconds) and counters (ints) live
@@ -25,8 +25,12 @@ from typing import Any
 from ..runtime.params import ParamType, did_you_mean
 from .library import Library
 
-#: names the backend may announce for a course; accepted by ``check`` before a course is known
-COURSE_VARIABLE = re.compile(r"^(?:final|start|bonus[0-9]+|waypoint[0-9]+)\.[^\W\d]\w*$")
+#: names the backend may announce for a course; accepted by ``check`` before a course is known:
+#: ``final.*``, ``start.*``, ``bonus<N>.*``, ``waypoint<N>.*``, ``cone<N>.*``, any cone's
+#: ``<name>.latitude`` / ``<name>.longitude``, ``map.bottom_left.*``, ``cone_count``, ``time_limit``
+COURSE_VARIABLE = re.compile(r"^(?:(?:final|start|bonus[0-9]+|waypoint[0-9]+|cone[0-9]+)\.[^\W\d]\w*"
+                             r"|[^\W\d]\w*\.(?:latitude|longitude)|map\.bottom_left\.(?:latitude|longitude)"
+                             r"|cone_count|time_limit)$")
 
 
 class VariableError(LookupError):

@@ -177,8 +177,10 @@ class Course:
         """What the course announces to the teams, as world-model variables.
 
         The cones' coordinates by name and in course order (``final.latitude``,
-        ``cone1.latitude``, ...), the map's bottom-left corner and the run's
-        time limit: the same on the simulator and on the real robot.
+        ``cone1.latitude``, ...), which of them is the final one
+        (``final.number``: the final cone is ``cone<final.number>``), the map's
+        bottom-left corner and the run's time limit: the same on the
+        simulator and on the real robot.
         """
         out: dict[str, Any] = {}
         for k, cone in enumerate(self.cones, start=1):
@@ -187,6 +189,7 @@ class Course:
                 out[f"{prefix}.longitude"] = cone.place.longitude
         final = self.final_cone
         out["final.latitude"], out["final.longitude"] = final.place.latitude, final.place.longitude
+        out["final.number"] = self.cones.index(final) + 1
         out["cone_count"] = len(self.cones)
         bl = self.site.costmap.geo.bottom_left  # type: ignore[union-attr]
         out["map.bottom_left.latitude"], out["map.bottom_left.longitude"] = bl
