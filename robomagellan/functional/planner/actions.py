@@ -62,6 +62,13 @@ def route_calculated(ctx) -> bool:
     return bool(ctx.module("planner").route_calculated)
 
 
+@condition("route_failed", module="planner",
+           doc="True when the latest request ended without a route (the planner says why on /diagnostics); "
+               "false again at the next request.")
+def route_failed(ctx) -> bool:
+    return bool(ctx.module("planner").route_failed)
+
+
 @variable("route_calculated", ParamType.BOOLEAN, "the route for the latest request is on /route", module="planner")
 def _route_calculated(runtime):
     return bool(runtime.module("planner").route_calculated)

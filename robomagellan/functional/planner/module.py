@@ -167,6 +167,7 @@ class PlannerModule(Module):
         self.goal: tuple[float, float] | None = None
         self._requested = 0  # number of the latest request (0: none yet)
         self._ready = 0  # number of the request whose route is on /route
+        self._failed = 0  # number of the latest request that ended without a route
         self._pending: _Request | None = None
         self._computing: _Request | None = None
         self._wake = asyncio.Event()
@@ -195,6 +196,11 @@ class PlannerModule(Module):
     def route_calculated(self) -> bool:
         """The latest request's route is on /route (level-based: reading it changes nothing)."""
         return self._ready != 0 and self._ready == self._requested
+
+    @property
+    def route_failed(self) -> bool:
+        """The latest request ended without a route (``problem`` says why); false again at the next request."""
+        return self._failed != 0 and self._failed == self._requested
 
     def set_calculating(self, value: bool) -> None:
         self.calculating = bool(value)
@@ -458,6 +464,7 @@ class PlannerModule(Module):
                 self.runtime.diagnose(self.name, Level.WARN, problem)
                 self._route_pub.publish(Path(poses=(), frame_id="map", stamp=now))
             self.problem = problem
+            self._failed = request.number
             self.report(route="none", reason=problem, request=request.number)
             return
         assert job is not None and self._transform is not None

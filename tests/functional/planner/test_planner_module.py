@@ -308,3 +308,22 @@ def test_a_new_robot_radius_rebuilds_the_cspace_before_the_next_plan():
 
     calculated, problem = rig(script)[3]
     assert not calculated and "no route" in problem
+
+
+def test_route_failed_holds_from_a_request_without_route_until_the_next_request():
+    seen = []
+
+    async def script(rt, planner):
+        planner.set_goal_gps(*gps_of((31.0, 6.0)))  # inside the closed pen
+        planner.request_route()
+        seen.append(planner.route_failed)  # asked, not answered yet
+        await until(rt, lambda: planner.route_failed)
+        seen.append(planner.route_calculated)
+        planner.set_goal_gps(*gps_of((5.0, 15.0)))  # in the open
+        planner.request_route()
+        seen.append(planner.route_failed)  # a new request: not failed (yet)
+        await until(rt, lambda: planner.route_calculated)
+        seen.append(planner.route_failed)
+
+    rig(script)
+    assert seen == [False, False, False, False]
