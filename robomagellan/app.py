@@ -31,6 +31,7 @@ from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
+from .mission import actions as mission_actions
 from .mission.report import build_report
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
@@ -46,7 +47,7 @@ from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
 LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
-                   vision_actions, approach_actions, hardware_actions)
+                   vision_actions, approach_actions, hardware_actions, mission_actions)
 #: functional modules every run hosts
 FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
                                                  PlannerModule, TrajectoryModule, VisionModule, ApproachModule)

@@ -315,6 +315,8 @@ class CourseWriter:
         return f"[{lat:.8f}, {lon:.8f}]"
 
     def write(self, name: str, text: str) -> None:
+        # The team starts the run with the panel's green button, as at the competition.
+        text = text.rstrip("\n") + "\nbuttons:  # the team presses start\n  - {at: 0.5, press: green}\n"
         d = self.site / "courses" / name
         d.mkdir(parents=True, exist_ok=True)
         header = (f"# Course {self.site.name}/{name}. Written by maps/tools/draw_sites.py; the format is in docs/sites.md.\n"

@@ -5,3 +5,5 @@ time_limit: 60
 start: {latitude: 37.65938117, longitude: -121.88664003, heading: 0}
 cones:
   - {name: final, latitude: 37.65943197, longitude: -121.88661677, final: true}
+buttons:  # the team presses start
+  - {at: 0.5, press: green}

@@ -1,0 +1,110 @@
+"""The mission's library: the course's cones as a sequence of goals, and how far the robot is from one.
+
+``near_gps`` tells a behaviour that the robot is close to a GPS point (its
+goal): the competition behaviour looks for the cone with the camera from
+there on, and not 200 m away, where no cone it could see is the one it wants.
+
+The waypoints. Thesis test 3 (section 4.4) drives to one cone after another: the bonus cones
+
+Thesis test 3 (section 4.4) drives to one cone after another: the bonus cones
+first, in the order the course lists them, then the final cone. The course
+announces every cone (``cone<N>.latitude`` / ``.longitude``, ``cone_count``,
+``final.number``: see ``robomagellan.sim.course.Course.announced_variables``);
+this library walks that list so that one behaviour runs on any course::
+
+    definir_alvo_gps(latitude: waypoint.latitude, longitude: waypoint.longitude)
+    ...
+    encostou_algo() && alvo_final() >> mudar_estado(next: fim)
+    encostou_algo() >> proximo_alvo() && mudar_estado(next: recuar)
+
+The current waypoint's number is kept in the world model, so it survives a
+``--watch`` reload. ``next_waypoint`` advances it each time it runs: call it
+on a transition line (it runs once there), not on a line repeated every tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..executive import topics
+from ..geo.geodesy import LocalFrame
+from ..organizational.library import action, condition, variable
+from ..organizational.world import VariableError
+from ..runtime.messages import NavSatFix, Odometry
+from ..runtime.params import Param, ParamType
+
+#: the world model's stored value holding the current waypoint's number (1 = the first)
+CURRENT = "waypoint.current"
+
+
+def waypoint_order(course: dict) -> list[int]:
+    """The cones to visit, as their course numbers ``N`` of ``cone<N>``: bonus cones in order, then the final one.
+
+    A course that announces no cone list but its final cone (``final.*``
+    only) gives ``[0]``: the final cone alone (``0`` names ``final.*``).
+    """
+    count = course.get("cone_count")
+    final = course.get("final.number")
+    if not isinstance(count, int) or not isinstance(final, int) or not 1 <= final <= count:
+        if "final.latitude" in course:
+            return [0]
+        raise VariableError("the course announces no cones (cone_count, final.number, final.latitude)")
+    return [k for k in range(1, count + 1) if k != final] + [final]
+
+
+def _current(world) -> tuple[int, list[int]]:
+    order = waypoint_order(world.course)
+    number = world.values.get(CURRENT, 1)
+    return min(number, len(order)), order
+
+
+def _coordinate(world, axis: str) -> float:
+    number, order = _current(world)
+    cone = order[number - 1]
+    return world.course[f"final.{axis}" if cone == 0 else f"cone{cone}.{axis}"]
+
+
+@variable("waypoint.latitude", ParamType.NUMBER,
+          "latitude of the current waypoint: the course's bonus cones in order, then the final cone")
+def _waypoint_latitude(runtime):
+    return _coordinate(runtime.services["world"], "latitude")
+
+
+@variable("waypoint.longitude", ParamType.NUMBER, "longitude of the current waypoint")
+def _waypoint_longitude(runtime):
+    return _coordinate(runtime.services["world"], "longitude")
+
+
+@variable("waypoint.number", ParamType.INTEGER, "the current waypoint, counting from 1")
+def _waypoint_number(runtime):
+    return _current(runtime.services["world"])[0]
+
+
+@action("next_waypoint",
+        doc="Go on to the next waypoint (the course's bonus cones in order, then the final cone; it stays at the "
+            "final one). Runs each time it is called: use it on a transition line.")
+def next_waypoint(ctx) -> None:
+    number, order = _current(ctx.world)
+    ctx.world.set(CURRENT, min(number + 1, len(order)))
+
+
+@condition("waypoint_is_final", doc="True when the current waypoint is the final cone.")
+def waypoint_is_final(ctx) -> bool:
+    number, order = _current(ctx.world)
+    return number == len(order)
+
+
+@condition("near_gps", params=[
+    Param("latitude", ParamType.NUMBER, doc="degrees (WGS84)", minimum=-90.0, maximum=90.0),
+    Param("longitude", ParamType.NUMBER, doc="degrees (WGS84)", minimum=-180.0, maximum=180.0),
+    Param("distance", ParamType.NUMBER, doc="metres", minimum=0.0)],
+    doc="True when the localization estimate is within `distance` of this GPS position.")
+def near_gps(ctx, latitude: float, longitude: float, distance: float) -> bool:
+    bus = ctx.runtime.bus
+    origin: NavSatFix | None = bus.latest_message(topics.ORIGIN)
+    estimate: Odometry | None = bus.latest_message(topics.ODOM_FILTERED)
+    if origin is None or estimate is None or estimate.frame_id != "map":
+        ctx.warn("near_gps: no localization estimate in the map frame yet (no origin?): false")
+        return False
+    x, y = LocalFrame(origin.latitude, origin.longitude, origin.altitude).to_xy(latitude, longitude)
+    return math.hypot(estimate.pose.x - x, estimate.pose.y - y) <= distance
