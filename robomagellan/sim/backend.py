@@ -173,6 +173,9 @@ class SimBackend:
         self.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=True)
         self.buttons = Buttons()
         self._button_release: dict[str, float] = {}
+        #: pushes under way: (until, east velocity, north velocity), world frame
+        self._pushes: list[tuple[float, float, float]] = []
+        self.pushes: list[dict[str, float]] = []
         self.runtime: Runtime | None = None
         self.switches: dict[str, SensorSwitch] = {}
         self._imu_last: tuple[float, float] | None = None
@@ -249,6 +252,7 @@ class SimBackend:
             "collisions": [_contact_dict(c) for c in self.truth.collisions],
             "contacts": len(self.world.contacts),
             "sensor_dropouts": {n: s.dropped for n, s in self.switches.items() if s.dropped},
+            **({"pushes": list(self.pushes)} if self.pushes else {}),
         }
 
     # Controls for tests and the course script -----------------------------------
@@ -274,6 +278,21 @@ class SimBackend:
         self._button_release[button] = now + duration
         self.buttons = Buttons(green=self.buttons.green or button == "green",
                                black=self.buttons.black or button == "black", stamp=now)
+
+    def push(self, vx: float, vy: float, seconds: float) -> None:
+        """Drift the robot at (vx, vy) m/s in the world frame for ``seconds``, on top of its wheels' motion.
+
+        A disturbance for tests (thesis test 2: the robot is carried off its
+        route): the ground under the tyres moves, as on a slope or a slippery
+        patch - the wheels and their encoders do not see it, the GPS and the
+        collisions do; the tyres' friction still bounds how hard it pulls.
+        Pushes add up while they overlap.
+        """
+        if not (math.isfinite(vx) and math.isfinite(vy) and seconds > 0):
+            raise ValueError(f"push needs finite velocities and a positive duration, got {vx!r}, {vy!r}, {seconds!r}")
+        now = self._now()
+        self._pushes.append((now + seconds, float(vx), float(vy)))
+        self.pushes.append({"t": round(now, 3), "vx": float(vx), "vy": float(vy), "seconds": float(seconds)})
 
     def set_lighting(self, **changes: Any) -> None:
         """Change the light from the next frame (``brightness=0.5``, ``color_temperature=3500`` ...)."""
@@ -380,7 +399,13 @@ class SimBackend:
         left, right = self._sides
         left.advance(dt)
         right.advance(dt)
-        self.world.step(dt, left.speed * scale * (1.0 - self._slip[0]), right.speed * scale * (1.0 - self._slip[1]))
+        drift = (0.0, 0.0)
+        if self._pushes:
+            now = self.world.time
+            self._pushes = [p for p in self._pushes if p[0] > now + 1e-9]
+            drift = (sum(p[1] for p in self._pushes), sum(p[2] for p in self._pushes))
+        self.world.step(dt, left.speed * scale * (1.0 - self._slip[0]), right.speed * scale * (1.0 - self._slip[1]),
+                        drift)
 
     def _silent(self, sensor: str, now: float) -> bool:
         return self.switches[sensor].silent(now)

@@ -308,8 +308,12 @@ class World:
 
     # Stepping ----------------------------------------------------------------
 
-    def step(self, dt: float, left: float, right: float) -> None:
-        """Advance ``dt`` with the wheels wanting ground speeds ``left`` / ``right`` (m/s)."""
+    def step(self, dt: float, left: float, right: float, drift: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Advance ``dt`` with the wheels wanting ground speeds ``left`` / ``right`` (m/s).
+
+        ``drift`` (m/s, world frame) moves the ground under the tyres: a push
+        the wheels do not see (``SimBackend.push``).
+        """
         for mover in self.movers:
             mover.steer(self.time)
         body, drive = self.robot.body, self.robot.drive
@@ -318,7 +322,7 @@ class World:
         before, angle = body.position, body.angle
         drive.position = before  # the drive body rides with the robot: its joints only match velocities
         drive.angle = angle
-        drive.velocity = (v * math.cos(angle), v * math.sin(angle))
+        drive.velocity = (v * math.cos(angle) + drift[0], v * math.sin(angle) + drift[1])
         drive.angular_velocity = w
         self.space.step(dt)
         self.steps += 1

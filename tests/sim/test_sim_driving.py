@@ -151,3 +151,23 @@ def test_thesis_test_1_course_an_oracle_driver_touches_the_cone_and_the_bumper_t
     assert not drive.backend.truth.collisions
     summary = drive.backend.summary()
     assert summary["final_cone_touched"] and summary["distance_to_final_cone"] < 0.6
+
+
+def test_a_push_carries_the_robot_sideways_and_the_wheels_do_not_see_it(open_field):
+    # The robot (facing east at (5, 10)) drives at 0.5 m/s; from t = 2 s a push carries it north
+    # at 0.5 m/s for 2 s: 1 m off its line. The encoders count only the wheels' turning.
+    drive = start(open_field, "bruce")
+
+    def command(t):
+        if 2.0 <= t < 2.05 and not drive.backend.pushes:
+            drive.backend.push(0.0, 0.5, 2.0)
+        return (0.5, 0.0)
+
+    drive.run(6.0, command)
+    x, y, _ = drive.backend.world.pose()
+    assert 0.9 < y - 10.0 < 1.1  # the motors' lag does not apply to the ground's motion
+    odom = drive.runtime.bus.latest_message(topics.ODOM)
+    assert abs(odom.pose.y) < 0.1  # dead reckoning thinks it went straight
+    assert drive.backend.summary()["pushes"] == [{"t": 2.0, "vx": 0.0, "vy": 0.5, "seconds": 2.0}]
+    with pytest.raises(ValueError, match="positive duration"):
+        drive.backend.push(1.0, 0.0, 0.0)
