@@ -1,0 +1,144 @@
+"""The RoboMagellan run, measured: ``robomagellan_multi.fsm`` on every shipped course, over many seeds.
+
+For each course (every ``maps/*/courses/*/world.yaml``: each has cones) and
+each seed, one whole run on the simulator (bruce, camera on, headless, as
+fast as the CPU allows), each in its own process - so that its peak memory
+is its own - spread over the machine's cores. Per course it prints:
+
+- success: the final cone touched with zero collisions (ground truth);
+- collisions over all runs;
+- the median RoboGames score;
+- the median run time (to the final cone's touch; the time limit when it was
+  not touched) and its ratio to the fastest possible run: the reference
+  shortest collision-free path (``functional/planner/reference.py``, on the
+  map inflated as the planner inflates it) from the start through the bonus
+  cones in course order to the final cone, at the robot's top speed;
+- the median real-time factor (simulated seconds per wall-clock second of
+  the run) and the largest peak memory of a run.
+
+    python benchmarks/mission.py [--seeds 20] [--jobs 2] [--course NAME ...]
+
+Goals (issue 6): success >= 95 %, zero collisions, run time <= 1.5x the
+fastest possible, >= 50x real time headless, peak memory under 300 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import multiprocessing
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+BEHAVIOUR = ROOT / "behaviours" / "robomagellan_multi.fsm"
+ROBOT = "bruce"
+GOALS = {"success": 0.95, "ratio": 1.5, "rtf": 50.0, "peak_mb": 300.0}
+
+
+def one_run(job: tuple[str, int]) -> dict:
+    """One whole run in this (fresh) process; the figures the table needs."""
+    course, seed = job
+    from robomagellan.app import RunConfig, run
+    from robomagellan.sim import SimBackend
+
+    backend = SimBackend(course, ROBOT)
+    limit = backend.course.time_limit
+    report = run(RunConfig(behaviour=str(BEHAVIOUR), seed=seed, time_limit=limit), backend=backend,
+                 out=io.StringIO()).report
+    finished = report["result"] == "finished"
+    return {"course": course, "seed": seed, "finished": finished, "collisions": len(report["collisions"]),
+            "score": report["score"], "run_time": report["score_detail"]["elapsed_s"] if finished else limit,
+            "rtf": report["realtime_factor"], "peak_mb": report["peak_rss_mb"],
+            "touched": report["cones_touched"], "end": report["end_reason"]}
+
+
+def fastest_possible(course_name: str) -> tuple[float, float]:
+    """(length m, seconds) of the shortest collision-free path through the cones in order at top speed."""
+    from robomagellan.functional.planner.cspace import ConfigurationSpace, InflationSettings
+    from robomagellan.functional.planner.module import PlannerModule
+    from robomagellan.functional.planner.reference import ReferenceGraph
+    from robomagellan.geo.costmap import load_map
+    from robomagellan.sim.course import load_course
+    from robomagellan.sim.robots import load_robot
+
+    course, robot = load_course(course_name), load_robot(ROBOT)
+    margin = next(p.default for p in PlannerModule.PARAMETERS if p.name == "margin")
+    radius = PlannerModule.parameters_for(robot)["robot_radius"]
+    cspace = ConfigurationSpace(load_map(course.site.map_path), InflationSettings(robot_radius=radius, margin=margin))
+    graph = ReferenceGraph(cspace)
+    order = [c for c in course.cones if not c.final] + [course.final_cone]
+    points = [(course.start.place.x, course.start.place.y)] + [(c.place.x, c.place.y) for c in order]
+    length = 0.0
+    for a, b in zip(points, points[1:]):
+        leg = graph.route(a, b)
+        length += leg.length_m if leg.ok else math.dist(a, b)  # a cone in the margin: as the crow flies
+    return length, length / robot.max_wheel_speed
+
+
+def table(rows: list[dict], fastest: dict[str, tuple[float, float]], seeds: int, wall: float) -> str:
+    head = (f"{'course':<32}{'runs':>5}{'success':>9}{'collis.':>8}{'score':>8}{'time s':>8}"
+            f"{'best s':>8}{'ratio':>7}{'RTF':>6}{'peak MB':>9}")
+    lines = [f"robomagellan_multi.fsm, robot {ROBOT}, seeds 0..{seeds - 1}, camera on, headless "
+             f"({wall:.0f} s wall in all)", head, "-" * len(head)]
+    verdict = {"success": True, "collisions": True, "ratio": True, "rtf": True, "peak_mb": True}
+    for course in sorted({r["course"] for r in rows}):
+        runs = [r for r in rows if r["course"] == course]
+        ok = [r for r in runs if r["finished"] and r["collisions"] == 0]
+        success = len(ok) / len(runs)
+        collisions = sum(r["collisions"] for r in runs)
+        scores = [r["score"] for r in runs if r["score"] is not None]
+        run_time = statistics.median(r["run_time"] for r in runs)
+        best_m, best_s = fastest[course]
+        ratio = run_time / best_s
+        rtf = statistics.median(r["rtf"] for r in runs)
+        peak = max(r["peak_mb"] for r in runs)
+        score = f"{statistics.median(scores):8.1f}" if scores else f"{'-':>8}"
+        lines.append(f"{course:<32}{len(runs):>5}{success:>8.0%} {collisions:>7}{score}{run_time:>8.1f}"
+                     f"{best_s:>8.1f}{ratio:>7.2f}{rtf:>6.0f}{peak:>9.0f}")
+        verdict["success"] &= success >= GOALS["success"]
+        verdict["collisions"] &= collisions == 0
+        verdict["ratio"] &= ratio <= GOALS["ratio"]
+        verdict["rtf"] &= rtf >= GOALS["rtf"]
+        verdict["peak_mb"] &= peak < GOALS["peak_mb"]
+    lines.append("")
+    lines.append("goals: " + ", ".join(f"{name} {'met' if met else 'NOT met'}" for name, met in verdict.items())
+                 + f"  (success >= {GOALS['success']:.0%}, zero collisions, ratio <= {GOALS['ratio']}, "
+                   f"RTF >= {GOALS['rtf']:.0f}, peak < {GOALS['peak_mb']:.0f} MB)")
+    failed = [r for r in rows if not (r["finished"] and r["collisions"] == 0)]
+    for r in failed:
+        lines.append(f"  not a success: {r['course']} seed {r['seed']}: {r['end']}, touched "
+                     f"{', '.join(r['touched']) or 'nothing'}, {r['collisions']} collisions")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    from robomagellan.sim.course import list_courses
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per course (default 20)")
+    parser.add_argument("--jobs", type=int, default=2, help="runs at a time, each in its own process (default 2)")
+    parser.add_argument("--course", action="append", help="only these courses (repeatable; default: all shipped)")
+    args = parser.parse_args(argv)
+    courses = args.course or list_courses()
+    jobs = [(c, s) for c in courses for s in range(args.seeds)]
+    started = time.perf_counter()
+    # One process per run: its peak memory is its own, and nothing leaks from one run into the next.
+    with multiprocessing.get_context("spawn").Pool(args.jobs, maxtasksperchild=1) as pool:
+        rows = []
+        for k, row in enumerate(pool.imap_unordered(one_run, jobs), start=1):
+            rows.append(row)
+            print(f"  [{k}/{len(jobs)}] {row['course']} seed {row['seed']}: "
+                  f"{'finished' if row['finished'] else row['end']} in {row['run_time']:.1f} s, "
+                  f"{row['collisions']} collisions, {row['rtf']:.0f}x, {row['peak_mb']:.0f} MB", file=sys.stderr)
+    fastest = {c: fastest_possible(c) for c in courses}
+    print(table(rows, fastest, args.seeds, time.perf_counter() - started))
+
+
+if __name__ == "__main__":
+    main()
