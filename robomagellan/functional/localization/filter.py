@@ -33,7 +33,6 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 X, Y, THETA, V, OMEGA, BIAS, GPS_E, GPS_N = range(8)
 STATE_SIZE = 8
@@ -290,20 +289,6 @@ class _Snapshot:
         return replace(self, x=self.x.copy(), P=self.P.copy())
 
 
-class _UnicycleEKF(ExtendedKalmanFilter):
-    """filterpy's EKF with the unicycle as its (non-linear) state transition.
-
-    ``predict(u=dt)`` moves the mean with :func:`propagate`; the caller sets
-    ``F`` (the Jacobian there) and ``Q`` before each call.
-    """
-
-    heading_known: bool = True
-    gps_decay: float = 1.0
-
-    def predict_x(self, u=0.0):
-        self.x = propagate(self.x, float(u), self.heading_known, self.gps_decay)
-
-
 def propagate(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
     """The motion model: constant speed and yaw rate over ``dt`` (midpoint heading)."""
     out = x.copy()
@@ -334,6 +319,7 @@ def motion_jacobian(x: np.ndarray, dt: float, heading_known: bool = True, gps_de
     return F
 
 
+_IDENTITY = np.eye(STATE_SIZE)
 _H_TWIST = np.zeros((2, STATE_SIZE))
 _H_TWIST[0, V] = 1.0
 _H_TWIST[1, OMEGA] = 1.0
@@ -381,7 +367,6 @@ class PoseFilter:
             P[THETA, THETA] = heading_sigma**2
         else:
             P[THETA, THETA] = math.pi**2 / 3.0  # uniform over the circle
-        self._ekf = _UnicycleEKF(dim_x=STATE_SIZE, dim_z=2)
         self._state = _Snapshot(time=time, x=x, P=P, heading_known=known, gps_bias_var=b2)
         #: (reading, snapshot after fusing it), oldest first, within ``history``
         self._log: deque[tuple[Measurement, _Snapshot]] = deque()
@@ -488,19 +473,18 @@ class PoseFilter:
     # One step: predict to the reading, then update -----------------------------------
 
     def _predicted(self, x: np.ndarray, P: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float):
+        """The EKF's prediction over ``dt`` (sub-stepped): the unicycle moves the mean, its Jacobian the covariance."""
         c = self.config
-        ekf = self._ekf
-        ekf.heading_known = heading_known
-        ekf.x, ekf.P = x, P
         remaining = dt
         while remaining > 1e-12:
             step = min(remaining, c.max_step)
             remaining -= step
-            ekf.gps_decay = math.exp(-step / c.gps_bias_time)
-            ekf.F = motion_jacobian(ekf.x, step, heading_known, ekf.gps_decay)
-            ekf.Q = self._process_noise(ekf.x, step, heading_known, gps_bias_var)
-            ekf.predict(u=step)
-        return ekf.x.copy(), ekf.P.copy()
+            decay = math.exp(-step / c.gps_bias_time)
+            F = motion_jacobian(x, step, heading_known, decay)
+            Q = self._process_noise(x, step, heading_known, gps_bias_var)
+            x = propagate(x, step, heading_known, decay)
+            P = F @ P @ F.T + Q
+        return x.copy(), P.copy()
 
     def _process_noise(self, x: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float) -> np.ndarray:
         c = self.config
@@ -539,16 +523,20 @@ class PoseFilter:
                 angular: bool = False) -> FusionResult:
         hx = H @ s.x
         y = _angle_residual(z, hx) if angular else z - hx
-        S = H @ s.P @ H.T + R
-        d2 = float(y @ np.linalg.solve(S, y))
+        PHt = s.P @ H.T
+        S = H @ PHt + R
+        # a scalar reading (gyro, compass, speed alone) needs no matrix inverse
+        S_inv = 1.0 / S if S.shape == (1, 1) else np.linalg.inv(S)
+        d2 = float(y @ S_inv @ y)
         if gate is not None and d2 > gate:
             return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
-        ekf = self._ekf
-        ekf.x, ekf.P = s.x, s.P
-        ekf.update(z, lambda _x: H, lambda _x: hx, R=R, residual=_angle_residual if angular else np.subtract)
-        s.x, s.P = ekf.x.copy(), ekf.P.copy()
+        # The Kalman update with the Joseph form of the covariance (stays positive semi-definite).
+        K = PHt @ S_inv
+        I_KH = _IDENTITY - K @ H
+        s.x = s.x + K @ y
         s.x[THETA] = wrap_angle(s.x[THETA])
-        s.P = 0.5 * (s.P + s.P.T)
+        P = I_KH @ s.P @ I_KH.T + K @ R @ K.T
+        s.P = 0.5 * (P + P.T)
         return FusionResult(True, "", math.sqrt(d2))
 
     def _fuse_wheels(self, s: _Snapshot, m: WheelTwist) -> FusionResult:
