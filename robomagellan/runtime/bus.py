@@ -256,6 +256,15 @@ class Bus:
             return float("inf")
         return self._clock.now() - topic.latest.time
 
+    def has_subscribers(self, name: str) -> bool:
+        """True when a message published on ``name`` now would reach someone (a subscription or a listener).
+
+        A publisher whose messages are costly to make may skip them while
+        nobody wants them, as a camera driver skips frames without subscribers.
+        """
+        topic = self._topics.get(name)
+        return topic is not None and bool(topic.subscriptions or topic.listeners)
+
     def topic_type(self, name: str) -> type | None:
         topic = self._topics.get(name)
         return None if topic is None else topic.type

@@ -123,3 +123,19 @@ def test_closing_a_subscription_ends_its_iteration():
     got, subscribers = run(main)
     assert got == [False, "end"]
     assert subscribers == 0
+
+
+def test_has_subscribers_while_a_subscription_or_a_listener_is_open():
+    rt = Runtime(seed=0)
+    bus = rt.bus
+    assert not bus.has_subscribers("/camera/image")  # not even declared
+    bus.advertise("/camera/image", Bool)
+    assert not bus.has_subscribers("/camera/image")
+    sub = bus.subscribe("/camera/image", Bool, maxlen=1)
+    assert bus.has_subscribers("/camera/image")
+    sub.close()
+    assert not bus.has_subscribers("/camera/image")
+    unlisten = bus.listen("/camera/image", Bool, lambda m: None)
+    assert bus.has_subscribers("/camera/image")
+    unlisten()
+    assert not bus.has_subscribers("/camera/image")
