@@ -471,7 +471,11 @@ class SimBackend:
                                              stamp=now))
 
     def _camera_frame(self, now: float) -> None:
-        if not self.camera_enabled or self._silent("camera", now):
+        # A frame nobody receives is not rendered (a camera driver without subscribers
+        # grabs nothing either): the vision module subscribes while it is asked for the cone.
+        if not self.camera_enabled or not self.runtime.bus.has_subscribers(topics.CAMERA_IMAGE):  # type: ignore[union-attr]
+            return
+        if self._silent("camera", now):
             return
         img, frame_truth = self.renderer.render(self.world.pose(), self.world.cones, self.world.movers, stamp=now)
         self.truth.frames.append(frame_truth)

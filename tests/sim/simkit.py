@@ -14,7 +14,7 @@ import numpy as np
 from robomagellan.executive import topics
 from robomagellan.geo.geodesy import LocalFrame
 from robomagellan.runtime import Runtime
-from robomagellan.runtime.messages import Odometry, Range, Twist
+from robomagellan.runtime.messages import Image, Odometry, Range, Twist
 
 RES = 0.2
 BOTTOM_LEFT = (37.6583, -121.888)
@@ -115,6 +115,7 @@ def fingerprint(course: str, seed: int, seconds: float = 20.0) -> str:
     bus = drive.runtime.bus
     odom = bus.subscribe(topics.ODOM, Odometry, maxlen=10_000)
     sonar = bus.subscribe(topics.sonar_topic("us6"), Range, maxlen=10_000)
+    bus.subscribe(topics.CAMERA_IMAGE, Image, maxlen=1)  # frames are rendered for subscribers only
     drive.run(seconds, lambda t: (0.7, 0.4 if int(t) % 6 < 3 else -0.4))
     h = hashlib.sha256()
     for sample in drive.backend.truth.trajectory:

@@ -170,6 +170,7 @@ def test_the_same_seed_renders_the_same_frames(tmp_path):
 
     def last_frame(seed):
         drive = start(course, "bruce", seed=seed)
+        drive.runtime.bus.subscribe(topics.CAMERA_IMAGE, Image, maxlen=1)  # rendered for subscribers only
         drive.run(0.5, lambda t: (0.3, 0.1))
         return drive.runtime.bus.latest_message(topics.CAMERA_IMAGE).data
 
