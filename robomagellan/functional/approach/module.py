@@ -1,6 +1,7 @@
 """The approach module: drives onto the cone from ``/cone``, on ``/cmd_vel/approach``.
 
-Disabled until ``send_enable_follow_camera(value: true)``. Enabled, it runs
+Disabled until ``send_enable_follow_camera(value: true)``. Enabled, it keeps
+the vision module looking (the vision works on demand) and runs
 the :class:`ApproachController` at ``rate`` Hz on the latest ``/cone``
 detection, the wheel odometry ``/odom`` (for the last stretch the camera
 cannot see, and to steer between frames) and ``/bumper``, and publishes
@@ -23,6 +24,8 @@ from ...runtime.params import Param, ParamType
 from .controller import ApproachCommand, ApproachConfig, ApproachController, ApproachMode
 
 SOURCE = "approach"
+#: the module whose detections on /cone it drives on
+VISION = "vision"
 _D = ApproachConfig()  # the defaults
 #: odometry older than this is not used, s
 ODOM_TIMEOUT = 0.3
@@ -94,6 +97,8 @@ class ApproachModule(Module):
     def step(self) -> ApproachCommand:
         """One control tick: read the latest inputs, command, report a change of mode."""
         now = self.clock.now()
+        if self.runtime.has_module(VISION):
+            self.runtime.module(VISION).want_frames()  # it drives on /cone: the camera must keep looking
         cone = self.bus.latest(topics.CONE)
         odom = self.bus.latest(topics.ODOM)
         bumper = self.bus.latest(topics.BUMPER)

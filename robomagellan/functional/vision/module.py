@@ -1,7 +1,12 @@
 """The vision module: ``/camera/image`` in, ``/cone`` out, one detection per frame.
 
-It runs from the start (no action enables it: the controller asks
-``cone_found`` while cruising). Each frame is checked, handed to the
+It runs from the start (no action enables it) and works on demand: it
+subscribes to the camera - and so the camera's frames are made - while the
+controller has asked about the cone (``cone_found``, the sighting, the
+cone variables) within the last ``idle_after`` seconds, or while anyone
+listens to ``/cone`` (the approach controller while it drives, a viewer).
+Asked again after a pause, it answers "not found" until its first frames are
+in: a fraction of a second. Each frame is checked, handed to the
 :class:`ConeDetector` off the event loop (in simulation the result comes
 back a fixed ``latency`` later, as a slow camera pipeline would), and the
 best detection is published with the frame's stamp, found or not. A frame
@@ -17,6 +22,7 @@ cone it sees is the one it expects (:meth:`cone_near`).
 
 from __future__ import annotations
 
+import asyncio
 import math
 import traceback
 from collections import deque
@@ -46,6 +52,8 @@ POSE_TOLERANCE = 0.25
 #: (and no cone found) suggests a wrong camera mount
 MISPLACED_WINDOW = 30
 MISPLACED_SHARE = 0.6
+#: how often an idle vision module checks whether someone listens to /cone (s)
+DEMAND_POLL = 0.25
 #: the same problem is reported again at most this often (s)
 DIAGNOSTIC_INTERVAL = 5.0
 
@@ -93,6 +101,9 @@ class VisionModule(Module):
               "cone_found is false when the newest processed frame is older than this, s", minimum=0.01),
         Param("latency", ParamType.NUMBER, 0.05,
               "processing time charged per frame in simulation (the camera pipeline's delay), s", minimum=0.0),
+        Param("idle_after", ParamType.NUMBER, 1.0,
+              "frames are processed until this long after the last question about the cone (unless /cone has "
+              "listeners), s", minimum=0.0),
     )
 
     def __init__(self, runtime: Any, **params: Any) -> None:
@@ -112,6 +123,8 @@ class VisionModule(Module):
         self._misplaced: deque[bool] = deque(maxlen=MISPLACED_WINDOW)
         self._cone_pub = self.bus.advertise(topics.CONE, ConeDetection)
         self._unlisten = self.bus.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
+        self._asked_until = -math.inf
+        self._asked = asyncio.Event()
 
     def _make_detector(self) -> ConeDetector:
         p = self.params
@@ -129,14 +142,37 @@ class VisionModule(Module):
 
     # The frame loop ------------------------------------------------------------
 
-    async def run(self) -> None:
-        frames = self.bus.subscribe(topics.CAMERA_IMAGE, Image, maxlen=1)
+    def want_frames(self) -> None:
+        """Someone asked about the cone: process frames for the next ``idle_after`` seconds."""
         try:
-            async for image in frames:
-                if self.enabled:
-                    await self._process(image)
-        finally:
-            frames.close()
+            now = self.clock.now()
+        except RuntimeError:  # asked outside a run (no loop): there is no camera to look with
+            return
+        self._asked_until = now + self.params["idle_after"]
+        self._asked.set()
+
+    @property
+    def wanted(self) -> bool:
+        """Frames are worth processing: enabled, and asked about recently or someone listens to /cone."""
+        return self.enabled and (self.clock.now() <= self._asked_until or self.bus.has_subscribers(topics.CONE))
+
+    async def run(self) -> None:
+        while True:
+            if not self.wanted:
+                self._asked.clear()
+                while not self.wanted:  # a listener on /cone is checked at the period, a question at once
+                    try:
+                        await asyncio.wait_for(self._asked.wait(), DEMAND_POLL)
+                    except asyncio.TimeoutError:
+                        pass
+            frames = self.bus.subscribe(topics.CAMERA_IMAGE, Image, maxlen=1)
+            try:
+                while self.wanted:
+                    image = await frames.get()
+                    if self.enabled:
+                        await self._process(image)
+            finally:
+                frames.close()
 
     async def _process(self, image: Image) -> None:
         stamp = image.stamp if math.isfinite(image.stamp) else self.clock.now()
@@ -188,6 +224,7 @@ class VisionModule(Module):
         Level-based: asking does not change the answer. False when the
         newest frame is older than ``max_frame_age`` (the camera stopped).
         """
+        self.want_frames()
         frames = self.frames
         if min_frames < 1 or len(frames) < min_frames:
             return False
@@ -202,6 +239,7 @@ class VisionModule(Module):
         The robot's pose is the localization estimate at the frame's time.
         The sighting is kept as ``last_sighting`` and reported.
         """
+        self.want_frames()
         detection = self.last_detection
         failure = None
         pose = None

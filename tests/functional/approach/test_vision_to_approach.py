@@ -37,6 +37,7 @@ def test_rendered_frames_bring_the_robot_onto_the_cone_from_6_m_at_an_angle():
 
     async def main(rt):
         world.install(rt)
+        vision.want_frames()  # the controller asks about the cone (the vision works on demand)
         await rt.clock.sleep(0.5)
         assert vision.cone_found(0.5, 3)  # it sees the cone before it moves
         approach.enable()

@@ -28,9 +28,13 @@ def frames():
     return {"cone": cone, "empty": empty}
 
 
-def vision_runtime(**params):
+def vision_runtime(*, on_demand: bool = False, **params):
+    """A vision module on a bare runtime; unless ``on_demand``, someone listens to /cone from the start (as
+    the approach or a viewer would), so it processes every frame."""
     rt = Runtime(seed=1)
     vision = rt.add_module(VisionModule, **{"camera_height": CAM.mount_height, "camera_pitch": 5.0, **params})
+    if not on_demand:
+        rt.bus.listen(topics.CONE, ConeDetection, lambda _: None)
     return rt, vision
 
 
@@ -238,3 +242,31 @@ def test_a_run_gives_vision_and_approach_the_camera_mount_of_its_robot_profile(r
     assert params["vision"] == pytest.approx({"camera_height": height, "camera_pitch": pitch, "camera_forward": forward})
     assert params["approach"] == pytest.approx({"camera_forward": forward})
     assert robot_parameters(KinematicBackend()) == {}  # no robot profile: the defaults (Bruce's) hold
+
+
+def test_on_demand_it_looks_only_while_asked_about_the_cone_or_listened_to(frames):
+    rt, vision = vision_runtime(on_demand=True, idle_after=1.0, latency=0.0)
+    seen = {}
+
+    async def main(rt):
+        await play(rt, [frames["cone"]] * 15)  # 1 s of frames, nobody asking: none processed
+        seen["idle"] = (vision.frames_processed, rt.bus.has_subscribers(topics.CAMERA_IMAGE))
+        seen["first answer"] = vision.cone_found(0.5, 3)  # asked: it starts looking; no frames yet
+        await play(rt, [frames["cone"]] * 6)
+        seen["asked"] = (vision.cone_found(0.5, 3), rt.bus.has_subscribers(topics.CAMERA_IMAGE))
+        await play(rt, [frames["cone"]] * 30)  # 2 s without a question: it stops after 1 s
+        seen["lapsed"] = (vision.frames_processed, rt.bus.has_subscribers(topics.CAMERA_IMAGE))
+        unlisten = rt.bus.listen(topics.CONE, ConeDetection, lambda _: None)  # a listener (a viewer, say)
+        await rt.clock.sleep(0.3)  # noticed within the poll period
+        before = vision.frames_processed
+        await play(rt, [frames["cone"]] * 5)
+        seen["listened"] = vision.frames_processed - before
+        unlisten()
+
+    rt.run(main)
+    assert seen["idle"] == (0, False)
+    assert seen["first answer"] is False
+    assert seen["asked"] == (True, True)
+    processed, subscribed = seen["lapsed"]
+    assert not subscribed and 6 + 13 <= processed <= 6 + 17  # ~1 s of 15 Hz frames after the last question
+    assert seen["listened"] == 5
