@@ -5,7 +5,7 @@ point. Here the robot is a disc: every obstacle cell is grown by the robot's
 radius plus a safety margin with a distance transform (once per map, not per
 query), and the planner then moves a *point* through what is left.
 
-Built once per map (temporary obstacles: :meth:`ConfigurationSpace.with_obstacles`, a local update):
+Built once per map (and with temporary obstacles: :meth:`ConfigurationSpace.with_obstacles`):
 
 * ``obstacle``: the cells the robot must not touch - cost at or above
   ``lethal_cost``, and unknown cells unless ``unknown_is_free``.
@@ -48,8 +48,6 @@ _SQRT2 = math.sqrt(2.0)
 _MIN_SPHERE_STEP = 1.0
 #: how far past a cell boundary the exact walk lands (cells): far below any sampling step
 _BOUNDARY_NUDGE = 1e-7
-#: cells around temporary obstacles whose clearance is recomputed exactly (beyond: a lower bound)
-_CLEARANCE_WINDOW = 64
 
 
 class CSpaceError(ValueError):
@@ -143,40 +141,20 @@ class ConfigurationSpace:
     def with_obstacles(self, extra: np.ndarray) -> "ConfigurationSpace":
         """This C-space plus the obstacle cells of ``extra`` (a bool grid): temporary obstacles.
 
-        A local update, for the few cells a sonar sees around the robot: the
-        inflation and the clearance are recomputed in a window around the
-        new cells only (milliseconds, against a fraction of a second for the
-        whole map). Beyond the window each cell's clearance is capped by its
-        distance to the window's new blocked cells' bounding box, a lower
-        bound of the true clearance: segment checks stay exact, only sphere
-        tracing takes shorter steps there. The blocked cells and the free
-        regions are exactly those of a C-space built with the extra cells.
+        Built afresh: the distance transforms are OpenCV's and take tens of
+        milliseconds on a 1500 x 1500 grid, which a windowed update does not
+        beat once the tracing table and the regions are redone. (What is
+        worth sharing - the planner's tables and roadmap - is shared by
+        :meth:`.rrt.RoutePlanner.with_cspace`.) No new cells: this C-space.
         """
         added = self._checked_extra(extra) & ~self.obstacle
         if not added.any():
             return self
-        out = object.__new__(ConfigurationSpace)
-        out.__dict__.update(self.__dict__)
-        out.obstacle = self.obstacle | added
-        radius = self._radius_cells()
-        window = _window(added, int(math.ceil(radius)) + 1)
-        grown = _distance_to(added[window]) < radius
-        out.blocked = self.blocked.copy()
-        out.blocked[window] |= grown
-        newly = out.blocked & ~self.blocked
-        if newly.any():
-            near = _window(newly, _CLEARANCE_WINDOW)
-            rows, cols = np.nonzero(newly)
-            # Lower bound everywhere: the distance (m) to the bounding box of the newly blocked cells ...
-            dy = np.maximum(np.maximum(rows.min() - np.arange(self.height), np.arange(self.height) - rows.max()), 0)
-            dx = np.maximum(np.maximum(cols.min() - np.arange(self.width), np.arange(self.width) - cols.max()), 0)
-            clearance = np.minimum(self.clearance, np.hypot(dy[:, None], dx[None, :]) * self.resolution)
-            # ... and exact near them.
-            exact = np.minimum(self.clearance[near], _distance_to(newly[near]) * self.resolution)
-            clearance[near] = exact
-            out.clearance = clearance.astype(self.clearance.dtype, copy=False)
-        out._derive()
-        return out
+        costmap, settings = self.costmap, self.settings
+        base = costmap.cost >= settings.lethal_cost
+        if not settings.unknown_is_free:
+            base |= costmap.cost == UNKNOWN
+        return ConfigurationSpace(costmap, settings, extra_obstacles=(self.obstacle & ~base) | added)
 
     # Frames ------------------------------------------------------------------
 
@@ -354,14 +332,6 @@ class ConfigurationSpace:
             return None
         mx, my = self.to_map(cx[k], cy[k])
         return float(mx), float(my)
-
-
-def _window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    """The bounding box of ``mask``'s true cells, grown by ``margin`` cells and clipped to the grid."""
-    rows, cols = np.nonzero(mask)
-    h, w = mask.shape
-    return (slice(max(int(rows.min()) - margin, 0), min(int(rows.max()) + margin + 1, h)),
-            slice(max(int(cols.min()) - margin, 0), min(int(cols.max()) + margin + 1, w)))
 
 
 def _distance_to(mask: np.ndarray) -> np.ndarray:

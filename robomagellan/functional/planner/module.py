@@ -36,8 +36,8 @@ with its own echoes.
 
 The map is read when the module starts (a bad file is reported then) and
 inflated, with its roadmap, once, off the loop, when the planner is first
-used (a run that never plans never pays for it); temporary obstacles are a
-local update of that C-space. The last plan -
+used (a run that never plans never pays for it); a plan with temporary
+obstacles shares its tables and roadmap. The last plan -
 its trees, candidates and the obstacles it saw - is kept in
 :attr:`PlannerModule.last_trace` for a viewer; nothing is logged.
 """

@@ -112,36 +112,18 @@ def test_segment_check_agrees_with_dense_sampling(seed, n):
             assert not free
 
 
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 10_000), blobs=st.integers(1, 4))
-def test_temporary_obstacles_update_the_cspace_as_a_full_rebuild_would(seed, blobs):
-    rng = np.random.default_rng(seed)
-    cost = np.zeros((150, 200), np.int8)
-    for _ in range(8):
-        x, y = rng.integers(0, 200), rng.integers(0, 150)
-        cost[y:y + rng.integers(2, 20), x:x + rng.integers(2, 20)] = 100
+def test_temporary_obstacles_are_inflated_like_the_maps_own_and_leave_the_base_alone():
+    cost = np.zeros((100, 100), np.int8)
+    cost[:, 0:10] = 100
+    base = cspace_of(cost, resolution=0.1, robot_radius=0.3)
+    before = base.blocked.copy()
     extra = np.zeros(cost.shape, bool)
-    for _ in range(blobs):  # sonar-sized blobs, one anywhere (even on the map's edge)
-        x, y = rng.integers(0, 200), rng.integers(0, 150)
-        extra[y:y + rng.integers(1, 6), x:x + rng.integers(1, 6)] = True
-    radius = float(rng.uniform(0.0, 0.6))
-    base = cspace_of(cost, robot_radius=radius)
-    before = base.blocked.copy(), base.clearance.copy()
-    updated = base.with_obstacles(extra)
-    rebuilt = ConfigurationSpace(base.costmap, base.settings, extra_obstacles=extra)
-    assert np.array_equal(updated.blocked, rebuilt.blocked)
-    assert np.array_equal(updated.obstacle, rebuilt.obstacle)
-    assert np.array_equal(updated.component, rebuilt.component)
-    assert updated.component_count == rebuilt.component_count
-    # Clearance never above the truth (sphere tracing stays safe), and equal near the new cells.
-    assert (updated.clearance <= rebuilt.clearance + 1e-5).all()
-    near = np.zeros(cost.shape, bool)
-    jj, ii = np.nonzero(updated.blocked & ~base.blocked)
-    if ii.size:
-        near[max(jj.min() - 30, 0):jj.max() + 31, max(ii.min() - 30, 0):ii.max() + 31] = True
-        assert np.allclose(updated.clearance[near], rebuilt.clearance[near], atol=1e-5)
-    for _ in range(30):
-        x0, y0, x1, y1 = rng.uniform(0, 150, 4)
-        assert updated.grid_segment_free(x0, y0, x1, y1) == rebuilt.grid_segment_free(x0, y0, x1, y1)
-    assert np.array_equal(base.blocked, before[0]) and np.array_equal(base.clearance, before[1])  # untouched
+    extra[50, 50] = True
+    more = base.with_obstacles(extra)
+    # One obstacle cell grows into a disc of 0.3 m + half a cell: 37 cells (as in the first test here).
+    assert int((more.blocked & ~base.blocked).sum()) == 37 and more.blocked[50, 53] and not more.blocked[50, 54]
+    assert np.array_equal(base.blocked, before)
+    twice = more.with_obstacles(np.roll(extra, 20, axis=1))  # obstacles add up
+    assert twice.blocked[50, 50] and twice.blocked[50, 70]
     assert base.with_obstacles(np.zeros(cost.shape, bool)) is base
+    assert more.component_count == base.component_count
