@@ -8,8 +8,8 @@ Points are map-frame metres (the frame of the map's ``origin``). ``--json``
 prints one JSON list, an entry per query: ``{"ok", "time_s", "length_m",
 "path"}`` plus ``"reason"`` (why there is no route) and ``"notes"`` (a start
 or goal moved off an obstacle's margin). ``time_s`` is the planning time of
-that query, measured in this process; loading the map and inflating it (once
-for all queries) is not included.
+that query, measured in this process; loading the map, inflating it and
+building the planner's roadmap (once for all queries) is not included.
 
 A bad input - a map YAML with a missing or wrong-typed key, a missing image,
 a start or goal off the map or inside an obstacle, a malformed query - is
@@ -34,7 +34,7 @@ import numpy as np
 
 from ...geo.costmap import MapError, load_map
 from .cspace import ConfigurationSpace, CSpaceError, InflationSettings
-from .rrt import PlannerSettings, PlannerSettingsError, PlanResult, plan_route
+from .rrt import PlannerSettings, PlannerSettingsError, PlanResult, RoutePlanner
 
 EXIT_OK = 0
 EXIT_NO_ROUTE = 1
@@ -215,6 +215,7 @@ def main(args: argparse.Namespace) -> int:
         return fail_all(str(exc))
     setup_began = time.perf_counter()
     cspace = ConfigurationSpace(costmap, inflation)
+    planner = RoutePlanner(cspace, settings)  # its tables and roadmap once, for every query
     setup_s = time.perf_counter() - setup_began
 
     status = EXIT_OK
@@ -228,7 +229,7 @@ def main(args: argparse.Namespace) -> int:
             status = EXIT_BAD_INPUT
             continue
         rng = np.random.default_rng(args.seed)
-        result = plan_route(cspace, query.start, query.goal, rng, settings, keep_trees=args.png is not None)
+        result = planner.plan(query.start, query.goal, rng, keep_trees=args.png is not None)
         results.append(result)
         entries.append(_entry(result))
         if not result.ok and status == EXIT_OK:
@@ -239,7 +240,7 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(entries))
     else:
         print(f"map {args.map}: {cspace.width} x {cspace.height} cells at {cspace.resolution:g} m, "
-              f"obstacles inflated by {inflation.inflation_radius:g} m (setup {setup_s * 1000:.0f} ms, "
+              f"obstacles inflated by {inflation.inflation_radius:g} m (setup with the roadmap {setup_s * 1000:.0f} ms, "
               "not counted in the planning times)")
     if args.png is not None:
         status = max(status, _write_png(args.png, cspace, results))
