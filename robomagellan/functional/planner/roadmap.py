@@ -5,35 +5,39 @@ obstacles that is often around the wrong side of one of them, or through the
 wrong gap of a fence; no smoothing can fix that (it only straightens a route
 within its homotopy class). The skeleton of the free space - its medial
 axis, the cells equidistant from two obstacles - has a branch through every
-corridor and gap. A roadmap on it, with straight shortcuts between nearby
-nodes that see each other so that its distances approach those of taut
-routes, picks the sequence of gaps and sides; string-pulled and smoothed,
-its route is close to the shortest of that class. It *guides* the
-bidirectional RRT (:mod:`.rrt`): the trees sample along the guide and
-connect in few iterations, in the right class.
+corridor and gap. A roadmap on it, with straight shortcuts between nodes that
+see each other so that its distances approach those of taut routes, picks
+the sequence of gaps and sides; string-pulled and smoothed, its route is
+close to the shortest of that class. It *guides* the bidirectional RRT
+(:mod:`.rrt`): the trees walk along the guide and connect in few
+iterations, in the right class.
 
-Built once per C-space (about a second on a 300 x 300 m map):
+Built once per C-space (one to a few seconds on a 300 x 300 m map):
 
 1. The feature transform of the free cells (``scipy.ndimage``: for every
    cell the nearest blocked cell, the map's edge counting as blocked). The
-   medial axis is where that nearest cell jumps between neighbouring cells
-   by more than a pixelated wall's jitter: the two sides of a corridor.
-2. Thinned to one cell (removing simple points: the topology is kept),
+   medial axis is where that nearest cell jumps, between neighbouring cells,
+   by the clearance or more: the two sides of a corridor, seen 60 degrees or
+   more apart, not a pixelated wall's jitter.
+2. The free space worn away from the obstacles inward, keeping its topology
+   and the axis (distance-ordered homotopic thinning): one connected
+   skeleton per free region, a ring round every island. Thinned to one cell,
    cut into chains between junctions, spurs (chains to a dead end within
-   their junction's clearance ball, the answer to a pixelated obstacle's
-   corners) pruned.
+   their junction's clearance) pruned.
 3. Nodes at the junctions and every ``spacing`` along the chains; edges
-   along the chains (string-pulled), and straight to the nearest nodes in
-   sight within ``reach``. A compressed sparse graph for ``scipy``'s
-   compiled Dijkstra, with one row each for a query's start and goal.
+   along the chains (string-pulled), and straight ones to nodes in sight
+   within ``reach``: the farthest in each of ``shortcuts`` directions and
+   the ``nearest``. A compressed sparse graph for ``scipy``'s compiled
+   Dijkstra, with a spare row each for a query's start and goal.
 
-A query (:meth:`Roadmap.guides`) connects start and goal to the nodes they
-see (or, when they see none, by *retraction* onto the skeleton: straight
-away from the nearest blocked cell, along which the clearance only grows),
-runs Dijkstra from both, and returns the shortest route and its best
-alternatives through other corridors (the *via nodes* of both shortest-path
-trees, one route per distinct cost), each string-pulled and smoothed so that
-its length says how good its class really is.
+A query (:meth:`Roadmap.guides`) joins start and goal to the nodes they see
+(or, when they see none, by *retraction* onto the skeleton: straight away
+from the nearest blocked cell, along which the clearance only grows) and runs
+Dijkstra from the goal (its tree is kept for the next query to the same
+goal). The best route comes from the goal's tree alone; alternatives, when
+asked for, from the *via nodes* of both trees, one per homotopy class
+(:meth:`Roadmap.homotopy_word`), each string-pulled and smoothed so that its
+length says how good its class really is.
 """
 
 from __future__ import annotations

@@ -18,19 +18,26 @@ What this version adds, and why:
   with long steps: on a 300 m map the thesis's 0.5 m step (for 0.1 m maps)
   would need thousands of iterations for what one free segment does.
 * "Which side of the obstacle": an RRT returns the first route it finds,
-  often around the wrong side of a building, and no smoothing can fix that.
-  So each new node hangs from its farthest visible ancestor (the trees stay
-  taut, as in Theta*, and a node's cost approaches its true distance from
-  the root along that route); growth goes on for a while after the first
-  connection; every connection between the trees is a candidate route, and
-  the cheapest is kept. Narrow passages (2 m between buildings, a gap in a
-  fence) are sampled on purpose: a share of the samples comes from the
-  centre line of the narrow free corridors, found once per map.
+  often around the wrong side of a building or through the wrong gap of a
+  fence, and no smoothing can fix that. So a skeleton roadmap of the free
+  space (:mod:`.roadmap`, built once per map) picks the homotopy class and
+  the trees *follow* its route: a share of the samples walks each tree along
+  it from where it left off (goal bias, passages and random samples go on as
+  before, and take over where a new obstacle blocks the guide). Each new
+  node hangs from its farthest visible ancestor (the trees stay taut, as in
+  Theta*); growth goes on for a while after the first connection; the
+  connections between the trees are candidate routes, the cheapest kept.
+  Narrow passages (2 m between buildings, a gap in a fence) are sampled on
+  purpose: a share of the samples comes from the centre line of the narrow
+  free corridors, found once per map.
+* The smoothing (:mod:`.smoothing`) ends by tightening each corner onto the
+  obstacle it turns round, where the thesis's edge smoothing stalls.
 * Starts in the inflation margin (the robot brushed a wall) are planned from
   the nearest free cell; goals in an obstacle are moved to the nearest free
-  cell within a tolerance or refused; start and goal in separate free regions
-  are refused at once. Whatever happens, the result says so: the planner
-  never raises for a route it cannot find.
+  cell within a tolerance or refused; an end in a pocket cut off from the
+  other is moved out within its tolerance, or the query refused at once.
+  Whatever happens, the result says so: the planner never raises for a route
+  it cannot find.
 
 Seeded by an injected ``numpy.random.Generator`` (same seed, same route) and
 bounded by an iteration limit and an optional time limit. The time limit is
