@@ -175,6 +175,7 @@ class PlannerModule(Module):
         self._obstacles_version = 0
         self._cooldown_until = -math.inf
         self.refused_insertions = 0
+        self._refused_at_cooldown = 0
         self.superseded = 0
         #: why the latest finished request has no route ('' when it has one)
         self.problem = ""
@@ -254,8 +255,9 @@ class PlannerModule(Module):
             return ""
         now = self.clock.now()
         if now < self._cooldown_until:
+            if self.refused_insertions == self._refused_at_cooldown:  # reported once per cool-down
+                self.report(obstacles_refused_until=round(self._cooldown_until, 3))
             self.refused_insertions += 1
-            self.report(obstacles_refused_until=round(self._cooldown_until, 3))
             return ""
         pose = self._pose()
         if isinstance(pose, str):
@@ -452,6 +454,7 @@ class PlannerModule(Module):
             # Planned around: those obstacles are done with (any inserted since stay for the next plan).
             del self._obstacles[:len(job.obstacles)]
             self._cooldown_until = now + self.params["obstacle_cooldown"]
+            self._refused_at_cooldown = self.refused_insertions
         if problem or result is None:
             # Said once while it lasts (a behaviour may ask again every tick); the follower told to stop.
             if problem != self.problem:
