@@ -36,8 +36,8 @@ with its own echoes.
 
 The map is read when the module starts (a bad file is reported then) and
 inflated, with its roadmap, once, off the loop, when the planner is first
-used (a run that never plans never pays for it); temporary obstacles are a
-local update of that C-space. The last plan -
+used (a run that never plans never pays for it); a plan with temporary
+obstacles shares its tables and roadmap. The last plan -
 its trees, candidates and the obstacles it saw - is kept in
 :attr:`PlannerModule.last_trace` for a viewer; nothing is logged.
 """
@@ -176,6 +176,7 @@ class PlannerModule(Module):
         self._obstacles_version = 0
         self._cooldown_until = -math.inf
         self.refused_insertions = 0
+        self._refused_at_cooldown = 0
         self.superseded = 0
         #: why the latest finished request has no route ('' when it has one)
         self.problem = ""
@@ -260,8 +261,9 @@ class PlannerModule(Module):
             return ""
         now = self.clock.now()
         if now < self._cooldown_until:
+            if self.refused_insertions == self._refused_at_cooldown:  # reported once per cool-down
+                self.report(obstacles_refused_until=round(self._cooldown_until, 3))
             self.refused_insertions += 1
-            self.report(obstacles_refused_until=round(self._cooldown_until, 3))
             return ""
         pose = self._pose()
         if isinstance(pose, str):
@@ -458,6 +460,7 @@ class PlannerModule(Module):
             # Planned around: those obstacles are done with (any inserted since stay for the next plan).
             del self._obstacles[:len(job.obstacles)]
             self._cooldown_until = now + self.params["obstacle_cooldown"]
+            self._refused_at_cooldown = self.refused_insertions
         if problem or result is None:
             # Said once while it lasts (a behaviour may ask again every tick); the follower told to stop.
             if problem != self.problem:
