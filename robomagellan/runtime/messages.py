@@ -209,13 +209,15 @@ class ConeDetection:
     """A cone seen by the camera, in the body frame.
 
     ``bearing`` is radians, positive to the left; ``distance`` metres along
-    the ground from the camera; ``confidence`` in [0, 1].
+    the ground from the camera; ``confidence`` in [0, 1]; ``box`` where the
+    cone is in the frame (pixels: x, y, width, height), for drawing it.
     """
 
     found: bool
     bearing: float = 0.0
     distance: float = 0.0
     confidence: float = 0.0
+    box: tuple[int, int, int, int] | None = None
     stamp: float = 0.0
 
 

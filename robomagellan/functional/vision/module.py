@@ -154,7 +154,7 @@ class VisionModule(Module):
         best = result.best if result is not None else None
         if best is not None and best.confidence >= self.params["found_confidence"]:
             detection = ConeDetection(found=True, bearing=best.bearing, distance=best.distance,
-                                      confidence=best.confidence, stamp=stamp)
+                                      confidence=best.confidence, box=tuple(int(v) for v in best.box), stamp=stamp)
             self._distance_sigma = best.distance_sigma
             self.frames.append(_Frame(stamp, best.confidence))
         else:

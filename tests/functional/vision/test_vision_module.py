@@ -23,9 +23,9 @@ def frames():
     """A frame with a cone 4 m away, 0.2 rad to the left, and one with no cone."""
     renderer = SceneRenderer(seed=1)
     rng = np.random.default_rng(0)
-    cone, _ = renderer.render(Scene(CAM, Lighting(), "grass", (Cone(0.2, 4.0),), ()), rng)
+    cone, truth = renderer.render(Scene(CAM, Lighting(), "grass", (Cone(0.2, 4.0),), ()), rng)
     empty, _ = renderer.render(Scene(CAM, Lighting(), "grass", (), ()), rng)
-    return {"cone": cone, "empty": empty}
+    return {"cone": cone, "empty": empty, "cone_box": truth[0].box}
 
 
 def vision_runtime(**params):
@@ -62,6 +62,11 @@ def test_every_frame_gives_a_cone_message_stamped_with_the_frame_time(frames):
         assert 0.5 <= c.confidence <= 1.0
     # the detection is published the processing latency after the frame
     assert latest.time == pytest.approx(4 / 15.0 + 0.05)
+    # where the cone is in the frame, for drawing it: the rendered silhouette's box, to a pixel or two
+    x0, y0, x1, y1 = frames["cone_box"]
+    x, y, w, h = cones[0].box
+    assert (x, y, x + w - 1, y + h - 1) == pytest.approx((x0, y0, x1, y1), abs=2.0)
+    assert all(c.box is None for c in cones[3:])
 
 
 def test_unreadable_frames_give_not_found_and_one_diagnostic_and_the_module_goes_on(frames):
