@@ -14,7 +14,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from .executive import topics
 from .executive.backend import Backend
@@ -29,7 +29,7 @@ from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
-from .mission.report import build_report
+from .mission.report import build_report, format_summary
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -41,6 +41,9 @@ from .runtime import Runtime
 from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.messages import Path as PathMsg
 from .runtime.module import Module
+
+if TYPE_CHECKING:
+    from .viz.rerun_viewer import RerunViewer, ViewerTarget
 
 #: the library every behaviour can use, module by module
 LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, trajectory_actions, vision_actions,
@@ -90,6 +93,10 @@ class RunConfig:
     report: str | None = None
     #: seconds at rest in a state the machine cannot leave before the run is over
     settle: float = 1.0
+    #: where to stream the run to rerun (``--rerun``); None or off: no viewer at all
+    rerun: "ViewerTarget | None" = None
+    #: also draw the planner's search trees in rerun (``--rerun-trees``)
+    rerun_trees: bool = False
 
 
 @dataclass
@@ -263,6 +270,26 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     return out
 
 
+def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> "RerunViewer":
+    """Open the recording ``config.rerun`` asks for and add the viewer module (raises SetupError)."""
+    from .geo.costmap import MapError, load_map
+    from .viz.rerun_viewer import RerunViewer, RobotShape, ViewerTargetError, blueprint, open_recording
+
+    map_path = backend.map_path()
+    try:
+        costmap = None if map_path is None else load_map(map_path)
+    except MapError as exc:
+        raise SetupError(str(exc)) from None
+    course = getattr(getattr(backend, "course", None), "name", None)
+    name = f"{os.path.basename(config.behaviour)}{f' on {course}' if course else ''}, seed {config.seed}"
+    try:
+        recording = open_recording(config.rerun, name, blueprint(camera=getattr(backend, "camera_enabled", True)))
+    except ViewerTargetError as exc:
+        raise SetupError(str(exc)) from None
+    return runtime.add_module(RerunViewer, recording=recording, costmap=costmap,
+                              robot=RobotShape.of(getattr(backend, "profile", None)), trees=config.rerun_trees)
+
+
 #: why a run ended (the runtime's stop reason) -> the report's ``end_reason``
 _RESULTS = {"terminated": "terminated", "settled": "settled", "time limit": "time_limit"}
 
@@ -276,6 +303,14 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     """
     out = out or sys.stderr
     check_report_path(config.report)
+    viewing = config.rerun is not None and config.rerun.enabled
+    if viewing:
+        from .viz.rerun_viewer import ViewerTargetError
+
+        try:
+            config.rerun.check()  # type: ignore[union-attr]
+        except ViewerTargetError as exc:
+            raise SetupError(str(exc)) from None
     if not (config.rate > 0 and math.isfinite(config.rate)):
         raise SetupError(f"--rate must be a positive number of Hz, got {config.rate}")
     if not config.time_limit > 0:
@@ -305,6 +340,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
             except Exception as exc:
                 raise SetupError(f"{plugin.path}: cannot add module {module_type.__name__}: {exc}") from None
     controller = Controller(runtime, result.machine, world, rate=config.rate)
+    viewer = install_viewer(runtime, backend, config) if viewing else None
     diagnostics: list[dict[str, Any]] = []
     printer = diagnostic_printer(out, runtime)
 
@@ -349,6 +385,10 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
         seed=config.seed, diagnostics=diagnostics,
     ))
+    if viewer is not None:
+        problem = viewer.finish(outcome.report, format_summary(outcome.report))
+        if problem:
+            out.write(problem + "\n")
     if config.report is not None:
         with open(config.report, "w", encoding="utf-8") as f:
             json.dump(outcome.as_dict(), f, indent=2, ensure_ascii=False)

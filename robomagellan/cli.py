@@ -26,6 +26,7 @@ from .organizational.diagnostics import format_report
 #: (name, one-line help, module providing add_arguments(parser) and main(args) -> int)
 SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("plan", "plan a route on a map (the route planner)", "robomagellan.functional.planner.cli"),
+    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
 ]
 
 EXIT_OK = 0
@@ -114,7 +115,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .app import RunConfig, SetupError, run
     from .fileio import ConfigError
 
+    from .viz.rerun_viewer import ViewerTarget, ViewerTargetError
+
     logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # diagnostics are printed by the run
+    try:
+        viewer = ViewerTarget.parse(args.rerun)
+    except ViewerTargetError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.rerun_trees and not viewer.enabled:
+        print("--rerun-trees draws the planner's trees in rerun: give --rerun too (e.g. --rerun spawn)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         backend = _backend(args)
     except ConfigError as exc:
@@ -124,7 +136,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if time_limit is None:
         time_limit = backend.course_variables().get("time_limit", 600.0)
     config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=time_limit, rate=args.rate,
-                       realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report)
+                       realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report,
+                       rerun=viewer, rerun_trees=args.rerun_trees)
     try:
         outcome = run(config, backend=backend)
     except SetupError as exc:
@@ -209,6 +222,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="reload the behaviour when the file changes (an invalid version is reported "
                         "and the running one kept)")
     p.add_argument("--realtime", action="store_true", help="pace simulated time to the wall clock")
+    p.add_argument("--rerun", default="off", metavar="TARGET",
+                   help="stream the run to rerun: off (default), spawn (open a viewer), save:FILE.rrd (a "
+                        "recording; read it back with 'inspect'), connect[:URL] (a running viewer, default "
+                        "rerun+http://127.0.0.1:9876/proxy)")
+    p.add_argument("--rerun-trees", action="store_true", help="also draw the planner's search trees in rerun")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_run)
 

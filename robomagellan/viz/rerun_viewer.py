@@ -1,30 +1,49 @@
 """Streaming a run to rerun: the map, the robot, its route, sensors, state and events.
 
-One viewer module subscribes to the bus and logs what it sees on the
-``sim_time`` timeline (the runtime clock). Every callback sets the time and
-logs in one synchronous stretch, so the time stays right although every task
-shares the event loop's thread (rerun's "current time" is per thread).
-Algorithms never log: the planner's trees come from the module's last trace.
+One viewer module listens to the bus and logs what it hears on the
+``sim_time`` timeline (the runtime clock, simulated or not). Every callback
+sets the time and logs in one synchronous stretch, so the time stays right
+although every task shares the event loop's thread (rerun's "current time"
+is per thread). The viewer only reads: a run with a recording is the same
+run as one without. Algorithms never log; the planner's trees come from the
+planner module's ``last_trace``.
 
-The map view is the cost map image: its space is map pixels (x right, y
+The map view is the cost-map image: its space is map pixels (x right, y
 down, one pixel = the map's resolution), and everything drawn on it is
-converted there from map metres, GPS, or the robot's local frame.
+converted there from the map's own metres (ground truth, the planner's
+trees), from GPS, or from the robot's local east-north frame (its estimate
+and route, through ``/localization/origin`` and the map's ``geo:`` corners).
+
+What costs time is kept low (``benchmarks/viewer_overhead.py`` measures
+it): poses sampled at 10 Hz and sonar at 5 Hz, buffered and sent as columns
+once per simulated second together with the speeds; trails and GPS fixes
+kept in short pieces, so an update re-logs only the current piece; the
+camera as JPEG at 2 Hz. Ground truth (true pose, contacts, cones) is drawn
+when the backend has it.
+
+:func:`RerunViewer.finish` stores the run's report in the recording
+(``run/summary``, JSON) so ``python -m robomagellan inspect FILE.rrd``
+reprints the summary table.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+import os
+import socket
+import sys
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import numpy as np
 
 from ..executive import topics
-from ..geo.costmap import CostMap, load_map
-from ..geo.geodesy import LocalFrame
+from ..geo.costmap import CostMap, Transform2D
+from ..geo.geodesy import GeodesyError, LocalFrame
 from ..runtime.messages import (
     Bool,
     ConeDetection,
@@ -37,15 +56,60 @@ from ..runtime.messages import (
     Range,
     Transition,
     Twist,
-    WheelSpeeds,
 )
 from ..runtime.module import Module
 
 TIMELINE = "sim_time"
+APPLICATION_ID = "robomagellan"
+#: the entity holding the run's report as JSON (what ``inspect`` reads)
+SUMMARY_ENTITY = "run/summary"
+#: the same summary as the table ``run`` prints, for reading in the viewer
+TABLE_ENTITY = "run/table"
+#: the state machine's current state (StateChange), and the event streams: ``inspect`` counts
+#: their rows to cross-check the summary (cone touches go to ``events/cone/<cone name>``)
+STATE_ENTITY = "fsm/state"
+EVENT_TRANSITION = "events/fsm"
+EVENT_ROUTE = "events/route"
+EVENT_CONE = "events/cone"
+EVENT_COLLISION = "events/collision"
+EVENT_DIAGNOSTIC = "events/diagnostics"
+EVENT_BUMPER = "events/bumper"
+DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
+_URL_SCHEMES = ("rerun", "rerun+http", "rerun+https")
+
+
+
+def rgba(r: int, g: int, b: int, a: int = 255) -> int:
+    """A colour packed as rerun takes it fastest (0xRRGGBBAA)."""
+    return (r << 24) | (g << 16) | (b << 8) | a
+
+
+def colours(*packed: int) -> np.ndarray:
+    """Packed colours as the uint32 array rerun reads without guessing."""
+    return np.array(packed, np.uint32)
+
+
+def sizes(*values: float) -> np.ndarray:
+    return np.array(values, np.float32)
+
+
+# Colours of the map view.
+TRUTH_COLOUR = rgba(20, 20, 20)
+ESTIMATE_COLOUR = rgba(40, 120, 220)
+UNCERTAINTY_COLOUR = rgba(40, 120, 220, 140)
+GPS_COLOUR = rgba(240, 170, 20)
+ROUTE_COLOUR = rgba(30, 170, 60)
+TREE_COLOURS = (rgba(150, 150, 230), rgba(230, 150, 200))
+ECHO_COLOUR = rgba(230, 60, 60)
+NO_ECHO_COLOUR = rgba(150, 150, 150, 90)
+CONE_COLOUR = rgba(255, 120, 0)
+TOUCHED_CONE_COLOUR = rgba(40, 170, 40)
+COLLISION_COLOUR = rgba(255, 0, 0)
+DETECTION_COLOUR = rgba(255, 40, 200)
 
 
 class ViewerTargetError(ValueError):
-    """A ``--rerun`` value that is not off, spawn, save:FILE or connect:URL."""
+    """A ``--rerun`` value that is not off, spawn, save:FILE.rrd or connect[:URL]; ``str()`` is one line."""
 
 
 @dataclass(frozen=True)
@@ -57,98 +121,188 @@ class ViewerTarget:
 
     @classmethod
     def parse(cls, text: str) -> "ViewerTarget":
+        """Read a ``--rerun`` value; raises :class:`ViewerTargetError` saying what is expected."""
         text = text.strip()
-        if text in ("", "off"):
+        if text == "off":
             return cls("off")
         if text == "spawn":
             return cls("spawn")
         if text == "connect":
-            return cls("connect")
+            return cls("connect", DEFAULT_CONNECT_URL)
         kind, sep, where = text.partition(":")
-        if sep and kind == "save" and where:
-            if not where.endswith(".rrd"):
-                raise ViewerTargetError(f"--rerun save:{where}: a recording file must end in .rrd")
+        if sep and kind == "save":
+            if not where.endswith(".rrd") or where == ".rrd":
+                raise ViewerTargetError(f"--rerun save:{where}: a recording is a file ending in .rrd, "
+                                        "e.g. save:run.rrd")
             return cls("save", where)
-        if sep and kind == "connect" and where:
+        if sep and kind == "connect":
+            scheme = urlsplit(where).scheme
+            if scheme not in _URL_SCHEMES or not urlsplit(where).hostname:
+                raise ViewerTargetError(f"--rerun connect:{where}: expected a viewer's URL such as "
+                                        f"{DEFAULT_CONNECT_URL}")
             return cls("connect", where)
-        raise ViewerTargetError(
-            f"--rerun {text!r}: expected off, spawn, save:FILE.rrd or connect:URL "
-            "(e.g. connect:rerun+http://127.0.0.1:9876/proxy)")
+        raise ViewerTargetError(f"--rerun {text!r}: expected off, spawn, save:FILE.rrd or connect[:URL] "
+                                f"(e.g. connect:{DEFAULT_CONNECT_URL})")
 
     @property
     def enabled(self) -> bool:
         return self.kind != "off"
 
+    def check(self) -> None:
+        """Raise :class:`ViewerTargetError` now if the recording cannot go where asked."""
+        if self.kind == "save":
+            path = Path(self.where)
+            if path.is_dir():
+                raise ViewerTargetError(f"--rerun save:{self.where}: is a directory; give a file such as run.rrd")
+            folder = path.absolute().parent
+            if not folder.is_dir():
+                raise ViewerTargetError(f"--rerun save:{self.where}: folder {folder} does not exist")
+            if not _writable(path):
+                raise ViewerTargetError(f"--rerun save:{self.where}: not writable")
+        elif self.kind == "spawn":
+            if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or
+                                                         os.environ.get("WAYLAND_DISPLAY")):
+                raise ViewerTargetError("--rerun spawn: no display to open a viewer on (DISPLAY is not set); "
+                                        "record with --rerun save:run.rrd and open it with: rerun run.rrd")
+        elif self.kind == "connect":
+            url = urlsplit(self.where)
+            port = url.port or (443 if url.scheme == "rerun+https" else 9876)
+            try:
+                socket.create_connection((url.hostname, port), timeout=2.0).close()
+            except OSError as exc:
+                raise ViewerTargetError(f"--rerun connect:{self.where}: no rerun viewer answers there "
+                                        f"({exc.strerror or exc}); start one with: rerun") from None
 
-def open_recording(target: ViewerTarget, recording_id: str, blueprint: Any = None):
-    """A rerun RecordingStream with its sink; None for ``off``."""
+
+def _writable(path: Path) -> bool:
+    if path.exists():
+        return os.access(path, os.W_OK)
+    return os.access(path.absolute().parent, os.W_OK)
+
+
+def open_recording(target: ViewerTarget, name: str, default_blueprint: Any = None):
+    """A rerun RecordingStream going to ``target``, named ``name``; None for ``off``.
+
+    Only the ``sim_time`` timeline is kept (rerun's wall-clock ``log_time``
+    and its call counter would offer timelines that mean nothing here).
+    """
     if not target.enabled:
         return None
     import rerun as rr
 
-    rec = rr.RecordingStream("robomagellan", recording_id=recording_id)
-    if target.kind == "save":
-        rec.save(target.where, default_blueprint=blueprint)
-    elif target.kind == "spawn":
-        rec.spawn(default_blueprint=blueprint)
-    else:
-        rec.connect_grpc(target.where or None, default_blueprint=blueprint)
+    rec = rr.RecordingStream(APPLICATION_ID)
+    rr.set_log_time_enabled(False, recording=rec)
+    rr.set_log_tick_enabled(False, recording=rec)
+    try:
+        if target.kind == "save":
+            rec.save(target.where, default_blueprint=default_blueprint)
+        elif target.kind == "spawn":
+            rec.spawn(default_blueprint=default_blueprint)
+        else:
+            rec.connect_grpc(target.where, default_blueprint=default_blueprint)
+    except (RuntimeError, OSError) as exc:
+        raise ViewerTargetError(f"--rerun {target.kind}: {exc}") from None
+    rec.send_recording_name(name)
     return rec
 
 
-def blueprint():
-    """Map on the left; camera, state timeline, speeds and events on the right."""
+def blueprint(camera: bool = True):
+    """Map on the left; camera, state timeline, speeds, and events/summary on the right."""
     import rerun.blueprint as rrb
 
+    right = [
+        rrb.StateTimelineView(origin="fsm", name="State"),
+        rrb.Tabs(rrb.TimeSeriesView(origin="plots/speed", name="Speeds"),
+                 rrb.TimeSeriesView(origin="plots/cone", name="Cone distance")),
+        rrb.Tabs(rrb.TextLogView(origin="events", name="Events"),
+                 rrb.TextDocumentView(origin=TABLE_ENTITY, name="Summary")),
+    ]
+    if camera:
+        right.insert(0, rrb.Spatial2DView(origin="camera", name="Camera"))
     return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial2DView(origin="world", name="Map"),
-            rrb.Vertical(
-                rrb.Spatial2DView(origin="camera", name="Camera"),
-                rrb.StateTimelineView(origin="fsm", name="State"),
-                rrb.TimeSeriesView(origin="plots", name="Speeds"),
-                rrb.TextLogView(origin="events", name="Events"),
-            ),
-            column_shares=[3, 2],
-        ),
+        rrb.Horizontal(rrb.Spatial2DView(origin="world", name="Map"), rrb.Vertical(*right), column_shares=[3, 2]),
+        rrb.TimePanel(timeline=TIMELINE),
         collapse_panels=True,
     )
 
 
+@dataclass(frozen=True)
+class Affine2D:
+    """``(u, v) = M (x, y) + t``: a planar affine map (frames -> the map image's pixels)."""
+
+    m: tuple[float, float, float, float]  # row-major 2x2
+    t: tuple[float, float]
+
+    def __call__(self, x, y) -> np.ndarray:
+        """Points (scalars or arrays) -> an (N, 2) array."""
+        a, b, c, d = self.m
+        x, y = np.atleast_1d(np.asarray(x, float)), np.atleast_1d(np.asarray(y, float))
+        return np.column_stack([a * x + b * y + self.t[0], c * x + d * y + self.t[1]])
+
+    def point(self, x: float, y: float) -> tuple[float, float]:
+        a, b, c, d = self.m
+        return a * x + b * y + self.t[0], c * x + d * y + self.t[1]
+
+    def heading(self, theta: float) -> float:
+        """The angle, after the map, of the direction ``theta``."""
+        a, b, c, d = self.m
+        ct, st = math.cos(theta), math.sin(theta)
+        return math.atan2(c * ct + d * st, a * ct + b * st)
+
+    @property
+    def linear(self) -> np.ndarray:
+        return np.array(self.m, float).reshape(2, 2)
+
+    def after(self, transform: Transform2D, inverse: bool = False) -> "Affine2D":
+        """This map applied after ``transform`` (or after its inverse)."""
+        c, s = math.cos(transform.theta), math.sin(transform.theta)
+        r = np.array([[c, -s], [s, c]])
+        t = np.array([transform.tx, transform.ty])
+        if inverse:  # p = R^T (q - t)
+            r, t = r.T, -(r.T @ t)
+        m = self.linear @ r
+        offset = self.linear @ t + np.array(self.t)
+        return Affine2D(tuple(float(v) for v in m.ravel()), (float(offset[0]), float(offset[1])))
+
+
 class MapProjection:
-    """Map metres, GPS and the robot's local frame -> map-image pixels."""
+    """The map's own metres, GPS, and the robot's local east-north frame -> map-image pixels.
+
+    Pixels: column right, row down from the image's top; the image is the
+    cost map as :func:`costmap_image` draws it.
+    """
 
     def __init__(self, costmap: CostMap) -> None:
         self.costmap = costmap
+        ox, oy, yaw = costmap.origin
+        r, c, s = costmap.resolution, math.cos(yaw), math.sin(yaw)
+        # grid = R(-yaw) (p - origin) / r; pixel row = height - grid row
+        m = (c / r, s / r, s / r, -c / r)
+        self.map = Affine2D(m, (-(m[0] * ox + m[1] * oy), costmap.height - (m[2] * ox + m[3] * oy)))
         self._geo_frame = LocalFrame(*costmap.geo.bottom_left) if costmap.geo else None
-        self._geo_fit = costmap.local_transform(self._geo_frame) if self._geo_frame else None
-        self.origin: LocalFrame | None = None
+        self._geo = self.map.after(costmap.local_transform(self._geo_frame), inverse=True) \
+            if self._geo_frame else None
+        #: the robot's local frame (at ``/localization/origin``) -> pixels, once the origin is known
+        self.local: Affine2D | None = None
+        self._origin: tuple[float, float, float] | None = None
 
-    def pixels(self, x, y) -> np.ndarray:
-        """Map-frame metres -> (N, 2) pixel coordinates (column, row from the image top)."""
-        gx, gy = self.costmap.world_to_grid(x, y)
-        return np.column_stack([np.atleast_1d(gx), self.costmap.height - np.atleast_1d(gy)])
+    def set_origin(self, latitude: float, longitude: float, altitude: float = 0.0) -> bool:
+        """Fit the local frame at this origin; False if it is unchanged or cannot be placed."""
+        origin = (latitude, longitude, altitude)
+        if origin == self._origin or self.costmap.geo is None:
+            return False
+        try:
+            frame = LocalFrame(latitude, longitude, altitude)
+        except GeodesyError:
+            return False
+        self._origin = origin
+        self.local = self.map.after(self.costmap.local_transform(frame), inverse=True)
+        return True
 
-    def gps_pixels(self, lat, lon) -> np.ndarray | None:
-        if self._geo_frame is None:
+    def gps(self, lat: float, lon: float) -> tuple[float, float] | None:
+        if self._geo is None:
             return None
-        e, n = self._geo_frame.to_xy(lat, lon)
-        return self.pixels(*self._geo_fit.inverse(e, n))  # type: ignore[union-attr]
-
-    def local_pixels(self, x, y) -> np.ndarray | None:
-        """The robot's local east-north frame (at its origin) -> pixels."""
-        if self.origin is None or self._geo_frame is None:
-            return None
-        lat, lon = self.origin.to_lat_lon(np.asarray(x, float), np.asarray(y, float))
-        return self.gps_pixels(lat, lon)
-
-    def local_heading(self, theta: float) -> float:
-        """A heading in the local east-north frame -> radians in pixel space (y down)."""
-        map_theta = self._geo_fit.inverse_heading(theta) if self._geo_fit else theta
-        return -(map_theta - self.costmap.origin[2])
-
-    def map_heading(self, theta: float) -> float:
-        return -(theta - self.costmap.origin[2])
+        return self._geo.point(*self._geo_frame.to_xy(lat, lon))  # type: ignore[union-attr]
 
     @property
     def metres_per_pixel(self) -> float:
@@ -156,292 +310,590 @@ class MapProjection:
 
 
 def costmap_image(costmap: CostMap) -> np.ndarray:
-    """Cells -> a grey image for display (free white, lethal black, unknown mid grey)."""
+    """Cells -> a grey RGB image, top row first (free white, lethal black, unknown blue-grey)."""
     cost = costmap.cost[::-1].astype(np.int16)
-    img = np.where(cost < 0, 160, 255 - (cost * 255) // 100).astype(np.uint8)
-    return np.repeat(img[:, :, None], 3, axis=2)
+    grey = (255 - (np.clip(cost, 0, 100) * 255) // 100).astype(np.uint8)
+    img = np.repeat(grey[:, :, None], 3, axis=2)
+    img[cost < 0] = (170, 175, 190)
+    return img
 
 
 def outline(cx: float, cy: float, heading: float, length: float, width: float) -> np.ndarray:
-    """A rectangle's closed outline with a nose mark, in the same units as the centre."""
+    """A rectangle's closed outline with a line from the centre to the nose, around (cx, cy)."""
     c, s = math.cos(heading), math.sin(heading)
     hl, hw = 0.5 * length, 0.5 * width
-    pts = [(hl, 0.0), (hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw), (hl, 0.0), (0.0, 0.0)]
+    pts = ((0.0, 0.0), (hl, 0.0), (hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw), (hl, 0.0))
     return np.array([(cx + c * u - s * v, cy + s * u + c * v) for u, v in pts])
 
 
+_CIRCLE = np.stack([np.cos(np.linspace(0.0, 2.0 * math.pi, 33)), np.sin(np.linspace(0.0, 2.0 * math.pi, 33))])
+
+
+def covariance_ellipse(centre: tuple[float, float], cov: np.ndarray, sigmas: float = 2.0) -> np.ndarray:
+    """The closed ``sigmas``-sigma ellipse (33 points) of a 2x2 covariance around ``centre``."""
+    a, b, d = float(cov[0, 0]), 0.5 * float(cov[0, 1] + cov[1, 0]), float(cov[1, 1])
+    mean, half = 0.5 * (a + d), math.hypot(0.5 * (a - d), b)
+    angle = 0.5 * math.atan2(2.0 * b, a - d)
+    r1, r2 = sigmas * math.sqrt(max(mean + half, 0.0)), sigmas * math.sqrt(max(mean - half, 0.0))
+    c, s = math.cos(angle), math.sin(angle)
+    u, v = _CIRCLE[0] * r1, _CIRCLE[1] * r2
+    return np.column_stack([centre[0] + c * u - s * v, centre[1] + s * u + c * v])
+
+
+class _Pieces:
+    """A growing trail kept in pieces of ``size`` points, so that an update re-logs one piece only.
+
+    Each piece is its own entity (``<entity>/<k>``) and starts at the last
+    point of the previous one, so the line has no gaps; finished pieces are
+    never logged again.
+    """
+
+    def __init__(self, entity: str, size: int) -> None:
+        self.entity = entity
+        self.size = size
+        self.pieces: list[list[tuple[float, float]]] = [[]]
+        self.stamp = 0.0
+        self._dirty: set[int] = set()
+
+    def add(self, stamp: float, x: float, y: float) -> None:
+        if len(self.pieces[-1]) >= self.size:
+            self.pieces.append(self.pieces[-1][-1:])
+        self.pieces[-1].append((float(x), float(y)))
+        self._dirty.add(len(self.pieces) - 1)
+        self.stamp = stamp
+
+    def changed(self) -> list[tuple[str, np.ndarray, bool]]:
+        """(entity, points, first time) of each piece changed since the last call."""
+        out = [(f"{self.entity}/{k:04d}", np.array(self.pieces[k]), k == len(self.pieces) - 1 and
+                len(self.pieces[k]) <= 1 + (k > 0)) for k in sorted(self._dirty)]
+        self._dirty.clear()
+        return out
+
+
+def time_column(stamps: list[float]):
+    """Runtime-clock seconds as rerun's ``sim_time`` column (rounded to the nanosecond, as ``set_time`` does)."""
+    import rerun as rr
+
+    return rr.TimeColumn(TIMELINE, duration=np.round(np.array(stamps) * 1e9).astype("timedelta64[ns]"))
+
+
+class _Rows:
+    """One entity's line strips (and points), one row per time, sent as columns in one rerun call.
+
+    A row's strips of one length go to rerun as one array (its fast path);
+    ``colours`` (one per strip) and ``points`` are optional per entity.
+    """
+
+    def __init__(self, entity: str) -> None:
+        self.entity = entity
+        self.times: list[float] = []
+        self.strips: list[list[np.ndarray]] = []
+        self.colours: list[list[int]] = []
+        self.points: list[np.ndarray] = []
+
+    def add(self, stamp: float, strips: list[np.ndarray], colours: list[int] | None = None,
+            points: np.ndarray | None = None) -> None:
+        self.times.append(stamp)
+        self.strips.append(strips)
+        if colours is not None:
+            self.colours.append(colours)
+        if points is not None:
+            self.points.append(points)
+
+    def send(self, rec) -> int:
+        """Send the buffered rows; returns how many."""
+        import rerun as rr
+
+        rows = len(self.times)
+        if not rows:
+            return 0
+        flat = [strip for row in self.strips for strip in row]
+        lengths = {len(strip) for strip in flat}
+        strips = np.stack(flat) if len(lengths) == 1 else flat
+        fields: dict[str, Any] = {"strips": strips}
+        if self.colours:
+            fields["colors"] = np.array([c for row in self.colours for c in row], np.uint32)
+        columns = list(rr.LineStrips2D.columns(**fields).partition([len(row) for row in self.strips]))
+        if self.points:
+            positions = np.concatenate(self.points) if self.points else np.zeros((0, 2))
+            columns += rr.Points2D.columns(positions=positions).partition([len(p) for p in self.points])
+        rr.send_columns(self.entity, indexes=[time_column(self.times)], columns=columns, recording=rec)
+        self.times, self.strips, self.colours, self.points = [], [], [], []
+        return rows
+
+
+class _Series:
+    """Scalar samples buffered and sent to rerun as columns."""
+
+    def __init__(self, entity: str) -> None:
+        self.entity = entity
+        self.times: list[float] = []
+        self.values: list[float] = []
+
+    def add(self, stamp: float, value: float) -> None:
+        self.times.append(stamp)
+        self.values.append(value)
+
+    def send(self, rec) -> int:
+        import rerun as rr
+
+        rows = len(self.times)
+        if rows:
+            rr.send_columns(self.entity, indexes=[time_column(self.times)],
+                            columns=rr.Scalars.columns(scalars=np.array(self.values)), recording=rec)
+            self.times, self.values = [], []
+        return rows
+
+
+@dataclass(frozen=True)
+class RobotShape:
+    """What the viewer draws of the robot: its body and where its sonars look from."""
+
+    length: float = 0.43
+    width: float = 0.30
+    #: (name, x forward, y left, yaw) of each sonar on the body
+    sonars: tuple[tuple[str, float, float, float], ...] = ()
+
+    @classmethod
+    def of(cls, profile: Any) -> "RobotShape":
+        """From a simulator robot profile (``None``: Bruce's body, no sonar geometry)."""
+        if profile is None:
+            return cls()
+        return cls(profile.length, profile.width,
+                   tuple((name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts))
+
+
+#: the speed plots: entity under plots/ -> (legend, colour)
+SERIES = {
+    "speed/linear/commanded": ("commanded (m/s)", rgba(230, 120, 30)),
+    "speed/linear/measured": ("measured (m/s)", ESTIMATE_COLOUR),
+    "speed/angular/commanded": ("commanded (rad/s)", rgba(200, 60, 160)),
+    "speed/angular/measured": ("measured (rad/s)", rgba(60, 170, 170)),
+    "cone/distance": ("cone distance (m)", CONE_COLOUR),
+}
+
+
 class RerunViewer(Module):
-    """Logs the run to rerun (``--rerun``); costs nothing when not installed."""
+    """Logs the run to rerun (``run --rerun``); a run without ``--rerun`` never creates it.
+
+    Poses, sonar and trails are sampled at :attr:`POSE_RATE` and sent in
+    batches of ``batch`` seconds of runtime time (1 s by default: a handful
+    of rerun calls per simulated second; 0 sends every sample at once, for
+    watching a run paced to the wall clock). Events are logged as they come.
+    """
 
     name = "viewer"
-    description = "streams the run to rerun"
+    description = "streams the run to rerun (--rerun)"
     enabled_at_start = True
 
-    #: how often the ground truth and the trails are logged (Hz of runtime time)
-    TRUTH_RATE = 5.0
+    #: Hz of runtime time at which poses, and half as often sonar, are sampled
+    POSE_RATE = 10.0
+    #: poses between two trail points
+    TRAIL_EVERY = 5
+    #: points per piece of a trail
+    TRAIL_PIECE = 50
+    #: Hz of camera frames shown (JPEG)
+    CAMERA_RATE = 2.0
 
-    def __init__(self, runtime, *, recording=None, costmap: CostMap | None = None,
-                 robot_size: tuple[float, float] = (0.43, 0.30), camera_rate: float = 2.0,
-                 sonar_mounts: tuple[tuple[str, float, float, float], ...] = ()) -> None:
+    def __init__(self, runtime, *, recording, costmap: CostMap | None = None, robot: RobotShape = RobotShape(),
+                 trees: bool = False, batch: float = 1.0) -> None:
         super().__init__(runtime)
         self.rec = recording
         self.projection = MapProjection(costmap) if costmap is not None else None
-        self.robot_size = robot_size
-        self.camera_period = 1.0 / camera_rate if camera_rate > 0 else math.inf
-        self._last_camera = -math.inf
-        self._estimate_trail: list[np.ndarray] = []
-        self._truth_trail: list[np.ndarray] = []
-        self._gps: list[np.ndarray] = []
-        self._estimate: Odometry | None = None
-        self._cone: ConeDetection | None = None
-        self._sonar_mounts = {name: (x, y, yaw) for name, x, y, yaw in sonar_mounts}
-        self._sonar: dict[str, float] = {}
-        self._events_seen = 0
-        self.logged = 0
+        self.robot = robot
+        self.trees = trees
+        self.batch = batch
+        self.truth = runtime.services.get("ground_truth")
+        self._sonar_mounts = {name: (x, y, yaw) for name, x, y, yaw in robot.sonars}
+        self._rows = {name: _Rows(f"world/robot/{name}") for name in ("truth", "estimate", "uncertainty", "sonar")}
+        self._trails = {"truth": _Pieces("world/trail/truth", self.TRAIL_PIECE),
+                        "estimate": _Pieces("world/trail/estimate", self.TRAIL_PIECE)}
+        self._gps = _Pieces("world/gps", self.TRAIL_PIECE)
+        self._series = {name: _Series(f"plots/{name}") for name in SERIES}
+        self._next_send = 0.0
+        self._pending_route: PathMsg | None = None
+        self._routes = 0
+        self._tree_request = 0
+        self._next_camera = -math.inf
+        self._shown_frame: Image | None = None
+        self._bumper = False
+        self._contacts_seen = 0
+        self._cones_drawn: tuple | None = None
+        self._ticks = 0
+        #: rerun calls made, and rows sent in them
+        self.calls = 0
+        self.rows = 0
         self._unsubscribe: list[Callable[[], None]] = []
-        if self.rec is not None:
-            self._subscribe()
+        self._log_static()
+        self._subscribe()
 
     # Logging helpers -----------------------------------------------------------
 
-    def _log(self, entity: str, archetype: Any, stamp: float | None = None, static: bool = False) -> None:
-        # set_time and log in one synchronous stretch: rerun's current time is per thread
-        if self.rec is None:
-            return
-        if not static:
-            self.rec.set_time(TIMELINE, duration=self.clock.now() if stamp is None else stamp)
-        self.rec.log(entity, archetype, static=static)
-        self.logged += 1
+    def _log(self, entity: str, *archetypes: Any, stamp: float | None = None) -> None:
+        """Set the time and log, in one synchronous stretch (rerun's current time is per thread)."""
+        self.rec.set_time(TIMELINE, duration=self.clock.now() if stamp is None else stamp)
+        self.rec.log(entity, *archetypes)
+        self.calls += 1
+        self.rows += 1
 
-    def event(self, text: str, level: str = "INFO", stamp: float | None = None) -> None:
-        """A line on the events log (replans, collisions, cone touches, diagnostics)."""
+    def _style(self, entity: str, *archetypes: Any) -> None:
+        """What does not change (colours, sizes), logged once as static: later logs carry only geometry."""
+        self.rec.log(entity, *archetypes, static=True)
+
+    def _event(self, entity: str, text: str, level: str = "INFO", stamp: float | None = None) -> None:
+        """A line of the events log (transitions, routes, contacts, diagnostics)."""
         import rerun as rr
 
-        self._log("events", rr.TextLog(text, level=level), stamp)
+        self._log(entity, rr.TextLog(text, level=level), stamp=stamp)
 
     # Setup -----------------------------------------------------------------------
 
-    def _subscribe(self) -> None:
+    def _log_static(self) -> None:
         import rerun as rr
 
         if self.projection is not None:
-            self._log("world/map", rr.Image(costmap_image(self.projection.costmap)), static=True)
-        self._log("plots/speed/commanded", rr.SeriesLines(names="commanded", colors=[[230, 120, 30]]), static=True)
-        self._log("plots/speed/measured", rr.SeriesLines(names="measured", colors=[[40, 120, 220]]), static=True)
+            self._style("world/map", rr.Image(costmap_image(self.projection.costmap)))
+        for name, (label, colour) in SERIES.items():
+            self._style(f"plots/{name}", rr.SeriesLines(names=label, colors=colours(colour)))
+        body = sizes(0.4)
+        self._style("world/robot/truth", rr.LineStrips2D.from_fields(colors=colours(TRUTH_COLOUR), radii=body))
+        self._style("world/robot/estimate", rr.LineStrips2D.from_fields(colors=colours(ESTIMATE_COLOUR), radii=body))
+        self._style("world/robot/uncertainty", rr.LineStrips2D.from_fields(colors=colours(UNCERTAINTY_COLOUR),
+                                                                           radii=sizes(0.3)))
+        self._style("world/robot/sonar", rr.LineStrips2D.from_fields(radii=sizes(0.2)),
+                    rr.Points2D.from_fields(colors=colours(ECHO_COLOUR), radii=sizes(0.8)))
+        self._style("world/route", rr.LineStrips2D.from_fields(colors=colours(ROUTE_COLOUR), radii=sizes(0.6)),
+                    rr.Points2D.from_fields(colors=colours(ROUTE_COLOUR), radii=sizes(1.0)))
+
+    def _subscribe(self) -> None:
         bus = self.bus
-        listen = self._unsubscribe.append
-        listen(bus.listen(topics.ODOM_FILTERED, Odometry, self._on_estimate))
-        listen(bus.listen(topics.ORIGIN, NavSatFix, self._on_origin))
-        listen(bus.listen(topics.GPS_FIX, NavSatFix, self._on_gps))
-        listen(bus.listen(topics.ROUTE, PathMsg, self._on_route))
-        listen(bus.listen(topics.CAMERA_IMAGE, Image, self._on_image))
-        listen(bus.listen(topics.CONE, ConeDetection, self._on_cone))
-        listen(bus.listen(topics.FSM_TRANSITION, Transition, self._on_transition))
-        listen(bus.listen(topics.CMD_VEL, Twist, self._on_cmd_vel))
-        listen(bus.listen(topics.WHEELS_MEASURED, WheelSpeeds, self._on_wheels))
-        listen(bus.listen(topics.BUMPER, Bool, self._on_bumper))
-        listen(bus.listen(topics.DIAGNOSTICS, Diagnostic, self._on_diagnostic))
-        for name in topics.SONAR_NAMES:
-            listen(bus.listen(topics.sonar_topic(name), Range, self._on_sonar))
+        keep = self._unsubscribe.append
+        keep(bus.listen(topics.ORIGIN, NavSatFix, self._on_origin))
+        keep(bus.listen(topics.GPS_FIX, NavSatFix, self._on_gps))
+        keep(bus.listen(topics.ROUTE, PathMsg, self._on_route))
+        keep(bus.listen(topics.CAMERA_IMAGE, Image, self._on_image))
+        keep(bus.listen(topics.CONE, ConeDetection, self._on_cone))
+        keep(bus.listen(topics.FSM_STATE, Transition, self._on_state))
+        keep(bus.listen(topics.CMD_VEL, Twist, self._on_cmd_vel))
+        keep(bus.listen(topics.ODOM, Odometry, self._on_odom))
+        keep(bus.listen(topics.BUMPER, Bool, self._on_bumper))
+        keep(bus.listen(topics.DIAGNOSTICS, Diagnostic, self._on_diagnostic))
 
     async def run(self) -> None:
-        if self.rec is None:
-            return
-        truth = self.runtime.services.get("ground_truth")
-        async for _ in self.clock.rate(self.TRUTH_RATE):
-            self._log_truth(truth)
-            self._log_estimate_trail()
+        """Sample poses and sonar at a fixed rate of runtime time (reading only), send them in batches."""
+        async for now in self.clock.rate(self.POSE_RATE):
+            self._sample(now)
+            if now >= self._next_send - 1e-9:
+                self._send()
+                self._next_send = now + self.batch
 
     def on_stop(self) -> None:
         for unsubscribe in self._unsubscribe:
             unsubscribe()
         self._unsubscribe.clear()
 
-    def finish(self, summary: dict[str, Any]) -> None:
-        """Store the run's summary in the recording (``inspect`` reads it back) and flush."""
+    def finish(self, report: Mapping[str, Any], table: str) -> str:
+        """Log what the run's last moments left, store the report (``inspect`` reads it back), flush.
+
+        Called once the run is over (its loop closed), so everything here
+        carries its own stamp or the report's end time. Returns why the
+        recording may be incomplete ('' when all went out): a viewer that
+        went away must not lose the run's summary.
+        """
         import rerun as rr
 
-        if self.rec is None:
+        self._log_contacts()
+        self._log_cones(float(report["sim_time_s"]))
+        self._send()
+        self._style(SUMMARY_ENTITY, rr.TextDocument(json.dumps(report, ensure_ascii=False), media_type="text/plain"))
+        self._style(TABLE_ENTITY, rr.TextDocument(f"```\n{table}```\n", media_type="text/markdown"))
+        try:
+            self.rec.flush(timeout_sec=10.0)
+            return ""
+        except RuntimeError as exc:
+            return f"rerun: the recording may be incomplete: {str(exc).strip().splitlines()[0]}"
+        finally:
+            self.rec.disconnect()
+
+    # Periodic ----------------------------------------------------------------------
+
+    def _sample(self, now: float) -> None:
+        self._ticks += 1
+        trail = self._ticks % self.TRAIL_EVERY == 1
+        truth_pose = self._sample_truth(now, trail)
+        estimate = self.bus.latest_message(topics.ODOM_FILTERED)
+        self._sample_estimate(estimate, trail)
+        if self._ticks % 2 == 1:
+            self._sample_sonar(now, truth_pose, estimate)
+        self._log_contacts()
+        if trail:
+            self._log_cones(now)
+
+    def _send(self) -> None:
+        """Everything buffered to rerun: pose rows, the trails' changed pieces, GPS fixes, speeds."""
+        import rerun as rr
+
+        for rows in self._rows.values():
+            self._count(rows.send(self.rec))
+        for pieces, colour, drawing in ((self._trails["truth"], TRUTH_COLOUR, "strip"),
+                                        (self._trails["estimate"], ESTIMATE_COLOUR, "strip"),
+                                        (self._gps, GPS_COLOUR, "points")):
+            for entity, points, first in pieces.changed():
+                if drawing == "strip":
+                    if first:
+                        self._style(entity, rr.LineStrips2D.from_fields(colors=colours(colour), radii=sizes(0.25)))
+                    self._log(entity, rr.LineStrips2D.from_fields(strips=points[None]), stamp=pieces.stamp)
+                else:
+                    if first:
+                        self._style(entity, rr.Points2D.from_fields(colors=colours(colour), radii=sizes(0.7)))
+                    self._log(entity, rr.Points2D.from_fields(positions=points), stamp=pieces.stamp)
+        for series in self._series.values():
+            self._count(series.send(self.rec))
+
+    def _count(self, rows: int) -> None:
+        if rows:
+            self.calls += 1
+            self.rows += rows
+
+    def _sample_truth(self, now: float, trail: bool) -> tuple[float, float, float] | None:
+        """The true pose in the map's own frame (None without ground truth)."""
+        if self.truth is None or self.projection is None:
+            return None
+        pose = self.truth.pose()
+        to_pixels = self.projection.map
+        px = to_pixels.point(pose.x, pose.y)
+        self._rows["truth"].add(now, [self._body(px, to_pixels.heading(pose.theta))])
+        if trail:
+            self._trails["truth"].add(now, *px)
+        return pose.x, pose.y, pose.theta
+
+    def _sample_estimate(self, msg: Odometry | None, trail: bool) -> None:
+        """The estimated pose and, apart, its 2-sigma position ellipse (once there is a local frame)."""
+        p = self.projection
+        if msg is None or msg.frame_id != "map" or p is None or p.local is None:
             return
-        self._log("run/summary", rr.TextDocument(json.dumps(summary, ensure_ascii=False), media_type="text/plain"),
-                  static=True)
-        self.rec.flush()
+        px = p.local.point(msg.pose.x, msg.pose.y)
+        self._rows["estimate"].add(msg.stamp, [self._body(px, p.local.heading(msg.pose.theta))])
+        cov = np.array(msg.covariance, float).reshape(3, 3)[:2, :2]
+        if np.all(np.isfinite(cov)):
+            m = p.local.linear
+            self._rows["uncertainty"].add(msg.stamp, [covariance_ellipse(px, m @ cov @ m.T)])
+        if trail:
+            self._trails["estimate"].add(msg.stamp, *px)
+
+    def _body(self, px: tuple[float, float], heading: float) -> np.ndarray:
+        mpp = self.projection.metres_per_pixel  # type: ignore[union-attr]
+        return outline(px[0], px[1], heading, self.robot.length / mpp, self.robot.width / mpp)
+
+    def _sample_sonar(self, now: float, truth_pose: tuple[float, float, float] | None,
+                      estimate: Odometry | None) -> None:
+        """Each sonar's beam, to its echo (red) or its full range (grey), from the true pose if known.
+
+        Drawn from the true pose, an echo lands on what really returned it;
+        without ground truth (the real robot) from the estimated pose.
+        """
+        p = self.projection
+        if p is None or not self._sonar_mounts:
+            return
+        if truth_pose is not None:
+            x, y, theta = truth_pose
+            to_pixels = p.map
+        elif estimate is not None and estimate.frame_id == "map" and p.local is not None:
+            x, y, theta = estimate.pose.x, estimate.pose.y, estimate.pose.theta
+            to_pixels = p.local
+        else:
+            return
+        c, s = math.cos(theta), math.sin(theta)
+        starts, ends, shades, hits = [], [], [], []
+        for name in topics.SONAR_NAMES:
+            mount = self._sonar_mounts.get(name)
+            reading: Range | None = self.bus.latest_message(topics.sonar_topic(name))
+            if mount is None or reading is None:
+                continue
+            mx, my, yaw = mount
+            x0, y0 = x + c * mx - s * my, y + s * mx + c * my
+            echo = math.isfinite(reading.range)
+            reach = reading.range if echo else reading.max_range
+            starts.append((x0, y0))
+            ends.append((x0 + reach * math.cos(theta + yaw), y0 + reach * math.sin(theta + yaw)))
+            shades.append(ECHO_COLOUR if echo else NO_ECHO_COLOUR)
+            if echo:
+                hits.append(len(ends) - 1)
+        if starts:
+            a, b = to_pixels(*np.array(starts).T), to_pixels(*np.array(ends).T)
+            self._rows["sonar"].add(now, list(np.stack([a, b], axis=1)), shades, b[hits])
+
+    def _log_contacts(self) -> None:
+        """New contacts of the true robot: cone touches and collisions, at the time they happened."""
+        import rerun as rr
+
+        if self.truth is None:
+            return
+        contacts = self.truth.contacts
+        for k, contact in enumerate(contacts[self._contacts_seen:], start=self._contacts_seen):
+            where = f"({contact.x:.1f}, {contact.y:.1f})"
+            if contact.is_collision:
+                self._event(EVENT_COLLISION, f"collision with {contact.what} at {where}, {contact.speed:.2f} m/s "
+                            f"({contact.part})", "ERROR", contact.time)
+                if self.projection is not None:
+                    self._log(f"world/collisions/{k:04d}", rr.Points2D(
+                        self.projection.map(contact.x, contact.y), colors=colours(COLLISION_COLOUR),
+                        radii=sizes(2.5)), stamp=contact.time)
+            else:
+                cone = contact.what.partition(":")[2]
+                self._event(f"{EVENT_CONE}/{rr.escape_entity_path_part(cone)}",
+                            f"touched {cone} at {where} ({contact.part})", stamp=contact.time)
+        self._contacts_seen = len(contacts)
+
+    def _log_cones(self, stamp: float) -> None:
+        """The course's cones where they really are, when they move or are touched."""
+        import rerun as rr
+
+        if self.truth is None or self.projection is None:
+            return
+        cones = self.truth.cone_states()
+        drawn = tuple((c["name"], round(c["x"], 2), round(c["y"], 2), c["touched_at"] is not None,
+                       c["knocked_over"]) for c in cones)
+        if not cones or drawn == self._cones_drawn:
+            return
+        self._cones_drawn = drawn
+        px = self.projection.map([c["x"] for c in cones], [c["y"] for c in cones])
+        labels = [("final" if c["final"] else f"{c['name']} x{c['bonus']}") + (" (down)" if c["knocked_over"] else "")
+                  for c in cones]
+        shade = colours(*(TOUCHED_CONE_COLOUR if c["touched_at"] is not None else CONE_COLOUR for c in cones))
+        self._log("world/cones", rr.Points2D(px, colors=shade, radii=sizes(2.0), labels=labels), stamp=stamp)
 
     # Callbacks ---------------------------------------------------------------------
 
-    def _robot_outline(self, px: np.ndarray, heading: float, colour: list[int], entity: str, stamp: float) -> None:
-        import rerun as rr
-
-        mpp = self.projection.metres_per_pixel  # type: ignore[union-attr]
-        shape = outline(px[0, 0], px[0, 1], heading, self.robot_size[0] / mpp, self.robot_size[1] / mpp)
-        self._log(entity, rr.LineStrips2D([shape], colors=[colour], radii=[0.6]), stamp)
-
-    def _on_estimate(self, msg: Odometry) -> None:
-        import rerun as rr
-
-        self._estimate = msg
-        if self.projection is None:
-            return
-        px = self.projection.local_pixels(msg.pose.x, msg.pose.y)
-        if px is None:
-            return
-        heading = self.projection.local_heading(msg.pose.theta)
-        self._robot_outline(px, heading, [40, 120, 220], "world/robot/estimate", msg.stamp)
-        var_x, var_y = msg.covariance[0], msg.covariance[4]
-        if math.isfinite(var_x) and math.isfinite(var_y) and var_x + var_y > 0:
-            # 2-sigma, axis-aligned: the sites' maps are north-aligned to within a degree
-            scale = 2.0 / self.projection.metres_per_pixel
-            half = [[math.sqrt(max(var_x, 0.0)) * scale, math.sqrt(max(var_y, 0.0)) * scale]]
-            self._log("world/robot/uncertainty",
-                      rr.Ellipses2D(centers=px, half_sizes=half, colors=[[40, 120, 220, 90]], line_radii=[0.4]),
-                      msg.stamp)
-        self._estimate_trail.append(px[0])
-
     def _on_origin(self, msg: NavSatFix) -> None:
-        if self.projection is not None and math.isfinite(msg.latitude) and math.isfinite(msg.longitude):
-            self.projection.origin = LocalFrame(msg.latitude, msg.longitude)
-            self.event(f"origin set at {msg.latitude:.7f}, {msg.longitude:.7f}", stamp=msg.stamp)
-
-    def _on_gps(self, msg: NavSatFix) -> None:
-        import rerun as rr
-
         if self.projection is None or not (math.isfinite(msg.latitude) and math.isfinite(msg.longitude)):
             return
-        px = self.projection.gps_pixels(msg.latitude, msg.longitude)
+        if self.projection.set_origin(msg.latitude, msg.longitude, msg.altitude):
+            self._event(EVENT_DIAGNOSTIC, f"local frame origin at {msg.latitude:.7f}, {msg.longitude:.7f}",
+                        stamp=msg.stamp)
+            if self._pending_route is not None:
+                self._draw_route(self._pending_route)
+
+    def _on_gps(self, msg: NavSatFix) -> None:
+        if self.projection is None or not (math.isfinite(msg.latitude) and math.isfinite(msg.longitude)):
+            return
+        px = self.projection.gps(msg.latitude, msg.longitude)
         if px is not None:
-            self._log("world/gps", rr.Points2D(px, colors=[[250, 190, 40]], radii=[1.0]), msg.stamp)
+            self._gps.add(msg.stamp, *px)
 
     def _on_route(self, msg: PathMsg) -> None:
+        self._routes += 1
+        if not msg.poses:
+            self._event(EVENT_ROUTE, f"route {self._routes}: none (the follower stops)", "WARN", msg.stamp)
+        else:
+            pts = msg.points
+            length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+            self._event(EVENT_ROUTE, f"route {self._routes}: {len(pts)} waypoints, {length:.1f} m", stamp=msg.stamp)
+        self._draw_route(msg)
+        if self.trees:
+            self._draw_trees(msg.stamp)
+
+    def _draw_route(self, msg: PathMsg) -> None:
         import rerun as rr
 
-        if self.projection is None or not msg.poses:
+        if self.projection is None:
             return
+        if not msg.poses:
+            self._log("world/route", rr.Clear(recursive=False), stamp=msg.stamp)
+            return
+        if self.projection.local is None:  # no local frame yet: drawn when it comes
+            self._pending_route = msg
+            return
+        self._pending_route = None
         pts = msg.points
-        px = self.projection.local_pixels(pts[:, 0], pts[:, 1])
-        if px is not None:
-            self._log("world/route", rr.LineStrips2D([px], colors=[[30, 170, 60]], radii=[0.8]), msg.stamp)
-            self.event(f"route: {len(pts)} waypoints, {float(np.sum(np.hypot(*np.diff(pts, axis=0).T))):.1f} m",
-                       stamp=msg.stamp)
-        trace = getattr(self.runtime.modules.get("planner"), "last_trace", None)
-        trees = getattr(trace, "trees", None) if trace is not None else None
-        if trees:
-            strips = []
-            for tree in trees:
-                nodes, parents = np.asarray(tree[0]), np.asarray(tree[1])
-                for k in range(1, len(nodes)):
-                    if parents[k] >= 0:
-                        strips.append(np.vstack([nodes[parents[k]], nodes[k]]))
-            if strips:
-                all_pts = np.vstack(strips)
-                px = self.projection.local_pixels(all_pts[:, 0], all_pts[:, 1])
-                if px is not None:
-                    self._log("world/rrt", rr.LineStrips2D(px.reshape(-1, 2, 2), colors=[[150, 150, 220]],
-                                                           radii=[0.2]), msg.stamp)
+        px = self.projection.local(pts[:, 0], pts[:, 1])
+        self._log("world/route", rr.LineStrips2D.from_fields(strips=px[None]), rr.Points2D.from_fields(positions=px),
+                  stamp=msg.stamp)
+
+    def _draw_trees(self, stamp: float) -> None:
+        """The planner's last search trees (its trace, in the map's own frame) and the obstacles it saw."""
+        import rerun as rr
+
+        if self.projection is None or not self.runtime.has_module("planner"):
+            return
+        trace = getattr(self.runtime.module("planner"), "last_trace", None)
+        if trace is None or trace.request == self._tree_request:
+            return
+        self._tree_request = trace.request
+        for k, tree in enumerate(trace.result.trees or ()):
+            nodes, parents = np.asarray(tree.nodes, float), np.asarray(tree.parents)
+            child = np.flatnonzero(parents >= 0)
+            if len(child) == 0:
+                self._log(f"world/rrt/{k}", rr.Clear(recursive=False), stamp=stamp)
+                continue
+            a = self.projection.map(*nodes[parents[child]].T)
+            b = self.projection.map(*nodes[child].T)
+            self._log(f"world/rrt/{k}", rr.LineStrips2D(np.stack([a, b], axis=1), colors=colours(TREE_COLOURS[k % 2]),
+                                                        radii=sizes(0.15)), stamp=stamp)
+        discs = [(centre, radius) for centres, radius in trace.obstacles for centre in np.asarray(centres)]
+        if discs:
+            centres = self.projection.map(*np.array([c for c, _ in discs]).T)
+            half = [[r / self.projection.metres_per_pixel] * 2 for _, r in discs]
+            self._log("world/rrt/obstacles", rr.Ellipses2D(centers=centres, half_sizes=half,
+                                                           colors=colours(ECHO_COLOUR)), stamp=stamp)
+        else:
+            self._log("world/rrt/obstacles", rr.Clear(recursive=False), stamp=stamp)
 
     def _on_image(self, msg: Image) -> None:
         import cv2
         import rerun as rr
 
-        if msg.stamp - self._last_camera < self.camera_period - 1e-9:
+        if msg.stamp < self._next_camera:
             return
-        self._last_camera = msg.stamp
-        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(msg.data, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 70])
+        self._next_camera = msg.stamp + 1.0 / self.CAMERA_RATE - 1e-9
+        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(msg.data, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 75])
         if ok:
-            self._log("camera/image", rr.EncodedImage(contents=jpeg.tobytes(), media_type="image/jpeg"), msg.stamp)
-        cone = self._cone
-        if cone is not None and cone.found and abs(cone.stamp - msg.stamp) < 0.2:
-            half = math.tan(0.5 * msg.horizontal_fov)
-            u = msg.width * 0.5 * (1.0 - math.tan(cone.bearing) / half)
-            self._log("camera/detection", rr.LineStrips2D([[[u, 0], [u, msg.height]]], colors=[[255, 60, 60]],
-                                                         labels=[f"{cone.distance:.1f} m"]), msg.stamp)
-        else:
-            self._log("camera/detection", rr.Clear(recursive=False), msg.stamp)
+            self._shown_frame = msg
+            self._log("camera/image", rr.EncodedImage(contents=jpeg.tobytes(), media_type="image/jpeg"),
+                      stamp=msg.stamp)
 
     def _on_cone(self, msg: ConeDetection) -> None:
+        """The detection of a frame on show, drawn on it (it comes after the frame: detection takes time)."""
         import rerun as rr
 
-        self._cone = msg
         if msg.found:
-            self._log("plots/cone/distance", rr.Scalars([msg.distance]), msg.stamp)
+            self._series["cone/distance"].add(msg.stamp, msg.distance)
+        frame = self._shown_frame
+        if frame is None or abs(msg.stamp - frame.stamp) > 1e-9:
+            return
+        if not msg.found:
+            self._log("camera/detection", rr.Clear(recursive=False), stamp=msg.stamp)
+            return
+        label = f"cone {msg.distance:.1f} m, {math.degrees(msg.bearing):+.0f} deg ({msg.confidence:.2f})"
+        if msg.box is not None:
+            x, y, w, h = msg.box
+            shape = rr.Boxes2D(mins=[[x, y]], sizes=[[w, h]], colors=colours(DETECTION_COLOUR), labels=[label])
+        else:  # no box: a line at the bearing (pinhole, ignoring the camera's pitch)
+            u = frame.width * 0.5 * (1.0 - math.tan(msg.bearing) / math.tan(0.5 * frame.horizontal_fov))
+            shape = rr.LineStrips2D([[[u, 0], [u, frame.height]]], colors=colours(DETECTION_COLOUR), labels=[label])
+        self._log("camera/detection", shape, stamp=msg.stamp)
 
-    def _on_transition(self, msg: Transition) -> None:
+    def _on_state(self, msg: Transition) -> None:
         import rerun as rr
 
-        self._log("fsm/state", rr.StateChange(state=msg.target), msg.stamp)
-        self.event(f"{msg.source} -> {msg.target} (line {msg.line})", stamp=msg.stamp)
+        self._log(STATE_ENTITY, rr.StateChange(state=msg.target), stamp=msg.stamp)
+        if msg.source:  # not the initial state
+            self._event(EVENT_TRANSITION, f"{msg.source} -> {msg.target} (line {msg.line})", stamp=msg.stamp)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
-        import rerun as rr
+        self._series["speed/linear/commanded"].add(msg.stamp, msg.linear)
+        self._series["speed/angular/commanded"].add(msg.stamp, msg.angular)
 
-        self._log("plots/speed/commanded", rr.Scalars([msg.linear]), msg.stamp)
-
-    def _on_wheels(self, msg: WheelSpeeds) -> None:
-        import rerun as rr
-
-        self._log("plots/speed/measured", rr.Scalars([0.5 * (msg.left + msg.right)]), msg.stamp)
+    def _on_odom(self, msg: Odometry) -> None:
+        self._series["speed/linear/measured"].add(msg.stamp, msg.linear)
+        self._series["speed/angular/measured"].add(msg.stamp, msg.angular)
 
     def _on_bumper(self, msg: Bool) -> None:
-        if msg.data:
-            self.event("bumper pressed", stamp=msg.stamp)
+        if msg.data and not self._bumper:
+            self._event(EVENT_BUMPER, "bumper pressed", "WARN", msg.stamp)
+        self._bumper = msg.data
 
     def _on_diagnostic(self, msg: Diagnostic) -> None:
         level = {Level.OK: "INFO", Level.WARN: "WARN", Level.ERROR: "ERROR", Level.STALE: "WARN"}[msg.level]
-        self.event(f"{msg.name}: {msg.message}", level=level, stamp=msg.stamp)
-
-    def _on_sonar(self, msg: Range) -> None:
-        import rerun as rr
-
-        self._sonar[msg.frame_id] = msg.range
-        est = self._estimate
-        mount = self._sonar_mounts.get(msg.frame_id)
-        if self.projection is None or est is None or mount is None:
-            return
-        mx, my, yaw = mount
-        c, s = math.cos(est.pose.theta), math.sin(est.pose.theta)
-        x0 = est.pose.x + c * mx - s * my
-        y0 = est.pose.y + s * mx + c * my
-        reach = msg.range if math.isfinite(msg.range) else msg.max_range
-        x1 = x0 + reach * math.cos(est.pose.theta + yaw)
-        y1 = y0 + reach * math.sin(est.pose.theta + yaw)
-        px = self.projection.local_pixels([x0, x1], [y0, y1])
-        if px is not None:
-            colour = [230, 60, 60] if math.isfinite(msg.range) else [120, 120, 120, 80]
-            self._log(f"world/robot/sonar/{msg.frame_id}", rr.LineStrips2D([px], colors=[colour], radii=[0.3]),
-                      msg.stamp)
-
-    # Periodic ------------------------------------------------------------------------
-
-    def _log_truth(self, truth: Any) -> None:
-        import rerun as rr
-
-        if truth is None or self.projection is None:
-            return
-        pose = truth.pose()
-        px = self.projection.pixels(pose.x, pose.y)
-        now = self.clock.now()
-        self._robot_outline(px, self.projection.map_heading(pose.theta), [20, 20, 20], "world/robot/truth", now)
-        self._truth_trail.append(px[0])
-        if len(self._truth_trail) > 1:
-            self._log("world/trail/truth", rr.LineStrips2D([np.array(self._truth_trail)], colors=[[60, 60, 60]],
-                                                         radii=[0.3]), now)
-        contacts = truth.contacts
-        for contact in contacts[self._events_seen:]:
-            cpx = self.projection.pixels(contact.x, contact.y)
-            if contact.is_collision:
-                self.event(f"COLLISION with {contact.what} at ({contact.x:.1f}, {contact.y:.1f})", "ERROR",
-                           contact.time)
-                self._log("world/collisions", rr.Points2D(cpx, colors=[[255, 0, 0]], radii=[3.0]), contact.time)
-            else:
-                self.event(f"touched {contact.what}", "INFO", contact.time)
-        self._events_seen = len(contacts)
-
-    def _log_estimate_trail(self) -> None:
-        import rerun as rr
-
-        if len(self._estimate_trail) > 1:
-            self._log("world/trail/estimate", rr.LineStrips2D([np.array(self._estimate_trail[::5])],
-                                                            colors=[[40, 120, 220]], radii=[0.3]))
-
-
-def load_costmap(map_path: str | Path | None) -> CostMap | None:
-    return None if map_path is None else load_map(map_path)
+        text = msg.message if msg.name == "print" else f"{msg.name}: {msg.message}"
+        self._event(EVENT_DIAGNOSTIC, text, level, msg.stamp)
