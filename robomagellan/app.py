@@ -97,6 +97,8 @@ class RunConfig:
     rerun: "ViewerTarget | None" = None
     #: also draw the planner's search trees in rerun (``--rerun-trees``)
     rerun_trees: bool = False
+    #: show the run's progress on ``out`` (a line on a terminal, a log line every 10 s elsewhere)
+    progress: bool = False
 
 
 @dataclass
@@ -341,6 +343,13 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
                 raise SetupError(f"{plugin.path}: cannot add module {module_type.__name__}: {exc}") from None
     controller = Controller(runtime, result.machine, world, rate=config.rate)
     viewer = install_viewer(runtime, backend, config) if viewing else None
+    progress = None
+    if config.progress:
+        from .viz.progress import ProgressLine
+
+        progress = ProgressLine(runtime, lambda: controller.current, out, terminal=out.isatty())
+        progress.install()
+        out = progress
     diagnostics: list[dict[str, Any]] = []
     printer = diagnostic_printer(out, runtime)
 
@@ -376,6 +385,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     except KeyboardInterrupt:
         reason = "interrupted"
     wall = time.perf_counter() - started
+    if progress is not None:
+        progress.close()
     if runtime.fatal_error is not None:
         reason = "error"
     outcome = RunOutcome(build_report(

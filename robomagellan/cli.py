@@ -137,7 +137,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         time_limit = backend.course_variables().get("time_limit", 600.0)
     config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=time_limit, rate=args.rate,
                        realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report,
-                       rerun=viewer, rerun_trees=args.rerun_trees)
+                       rerun=viewer, rerun_trees=args.rerun_trees, progress=not args.quiet)
     try:
         outcome = run(config, backend=backend)
     except SetupError as exc:
@@ -227,6 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "recording; read it back with 'inspect'), connect[:URL] (a running viewer, default "
                         "rerun+http://127.0.0.1:9876/proxy)")
     p.add_argument("--rerun-trees", action="store_true", help="also draw the planner's search trees in rerun")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress line (by default: a self-updating line on a terminal, a line every 10 "
+                        "simulated seconds elsewhere, on stderr)")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_run)
 

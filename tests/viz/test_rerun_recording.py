@@ -165,7 +165,7 @@ def test_rerun_off_installs_nothing_and_does_not_even_import_rerun():
             "from robomagellan.viz.rerun_viewer import ViewerTarget\n"
             "seen = {}\n"
             "out = run(RunConfig(behaviour='behaviours/square_dance.fsm', time_limit=3, rerun=ViewerTarget.parse('off'),"
-            "), out=io.StringIO(), on_start=lambda rt, c: seen.update(modules=sorted(rt.modules)))\n"
+            " progress=True), out=io.StringIO(), on_start=lambda rt, c: seen.update(modules=sorted(rt.modules)))\n"
             "print(seen['modules'], 'rerun' in sys.modules)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT,
                           timeout=60)
