@@ -288,8 +288,11 @@ def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> "Re
         recording = open_recording(config.rerun, name, blueprint(camera=getattr(backend, "camera_enabled", True)))
     except ViewerTargetError as exc:
         raise SetupError(str(exc)) from None
+    # Paced to the wall clock, someone is watching: send every sample at once rather than once a second.
+    live = config.realtime or not runtime.simulated
     return runtime.add_module(RerunViewer, recording=recording, costmap=costmap,
-                              robot=RobotShape.of(getattr(backend, "profile", None)), trees=config.rerun_trees)
+                              robot=RobotShape.of(getattr(backend, "profile", None)), trees=config.rerun_trees,
+                              batch=0.0 if live else 1.0)
 
 
 #: why a run ended (the runtime's stop reason) -> the report's ``end_reason``
