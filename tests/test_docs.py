@@ -1,0 +1,121 @@
+"""The docs say what is true: the tutorial's commands run, its files check, the topic table is complete.
+
+The tutorial is run as a reader would: in a fresh folder beside the
+checkout's ``behaviours/``, each file block (marked ``<!-- file: NAME -->``)
+saved when the text reaches it, each ``sh`` block's commands run in order -
+except the blocks marked as opening a window or installing.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+from robomagellan.executive import topics
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+BLOCK = re.compile(r"(?:<!-- (?P<note>[^>]*) -->\n)?```(?P<lang>\w*)\n(?P<body>.*?)```", re.S)
+
+
+def blocks(markdown: str) -> list[tuple[str, str, str]]:
+    """(note before the block, language, body) of every fenced block, in order."""
+    return [(m["note"] or "", m["lang"], m["body"]) for m in BLOCK.finditer(markdown)]
+
+
+def run_as_written(doc: str, folder: Path) -> tuple[list[str], dict[str, subprocess.CompletedProcess]]:
+    """Save the doc's file blocks and run its commands, in order, in ``folder``; (files, outputs by command)."""
+    text = (DOCS / doc).read_text(encoding="utf-8")
+    for name in ("behaviours", "maps"):
+        (folder / name).symlink_to(ROOT / name)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), CI="1")  # CI: no analytics banner from rerun
+    files, outputs = [], {}
+    for note, lang, body in blocks(text):
+        if note.startswith("file: "):
+            name = note.removeprefix("file: ")
+            (folder / name).write_text(body, encoding="utf-8")
+            files.append(name)
+        elif lang == "sh" and not note.startswith("not run by the tests"):
+            for line in body.strip().splitlines():
+                args = shlex.split(line)
+                assert args[:3] == ["python", "-m", "robomagellan"], line
+                done = subprocess.run([sys.executable, *args[1:]], cwd=folder, env=env, capture_output=True,
+                                      text=True, timeout=120)
+                assert done.returncode == 0, f"{doc}: {line}\n{done.stdout}\n{done.stderr}"
+                assert "Traceback" not in done.stderr, line
+                outputs[line] = done
+    return files, outputs
+
+
+def test_the_tutorial_runs_as_written(tmp_path):
+    files, outputs = run_as_written("tutorial.md", tmp_path)
+    assert files == ["my_first.fsm", "my_conditions.py", "my_first.fsm"]
+    assert len(outputs) >= 9
+    run_line = "python -m robomagellan run my_first.fsm --course fine_approach --report first.json"
+    assert "result         finished: touched the final cone" in outputs[run_line].stdout
+    assert (tmp_path / "first.json").exists() and (tmp_path / "first.rrd").exists()
+    plugin_run = next(line for line in outputs if "--plugin" in line and " run " in line)
+    assert "almost there" in outputs[plugin_run].stderr
+
+
+def test_the_site_guide_runs_as_written(tmp_path):
+    _, outputs = run_as_written("sites.md", tmp_path)
+    assert len(outputs) == 2
+    assert (tmp_path / "route.png").exists() and (tmp_path / "site.rrd").exists()
+
+
+def test_the_tutorials_example_mistake_gives_the_diagnostic_it_shows(tmp_path):
+    text = (DOCS / "tutorial.md").read_text(encoding="utf-8")
+    first = next(body for note, _, body in blocks(text) if note == "file: my_first.fsm")
+    shown = next(body for note, lang, body in blocks(text) if lang == "text" and body.startswith("my_first.fsm:"))
+    broken = tmp_path / "my_first.fsm"
+    broken.write_text(first.replace("go(next_state: approach)", "go(next_state: aproach)"), encoding="utf-8")
+    done = subprocess.run([sys.executable, "-m", "robomagellan", "check", "my_first.fsm"], cwd=tmp_path,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert shown in done.stdout
+
+
+def test_every_behaviour_snippet_in_the_docs_that_is_a_whole_file_checks(tmp_path):
+    from robomagellan.app import build_library
+    from robomagellan.organizational.checker import check_file
+
+    library = build_library()
+    checked = 0
+    for doc in ("behaviour-language.md", "tutorial.md", "architecture.md"):
+        for note, lang, body in blocks((DOCS / doc).read_text(encoding="utf-8")):
+            if not re.search(r"^@FSM\s*$", body, re.M) or "cone_closer_than" in body:  # the plugin's: see above
+                continue
+            path = tmp_path / f"{doc}-{checked}.fsm"
+            path.write_text(body, encoding="utf-8")
+            result = check_file(str(path), library)
+            assert result.ok, (doc, [str(p) for p in result.problems])
+            checked += 1
+    assert checked >= 2
+
+
+def test_the_architecture_topic_table_lists_every_topic():
+    text = (DOCS / "architecture.md").read_text(encoding="utf-8")
+    rows = set(re.findall(r"^\| `(/[^`]+)`", text, re.M))
+    for name in topics.TYPES:
+        shown = "/sonar/us1" if name.startswith("/sonar/") else name
+        assert shown in rows, f"docs/architecture.md: topic {name} is missing from the table"
+        assert f"| `{topics.TYPES[name].__name__}` |" in text
+
+
+def test_the_docs_link_to_files_that_exist():
+    for doc in [ROOT / "README.md", *DOCS.glob("*.md")]:
+        for target in re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", doc.read_text(encoding="utf-8")):
+            assert (doc.parent / target).exists(), f"{doc.name}: link to {target} that does not exist"
+
+
+def test_ci_runs_exactly_the_readmes_test_command():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    quick_start = next(body for _, lang, body in blocks(readme) if lang == "sh").strip().splitlines()
+    assert len(quick_start) == 2
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()
+    assert ci[-1] == quick_start[1]
