@@ -354,6 +354,7 @@ class _Pieces:
         self.pieces: list[list[tuple[float, float]]] = [[]]
         self.stamp = 0.0
         self._dirty: set[int] = set()
+        self._shown = 0  # pieces logged at least once
 
     def add(self, stamp: float, x: float, y: float) -> None:
         if len(self.pieces[-1]) >= self.size:
@@ -363,9 +364,9 @@ class _Pieces:
         self.stamp = stamp
 
     def changed(self) -> list[tuple[str, np.ndarray, bool]]:
-        """(entity, points, first time) of each piece changed since the last call."""
-        out = [(f"{self.entity}/{k:04d}", np.array(self.pieces[k]), k == len(self.pieces) - 1 and
-                len(self.pieces[k]) <= 1 + (k > 0)) for k in sorted(self._dirty)]
+        """(entity, points, logged for the first time) of each piece changed since the last call."""
+        out = [(f"{self.entity}/{k:04d}", np.array(self.pieces[k]), k >= self._shown) for k in sorted(self._dirty)]
+        self._shown = max([self._shown, *(k + 1 for k in self._dirty)])
         self._dirty.clear()
         return out
 
@@ -415,8 +416,8 @@ class _Rows:
             fields["colors"] = np.array([c for row in self.colours for c in row], np.uint32)
         columns = list(rr.LineStrips2D.columns(**fields).partition([len(row) for row in self.strips]))
         if self.points:
-            positions = np.concatenate(self.points) if self.points else np.zeros((0, 2))
-            columns += rr.Points2D.columns(positions=positions).partition([len(p) for p in self.points])
+            columns += rr.Points2D.columns(positions=np.concatenate(self.points)).partition(
+                [len(p) for p in self.points])
         rr.send_columns(self.entity, indexes=[time_column(self.times)], columns=columns, recording=rec)
         self.times, self.strips, self.colours, self.points = [], [], [], []
         return rows

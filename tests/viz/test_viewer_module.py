@@ -80,3 +80,17 @@ def test_a_route_and_the_planners_trees_are_drawn_in_map_pixels(tmp_path):
     (_, discs), = [r for r in entities["world/rrt/obstacles"] if r[0] is not None]
     assert np.array(discs["Ellipses2D:centers"]) == pytest.approx(expected_pixels(costmap, [62.0], [81.0]))
     assert np.array(discs["Ellipses2D:half_sizes"]) == pytest.approx(np.full((1, 2), 0.5 / costmap.resolution))
+
+
+def test_a_trail_is_kept_in_pieces_that_join_and_are_styled_once():
+    from robomagellan.viz.rerun_viewer import _Pieces
+
+    trail = _Pieces("world/trail", size=3)
+    for k in range(4):
+        trail.add(float(k), k, 0)
+    first = trail.changed()
+    assert [(e, p[:, 0].tolist(), new) for e, p, new in first] == [
+        ("world/trail/0000", [0, 1, 2], True), ("world/trail/0001", [2, 3], True)]  # the second starts where the first ends
+    trail.add(4.0, 4, 0)
+    assert [(e, p[:, 0].tolist(), new) for e, p, new in trail.changed()] == [("world/trail/0001", [2, 3, 4], False)]
+    assert trail.changed() == [] and trail.stamp == 4.0
