@@ -22,10 +22,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from robomagellan.app import RunConfig, run  # noqa: E402
-from robomagellan.mission.report import comparable  # noqa: E402
-from robomagellan.sim import SimBackend  # noqa: E402
-from robomagellan.viz.rerun_viewer import ViewerTarget  # noqa: E402
+from robomagellan.app import RunConfig, run
+from robomagellan.mission.report import comparable
+from robomagellan.sim import SimBackend
+from robomagellan.viz.rerun_viewer import ViewerTarget
 
 ROOT = Path(__file__).resolve().parents[1]
 #: (label, behaviour, course, camera rendered)

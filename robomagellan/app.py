@@ -94,7 +94,7 @@ class RunConfig:
     #: seconds at rest in a state the machine cannot leave before the run is over
     settle: float = 1.0
     #: where to stream the run to rerun (``--rerun``); None or off: no viewer at all
-    rerun: "ViewerTarget | None" = None
+    rerun: ViewerTarget | None = None
     #: also draw the planner's search trees in rerun (``--rerun-trees``)
     rerun_trees: bool = False
     #: show the run's progress on ``out`` (a line on a terminal, a log line every 10 s elsewhere)
@@ -272,7 +272,7 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     return out
 
 
-def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> "RerunViewer":
+def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> RerunViewer:
     """Open the recording ``config.rerun`` asks for and add the viewer module (raises SetupError)."""
     from .geo.costmap import MapError, load_map
     from .viz.rerun_viewer import RerunViewer, RobotShape, ViewerTargetError, blueprint, open_recording

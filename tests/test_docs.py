@@ -19,7 +19,7 @@ from robomagellan.executive import topics
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-BLOCK = re.compile(r"(?:<!-- (?P<note>[^>]*) -->\n)?```(?P<lang>\w*)\n(?P<body>.*?)```", re.S)
+BLOCK = re.compile(r"(?:<!-- (?P<note>[^>]*) -->\n)?```(?P<lang>\w*)\n(?P<body>.*?)```", re.DOTALL)
 
 
 def blocks(markdown: str) -> list[tuple[str, str, str]]:
@@ -88,7 +88,7 @@ def test_every_behaviour_snippet_in_the_docs_that_is_a_whole_file_checks(tmp_pat
     checked = 0
     for doc in ("behaviour-language.md", "tutorial.md", "architecture.md"):
         for note, lang, body in blocks((DOCS / doc).read_text(encoding="utf-8")):
-            if not re.search(r"^@FSM\s*$", body, re.M) or "cone_closer_than" in body:  # the plugin's: see above
+            if not re.search(r"^@FSM\s*$", body, re.MULTILINE) or "cone_closer_than" in body:  # the plugin's: see above
                 continue
             path = tmp_path / f"{doc}-{checked}.fsm"
             path.write_text(body, encoding="utf-8")
@@ -100,7 +100,7 @@ def test_every_behaviour_snippet_in_the_docs_that_is_a_whole_file_checks(tmp_pat
 
 def test_the_architecture_topic_table_lists_every_topic():
     text = (DOCS / "architecture.md").read_text(encoding="utf-8")
-    rows = set(re.findall(r"^\| `(/[^`]+)`", text, re.M))
+    rows = set(re.findall(r"^\| `(/[^`]+)`", text, re.MULTILINE))
     for name in topics.TYPES:
         shown = "/sonar/us1" if name.startswith("/sonar/") else name
         assert shown in rows, f"docs/architecture.md: topic {name} is missing from the table"

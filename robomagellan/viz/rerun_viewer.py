@@ -33,7 +33,7 @@ import math
 import os
 import socket
 import sys
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,11 +52,11 @@ from ..runtime.messages import (
     Level,
     NavSatFix,
     Odometry,
-    Path as PathMsg,
     Range,
     Transition,
     Twist,
 )
+from ..runtime.messages import Path as PathMsg
 from ..runtime.module import Module
 
 TIMELINE = "sim_time"
@@ -120,7 +120,7 @@ class ViewerTarget:
     where: str = ""
 
     @classmethod
-    def parse(cls, text: str) -> "ViewerTarget":
+    def parse(cls, text: str) -> ViewerTarget:
         """Read a ``--rerun`` value; raises :class:`ViewerTargetError` saying what is expected."""
         text = text.strip()
         if text == "off":
@@ -253,7 +253,7 @@ class Affine2D:
     def linear(self) -> np.ndarray:
         return np.array(self.m, float).reshape(2, 2)
 
-    def after(self, transform: Transform2D, inverse: bool = False) -> "Affine2D":
+    def after(self, transform: Transform2D, inverse: bool = False) -> Affine2D:
         """This map applied after ``transform`` (or after its inverse)."""
         c, s = math.cos(transform.theta), math.sin(transform.theta)
         r = np.array([[c, -s], [s, c]])
@@ -456,7 +456,7 @@ class RobotShape:
     sonars: tuple[tuple[str, float, float, float], ...] = ()
 
     @classmethod
-    def of(cls, profile: Any) -> "RobotShape":
+    def of(cls, profile: Any) -> RobotShape:
         """From a simulator robot profile (``None``: Bruce's body, no sonar geometry)."""
         if profile is None:
             return cls()

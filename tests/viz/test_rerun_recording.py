@@ -7,6 +7,7 @@ rerun's own API and compare it with the run's report and ground truth.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -153,8 +154,9 @@ def test_the_map_view_draws_the_estimate_gps_and_cones_where_the_truth_is(record
 
 
 def test_a_recorded_run_is_the_same_run_as_an_unrecorded_one(recorded):
-    """The viewer (and the progress line) only read: same seed, same report to the last digit."""
-    plain = run(RunConfig(behaviour=str(ROOT / BEHAVIOUR)), backend=SimBackend(COURSE), out=open(os.devnull, "w"))
+    """The viewer and the progress line only read: the recorded run (through the command line, with its
+    progress lines) and a run with neither give the same report, to the last digit."""
+    plain = run(RunConfig(behaviour=str(ROOT / BEHAVIOUR)), backend=SimBackend(COURSE), out=io.StringIO())
     recorded_report = dict(recorded["report"], behaviour=plain.report["behaviour"])
     assert comparable(plain.report) == comparable(recorded_report)
 

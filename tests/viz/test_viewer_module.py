@@ -72,7 +72,7 @@ def test_a_route_and_the_planners_trees_are_drawn_in_map_pixels(tmp_path):
     assert [row["TextLog:text"][0] for _, row in entities["events/route"]] == [
         "route 1: 3 waypoints, 26.3 m", "route 2: none (the follower stops)"]
     # the trees: one segment per node with a parent, from the parent, in the map's own frame
-    (t, row), = [r for r in entities["world/rrt/0"] if r[0] is not None]
+    (_, row), = [r for r in entities["world/rrt/0"] if r[0] is not None]
     segments = np.array(row["LineStrips2D:strips"])
     child = np.array([1, 2, 3])
     assert segments[:, 0] == pytest.approx(expected_pixels(costmap, *nodes[parents[child]].T))
