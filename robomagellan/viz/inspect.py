@@ -126,8 +126,8 @@ def read_recording(path: str | Path) -> Recording:
                 elif entity == STATE_ENTITY:
                     states = _column(batch, "StateChange:state")
                     timed += [(t, s[0]) for t, s in zip(_column(batch, TIMELINE), states) if s]
-                elif entity == EVENT_ROUTE:
-                    rec.routes += batch.num_rows
+                elif entity == EVENT_ROUTE:  # routes are INFO, "no route" a WARN (the report counts routes)
+                    rec.routes += sum(level == ["INFO"] for level in _column(batch, "TextLog:level"))
                 elif entity.startswith(EVENT_CONE + "/"):
                     rec.cone_touches[_unescape(entity[len(EVENT_CONE) + 1:])] += batch.num_rows
                 elif entity == EVENT_COLLISION:

@@ -783,10 +783,11 @@ class RerunViewer(Module):
             self._gps.add(msg.stamp, *px)
 
     def _on_route(self, msg: PathMsg) -> None:
-        self._routes += 1
+        """A route (an INFO event: ``inspect`` counts them as the report does) or none (a WARN)."""
         if not msg.poses:
-            self._event(EVENT_ROUTE, f"route {self._routes}: none (the follower stops)", "WARN", msg.stamp)
+            self._event(EVENT_ROUTE, "no route: the follower stops", "WARN", msg.stamp)
         else:
+            self._routes += 1
             pts = msg.points
             length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
             self._event(EVENT_ROUTE, f"route {self._routes}: {len(pts)} waypoints, {length:.1f} m", stamp=msg.stamp)

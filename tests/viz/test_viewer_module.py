@@ -13,6 +13,7 @@ from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import NavSatFix, Path, Pose2D
 from robomagellan.runtime.module import Module
 from robomagellan.sim.course import load_course
+from robomagellan.viz.inspect import read_recording
 from robomagellan.viz.rerun_viewer import RerunViewer, ViewerTarget, open_recording
 
 from .test_rerun_recording import read_back
@@ -59,8 +60,13 @@ def test_a_route_and_the_planners_trees_are_drawn_in_map_pixels(tmp_path):
         await rt.clock.sleep(0.5)
 
     rt.run(main)
-    viewer.finish({"sim_time_s": 2.5, "result": "stopped"}, "table\n")
+    report = {"sim_time_s": 2.5, "result": "stopped", "transitions": [], "routes": 1, "cones_touched": [],
+              "collisions": []}
+    assert viewer.finish(report, "table\n") == ""
     entities = read_back(rrd)
+    # inspect counts the routes as the report does (an empty one, 'stop', is no route)
+    recording = read_recording(rrd)
+    assert recording.routes == 1 and recording.disagreements() == []
 
     # the route: local east-north metres at the origin -> GPS -> the map -> pixels, independently
     frame = LocalFrame(float(origin[0]), float(origin[1]))
@@ -70,7 +76,7 @@ def test_a_route_and_the_planners_trees_are_drawn_in_map_pixels(tmp_path):
     assert np.array(drawn[0]["LineStrips2D:strips"][0]) == pytest.approx(want, abs=0.05)  # 1 cm on a 0.2 m map
     assert "LineStrips2D:strips" not in drawn[-1] or not drawn[-1]["LineStrips2D:strips"]  # cleared at the end
     assert [row["TextLog:text"][0] for _, row in entities["events/route"]] == [
-        "route 1: 3 waypoints, 26.3 m", "route 2: none (the follower stops)"]
+        "route 1: 3 waypoints, 26.3 m", "no route: the follower stops"]
     # the trees: one segment per node with a parent, from the parent, in the map's own frame
     (_, row), = [r for r in entities["world/rrt/0"] if r[0] is not None]
     segments = np.array(row["LineStrips2D:strips"])
