@@ -21,6 +21,7 @@ import io
 import math
 import shutil
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any, TextIO
 
@@ -86,7 +87,9 @@ class ProgressLine(io.TextIOBase):
         self.refresh = refresh
         self.every = every
         self.wall_clock = wall_clock
-        self._started: tuple[float, float] | None = None  # (sim, wall) at the first message
+        #: (sim, wall) at the last few draws: the real-time factor is over them (about 2 s of wall clock on a
+        #: terminal, since the previous line in a log), so it says how fast the run goes now
+        self._marks: deque[tuple[float, float]] = deque(maxlen=9 if terminal else 2)
         self._next_draw = -math.inf  # wall clock (terminal) or sim time (plain lines)
         self._shown = ""
         self._unlisten: Callable[[], None] | None = None
@@ -100,8 +103,10 @@ class ProgressLine(io.TextIOBase):
     def status(self, sim_time: float, wall: float) -> str:
         """``t 12.3 s | 41x real time | state seguir_cone | goal 3.2 m`` (goal left out when unknown)."""
         parts = [f"t {sim_time:6.1f} s"]
-        if self._started is not None and wall - self._started[1] > 0:
-            rtf = (sim_time - self._started[0]) / (wall - self._started[1])
+        self._marks.append((sim_time, wall))
+        (sim0, wall0), (sim1, wall1) = self._marks[0], self._marks[-1]
+        if wall1 > wall0:
+            rtf = (sim1 - sim0) / (wall1 - wall0)
             parts.append(f"{rtf:.0f}x real time" if rtf >= 10 else f"{rtf:.1f}x real time")
         parts.append(f"state {self.state()}")
         distance = goal_distance(self.runtime)
@@ -113,17 +118,17 @@ class ProgressLine(io.TextIOBase):
 
     def _on_tick(self, msg: Twist) -> None:
         wall = self.wall_clock()
-        if self._started is None:
-            self._started = (msg.stamp, wall)
         if self.terminal:
             if wall >= self._next_draw:
                 self._next_draw = wall + self.refresh
                 self._draw(self.status(msg.stamp, wall))
         elif msg.stamp >= self._next_draw:
-            if self._next_draw > -math.inf:  # not at the start: nothing has happened yet
+            if self._next_draw > -math.inf:
                 self.out.write(f"[{msg.stamp:8.2f} s] progress: {self.status(msg.stamp, wall)}\n")
                 self.out.flush()
                 self.lines += 1
+            else:  # the start: nothing to say yet, but the rate is measured from here
+                self._marks.append((msg.stamp, wall))
             self._next_draw = (math.floor(msg.stamp / self.every + 1e-9) + 1) * self.every
 
     def _draw(self, text: str) -> None:
