@@ -275,6 +275,8 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
 def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> RerunViewer:
     """Open the recording ``config.rerun`` asks for and add the viewer module (raises SetupError)."""
     from .geo.costmap import MapError, load_map
+    from .sim.backend import DEFAULT_ROBOT
+    from .sim.robots import load_robot
     from .viz.rerun_viewer import RerunViewer, RobotShape, ViewerTargetError, blueprint, open_recording
 
     map_path = backend.map_path()
@@ -290,9 +292,10 @@ def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> Rer
         raise SetupError(str(exc)) from None
     # Paced to the wall clock, someone is watching: send every sample at once rather than once a second.
     live = config.realtime or not runtime.simulated
-    return runtime.add_module(RerunViewer, recording=recording, costmap=costmap,
-                              robot=RobotShape.of(getattr(backend, "profile", None)), trees=config.rerun_trees,
-                              batch=0.0 if live else 1.0)
+    # The simulator knows its robot; the boards are Bruce's (its body and sonar mounts are drawn).
+    profile = getattr(backend, "profile", None) or load_robot(DEFAULT_ROBOT)
+    return runtime.add_module(RerunViewer, recording=recording, costmap=costmap, robot=RobotShape.of(profile),
+                              trees=config.rerun_trees, batch=0.0 if live else 1.0)
 
 
 #: why a run ended (the runtime's stop reason) -> the report's ``end_reason``
