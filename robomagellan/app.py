@@ -29,7 +29,7 @@ from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
-from .mission.report import build_report, format_summary
+from .mission.report import RouteCounter, build_report, format_summary
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -143,25 +143,6 @@ class RunOutcome:
 
     def as_dict(self) -> dict[str, Any]:
         return self.report
-
-
-class RouteCounter:
-    """Counts the routes published and the goals they went to (a new goal = a new end point)."""
-
-    def __init__(self, new_goal_distance: float = 2.0) -> None:
-        self.routes = 0
-        self.goals = 0
-        self._end: tuple[float, float] | None = None
-        self._distance = new_goal_distance
-
-    def __call__(self, route: PathMsg) -> None:
-        if not route.poses:
-            return
-        self.routes += 1
-        end = (route.poses[-1].x, route.poses[-1].y)
-        if self._end is None or math.dist(end, self._end) > self._distance:
-            self.goals += 1
-        self._end = end
 
 
 def check_report_path(path: str | None) -> None:

@@ -29,6 +29,7 @@ from .rerun_viewer import (
     APPLICATION_ID,
     EVENT_COLLISION,
     EVENT_CONE,
+    EVENT_REPLAN,
     EVENT_ROUTE,
     STATE_ENTITY,
     SUMMARY_ENTITY,
@@ -51,6 +52,7 @@ class Recording:
     #: the state machine's states in order, from ``fsm/state`` (the initial state first)
     states: list[str] = field(default_factory=list)
     routes: int = 0
+    replans: int = 0
     #: cone name -> touches, from ``events/cone/<name>``
     cone_touches: Counter = field(default_factory=Counter)
     collisions: int = 0
@@ -66,8 +68,9 @@ class Recording:
             out.append(f"the summary has {len(targets)} transitions ({' -> '.join(targets) or 'none'}), "
                        f"the recording's fsm/state {max(len(self.states) - 1, 0)} "
                        f"({' -> '.join(self.states[1:]) or 'none'})")
-        if self.routes != r["routes"]:
-            out.append(f"the summary counts {r['routes']} routes, the recording's {EVENT_ROUTE} {self.routes}")
+        if (self.routes, self.replans) != (r["routes"], r["replans"]):
+            out.append(f"the summary counts {r['routes']} routes and {r['replans']} replans, the recording's "
+                       f"{EVENT_ROUTE} and {EVENT_REPLAN} {self.routes} and {self.replans}")
         touched = set(r["cones_touched"])
         if set(self.cone_touches) != touched:
             out.append(f"the summary's cones touched are {sorted(touched) or 'none'}, the recording's "
@@ -83,7 +86,8 @@ class Recording:
     def account(self) -> str:
         """One line: what the event streams count."""
         cones = sum(self.cone_touches.values())
-        return (f"{max(len(self.states) - 1, 0)} transitions, {self.routes} routes, {cones} cone touches, "
+        return (f"{max(len(self.states) - 1, 0)} transitions, {self.routes} routes ({self.replans} replans), "
+                f"{cones} cone touches, "
                 f"{self.collisions} collisions, up to t={self.last_time:.1f} s")
 
 
@@ -128,6 +132,9 @@ def read_recording(path: str | Path) -> Recording:
                     timed += [(t, s[0]) for t, s in zip(_column(batch, TIMELINE), states) if s]
                 elif entity == EVENT_ROUTE:  # routes are INFO, "no route" a WARN (the report counts routes)
                     rec.routes += sum(level == ["INFO"] for level in _column(batch, "TextLog:level"))
+                elif entity == EVENT_REPLAN:
+                    rec.routes += batch.num_rows
+                    rec.replans += batch.num_rows
                 elif entity.startswith(EVENT_CONE + "/"):
                     rec.cone_touches[_unescape(entity[len(EVENT_CONE) + 1:])] += batch.num_rows
                 elif entity == EVENT_COLLISION:
@@ -148,7 +155,7 @@ def _parse_report(path: str, text: str) -> dict[str, Any]:
         report = json.loads(text)
     except json.JSONDecodeError as exc:
         raise RecordingError(f"{path}: {SUMMARY_ENTITY} is not the JSON of a run report ({exc})") from None
-    needed = ("result", "transitions", "routes", "cones_touched", "collisions", "sim_time_s")
+    needed = ("result", "transitions", "routes", "replans", "cones_touched", "collisions", "sim_time_s")
     if not isinstance(report, dict) or any(key not in report for key in needed):
         raise RecordingError(f"{path}: {SUMMARY_ENTITY} is not a robomagellan run report")
     return report

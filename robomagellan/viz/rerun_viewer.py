@@ -44,6 +44,7 @@ import numpy as np
 from ..executive import topics
 from ..geo.costmap import CostMap, Transform2D
 from ..geo.geodesy import GeodesyError, LocalFrame
+from ..mission.report import RouteCounter
 from ..runtime.messages import (
     Bool,
     ConeDetection,
@@ -69,7 +70,8 @@ TABLE_ENTITY = "run/table"
 #: their rows to cross-check the summary (cone touches go to ``events/cone/<cone name>``)
 STATE_ENTITY = "fsm/state"
 EVENT_TRANSITION = "events/fsm"
-EVENT_ROUTE = "events/route"
+EVENT_ROUTE = "events/route"  # a route to a new goal (INFO), or no route (WARN)
+EVENT_REPLAN = "events/replan"  # a new route to the same goal
 EVENT_CONE = "events/cone"
 EVENT_COLLISION = "events/collision"
 EVENT_DIAGNOSTIC = "events/diagnostics"
@@ -513,7 +515,7 @@ class RerunViewer(Module):
         self._series = {name: _Series(f"plots/{name}") for name in SERIES}
         self._next_send = 0.0
         self._pending_route: PathMsg | None = None
-        self._routes = 0
+        self._routes = RouteCounter()
         self._tree_request = 0
         self._next_camera = -math.inf
         self._shown_frame: Image | None = None
@@ -783,14 +785,15 @@ class RerunViewer(Module):
             self._gps.add(msg.stamp, *px)
 
     def _on_route(self, msg: PathMsg) -> None:
-        """A route (an INFO event: ``inspect`` counts them as the report does) or none (a WARN)."""
+        """A route to a new goal, a replan (counted as the report counts them), or no route."""
         if not msg.poses:
             self._event(EVENT_ROUTE, "no route: the follower stops", "WARN", msg.stamp)
         else:
-            self._routes += 1
+            new_goal = self._routes(msg)
             pts = msg.points
             length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
-            self._event(EVENT_ROUTE, f"route {self._routes}: {len(pts)} waypoints, {length:.1f} m", stamp=msg.stamp)
+            what = f"route {self._routes.routes}{'' if new_goal else ' (replan)'}: {len(pts)} waypoints, {length:.1f} m"
+            self._event(EVENT_ROUTE if new_goal else EVENT_REPLAN, what, stamp=msg.stamp)
         self._draw_route(msg)
         if self.trees:
             self._draw_trees(msg.stamp)

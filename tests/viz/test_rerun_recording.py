@@ -80,7 +80,7 @@ def test_inspect_prints_exactly_the_summary_run_printed(recorded):
     assert done.returncode == 0, done.stderr
     assert done.stdout == recorded["stdout"]
     assert done.stdout == format_summary(recorded["report"])  # the --report JSON's table, digit for digit
-    assert "agree with its summary (2 transitions, 0 routes, 1 cone touches, 0 collisions" in done.stderr
+    assert "agree with its summary (2 transitions, 0 routes (0 replans), 1 cone touches, 0 collisions" in done.stderr
 
 
 def test_the_recording_holds_the_map_the_robot_the_camera_the_state_and_the_events(recorded, entities):

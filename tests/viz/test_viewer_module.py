@@ -58,15 +58,21 @@ def test_a_route_and_the_planners_trees_are_drawn_in_map_pixels(tmp_path):
         await rt.clock.sleep(1.0)
         rt.bus.advertise(topics.ROUTE, Path).publish(Path(poses=(), stamp=rt.clock.now()))  # no route: cleared
         await rt.clock.sleep(0.5)
+        replan = [(0.0, 0.0), (5.0, 15.0), (12.0, 21.0)]  # to the same goal, within 2 m
+        rt.bus.advertise(topics.ROUTE, Path).publish(
+            Path(poses=tuple(Pose2D(x=x, y=y) for x, y in replan), stamp=rt.clock.now()))
+        await rt.clock.sleep(0.5)
+        rt.bus.advertise(topics.ROUTE, Path).publish(Path(poses=(), stamp=rt.clock.now()))
+        await rt.clock.sleep(0.5)
 
     rt.run(main)
-    report = {"sim_time_s": 2.5, "result": "stopped", "transitions": [], "routes": 1, "cones_touched": [],
-              "collisions": []}
+    report = {"sim_time_s": 3.5, "result": "stopped", "transitions": [], "routes": 2, "replans": 1,
+              "cones_touched": [], "collisions": []}
     assert viewer.finish(report, "table\n") == ""
     entities = read_back(rrd)
-    # inspect counts the routes as the report does (an empty one, 'stop', is no route)
+    # inspect counts the routes and replans as the report does (an empty route, 'stop', is no route)
     recording = read_recording(rrd)
-    assert recording.routes == 1 and recording.disagreements() == []
+    assert (recording.routes, recording.replans) == (2, 1) and recording.disagreements() == []
 
     # the route: local east-north metres at the origin -> GPS -> the map -> pixels, independently
     frame = LocalFrame(float(origin[0]), float(origin[1]))
@@ -76,7 +82,8 @@ def test_a_route_and_the_planners_trees_are_drawn_in_map_pixels(tmp_path):
     assert np.array(drawn[0]["LineStrips2D:strips"][0]) == pytest.approx(want, abs=0.05)  # 1 cm on a 0.2 m map
     assert "LineStrips2D:strips" not in drawn[-1] or not drawn[-1]["LineStrips2D:strips"]  # cleared at the end
     assert [row["TextLog:text"][0] for _, row in entities["events/route"]] == [
-        "route 1: 3 waypoints, 26.3 m", "no route: the follower stops"]
+        "route 1: 3 waypoints, 26.3 m", "no route: the follower stops", "no route: the follower stops"]
+    assert [row["TextLog:text"][0] for _, row in entities["events/replan"]] == ["route 2 (replan): 3 waypoints, 25.0 m"]
     # the trees: one segment per node with a parent, from the parent, in the map's own frame
     (_, row), = [r for r in entities["world/rrt/0"] if r[0] is not None]
     segments = np.array(row["LineStrips2D:strips"])
