@@ -5,19 +5,23 @@
 Each run is done ``repeat`` times both ways, alternating, in this process
 (rerun is imported before the first, so its import is not counted; it adds
 about 0.4 s and 80 MB once per process). The figure is the wall time of the
-run itself (the report's ``wall_time_s``): median with the viewer over
-median without. Also printed: the recording's size, how many calls to rerun
-the viewer made, and whether the two reports agree (they must: the viewer
-only reads). The machine is shared: compare the rows of one run.
+run itself (the report's ``wall_time_s``) and the CPU time the process used
+for it, all threads counted (rerun compresses and writes in its own
+threads): medians with the viewer over medians without. Also printed: the
+recording's size, how many calls to rerun the viewer made, and whether the
+two reports agree (they must: the viewer only reads). The machine is
+shared, and wall times on it are noisy: the CPU ratio is the steadier one.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import logging
 import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -28,48 +32,72 @@ from robomagellan.sim import SimBackend
 from robomagellan.viz.rerun_viewer import ViewerTarget
 
 ROOT = Path(__file__).resolve().parents[1]
-#: (label, behaviour, course, camera rendered)
+#: two minutes of driving in circles: the viewer's cost per simulated second, its fixed cost spread thin
+CIRCLES = """@Actions
++ drive : set_velocity
+@Conditions
+@States
++ circle
+@FSM
++ circle
+    drive(linear: 0.8, angular: 0.25)
+"""
+#: (label, behaviour, course, camera rendered, time limit)
 RUNS = (
-    ("fine approach", "behaviours/thesis_fine_approach.fsm", "fine_approach", True),
-    ("square dance", "behaviours/square_dance.fsm", "default", True),
-    ("square dance, no camera", "behaviours/square_dance.fsm", "default", False),
+    ("fine approach", "behaviours/thesis_fine_approach.fsm", "fine_approach", True, None),
+    ("square dance", "behaviours/square_dance.fsm", "default", True, None),
+    ("square dance, no camera", "behaviours/square_dance.fsm", "default", False, None),
+    ("circles 120 s", CIRCLES, "fine_approach", True, 120.0),
+    ("circles 120 s, no camera", CIRCLES, "fine_approach", False, 120.0),
 )
 
 
-def one_run(behaviour: str, course: str, camera: bool, target: ViewerTarget) -> tuple[dict, int]:
+def one_run(behaviour: str, course: str, camera: bool, limit: float | None,
+            target: ViewerTarget) -> tuple[dict, float, int]:
     backend = SimBackend(course, camera=camera)
     seen = {}
 
     def keep_viewer(rt, _controller):
         seen["viewer"] = rt.module("viewer") if rt.has_module("viewer") else None
 
-    outcome = run(RunConfig(behaviour=str(ROOT / behaviour), rerun=target), backend=backend, out=io.StringIO(),
-                  on_start=keep_viewer)
+    cpu = time.process_time()
+    config = RunConfig(behaviour=behaviour, rerun=target, **({} if limit is None else {"time_limit": limit}))
+    outcome = run(config, backend=backend, out=io.StringIO(), on_start=keep_viewer)
+    cpu = time.process_time() - cpu
     viewer = seen.get("viewer")
-    return outcome.report, (viewer.calls if viewer is not None else 0)
+    return outcome.report, cpu, (viewer.calls if viewer is not None else 0)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
+    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # as run does: diagnostics are not the point
     import rerun  # noqa: F401  - imported once, before timing
 
-    print(f"{'run':<26}{'sim s':>7}{'off s':>8}{'save s':>8}{'ratio':>7}{'rrd MB':>8}{'calls':>7}  same report")
+    print(f"{'run':<26}{'sim s':>7}{'wall off':>9}{'save':>7}{'ratio':>7}{'cpu off':>9}{'save':>7}{'ratio':>7}"
+          f"{'rrd MB':>8}{'calls':>7}  same report")
     with tempfile.TemporaryDirectory() as tmp:
-        for label, behaviour, course, camera in RUNS:
-            off, save, same = [], [], True
-            size, logs, sim = 0.0, 0, 0.0
+        for label, behaviour, course, camera, limit in RUNS:
+            if "@FSM" in behaviour:
+                (Path(tmp) / "circles.fsm").write_text(behaviour)
+                behaviour = str(Path(tmp) / "circles.fsm")
+            else:
+                behaviour = str(ROOT / behaviour)
+            wall, cpu, same = {"off": [], "save": []}, {"off": [], "save": []}, True
             for k in range(args.repeat):
                 path = Path(tmp) / f"run{k}.rrd"
-                plain, _ = one_run(behaviour, course, camera, ViewerTarget("off"))
-                viewed, logs = one_run(behaviour, course, camera, ViewerTarget("save", str(path)))
-                off.append(plain["wall_time_s"])
-                save.append(viewed["wall_time_s"])
+                plain, cpu_off, _ = one_run(behaviour, course, camera, limit, ViewerTarget("off"))
+                viewed, cpu_save, calls = one_run(behaviour, course, camera, limit, ViewerTarget("save", str(path)))
+                wall["off"].append(plain["wall_time_s"])
+                wall["save"].append(viewed["wall_time_s"])
+                cpu["off"].append(cpu_off)
+                cpu["save"].append(cpu_save)
                 same = same and comparable(plain) == comparable(viewed)
-                size, sim = path.stat().st_size / 1e6, plain["sim_time_s"]
-            a, b = statistics.median(off), statistics.median(save)
-            print(f"{label:<26}{sim:>7.1f}{a:>8.2f}{b:>8.2f}{b / a:>7.2f}{size:>8.2f}{logs:>7}  {'yes' if same else 'NO'}")
+            w0, w1 = statistics.median(wall["off"]), statistics.median(wall["save"])
+            c0, c1 = statistics.median(cpu["off"]), statistics.median(cpu["save"])
+            print(f"{label:<26}{plain['sim_time_s']:>7.1f}{w0:>9.2f}{w1:>7.2f}{w1 / w0:>7.2f}{c0:>9.2f}{c1:>7.2f}"
+                  f"{c1 / c0:>7.2f}{path.stat().st_size / 1e6:>8.2f}{calls:>7}  {'yes' if same else 'NO'}")
 
 
 if __name__ == "__main__":

@@ -271,12 +271,12 @@ def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> Rer
         recording = open_recording(config.rerun, name, blueprint(camera=getattr(backend, "camera_enabled", True)))
     except ViewerTargetError as exc:
         raise SetupError(str(exc)) from None
-    # Paced to the wall clock, someone is watching: send every sample at once rather than once a second.
+    # Paced to the wall clock, someone is watching: send every sample at once rather than every 2 s.
     live = config.realtime or not runtime.simulated
     # The simulator knows its robot; the boards are Bruce's (its body and sonar mounts are drawn).
     profile = getattr(backend, "profile", None) or load_robot(DEFAULT_ROBOT)
     return runtime.add_module(RerunViewer, recording=recording, costmap=costmap, robot=RobotShape.of(profile),
-                              trees=config.rerun_trees, batch=0.0 if live else 1.0)
+                              trees=config.rerun_trees, batch=0.0 if live else 2.0)
 
 
 #: why a run ended (the runtime's stop reason) -> the report's ``end_reason``

@@ -16,7 +16,7 @@ and route, through ``/localization/origin`` and the map's ``geo:`` corners).
 
 What costs time is kept low (``benchmarks/viewer_overhead.py`` measures
 it): poses sampled at 10 Hz and sonar at 5 Hz, buffered and sent as columns
-once per simulated second together with the speeds; trails and GPS fixes
+every 2 simulated seconds together with the speeds; trails and GPS fixes
 kept in short pieces, so an update re-logs only the current piece; the
 camera as JPEG at 2 Hz. Ground truth (true pose, contacts, cones) is drawn
 when the backend has it.
@@ -426,24 +426,25 @@ class _Rows:
 
 
 class _Series:
-    """Scalar samples buffered and sent to rerun as columns."""
+    """Samples of one or more scalars (one plot line each) buffered and sent to rerun as columns."""
 
     def __init__(self, entity: str) -> None:
         self.entity = entity
         self.times: list[float] = []
-        self.values: list[float] = []
+        self.values: list[tuple[float, ...]] = []
 
-    def add(self, stamp: float, value: float) -> None:
+    def add(self, stamp: float, *values: float) -> None:
         self.times.append(stamp)
-        self.values.append(value)
+        self.values.append(values)
 
     def send(self, rec) -> int:
         import rerun as rr
 
         rows = len(self.times)
         if rows:
-            rr.send_columns(self.entity, indexes=[time_column(self.times)],
-                            columns=rr.Scalars.columns(scalars=np.array(self.values)), recording=rec)
+            values = np.array(self.values, float)
+            columns = rr.Scalars.columns(scalars=values.ravel()).partition([values.shape[1]] * rows)
+            rr.send_columns(self.entity, indexes=[time_column(self.times)], columns=columns, recording=rec)
             self.times, self.values = [], []
         return rows
 
@@ -466,23 +467,23 @@ class RobotShape:
                    tuple((name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts))
 
 
-#: the speed plots: entity under plots/ -> (legend, colour)
+#: the plots: entity under plots/ -> (legend, colour) of each of its lines
 SERIES = {
-    "speed/linear/commanded": ("commanded (m/s)", rgba(230, 120, 30)),
-    "speed/linear/measured": ("measured (m/s)", ESTIMATE_COLOUR),
-    "speed/angular/commanded": ("commanded (rad/s)", rgba(200, 60, 160)),
-    "speed/angular/measured": ("measured (rad/s)", rgba(60, 170, 170)),
-    "cone/distance": ("cone distance (m)", CONE_COLOUR),
+    "speed/commanded": (("commanded forward (m/s)", rgba(230, 120, 30)),
+                        ("commanded turn (rad/s)", rgba(200, 60, 160))),
+    "speed/measured": (("measured forward (m/s)", ESTIMATE_COLOUR), ("measured turn (rad/s)", rgba(60, 170, 170))),
+    "cone/distance": (("cone distance (m)", CONE_COLOUR),),
 }
 
 
 class RerunViewer(Module):
     """Logs the run to rerun (``run --rerun``); a run without ``--rerun`` never creates it.
 
-    Poses, sonar and trails are sampled at :attr:`POSE_RATE` and sent in
-    batches of ``batch`` seconds of runtime time (1 s by default: a handful
-    of rerun calls per simulated second; 0 sends every sample at once, for
-    watching a run paced to the wall clock). Events are logged as they come.
+    Poses, sonar and trails are sampled at :attr:`POSE_RATE` and sent, with
+    the speeds, in batches of ``batch`` seconds of runtime time (2 s by
+    default: each rerun call costs a fraction of a millisecond, so a dozen
+    every 2 s; 0 sends every sample at once, for watching a run paced to
+    the wall clock). Events are logged as they come.
     """
 
     name = "viewer"
@@ -499,7 +500,7 @@ class RerunViewer(Module):
     CAMERA_RATE = 2.0
 
     def __init__(self, runtime, *, recording, costmap: CostMap | None = None, robot: RobotShape = RobotShape(),
-                 trees: bool = False, batch: float = 1.0) -> None:
+                 trees: bool = False, batch: float = 2.0) -> None:
         super().__init__(runtime)
         self.rec = recording
         self.projection = MapProjection(costmap) if costmap is not None else None
@@ -556,8 +557,9 @@ class RerunViewer(Module):
 
         if self.projection is not None:
             self._style("world/map", rr.Image(costmap_image(self.projection.costmap)))
-        for name, (label, colour) in SERIES.items():
-            self._style(f"plots/{name}", rr.SeriesLines(names=label, colors=colours(colour)))
+        for name, lines in SERIES.items():
+            self._style(f"plots/{name}", rr.SeriesLines(names=[label for label, _ in lines],
+                                                        colors=colours(*(colour for _, colour in lines))))
         body = sizes(0.4)
         self._style("world/robot/truth", rr.LineStrips2D.from_fields(colors=colours(TRUTH_COLOUR), radii=body))
         self._style("world/robot/estimate", rr.LineStrips2D.from_fields(colors=colours(ESTIMATE_COLOUR), radii=body))
@@ -886,12 +888,10 @@ class RerunViewer(Module):
             self._event(EVENT_TRANSITION, f"{msg.source} -> {msg.target} (line {msg.line})", stamp=msg.stamp)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
-        self._series["speed/linear/commanded"].add(msg.stamp, msg.linear)
-        self._series["speed/angular/commanded"].add(msg.stamp, msg.angular)
+        self._series["speed/commanded"].add(msg.stamp, msg.linear, msg.angular)
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._series["speed/linear/measured"].add(msg.stamp, msg.linear)
-        self._series["speed/angular/measured"].add(msg.stamp, msg.angular)
+        self._series["speed/measured"].add(msg.stamp, msg.linear, msg.angular)
 
     def _on_bumper(self, msg: Bool) -> None:
         if msg.data and not self._bumper:

@@ -87,8 +87,8 @@ def test_the_recording_holds_the_map_the_robot_the_camera_the_state_and_the_even
     expected = {"world/map", "world/robot/truth", "world/robot/estimate", "world/robot/uncertainty",
                 "world/robot/sonar", "world/cones", "world/gps/0000", "world/trail/truth/0000",
                 "world/trail/estimate/0000", "camera/image", "camera/detection", "fsm/state", "events/fsm",
-                "events/cone/final", "events/diagnostics", "plots/speed/linear/commanded",
-                "plots/speed/linear/measured", "plots/cone/distance", "run/summary", "run/table"}
+                "events/cone/final", "events/diagnostics", "plots/speed/commanded", "plots/speed/measured",
+                "plots/cone/distance", "run/summary", "run/table"}
     assert expected <= set(entities), sorted(expected - set(entities))
     report = recorded["report"]
     # the state timeline: the initial state, then every transition at its time
@@ -104,8 +104,10 @@ def test_the_recording_holds_the_map_the_robot_the_camera_the_state_and_the_even
     # the stored summary is the report itself
     (_, summary), = entities["run/summary"]
     assert json.loads(summary["TextDocument:text"][0]) == recorded["report"]
-    # speeds: every command the wheels got is on the plot (the arbiter sends at least 20 Hz)
-    assert len(entities["plots/speed/linear/commanded"]) >= 20 * report["sim_time_s"] - 2
+    # speeds: every command the wheels got is on the plot (the arbiter sends at least 20 Hz), forward and turn
+    commanded = [row["Scalars:scalars"] for t, row in entities["plots/speed/commanded"] if t is not None]
+    assert len(commanded) >= 20 * report["sim_time_s"] - 2 and all(len(values) == 2 for values in commanded)
+    assert max(forward for forward, _ in commanded) > 0.1  # it drove
 
 
 def test_the_map_view_draws_the_estimate_gps_and_cones_where_the_truth_is(recorded, entities):
