@@ -19,11 +19,13 @@ from typing import Any, TextIO
 from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
-from .functional import dance, stubs, velocity
+from .functional import dance, velocity
 from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
 from .functional.localization import LocalizationModule
 from .functional.localization import actions as localization_actions
+from .functional.planner import actions as planner_actions
+from .functional.planner.module import MAP_PATH_SERVICE, PlannerModule
 from .functional.trajectory import TrajectoryModule
 from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
@@ -43,11 +45,11 @@ from .runtime.messages import Path as PathMsg
 from .runtime.module import Module
 
 #: the library every behaviour can use, module by module
-LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, trajectory_actions, vision_actions,
-                   approach_actions, stubs, hardware_actions)
-#: functional modules every run hosts (the others join as they are written)
+LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
+                   vision_actions, approach_actions, hardware_actions)
+#: functional modules every run hosts
 FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
-                                                 TrajectoryModule, VisionModule, ApproachModule)
+                                                 PlannerModule, TrajectoryModule, VisionModule, ApproachModule)
 
 
 class SetupError(Exception):
@@ -253,7 +255,8 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     profile = getattr(backend, "profile", None)
     if profile is None:
         return {}
-    out = {TrajectoryModule.name: TrajectoryModule.parameters_for(profile)}
+    out = {TrajectoryModule.name: TrajectoryModule.parameters_for(profile),
+           PlannerModule.name: PlannerModule.parameters_for(profile)}
     camera = getattr(profile, "camera", None)
     if camera is not None:
         forward = {"camera_forward": camera.mount.x}
@@ -293,6 +296,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     world = WorldModel(runtime, library, backend.course_variables())
     runtime.services["world"] = world
     runtime.services["library"] = library
+    runtime.services[MAP_PATH_SERVICE] = backend.map_path()
     backend.install(runtime)
     robot = robot_parameters(backend)
     for module_type in FUNCTIONAL_MODULES:
