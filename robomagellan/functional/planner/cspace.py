@@ -5,7 +5,7 @@ point. Here the robot is a disc: every obstacle cell is grown by the robot's
 radius plus a safety margin with a distance transform (once per map, not per
 query), and the planner then moves a *point* through what is left.
 
-Built once per map (and once more when temporary obstacles change):
+Built once per map (and with temporary obstacles: :meth:`ConfigurationSpace.with_obstacles`):
 
 * ``obstacle``: the cells the robot must not touch - cost at or above
   ``lethal_cost``, and unknown cells unless ``unknown_is_free``.
@@ -18,9 +18,14 @@ Built once per map (and once more when temporary obstacles change):
   clearance ("sphere tracing") instead of visiting every cell.
 * ``penalty``: cells between free and lethal stay traversable, at a price:
   ``1 + cost_weight * cost / 100`` per metre (``None`` when the map has none).
-* ``component``: 8-connected regions of free cells. Two points in different
+* ``component``: 4-connected regions of free cells. Two points in different
   regions are not connected by any route, so the planner can say "no route"
-  at once instead of searching until its time runs out.
+  at once instead of searching until its time runs out. Not 8-connected: two
+  free cells that touch only at a corner (a diagonal pinch, where the
+  inflations of two obstacles meet) are no passage - a segment between them
+  crosses a blocked neighbour or runs exactly through the corner point, which
+  lies in a blocked cell too - so 8-connected labels would promise routes
+  that no planner (and no robot) can take.
 
 Geometry is in *grid units* internally (fractional cells, column ``gx`` from
 the left, row ``gy`` from the bottom); the public methods take map-frame
@@ -91,37 +96,65 @@ class ConfigurationSpace:
         if not settings.unknown_is_free:
             obstacle |= cost == UNKNOWN
         if extra_obstacles is not None:
-            if extra_obstacles.shape != cost.shape:
-                raise CSpaceError(f"extra obstacle grid {extra_obstacles.shape} differs from the map's {cost.shape}")
-            obstacle |= extra_obstacles
+            obstacle |= self._checked_extra(extra_obstacles)
         self.obstacle = obstacle
         self.height, self.width = cost.shape
-        #: distance (m) from each cell centre to the nearest obstacle cell centre (inf without obstacles)
-        self.obstacle_distance = _distance_to(obstacle) * self.resolution
-        radius_cells = settings.inflation_radius / self.resolution + 0.5
-        self.blocked = self.obstacle_distance < radius_cells * self.resolution
-        self.free = ~self.blocked
+        self.blocked = _distance_to(obstacle) < self._radius_cells()
         # Clearance counts the map's edge as blocked: pad one blocked cell all round.
         padded = np.ones((self.height + 2, self.width + 2), bool)
         padded[1:-1, 1:-1] = self.blocked
-        padded_clearance = _distance_to(padded)
-        self.clearance = padded_clearance[1:-1, 1:-1] * self.resolution
-        # Sphere-tracing table over the padded grid, in cells: a point anywhere in
-        # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
-        # (half a diagonal on each side). -1 marks blocked cells.
-        safe = np.where(padded, -1.0, np.maximum(padded_clearance - _SQRT2, 0.0)).astype(np.float32)
-        self._safe = array("f", safe.ravel().tobytes())
-        self._stride = self.width + 2
-        intermediate = (cost > 0) & (cost < settings.lethal_cost) & self.free
+        self.clearance = _distance_to(padded)[1:-1, 1:-1] * self.resolution
+        intermediate = (cost > 0) & (cost < settings.lethal_cost) & ~self.blocked
         if settings.cost_weight > 0 and intermediate.any():
             penalty = np.ones(cost.shape, np.float32)
             penalty[intermediate] += settings.cost_weight * cost[intermediate].astype(np.float32) / LETHAL
             self.penalty: np.ndarray | None = penalty
         else:
             self.penalty = None
-        count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=8)
+        self._derive()
+
+    def _radius_cells(self) -> float:
+        """Cells whose centre is closer than this (cells) to an obstacle cell's centre are blocked."""
+        return self.settings.inflation_radius / self.resolution + 0.5
+
+    def _checked_extra(self, extra: np.ndarray) -> np.ndarray:
+        if extra.shape != self.costmap.cost.shape:
+            raise CSpaceError(f"extra obstacle grid {extra.shape} differs from the map's {self.costmap.cost.shape}")
+        return extra.astype(bool, copy=False)
+
+    def _derive(self) -> None:
+        """What follows from ``blocked`` and ``clearance``: free cells, the tracing table, the regions."""
+        self.free = ~self.blocked
+        # Sphere-tracing table over the padded grid, in cells: a point anywhere in
+        # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
+        # (half a diagonal on each side). -1 marks blocked cells and the border.
+        safe = np.full((self.height + 2, self.width + 2), -1.0, np.float32)
+        safe[1:-1, 1:-1] = np.where(self.blocked, -1.0, np.maximum(self.clearance / self.resolution - _SQRT2, 0.0))
+        self._safe = array("f", safe.ravel().tobytes())
+        self._stride = self.width + 2
+        count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=4)
         self.component = labels  # 0 on blocked cells, 1.. per free region
         self.component_count = int(count) - 1
+        #: free cells per region label (index 0: the blocked cells)
+        self.region_sizes = np.bincount(labels.ravel(), minlength=count)
+
+    def with_obstacles(self, extra: np.ndarray) -> "ConfigurationSpace":
+        """This C-space plus the obstacle cells of ``extra`` (a bool grid): temporary obstacles.
+
+        Built afresh: the distance transforms are OpenCV's and take tens of
+        milliseconds on a 1500 x 1500 grid, which a windowed update does not
+        beat once the tracing table and the regions are redone. (What is
+        worth sharing - the planner's tables and roadmap - is shared by
+        :meth:`.rrt.RoutePlanner.with_cspace`.) No new cells: this C-space.
+        """
+        added = self._checked_extra(extra) & ~self.obstacle
+        if not added.any():
+            return self
+        costmap, settings = self.costmap, self.settings
+        base = costmap.cost >= settings.lethal_cost
+        if not settings.unknown_is_free:
+            base |= costmap.cost == UNKNOWN
+        return ConfigurationSpace(costmap, settings, extra_obstacles=(self.obstacle & ~base) | added)
 
     # Frames ------------------------------------------------------------------
 
@@ -171,10 +204,12 @@ class ConfigurationSpace:
         return self.grid_segment_free(float(gx0), float(gy0), float(gx1), float(gy1))
 
     def grid_segment_free(self, gx0: float, gy0: float, gx1: float, gy1: float) -> bool:
+        """Every cell the segment crosses is free, its end's cell included (a point on a cell's edge
+        belongs to the cell above or to the right of it, as ``floor`` says)."""
         length = math.hypot(gx1 - gx0, gy1 - gy0)
         if length == 0.0:
             return self.grid_point_free(gx0, gy0)
-        return self.trace(gx0, gy0, gx1, gy1) >= length
+        return self.trace(gx0, gy0, gx1, gy1) >= length and self.grid_point_free(gx1, gy1)
 
     def trace(self, gx0: float, gy0: float, gx1: float, gy1: float) -> float:
         """How far (cells) from ``(gx0, gy0)`` toward ``(gx1, gy1)`` the segment stays free.
@@ -209,17 +244,30 @@ class ConfigurationSpace:
                 # Near an obstacle: step exactly to where the ray leaves this cell.
                 if ux > 0.0:
                     tx = (i + 1 - x) / ux
+                    di = 1
                 elif ux < 0.0:
                     tx = (i - x) / ux
+                    di = -1
                 else:
                     tx = math.inf
+                    di = 0
                 if uy > 0.0:
                     ty = (j + 1 - y) / uy
+                    dj = stride
                 elif uy < 0.0:
                     ty = (j - y) / uy
+                    dj = -stride
                 else:
                     ty = math.inf
-                r = (tx if tx < ty else ty) + _BOUNDARY_NUDGE
+                    dj = 0
+                r = tx if tx < ty else ty
+                if di and dj and abs(tx - ty) <= 2.0 * _BOUNDARY_NUDGE:
+                    # Through a cell corner (or within a hair of one): the two cells beside it count
+                    # too, so no segment slips between two blocked cells that touch at a corner.
+                    k = j * stride + i
+                    if safe[k + di] < 0.0 or safe[k + dj] < 0.0:
+                        return s + r if s + r < length else length
+                r += _BOUNDARY_NUDGE
             s += r
             if s >= length:
                 return length
@@ -255,14 +303,16 @@ class ConfigurationSpace:
 
     # Nearest free cell -----------------------------------------------------------
 
-    def nearest_free(self, x: float, y: float, max_distance: float) -> tuple[float, float] | None:
+    def nearest_free(self, x: float, y: float, max_distance: float,
+                     region: int = 0) -> tuple[float, float] | None:
         """The centre of the free cell nearest a map point, within ``max_distance`` m (or ``None``).
 
-        A point already in a free cell is returned unchanged.
+        A point already in a free cell is returned unchanged. With ``region``
+        (a label of :attr:`component`), only that region's cells count.
         """
         gx, gy = self.to_grid(x, y)
         gx, gy = float(gx), float(gy)
-        if self.grid_point_free(gx, gy):
+        if self.grid_point_free(gx, gy) and (not region or self.region_of(x, y) == region):
             return x, y
         reach = max_distance / self.resolution
         span = int(math.ceil(reach)) + 1
@@ -270,7 +320,7 @@ class ConfigurationSpace:
         j0, j1 = max(int(math.floor(gy)) - span, 0), min(int(math.floor(gy)) + span + 1, self.height)
         if i0 >= i1 or j0 >= j1:
             return None
-        window = self.free[j0:j1, i0:i1]
+        window = self.component[j0:j1, i0:i1] == region if region else self.free[j0:j1, i0:i1]
         jj, ii = np.nonzero(window)
         if ii.size == 0:
             return None

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plannertools import cspace_of
+from .plannertools import cspace_of
 
-from robomagellan.functional.planner.cspace import CSpaceError, InflationSettings
+from robomagellan.functional.planner.cspace import ConfigurationSpace, CSpaceError, InflationSettings
 
 
 def test_one_obstacle_cell_grows_into_a_disc_of_the_radius_plus_half_a_cell():
@@ -110,3 +110,20 @@ def test_segment_check_agrees_with_dense_sampling(seed, n):
         assert cs.free[j[upto], i[upto]].all()
         if not dense_free:
             assert not free
+
+
+def test_temporary_obstacles_are_inflated_like_the_maps_own_and_leave_the_base_alone():
+    cost = np.zeros((100, 100), np.int8)
+    cost[:, 0:10] = 100
+    base = cspace_of(cost, resolution=0.1, robot_radius=0.3)
+    before = base.blocked.copy()
+    extra = np.zeros(cost.shape, bool)
+    extra[50, 50] = True
+    more = base.with_obstacles(extra)
+    # One obstacle cell grows into a disc of 0.3 m + half a cell: 37 cells (as in the first test here).
+    assert int((more.blocked & ~base.blocked).sum()) == 37 and more.blocked[50, 53] and not more.blocked[50, 54]
+    assert np.array_equal(base.blocked, before)
+    twice = more.with_obstacles(np.roll(extra, 20, axis=1))  # obstacles add up
+    assert twice.blocked[50, 50] and twice.blocked[50, 70]
+    assert base.with_obstacles(np.zeros(cost.shape, bool)) is base
+    assert more.component_count == base.component_count
