@@ -107,3 +107,31 @@ def test_a_trail_is_kept_in_pieces_that_join_and_are_styled_once():
     trail.add(4.0, 4, 0)
     assert [(e, p[:, 0].tolist(), new) for e, p, new in trail.changed()] == [("world/trail/0001", [2, 3, 4], False)]
     assert trail.changed() == [] and trail.stamp == 4.0
+
+
+def test_with_rerun_trees_the_real_planners_trees_and_route_are_drawn_on_its_map(tmp_path):
+    """The planner module's own trace (the walled field of the planner's tests): both trees, in the map's pixels."""
+    from robomagellan.app import RunConfig, run
+    from tests.functional.planner.siterig import DATA, FieldBackend, field_costmap
+
+    rrd = tmp_path / "plan.rrd"
+    keep = {}
+    outcome = run(RunConfig(behaviour=str(DATA / "plan_to_cone.fsm"), time_limit=20.0,
+                            rerun=ViewerTarget("save", str(rrd)), rerun_trees=True), backend=FieldBackend(),
+                  on_start=lambda rt, _c: keep.update(planner=rt.module("planner")))
+    assert outcome.report["routes"] >= 1
+    trace = keep["planner"].last_trace
+    entities = read_back(rrd)
+    costmap = field_costmap()
+    for k, tree in enumerate(trace.result.trees):
+        (_, row), = [r for r in entities[f"world/rrt/{k}"] if r[0] is not None][-1:]
+        segments = np.array(row["LineStrips2D:strips"])
+        child = np.flatnonzero(tree.parents >= 0)
+        assert len(segments) == len(child) > 0
+        assert segments[:, 1] == pytest.approx(expected_pixels(costmap, *tree.nodes[child].T))
+    # the route drawn last is the planner's last route, and it runs through the planner's own path
+    (_, route), = [r for r in entities["world/route"] if r[0] is not None][-1:]
+    drawn = np.array(route["LineStrips2D:strips"][0])
+    planned = expected_pixels(costmap, *trace.result.path.T)
+    assert drawn[-1] == pytest.approx(planned[-1], abs=0.05)
+    assert read_recording(rrd).disagreements() == []
