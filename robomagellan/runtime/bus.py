@@ -111,7 +111,7 @@ class Subscription(Generic[T]):
 
 
 class _Topic(Generic[T]):
-    __slots__ = ("name", "type", "latest", "subscriptions", "listeners", "published", "_bus")
+    __slots__ = ("name", "type", "latest", "subscriptions", "listeners", "passive", "published", "_bus")
 
     def __init__(self, bus: "Bus", name: str, type_: type[T]) -> None:
         self._bus = bus
@@ -120,6 +120,8 @@ class _Topic(Generic[T]):
         self.latest: Latest[T] | None = None
         self.subscriptions: list[Subscription[T]] = []
         self.listeners: list[Callable[[T], None]] = []
+        #: how many of the listeners are passive (they do not ask for the messages: see Bus.listen)
+        self.passive = 0
         self.published = 0
 
     def _remove(self, sub: Subscription[T]) -> None:
@@ -190,19 +192,25 @@ class Bus:
             topic.subscriptions.append(sub)
         return sub
 
-    def listen(self, name: str, type_: type[T], callback: Callable[[T], None]) -> Callable[[], None]:
+    def listen(self, name: str, type_: type[T], callback: Callable[[T], None], *,
+               passive: bool = False) -> Callable[[], None]:
         """Call ``callback(message)`` synchronously on every publish.
 
         For cheap bookkeeping (latching a flag, counting); an exception in the
         callback is logged and reported, never raised into the publisher.
+        A ``passive`` listener (a viewer, a recorder) takes what is published
+        but does not ask for it: :meth:`has_subscribers` does not count it, so
+        watching a run never changes what is made in it.
         Returns the unsubscribe callable.
         """
         topic = self._topic(name, type_)
         topic.listeners.append(callback)
+        topic.passive += passive
 
         def unsubscribe() -> None:
             if callback in topic.listeners:
                 topic.listeners.remove(callback)
+                topic.passive -= passive
 
         return unsubscribe
 
@@ -261,9 +269,10 @@ class Bus:
 
         A publisher whose messages are costly to make may skip them while
         nobody wants them, as a camera driver skips frames without subscribers.
+        Passive listeners do not count.
         """
         topic = self._topics.get(name)
-        return topic is not None and bool(topic.subscriptions or topic.listeners)
+        return topic is not None and bool(topic.subscriptions or len(topic.listeners) > topic.passive)
 
     def topic_type(self, name: str) -> type | None:
         topic = self._topics.get(name)

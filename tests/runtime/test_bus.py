@@ -125,7 +125,7 @@ def test_closing_a_subscription_ends_its_iteration():
     assert subscribers == 0
 
 
-def test_has_subscribers_while_a_subscription_or_a_listener_is_open():
+def test_has_subscribers_while_a_subscription_or_an_active_listener_is_open():
     rt = Runtime(seed=0)
     bus = rt.bus
     assert not bus.has_subscribers("/camera/image")  # not even declared
@@ -138,4 +138,13 @@ def test_has_subscribers_while_a_subscription_or_a_listener_is_open():
     unlisten = bus.listen("/camera/image", Bool, lambda m: None)
     assert bus.has_subscribers("/camera/image")
     unlisten()
+    assert not bus.has_subscribers("/camera/image")
+    watch = bus.listen("/camera/image", Bool, lambda m: None, passive=True)  # a viewer: takes, does not ask
+    assert not bus.has_subscribers("/camera/image")
+    unlisten = bus.listen("/camera/image", Bool, lambda m: None)
+    assert bus.has_subscribers("/camera/image")
+    unlisten()
+    assert not bus.has_subscribers("/camera/image")
+    watch()
+    watch()  # twice: harmless
     assert not bus.has_subscribers("/camera/image")
