@@ -571,18 +571,21 @@ class RerunViewer(Module):
                     rr.Points2D.from_fields(colors=colours(ROUTE_COLOUR), radii=sizes(1.0)))
 
     def _subscribe(self) -> None:
+        # Passive listeners: the viewer takes what the run makes (camera frames only while the
+        # vision looks, for one) and never asks for more, so a watched run is the same run.
         bus = self.bus
         keep = self._unsubscribe.append
-        keep(bus.listen(topics.ORIGIN, NavSatFix, self._on_origin))
-        keep(bus.listen(topics.GPS_FIX, NavSatFix, self._on_gps))
-        keep(bus.listen(topics.ROUTE, PathMsg, self._on_route))
-        keep(bus.listen(topics.CAMERA_IMAGE, Image, self._on_image))
-        keep(bus.listen(topics.CONE, ConeDetection, self._on_cone))
-        keep(bus.listen(topics.FSM_STATE, Transition, self._on_state))
-        keep(bus.listen(topics.CMD_VEL, Twist, self._on_cmd_vel))
-        keep(bus.listen(topics.ODOM, Odometry, self._on_odom))
-        keep(bus.listen(topics.BUMPER, Bool, self._on_bumper))
-        keep(bus.listen(topics.DIAGNOSTICS, Diagnostic, self._on_diagnostic))
+        for name, type_, callback in ((topics.ORIGIN, NavSatFix, self._on_origin),
+                                      (topics.GPS_FIX, NavSatFix, self._on_gps),
+                                      (topics.ROUTE, PathMsg, self._on_route),
+                                      (topics.CAMERA_IMAGE, Image, self._on_image),
+                                      (topics.CONE, ConeDetection, self._on_cone),
+                                      (topics.FSM_STATE, Transition, self._on_state),
+                                      (topics.CMD_VEL, Twist, self._on_cmd_vel),
+                                      (topics.ODOM, Odometry, self._on_odom),
+                                      (topics.BUMPER, Bool, self._on_bumper),
+                                      (topics.DIAGNOSTICS, Diagnostic, self._on_diagnostic)):
+            keep(bus.listen(name, type_, callback, passive=True))
 
     async def run(self) -> None:
         """Sample poses and sonar at a fixed rate of runtime time (reading only), send them in batches."""
