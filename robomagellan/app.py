@@ -158,6 +158,15 @@ def check_report_path(path: str | None) -> None:
         raise SetupError(f"--report {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise SetupError(f"--report {path}: not writable")
+    # Permissions do not tell everything (root, read-only file systems): try, so no run is lost at its end.
+    existed = os.path.exists(path)
+    try:
+        with open(path, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise SetupError(f"--report {path}: not writable ({exc.strerror})") from None
+    if not existed:
+        os.remove(path)
 
 
 class FileWatcher:

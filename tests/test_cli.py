@@ -96,3 +96,33 @@ def test_library_lists_every_spec_name_and_docs_are_current(capsys):
         assert library.get(name).kind == "condition", name
     doc = (ROOT / "docs" / "library.md").read_text(encoding="utf-8")
     assert doc == to_markdown(library), "docs/library.md is stale: python -m robomagellan library --format markdown > docs/library.md"
+
+
+BAD_PLUGIN = "import math\n\nVALUE = math.sqrt(-1)\n"
+BAD_BEHAVIOUR = SQUARE_DANCE.read_text().replace("next: desligar", "next: deslig")
+
+
+@pytest.mark.parametrize("case, message", [
+    ("unknown site", "course 'nosite/default': is not a known course"),
+    ("behaviour with errors", "'deslig' is not a declared state; did you mean 'desligar'?"),
+    ("plugin that fails to import", ":3: cannot load plugin: ValueError: math domain error"),
+    ("report on a read-only file system", "--report /proc/robomagellan-report.json: not writable"),
+])
+def test_bad_run_input_is_refused_before_the_run_starts_with_exit_2(tmp_path, case, message):
+    behaviour, extra = str(SQUARE_DANCE), []
+    if case == "unknown site":
+        extra = ["--course", "nosite/default"]
+    elif case == "behaviour with errors":
+        behaviour = str(tmp_path / "bad.fsm")
+        (tmp_path / "bad.fsm").write_text(BAD_BEHAVIOUR)
+    elif case == "plugin that fails to import":
+        (tmp_path / "bad.py").write_text(BAD_PLUGIN)
+        extra = ["--plugin", str(tmp_path / "bad.py")]
+    else:
+        extra = ["--report", "/proc/robomagellan-report.json"]
+    done = cli("run", behaviour, *extra)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr and "Traceback" not in done.stderr
+    assert done.stdout == ""  # no summary: nothing ran
+    if case != "behaviour with errors":  # (a behaviour's diagnostics show the line and a caret)
+        assert len(done.stderr.strip().splitlines()) == 1
