@@ -47,6 +47,7 @@ limit bounds the search and the result depends on the seed alone.
 
 from __future__ import annotations
 
+import array
 import math
 import time
 from collections.abc import Callable
@@ -688,7 +689,9 @@ class PassagesNearby:
                 self.start.append(offset)
                 self.count.append(int(joined.size))
                 offset += joined.size
-        self.cells = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).tolist()
+        # A typed array, not a list: Python indexing as fast, 8 bytes a cell instead of ~40 (a million cells)
+        flat = np.concatenate(lists) if lists else np.zeros(0, np.int64)
+        self.cells = array.array("q", flat.astype(np.int64).tobytes())
 
     def pick(self, gx: float, gy: float, u: float) -> int:
         """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""
