@@ -44,6 +44,9 @@ GOALS = {"success": 0.95, "ratio": 1.5, "rtf": 50.0, "peak_mb": 300.0}
 def one_run(job: tuple[str, int]) -> dict:
     """One whole run in this (fresh) process; the figures the table needs."""
     course, seed = job
+    import logging
+
+    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # the run's diagnostics are in its report
     from robomagellan.app import RunConfig, run
     from robomagellan.sim import SimBackend
 
