@@ -50,10 +50,10 @@ class ApproachMode(enum.Enum):
 
 @dataclass(frozen=True)
 class ApproachConfig:
-    max_speed: float = 0.8  # m/s, far from the cone
-    touch_speed: float = 0.25  # m/s for the last stretch: fast enough to press the bumper
-    slow_distance: float = 3.0  # m: slowing starts here
-    touch_distance: float = 0.8  # m: touch speed from here in
+    max_speed: float = 1.0  # m/s, far from the cone
+    touch_speed: float = 0.35  # m/s for the last stretch: fast enough to press the bumper
+    slow_distance: float = 2.5  # m: slowing starts here
+    touch_distance: float = 0.6  # m: touch speed from here in
     deceleration: float = 0.5  # m/s^2: the profile never needs harder braking than this
     acceleration: float = 0.8  # m/s^2: how fast the forward command may grow
     yaw_gain: float = 1.5  # rad/s per rad of bearing

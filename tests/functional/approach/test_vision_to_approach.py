@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import math
 
-from robomagellan.functional.approach.controller import ApproachMode
+from robomagellan.functional.approach.controller import ApproachConfig, ApproachMode
 from robomagellan.functional.approach.module import ApproachModule
 from robomagellan.functional.vision.module import VisionModule
 from robomagellan.runtime import Runtime
 from tests.functional.approach.kinematic_world import KinematicWorld
 from tests.functional.vision.cone_scenes import Cone, Lighting, Scene, SceneCamera, SceneRenderer
+
+TOUCH = ApproachConfig().touch_speed  # the default the module drives the last stretch at
 
 CAMERA = SceneCamera(mount_height=0.2, pitch=math.radians(5.0))
 
@@ -49,7 +51,7 @@ def test_rendered_frames_bring_the_robot_onto_the_cone_from_6_m_at_an_angle():
 
     rt.run(main)
     assert world.touched_at is not None and world.touched_at < 18.0
-    assert 0.2 <= world.speed_at_touch <= 0.3
+    assert TOUCH - 0.05 <= world.speed_at_touch <= TOUCH + 0.05
     assert abs(world.cone_in_body()[1]) < 0.08  # met it with the middle of the bumper
     assert world.command_at_touch.linear > 0.0  # still asking to move: the behaviour file stops it
     assert modes[0] is ApproachMode.TRACKING or modes[:2] == [ApproachMode.WAITING, ApproachMode.TRACKING]
