@@ -521,12 +521,13 @@ class PoseFilter:
 
     def _update(self, s: _Snapshot, z: np.ndarray, H: np.ndarray, R: np.ndarray, *, gate: float | None = None,
                 angular: bool = False) -> FusionResult:
+        if H.shape[0] == 1:
+            return self._update_scalar(s, float(z[0]), H[0], float(R[0, 0]), gate, angular)
         hx = H @ s.x
         y = _angle_residual(z, hx) if angular else z - hx
         PHt = s.P @ H.T
         S = H @ PHt + R
-        # a scalar reading (gyro, compass, speed alone) needs no matrix inverse
-        S_inv = 1.0 / S if S.shape == (1, 1) else np.linalg.inv(S)
+        S_inv = np.linalg.inv(S)
         d2 = float(y @ S_inv @ y)
         if gate is not None and d2 > gate:
             return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
@@ -537,6 +538,28 @@ class PoseFilter:
         s.x[THETA] = wrap_angle(s.x[THETA])
         P = I_KH @ s.P @ I_KH.T + K @ R @ K.T
         s.P = 0.5 * (P + P.T)
+        return FusionResult(True, "", math.sqrt(d2))
+
+    def _update_scalar(self, s: _Snapshot, z: float, h: np.ndarray, r: float, gate: float | None,
+                       angular: bool) -> FusionResult:
+        """One scalar reading (gyro, compass, speed alone: most of them): vectors, no matrix products.
+
+        The same update as the matrix form: with ``K = P h / S`` the Joseph
+        form ``(I - K h') P (I - K h')' + K r K'`` equals ``P - S K K'``,
+        and that is exactly symmetric as computed (no symmetrising needed).
+        """
+        y = z - float(h @ s.x)
+        if angular:
+            y = wrap_angle(y)
+        Ph = s.P @ h
+        S = float(h @ Ph) + r
+        d2 = y * y / S
+        if gate is not None and d2 > gate:
+            return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
+        K = Ph / S
+        s.x = s.x + K * y
+        s.x[THETA] = wrap_angle(s.x[THETA])
+        s.P = s.P - S * np.outer(K, K)
         return FusionResult(True, "", math.sqrt(d2))
 
     def _fuse_wheels(self, s: _Snapshot, m: WheelTwist) -> FusionResult:
