@@ -62,6 +62,7 @@ from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from .cache import load_or_build, site_key
 from .cspace import ConfigurationSpace, InflationSettings
 from .obstacles import Echo, disc_cells, echo_obstacle_centres, north_aligned_corners
 from .rrt import PlannerSettings, PlanResult, RoutePlanner
@@ -377,10 +378,18 @@ class PlannerModule(Module):
         return None if path is None else FilePath(path)
 
     def _build_site(self, costmap: CostMap) -> _Site:
-        cspace = ConfigurationSpace(costmap, InflationSettings(
+        inflation = InflationSettings(
             robot_radius=self.params["robot_radius"], margin=self.params["margin"],
-            unknown_is_free=self.params["unknown_is_free"], cost_weight=self.params["cost_weight"]))
-        return _Site(cspace, RoutePlanner(cspace, self._settings()))
+            unknown_is_free=self.params["unknown_is_free"], cost_weight=self.params["cost_weight"])
+        settings = self._settings()
+
+        def build() -> _Site:
+            cspace = ConfigurationSpace(costmap, inflation)
+            return _Site(cspace, RoutePlanner(cspace, settings))
+
+        site = load_or_build(site_key(costmap, inflation, settings), build)
+        site.cspace.costmap = costmap  # the same cells (the key says so); the run's own object
+        return site
 
     def _settings(self) -> PlannerSettings:
         simulated = self.runtime.simulated

@@ -1,0 +1,83 @@
+"""The planner's site cache: what is loaded is what would have been built, and a bad cache costs only time."""
+
+import numpy as np
+import pytest
+
+from robomagellan.functional.planner import cache
+from robomagellan.functional.planner.cspace import ConfigurationSpace, InflationSettings
+from robomagellan.functional.planner.rrt import PlannerSettings, RoutePlanner
+from robomagellan.geo.costmap import CostMap
+
+
+def walled_field() -> CostMap:
+    cost = np.zeros((120, 160), np.int8)
+    cost[:, 70:74] = 100
+    cost[20:30, 70:74] = 0  # one gap
+    return CostMap(cost=cost, resolution=0.25)
+
+
+def build_counter(costmap, inflation, settings):
+    builds = []
+
+    def build():
+        builds.append(1)
+        cs = ConfigurationSpace(costmap, inflation)
+        return cs, RoutePlanner(cs, settings)
+
+    return build, builds
+
+
+def test_a_second_load_gives_the_same_planner_and_the_same_route(tmp_path):
+    cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3, margin=0.1), PlannerSettings()
+    key = cache.site_key(cm, inflation, settings)
+    build, builds = build_counter(cm, inflation, settings)
+    _, built = cache.load_or_build(key, build, tmp_path)
+    _, loaded = cache.load_or_build(key, build, tmp_path)
+    assert len(builds) == 1 and list(tmp_path.glob("site-*.pickle"))
+    a = built.plan((2.0, 2.0), (37.0, 27.0), np.random.default_rng(4))
+    b = loaded.plan((2.0, 2.0), (37.0, 27.0), np.random.default_rng(4))
+    assert a.ok and b.ok
+    np.testing.assert_array_equal(a.path, b.path)
+    np.testing.assert_array_equal(built.cspace.clearance, loaded.cspace.clearance)
+
+
+def test_the_key_changes_with_the_cells_the_settings_and_the_origin():
+    cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()
+    key = cache.site_key(cm, inflation, settings)
+    other_cells = walled_field()
+    other_cells.cost[60, 10] = 100
+    moved = CostMap(cost=cm.cost, resolution=0.25, origin=(1.0, 0.0, 0.0))
+    assert cache.site_key(other_cells, inflation, settings) != key
+    assert cache.site_key(cm, InflationSettings(robot_radius=0.31), settings) != key
+    assert cache.site_key(cm, inflation, PlannerSettings(max_iterations=7)) != key
+    assert cache.site_key(moved, inflation, settings) != key
+    assert cache.site_key(walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()) == key
+
+
+@pytest.mark.parametrize("content", [b"", b"not a pickle at all", cache._MAGIC + b"\x80\x05truncated"])
+def test_a_damaged_cache_file_is_rebuilt_and_replaced(tmp_path, content, caplog):
+    cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()
+    key = cache.site_key(cm, inflation, settings)
+    (tmp_path / f"site-{key}.pickle").write_bytes(content)
+    build, builds = build_counter(cm, inflation, settings)
+    cs, _ = cache.load_or_build(key, build, tmp_path)
+    assert len(builds) == 1 and cs.free.any()
+    cache.load_or_build(key, build, tmp_path)
+    assert len(builds) == 1  # the rebuilt site replaced the damaged file
+
+
+def test_an_unwritable_cache_directory_only_costs_the_build(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where the directory should be")
+    cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()
+    build, builds = build_counter(cm, inflation, settings)
+    for _ in range(2):
+        cs, _ = cache.load_or_build(cache.site_key(cm, inflation, settings), build, blocker / "cache")
+    assert len(builds) == 2 and cs.free.any()
+
+
+def test_an_empty_environment_variable_turns_the_cache_off(monkeypatch):
+    monkeypatch.setenv("ROBOMAGELLAN_CACHE", "")
+    assert cache.cache_dir() is None
+    monkeypatch.setenv("ROBOMAGELLAN_CACHE", "/some/where")
+    assert str(cache.cache_dir()) == "/some/where"
