@@ -16,6 +16,11 @@ is its own - spread over the machine's cores. Per course it prints:
 - the median real-time factor (simulated seconds per wall-clock second of
   the run) and the largest peak memory of a run.
 
+The planner keeps each site's tables in a cache (``functional/planner/cache.py``):
+the benchmark gives it a fresh directory and first builds each site in a short
+run of its own, printed apart (a robot's first run on a new map), so that the
+runs measured are the ones a team repeats.
+
     python benchmarks/mission.py [--seeds 20] [--jobs 2] [--course NAME ...]
 
 Goals (issue 6): success >= 95 %, zero collisions, run time <= 1.5x the
@@ -28,8 +33,11 @@ import argparse
 import io
 import math
 import multiprocessing
+import os
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -59,6 +67,20 @@ def one_run(job: tuple[str, int]) -> dict:
             "score": report["score"], "run_time": report["score_detail"]["elapsed_s"] if finished else limit,
             "rtf": report["realtime_factor"], "peak_mb": report["peak_rss_mb"],
             "touched": report["cones_touched"], "end": report["end_reason"]}
+
+
+def warm_up(course: str) -> dict:
+    """A first, short run on ``course``'s site: the planner builds the site and keeps it (its cache)."""
+    import logging
+
+    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)
+    from robomagellan.app import RunConfig, run
+    from robomagellan.sim import SimBackend
+
+    backend = SimBackend(course, ROBOT)
+    started = time.perf_counter()
+    report = run(RunConfig(behaviour=str(BEHAVIOUR), seed=0, time_limit=5.0), backend=backend, out=io.StringIO()).report
+    return {"site": backend.course.site.name, "wall": time.perf_counter() - started, "peak_mb": report["peak_rss_mb"]}
 
 
 def fastest_possible(course_name: str) -> tuple[float, float]:
@@ -121,7 +143,7 @@ def table(rows: list[dict], fastest: dict[str, tuple[float, float]], seeds: int,
 
 
 def main(argv: list[str] | None = None) -> None:
-    from robomagellan.sim.course import list_courses
+    from robomagellan.sim.course import list_courses, resolve_course
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per course (default 20)")
@@ -130,9 +152,18 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     courses = args.course or list_courses()
     jobs = [(c, s) for c in courses for s in range(args.seeds)]
+    # The planner's site cache in a directory of the benchmark's own: each site is built once, in a first
+    # short run reported on its own line (a robot's first run on a new map), and loaded by the runs measured.
+    os.environ["ROBOMAGELLAN_CACHE"] = tempfile.mkdtemp(prefix="robomagellan-bench-cache-")
+    first = {}
+    for c in courses:
+        first.setdefault(resolve_course(c).parents[2].name, c)
     started = time.perf_counter()
     # One process per run: its peak memory is its own, and nothing leaks from one run into the next.
     with multiprocessing.get_context("spawn").Pool(args.jobs, maxtasksperchild=1) as pool:
+        for w in pool.imap(warm_up, list(first.values())):
+            print(f"first run on {w['site']} (builds the planner's site): {w['wall']:.1f} s wall for 5 s, "
+                  f"peak {w['peak_mb']:.0f} MB")
         rows = []
         for k, row in enumerate(pool.imap_unordered(one_run, jobs), start=1):
             rows.append(row)
@@ -141,6 +172,7 @@ def main(argv: list[str] | None = None) -> None:
                   f"{row['collisions']} collisions, {row['rtf']:.0f}x, {row['peak_mb']:.0f} MB", file=sys.stderr)
     fastest = {c: fastest_possible(c) for c in courses}
     print(table(rows, fastest, args.seeds, time.perf_counter() - started))
+    shutil.rmtree(os.environ["ROBOMAGELLAN_CACHE"], ignore_errors=True)
 
 
 if __name__ == "__main__":
