@@ -183,14 +183,15 @@ class ObstacleMemory:
                              -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
             stamps = np.array([self._points[k][2] for k in keys])
             drop = (now - stamps > self.lifetime) | (np.hypot(body[:, 0], body[:, 1]) > self.radius)
-            for mount, r in zip(mounts, ranges):
-                if math.isnan(r):
-                    continue
-                seen = min(r, mount.max_range) - self.clear_tolerance
-                rel = body - [mount.x, mount.y]
-                dist = np.hypot(rel[:, 0], rel[:, 1])
-                bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - mount.yaw))))
-                drop |= (bearing <= mount.field_of_view / 2) & (dist < seen)
+            looking = [(m, r) for m, r in zip(mounts, ranges) if not math.isnan(r)]
+            if looking:
+                # every point against every sonar that has a reading, at once (points x sonars)
+                mx, my, yaw, half, seen = (np.array(v) for v in zip(*(
+                    (m.x, m.y, m.yaw, m.field_of_view / 2, min(r, m.max_range) - self.clear_tolerance)
+                    for m, r in looking)))
+                rx, ry = body[:, :1] - mx, body[:, 1:] - my
+                bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(ry, rx) - yaw))))
+                drop |= ((bearing <= half) & (np.hypot(rx, ry) < seen)).any(axis=1)
             for key, d in zip(keys, drop):
                 if d:
                     del self._points[key]
