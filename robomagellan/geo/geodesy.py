@@ -94,6 +94,8 @@ class LocalFrame:
 
     def to_enu(self, lat, lon, alt=0.0):
         """Geodetic (scalars or arrays) -> (east, north, up) metres."""
+        if isinstance(lat, (float, int)) and isinstance(lon, (float, int)) and isinstance(alt, (float, int)):
+            return self._to_enu_scalar(float(lat), float(lon), float(alt))
         x, y, z = geodetic_to_ecef(lat, lon, alt)
         o = self._origin_ecef  # type: ignore[attr-defined]
         d = np.stack(np.broadcast_arrays(x - o[0], y - o[1], z - o[2]))
@@ -102,6 +104,38 @@ class LocalFrame:
             return float(e), float(n), float(u)
         return e, n, u
 
+    # One point at a time (a GPS fix, a waypoint check) in plain floats: the same
+    # equations as the array versions, without numpy's per-call cost (~100 us -> ~3 us).
+
+    def _to_enu_scalar(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:
+        la, lo = math.radians(lat), math.radians(lon)
+        sl, cl = math.sin(la), math.cos(la)
+        n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+        o = self._origin_ecef  # type: ignore[attr-defined]
+        dx = (n + alt) * cl * math.cos(lo) - float(o[0])
+        dy = (n + alt) * cl * math.sin(lo) - float(o[1])
+        dz = (n * (1.0 - WGS84_E2) + alt) * sl - float(o[2])
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot.tolist()  # type: ignore[attr-defined]
+        return r00 * dx + r01 * dy + r02 * dz, r10 * dx + r11 * dy + r12 * dz, r20 * dx + r21 * dy + r22 * dz
+
+    def _to_geodetic_scalar(self, east: float, north: float, up: float) -> tuple[float, float, float]:
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot.tolist()  # type: ignore[attr-defined]
+        ox, oy, oz = self._origin_ecef.tolist()  # type: ignore[attr-defined]
+        x = r00 * east + r10 * north + r20 * up + ox
+        y = r01 * east + r11 * north + r21 * up + oy
+        z = r02 * east + r12 * north + r22 * up + oz
+        lon = math.atan2(y, x)
+        p = math.hypot(x, y)
+        beta = math.atan2(z * WGS84_A, p * WGS84_B)
+        lat = math.atan2(z + _EP2 * WGS84_B * math.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * math.cos(beta) ** 3)
+        for _ in range(3):
+            beta = math.atan2((1.0 - WGS84_F) * math.sin(lat), math.cos(lat))
+            lat = math.atan2(z + _EP2 * WGS84_B * math.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * math.cos(beta) ** 3)
+        sl, cos_lat = math.sin(lat), math.cos(lat)
+        n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+        alt = p / cos_lat - n if abs(cos_lat) > 1e-9 else abs(z) - WGS84_B
+        return math.degrees(lat), math.degrees(lon), alt
+
     def to_xy(self, lat, lon):
         """Geodetic -> (east, north) metres on the local plane."""
         e, n, _ = self.to_enu(lat, lon, self.altitude)
@@ -109,6 +143,8 @@ class LocalFrame:
 
     def to_geodetic(self, east, north, up=0.0):
         """(east, north, up) metres -> (latitude, longitude, altitude)."""
+        if isinstance(east, (float, int)) and isinstance(north, (float, int)) and isinstance(up, (float, int)):
+            return self._to_geodetic_scalar(float(east), float(north), float(up))
         d = np.stack(np.broadcast_arrays(np.asarray(east, float), np.asarray(north, float), np.asarray(up, float)))
         x, y, z = np.tensordot(self._rot.T, d, axes=1) + self._origin_ecef.reshape(3, *([1] * (d.ndim - 1)))  # type: ignore[attr-defined]
         lat, lon, alt = ecef_to_geodetic(x, y, z)

@@ -31,6 +31,21 @@ def test_enu_matches_pymap3d_to_a_micrometre():
     assert np.abs(e - e2).max() < 1e-6 and np.abs(n - n2).max() < 1e-6 and np.abs(u - u2).max() < 1e-6
 
 
+def test_one_point_at_a_time_matches_pymap3d_both_ways():
+    # a single fix takes the plain-float path, not the arrays': check it on its own
+    rng = np.random.default_rng(5)
+    frame = LocalFrame(37.6594, -121.8866, 150.0)
+    for _ in range(200):
+        lat, lon, alt = 37.6594 + rng.uniform(-0.03, 0.03), -121.8866 + rng.uniform(-0.03, 0.03), rng.uniform(100, 200)
+        e, n, u = frame.to_enu(lat, lon, alt)
+        assert all(isinstance(v, float) for v in (e, n, u))
+        e2, n2, u2 = pymap3d.geodetic2enu(lat, lon, alt, 37.6594, -121.8866, 150.0)
+        assert abs(e - e2) < 1e-6 and abs(n - n2) < 1e-6 and abs(u - u2) < 1e-6
+        lat3, lon3, alt3 = frame.to_geodetic(float(e2), float(n2), float(u2))
+        lat4, lon4, alt4 = pymap3d.enu2geodetic(e2, n2, u2, 37.6594, -121.8866, 150.0)
+        assert abs(lat3 - lat4) * 111e3 < 1e-6 and abs(lon3 - lon4) * 88e3 < 1e-6 and abs(alt3 - alt4) < 1e-6
+
+
 def test_known_distances():
     # One degree of latitude at the equator: 110 574.389 m on WGS84.
     assert geodesic_distance(0.0, 0.0, 1.0, 0.0) == pytest.approx(110574.389, abs=0.01)
