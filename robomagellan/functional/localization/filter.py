@@ -286,7 +286,9 @@ class _Snapshot:
     track: _MotionTrack | None = None
 
     def copy(self) -> "_Snapshot":
-        return replace(self, x=self.x.copy(), P=self.P.copy())
+        # Field by field (every reading takes one): dataclasses.replace inspects the fields each call.
+        return _Snapshot(self.time, self.x.copy(), self.P.copy(), self.heading_known, self.gps_bias_var,
+                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
 
 
 def propagate(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:

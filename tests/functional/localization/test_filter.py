@@ -147,3 +147,20 @@ def test_without_a_compass_the_heading_is_found_from_gps_motion(start_heading):
     assert filt.heading_known
     assert abs(wrap_angle(est.theta - truth.theta)) < math.radians(8)
     assert errors[-10:].max() < 1.0
+
+
+def test_a_snapshot_copy_keeps_every_field_and_shares_no_array():
+    # the history's snapshots are copied field by field: a field added later must be copied too
+    import dataclasses
+
+    from robomagellan.functional.localization import filter as ekf
+
+    values = {"time": 1.5, "x": np.arange(8.0), "P": np.eye(8) * 2, "heading_known": True, "gps_bias_var": 2.0,
+              "last_gyro": 3.0, "gps_rejections": 4, "heading_rejections": 5, "drift": (6.0, 7.0), "track": None}
+    assert {f.name for f in dataclasses.fields(ekf._Snapshot)} == set(values)
+    snap = ekf._Snapshot(**values)
+    copy = snap.copy()
+    for name, value in values.items():
+        got = getattr(copy, name)
+        assert np.array_equal(got, value) if isinstance(value, np.ndarray) else got == value, name
+    assert copy.x is not snap.x and copy.P is not snap.P
