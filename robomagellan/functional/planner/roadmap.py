@@ -60,6 +60,8 @@ _NEIGHBOURS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1,
 _MIN_JUMP2 = 5
 #: ... at cells at least this far (cells) from the obstacles
 _MIN_AXIS_CLEARANCE = 3.0
+#: rows per band where a whole-grid step works band by band (its temporaries a band's, not the map's)
+_BAND = 64
 #: a query's start or goal connects to at most this many roadmap nodes in sight
 _ATTACH = 6
 #: shortcut candidates tried per direction sector, farthest first
@@ -105,15 +107,17 @@ class Roadmap:
         h, w = cs.height, cs.width
         padded = np.zeros((h + 2, w + 2), bool)
         padded[1:-1, 1:-1] = cs.free
-        dist, (fi, fj) = ndimage.distance_transform_edt(padded, return_indices=True)
-        near_row, near_col = fi[1:-1, 1:-1] - 1, fj[1:-1, 1:-1] - 1
-        clearance = dist[1:-1, 1:-1]
-        # The direction away from the nearest blocked cell, for the retraction (unit vectors).
-        away_x = np.arange(w)[None, :] + 0.5 - (near_col + 0.5)
-        away_y = np.arange(h)[:, None] + 0.5 - (near_row + 0.5)
-        norm = np.maximum(np.hypot(away_x, away_y), 1e-9)
-        self._away = (away_x / norm).astype(np.float32), (away_y / norm).astype(np.float32)
+        # The feature transform alone (int32, padded grid coordinates): scipy's distances come with
+        # float64 temporaries of four times its size; the same distances are derived here in place.
+        near = ndimage.distance_transform_edt(padded, return_distances=False, return_indices=True)
+        del padded
+        near_row, near_col = near[0, 1:-1, 1:-1], near[1, 1:-1, 1:-1]
+        clearance = _clearance(near_row, near_col)
         axis = _medial_axis(cs.free, near_row, near_col, clearance)
+        #: the nearest blocked cell of every cell, a flat index into the padded grid: the retraction's
+        #: direction (:meth:`_away_at`), one int32 a cell instead of two float32 unit vectors
+        self._nearest = near_row * np.int32(w + 2) + near_col
+        del near, near_row, near_col
         chains = _prune(_trace(_thin(_shrink(cs.free, clearance, axis))), w, clearance.ravel())
         #: (the goal's attachment, its distances and predecessors) of the last query: see :meth:`guides`
         self._goal_tree: tuple[tuple, np.ndarray, np.ndarray] | None = None
@@ -299,7 +303,7 @@ class Roadmap:
         i, j = int(gx), int(gy)
         if not (0 <= i < cs.width and 0 <= j < cs.height) or not cs.free[j, i]:
             return []
-        ux, uy = float(self._away[0][j, i]), float(self._away[1][j, i])
+        ux, uy = self._away_at(i, j)
         x, y = gx, gy
         for _ in range(2 * (cs.width + cs.height)):
             i, j = int(x), int(y)
@@ -325,6 +329,14 @@ class Roadmap:
             x += 0.5 * ux
             y += 0.5 * uy
         return []
+
+    def _away_at(self, i: int, j: int) -> tuple[float, float]:
+        """The unit vector from the nearest blocked cell's centre to cell ``(i, j)``'s (float32 precision)."""
+        row, col = divmod(int(self._nearest[j, i]), self.cs.width + 2)
+        away_x = np.float64(i + 0.5) - (col - 1 + 0.5)
+        away_y = np.float64(j + 0.5) - (row - 1 + 0.5)
+        norm = np.maximum(np.hypot(away_x, away_y), 1e-9)
+        return float(np.float32(away_x / norm)), float(np.float32(away_y / norm))
 
     def guides(self, sx: float, sy: float, gx: float, gy: float, count: int = 1,
                detour: float = 0.3) -> list[Guide]:
@@ -588,6 +600,19 @@ def _prune(chains: list[list[int]], width: int, clearance: np.ndarray) -> list[l
     return [c for _, c in sorted(edges.items())]
 
 
+def _clearance(near_row: np.ndarray, near_col: np.ndarray) -> np.ndarray:
+    """The distance (cells, float64) from each cell to its nearest blocked cell, from the feature transform
+    (padded grid coordinates): exactly scipy's, the integer squares summed before the root."""
+    h, w = near_row.shape
+    d2 = near_row - np.arange(1, h + 1, dtype=np.int32)[:, None]
+    d2 *= d2
+    dc = near_col - np.arange(1, w + 1, dtype=np.int32)[None, :]
+    dc *= dc
+    d2 += dc
+    del dc
+    return np.sqrt(d2, dtype=np.float64)
+
+
 def _medial_axis(free: np.ndarray, near_row: np.ndarray, near_col: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """Free cells where the nearest blocked cell jumps, between 4-neighbours, by the clearance or more.
 
@@ -600,9 +625,18 @@ def _medial_axis(free: np.ndarray, near_row: np.ndarray, near_col: np.ndarray, d
     far inside a room; a corridor too narrow to have one - the homotopic
     shrinking (:func:`_shrink`) restores it.
     """
-    r = near_row.astype(np.int32)
-    c = near_col.astype(np.int32)
+    h = free.shape[0]
     axis = np.zeros(free.shape, bool)
+    # Row bands overlapping by one row (each vertical pair in one band; a row's horizontal pairs
+    # twice over, which marks nothing new): the temporaries of a band, not of the map.
+    for top in range(0, h, _BAND):
+        rows = slice(top, min(top + _BAND + 1, h))
+        _mark_axis(free[rows], near_row[rows], near_col[rows], dist[rows], axis[rows])
+    return axis
+
+
+def _mark_axis(free: np.ndarray, r: np.ndarray, c: np.ndarray, dist: np.ndarray, axis: np.ndarray) -> None:
+    """:func:`_medial_axis` on a band of rows, marked in ``axis`` (a view of the band)."""
     for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
                  ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
         jump2 = (r[a] - r[b]) ** 2 + (c[a] - c[b]) ** 2
@@ -611,7 +645,6 @@ def _medial_axis(free: np.ndarray, near_row: np.ndarray, near_col: np.ndarray, d
         first = dist[a] >= dist[b]
         axis[a] |= hit & first
         axis[b] |= hit & ~first
-    return axis
 
 
 def _shrink(free: np.ndarray, clearance: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -626,12 +659,16 @@ def _shrink(free: np.ndarray, clearance: np.ndarray, keep: np.ndarray) -> np.nda
     skeleton.
     """
     img, flat, stride, ring = _flat_cells(free)
-    kept = np.zeros_like(img)
-    kept[flat[keep.ravel()[np.flatnonzero(free)]]] = 1
-    level = np.floor(clearance.ravel()[np.flatnonzero(free)]).astype(np.int64)
+    kept = _padded(keep & free)
+    # Over the free cells (millions): int32 indices and levels, each temporary freed once used.
+    level = clearance[free]
+    np.floor(level, out=level)
+    level = level.astype(np.int32)
     order = np.argsort(level, kind="stable")
-    flat, level = flat[order], level[order]
-    parity = ((flat // stride) % 2) * 2 + (flat % stride) % 2
+    flat = flat[order]
+    level = level[order]
+    del order
+    parity = _parity(flat, stride)
     bounds = np.flatnonzero(np.diff(level)) + 1
     for lo, hi in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [flat.size]])):
         cells, classes = flat[lo:hi], parity[lo:hi]
@@ -665,7 +702,7 @@ def _thin(mask: np.ndarray) -> np.ndarray:
     band has some where two of its arms meet: it would cut the skeleton.)
     """
     img, flat, stride, ring = _flat_cells(mask)
-    parity = ((flat // stride) % 2) * 2 + (flat % stride) % 2
+    parity = _parity(flat, stride)
     while True:
         changed = False
         for cls in range(4):
@@ -687,13 +724,29 @@ def _thin(mask: np.ndarray) -> np.ndarray:
 def _flat_cells(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, list[int]]:
     """``mask`` as a flat 0/1 image padded by one cell, its set cells' flat indices, the row stride, and
     the offsets of the 8 neighbours E, NE, N, NW, W, SW, S, SE (in that order, as Yokoi's number needs)."""
-    h, w = mask.shape
-    stride = w + 2
-    img = np.zeros((h + 2) * stride, np.uint8)
-    rows, cols = np.nonzero(mask)
-    flat = (rows + 1) * stride + cols + 1
-    img[flat] = 1
+    stride = mask.shape[1] + 2
+    img = _padded(mask)
+    flat = np.flatnonzero(img).astype(np.int32)
     return img, flat, stride, [1, -stride + 1, -stride, -stride - 1, -1, stride - 1, stride, stride + 1]
+
+
+def _padded(mask: np.ndarray) -> np.ndarray:
+    """``mask`` as a flat 0/1 image (uint8) padded by one cell all round."""
+    h, w = mask.shape
+    img = np.zeros((h + 2, w + 2), np.uint8)
+    img[1:-1, 1:-1] = mask
+    return img.ravel()
+
+
+def _parity(flat: np.ndarray, stride: int) -> np.ndarray:
+    """The parity class, (row mod 2) * 2 + column mod 2, of each flat index (uint8)."""
+    row = flat // stride
+    col = flat - row * stride
+    row &= 1
+    col &= 1
+    row *= 2
+    row += col
+    return row.astype(np.uint8)
 
 
 def _simple(img: np.ndarray, cells: np.ndarray, ring: list[int]) -> tuple[np.ndarray, np.ndarray]:
