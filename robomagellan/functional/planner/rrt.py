@@ -238,7 +238,7 @@ class RoutePlanner:
     def __init__(self, cspace: ConfigurationSpace, settings: PlannerSettings = PlannerSettings()) -> None:
         self.cspace = cspace
         self.settings = settings
-        self.free_cells = np.flatnonzero(cspace.free.ravel())
+        self.free_cells = np.flatnonzero(cspace.free.ravel()).astype(np.int32)  # half the memory of intp
         self.passages = PassagesNearby(cspace, settings.passage_clearance, settings.passage_radius)
         self.roadmap = Roadmap(cspace, settings.roadmap) if settings.guided else None
 
@@ -666,7 +666,7 @@ class PassagesNearby:
 
     def __init__(self, cs: ConfigurationSpace, max_clearance: float, radius: float) -> None:
         cells, crossing = passage_cell_index(cs, max_clearance)
-        cells = cells * 2 + crossing  # one list: the cell and, in the low bit, its crossing axis
+        cells = (cells * 2 + crossing).astype(np.int32)  # one list: the cell and, in the low bit, its crossing axis
         self.width = cs.width
         p = self._PATCH
         self.columns = -(-cs.width // p)
@@ -677,21 +677,27 @@ class PassagesNearby:
         cells, patch_of = cells[order], patch_of[order]
         counts = np.bincount(patch_of, minlength=self.columns * rows).reshape(rows, self.columns)
         starts = np.concatenate([[0], np.cumsum(counts.ravel())])
-        lists, self.start, self.count = [], [], []
+        # Each patch's list: its rows of patches within reach, each one run of ``cells`` (sorted by patch).
+        starts = starts.tolist()
+        runs: list[tuple[int, int]] = []
+        self.start, self.count = [], []
         offset = 0
         for r in range(rows):
             for c in range(self.columns):
-                chunk = [cells[starts[rr * self.columns + cc]:starts[rr * self.columns + cc + 1]]
-                         for rr in range(max(r - reach, 0), min(r + reach + 1, rows))
-                         for cc in range(max(c - reach, 0), min(c + reach + 1, self.columns))]
-                joined = np.concatenate(chunk) if chunk else np.zeros(0, np.int64)
-                lists.append(joined)
+                first, last = max(c - reach, 0), min(c + reach, self.columns - 1)
                 self.start.append(offset)
-                self.count.append(int(joined.size))
-                offset += joined.size
-        # A typed array, not a list: Python indexing as fast, 8 bytes a cell instead of ~40 (a million cells)
-        flat = np.concatenate(lists) if lists else np.zeros(0, np.int64)
-        self.cells = array.array("q", flat.astype(np.int64).tobytes())
+                for rr in range(max(r - reach, 0), min(r + reach + 1, rows)):
+                    runs.append((starts[rr * self.columns + first], starts[rr * self.columns + last + 1]))
+                    offset += runs[-1][1] - runs[-1][0]
+                self.count.append(offset - self.start[-1])
+        flat = np.empty(offset, np.int32)
+        at = 0
+        for a, b in runs:
+            flat[at:at + b - a] = cells[a:b]
+            at += b - a
+        # A typed array, not a list: Python indexing as fast, 4 bytes a cell instead of ~40 (a million cells)
+        self.cells = array.array("i")
+        self.cells.frombytes(memoryview(flat).cast("B"))  # one copy, no bytes object in between
 
     def pick(self, gx: float, gy: float, u: float) -> int:
         """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""
