@@ -213,35 +213,44 @@ def occupancy_from_image(img: np.ndarray, mode: str, negate: bool, occupied_thre
 
     ``img`` is as OpenCV reads it (gray, BGR or BGRA, top row first); the
     result has row 0 at the bottom.
+
+    The arithmetic runs on a table of the channel sums, not on the pixels:
+    a pixel's channels sum to an integer of at most 4 x 255, and each sum
+    always gives the same value, so the image never has float64 copies (a
+    1500 x 1500 map had 60 MB of them).
     """
     alpha = None
     if img.ndim == 2:
-        channels = [img.astype(np.float64)]
+        channels = [img]
     else:
-        channels = [img[:, :, k].astype(np.float64) for k in range(3)]
+        channels = [img[:, :, k] for k in range(3)]
         if img.shape[2] == 4:
             alpha = img[:, :, 3]
     if mode == "trinary" and alpha is not None:
         # Nav2 averages opacity in with the colour channels in trinary mode.
-        channels.append(alpha.astype(np.float64))
-    shade = sum(channels) / (len(channels) * 255.0)
+        channels.append(alpha)
+    total = channels[0].astype(np.uint16)
+    for channel in channels[1:]:
+        total += channel
+    shade = np.arange(len(channels) * 255 + 1, dtype=np.float64) / (len(channels) * 255.0)
     occ = shade if negate else 1.0 - shade
-    out = np.empty(shade.shape, dtype=np.int8)
+    table = np.empty(shade.shape, dtype=np.int8)
     if mode == "raw":
         v = np.round(shade * 255.0)
-        out[:] = np.where((v >= 0) & (v <= 100), v, UNKNOWN).astype(np.int8)
+        table[:] = np.where((v >= 0) & (v <= 100), v, UNKNOWN).astype(np.int8)
     else:
-        out[:] = UNKNOWN
+        table[:] = UNKNOWN
         free = occ < free_thresh
         occupied = occ > occupied_thresh
-        out[free] = FREE
-        out[occupied] = LETHAL
+        table[free] = FREE
+        table[occupied] = LETHAL
         if mode == "scale":
             mid = ~free & ~occupied
             scaled = np.rint((occ - free_thresh) / (occupied_thresh - free_thresh) * 100.0)
-            out[mid] = scaled[mid].astype(np.int8)
-            if alpha is not None:
-                out[alpha != 255] = UNKNOWN
+            table[mid] = scaled[mid].astype(np.int8)
+    out = table[total]
+    if mode == "scale" and alpha is not None:
+        out[alpha != 255] = UNKNOWN
     return np.ascontiguousarray(out[::-1])
 
 
