@@ -128,15 +128,24 @@ class ConfigurationSpace:
         # Sphere-tracing table over the padded grid, in cells: a point anywhere in
         # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
         # (half a diagonal on each side). -1 marks blocked cells and the border.
+        # Computed in place, and copied once into the table (a planner rebuilds this with every set of
+        # temporary obstacles: whole-grid temporaries would be four more float32 copies of the map).
         safe = np.full((self.height + 2, self.width + 2), -1.0, np.float32)
-        safe[1:-1, 1:-1] = np.where(self.blocked, -1.0, np.maximum(self.clearance / self.resolution - _SQRT2, 0.0))
-        self._safe = array("f", safe.ravel().tobytes())
+        inner = safe[1:-1, 1:-1]
+        np.divide(self.clearance, self.resolution, out=inner)
+        inner -= _SQRT2
+        np.maximum(inner, 0.0, out=inner)
+        inner[self.blocked] = -1.0
+        self._safe = array("f")
+        self._safe.frombytes(memoryview(safe).cast("B"))
+        del safe, inner
         self._stride = self.width + 2
-        count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=4)
+        # With the regions' areas from OpenCV: a bincount of the labels would cast them to int64 first.
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(self.free.astype(np.uint8), connectivity=4)
         self.component = labels  # 0 on blocked cells, 1.. per free region
         self.component_count = int(count) - 1
         #: free cells per region label (index 0: the blocked cells)
-        self.region_sizes = np.bincount(labels.ravel(), minlength=count)
+        self.region_sizes = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
 
     def with_obstacles(self, extra: np.ndarray) -> "ConfigurationSpace":
         """This C-space plus the obstacle cells of ``extra`` (a bool grid): temporary obstacles.
