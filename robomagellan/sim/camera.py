@@ -46,6 +46,7 @@ MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
 #: grid is dilated by for those samples). Wider spacing far away, against a fattened grid, so
 #: thin walls are not stepped over; the fattening is under a pixel at those distances.
 SAMPLING = ((50.0, 0.5, 0), (150.0, 1.0, 1), (300.0, 2.0, 1), (math.inf, 4.0, 2))
+_SHADING_BAND = 64  # rows: the face shading is computed band by band
 REFINE = 16  # each hit is refined by this many samples between its last free and first blocked one
 CONE_ORANGE = (250, 90, 10)  # sRGB of traffic-cone orange in daylight
 SKIN = (200, 160, 130)
@@ -171,7 +172,9 @@ class CameraRenderer:
         self._res = cm.resolution
         self._ox, self._oy, self._oyaw = cm.origin
         self._inv_res = 1.0 / cm.resolution
-        heights = (np.round(site.heights * 10.0)).astype(np.uint8)  # decimetres
+        heights = np.multiply(site.heights, 10.0)  # decimetres (one float32 temporary, rounded in place)
+        np.round(heights, out=heights)
+        heights = heights.astype(np.uint8)
         colors = site.colors.copy()
         lethal = site.lethal.copy()
         for obstacle in course.obstacles:
@@ -186,16 +189,14 @@ class CameraRenderer:
         code[lethal] = 3
         self._code = code
         self._code_flat = code.ravel()
-        free = np.ascontiguousarray((~lethal).astype(np.uint8))
-        dist, labels = cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+        dist, labels = self._distances()
         blocked = np.flatnonzero(lethal.ravel()).astype(np.int32)
         # For every cell, its nearest impassable cell (labels number the zero pixels in raster order).
         labels = labels.ravel()
         np.maximum(labels, 1, out=labels)
         labels -= 1
         self._nearest = blocked[labels] if len(blocked) else np.zeros(h * w, np.int32)
-        del labels
-        self._dist = dist
+        del labels, blocked, lethal
         self._heights = heights.ravel()
         self._colors = colors.reshape(-1, 3)
         self._radii, self._thresholds = self._sample_radii(self._res)
@@ -220,7 +221,7 @@ class CameraRenderer:
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._noise = self._noise_frames(noise)
         self.orange_obstacles = tuple(o for o in course.obstacles if _is_orange(o.color))
-        self.set_lighting(lighting or course.lighting)
+        self._light(lighting or course.lighting, dist)
 
     # Set-up --------------------------------------------------------------------
 
@@ -269,8 +270,18 @@ class CameraRenderer:
             frames.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
         return frames
 
+    def _distances(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every cell's distance (cells, float32) to the nearest impassable one, and that cell's label."""
+        free = (self._code != 3).astype(np.uint8)
+        return cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+
     def set_lighting(self, lighting: Lighting) -> None:
         """Change the light (brightness, colour temperature, sun, shadows) from the next frame."""
+        self._light(lighting, self._distances()[0])
+
+    def _light(self, lighting: Lighting, dist: np.ndarray) -> None:
+        """:meth:`set_lighting` with the distance field at hand (it is not kept: a float32 map, needed
+        only here, is recomputed in a few milliseconds when the light changes)."""
         self.lighting = lighting
         self._gain = color_temperature_gains(lighting.color_temperature) * lighting.brightness
         self._gain_tuple = tuple(float(g) for g in self._gain)
@@ -282,22 +293,33 @@ class CameraRenderer:
         self._sun = np.array([c * east - s * north, s * east + c * north])
         self._sun_elev = math.radians(lighting.sun_elevation)
         self._background = self._draw_background()
-        self._face_shade = self._face_shading()
+        self._face_shade = self._face_shading(dist)
         self._haze = np.array([200.0, 212.0, 225.0]) * self._gain
 
-    def _face_shading(self) -> np.ndarray:
-        """Per free cell, how lit a wall face seen from it is (its normal is the distance field's gradient)."""
-        # float32 throughout and OpenCV's in-place arithmetic: this runs on the whole grid.
-        gx = cv2.Sobel(self._dist, cv2.CV_32F, 1, 0, ksize=1)
-        gy = cv2.Sobel(self._dist, cv2.CV_32F, 0, 1, ksize=1)
-        norm = cv2.magnitude(gx, gy)
-        np.maximum(norm, 1e-6, out=norm)
-        lit = cv2.addWeighted(gx, float(self._sun[0]), gy, float(self._sun[1]), 0.0)
-        del gx, gy
-        cv2.divide(lit, norm, dst=lit)
-        np.maximum(lit, 0.0, out=lit)
+    def _face_shading(self, dist: np.ndarray) -> np.ndarray:
+        """Per free cell, how lit a wall face seen from it is (its normal is the distance field's gradient).
+
+        float32 and OpenCV's in-place arithmetic, by bands of rows (the
+        gradient reads one row either side): a band's temporaries, not the
+        whole grid's.
+        """
+        h = dist.shape[0]
+        out = np.empty(dist.shape, np.uint8)
         k = 0.45 * math.cos(self._sun_elev * 0.5)
-        return cv2.convertScaleAbs(lit, alpha=255.0 * k, beta=255.0 * 0.55).ravel()
+        sun_x, sun_y = float(self._sun[0]), float(self._sun[1])
+        for top in range(0, h, _SHADING_BAND):
+            bottom = min(top + _SHADING_BAND, h)
+            lo, hi = max(top - 1, 0), min(bottom + 1, h)
+            gx = cv2.Sobel(dist[top:bottom], cv2.CV_32F, 1, 0, ksize=1)
+            gy = cv2.Sobel(dist[lo:hi], cv2.CV_32F, 0, 1, ksize=1)[top - lo:top - lo + bottom - top]
+            norm = cv2.magnitude(gx, gy)
+            np.maximum(norm, 1e-6, out=norm)
+            lit = cv2.addWeighted(gx, sun_x, gy, sun_y, 0.0)
+            del gx, gy
+            cv2.divide(lit, norm, dst=lit)
+            np.maximum(lit, 0.0, out=lit)
+            out[top:bottom] = cv2.convertScaleAbs(lit, alpha=255.0 * k, beta=255.0 * 0.55)
+        return out.ravel()
 
     def _draw_background(self) -> np.ndarray:
         m = self.model
