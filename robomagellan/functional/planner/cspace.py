@@ -103,7 +103,10 @@ class ConfigurationSpace:
         # Clearance counts the map's edge as blocked: pad one blocked cell all round.
         padded = np.ones((self.height + 2, self.width + 2), bool)
         padded[1:-1, 1:-1] = self.blocked
-        self.clearance = _distance_to(padded)[1:-1, 1:-1] * self.resolution
+        distance = _distance_to(padded)
+        distance *= self.resolution
+        self.clearance = distance[1:-1, 1:-1]  # a view: no second copy of the grid
+        del padded, distance
         intermediate = (cost > 0) & (cost < settings.lethal_cost) & ~self.blocked
         if settings.cost_weight > 0 and intermediate.any():
             penalty = np.ones(cost.shape, np.float32)
@@ -128,20 +131,20 @@ class ConfigurationSpace:
         # Sphere-tracing table over the padded grid, in cells: a point anywhere in
         # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
         # (half a diagonal on each side). -1 marks blocked cells and the border.
-        # Computed in place, and copied once into the table (a planner rebuilds this with every set of
-        # temporary obstacles: whole-grid temporaries would be four more float32 copies of the map).
-        safe = np.full((self.height + 2, self.width + 2), -1.0, np.float32)
-        inner = safe[1:-1, 1:-1]
+        # Computed in place in the table's own buffer (a planner rebuilds this with every set of temporary
+        # obstacles: whole-grid temporaries would be more float32 copies of the map).
+        self._safe = array("f", [-1.0]) * ((self.height + 2) * (self.width + 2))
+        inner = np.frombuffer(self._safe, np.float32).reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
         np.divide(self.clearance, self.resolution, out=inner)
         inner -= _SQRT2
         np.maximum(inner, 0.0, out=inner)
         inner[self.blocked] = -1.0
-        self._safe = array("f")
-        self._safe.frombytes(memoryview(safe).cast("B"))
-        del safe, inner
+        del inner
         self._stride = self.width + 2
         # With the regions' areas from OpenCV: a bincount of the labels would cast them to int64 first.
         count, labels, stats, _ = cv2.connectedComponentsWithStats(self.free.astype(np.uint8), connectivity=4)
+        if count <= np.iinfo(np.uint16).max + 1:
+            labels = labels.astype(np.uint16)  # half the memory, the same labels
         self.component = labels  # 0 on blocked cells, 1.. per free region
         self.component_count = int(count) - 1
         #: free cells per region label (index 0: the blocked cells)
