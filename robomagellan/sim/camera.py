@@ -172,9 +172,7 @@ class CameraRenderer:
         self._res = cm.resolution
         self._ox, self._oy, self._oyaw = cm.origin
         self._inv_res = 1.0 / cm.resolution
-        heights = np.multiply(site.heights, 10.0)  # decimetres (one float32 temporary, rounded in place)
-        np.round(heights, out=heights)
-        heights = heights.astype(np.uint8)
+        heights = site.heights_dm.copy()  # decimetres
         colors = site.colors.copy()
         lethal = site.lethal.copy()
         for obstacle in course.obstacles:

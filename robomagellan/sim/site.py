@@ -40,8 +40,13 @@ class Site:
     frame: LocalFrame  # east-north frame at the map's bottom-left corner
     to_enu: Transform2D  # world (map frame) -> that east-north frame
     lethal: np.ndarray  # bool (rows, cols)
-    heights: np.ndarray  # float32 metres (rows, cols), 0 where free
+    heights_dm: np.ndarray  # uint8 decimetres (rows, cols), 0 where free: the layer's own unit, a byte a cell
     colors: np.ndarray  # uint8 RGB (rows, cols, 3)
+
+    @property
+    def heights(self) -> np.ndarray:
+        """float32 metres (rows, cols), 0 where free (computed: the site keeps decimetres)."""
+        return self.heights_dm.astype(np.float32) / 10.0
 
     @property
     def name(self) -> str:
@@ -132,13 +137,14 @@ def load_site(map_yaml: str | Path) -> Site:
     shape = lethal.shape
     heights_img = _layer(path.parent / "heights.png", shape, False, path)
     colors_img = _layer(path.parent / "colors.png", shape, True, path)
-    heights = np.zeros(shape, np.float32)
+    default_dm = int(round(DEFAULT_HEIGHT * 10))
     if heights_img is None:
-        heights[lethal] = DEFAULT_HEIGHT
+        heights = np.zeros(shape, np.uint8)
+        heights[lethal] = default_dm
     else:
-        heights[:] = heights_img.astype(np.float32) / 10.0
-        heights[lethal & (heights_img == 0)] = DEFAULT_HEIGHT
-        heights[~lethal] = 0.0
+        heights = heights_img
+        heights[lethal & (heights_img == 0)] = default_dm
+        heights[~lethal] = 0
     colors = np.empty(shape + (3,), np.uint8)
     colors[:] = DEFAULT_COLOR
     if colors_img is not None:
