@@ -238,7 +238,7 @@ class RoutePlanner:
     def __init__(self, cspace: ConfigurationSpace, settings: PlannerSettings = PlannerSettings()) -> None:
         self.cspace = cspace
         self.settings = settings
-        self.free_cells = np.flatnonzero(cspace.free.ravel()).astype(np.int32)  # half the memory of intp
+        self.free_cells = FreeCells(cspace.free)
         self.passages = PassagesNearby(cspace, settings.passage_clearance, settings.passage_radius)
         self.roadmap = Roadmap(cspace, settings.roadmap) if settings.guided else None
 
@@ -652,6 +652,37 @@ class _Sampler:
         b = math.sqrt(cost * cost - d * d) / 2.0
         ux, uy = (gx - sx) / d, (gy - sy) / d
         self.ellipse = ((sx + gx) / 2.0, (sy + gy) / 2.0, a * ux, a * uy, -b * uy, b * ux)
+
+
+class FreeCells:
+    """The free cells' flat indices in order, as if in an array (``cells[ranks]``), without the array.
+
+    Uniform sampling picks the k-th free cell; a table of every free cell
+    would take 4 bytes a cell (millions of them), when the free mask and a
+    count of free cells per block of ``_BLOCK`` cells say the same.
+    """
+
+    _BLOCK = 64
+
+    def __init__(self, free: np.ndarray) -> None:
+        self._mask = free.ravel()  # shared with the C-space, not copied
+        full = self._mask.size // self._BLOCK * self._BLOCK
+        counts = self._mask[:full].reshape(-1, self._BLOCK).sum(axis=1, dtype=np.int64)
+        if full < self._mask.size:
+            counts = np.append(counts, np.count_nonzero(self._mask[full:]))
+        #: free cells before each block (and in all, last)
+        self._before = np.concatenate([[0], np.cumsum(counts)])
+        self.size = int(self._before[-1])
+
+    def __getitem__(self, ranks: np.ndarray) -> np.ndarray:
+        """The flat indices (int64) of the free cells of these ranks (0 <= rank < size)."""
+        ranks = np.asarray(ranks, np.int64)
+        block = np.searchsorted(self._before, ranks, side="right") - 1
+        within = ranks - self._before[block]  # this many free cells of the block come before it
+        cells = block[..., None] * self._BLOCK + np.arange(self._BLOCK)
+        n = self._mask.size
+        seen = np.cumsum(self._mask[np.minimum(cells, n - 1)] & (cells < n), axis=-1)
+        return block * self._BLOCK + np.argmax(seen > within[..., None], axis=-1)
 
 
 class PassagesNearby:
