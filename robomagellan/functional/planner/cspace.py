@@ -14,7 +14,8 @@ Built once per map (and with temporary obstacles: :meth:`ConfigurationSpace.with
   the centre of an obstacle cell. A robot centred on a free cell keeps the
   radius from every obstacle face.
 * ``clearance``: for every cell, the distance (metres) from its centre to the
-  nearest blocked cell or the map's edge. It lets a segment check jump by the
+  nearest blocked cell or the map's edge (computed when read; the tracing
+  table keeps what the checks need). It lets a segment check jump by the
   clearance ("sphere tracing") instead of visiting every cell.
 * ``penalty``: cells between free and lethal stay traversable, at a price:
   ``1 + cost_weight * cost / 100`` per metre (``None`` when the map has none).
@@ -100,13 +101,6 @@ class ConfigurationSpace:
         self.obstacle = obstacle
         self.height, self.width = cost.shape
         self.blocked = _distance_to(obstacle) < self._radius_cells()
-        # Clearance counts the map's edge as blocked: pad one blocked cell all round.
-        padded = np.ones((self.height + 2, self.width + 2), bool)
-        padded[1:-1, 1:-1] = self.blocked
-        distance = _distance_to(padded)
-        distance *= self.resolution
-        self.clearance = distance[1:-1, 1:-1]  # a view: no second copy of the grid
-        del padded, distance
         intermediate = (cost > 0) & (cost < settings.lethal_cost) & ~self.blocked
         if settings.cost_weight > 0 and intermediate.any():
             penalty = np.ones(cost.shape, np.float32)
@@ -125,9 +119,25 @@ class ConfigurationSpace:
             raise CSpaceError(f"extra obstacle grid {extra.shape} differs from the map's {self.costmap.cost.shape}")
         return extra.astype(bool, copy=False)
 
+    @property
+    def clearance(self) -> np.ndarray:
+        """For every cell, the distance (m, float32) from its centre to the nearest blocked cell or the map's edge.
+
+        Computed when read (tens of milliseconds), not kept: only the
+        planner's setup reads it, and every C-space - one more with each set
+        of temporary obstacles - would keep a float32 copy of the map.
+        """
+        # The map's edge counts as blocked: pad one blocked cell all round.
+        padded = np.ones((self.height + 2, self.width + 2), bool)
+        padded[1:-1, 1:-1] = self.blocked
+        distance = _distance_to(padded)
+        distance *= self.resolution
+        return distance[1:-1, 1:-1]  # a view: no second copy of the grid
+
     def _derive(self) -> None:
-        """What follows from ``blocked`` and ``clearance``: free cells, the tracing table, the regions."""
+        """What follows from ``blocked``: free cells, the tracing table (from the clearance), the regions."""
         self.free = ~self.blocked
+        clearance = self.clearance
         # Sphere-tracing table over the padded grid, in cells: a point anywhere in
         # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
         # (half a diagonal on each side). -1 marks blocked cells and the border.
@@ -135,11 +145,11 @@ class ConfigurationSpace:
         # obstacles: whole-grid temporaries would be more float32 copies of the map).
         self._safe = array("f", [-1.0]) * ((self.height + 2) * (self.width + 2))
         inner = np.frombuffer(self._safe, np.float32).reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
-        np.divide(self.clearance, self.resolution, out=inner)
+        np.divide(clearance, self.resolution, out=inner)
         inner -= _SQRT2
         np.maximum(inner, 0.0, out=inner)
         inner[self.blocked] = -1.0
-        del inner
+        del inner, clearance
         self._stride = self.width + 2
         # With the regions' areas from OpenCV: a bincount of the labels would cast them to int64 first.
         count, labels, stats, _ = cv2.connectedComponentsWithStats(self.free.astype(np.uint8), connectivity=4)
