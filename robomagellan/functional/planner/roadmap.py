@@ -42,6 +42,8 @@ length says how good its class really is.
 
 from __future__ import annotations
 
+import array
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -205,8 +207,8 @@ class Roadmap:
                 edges[key] = (length, line if u < v else line[::-1])
 
         # Chains, cut every `spacing` cells of arc length: one edge per piece.
-        self._on_chain: dict[int, tuple[int, int, int, int]] = {}  # cell -> (u, v, index in piece, piece id)
         self._pieces: list[np.ndarray] = []
+        ends: list[tuple[int, int]] = []  # (u, v) of each piece
         for chain in chains:
             cells = np.array(chain, np.int64)
             steps = np.hypot(np.diff(cells % w), np.diff(cells // w))
@@ -224,10 +226,9 @@ class Roadmap:
                 line = shortcut_path(cs, _centres(steps4, w))
                 u, v = node(int(piece[0])), node(int(piece[-1]))
                 add(u, v, line)
-                pid = len(self._pieces)
                 self._pieces.append(piece)
-                for k, c in enumerate(piece.tolist()):
-                    self._on_chain.setdefault(c, (u, v, k, pid))
+                ends.append((u, v))
+        self._index_chains(ends)
         self.xs = np.array(xs)
         self.ys = np.array(ys)
         self.node_count = len(xs)
@@ -278,6 +279,32 @@ class Roadmap:
                                   np.concatenate([base.indices, np.repeat([n, n + 1], _ATTACH)]), indptr),
                                  shape=(n + 2, n + 2))
 
+    def _index_chains(self, ends: list[tuple[int, int]]) -> None:
+        """Which piece each skeleton cell is on (the first piece, where pieces share a cell: a junction).
+
+        Sorted typed arrays searched by bisection, not a dict of tuples: the
+        skeleton has tens of thousands of cells (a dict took 5 MB on the
+        competition field for a lookup only a retraction makes).
+        """
+        sizes = [len(p) for p in self._pieces]
+        cells = np.concatenate(self._pieces) if self._pieces else np.zeros(0, np.int64)
+        cells, first = np.unique(cells, return_index=True)  # the first occurrence of each cell
+        piece = np.repeat(np.arange(len(sizes)), sizes)[first]
+        starts = np.concatenate([[0], np.cumsum(sizes)])[:-1].astype(np.int64)
+        self._chain_cells = array.array("q", cells.astype(np.int64).tobytes())
+        self._chain_piece = array.array("i", piece.astype(np.int32).tobytes())
+        self._chain_index = array.array("i", (first - starts[piece]).astype(np.int32).tobytes())
+        self._piece_ends = ends
+
+    def _on_chain(self, cell: int) -> tuple[int, int, int, int] | None:
+        """``(u, v, index in piece, piece id)`` of a skeleton cell, ``None`` off the skeleton."""
+        at = bisect.bisect_left(self._chain_cells, cell)
+        if at == len(self._chain_cells) or self._chain_cells[at] != cell:
+            return None
+        pid = self._chain_piece[at]
+        u, v = self._piece_ends[pid]
+        return u, v, self._chain_index[at], pid
+
     # Queries ----------------------------------------------------------------------------------
 
     def attach(self, gx: float, gy: float) -> list[tuple[int, float, list[tuple[float, float]]]]:
@@ -311,7 +338,7 @@ class Roadmap:
                 return []
             for di, dj in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1)):
                 cell = (j + dj) * w + i + di
-                hit = self._on_chain.get(cell) if 0 <= i + di < cs.width and 0 <= j + dj < cs.height else None
+                hit = self._on_chain(cell) if 0 <= i + di < cs.width and 0 <= j + dj < cs.height else None
                 if hit is None:
                     continue
                 u, v, k, pid = hit
