@@ -23,17 +23,22 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_in_a_log_a_plain_line_every_10_simulated_seconds_says_time_state_and_goal():
     out = io.StringIO()
-    outcome = run(RunConfig(behaviour=str(ROOT / "behaviours/thesis_fine_approach.fsm"), progress=True),
-                  backend=SimBackend("fine_approach"),
+    outcome = run(RunConfig(behaviour=str(ROOT / "behaviours/robomagellan.fsm"), progress=True, time_limit=25.0),
+                  backend=SimBackend("default"),
                   out=out)
     lines = [line for line in out.getvalue().splitlines() if "progress:" in line]
-    assert len(lines) == int(outcome.sim_time_s // 10) == 1
-    match = re.fullmatch(r"\[\s*10\.00 s\] progress: t\s+10\.0 s \| [\d.]+x real time \| state (\w+) \| goal "
-                         r"([\d.]+) m", lines[0])
-    assert match, lines[0]
-    state, goal = match.groups()
-    # at 10 s the robot follows the cone it started 6 m from, and is nearly there (it touches it at ~11.2 s)
-    assert state == "seguir_cone" and 0.0 < float(goal) < 2.0
+    assert len(lines) == int(outcome.sim_time_s // 10) == 2
+    pattern = (r"\[\s*{t}\.00 s\] progress: t\s+{t}\.0 s \| [\d.]+x real time \| state (\w+) \| goal "
+               r"([\d.]+) m")
+    goals = []
+    for t, line in zip((10, 20), lines):
+        match = re.fullmatch(pattern.format(t=t), line)
+        assert match, line
+        state, goal = match.groups()
+        assert state == "aproximar_cruzeiro"  # cruising the route to the final cone
+        goals.append(float(goal))
+    # the final cone is ~215 m of route from the start (docs/sites.md); ten seconds later the robot is metres closer
+    assert 150.0 < goals[1] < goals[0] < 230.0 and goals[0] - goals[1] > 3.0
     assert "\r" not in out.getvalue()
 
 
