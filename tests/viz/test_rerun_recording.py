@@ -118,12 +118,14 @@ def test_the_map_view_draws_the_estimate_gps_and_cones_where_the_truth_is(record
     truth = {t: np.array(row["LineStrips2D:strips"][0]) for t, row in entities["world/robot/truth"] if t is not None}
     estimate = {t: np.array(row["LineStrips2D:strips"][0]) for t, row in entities["world/robot/estimate"]
                 if t is not None}
-    assert len(truth) >= 10 * 12 and len(estimate) >= 10 * 9
+    # poses at 10 Hz: the truth from the start, the estimate once the origin is set (~2 s)
+    duration = recorded["report"]["sim_time_s"]
+    assert len(truth) >= 10 * (duration - 1) and len(estimate) >= 10 * (duration - 3)
     metres = costmap.resolution
     truth_times = np.array(sorted(truth))
     pairs = [(truth_times[np.argmin(abs(truth_times - t))], t) for t in estimate]
     pairs = [(a, b) for a, b in pairs if abs(a - b) < 0.06]
-    assert len(pairs) >= 80
+    assert len(pairs) >= 0.9 * len(estimate)
     # point 0 is the centre, point 1 the nose: positions within the localization's error (its origin is a GPS
     # fix, corrected as fixes come in), headings within a few degrees; a frame mistake would be metres off
     # (the robot drives 6 m north: a flipped axis would put the estimate 12 m away)
