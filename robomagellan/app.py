@@ -31,6 +31,7 @@ from .functional.trajectory import actions as trajectory_actions
 from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
+from .mission import actions as mission_actions
 from .mission.report import RouteCounter, build_report, format_summary
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
@@ -49,7 +50,7 @@ if TYPE_CHECKING:
 
 #: the library every behaviour can use, module by module
 LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
-                   vision_actions, approach_actions, hardware_actions)
+                   vision_actions, approach_actions, hardware_actions, mission_actions)
 #: functional modules every run hosts
 FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
                                                  PlannerModule, TrajectoryModule, VisionModule, ApproachModule)
@@ -157,6 +158,15 @@ def check_report_path(path: str | None) -> None:
         raise SetupError(f"--report {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise SetupError(f"--report {path}: not writable")
+    # Permissions do not tell everything (root, read-only file systems): try, so no run is lost at its end.
+    existed = os.path.exists(path)
+    try:
+        with open(path, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise SetupError(f"--report {path}: not writable ({exc.strerror})") from None
+    if not existed:
+        os.remove(path)
 
 
 class FileWatcher:

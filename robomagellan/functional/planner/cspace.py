@@ -14,7 +14,8 @@ Built once per map (and with temporary obstacles: :meth:`ConfigurationSpace.with
   the centre of an obstacle cell. A robot centred on a free cell keeps the
   radius from every obstacle face.
 * ``clearance``: for every cell, the distance (metres) from its centre to the
-  nearest blocked cell or the map's edge. It lets a segment check jump by the
+  nearest blocked cell or the map's edge (computed when read; the tracing
+  table keeps what the checks need). It lets a segment check jump by the
   clearance ("sphere tracing") instead of visiting every cell.
 * ``penalty``: cells between free and lethal stay traversable, at a price:
   ``1 + cost_weight * cost / 100`` per metre (``None`` when the map has none).
@@ -100,10 +101,6 @@ class ConfigurationSpace:
         self.obstacle = obstacle
         self.height, self.width = cost.shape
         self.blocked = _distance_to(obstacle) < self._radius_cells()
-        # Clearance counts the map's edge as blocked: pad one blocked cell all round.
-        padded = np.ones((self.height + 2, self.width + 2), bool)
-        padded[1:-1, 1:-1] = self.blocked
-        self.clearance = _distance_to(padded)[1:-1, 1:-1] * self.resolution
         intermediate = (cost > 0) & (cost < settings.lethal_cost) & ~self.blocked
         if settings.cost_weight > 0 and intermediate.any():
             penalty = np.ones(cost.shape, np.float32)
@@ -122,21 +119,46 @@ class ConfigurationSpace:
             raise CSpaceError(f"extra obstacle grid {extra.shape} differs from the map's {self.costmap.cost.shape}")
         return extra.astype(bool, copy=False)
 
+    @property
+    def clearance(self) -> np.ndarray:
+        """For every cell, the distance (m, float32) from its centre to the nearest blocked cell or the map's edge.
+
+        Computed when read (tens of milliseconds), not kept: only the
+        planner's setup reads it, and every C-space - one more with each set
+        of temporary obstacles - would keep a float32 copy of the map.
+        """
+        # The map's edge counts as blocked: pad one blocked cell all round.
+        padded = np.ones((self.height + 2, self.width + 2), bool)
+        padded[1:-1, 1:-1] = self.blocked
+        distance = _distance_to(padded)
+        distance *= self.resolution
+        return distance[1:-1, 1:-1]  # a view: no second copy of the grid
+
     def _derive(self) -> None:
-        """What follows from ``blocked`` and ``clearance``: free cells, the tracing table, the regions."""
+        """What follows from ``blocked``: free cells, the tracing table (from the clearance), the regions."""
         self.free = ~self.blocked
+        clearance = self.clearance
         # Sphere-tracing table over the padded grid, in cells: a point anywhere in
         # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
         # (half a diagonal on each side). -1 marks blocked cells and the border.
-        safe = np.full((self.height + 2, self.width + 2), -1.0, np.float32)
-        safe[1:-1, 1:-1] = np.where(self.blocked, -1.0, np.maximum(self.clearance / self.resolution - _SQRT2, 0.0))
-        self._safe = array("f", safe.ravel().tobytes())
+        # Computed in place in the table's own buffer (a planner rebuilds this with every set of temporary
+        # obstacles: whole-grid temporaries would be more float32 copies of the map).
+        self._safe = array("f", [-1.0]) * ((self.height + 2) * (self.width + 2))
+        inner = np.frombuffer(self._safe, np.float32).reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
+        np.divide(clearance, self.resolution, out=inner)
+        inner -= _SQRT2
+        np.maximum(inner, 0.0, out=inner)
+        inner[self.blocked] = -1.0
+        del inner, clearance
         self._stride = self.width + 2
-        count, labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=4)
+        # With the regions' areas from OpenCV: a bincount of the labels would cast them to int64 first.
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(self.free.astype(np.uint8), connectivity=4)
+        if count <= np.iinfo(np.uint16).max + 1:
+            labels = labels.astype(np.uint16)  # half the memory, the same labels
         self.component = labels  # 0 on blocked cells, 1.. per free region
         self.component_count = int(count) - 1
         #: free cells per region label (index 0: the blocked cells)
-        self.region_sizes = np.bincount(labels.ravel(), minlength=count)
+        self.region_sizes = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
 
     def with_obstacles(self, extra: np.ndarray) -> "ConfigurationSpace":
         """This C-space plus the obstacle cells of ``extra`` (a bool grid): temporary obstacles.

@@ -62,6 +62,7 @@ from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from .cache import load_or_build, site_key
 from .cspace import ConfigurationSpace, InflationSettings
 from .obstacles import Echo, disc_cells, echo_obstacle_centres, north_aligned_corners
 from .rrt import PlannerSettings, PlanResult, RoutePlanner
@@ -167,6 +168,7 @@ class PlannerModule(Module):
         self.goal: tuple[float, float] | None = None
         self._requested = 0  # number of the latest request (0: none yet)
         self._ready = 0  # number of the request whose route is on /route
+        self._failed = 0  # number of the latest request that ended without a route
         self._pending: _Request | None = None
         self._computing: _Request | None = None
         self._wake = asyncio.Event()
@@ -196,6 +198,11 @@ class PlannerModule(Module):
     def route_calculated(self) -> bool:
         """The latest request's route is on /route (level-based: reading it changes nothing)."""
         return self._ready != 0 and self._ready == self._requested
+
+    @property
+    def route_failed(self) -> bool:
+        """The latest request ended without a route (``problem`` says why); false again at the next request."""
+        return self._failed != 0 and self._failed == self._requested
 
     def set_calculating(self, value: bool) -> None:
         self.calculating = bool(value)
@@ -371,10 +378,18 @@ class PlannerModule(Module):
         return None if path is None else FilePath(path)
 
     def _build_site(self, costmap: CostMap) -> _Site:
-        cspace = ConfigurationSpace(costmap, InflationSettings(
+        inflation = InflationSettings(
             robot_radius=self.params["robot_radius"], margin=self.params["margin"],
-            unknown_is_free=self.params["unknown_is_free"], cost_weight=self.params["cost_weight"]))
-        return _Site(cspace, RoutePlanner(cspace, self._settings()))
+            unknown_is_free=self.params["unknown_is_free"], cost_weight=self.params["cost_weight"])
+        settings = self._settings()
+
+        def build() -> _Site:
+            cspace = ConfigurationSpace(costmap, inflation)
+            return _Site(cspace, RoutePlanner(cspace, settings))
+
+        site = load_or_build(site_key(costmap, inflation, settings), build)
+        site.cspace.costmap = costmap  # the same cells (the key says so); the run's own object
+        return site
 
     def _settings(self) -> PlannerSettings:
         simulated = self.runtime.simulated
@@ -461,6 +476,7 @@ class PlannerModule(Module):
                 self.runtime.diagnose(self.name, Level.WARN, problem)
                 self._route_pub.publish(Path(poses=(), frame_id="map", stamp=now))
             self.problem = problem
+            self._failed = request.number
             self.report(route="none", reason=problem, request=request.number)
             return
         assert job is not None and self._transform is not None

@@ -47,6 +47,7 @@ limit bounds the search and the result depends on the seed alone.
 
 from __future__ import annotations
 
+import array
 import math
 import time
 from collections.abc import Callable
@@ -237,7 +238,7 @@ class RoutePlanner:
     def __init__(self, cspace: ConfigurationSpace, settings: PlannerSettings = PlannerSettings()) -> None:
         self.cspace = cspace
         self.settings = settings
-        self.free_cells = np.flatnonzero(cspace.free.ravel())
+        self.free_cells = FreeCells(cspace.free)
         self.passages = PassagesNearby(cspace, settings.passage_clearance, settings.passage_radius)
         self.roadmap = Roadmap(cspace, settings.roadmap) if settings.guided else None
 
@@ -653,6 +654,37 @@ class _Sampler:
         self.ellipse = ((sx + gx) / 2.0, (sy + gy) / 2.0, a * ux, a * uy, -b * uy, b * ux)
 
 
+class FreeCells:
+    """The free cells' flat indices in order, as if in an array (``cells[ranks]``), without the array.
+
+    Uniform sampling picks the k-th free cell; a table of every free cell
+    would take 4 bytes a cell (millions of them), when the free mask and a
+    count of free cells per block of ``_BLOCK`` cells say the same.
+    """
+
+    _BLOCK = 64
+
+    def __init__(self, free: np.ndarray) -> None:
+        self._mask = free.ravel()  # shared with the C-space, not copied
+        full = self._mask.size // self._BLOCK * self._BLOCK
+        counts = self._mask[:full].reshape(-1, self._BLOCK).sum(axis=1, dtype=np.int64)
+        if full < self._mask.size:
+            counts = np.append(counts, np.count_nonzero(self._mask[full:]))
+        #: free cells before each block (and in all, last)
+        self._before = np.concatenate([[0], np.cumsum(counts)])
+        self.size = int(self._before[-1])
+
+    def __getitem__(self, ranks: np.ndarray) -> np.ndarray:
+        """The flat indices (int64) of the free cells of these ranks (0 <= rank < size)."""
+        ranks = np.asarray(ranks, np.int64)
+        block = np.searchsorted(self._before, ranks, side="right") - 1
+        within = ranks - self._before[block]  # this many free cells of the block come before it
+        cells = block[..., None] * self._BLOCK + np.arange(self._BLOCK)
+        n = self._mask.size
+        seen = np.cumsum(self._mask[np.minimum(cells, n - 1)] & (cells < n), axis=-1)
+        return block * self._BLOCK + np.argmax(seen > within[..., None], axis=-1)
+
+
 class PassagesNearby:
     """For each patch of the map, the narrow-passage cells within a radius: local passage sampling.
 
@@ -665,7 +697,7 @@ class PassagesNearby:
 
     def __init__(self, cs: ConfigurationSpace, max_clearance: float, radius: float) -> None:
         cells, crossing = passage_cell_index(cs, max_clearance)
-        cells = cells * 2 + crossing  # one list: the cell and, in the low bit, its crossing axis
+        cells = (cells * 2 + crossing).astype(np.int32)  # one list: the cell and, in the low bit, its crossing axis
         self.width = cs.width
         p = self._PATCH
         self.columns = -(-cs.width // p)
@@ -676,19 +708,27 @@ class PassagesNearby:
         cells, patch_of = cells[order], patch_of[order]
         counts = np.bincount(patch_of, minlength=self.columns * rows).reshape(rows, self.columns)
         starts = np.concatenate([[0], np.cumsum(counts.ravel())])
-        lists, self.start, self.count = [], [], []
+        # Each patch's list: its rows of patches within reach, each one run of ``cells`` (sorted by patch).
+        starts = starts.tolist()
+        runs: list[tuple[int, int]] = []
+        self.start, self.count = [], []
         offset = 0
         for r in range(rows):
             for c in range(self.columns):
-                chunk = [cells[starts[rr * self.columns + cc]:starts[rr * self.columns + cc + 1]]
-                         for rr in range(max(r - reach, 0), min(r + reach + 1, rows))
-                         for cc in range(max(c - reach, 0), min(c + reach + 1, self.columns))]
-                joined = np.concatenate(chunk) if chunk else np.zeros(0, np.int64)
-                lists.append(joined)
+                first, last = max(c - reach, 0), min(c + reach, self.columns - 1)
                 self.start.append(offset)
-                self.count.append(int(joined.size))
-                offset += joined.size
-        self.cells = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).tolist()
+                for rr in range(max(r - reach, 0), min(r + reach + 1, rows)):
+                    runs.append((starts[rr * self.columns + first], starts[rr * self.columns + last + 1]))
+                    offset += runs[-1][1] - runs[-1][0]
+                self.count.append(offset - self.start[-1])
+        flat = np.empty(offset, np.int32)
+        at = 0
+        for a, b in runs:
+            flat[at:at + b - a] = cells[a:b]
+            at += b - a
+        # A typed array, not a list: Python indexing as fast, 4 bytes a cell instead of ~40 (a million cells)
+        self.cells = array.array("i")
+        self.cells.frombytes(memoryview(flat).cast("B"))  # one copy, no bytes object in between
 
     def pick(self, gx: float, gy: float, u: float) -> int:
         """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""
