@@ -26,6 +26,10 @@ How it drives:
 - **Lost farther away.** It slows to a stop while turning toward where the
   cone was, for at most ``search_angle`` and ``search_time``, then stops.
   Seeing the cone again (``reacquire_frames`` frames in a row) resumes.
+  A cone glimpsed once as the approach took over (the robot still turning on
+  its route) and then out of view is searched for the same way; no cone at
+  all for ``search_time`` after enabling stops it, so the behaviour can look
+  elsewhere (``approach_stopped``) instead of waiting for ever.
 - **Stale input.** No ``/cone`` message for ``stale_timeout``: stop at once.
   Without odometry it dead-reckons on its own commands.
 """
@@ -115,7 +119,7 @@ class ApproachController:
         self._last_command_time: float | None = None
         self._linear = 0.0
         self._angular = 0.0
-        self._phase_start_time = 0.0
+        self._phase_start_time: float | None = None
         self._phase_start_pose = Pose2D()
         self._creep_budget = (0.0, 0.0)  # (m, s)
         self._search_direction = 1.0
@@ -128,6 +132,8 @@ class ApproachController:
         """The command for now. ``cone_received``: when the latest /cone arrived (-inf if never)."""
         c = self.config
         pose = self._track_pose(now, pose)
+        if self._phase_start_time is None:  # the first update after a reset: waiting starts now
+            self._phase_start_time, self._phase_start_pose = now, pose
         if cone is not None and cone.stamp > self._last_stamp:
             self._last_stamp = cone.stamp
             if cone.found and cone.confidence >= c.min_confidence and math.isfinite(cone.distance + cone.bearing):
@@ -213,6 +219,15 @@ class ApproachController:
             max_distance, max_time = self._creep_budget
             if travelled >= max_distance or now - self._phase_start_time >= max_time:
                 self._enter(ApproachMode.STOPPED, f"crept {travelled:.2f} m without touching: stopped", now, pose)
+        elif mode is ApproachMode.WAITING:
+            if self._target is not None and now - self._seen_at > c.detection_timeout:
+                # Glimpsed, not yet confirmed, and gone: the robot was still turning (on its route) when
+                # the approach took over. Turn back toward it rather than wait for it to come back.
+                _, bearing = self.target_from(pose)  # type: ignore[misc]
+                self._search_direction = 1.0 if bearing >= 0.0 else -1.0
+                self._enter(ApproachMode.SEARCHING, "cone glimpsed, then out of view: turning toward it", now, pose)
+            elif now - self._phase_start_time >= c.search_time:
+                self._enter(ApproachMode.STOPPED, f"no cone seen in {c.search_time:g} s: stopped", now, pose)
         elif mode is ApproachMode.SEARCHING:
             turned = abs(math.remainder(pose.theta - self._phase_start_pose.theta, math.tau))
             elapsed = now - self._phase_start_time

@@ -233,3 +233,36 @@ def test_detections_below_the_confidence_threshold_are_ignored():
     cmd = ctl.update(0.15, strong, 0.15, pose)
     assert cmd.mode is ApproachMode.TRACKING and cmd.angular > 0.0
     assert cmd.target_distance == pytest.approx(3.0, abs=0.01)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_cone_glimpsed_once_as_the_approach_starts_and_then_out_of_view_is_turned_back_to(side):
+    # seed 7 of fine_approach: the route follower was still turning when the cone was seen; one frame with the
+    # cone (not enough to confirm it), then frames without it: the approach turns toward it, and tracks it
+    ctl = ApproachController(ApproachConfig(reacquire_frames=2))
+    glimpse = ConeDetection(found=True, bearing=side * 0.4, distance=5.5, confidence=1.0, stamp=0.0)
+    cmd = ctl.update(0.05, glimpse, 0.05, Pose2D())
+    assert cmd.mode is ApproachMode.WAITING
+    t, theta = 0.05, -side * 0.6  # the robot turned on: the cone left the frame
+    for _ in range(10):
+        t += 0.05
+        cmd = ctl.update(t, ConeDetection(found=False, stamp=t - 0.05), t, Pose2D(theta=theta))
+    assert cmd.mode is ApproachMode.SEARCHING and cmd.angular * side > 0.0 and cmd.linear == 0.0
+    for k in range(2):  # back in view, twice
+        t += 0.05
+        seen = ConeDetection(found=True, bearing=side * 0.1, distance=5.4, confidence=1.0, stamp=t - 0.05)
+        cmd = ctl.update(t, seen, t, Pose2D(theta=side * 0.3))
+    assert cmd.mode is ApproachMode.TRACKING
+
+
+def test_no_cone_at_all_after_enabling_stops_after_the_search_time_instead_of_waiting_for_ever():
+    config = ApproachConfig(search_time=6.0)
+    ctl = ApproachController(config)
+    t = 10.0  # enabled late in a run: the wait is counted from the first update
+    while t < 15.9:
+        cmd = ctl.update(t, ConeDetection(found=False, stamp=t - 0.05), t, Pose2D())
+        assert cmd.mode is ApproachMode.WAITING and cmd.linear == cmd.angular == 0.0
+        t += 0.1
+    t += 0.2
+    cmd = ctl.update(t, ConeDetection(found=False, stamp=t - 0.05), t, Pose2D())
+    assert cmd.mode is ApproachMode.STOPPED and "no cone seen in 6 s" in cmd.reason
