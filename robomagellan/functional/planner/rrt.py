@@ -601,7 +601,7 @@ class _Sampler:
         n = self._BATCH
         draws = self.rng.random((n, 4))
         self._draws = draws.tolist()
-        self._free = self.free_cells[(draws[:, 1] * self.free_cells.size).astype(np.int64)].tolist()
+        self._free = self.free_cells.draw(draws[:, 1], self.rng).tolist()
         self._k = 0
 
     def target(self, grow: _Tree, other: _Tree) -> tuple[float, float, int]:
@@ -673,6 +673,24 @@ class FreeCells:
         #: free cells before each block (and in all, last)
         self._before = np.concatenate([[0], np.cumsum(counts)])
         self.size = int(self._before[-1])
+
+    def draw(self, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Free cells drawn uniformly, one per value of ``u`` (uniform in [0, 1)).
+
+        Where free cells are most of the map, by rejection: ``u`` picks a cell
+        of the whole grid and a blocked pick is drawn again from ``rng`` - a
+        mask lookup per pick, where finding the k-th free cell costs a scan of
+        its block (25x slower). On a mostly blocked map, by rank.
+        """
+        n = self._mask.size
+        if self.size < 0.25 * n:
+            return self[(u * self.size).astype(np.int64)]
+        cells = (u * n).astype(np.int64)
+        bad = np.flatnonzero(~self._mask[cells])
+        while bad.size:
+            cells[bad] = (rng.random(bad.size) * n).astype(np.int64)
+            bad = bad[~self._mask[cells[bad]]]
+        return cells
 
     def __getitem__(self, ranks: np.ndarray) -> np.ndarray:
         """The flat indices (int64) of the free cells of these ranks (0 <= rank < size)."""
