@@ -246,6 +246,8 @@ class AvoidanceConfig:
     backoff_distance: float = 0.4
     #: blocked this long after a back-off: try another one (things move, the map changes)
     backoff_retry: float = 3.0
+    #: echoes within this angle of straight ahead cap the speed wherever the arc goes (see proximity_limit)
+    proximity_sector: float = math.radians(45.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -289,11 +291,30 @@ class ReactiveAvoider:
         v = stopping_speed(free - c.stop_distance, c.reaction_time, c.decel)
         return min(v, max_speed * min(1.0, max(0.0, free - c.stop_distance) / c.slow_distance))
 
+    def proximity_limit(self, points: np.ndarray, max_speed: float) -> float:
+        """The speed from which the robot can stop short of the nearest echo ahead, wherever its arc goes.
+
+        The arc checks see a person walking across the route only once they
+        are in the arc - at a metre per second, a tenth of a second before the
+        bumper. Any echo in the sector ahead is treated as if it were on the
+        arc, by its stopping distance alone (no slowing ramp: a wall passed
+        at the side of the sector barely slows the robot).
+        """
+        c = self.config
+        if len(points) == 0:
+            return max_speed
+        ahead = points[(points[:, 0] > 0.0) & (np.abs(np.arctan2(points[:, 1], points[:, 0])) <= c.proximity_sector)]
+        if len(ahead) == 0:
+            return max_speed
+        near = float(self.footprint.distance(ahead).min())
+        return min(max_speed, stopping_speed(near - c.stop_distance, c.reaction_time, c.decel))
+
     def adjust(self, linear: float, angular: float, points: np.ndarray, max_speed: float,
                dt: float = 0.05) -> AvoidanceResult:
         """The avoided command for the tracker's (``linear``, ``angular``); ``dt`` = the control period."""
         c = self.config
         fp = self.footprint
+        max_speed = self.proximity_limit(points, max_speed)
         if linear <= 1e-3:
             return self._turn_in_place(angular, points, dt)
         wanted = angular / linear

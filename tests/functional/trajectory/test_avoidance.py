@@ -157,3 +157,23 @@ def test_a_reading_that_does_not_shorten_as_the_robot_closes_in_is_stuck():
     assert not detector.stuck(side, 1.0, (0.0, 0.0, 0.0))
     assert not detector.stuck(side, 1.0, (3.0, 0.0, 0.0))  # driving past a wall: a side sonar may read constant
     assert not detector.stuck(front, math.inf, (5.0, 0.0, 0.0)) and not detector.stuck(front, math.inf, (9.0, 0, 0))
+
+
+def test_an_echo_ahead_but_beside_the_arc_slows_the_robot_to_a_speed_it_can_stop_from():
+    # brasilia_block seed 13: a resident walking across the route, seen 0.5 m away 40 degrees to the left
+    # while the arc curved right - the arc was clear, so the robot drove on at 1 m/s into them
+    avoider = ReactiveAvoider(BRUCE)
+    c = avoider.config
+    person = np.array([[BRUCE.front + 0.5 * math.cos(math.radians(40)), 0.5 * math.sin(math.radians(40))]])
+    result = avoider.adjust(1.0, -0.3, person, max_speed=1.0)
+    near = float(BRUCE.distance(person).min())
+    # from the command's speed it brakes (after the reaction time) before the stop distance
+    v = result.linear
+    assert 0.0 < v < 0.6
+    assert v * c.reaction_time + v * v / (2 * c.decel) <= near - c.stop_distance + 1e-9
+    # the same echo off to the side (beyond the sector ahead) or behind does not slow it
+    beside = np.array([[0.1, 0.5]])
+    assert avoider.adjust(1.0, -0.3, beside, max_speed=1.0).linear == pytest.approx(1.0)
+    assert ReactiveAvoider(BRUCE).proximity_limit(np.array([[-0.6, 0.0]]), 1.0) == 1.0
+    # and nothing at all: no limit
+    assert ReactiveAvoider(BRUCE).proximity_limit(np.zeros((0, 2)), 0.8) == 0.8
