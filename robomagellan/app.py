@@ -43,6 +43,7 @@ from .organizational.world import WorldModel
 from .runtime import Runtime
 from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.messages import Path as PathMsg
+from .runtime.memory import release_freed_memory
 from .runtime.module import Module
 
 if TYPE_CHECKING:
@@ -304,6 +305,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     tools use it to add tasks).
     """
     out = out or sys.stderr
+    release_freed_memory()  # map-sized temporaries go back to the system when freed (runtime/memory.py)
     check_report_path(config.report)
     viewing = config.rerun is not None and config.rerun.enabled
     if viewing:
