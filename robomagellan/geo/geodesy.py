@@ -35,6 +35,18 @@ def geodetic_to_ecef(lat_deg, lon_deg, alt=0.0):
     return x, y, z
 
 
+def _bowring_latitude(z, p, atan2, sin, cos):
+    """Geodetic latitude (rad) from ECEF ``z`` and the distance ``p`` from the axis: Bowring's initial
+    parametric latitude, then a few Newton-like refinements. ``atan2, sin, cos`` are numpy's for arrays,
+    ``math``'s for one point."""
+    beta = atan2(z * WGS84_A, p * WGS84_B)
+    lat = atan2(z + _EP2 * WGS84_B * sin(beta) ** 3, p - WGS84_E2 * WGS84_A * cos(beta) ** 3)
+    for _ in range(3):
+        beta = atan2((1.0 - WGS84_F) * sin(lat), cos(lat))
+        lat = atan2(z + _EP2 * WGS84_B * sin(beta) ** 3, p - WGS84_E2 * WGS84_A * cos(beta) ** 3)
+    return lat
+
+
 def ecef_to_geodetic(x, y, z):
     """ECEF metres -> geodetic degrees and metres (Bowring, iterated)."""
     x = np.asarray(x, dtype=float)
@@ -42,12 +54,7 @@ def ecef_to_geodetic(x, y, z):
     z = np.asarray(z, dtype=float)
     lon = np.arctan2(y, x)
     p = np.hypot(x, y)
-    # Bowring's initial parametric latitude, then a few Newton-like refinements.
-    beta = np.arctan2(z * WGS84_A, p * WGS84_B)
-    lat = np.arctan2(z + _EP2 * WGS84_B * np.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * np.cos(beta) ** 3)
-    for _ in range(3):
-        beta = np.arctan2((1.0 - WGS84_F) * np.sin(lat), np.cos(lat))
-        lat = np.arctan2(z + _EP2 * WGS84_B * np.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * np.cos(beta) ** 3)
+    lat = _bowring_latitude(z, p, np.arctan2, np.sin, np.cos)
     sl = np.sin(lat)
     n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * sl * sl)
     cos_lat = np.cos(lat)
@@ -126,11 +133,7 @@ class LocalFrame:
         z = r02 * east + r12 * north + r22 * up + oz
         lon = math.atan2(y, x)
         p = math.hypot(x, y)
-        beta = math.atan2(z * WGS84_A, p * WGS84_B)
-        lat = math.atan2(z + _EP2 * WGS84_B * math.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * math.cos(beta) ** 3)
-        for _ in range(3):
-            beta = math.atan2((1.0 - WGS84_F) * math.sin(lat), math.cos(lat))
-            lat = math.atan2(z + _EP2 * WGS84_B * math.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * math.cos(beta) ** 3)
+        lat = _bowring_latitude(z, p, math.atan2, math.sin, math.cos)
         sl, cos_lat = math.sin(lat), math.cos(lat)
         n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sl * sl)
         alt = p / cos_lat - n if abs(cos_lat) > 1e-9 else abs(z) - WGS84_B
