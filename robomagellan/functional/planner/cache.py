@@ -36,6 +36,8 @@ T = TypeVar("T")
 FORMAT = 1
 _MAGIC = b"robomagellan-planner-site\n"
 _SOURCES = ("cspace.py", "rrt.py", "roadmap.py", "smoothing.py", "cache.py")
+#: sites kept on disk, the most recently written
+KEEP = 6
 
 
 def cache_dir() -> Path | None:
@@ -103,5 +105,14 @@ def _store(path: Path, site: object) -> None:
         except BaseException:
             os.unlink(tmp)
             raise
+        _prune(path.parent)
     except OSError as exc:
         log.info("planner cache: not kept (%s); the next run builds the site again", exc)
+
+
+def _prune(directory: Path) -> None:
+    """Keep the ``KEEP`` most recently written sites: every edit of the planner's code or settings keys a
+    new one, and the old ones would pile up (tens of MB each)."""
+    sites = sorted(directory.glob("site-*.pickle"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
+    for old in sites[KEEP:]:
+        old.unlink(missing_ok=True)

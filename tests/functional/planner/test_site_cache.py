@@ -81,3 +81,17 @@ def test_an_empty_environment_variable_turns_the_cache_off(monkeypatch):
     assert cache.cache_dir() is None
     monkeypatch.setenv("ROBOMAGELLAN_CACHE", "/some/where")
     assert str(cache.cache_dir()) == "/some/where"
+
+
+def test_only_the_most_recent_sites_are_kept(tmp_path):
+    cm, settings = walled_field(), PlannerSettings()
+    radii = [0.20 + 0.01 * k for k in range(cache.KEEP + 3)]
+    keys = []
+    for r in radii:  # each inflation radius is another site
+        inflation = InflationSettings(robot_radius=r)
+        key = cache.site_key(cm, inflation, settings)
+        keys.append(key)
+        build, _ = build_counter(cm, inflation, settings)
+        cache.load_or_build(key, build, tmp_path)
+    kept = {p.name for p in tmp_path.glob("site-*.pickle")}
+    assert kept == {f"site-{k}.pickle" for k in keys[-cache.KEEP:]}
