@@ -655,11 +655,12 @@ class _Sampler:
 
 
 class FreeCells:
-    """The free cells' flat indices in order, as if in an array (``cells[ranks]``), without the array.
+    """Uniform free cells for the sampler, from the C-space's free mask, without a table of them.
 
-    Uniform sampling picks the k-th free cell; a table of every free cell
-    would take 4 bytes a cell (millions of them), when the free mask and a
-    count of free cells per block of ``_BLOCK`` cells say the same.
+    A table of every free cell would take 4 bytes a cell (millions of them).
+    :meth:`draw` picks by rejection from the mask where most cells are free;
+    on a mostly blocked map it finds the k-th free cell (``cells[ranks]``)
+    from a count of free cells per block of ``_BLOCK`` cells.
     """
 
     _BLOCK = 64
