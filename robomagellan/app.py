@@ -258,12 +258,16 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
         return {}
     out = {TrajectoryModule.name: TrajectoryModule.parameters_for(profile),
            PlannerModule.name: PlannerModule.parameters_for(profile)}
+    # The approach drives at the robot's top speed at most (Bruce's is its default).
+    default = next(p.default for p in ApproachModule.PARAMETERS if p.name == "max_speed")
+    top = {"max_speed": min(default, getattr(profile, "max_wheel_speed", default))}
+    out[ApproachModule.name] = top
     camera = getattr(profile, "camera", None)
     if camera is not None:
         forward = {"camera_forward": camera.mount.x}
         out[VisionModule.name] = {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch),
                                   **forward}
-        out[ApproachModule.name] = forward
+        out[ApproachModule.name] = {**top, **forward}
     return out
 
 

@@ -315,8 +315,11 @@ class CourseWriter:
         return f"[{lat:.8f}, {lon:.8f}]"
 
     def write(self, name: str, text: str) -> None:
-        # The team starts the run with the panel's green button, as at the competition.
-        text = text.rstrip("\n") + "\nbuttons:  # the team presses start\n  - {at: 0.5, press: green}\n"
+        # As at the competition: the robot stands at the start line with its GPS fixed; the team sets
+        # the origin there (black button, the thesis's state b) and starts the run on the judge's
+        # signal (green). The run's clock starts at the green press.
+        text = text.rstrip("\n") + ("\nbuttons:  # at the start line: black sets the GPS origin there; green, on the "
+                                     "judge's signal, starts the run\n  - {at: 0.5, press: black}\n  - {at: 3.0, press: green}\n")
         d = self.site / "courses" / name
         d.mkdir(parents=True, exist_ok=True)
         header = (f"# Course {self.site.name}/{name}. Written by maps/tools/draw_sites.py; the format is in docs/sites.md.\n"

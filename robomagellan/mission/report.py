@@ -90,7 +90,8 @@ def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_t
         "wall_time_s": round(wall_time_s, 3),
         "realtime_factor": round(sim_time_s / wall_time_s, 2) if wall_time_s > 0 else None,
         "score": None if score.value is None else round(score.value, 3),
-        "score_detail": {"elapsed_s": score.elapsed_s, "bonus_counted": list(score.counted),
+        "score_detail": {"elapsed_s": None if score.elapsed_s is None else round(score.elapsed_s, 3),
+                         "started_at_s": round(start_time, 3), "bonus_counted": list(score.counted),
                          "bonus_void": [{"cone": n, "why": w} for n, w in score.void]},
         "cones_touched": [c.name for c in touched],
         "collisions": collisions,
@@ -144,7 +145,8 @@ def format_summary(report: Mapping[str, Any]) -> str:
         mult = {c["name"]: c.get("bonus") for c in report["ground_truth"].get("cones", [])}
         factors = "".join(f" x {mult.get(n)} ({n})" for n in counted)
         void = "".join(f"; {v['cone']} does not count: {v['why']}" for v in detail["bonus_void"])
-        row("score", f"{report['score']:.1f}  = {detail['elapsed_s']:.1f} s{factors}{void}  (lower is better)")
+        since = f" from the start at {detail['started_at_s']:.1f} s" if detail.get("started_at_s") else ""
+        row("score", f"{report['score']:.1f}  = {detail['elapsed_s']:.1f} s{since}{factors}{void}  (lower is better)")
     collisions = report["collisions"]
     if not collisions:
         row("collisions", "none")

@@ -1,7 +1,11 @@
 """The RoboGames RoboMagellan score.
 
 The score is the run's elapsed seconds, multiplied by the multiplier (0.1 to
-0.9) of every bonus cone touched on the way; the lowest score wins. A run
+0.9) of every bonus cone touched on the way; the lowest score wins. The
+clock starts on the start signal (the simulator: the green button's first
+press, see ``GroundTruth.start_time``), not when the robot is switched on:
+at the competition a robot stands at the start line getting its GPS fix
+before the judge says go. A run
 that does not touch the final cone has no score. A bonus cone that was moved
 or knocked over does not count.
 """

@@ -69,6 +69,7 @@ DEFAULT_ROBOT = "bruce"  # the thesis's competition robot
 GROUND_TRUTH_SERVICE = "ground_truth"
 PANEL_RATE = 20.0  # Hz: bumper, buttons, RF and link, as the sensor board reports them
 TRAJECTORY_RATE = 10.0  # Hz: ground-truth samples kept for the report
+_MOVED, _TURNED = 0.05, math.radians(5.0)  # from the start pose: the robot has started its run
 
 
 @dataclass
@@ -80,6 +81,27 @@ class GroundTruth:
     trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)
     #: the last camera frames' truth (what was in view), newest last
     frames: deque = field(default_factory=lambda: deque(maxlen=64))
+    #: when the green (start) button was pressed, in order
+    green_presses: list[float] = field(default_factory=list)
+
+    def start_time(self) -> float:
+        """When the run's clock started: the green (start) button's first press, as at the competition.
+
+        The robot may stand at the start line before that (its GPS fixing, the
+        origin being set); a behaviour that does not wait for the button gets
+        no free time: the clock starts when the robot first moves (5 cm) or
+        turns (5 degrees), if earlier.
+        Neither: 0, the simulation's start.
+        """
+        pressed = self.green_presses[0] if self.green_presses else math.inf
+        moved = math.inf
+        if self.trajectory:
+            _, x0, y0, th0 = self.trajectory[0]
+            moved = next((t for t, x, y, th in self.trajectory
+                          if math.hypot(x - x0, y - y0) > _MOVED or abs(math.remainder(th - th0, math.tau)) > _TURNED),
+                         math.inf)
+        start = min(pressed, moved)
+        return 0.0 if start == math.inf else start
 
     @property
     def world(self) -> World:
@@ -248,6 +270,7 @@ class SimBackend:
                            "latitude": lat, "longitude": lon},
             "distance_to_final_cone": round(math.hypot(fx - x, fy - y), 3),
             "final_cone_touched": final.touched_at is not None,
+            "start_time": round(self.truth.start_time(), 3),
             "cones": self.truth.cone_states(),
             "collisions": [_contact_dict(c) for c in self.truth.collisions],
             "contacts": len(self.world.contacts),
@@ -275,6 +298,8 @@ class SimBackend:
         if button not in ("green", "black"):
             raise ValueError(f"no button {button!r}: the panel has green and black")
         now = self._now()
+        if button == "green":
+            self.truth.green_presses.append(now)
         self._button_release[button] = now + duration
         self.buttons = Buttons(green=self.buttons.green or button == "green",
                                black=self.buttons.black or button == "black", stamp=now)

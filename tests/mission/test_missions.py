@@ -28,6 +28,7 @@ from robomagellan.geo.geodesy import LocalFrame
 from robomagellan.mission.report import comparable
 from robomagellan.runtime.messages import NavSatFix, Path as PathMsg, Transition, Twist
 from robomagellan.sim import SimBackend
+from robomagellan.sim.course import load_course
 
 ROOT = Path(__file__).resolve().parents[2]
 BEHAVIOURS = ROOT / "behaviours"
@@ -56,7 +57,10 @@ def test_the_default_run_touches_the_final_cone_without_collision_and_repeats_to
     assert cone["touched_by"] == "bumper" and not cone["knocked_over"]
     assert a["collisions"] == [] and truth["contacts"] == 1  # the one contact is the final cone
     assert a["course"] == "competition_field/default" and a["robot"] == "bruce" and a["seed"] == 0
-    assert a["score"] == round(cone["touched_at"], 3) < 400.0  # no bonus cone on this course: seconds
+    # no bonus cone on this course: the seconds from the start signal (the course's green press) to the touch
+    (start,) = [b.at for b in load_course("default").buttons if b.button == "green"]
+    assert a["score_detail"]["started_at_s"] == start > 0.0
+    assert a["score"] == round(cone["touched_at"] - start, 3) < 400.0
     assert a["replans"] >= 1  # the unmapped obstacles on the way were planned around
     assert comparable(a) == comparable(b)
 
@@ -74,7 +78,8 @@ def test_multi_touches_the_bonus_cones_in_course_order_then_the_final_one():
     assert r["collisions"] == []
     # the bonus cones were touched gently enough to count (not moved, not knocked over)
     assert r["score_detail"]["bonus_counted"] == ["bonus_1", "bonus_2"]
-    assert math.isclose(r["score"], round(cones["final"]["touched_at"] * 0.5 * 0.7, 3), abs_tol=1e-3)
+    (start,) = [b.at for b in backend.course.buttons if b.button == "green"]
+    assert math.isclose(r["score"], round((cones["final"]["touched_at"] - start) * 0.5 * 0.7, 3), abs_tol=1e-3)
 
 
 def test_thesis_test_2_a_push_off_the_route_replans_and_the_robot_reaches_the_goal():

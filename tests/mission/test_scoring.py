@@ -1,5 +1,7 @@
 """RoboGames scoring: seconds times bonus multipliers; no final cone, no score."""
 
+import math
+
 import pytest
 
 from robomagellan.mission.scoring import ConeOutcome, robogames_score
@@ -32,3 +34,45 @@ def test_moved_knocked_over_and_late_bonus_cones_do_not_count():
     assert score.value == pytest.approx(90.0)
     assert dict(score.void) == {"moved": "moved", "fallen": "knocked over"}
     assert score.counted == ("ok",)
+
+
+# When the run's clock starts (the simulator's ground truth) ---------------------------------------------
+
+_DRIVE_AT_ONCE = """A behaviour that ignores the start button: it drives off as soon as it runs.
+@Actions
++ definir_velocidade: set_velocity
+@States
++ andar
+@FSM
++ andar
+\tdefinir_velocidade(linear: 0.4, angular: 0)
+"""
+
+
+def _run_on_fine_approach(behaviour: str, tmp_path):
+    import io
+
+    from robomagellan.app import RunConfig, run
+    from robomagellan.sim import SimBackend
+
+    path = tmp_path / "b.fsm"
+    path.write_text(behaviour)
+    backend = SimBackend("fine_approach", "bruce")
+    run(RunConfig(behaviour=str(path), time_limit=5.0), backend=backend, out=io.StringIO())
+    return backend
+
+
+def test_the_clock_starts_at_the_green_press_but_never_after_the_robot_left(tmp_path):
+    backend = _run_on_fine_approach(_DRIVE_AT_ONCE, tmp_path)
+    (green,) = [b.at for b in backend.course.buttons if b.button == "green"]
+    assert backend.truth.green_presses == [pytest.approx(green)]
+    # it drove off long before the green press: the clock started when it moved (the first 5 cm)
+    moved = next(t for t, x, y, _ in backend.truth.trajectory
+                 if math.hypot(x - backend.truth.trajectory[0][1], y - backend.truth.trajectory[0][2]) > 0.05)
+    assert backend.truth.start_time() == moved < 1.0 < green
+    # one that waits for the button (the default behaviour does) starts on the press
+    waits = _DRIVE_AT_ONCE.replace("+ definir_velocidade: set_velocity", "+ definir_velocidade: set_velocity\n"
+                                   "+ mudar_estado: change_state\n@Conditions\n+ botao_verde: check_green_button")
+    waits = waits.replace("+ andar\n@FSM", "+ esperar\n+ andar\n@FSM\n+ esperar\n\tbotao_verde() >> "
+                          "mudar_estado(next: andar)")
+    assert _run_on_fine_approach(waits, tmp_path).truth.start_time() == pytest.approx(green)

@@ -7,5 +7,6 @@ cones:
   - {name: final, latitude: -15.76404445, longitude: -47.87101357, final: true}
 movers:
   - {name: resident, path: [[-15.76521926, -47.87143350], [-15.76395408, -47.87143351]], speed: 1.1}
-buttons:  # the team presses start
-  - {at: 0.5, press: green}
+buttons:  # at the start line: black sets the GPS origin there; green, on the judge's signal, starts the run
+  - {at: 0.5, press: black}
+  - {at: 3.0, press: green}

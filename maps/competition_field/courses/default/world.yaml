@@ -13,5 +13,6 @@ obstacles:  # in the world but not on the map: the robot's sonars must find them
 movers:
   - {name: walker, path: [[37.65920097, -121.88636804], [37.65956136, -121.88636803]], speed: 1.2}
   - {name: jogger, path: [[37.65927306, -121.88732002], [37.65927304, -121.88573338]], speed: 2.5}
-buttons:  # the team presses start
-  - {at: 0.5, press: green}
+buttons:  # at the start line: black sets the GPS origin there; green, on the judge's signal, starts the run
+  - {at: 0.5, press: black}
+  - {at: 3.0, press: green}

@@ -13,5 +13,6 @@ movers:
 banners:  # flat pictures without a body: a sign on a pole, not on the ground
   - {name: sign, from: [37.65941722, -121.88725202], to: [37.65941992, -121.88724068], bottom: 1.8, top: 2.4, color: [245, 120, 20]}
 lighting: {brightness: 0.75, color_temperature: 3800, sun_azimuth: 250, sun_elevation: 15, shadows: true}
-buttons:  # the team presses start
-  - {at: 0.5, press: green}
+buttons:  # at the start line: black sets the GPS origin there; green, on the judge's signal, starts the run
+  - {at: 0.5, press: black}
+  - {at: 3.0, press: green}

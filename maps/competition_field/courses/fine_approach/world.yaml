@@ -5,5 +5,6 @@ time_limit: 60
 start: {latitude: 37.65938117, longitude: -121.88664003, heading: 0}
 cones:
   - {name: final, latitude: 37.65943197, longitude: -121.88661677, final: true}
-buttons:  # the team presses start
-  - {at: 0.5, press: green}
+buttons:  # at the start line: black sets the GPS origin there; green, on the judge's signal, starts the run
+  - {at: 0.5, press: black}
+  - {at: 3.0, press: green}

@@ -12,5 +12,6 @@ obstacles:
   - {name: barrel, shape: cylinder, latitude: 37.65974155, longitude: -121.88556337, radius: 0.3, height: 0.9, color: [40, 70, 140]}
 movers:
   - {name: walker, path: [[37.65927305, -121.88618671], [37.65927304, -121.88584672]], speed: 1.0}
-buttons:  # the team presses start
-  - {at: 0.5, press: green}
+buttons:  # at the start line: black sets the GPS origin there; green, on the judge's signal, starts the run
+  - {at: 0.5, press: black}
+  - {at: 3.0, press: green}
