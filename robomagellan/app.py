@@ -396,12 +396,13 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         progress.close()
     if runtime.fatal_error is not None:
         reason = "error"
+    truth = backend.summary()
     outcome = RunOutcome(build_report(
         end_reason=_RESULTS.get(str(reason), str(reason)), final_state=controller.current,
         initial_state=result.machine.initial, sim_time_s=ended["t"], wall_time_s=wall,
-        transitions=[t.as_dict() for t in controller.transitions], truth=backend.summary(),
+        transitions=[t.as_dict() for t in controller.transitions], truth=truth,
         routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
-        seed=config.seed, diagnostics=diagnostics,
+        seed=config.seed, diagnostics=diagnostics, start_time=truth.get("start_time", 0.0),
     ))
     if viewer is not None:
         problem = viewer.finish(outcome.report, format_summary(outcome.report))

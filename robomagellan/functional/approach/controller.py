@@ -1,8 +1,8 @@
 """Fine approach to a cone the camera sees (the thesis's ``controle_camera``), as a pure controller.
 
 Each ``update`` takes the time, the latest ``/cone`` message (with when it
-arrived), the robot's wheel-odometry pose and the bumper, and returns the
-velocity to command and why.
+arrived), the robot's wheel-odometry pose (and forward speed) and the bumper,
+and returns the velocity to command and why.
 
 How it drives:
 
@@ -14,7 +14,11 @@ How it drives:
 - **Tracking.** Yaw rate proportional to the bearing, saturated; forward
   speed from a profile that slows with distance (and never asks to brake
   harder than ``deceleration``) down to ``touch_speed`` for the last
-  ``touch_distance``, reduced while the cone is far off-axis. It never stops
+  ``touch_distance``, reduced while the cone is far off-axis. The approach
+  takes over a moving robot (the route follower brought it here): its
+  speed starts from the measured one, and while the first sighting is
+  being confirmed (``reacquire_frames``) it steers toward it without
+  speeding up, instead of braking to wait. It never stops
   short: the bumper must fire, and then the controller (the behaviour file's
   ``check_touch_sensor``) disables it. This controller does not stop on the
   bumper itself, except as a safety net if nobody has after ``push_timeout``.
@@ -54,12 +58,12 @@ class ApproachMode(enum.Enum):
 
 @dataclass(frozen=True)
 class ApproachConfig:
-    max_speed: float = 1.0  # m/s, far from the cone
+    max_speed: float = 1.2  # m/s, far from the cone (Bruce's top speed)
     touch_speed: float = 0.35  # m/s for the last stretch: fast enough to press the bumper
-    slow_distance: float = 2.5  # m: slowing starts here
-    touch_distance: float = 0.6  # m: touch speed from here in
-    deceleration: float = 0.5  # m/s^2: the profile never needs harder braking than this
-    acceleration: float = 0.8  # m/s^2: how fast the forward command may grow
+    slow_distance: float = 1.6  # m: slowing starts here (at the latest: braking may start earlier)
+    touch_distance: float = 0.4  # m from the camera: touch speed from here in
+    deceleration: float = 0.8  # m/s^2: the profile never needs harder braking than this
+    acceleration: float = 1.0  # m/s^2: how fast the forward command may grow
     yaw_gain: float = 1.5  # rad/s per rad of bearing
     max_yaw_rate: float = 1.0  # rad/s
     #: bearing below which the forward speed is not reduced, and at which it reaches zero
@@ -78,7 +82,7 @@ class ApproachConfig:
     creep_margin: float = 0.4  # m beyond the estimated distance
     creep_time_margin: float = 2.0  # s beyond the time the estimated distance takes at touch speed
     search_yaw_rate: float = 0.5  # rad/s
-    search_deceleration: float = 1.0  # m/s^2
+    search_deceleration: float = 1.5  # m/s^2: from top speed, stopped within a second
     search_angle: float = math.radians(90.0)
     search_time: float = 6.0  # s
     reacquire_frames: int = 2
@@ -128,12 +132,15 @@ class ApproachController:
     # Inputs ------------------------------------------------------------------
 
     def update(self, now: float, cone: ConeDetection | None, cone_received: float,
-               pose: Pose2D | None, bumper: bool = False) -> ApproachCommand:
-        """The command for now. ``cone_received``: when the latest /cone arrived (-inf if never)."""
+               pose: Pose2D | None, bumper: bool = False, speed: float | None = None) -> ApproachCommand:
+        """The command for now. ``cone_received``: when the latest /cone arrived (-inf if never);
+        ``speed``: the measured forward speed (m/s), if known."""
         c = self.config
         pose = self._track_pose(now, pose)
         if self._phase_start_time is None:  # the first update after a reset: waiting starts now
             self._phase_start_time, self._phase_start_pose = now, pose
+            if speed is not None and math.isfinite(speed):
+                self._linear = max(0.0, speed)  # taking over a moving robot: speed changes from here
         if cone is not None and cone.stamp > self._last_stamp:
             self._last_stamp = cone.stamp
             if cone.found and cone.confidence >= c.min_confidence and math.isfinite(cone.distance + cone.bearing):
@@ -241,10 +248,19 @@ class ApproachController:
         target = self.target_from(pose)
         mode = self.mode
         linear, angular = 0.0, 0.0
+        dt = 0.0 if self._last_command_time is None else max(0.0, now - self._last_command_time)
         if mode is ApproachMode.TRACKING and target is not None:
             distance, bearing = target
             angular = _clamp(c.yaw_gain * bearing, c.max_yaw_rate)
             linear = self.speed_for(distance) * self._heading_factor(bearing)
+        elif mode is ApproachMode.WAITING:
+            if target is not None and now - self._seen_at <= c.detection_timeout:
+                # A sighting not yet confirmed: toward it, no faster than now.
+                distance, bearing = target
+                angular = _clamp(c.yaw_gain * bearing, c.max_yaw_rate)
+                linear = min(self._linear, self.speed_for(distance) * self._heading_factor(bearing))
+            else:  # nothing to go to (yet): slow down, not a slam on the brakes
+                linear = max(0.0, self._linear - c.search_deceleration * dt)
         elif mode is ApproachMode.CREEPING and target is not None:
             distance, bearing = target
             linear = c.touch_speed
@@ -252,7 +268,6 @@ class ApproachController:
                 angular = _clamp(c.yaw_gain * bearing, c.max_yaw_rate)
                 linear *= self._heading_factor(bearing)
             # else the estimate is passed (the cone stands a little farther): straight on, within the budget
-        dt = 0.0 if self._last_command_time is None else max(0.0, now - self._last_command_time)
         if mode is ApproachMode.SEARCHING:
             # slow down (not a slam on the brakes) while turning toward where the cone was
             linear = max(0.0, self._linear - c.search_deceleration * dt)

@@ -102,13 +102,14 @@ class ApproachModule(Module):
         cone = self.bus.latest(topics.CONE)
         odom = self.bus.latest(topics.ODOM)
         bumper = self.bus.latest(topics.BUMPER)
-        pose = odom.message.pose if odom is not None and now - odom.time <= ODOM_TIMEOUT else None
+        fresh = odom is not None and now - odom.time <= ODOM_TIMEOUT
         command = self.controller.update(
             now,
             cone.message if cone is not None else None,
             cone.time if cone is not None else -math.inf,
-            pose,
+            odom.message.pose if fresh else None,
             bool(bumper is not None and bumper.message.data),
+            speed=odom.message.linear if fresh else None,
         )
         self.last_command = command
         self._publish(command.linear, command.angular)

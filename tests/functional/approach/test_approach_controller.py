@@ -72,7 +72,8 @@ def test_from_6_m_at_an_angle_it_centres_the_cone_slows_and_touches_it_at_touch_
     assert abs(world.cone_in_body()[1]) < 0.05
     # slowed with distance, and never stopped short
     speeds = [speed_at_distance(world, d) for d in (4.0, 2.0, 1.5, 1.0, 0.6)]
-    assert speeds == sorted(speeds, reverse=True) and speeds[0] >= 0.7
+    assert all(closer <= farther + 1e-3 for farther, closer in zip(speeds, speeds[1:])) and speeds[0] >= 0.7
+    assert speeds[-1] < 0.6 * speeds[0]
     assert min(v for t, pose, v, _ in world.trace if t > 2.0 and world.touched_at and t < world.touched_at) > 0.2
     # at the touch the approach still asked to move: stopping is the controller's job (check_touch_sensor)
     assert world.command_at_touch.linear >= 0.2
@@ -266,3 +267,22 @@ def test_no_cone_at_all_after_enabling_stops_after_the_search_time_instead_of_wa
     t += 0.2
     cmd = ctl.update(t, ConeDetection(found=False, stamp=t - 0.05), t, Pose2D())
     assert cmd.mode is ApproachMode.STOPPED and "no cone seen in 6 s" in cmd.reason
+
+
+def test_it_takes_over_a_moving_robot_without_braking_while_the_first_sighting_is_confirmed():
+    # the route follower brought the robot here at 1 m/s; one detection so far (two confirm it)
+    ctl = ApproachController(ApproachConfig(reacquire_frames=2, acceleration=1.0))
+    seen = ConeDetection(found=True, bearing=0.1, distance=5.0, confidence=1.0, stamp=0.0)
+    cmd = ctl.update(0.05, seen, 0.05, Pose2D(), speed=1.0)
+    assert cmd.mode is ApproachMode.WAITING
+    assert cmd.linear == pytest.approx(1.0) and cmd.angular > 0.0  # toward it, at the speed it had, no faster
+    cmd = ctl.update(0.1, ConeDetection(found=True, bearing=0.1, distance=4.95, confidence=1.0, stamp=0.05), 0.1,
+                     Pose2D(x=0.05), speed=1.0)
+    assert cmd.mode is ApproachMode.TRACKING
+    assert cmd.linear == pytest.approx(1.0 + 1.0 * 0.05)  # speeding up from there, at the acceleration limit
+    # nothing seen at all: it slows down at the search deceleration rather than stopping dead
+    ctl = ApproachController(ApproachConfig(search_deceleration=1.5))
+    cmd = ctl.update(0.05, ConeDetection(found=False, stamp=0.0), 0.05, Pose2D(), speed=1.0)
+    assert cmd.mode is ApproachMode.WAITING and cmd.linear == pytest.approx(1.0)
+    cmd = ctl.update(0.15, ConeDetection(found=False, stamp=0.1), 0.15, Pose2D(x=0.1), speed=0.9)
+    assert cmd.linear == pytest.approx(1.0 - 1.5 * 0.1)

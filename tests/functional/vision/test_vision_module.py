@@ -237,15 +237,18 @@ def test_a_wrong_camera_pitch_is_suspected_and_said(frames):
     assert "camera_height 0.50 m, camera_pitch -10.0 deg" in diags[0].message
 
 
-@pytest.mark.parametrize(("robot", "height", "pitch", "forward"), [("bruce", 0.2, 5.0, 0.2), ("pioneer3at", 0.4, 8.0, 0.18)])
-def test_a_run_gives_vision_and_approach_the_camera_mount_of_its_robot_profile(robot, height, pitch, forward):
+@pytest.mark.parametrize(("robot", "height", "pitch", "forward", "top_speed"),
+                         [("bruce", 0.2, 5.0, 0.2, 1.2), ("pioneer3at", 0.4, 8.0, 0.18, 0.7)])
+def test_a_run_gives_vision_and_approach_the_camera_mount_of_its_robot_profile(robot, height, pitch, forward,
+                                                                               top_speed):
     from robomagellan.app import robot_parameters
     from robomagellan.executive.kinematic import KinematicBackend
     from robomagellan.sim import SimBackend
 
     params = robot_parameters(SimBackend("fine_approach", robot))
     assert params["vision"] == pytest.approx({"camera_height": height, "camera_pitch": pitch, "camera_forward": forward})
-    assert params["approach"] == pytest.approx({"camera_forward": forward})
+    # and the approach no faster than the robot's top speed (the profiles' wheels.max_speed)
+    assert params["approach"] == pytest.approx({"camera_forward": forward, "max_speed": top_speed})
     assert robot_parameters(KinematicBackend()) == {}  # no robot profile: the defaults (Bruce's) hold
 
 
