@@ -43,7 +43,7 @@ from .organizational.world import WorldModel
 from .runtime import Runtime
 from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.messages import Path as PathMsg
-from .runtime.memory import release_freed_memory
+from .runtime.memory import collector_for_a_run, release_freed_memory
 from .runtime.module import Module
 
 if TYPE_CHECKING:
@@ -388,7 +388,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
 
     started = time.perf_counter()
     try:
-        reason = runtime.run(main, until=config.time_limit)
+        with collector_for_a_run():
+            reason = runtime.run(main, until=config.time_limit)
     except KeyboardInterrupt:
         reason = "interrupted"
     wall = time.perf_counter() - started

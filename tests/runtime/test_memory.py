@@ -43,3 +43,20 @@ def test_map_sized_temporaries_freed_in_a_thread_do_not_stay_resident():
     tuned, growth = resident_growth("tuned")
     assert tuned == "True"
     assert growth < 2.0, f"{growth:.1f} MB still resident after freeing ~130 MB of temporaries"
+
+
+def test_during_a_run_the_objects_built_before_are_frozen_and_collections_are_rarer_then_all_is_restored():
+    import gc
+
+    from robomagellan.runtime.memory import RUN_COLLECTION_THRESHOLD, collector_for_a_run
+
+    before, frozen_before = gc.get_threshold(), gc.get_freeze_count()
+    built = [[k] for k in range(1000)]  # containers: what the collector tracks
+    with collector_for_a_run():
+        assert gc.get_threshold()[0] == RUN_COLLECTION_THRESHOLD > before[0]
+        assert gc.get_freeze_count() >= frozen_before + len(built)
+        cycle = [None]
+        cycle[0] = cycle  # cyclic garbage made during the run is still collected
+        del cycle
+        assert gc.collect() >= 1
+    assert gc.get_threshold() == before and gc.get_freeze_count() == 0
