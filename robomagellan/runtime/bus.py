@@ -111,18 +111,31 @@ class Subscription(Generic[T]):
 
 
 class _Topic(Generic[T]):
-    __slots__ = ("name", "type", "latest", "subscriptions", "listeners", "passive", "published", "_bus")
+    __slots__ = ("name", "type", "latest_message", "latest_time", "_latest", "subscriptions", "listeners",
+                 "listeners_now", "passive", "published", "_bus")
 
     def __init__(self, bus: "Bus", name: str, type_: type[T]) -> None:
         self._bus = bus
         self.name = name
         self.type = type_
-        self.latest: Latest[T] | None = None
+        # The latest message and its time; the Latest pair is made only when someone asks
+        # (most messages are replaced before anyone reads them through ``Bus.latest``).
+        self.latest_message: T | None = None
+        self.latest_time: float | None = None
+        self._latest: Latest[T] | None = None
         self.subscriptions: list[Subscription[T]] = []
         self.listeners: list[Callable[[T], None]] = []
+        #: a snapshot of ``listeners`` for delivery (a listener may unsubscribe while it is called)
+        self.listeners_now: tuple[Callable[[T], None], ...] = ()
         #: how many of the listeners are passive (they do not ask for the messages: see Bus.listen)
         self.passive = 0
         self.published = 0
+
+    @property
+    def latest(self) -> Latest[T] | None:
+        if self._latest is None and self.latest_time is not None:
+            self._latest = Latest(self.latest_message, self.latest_time)  # type: ignore[arg-type]
+        return self._latest
 
     def _remove(self, sub: Subscription[T]) -> None:
         if sub in self.subscriptions:
@@ -205,11 +218,13 @@ class Bus:
         """
         topic = self._topic(name, type_)
         topic.listeners.append(callback)
+        topic.listeners_now = tuple(topic.listeners)
         topic.passive += passive
 
         def unsubscribe() -> None:
             if callback in topic.listeners:
                 topic.listeners.remove(callback)
+                topic.listeners_now = tuple(topic.listeners)
                 topic.passive -= passive
 
         return unsubscribe
@@ -229,12 +244,14 @@ class Bus:
                 f"topic {topic.name} carries {topic.type.__name__}; "
                 f"cannot publish {type(message).__name__}"
             )
-        topic.latest = Latest(message, self._clock.now())
+        topic.latest_message = message
+        topic.latest_time = self._clock.now()
+        topic._latest = None
         topic.published += 1
         for sub in topic.subscriptions:
             sub._push(message)
-        if topic.listeners:
-            for callback in tuple(topic.listeners):
+        if topic.listeners_now:
+            for callback in topic.listeners_now:
                 try:
                     callback(message)
                 except Exception as exc:  # isolate the listener from the publisher
@@ -253,16 +270,16 @@ class Bus:
     def latest_message(self, name: str, default: Any = None) -> Any:
         """Just the latest message on ``name`` (``default`` if none yet)."""
         topic = self._topics.get(name)
-        if topic is None or topic.latest is None:
+        if topic is None or topic.latest_time is None:
             return default
-        return topic.latest.message
+        return topic.latest_message
 
     def age(self, name: str) -> float:
         """Seconds since ``name`` was last published (``inf`` if never)."""
         topic = self._topics.get(name)
-        if topic is None or topic.latest is None:
+        if topic is None or topic.latest_time is None:
             return float("inf")
-        return self._clock.now() - topic.latest.time
+        return self._clock.now() - topic.latest_time
 
     def has_subscribers(self, name: str) -> bool:
         """True when a message published on ``name`` now would reach someone (a subscription or a listener).

@@ -14,12 +14,28 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextvars
 import heapq
 import itertools
 import selectors
 import time as _walltime
+import types
 from collections.abc import AsyncIterator, Callable
 from typing import Any
+
+
+_running_loop = asyncio._get_running_loop  # the running loop or None: no exception to raise and catch
+
+
+@types.coroutine
+def _yield_once():
+    """Give the other tasks one turn (``asyncio.sleep(0)``'s own bare yield)."""
+    yield
+
+
+def _wake(future: asyncio.Future) -> None:
+    if not future.done():  # the sleeper may have been cancelled meanwhile
+        future.set_result(None)
 
 
 class SimulationStalled(RuntimeError):
@@ -105,6 +121,16 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         timer._scheduled = True
         return timer
 
+    def call_soon(self, callback, *args, context=None):
+        """asyncio's ``call_soon``, with the handle built in one call (every task wake-up makes one)."""
+        if self._debug:
+            return super().call_soon(callback, *args, context=context)
+        if self._closed:
+            self._check_closed()
+        handle = _ReadyHandle(callback, args, self, context)
+        self._ready.append(handle)
+        return handle
+
     def _advance(self, timeout: float, real: selectors.BaseSelector):
         target = self._now + timeout
         if self._scheduled:
@@ -149,13 +175,27 @@ class _OrderedTimerHandle(asyncio.TimerHandle):
     __slots__ = ("_seq",)
 
     def __init__(self, when, callback, args, loop, context, seq):
-        super().__init__(when, callback, args, loop, context=context)
+        if loop._debug:
+            super().__init__(when, callback, args, loop, context=context)
+        else:
+            # TimerHandle.__init__'s fields, set here in one call (a timer is made for every sleep);
+            # tests/runtime/test_clock.py checks they match what asyncio's own __init__ sets.
+            self._context = contextvars.copy_context() if context is None else context
+            self._loop = loop
+            self._callback = callback
+            self._args = args
+            self._cancelled = False
+            self._repr = None
+            self._source_traceback = None
+            self._when = when
+            self._scheduled = False
         self._seq = seq
 
+    # heapq calls these on every push and pop: kept to a few attribute reads.
+    # Every timer of a VirtualTimeLoop is one of these (call_at makes them all).
     def __lt__(self, other):
-        if self._when == other._when:
-            return self._seq < getattr(other, "_seq", 0)
-        return self._when < other._when
+        when, other_when = self._when, other._when
+        return when < other_when or (when == other_when and self._seq < other._seq)
 
     def __le__(self, other):
         return self < other or self.__eq__(other)
@@ -165,6 +205,21 @@ class _OrderedTimerHandle(asyncio.TimerHandle):
 
     def __ge__(self, other):
         return not self < other
+
+
+class _ReadyHandle(asyncio.Handle):
+    """asyncio's ``Handle`` made in one call, for a loop not in debug mode (see ``call_soon``)."""
+
+    __slots__ = ()
+
+    def __init__(self, callback, args, loop, context):
+        self._context = contextvars.copy_context() if context is None else context
+        self._loop = loop
+        self._callback = callback
+        self._args = args
+        self._cancelled = False
+        self._repr = None
+        self._source_traceback = None
 
 
 class _OffloadedJob:
@@ -195,6 +250,11 @@ class Clock:
     def __init__(self) -> None:
         self._origin: float | None = None
         self._executor: concurrent.futures.ThreadPoolExecutor | None = None
+        # The loop the runtime started on, remembered so that ``now()`` (called
+        # thousands of times per simulated second) is a pointer comparison and
+        # a subtraction; any other running loop takes the general path.
+        self._started_loop: asyncio.AbstractEventLoop | None = None
+        self._virtual_loop: VirtualTimeLoop | None = None
 
     def _loop(self) -> asyncio.AbstractEventLoop:
         loop = asyncio.get_running_loop()
@@ -204,7 +264,10 @@ class Clock:
 
     def start(self) -> None:
         """Set time zero to now; called by the runtime when its loop starts."""
-        self._origin = asyncio.get_running_loop().time()
+        loop = asyncio.get_running_loop()
+        self._origin = loop.time()
+        self._started_loop = loop
+        self._virtual_loop = loop if isinstance(loop, VirtualTimeLoop) else None
 
     @property
     def simulated(self) -> bool:
@@ -213,6 +276,9 @@ class Clock:
 
     def now(self) -> float:
         """Seconds since the runtime started."""
+        loop = _running_loop()
+        if loop is not None and loop is self._virtual_loop:
+            return loop._now - self._origin  # type: ignore[operator]
         loop = self._loop()
         return loop.time() - self._origin  # type: ignore[operator]
 
@@ -223,6 +289,26 @@ class Clock:
     async def sleep_until(self, t: float) -> None:
         """Wait until the runtime clock reads ``t``."""
         await asyncio.sleep(max(0.0, t - self.now()))
+
+    async def _sleep_until_virtual(self, loop: "VirtualTimeLoop", t: float) -> None:
+        """``sleep_until`` on the started virtual loop, without its layers of calls.
+
+        The arithmetic is ``asyncio.sleep``'s to the last bit (the deadline is
+        ``loop.time() + (t - now())``), and so is the path: a deadline already
+        reached yields once, as ``asyncio.sleep(0)`` does.
+        """
+        loop_time = loop._now
+        delay = t - (loop_time - self._origin)  # type: ignore[operator]
+        if delay <= 0.0:
+            await _yield_once()
+            return
+        future = loop.create_future()
+        timer = loop.call_at(loop_time + delay, _wake, future)
+        try:
+            await future
+        except BaseException:  # cancelled while asleep; woken normally, the timer has already fired
+            timer.cancel()
+            raise
 
     def rate(self, hz: float) -> "Rate":
         """A periodic schedule at ``hz``: ``async for tick in clock.rate(20): ...``."""
@@ -263,7 +349,8 @@ class Clock:
                 loop._pending_jobs.remove(job)
 
     def close(self) -> None:
-        """Release the offload worker threads."""
+        """Release the offload worker threads (and forget the loop: the run is over)."""
+        self._started_loop = self._virtual_loop = None
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
@@ -303,7 +390,12 @@ class Rate:
                 self._k += 1
                 self.missed += 1
                 deadline = self._start + self._k * self.period
-        await self.clock.sleep_until(deadline)
+        clock = self.clock
+        loop = _running_loop()
+        if loop is not None and loop is clock._virtual_loop:
+            await clock._sleep_until_virtual(loop, deadline)
+        else:
+            await clock.sleep_until(deadline)
         return deadline
 
     def __aiter__(self) -> AsyncIterator[float]:

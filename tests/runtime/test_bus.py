@@ -27,6 +27,46 @@ def test_latest_value_and_age_follow_the_runtime_clock():
     assert age == pytest.approx(0.25)
 
 
+def test_latest_is_the_same_pair_until_the_next_publish_and_listeners_see_the_new_one():
+    async def main(rt):
+        pub = rt.bus.advertise("/bumper", Bool)
+        seen = []
+        rt.bus.listen("/bumper", Bool, lambda m: seen.append((rt.bus.latest("/bumper").message is m,
+                                                                rt.bus.latest_message("/bumper") is m)))
+        pub.publish(Bool(data=True, stamp=0.0))
+        first = rt.bus.latest("/bumper")
+        again = rt.bus.latest("/bumper")
+        await rt.clock.sleep(0.5)
+        pub.publish(Bool(data=False, stamp=0.5))
+        second = rt.bus.latest("/bumper")
+        return seen, first, again, second
+
+    seen, first, again, second = run(main)
+    assert seen == [(True, True), (True, True)]
+    assert first is again
+    assert (first.message.data, first.time) == (True, 0.0)
+    assert (second.message.data, second.time) == (False, 0.5)
+
+
+def test_a_listener_that_unsubscribes_while_called_does_not_disturb_the_others():
+    async def main(rt):
+        pub = rt.bus.advertise("/rf", Bool)
+        calls = []
+        stops = {}
+
+        def once(m):
+            calls.append("once")
+            stops["once"]()
+
+        stops["once"] = rt.bus.listen("/rf", Bool, once)
+        rt.bus.listen("/rf", Bool, lambda m: calls.append("always"))
+        for _ in range(3):
+            pub.publish(Bool(data=True))
+        return calls
+
+    assert run(main) == ["once", "always", "always", "always"]
+
+
 def test_slow_subscriber_keeps_only_the_newest_and_counts_drops():
     async def main(rt):
         pub = rt.bus.advertise("/cmd_vel", Twist)

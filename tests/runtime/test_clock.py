@@ -171,3 +171,123 @@ def test_same_seed_same_run_bit_for_bit_across_processes():
     assert a == b
     assert a != c
     assert a.count("\n") > 1000
+
+
+# The virtual loop's fast paths, checked against asyncio's general ones ---------------------------
+
+
+def _handle_fields(handle):
+    slots = [name for cls in type(handle).__mro__ for name in getattr(cls, "__slots__", ())
+             if name not in ("__weakref__", "_seq")]
+    return {name: getattr(handle, name) for name in slots}
+
+
+def test_the_virtual_loops_handles_hold_what_asyncios_own_constructors_set():
+    from robomagellan.runtime.clock import VirtualTimeLoop
+
+    loop = VirtualTimeLoop()
+    try:
+        ctx = __import__("contextvars").copy_context()
+        ours = loop.call_at(2.5, print, "a", context=ctx)
+        theirs = asyncio.TimerHandle(2.5, print, ("a",), loop, context=ctx)
+        theirs._scheduled = True
+        assert _handle_fields(ours) == _handle_fields(theirs)
+        ready = loop.call_soon(print, "b", context=ctx)
+        assert isinstance(ready, asyncio.Handle)
+        assert _handle_fields(ready) == _handle_fields(asyncio.Handle(print, ("b",), loop, context=ctx))
+        assert loop._ready[-1] is ready
+        # In debug mode asyncio's own constructors run (they record where the call was made).
+        loop.set_debug(True)
+        assert loop.call_at(3.0, print)._source_traceback
+        assert loop.call_soon(print)._source_traceback
+    finally:
+        loop.close()
+
+
+def test_timers_due_at_the_same_instant_fire_in_the_order_they_were_set():
+    async def main(rt):
+        loop = asyncio.get_running_loop()
+        fired = []
+        for k in range(50):
+            loop.call_at(1.0 + (k % 3) * 0.5, fired.append, k)
+        await rt.clock.sleep(3.0)
+        return fired
+
+    fired = Runtime().run(main)
+    assert fired == [k for k in range(50) if k % 3 == 0] + [k for k in range(50) if k % 3 == 1] + \
+        [k for k in range(50) if k % 3 == 2]
+
+
+def test_rate_on_the_virtual_loop_wakes_exactly_when_sleep_until_does():
+    # Rate takes a short path on the runtime's virtual loop; sleep_until is the general one.
+    # Same deadlines, same wake-up times to the bit, and a late tick yields once instead of waiting.
+    async def main(rt):
+        fast, general = [], []
+
+        async def by_rate():
+            rate = rt.clock.rate(30)
+            for k in range(200):
+                t = await rate.sleep()
+                fast.append((t, rt.clock.now()))
+                if k == 100:
+                    await rt.clock.sleep(0.1)  # overrun: missed deadlines are skipped
+
+        async def by_sleep_until():
+            rate = rt.clock.rate(30)
+            for k in range(200):
+                now = rt.clock.now()
+                if rate._start is None:
+                    rate._start, t = now, now
+                else:
+                    rate._k += 1
+                    t = rate._start + rate._k * rate.period
+                    if t < now - 1e-12:
+                        behind = int((now - t) / rate.period)
+                        rate._k += behind
+                        t = rate._start + rate._k * rate.period
+                        if t < now - 1e-12:
+                            rate._k += 1
+                            t = rate._start + rate._k * rate.period
+                    await rt.clock.sleep_until(t)
+                general.append((t, rt.clock.now()))
+                if k == 100:
+                    await rt.clock.sleep(0.1)
+
+        await rt.clock.sleep(0.0123)  # start off the origin, where rounding can differ
+        await asyncio.gather(by_rate(), by_sleep_until())
+        return fast, general
+
+    fast, general = Runtime().run(main)
+    assert fast == general
+    assert len(fast) == 200
+
+
+def test_a_task_cancelled_while_its_rate_sleeps_leaves_no_live_timer():
+    async def main(rt):
+        async def ticker():
+            async for _ in rt.clock.rate(10):
+                pass
+
+        task = asyncio.ensure_future(ticker())
+        await rt.clock.sleep(0.25)
+        task.cancel()
+        await asyncio.sleep(0)
+        loop = asyncio.get_running_loop()
+        return task.cancelled(), [h for h in loop._scheduled if not h._cancelled and h._when > rt.clock.now()]
+
+    cancelled, live = Runtime().run(main)
+    assert cancelled
+    assert live == []
+
+
+def test_now_reads_the_started_loop_and_fails_outside_a_running_loop():
+    rt = Runtime()
+
+    async def main(rt):
+        await rt.clock.sleep(1.5)
+        return rt.clock.now(), asyncio.get_running_loop().time()
+
+    now, loop_time = rt.run(main)
+    assert now == loop_time == 1.5
+    with pytest.raises(RuntimeError):
+        rt.clock.now()  # the run is over: no loop to read
