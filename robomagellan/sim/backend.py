@@ -184,8 +184,9 @@ class SimBackend:
         self._slip = [p.slip, p.slip]
         self._radius_scale = p.true_wheel_radius / p.wheel_radius
         self._odometry = WheelOdometry(p.track_width)
-        self._ray_offsets = sonar_ray_offsets(p.sonar)
-        self._no_echo = (np.full(len(self._ray_offsets), math.inf), np.zeros(len(self._ray_offsets)))
+        self._ray_offsets = [float(a) for a in sonar_ray_offsets(p.sonar)]
+        #: (name, mount, topic) of every sonar, in firing order
+        self._sonar_mounts = [(name, mount, topics.sonar_topic(name)) for name, mount in p.sonar_mounts]
         self._fan_radius = max(math.hypot(m.x, m.y) for _, m in p.sonar_mounts)
 
     def _check_start(self) -> None:
@@ -365,7 +366,7 @@ class SimBackend:
         dt = 1.0 / self.physics_rate
         async for now in self.runtime.clock.rate(self.physics_rate):  # type: ignore[union-attr]
             for job in jobs:
-                if now >= job.next_time - 1e-9:
+                if now >= job.due:
                     job.run(now)
             self._step(dt)
 
@@ -378,13 +379,16 @@ class SimBackend:
         dt = 1.0 / self.profile.controller_rate
         p = self.profile
         # Longitudinal slip of each side wanders slowly around the profile's mean (never negative).
-        noise = self._wheel_rng.standard_normal(2)
+        noise = self._wheel_rng.standard_normal(2).tolist()
+        slip = self._slip
         for k in range(2):
-            self._slip[k] = max(0.0, self._slip[k] + 0.04 * (p.slip - self._slip[k]) + 0.0007 * float(noise[k]))
+            slip[k] = max(0.0, slip[k] + 0.04 * (p.slip - slip[k]) + 0.0007 * noise[k])
         linear, angular = self.gate.command(now)
         left_sp, right_sp, _ = self.drive.wheel_speeds(linear, angular)
-        (ml, tl), (mr, tr) = (side.control(sp, dt) for side, sp in zip(self._sides, (left_sp, right_sp)))
-        enc = self._sides[0].encoder
+        left, right = self._sides
+        ml, tl = left.control(left_sp, dt)
+        mr, tr = right.control(right_sp, dt)
+        enc = left.encoder
         self._odometry.integrate(enc.counts_to_metres(tl), enc.counts_to_metres(tr))
         if not self._silent("encoders", now):
             self._publish("encoders", topics.WHEELS_MEASURED, WheelSpeeds(left=ml, right=mr, stamp=now))
@@ -423,17 +427,18 @@ class SimBackend:
         reach = model.max_range + 0.5
         # One query first: with nothing within reach of the whole fan, every sonar hears no echo.
         clear = self.world.clearance((x, y), reach + self._fan_radius) == math.inf
-        for name, mount in p.sonar_mounts:
+        for name, mount, topic in self._sonar_mounts:
             if self._silent(name, now):
                 continue
-            if clear:
-                dist, incidence = self._no_echo
-            else:
+            hits = None
+            if not clear:
                 origin = (x + c * mount.x - s * mount.y, y + s * mount.x + c * mount.y)
-                dist, incidence = self.world.raycast(origin, th + mount.yaw + self._ray_offsets, reach)
-            reading = sonar_reading(model, dist, incidence, self._sonar_rng[name])
-            self._publish(name, topics.sonar_topic(name), Range(
-                range=reading.range, min_range=model.min_range, max_range=model.max_range,
+                axis = th + mount.yaw
+                hits = self.world.raycast_hits(origin, [axis + a for a in self._ray_offsets], reach)
+            # Nothing in the beam is no echo (sonar_reading draws no noise for it either).
+            measured = math.inf if hits is None else sonar_reading(model, hits[0], hits[1], self._sonar_rng[name]).range
+            self._publish(name, topic, Range(
+                range=measured, min_range=model.min_range, max_range=model.max_range,
                 field_of_view=model.beam, frame_id=name, stamp=now))
 
     def _gps_fix(self, now: float) -> None:
@@ -502,6 +507,12 @@ class _Periodic:
     rate: float
     tick: Any  # Callable[[float], None]
     count: int = 0
+    #: the physics tick from which the next reading is due: its deadline, less a nanosecond of rounding
+    #: (kept as a number, not worked out again on every physics tick for every reading)
+    due: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.due = self.next_time - 1e-9
 
     @property
     def next_time(self) -> float:
@@ -510,6 +521,7 @@ class _Periodic:
     def run(self, now: float) -> None:
         self.tick(now)
         self.count = max(self.count + 1, int(now * self.rate + 1e-9) + 1)  # skip deadlines already passed
+        self.due = self.next_time - 1e-9
 
 
 _PUBLISHED = {topics.ODOM, topics.WHEELS_MEASURED, topics.WHEELS_SETPOINT, topics.BUMPER, topics.BUTTONS, topics.RF,

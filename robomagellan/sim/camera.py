@@ -31,6 +31,7 @@ camera is thus rendered as a y-shear, which keeps vertical edges vertical
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -68,15 +69,16 @@ class CameraModel:
     def from_spec(cls, spec: CameraSpec) -> "CameraModel":
         return cls(spec.width, spec.height_px, spec.hfov, spec.height, spec.pitch, spec.mount.x, spec.mount.y)
 
-    @property
+    # Cached: the renderer reads them for every point it projects (the model is frozen).
+    @functools.cached_property
     def f(self) -> float:
         return (self.width / 2.0) / math.tan(self.hfov / 2.0)
 
-    @property
+    @functools.cached_property
     def cx(self) -> float:
         return self.width / 2.0
 
-    @property
+    @functools.cached_property
     def cy(self) -> float:
         return self.height / 2.0 - self.f * math.tan(self.pitch)
 
@@ -154,6 +156,7 @@ def color_temperature_gains(kelvin: float) -> np.ndarray:
     return rgb(kelvin) / rgb(6500.0)
 
 
+@functools.lru_cache(maxsize=256)  # asked for the same few colours every frame
 def _is_orange(rgb: tuple[int, int, int]) -> bool:
     r, g, b = rgb
     hsv = cv2.cvtColor(np.uint8([[[r, g, b]]]), cv2.COLOR_RGB2HSV)[0, 0]
@@ -455,11 +458,14 @@ class CameraRenderer:
         self._span[wall_cols] = bottom - top
         self._col_rgb[:] = 0
         self._col_rgb[wall_cols] = np.minimum(rgb, 255.0)
+        # Only the band of rows some wall reaches is touched (far walls are a strip about the horizon).
+        rows = slice(int(top.min()), int(bottom.max()))
         # row - top, read as unsigned, is below the span exactly for the wall's rows.
-        np.subtract(self._rows16, self._top, out=self._offset)
-        np.less(self._offset.view(np.uint16), self._span, out=self._mask)
-        self._fill[:] = self._col_rgb[None, :, :]
-        cv2.copyTo(self._fill, self._mask.view(np.uint8), img)
+        offset, mask, fill = self._offset[rows], self._mask[rows], self._fill[rows]
+        np.subtract(self._rows16[rows], self._top, out=offset)
+        np.less(offset.view(np.uint16), self._span, out=mask)
+        fill[:] = self._col_rgb[None, :, :]
+        cv2.copyTo(fill, mask.view(np.uint8), img[rows])
 
     # Sprites -------------------------------------------------------------------
 

@@ -157,8 +157,11 @@ class ImuModel:
 
     def measure(self, yaw: float, yaw_rate: float, acceleration: float) -> tuple[float, float, float]:
         """(yaw, yaw rate, forward acceleration) as reported."""
-        noisy_yaw = yaw + float(self.rng.normal(0.0, self.yaw_noise))
+        # One draw of three standard normals, scaled as Generator.normal scales them (0 + sigma z):
+        # the same numbers as three normal() calls, for a third of the calls.
+        z_yaw, z_rate, z_accel = self.rng.standard_normal(3).tolist()
+        noisy_yaw = yaw + (0.0 + self.yaw_noise * z_yaw)
         noisy_yaw = (noisy_yaw + math.pi) % (2.0 * math.pi) - math.pi
-        rate = yaw_rate + self.yaw_rate_bias + float(self.rng.normal(0.0, self.yaw_rate_noise))
-        accel = acceleration + float(self.rng.normal(0.0, 0.05))
+        rate = yaw_rate + self.yaw_rate_bias + (0.0 + self.yaw_rate_noise * z_rate)
+        accel = acceleration + (0.0 + 0.05 * z_accel)
         return noisy_yaw, rate, accel

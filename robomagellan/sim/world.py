@@ -371,18 +371,42 @@ class World:
 
     def raycast(self, origin: tuple[float, float], angles: np.ndarray, max_range: float):
         """Distances and incidence angles of the first hits along rays (``inf`` where nothing)."""
+        hits = self.raycast_hits(origin, angles, max_range)
+        if hits is None:
+            return np.full(len(angles), math.inf), np.zeros(len(angles))
+        return hits
+
+    def raycast_hits(self, origin: tuple[float, float], angles, max_range: float):
+        """:meth:`raycast`, or ``None`` when no ray hits anything.
+
+        Most beams are empty (a sonar facing open ground): one bounding-box
+        query over the fan of rays settles that before any ray is cast. A
+        ray can only hit a shape whose bounding box meets the box around
+        all the rays, so skipping the rays when there is none changes nothing.
+        """
         ox, oy = origin
-        dist = np.full(len(angles), math.inf)
-        incidence = np.zeros(len(angles))
-        query = self.space.segment_query_first
-        for k, a in enumerate(angles):
+        ends = []
+        for a in angles:
             dx, dy = math.cos(a), math.sin(a)
-            hit = query((ox, oy), (ox + dx * max_range, oy + dy * max_range), 0.0, RAY_FILTER)
+            ends.append((dx, dy, ox + dx * max_range, oy + dy * max_range))
+        xs = [e[2] for e in ends]
+        ys = [e[3] for e in ends]
+        margin = 1e-6 * (1.0 + max_range)
+        box = pymunk.BB(min(ox, *xs) - margin, min(oy, *ys) - margin, max(ox, *xs) + margin, max(oy, *ys) + margin)
+        if not self.space.bb_query(box, RAY_FILTER):
+            return None
+        dist = np.full(len(ends), math.inf)
+        incidence = np.zeros(len(ends))
+        query = self.space.segment_query_first
+        hit_any = False
+        for k, (dx, dy, ex, ey) in enumerate(ends):
+            hit = query((ox, oy), (ex, ey), 0.0, RAY_FILTER)
             if hit is not None:
+                hit_any = True
                 dist[k] = hit.alpha * max_range
                 n = hit.normal
                 incidence[k] = math.acos(max(-1.0, min(1.0, -(n.x * dx + n.y * dy))))
-        return dist, incidence
+        return (dist, incidence) if hit_any else None
 
 
 def _box(x0: float, x1: float, half_width: float) -> list[tuple[float, float]]:

@@ -196,3 +196,43 @@ def test_panel_buttons_from_the_course_script_and_from_a_test(tmp_path):
     assert not at(b, 0.9).green and at(b, 1.2).green and not at(b, 1.7).green
     assert at(b, 2.2).black and not at(b, 2.5).black and not at(b, 2.2).green
     assert drive.runtime.bus.latest_message(topics.LINK).data is True
+
+
+def _every_ray(world, origin, angles, max_range):
+    """The rays cast one by one, with no bounding-box shortcut (the general path)."""
+    from robomagellan.sim.world import RAY_FILTER
+
+    ox, oy = origin
+    dist, incidence = np.full(len(angles), math.inf), np.zeros(len(angles))
+    for k, a in enumerate(angles):
+        dx, dy = math.cos(a), math.sin(a)
+        hit = world.space.segment_query_first((ox, oy), (ox + dx * max_range, oy + dy * max_range), 0.0, RAY_FILTER)
+        if hit is not None:
+            dist[k] = hit.alpha * max_range
+            incidence[k] = math.acos(max(-1.0, min(1.0, -(hit.normal.x * dx + hit.normal.y * dy))))
+    return dist, incidence
+
+
+def test_raycasting_skips_empty_beams_without_changing_any_reading():
+    from robomagellan.sim.course import MAPS_ROOT, load_course
+    from robomagellan.sim.sensors import sonar_ray_offsets
+    from robomagellan.sim.world import World
+
+    robot = load_robot("bruce")
+    world = World(load_course("default", MAPS_ROOT), robot)
+    offsets = sonar_ray_offsets(robot.sonar)
+    x0, y0, _ = world.pose()
+    rng = np.random.default_rng(3)
+    hit_beams = empty_beams = 0
+    for _ in range(1500):
+        origin = (x0 + rng.uniform(-40, 40), y0 + rng.uniform(-40, 40))
+        angles = rng.uniform(-math.pi, math.pi) + offsets
+        expected = _every_ray(world, origin, angles, 4.5)
+        dist, incidence = world.raycast(origin, angles, 4.5)
+        np.testing.assert_array_equal(dist, expected[0])
+        np.testing.assert_array_equal(incidence, expected[1])
+        hits = world.raycast_hits(origin, angles, 4.5)
+        assert (hits is None) == (not np.isfinite(expected[0]).any())
+        hit_beams += hits is not None
+        empty_beams += hits is None
+    assert hit_beams > 50 and empty_beams > 50  # both paths were exercised
