@@ -251,15 +251,23 @@ class CameraRenderer:
                             for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
         gx, gy = self.course.site.costmap.world_to_grid(pts[:, 0], pts[:, 1])
         poly = np.round(np.stack([gx, gy], axis=1) * 8).astype(np.int32)
-        mask = np.zeros(lethal.shape, np.uint8)
-        cv2.fillPoly(mask, [poly], 1, cv2.LINE_8, 3)
+        # Filled in a window around the polygon, not over the whole grid: a whole-cell shift
+        # (8 in fixed point) moves every pixel it covers by exactly one cell.
+        h, w = lethal.shape
+        x0, y0 = max(int(poly[:, 0].min()) // 8 - 1, 0), max(int(poly[:, 1].min()) // 8 - 1, 0)
+        x1, y1 = min(int(poly[:, 0].max()) // 8 + 2, w), min(int(poly[:, 1].max()) // 8 + 2, h)
+        window = (slice(y0, max(y1, y0)), slice(x0, max(x1, x0)))
+        mask = np.zeros((window[0].stop - y0, window[1].stop - x0), np.uint8)
+        if mask.size:
+            cv2.fillPoly(mask, [poly - np.array([x0 * 8, y0 * 8], np.int32)], 1, cv2.LINE_8, 3)
         if not mask.any():  # thinner than a cell: mark the cell under its centre
             i, j = self.course.site.costmap.world_to_cell(o.place.x, o.place.y)
-            mask[int(j), int(i)] = 1
+            window = (slice(int(j), int(j) + 1), slice(int(i), int(i) + 1))
+            mask = np.ones((1, 1), np.uint8)
         m = mask.astype(bool)
-        lethal[m] = True
-        heights[m] = min(255, int(round(o.height * 10)))
-        colors[m] = o.color
+        lethal[window][m] = True
+        heights[window][m] = min(255, int(round(o.height * 10)))
+        colors[window][m] = o.color
 
     def _noise_frames(self, sigma: float, count: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
         """A few precomputed sensor-noise patterns (positive part, negative part)."""

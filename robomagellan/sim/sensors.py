@@ -56,6 +56,8 @@ class SensorSwitch:
 
     def silent(self, now: float) -> bool:
         """True when nothing should be published now (off, or a dropout)."""
+        if self.mode == "ok" and self.dropout == 0.0:  # a healthy sensor, the usual case: nothing to check
+            return False
         if not self.active(now):
             return False
         if self.mode == "off":
@@ -67,7 +69,7 @@ class SensorSwitch:
 
     def output(self, now: float, message: T) -> T:
         """The message to publish (the frozen one, restamped, when stuck)."""
-        if self.active(now) and self.mode == "stuck":
+        if self.mode == "stuck" and self.active(now):
             if self._frozen is None:
                 self._frozen = message
             return dataclasses.replace(self._frozen, stamp=now)

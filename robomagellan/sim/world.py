@@ -329,6 +329,11 @@ class World:
         self.time = self.steps * dt
         after = body.position
         self.distance += math.hypot(after.x - before.x, after.y - before.y)
+        if self._watched:
+            self._watch_cones()
+
+    def _watch_cones(self) -> None:
+        """How far the cones hit lately have moved, and whether they went over."""
         for k, until in list(self._watched.items()):
             cone = self.cones[k]
             x, y = cone.position
@@ -342,7 +347,8 @@ class World:
 
     def pose(self) -> tuple[float, float, float]:
         b = self.robot.body
-        return float(b.position.x), float(b.position.y), _wrap(float(b.angle))
+        position = b.position
+        return float(position.x), float(position.y), _wrap(float(b.angle))
 
     def body_twist(self) -> tuple[float, float, float]:
         """(forward, lateral, yaw rate) of the robot, in its own frame."""

@@ -189,3 +189,55 @@ def test_the_course_can_change_the_light_during_the_run(tmp_path):
     before = [f.data.mean() for f in got if f.stamp < 0.5]
     after = [f.data.mean() for f in got if f.stamp > 0.5]
     assert min(before) > 2.0 * max(after)
+
+
+def _rasterise_on_the_whole_grid(renderer, o, lethal, heights, colors):
+    """The obstacle filled over the whole grid (the general path the windowed fill must match)."""
+    c, s = math.cos(o.theta), math.sin(o.theta)
+    if o.shape == "cylinder":
+        a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+        pts = np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
+    else:
+        hl, hw = o.length / 2, o.width / 2
+        pts = np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
+                        for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+    costmap = renderer.course.site.costmap
+    gx, gy = costmap.world_to_grid(pts[:, 0], pts[:, 1])
+    mask = np.zeros(lethal.shape, np.uint8)
+    cv2.fillPoly(mask, [np.round(np.stack([gx, gy], axis=1) * 8).astype(np.int32)], 1, cv2.LINE_8, 3)
+    if not mask.any():
+        i, j = costmap.world_to_cell(o.place.x, o.place.y)
+        mask[int(j), int(i)] = 1
+    m = mask.astype(bool)
+    lethal[m] = True
+    heights[m] = min(255, int(round(o.height * 10)))
+    colors[m] = o.color
+
+
+def test_obstacles_filled_in_a_window_match_the_whole_grid_fill():
+    course = load_course("default")
+    renderer = CameraRenderer(course, load_robot("bruce").camera)
+    site = course.site
+    (x_lo, y_lo), (x_hi, y_hi) = np.min(list(site.costmap.image_corners_map().values()), axis=0), \
+        np.max(list(site.costmap.image_corners_map().values()), axis=0)
+    base = course.obstacles[0] if course.obstacles else None
+    rng = np.random.default_rng(11)
+    specs = []
+    for k in range(40):
+        x, y = rng.uniform(x_lo - 1.0, x_hi + 1.0), rng.uniform(y_lo - 1.0, y_hi + 1.0)
+        if k % 5 == 0:  # hugging the map's edge
+            x = x_lo + rng.uniform(-0.3, 0.3)
+        shape = "cylinder" if k % 3 == 0 else "box"
+        size = 0.05 if k % 4 == 0 else rng.uniform(0.3, 6.0)  # thinner than a cell, or not
+        specs.append(dataclasses.replace(base, name=f"o{k}", shape=shape, place=dataclasses.replace(base.place, x=x, y=y),
+                                         theta=rng.uniform(-3, 3), length=size, width=size * 0.6,
+                                         height=rng.uniform(0.2, 3.0), color=(k, 2 * k, 3 * k)))
+    for spec in specs:
+        i, j = site.costmap.world_to_cell(spec.place.x, spec.place.y)
+        if not (0 <= int(i) < renderer._gw and 0 <= int(j) < renderer._gh):
+            continue  # off the map: the course loader refuses such obstacles
+        grids = [(site.lethal.copy(), site.heights_dm.copy(), site.colors.copy()) for _ in range(2)]
+        renderer._rasterise(spec, *grids[0])
+        _rasterise_on_the_whole_grid(renderer, spec, *grids[1])
+        for ours, reference in zip(*grids):
+            np.testing.assert_array_equal(ours, reference)

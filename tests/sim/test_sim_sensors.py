@@ -236,3 +236,36 @@ def test_raycasting_skips_empty_beams_without_changing_any_reading():
         hit_beams += hits is not None
         empty_beams += hits is None
     assert hit_beams > 50 and empty_beams > 50  # both paths were exercised
+
+
+def _reference_silent(switch, now):
+    """SensorSwitch.silent written out in full, without its shortcut for healthy sensors."""
+    if not switch.start <= now < switch.until:
+        return False
+    if switch.mode == "off":
+        return True
+    if switch.dropout > 0.0 and switch.rng.random() < switch.dropout:
+        switch.dropped += 1
+        return True
+    return False
+
+
+@pytest.mark.parametrize("mode, dropout", [("ok", 0.0), ("ok", 0.4), ("off", 0.0), ("stuck", 0.0), ("stuck", 0.3)])
+def test_the_sensor_switch_shortcuts_agree_with_the_full_rules(mode, dropout):
+    fast = SensorSwitch("us1", np.random.default_rng(9))
+    full = SensorSwitch("us1", np.random.default_rng(9))
+    for switch in (fast, full):
+        switch.set(mode, dropout, start=1.0, until=3.0)
+    frozen = None
+    for k in range(80):
+        now = 0.05 * k
+        assert fast.silent(now) == _reference_silent(full, now)
+        message = Range(range=float(k), stamp=now)
+        out = fast.output(now, message)
+        if mode == "stuck" and 1.0 <= now < 3.0:
+            frozen = frozen or message
+            assert (out.range, out.stamp) == (frozen.range, now)
+        else:
+            frozen = None
+            assert out is message
+    assert fast.dropped == full.dropped
