@@ -31,6 +31,7 @@ camera is thus rendered as a y-shear, which keeps vertical edges vertical
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -68,15 +69,16 @@ class CameraModel:
     def from_spec(cls, spec: CameraSpec) -> "CameraModel":
         return cls(spec.width, spec.height_px, spec.hfov, spec.height, spec.pitch, spec.mount.x, spec.mount.y)
 
-    @property
+    # Cached: the renderer reads them for every point it projects (the model is frozen).
+    @functools.cached_property
     def f(self) -> float:
         return (self.width / 2.0) / math.tan(self.hfov / 2.0)
 
-    @property
+    @functools.cached_property
     def cx(self) -> float:
         return self.width / 2.0
 
-    @property
+    @functools.cached_property
     def cy(self) -> float:
         return self.height / 2.0 - self.f * math.tan(self.pitch)
 
@@ -154,6 +156,7 @@ def color_temperature_gains(kelvin: float) -> np.ndarray:
     return rgb(kelvin) / rgb(6500.0)
 
 
+@functools.lru_cache(maxsize=256)  # asked for the same few colours every frame
 def _is_orange(rgb: tuple[int, int, int]) -> bool:
     r, g, b = rgb
     hsv = cv2.cvtColor(np.uint8([[[r, g, b]]]), cv2.COLOR_RGB2HSV)[0, 0]
@@ -248,15 +251,23 @@ class CameraRenderer:
                             for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
         gx, gy = self.course.site.costmap.world_to_grid(pts[:, 0], pts[:, 1])
         poly = np.round(np.stack([gx, gy], axis=1) * 8).astype(np.int32)
-        mask = np.zeros(lethal.shape, np.uint8)
-        cv2.fillPoly(mask, [poly], 1, cv2.LINE_8, 3)
+        # Filled in a window around the polygon, not over the whole grid: a whole-cell shift
+        # (8 in fixed point) moves every pixel it covers by exactly one cell.
+        h, w = lethal.shape
+        x0, y0 = max(int(poly[:, 0].min()) // 8 - 1, 0), max(int(poly[:, 1].min()) // 8 - 1, 0)
+        x1, y1 = min(int(poly[:, 0].max()) // 8 + 2, w), min(int(poly[:, 1].max()) // 8 + 2, h)
+        window = (slice(y0, max(y1, y0)), slice(x0, max(x1, x0)))
+        mask = np.zeros((window[0].stop - y0, window[1].stop - x0), np.uint8)
+        if mask.size:
+            cv2.fillPoly(mask, [poly - np.array([x0 * 8, y0 * 8], np.int32)], 1, cv2.LINE_8, 3)
         if not mask.any():  # thinner than a cell: mark the cell under its centre
             i, j = self.course.site.costmap.world_to_cell(o.place.x, o.place.y)
-            mask[int(j), int(i)] = 1
+            window = (slice(int(j), int(j) + 1), slice(int(i), int(i) + 1))
+            mask = np.ones((1, 1), np.uint8)
         m = mask.astype(bool)
-        lethal[m] = True
-        heights[m] = min(255, int(round(o.height * 10)))
-        colors[m] = o.color
+        lethal[window][m] = True
+        heights[window][m] = min(255, int(round(o.height * 10)))
+        colors[window][m] = o.color
 
     def _noise_frames(self, sigma: float, count: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
         """A few precomputed sensor-noise patterns (positive part, negative part)."""
@@ -455,11 +466,14 @@ class CameraRenderer:
         self._span[wall_cols] = bottom - top
         self._col_rgb[:] = 0
         self._col_rgb[wall_cols] = np.minimum(rgb, 255.0)
+        # Only the band of rows some wall reaches is touched (far walls are a strip about the horizon).
+        rows = slice(int(top.min()), int(bottom.max()))
         # row - top, read as unsigned, is below the span exactly for the wall's rows.
-        np.subtract(self._rows16, self._top, out=self._offset)
-        np.less(self._offset.view(np.uint16), self._span, out=self._mask)
-        self._fill[:] = self._col_rgb[None, :, :]
-        cv2.copyTo(self._fill, self._mask.view(np.uint8), img)
+        offset, mask, fill = self._offset[rows], self._mask[rows], self._fill[rows]
+        np.subtract(self._rows16[rows], self._top, out=offset)
+        np.less(offset.view(np.uint16), self._span, out=mask)
+        fill[:] = self._col_rgb[None, :, :]
+        cv2.copyTo(fill, mask.view(np.uint8), img[rows])
 
     # Sprites -------------------------------------------------------------------
 

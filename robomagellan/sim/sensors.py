@@ -56,6 +56,8 @@ class SensorSwitch:
 
     def silent(self, now: float) -> bool:
         """True when nothing should be published now (off, or a dropout)."""
+        if self.mode == "ok" and self.dropout == 0.0:  # a healthy sensor, the usual case: nothing to check
+            return False
         if not self.active(now):
             return False
         if self.mode == "off":
@@ -67,7 +69,7 @@ class SensorSwitch:
 
     def output(self, now: float, message: T) -> T:
         """The message to publish (the frozen one, restamped, when stuck)."""
-        if self.active(now) and self.mode == "stuck":
+        if self.mode == "stuck" and self.active(now):
             if self._frozen is None:
                 self._frozen = message
             return dataclasses.replace(self._frozen, stamp=now)
@@ -157,8 +159,11 @@ class ImuModel:
 
     def measure(self, yaw: float, yaw_rate: float, acceleration: float) -> tuple[float, float, float]:
         """(yaw, yaw rate, forward acceleration) as reported."""
-        noisy_yaw = yaw + float(self.rng.normal(0.0, self.yaw_noise))
+        # One draw of three standard normals, scaled as Generator.normal scales them (0 + sigma z):
+        # the same numbers as three normal() calls, for a third of the calls.
+        z_yaw, z_rate, z_accel = self.rng.standard_normal(3).tolist()
+        noisy_yaw = yaw + (0.0 + self.yaw_noise * z_yaw)
         noisy_yaw = (noisy_yaw + math.pi) % (2.0 * math.pi) - math.pi
-        rate = yaw_rate + self.yaw_rate_bias + float(self.rng.normal(0.0, self.yaw_rate_noise))
-        accel = acceleration + float(self.rng.normal(0.0, 0.05))
+        rate = yaw_rate + self.yaw_rate_bias + (0.0 + self.yaw_rate_noise * z_rate)
+        accel = acceleration + (0.0 + 0.05 * z_accel)
         return noisy_yaw, rate, accel
