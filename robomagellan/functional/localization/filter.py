@@ -334,6 +334,33 @@ _H_POSITION = np.zeros((2, STATE_SIZE))
 _H_POSITION[0, X] = _H_POSITION[0, GPS_E] = 1.0
 _H_POSITION[1, Y] = _H_POSITION[1, GPS_N] = 1.0
 
+#: where ``motion_jacobian`` puts its entries that are not the identity's, in
+#: the order ``_predicted`` lists their values (flat indices of the 8x8)
+_JACOBIAN_ENTRIES = np.array([
+    X * STATE_SIZE + THETA, X * STATE_SIZE + V, X * STATE_SIZE + OMEGA,
+    Y * STATE_SIZE + THETA, Y * STATE_SIZE + V, Y * STATE_SIZE + OMEGA,
+    THETA * STATE_SIZE + OMEGA, GPS_E * STATE_SIZE + GPS_E, GPS_N * STATE_SIZE + GPS_N,
+])
+
+
+@dataclass(slots=True)
+class _Instant:
+    """The readings fused at one stamp, and the filter's state after the last of them.
+
+    Odometry, gyro and compass arrive at the same instants: one snapshot per
+    instant (not per reading) is all a late reading needs to rewind to, as it
+    is fused after every reading of its own stamp. ``after`` is filled in when
+    the next instant begins (the newest instant's state is the filter's own).
+    """
+
+    stamp: float
+    readings: list
+    after: _Snapshot | None = None
+
+
+#: the state elements a scalar reading measures (``h`` is ones there): see ``_update_unit``
+_SPEED_READS, _GYRO_READS, _HEADING_READS = (V,), (OMEGA, BIAS), (THETA,)
+
 
 def _angle_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([wrap_angle(float(a[0] - b[0]))])
@@ -357,7 +384,7 @@ class PoseFilter:
         heading: float | None = None,
         heading_sigma: float = math.radians(5.0),
     ) -> None:
-        self.config = config or FilterConfig()
+        self._config = config or FilterConfig()
         x = np.zeros(STATE_SIZE)
         x[X], x[Y] = position
         b2 = self.config.gps_bias_fraction * self.config.gps_sigma**2
@@ -370,9 +397,21 @@ class PoseFilter:
         else:
             P[THETA, THETA] = math.pi**2 / 3.0  # uniform over the circle
         self._state = _Snapshot(time=time, x=x, P=P, heading_known=known, gps_bias_var=b2)
-        #: (reading, snapshot after fusing it), oldest first, within ``history``
-        self._log: deque[tuple[Measurement, _Snapshot]] = deque()
+        #: the instants fused within ``history``, oldest first
+        self._log: deque[_Instant] = deque()
         self._base = self._state.copy()
+        #: the latest ``estimate()``: several readers ask for the same instant
+        #: (the module's publisher, the behaviour's conditions), the state unchanged
+        self._estimate: Estimate | None = None
+
+    @property
+    def config(self) -> FilterConfig:
+        return self._config
+
+    @config.setter
+    def config(self, config: FilterConfig) -> None:
+        self._config = config
+        self._estimate = None  # the prediction's noise model changed
 
     # Reading the belief --------------------------------------------------------
 
@@ -386,19 +425,32 @@ class PoseFilter:
         return self._state.heading_known
 
     def estimate(self, at: float | None = None) -> Estimate:
-        """The belief extrapolated to ``at`` (never earlier than the last reading)."""
+        """The belief extrapolated to ``at`` (never earlier than the last reading).
+
+        The estimate's arrays are read-only: one estimate is handed to every
+        reader of the same instant until a reading or a frame change comes.
+        """
         s = self._state
-        x, P = s.x.copy(), s.P.copy()
-        if at is not None and at > s.time:
-            x, P = self._predicted(x, P, at - s.time, s.heading_known, s.gps_bias_var)
-        return Estimate(time=max(s.time, at if at is not None else s.time), state=x, covariance=P,
-                        heading_known=s.heading_known)
+        when = s.time if at is None or at <= s.time else at
+        cached = self._estimate
+        if cached is not None and cached.time == when:
+            return cached
+        if when > s.time:
+            x, P = self._predicted(s.x, s.P, when - s.time, s.heading_known, s.gps_bias_var)
+        else:
+            x, P = s.x.copy(), s.P.copy()
+        x.flags.writeable = False
+        P.flags.writeable = False
+        self._estimate = Estimate(time=when, state=x, covariance=P, heading_known=s.heading_known)
+        return self._estimate
 
     # Changing the frame ----------------------------------------------------------
 
     def translate(self, dx: float, dy: float) -> None:
         """Shift the position (the local frame moved); the history moves with it."""
-        for snap in [self._state, self._base, *(s for _, s in self._log)]:
+        self._estimate = None
+        snaps = [self._state, self._base, *(i.after for i in self._log if i.after is not None)]
+        for snap in snaps:
             snap.x[X] += dx
             snap.x[Y] += dy
             if snap.track is not None:
@@ -410,6 +462,7 @@ class PoseFilter:
         The filter keeps integrating the heading's changes; a compass reading
         or the GPS track then fixes the offset.
         """
+        self._estimate = None
         s = self._state
         s.P[THETA, :] = 0.0
         s.P[:, THETA] = 0.0
@@ -425,6 +478,7 @@ class PoseFilter:
         wandering part (the bias) stays unknown, and the position is uncertain
         by as much, the two anti-correlated: their sum is what GPS said.
         """
+        self._estimate = None
         s = self._state
         R = self._split_fix_covariance(s, np.asarray(covariance, float))
         self._reset_to_gps(s, np.array([east, north]), R / max(1, fixes))
@@ -434,39 +488,57 @@ class PoseFilter:
 
     def fuse(self, m: Measurement) -> FusionResult:
         """Fuse one reading (at its stamp, rewinding if it is late)."""
-        if not all(math.isfinite(v) for v in _values(m)):
+        if not all(map(math.isfinite, _values(m))):
             return FusionResult(False, "reading is not finite (NaN or infinity)")
-        if m.stamp >= self._state.time:
-            result = self._apply(self._state, m)
-            self._log.append((m, self._state.copy()))
+        self._estimate = None
+        s = self._state
+        if m.stamp >= s.time:
+            log = self._log
+            # the newest instant's stamp is the state's time
+            if log and log[-1].stamp == m.stamp:
+                instant = log[-1]
+            else:
+                if log:
+                    log[-1].after = s.copy()
+                instant = _Instant(m.stamp, [])
+                log.append(instant)
+            result = self._apply(s, m)
+            instant.readings.append(m)
             self._prune()
             return result
-        if m.stamp < self._state.time - self.config.history or m.stamp < self._base.time:
-            return FusionResult(False, f"reading is {self._state.time - m.stamp:.2f} s late (history is "
+        if m.stamp < s.time - self.config.history or m.stamp < self._base.time:
+            return FusionResult(False, f"reading is {s.time - m.stamp:.2f} s late (history is "
                                        f"{self.config.history:.2f} s)")
         return self._replay_with(m)
 
     def _replay_with(self, late: Measurement) -> FusionResult:
-        entries = list(self._log)
-        split = len(entries)
-        while split > 0 and entries[split - 1][0].stamp > late.stamp:
+        """Rewind to the last instant not after ``late``, fuse it there (after that instant's readings), replay the rest."""
+        instants = list(self._log)
+        split = len(instants)
+        while split > 0 and instants[split - 1].stamp > late.stamp:
             split -= 1
-        state = (entries[split - 1][1] if split > 0 else self._base).copy()
-        kept, later = entries[:split], entries[split:]
+        # late.stamp < the newest instant's stamp: that one is replayed, its missing ``after`` never a start
+        state = (instants[split - 1].after if split > 0 else self._base).copy()
+        rebuilt = instants[:split]
         result = self._apply(state, late)
-        rebuilt = [*kept, (late, state.copy())]
-        for m, _ in later:
-            self._apply(state, m)
-            rebuilt.append((m, state.copy()))
+        if rebuilt and rebuilt[-1].stamp == late.stamp:
+            rebuilt[-1] = _Instant(late.stamp, [*rebuilt[-1].readings, late])
+        else:
+            rebuilt.append(_Instant(late.stamp, [late]))
+        for instant in instants[split:]:
+            rebuilt[-1].after = state.copy()
+            for m in instant.readings:
+                self._apply(state, m)
+            rebuilt.append(_Instant(instant.stamp, list(instant.readings)))
         self._state = state
         self._log = deque(rebuilt)
         return replace(result, replayed=True)
 
     def _prune(self) -> None:
         horizon = self._state.time - self.config.history
-        while self._log and self._log[0][0].stamp < horizon:
-            _, snap = self._log.popleft()
-            self._base = snap
+        log = self._log
+        while len(log) > 1 and log[0].stamp < horizon:
+            self._base = log.popleft().after
 
     def _forget_history(self) -> None:
         self._log.clear()
@@ -475,20 +547,48 @@ class PoseFilter:
     # One step: predict to the reading, then update -----------------------------------
 
     def _predicted(self, x: np.ndarray, P: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float):
-        """The EKF's prediction over ``dt`` (sub-stepped): the unicycle moves the mean, its Jacobian the covariance."""
+        """The EKF's prediction over ``dt`` (sub-stepped): the unicycle moves the mean, its Jacobian the covariance.
+
+        ``propagate``, ``motion_jacobian`` and ``_process_noise`` written out
+        on Python floats (a numpy call per element costs more than the
+        arithmetic): the same numbers, in the same order. Returns new arrays.
+        """
         c = self.config
         remaining = dt
+        if not remaining > 1e-12:
+            return x.copy(), P.copy()
+        slip2, heading_slip2 = c.slip_noise**2, c.heading_slip_noise**2
+        accel2, yaw_accel2, bias_walk2 = c.accel_noise**2, c.yaw_accel_noise**2, c.bias_walk**2
+        px, py, th, v, om, bias, ge, gn = x.tolist()
         while remaining > 1e-12:
             step = min(remaining, c.max_step)
             remaining -= step
             decay = math.exp(-step / c.gps_bias_time)
-            F = motion_jacobian(x, step, heading_known, decay)
-            Q = self._process_noise(x, step, heading_known, gps_bias_var)
-            x = propagate(x, step, heading_known, decay)
-            P = F @ P @ F.T + Q
-        return x.copy(), P.copy()
+            F = _IDENTITY.copy()
+            travelled = abs(v) * step
+            q_pos = slip2 * travelled
+            if heading_known:
+                mid = th + 0.5 * om * step
+                cm, sm = math.cos(mid), math.sin(mid)
+                vdt = v * step
+                F.flat[_JACOBIAN_ENTRIES] = (-vdt * sm, step * cm, -vdt * sm * 0.5 * step,
+                                             vdt * cm, step * sm, vdt * cm * 0.5 * step, step, decay, decay)
+                px += v * step * cm
+                py += v * step * sm
+            else:
+                F.flat[_JACOBIAN_ENTRIES[6:]] = (step, decay, decay)
+                q_pos += v**2 * step * c.unknown_heading_coherence
+            q_bias = gps_bias_var * (1.0 - decay * decay)
+            P = F @ P @ F.T
+            P.flat[::STATE_SIZE + 1] += (q_pos, q_pos, heading_slip2 * (travelled + abs(om) * step), accel2 * step,
+                                         yaw_accel2 * step, bias_walk2 * step, q_bias, q_bias)
+            th = wrap_angle(th + om * step)
+            ge *= decay
+            gn *= decay
+        return np.array([px, py, th, v, om, bias, ge, gn]), P
 
     def _process_noise(self, x: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float) -> np.ndarray:
+        """Q over ``dt`` (the general form ``_predicted`` writes out; the tests compare the two)."""
         c = self.config
         travelled = abs(x[V]) * dt
         Q = np.zeros((STATE_SIZE, STATE_SIZE))
@@ -516,7 +616,7 @@ class PoseFilter:
         if isinstance(m, GyroRate):
             s.last_gyro = m.stamp
             var = m.variance if m.variance > 0 else c.gyro_sigma**2
-            return self._update(s, np.array([m.rate]), _H_GYRO, np.array([[var]]))
+            return self._update_unit(s, m.rate, _GYRO_READS, var)
         if isinstance(m, CompassHeading):
             return self._fuse_heading(s, m)
         return self._fuse_position(s, m)
@@ -544,7 +644,7 @@ class PoseFilter:
 
     def _update_scalar(self, s: _Snapshot, z: float, h: np.ndarray, r: float, gate: float | None,
                        angular: bool) -> FusionResult:
-        """One scalar reading (gyro, compass, speed alone: most of them): vectors, no matrix products.
+        """One scalar reading (any ``h``): vectors, no matrix products.
 
         The same update as the matrix form: with ``K = P h / S`` the Joseph
         form ``(I - K h') P (I - K h')' + K r K'`` equals ``P - S K K'``,
@@ -564,6 +664,42 @@ class PoseFilter:
         s.P = s.P - S * np.outer(K, K)
         return FusionResult(True, "", math.sqrt(d2))
 
+    def _update_unit(self, s: _Snapshot, z: float, reads: tuple[int, ...], r: float, gate: float | None = None,
+                     angular: bool = False) -> FusionResult:
+        """``_update_scalar`` for a reading of one state element or the sum of two (every reading but GPS).
+
+        ``h`` is ones at ``reads``: ``P h`` is a column of P (or the sum of
+        two) and ``h' x`` an element, no products with ``h``. Updates the
+        state's arrays in place (they are the state's own: snapshots copy).
+        """
+        x, P = s.x, s.P
+        if len(reads) == 1:
+            i = reads[0]
+            y = z - x.item(i)
+            Ph = P[:, i].copy()
+            S = Ph.item(i) + r
+        else:
+            i, j = reads
+            y = z - (x.item(i) + x.item(j))
+            Ph = P[:, i] + P[:, j]
+            S = Ph.item(i) + Ph.item(j) + r
+        if angular:
+            y = wrap_angle(y)
+        d2 = y * y / S
+        if gate is not None and d2 > gate:
+            return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
+        # the same operations as _update_scalar's (the same numbers to the
+        # last digit: a closed loop amplifies any difference), in place
+        K = Ph / S
+        x += K * y
+        theta = x.item(THETA)
+        if not -math.pi <= theta <= math.pi:  # wrap_angle leaves these as they are
+            x[THETA] = wrap_angle(theta)
+        KKt = K[:, None] * K
+        KKt *= S
+        P -= KKt
+        return FusionResult(True, "", math.sqrt(d2))
+
     def _fuse_wheels(self, s: _Snapshot, m: WheelTwist) -> FusionResult:
         """Speed from the wheels; their yaw rate only at rest or without a gyro.
 
@@ -578,7 +714,7 @@ class PoseFilter:
             return self._update(s, np.array([m.linear, m.angular]), _H_TWIST, np.diag([sig * sig, sig * sig]))
         sv = c.odom_linear_sigma + c.odom_linear_fraction * abs(m.linear)
         if m.stamp - s.last_gyro <= c.gyro_fresh:
-            return self._update(s, np.array([m.linear]), _H_TWIST[:1], np.array([[sv * sv]]))
+            return self._update_unit(s, m.linear, _SPEED_READS, sv * sv)
         sw = c.odom_angular_sigma + c.odom_angular_fraction * abs(m.angular)
         return self._update(s, np.array([m.linear, m.angular]), _H_TWIST, np.diag([sv * sv, sw * sw]))
 
@@ -590,7 +726,7 @@ class PoseFilter:
             s.heading_known = True
             s.track = None
             return FusionResult(True, "heading initialised from the compass", reset=True)
-        result = self._update(s, np.array([m.yaw]), _H_HEADING, np.array([[var]]), gate=c.heading_gate, angular=True)
+        result = self._update_unit(s, m.yaw, _HEADING_READS, var, gate=c.heading_gate, angular=True)
         if result.accepted:
             s.heading_rejections = 0
             return result

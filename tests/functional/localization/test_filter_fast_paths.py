@@ -1,0 +1,187 @@
+"""The EKF's fast paths against its general ones, to the last digit.
+
+The filter predicts on Python floats, fuses the one-element readings through
+columns of P, keeps one history snapshot per instant and hands one estimate
+to every reader of an instant. Each must give exactly what the general form
+gives: the robot's control loop amplifies a difference in the last digit into
+a different mission.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.functional.localization import filter as ekf
+from robomagellan.functional.localization.filter import (
+    BIAS, OMEGA, STATE_SIZE, THETA, V, CompassHeading, FilterConfig, GyroRate, PoseFilter, PositionFix, WheelTwist,
+    motion_jacobian, propagate, wrap_angle,
+)
+
+
+def random_belief(rng) -> tuple[np.ndarray, np.ndarray]:
+    x = np.array([rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-3, 3), rng.uniform(-0.5, 1.5),
+                  rng.uniform(-0.8, 0.8), rng.normal(0, 0.02), rng.normal(0, 1.0), rng.normal(0, 1.0)])
+    A = rng.normal(0, 0.3, (STATE_SIZE, STATE_SIZE))
+    return x, A @ A.T + 0.01 * np.eye(STATE_SIZE)
+
+
+def general_prediction(filt: PoseFilter, x, P, dt, heading_known, gps_bias_var):
+    """The prediction as the model's functions state it: sub-steps of F P F' + Q and ``propagate``."""
+    c = filt.config
+    remaining = dt
+    while remaining > 1e-12:
+        step = min(remaining, c.max_step)
+        remaining -= step
+        decay = math.exp(-step / c.gps_bias_time)
+        F = motion_jacobian(x, step, heading_known, decay)
+        Q = filt._process_noise(x, step, heading_known, gps_bias_var)
+        x = propagate(x, step, heading_known, decay)
+        P = F @ P @ F.T + Q
+    return x, P
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("heading_known", [True, False])
+@pytest.mark.parametrize("dt", [0.02, 0.05, 0.137])  # one sub-step, exactly max_step, three sub-steps
+def test_the_prediction_on_floats_equals_the_models_functions_exactly(seed, heading_known, dt):
+    rng = np.random.default_rng(seed)
+    x, P = random_belief(rng)
+    x0, P0 = x.copy(), P.copy()
+    filt = PoseFilter(FilterConfig())
+    ours_x, ours_P = filt._predicted(x, P, dt, heading_known, 1.7)
+    ref_x, ref_P = general_prediction(filt, x, P, dt, heading_known, 1.7)
+    assert np.array_equal(ours_x, ref_x)
+    assert np.array_equal(ours_P, ref_P)
+    assert np.array_equal(x, x0) and np.array_equal(P, P0)  # the inputs are left alone
+
+
+def test_a_zero_step_prediction_returns_copies():
+    x, P = random_belief(np.random.default_rng(9))
+    ours_x, ours_P = PoseFilter()._predicted(x, P, 0.0, True, 1.0)
+    assert np.array_equal(ours_x, x) and np.array_equal(ours_P, P)
+    assert ours_x is not x and ours_P is not P
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("reads, h, angular", [
+    (ekf._SPEED_READS, ekf._H_TWIST[0], False),
+    (ekf._GYRO_READS, ekf._H_GYRO[0], False),
+    (ekf._HEADING_READS, ekf._H_HEADING[0], True),
+])
+def test_a_one_element_reading_updates_exactly_as_the_general_scalar_update(seed, reads, h, angular):
+    rng = np.random.default_rng(200 + seed)
+    x, P = random_belief(rng)
+    z = float(h @ x) + rng.normal(0, 0.3)
+    if angular:
+        z = wrap_angle(z + 3.0)  # the innovation wraps
+    r = rng.uniform(0.001, 0.1)
+    filt = PoseFilter()
+    general = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
+    fast = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
+    expected = filt._update_scalar(general, z, h, r, None, angular)
+    got = filt._update_unit(fast, z, reads, r, None, angular)
+    assert got == expected
+    assert np.array_equal(fast.x, general.x)
+    assert np.array_equal(fast.P, general.P)
+
+
+def test_a_one_element_reading_is_gated_like_the_general_one():
+    x, P = random_belief(np.random.default_rng(5))
+    filt = PoseFilter()
+    z = x[THETA] + 20 * math.sqrt(P[THETA, THETA])
+    general = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
+    fast = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
+    expected = filt._update_scalar(general, z, ekf._H_HEADING[0], 0.01, 10.83, True)
+    got = filt._update_unit(fast, z, ekf._HEADING_READS, 0.01, 10.83, True)
+    assert not got.accepted and got == expected
+    assert np.array_equal(fast.x, x) and np.array_equal(fast.P, P)
+
+
+def test_the_reading_sets_name_the_elements_their_readings_measure():
+    assert ekf._SPEED_READS == (V,) and ekf._GYRO_READS == (OMEGA, BIAS) and ekf._HEADING_READS == (THETA,)
+    for reads, H in [(ekf._SPEED_READS, ekf._H_TWIST[:1]), (ekf._GYRO_READS, ekf._H_GYRO),
+                     (ekf._HEADING_READS, ekf._H_HEADING)]:
+        assert set(np.flatnonzero(H[0])) == set(reads) and np.all(H[0][list(reads)] == 1.0)
+
+
+def instants(seconds: float, seed: int = 4) -> list:
+    """Wheels, gyro and compass at the same 50 Hz instants (as the robot's boards send them), GPS at 5 Hz."""
+    rng = np.random.default_rng(seed)
+    out = []
+    x = y = theta = 0.0
+    for k in range(1, int(seconds * 50) + 1):
+        t = k / 50
+        v, w = (0.0, 0.0) if k < 25 else (1.0, 0.3 * math.sin(0.5 * t))
+        theta += w * 0.02
+        x += v * math.cos(theta) * 0.02
+        y += v * math.sin(theta) * 0.02
+        out.append(WheelTwist(t, v, w))
+        out.append(GyroRate(t, w + 0.01 + rng.normal(0, 0.01), 1e-4))
+        out.append(CompassHeading(t, wrap_angle(theta + rng.normal(0, 0.03)), 0.03**2))
+        if k % 10 == 0:
+            out.append(PositionFix(t, x + rng.normal(0, 0.5), y + rng.normal(0, 0.5), (0.25, 0, 0, 0.25)))
+    return out
+
+
+@pytest.mark.parametrize("delay", [0.1, 0.3, 0.51])
+def test_late_fixes_among_instants_of_several_readings_replay_exactly_as_in_order(delay):
+    readings = instants(6.0)
+    in_order = PoseFilter(heading=0.0)
+    for r in readings:
+        in_order.fuse(r)
+    shuffled = PoseFilter(heading=0.0)
+    delayed: list = []
+    for r in readings:
+        if isinstance(r, PositionFix):
+            delayed.append(r)
+            continue
+        shuffled.fuse(r)
+        # a delay of a whole number of instants lands on an instant's stamp (after its readings)
+        while delayed and r.stamp - delayed[0].stamp >= delay - 1e-9:
+            result = shuffled.fuse(delayed.pop(0))
+            assert result.replayed
+    for r in delayed:
+        shuffled.fuse(r)
+    a, b = in_order.estimate(), shuffled.estimate()
+    assert np.array_equal(b.state, a.state)
+    assert np.array_equal(b.covariance, a.covariance)
+    # the history has one entry per instant, each (but the newest) with its snapshot
+    log = list(shuffled._log)
+    assert len({i.stamp for i in log}) == len(log)
+    assert all(i.after is not None for i in log[:-1]) and log[-1].after is None
+
+
+def test_the_history_keeps_one_snapshot_per_instant_within_its_span():
+    filt = PoseFilter(FilterConfig(history=0.5), heading=0.0)
+    for r in instants(3.0):
+        filt.fuse(r)
+    log = list(filt._log)
+    assert [len(i.readings) for i in log[-3:]] == [3, 3, 4]  # the last instant has a GPS fix too
+    assert log[0].stamp >= filt.time - 0.5 - 1e-9 and len(log) == 26
+    assert filt._base.time <= log[0].stamp
+
+
+def test_one_estimate_per_instant_and_a_new_one_when_anything_changes():
+    filt = PoseFilter(heading=0.0)
+    for r in instants(1.0):
+        filt.fuse(r)
+    first = filt.estimate(1.05)
+    assert filt.estimate(1.05) is first
+    assert not first.state.flags.writeable and not first.covariance.flags.writeable
+    fresh = PoseFilter(heading=0.0)
+    for r in instants(1.0):
+        fresh.fuse(r)
+    expected = fresh._predicted(fresh._state.x, fresh._state.P, 0.05, True, fresh._state.gps_bias_var)
+    assert np.array_equal(first.state, expected[0]) and np.array_equal(first.covariance, expected[1])
+    assert filt.estimate() is not first and filt.estimate().time == filt.time
+    at = filt.estimate(1.05)
+    filt.fuse(WheelTwist(1.04, 1.0, 0.0))
+    assert filt.estimate(1.05) is not at
+    at = filt.estimate(1.05)
+    filt.translate(2.0, -1.0)
+    moved = filt.estimate(1.05)
+    assert moved is not at and moved.x == pytest.approx(at.x + 2.0) and moved.y == pytest.approx(at.y - 1.0)
+    filt.config = FilterConfig(accel_noise=5.0)
+    noisier = filt.estimate(1.05)
+    assert noisier is not moved and noisier.covariance[V, V] > moved.covariance[V, V]
