@@ -10,6 +10,7 @@ Bowring's iteration, converged to well under a millimetre.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -82,6 +83,23 @@ def check_lat_lon(lat: float, lon: float, where: str = "") -> None:
         raise GeodesyError(f"{prefix}longitude {lon!r} is outside [-180, 180] degrees")
 
 
+@functools.lru_cache(maxsize=64)
+def _tangent_plane(latitude: float, longitude: float, altitude: float) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
+    """The rotation ECEF -> east-north-up at an origin and the origin in ECEF: read-only arrays, then as floats.
+
+    Remembered for the last few origins: behaviour conditions that compare a
+    fix with the origin build a frame on every tick, always at the same point.
+    """
+    lat, lon = math.radians(latitude), math.radians(longitude)
+    sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    # Rows: east, north, up unit vectors expressed in ECEF.
+    rot = np.array([[-so, co, 0.0], [-sl * co, -sl * so, cl], [cl * co, cl * so, sl]])
+    origin_ecef = np.array(geodetic_to_ecef(latitude, longitude, altitude))
+    rot.flags.writeable = False
+    origin_ecef.flags.writeable = False
+    return rot, origin_ecef, tuple(map(tuple, rot.tolist())), tuple(origin_ecef.tolist())
+
+
 @dataclass(frozen=True)
 class LocalFrame:
     """A local tangent plane: x east, y north, z up, in metres, at an origin."""
@@ -92,12 +110,12 @@ class LocalFrame:
 
     def __post_init__(self) -> None:
         check_lat_lon(self.latitude, self.longitude, "local frame origin")
-        lat, lon = math.radians(self.latitude), math.radians(self.longitude)
-        sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
-        # Rows: east, north, up unit vectors expressed in ECEF.
-        rot = np.array([[-so, co, 0.0], [-sl * co, -sl * so, cl], [cl * co, cl * so, sl]])
+        rot, origin_ecef, rot_rows, origin_xyz = _tangent_plane(self.latitude, self.longitude, self.altitude)
         object.__setattr__(self, "_rot", rot)
-        object.__setattr__(self, "_origin_ecef", np.array(geodetic_to_ecef(self.latitude, self.longitude, self.altitude)))
+        object.__setattr__(self, "_origin_ecef", origin_ecef)
+        # the same numbers as floats, for the one-point conversions
+        object.__setattr__(self, "_rot_rows", rot_rows)
+        object.__setattr__(self, "_origin_xyz", origin_xyz)
 
     def to_enu(self, lat, lon, alt=0.0):
         """Geodetic (scalars or arrays) -> (east, north, up) metres."""
@@ -118,16 +136,16 @@ class LocalFrame:
         la, lo = math.radians(lat), math.radians(lon)
         sl, cl = math.sin(la), math.cos(la)
         n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sl * sl)
-        o = self._origin_ecef  # type: ignore[attr-defined]
-        dx = (n + alt) * cl * math.cos(lo) - float(o[0])
-        dy = (n + alt) * cl * math.sin(lo) - float(o[1])
-        dz = (n * (1.0 - WGS84_E2) + alt) * sl - float(o[2])
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot.tolist()  # type: ignore[attr-defined]
+        ox, oy, oz = self._origin_xyz  # type: ignore[attr-defined]
+        dx = (n + alt) * cl * math.cos(lo) - ox
+        dy = (n + alt) * cl * math.sin(lo) - oy
+        dz = (n * (1.0 - WGS84_E2) + alt) * sl - oz
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot_rows  # type: ignore[attr-defined]
         return r00 * dx + r01 * dy + r02 * dz, r10 * dx + r11 * dy + r12 * dz, r20 * dx + r21 * dy + r22 * dz
 
     def _to_geodetic_scalar(self, east: float, north: float, up: float) -> tuple[float, float, float]:
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot.tolist()  # type: ignore[attr-defined]
-        ox, oy, oz = self._origin_ecef.tolist()  # type: ignore[attr-defined]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot_rows  # type: ignore[attr-defined]
+        ox, oy, oz = self._origin_xyz  # type: ignore[attr-defined]
         x = r00 * east + r10 * north + r20 * up + ox
         y = r01 * east + r11 * north + r21 * up + oy
         z = r02 * east + r12 * north + r22 * up + oz

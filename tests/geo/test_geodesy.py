@@ -70,3 +70,20 @@ def test_the_single_precision_error_of_the_original_is_gone():
 def test_bad_origins_are_refused_with_a_clear_message(lat, lon):
     with pytest.raises(GeodesyError, match="local frame origin"):
         LocalFrame(lat, lon)
+
+
+def test_frames_at_one_origin_share_its_constants_and_convert_exactly_as_a_fresh_computation():
+    # a behaviour condition builds a frame at the origin on every tick: the tangent plane is remembered
+    from robomagellan.geo import geodesy
+
+    a, b = LocalFrame(37.6594, -121.8866, 150.0), LocalFrame(37.6594, -121.8866, 150.0)
+    assert a._rot is b._rot and a._origin_ecef is b._origin_ecef
+    assert not a._rot.flags.writeable and not a._origin_ecef.flags.writeable
+    rot, origin, rows, xyz = geodesy._tangent_plane.__wrapped__(37.6594, -121.8866, 150.0)
+    assert np.array_equal(a._rot, rot) and np.array_equal(a._origin_ecef, origin)
+    assert rows == tuple(map(tuple, rot.tolist())) and xyz == tuple(origin.tolist())
+    # the one-point conversions (floats) and the array ones (numpy) agree
+    e, n, u = a.to_enu(37.6601, -121.8850, 151.0)
+    ea, na, ua = a.to_enu(np.array([37.6601]), np.array([-121.8850]), np.array([151.0]))
+    assert abs(e - ea[0]) < 1e-6 and abs(n - na[0]) < 1e-6 and abs(u - ua[0]) < 1e-6
+    assert LocalFrame(37.6594, -121.8866, 0.0)._origin_ecef is not a._origin_ecef  # another origin, its own plane

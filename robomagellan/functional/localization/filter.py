@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -163,9 +164,12 @@ class FilterConfig:
     initial_bias_sigma: float = 0.02
 
 
-@dataclass(frozen=True, slots=True)
-class FusionResult:
-    """What ``fuse`` did with a reading."""
+class FusionResult(NamedTuple):
+    """What ``fuse`` did with a reading.
+
+    A named tuple rather than a frozen dataclass: every reading makes one,
+    and a tuple is built in a third of the time.
+    """
 
     accepted: bool
     reason: str = ""
@@ -506,9 +510,9 @@ class PoseFilter:
             instant.readings.append(m)
             self._prune()
             return result
-        if m.stamp < s.time - self.config.history or m.stamp < self._base.time:
+        if m.stamp < s.time - self._config.history or m.stamp < self._base.time:
             return FusionResult(False, f"reading is {s.time - m.stamp:.2f} s late (history is "
-                                       f"{self.config.history:.2f} s)")
+                                       f"{self._config.history:.2f} s)")
         return self._replay_with(m)
 
     def _replay_with(self, late: Measurement) -> FusionResult:
@@ -532,10 +536,10 @@ class PoseFilter:
             rebuilt.append(_Instant(instant.stamp, list(instant.readings)))
         self._state = state
         self._log = deque(rebuilt)
-        return replace(result, replayed=True)
+        return result._replace(replayed=True)
 
     def _prune(self) -> None:
-        horizon = self._state.time - self.config.history
+        horizon = self._state.time - self._config.history
         log = self._log
         while len(log) > 1 and log[0].stamp < horizon:
             self._base = log.popleft().after
@@ -553,7 +557,7 @@ class PoseFilter:
         on Python floats (a numpy call per element costs more than the
         arithmetic): the same numbers, in the same order. Returns new arrays.
         """
-        c = self.config
+        c = self._config
         remaining = dt
         if not remaining > 1e-12:
             return x.copy(), P.copy()
@@ -579,7 +583,7 @@ class PoseFilter:
                 F.flat[_JACOBIAN_ENTRIES[6:]] = (step, decay, decay)
                 q_pos += v**2 * step * c.unknown_heading_coherence
             q_bias = gps_bias_var * (1.0 - decay * decay)
-            P = F @ P @ F.T
+            P = F.dot(P).dot(F.T)  # F @ P @ F.T: the same numbers, in half the time on an 8x8
             P.flat[::STATE_SIZE + 1] += (q_pos, q_pos, heading_slip2 * (travelled + abs(om) * step), accel2 * step,
                                          yaw_accel2 * step, bias_walk2 * step, q_bias, q_bias)
             th = wrap_angle(th + om * step)
@@ -589,7 +593,7 @@ class PoseFilter:
 
     def _process_noise(self, x: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float) -> np.ndarray:
         """Q over ``dt`` (the general form ``_predicted`` writes out; the tests compare the two)."""
-        c = self.config
+        c = self._config
         travelled = abs(x[V]) * dt
         Q = np.zeros((STATE_SIZE, STATE_SIZE))
         decay = math.exp(-dt / c.gps_bias_time)
@@ -610,7 +614,7 @@ class PoseFilter:
                 s.track = s.track.moved(s.x, m.stamp - s.time)
             s.x, s.P = self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known, s.gps_bias_var)
             s.time = m.stamp
-        c = self.config
+        c = self._config
         if isinstance(m, WheelTwist):
             return self._fuse_wheels(s, m)
         if isinstance(m, GyroRate):
@@ -708,7 +712,7 @@ class PoseFilter:
         the filter a wrong gyro bias. At rest, though, they are exact: a robot
         whose wheels stand still is not turning.
         """
-        c = self.config
+        c = self._config
         if abs(m.linear) < c.stationary_threshold and abs(m.angular) < c.stationary_threshold:
             sig = c.stationary_sigma
             return self._update(s, np.array([m.linear, m.angular]), _H_TWIST, np.diag([sig * sig, sig * sig]))
@@ -719,7 +723,7 @@ class PoseFilter:
         return self._update(s, np.array([m.linear, m.angular]), _H_TWIST, np.diag([sv * sv, sw * sw]))
 
     def _fuse_heading(self, s: _Snapshot, m: CompassHeading) -> FusionResult:
-        c = self.config
+        c = self._config
         var = m.variance if m.variance > 0 else c.heading_sigma**2
         if not s.heading_known:
             self._reset_block(s, slice(THETA, THETA + 1), np.array([wrap_angle(m.yaw)]), np.array([[var]]))
@@ -740,14 +744,14 @@ class PoseFilter:
 
     def _split_fix_covariance(self, s: _Snapshot, total: np.ndarray) -> np.ndarray:
         """The white part of a fix's covariance; the bias part sets the bias's variance."""
-        c = self.config
+        c = self._config
         if not (total[0, 0] > 0 and total[1, 1] > 0 and np.linalg.det(total) > 0):
             total = np.eye(2) * c.gps_sigma**2
         s.gps_bias_var = c.gps_bias_fraction * 0.5 * float(total[0, 0] + total[1, 1])
         return np.maximum(1.0 - c.gps_bias_fraction, 0.01) * total
 
     def _fuse_position(self, s: _Snapshot, m: PositionFix) -> FusionResult:
-        c = self.config
+        c = self._config
         R = self._split_fix_covariance(s, np.array(m.covariance, dtype=float).reshape(2, 2))
         z = np.array([m.east, m.north])
         self._keep_consistent(s, z, R)
@@ -768,7 +772,7 @@ class PoseFilter:
 
     def _keep_consistent(self, s: _Snapshot, z: np.ndarray, R: np.ndarray) -> None:
         """Grow the position covariance while the fixes keep disagreeing the same way."""
-        c = self.config
+        c = self._config
         y = z - _H_POSITION @ s.x
         S = _H_POSITION @ s.P @ _H_POSITION.T + R
         if float(y @ np.linalg.solve(S, y)) > c.gps_gate:
@@ -782,7 +786,7 @@ class PoseFilter:
 
     def _heading_from_motion(self, s: _Snapshot, m: PositionFix, R: np.ndarray) -> None:
         """Find the heading by fitting the dead-reckoned track onto the GPS track."""
-        c = self.config
+        c = self._config
         if s.track is None:
             if abs(s.x[V]) < c.heading_init_min_speed:
                 return

@@ -316,7 +316,7 @@ class LocalizationModule(Module):
     def _message(self, est: Estimate, now: float) -> Odometry:
         cov = est.pose_covariance
         return Odometry(pose=Pose2D(x=est.x, y=est.y, theta=est.theta), linear=est.linear, angular=est.angular,
-                        covariance=tuple(float(c) for c in cov.ravel()),
+                        covariance=tuple(cov.ravel().tolist()),
                         frame_id="map" if self.frame is not None else "odom", stamp=now)
 
     def _watch_inputs(self, now: float) -> None:
