@@ -500,15 +500,14 @@ class PoseFilter:
             log = self._log
             # the newest instant's stamp is the state's time
             if log and log[-1].stamp == m.stamp:
-                instant = log[-1]
-            else:
-                if log:
-                    log[-1].after = s.copy()
-                instant = _Instant(m.stamp, [])
-                log.append(instant)
+                result = self._apply(s, m)
+                log[-1].readings.append(m)
+                return result
+            if log:
+                log[-1].after = s.copy()
+            log.append(_Instant(m.stamp, [m]))
             result = self._apply(s, m)
-            instant.readings.append(m)
-            self._prune()
+            self._prune()  # the time moved on: instants may have fallen out of the history
             return result
         if m.stamp < s.time - self._config.history or m.stamp < self._base.time:
             return FusionResult(False, f"reading is {s.time - m.stamp:.2f} s late (history is "
