@@ -370,6 +370,16 @@ def _angle_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([wrap_angle(float(a[0] - b[0]))])
 
 
+def _squared_distance_2x2(S: list[list[float]], v) -> float:
+    """``v' S^-1 v`` for a 2x2 ``S`` in closed form (``numpy.linalg.solve`` costs ~20 us on a 2x2).
+
+    Only compared with gates: it may differ from LAPACK's in the last digit.
+    """
+    (a, b), (c, d) = S
+    v0, v1 = v
+    return (v0 * (d * v0 - b * v1) + v1 * (a * v1 - c * v0)) / (a * d - b * c)
+
+
 class PoseFilter:
     """The localization EKF. Feed readings with ``fuse``; read ``estimate(t)``.
 
@@ -744,7 +754,8 @@ class PoseFilter:
     def _split_fix_covariance(self, s: _Snapshot, total: np.ndarray) -> np.ndarray:
         """The white part of a fix's covariance; the bias part sets the bias's variance."""
         c = self._config
-        if not (total[0, 0] > 0 and total[1, 1] > 0 and np.linalg.det(total) > 0):
+        (ee, en), (ne, nn) = total.tolist()
+        if not (ee > 0 and nn > 0 and ee * nn - en * ne > 0):  # positive definite
             total = np.eye(2) * c.gps_sigma**2
         s.gps_bias_var = c.gps_bias_fraction * 0.5 * float(total[0, 0] + total[1, 1])
         return np.maximum(1.0 - c.gps_bias_fraction, 0.01) * total
@@ -774,13 +785,14 @@ class PoseFilter:
         c = self._config
         y = z - _H_POSITION @ s.x
         S = _H_POSITION @ s.P @ _H_POSITION.T + R
-        if float(y @ np.linalg.solve(S, y)) > c.gps_gate:
+        S2 = S.tolist()
+        if _squared_distance_2x2(S2, y.tolist()) > c.gps_gate:
             return  # an outlier (or a jump): the gate and the reset deal with it
         a = c.drift_smoothing
         drift = (1.0 - a) * np.array(s.drift) + a * y
         s.drift = (float(drift[0]), float(drift[1]))
         # For white innovations the running mean has covariance S * a / (2 - a).
-        if float(drift @ np.linalg.solve(S, drift)) * (2.0 - a) / a > c.drift_limit:
+        if _squared_distance_2x2(S2, s.drift) * (2.0 - a) / a > c.drift_limit:
             s.P[X:Y + 1, X:Y + 1] += np.outer(drift, drift)
 
     def _heading_from_motion(self, s: _Snapshot, m: PositionFix, R: np.ndarray) -> None:

@@ -185,3 +185,25 @@ def test_one_estimate_per_instant_and_a_new_one_when_anything_changes():
     filt.config = FilterConfig(accel_noise=5.0)
     noisier = filt.estimate(1.05)
     assert noisier is not moved and noisier.covariance[V, V] > moved.covariance[V, V]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_closed_form_2x2_distance_equals_lapacks_to_rounding(seed):
+    rng = np.random.default_rng(300 + seed)
+    B = rng.normal(0, 1.0, (2, 2))
+    S = B @ B.T + 0.1 * np.eye(2)
+    v = rng.normal(0, 2.0, 2)
+    expected = float(v @ np.linalg.solve(S, v))
+    assert ekf._squared_distance_2x2(S.tolist(), v.tolist()) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("covariance, white", [
+    ((2.0, 0.5, 0.5, 1.0), (0.4, 0.1, 0.1, 0.2)),  # positive definite: its own
+    ((1.0, 2.0, 2.0, 1.0), (0.45, 0.0, 0.0, 0.45)),  # not positive definite: the default (1.5 m)
+    ((0.0, 0.0, 0.0, 0.0), (0.45, 0.0, 0.0, 0.45)),  # none reported: the default
+])
+def test_a_fix_without_a_usable_covariance_gets_the_default(covariance, white):
+    filt = PoseFilter()
+    s = filt._state.copy()
+    R = filt._split_fix_covariance(s, np.array(covariance).reshape(2, 2))
+    np.testing.assert_allclose(R.ravel(), white, rtol=1e-12)
