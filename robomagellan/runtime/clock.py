@@ -45,19 +45,32 @@ class SimulationStalled(RuntimeError):
 class _VirtualSelector(selectors.BaseSelector):
     """A selector that, instead of blocking, lets its loop jump virtual time.
 
-    Real file descriptors (the loop's self-pipe, signal wake-ups, a serial
-    port used alongside a simulation) are still polled, without blocking.
+    Real file descriptors (a serial port used alongside a simulation) are
+    still polled, without blocking, on every turn of the loop. The loop's
+    own self-pipe, when it is all there is, is drained only every
+    ``SELF_PIPE_POLL`` turns: nothing the simulation runs writes to it
+    (callbacks from other threads are queued by ``call_soon_threadsafe``
+    itself, the pipe only wakes a blocked loop, and this one never blocks),
+    and a system call per turn was ~3 % of a run.
     """
+
+    SELF_PIPE_POLL = 64
 
     def __init__(self, loop: "VirtualTimeLoop") -> None:
         self._real = selectors.DefaultSelector()
         self._loop = loop
+        self._registered = 0
+        self._turns = 0
 
     def register(self, fileobj, events, data=None):  # noqa: D102 - selector protocol
-        return self._real.register(fileobj, events, data)
+        key = self._real.register(fileobj, events, data)
+        self._registered += 1
+        return key
 
     def unregister(self, fileobj):  # noqa: D102
-        return self._real.unregister(fileobj)
+        key = self._real.unregister(fileobj)
+        self._registered -= 1
+        return key
 
     def modify(self, fileobj, events, data=None):  # noqa: D102
         return self._real.modify(fileobj, events, data)
@@ -72,7 +85,11 @@ class _VirtualSelector(selectors.BaseSelector):
         self._real.close()
 
     def select(self, timeout: float | None = None):  # noqa: D102
-        events = self._real.select(0)
+        self._turns += 1
+        if self._registered > 1 or self._turns % self.SELF_PIPE_POLL == 0:
+            events = self._real.select(0)
+        else:
+            events = []
         if events or timeout == 0:
             return events
         # Everything due at the current instant has run: this is the settled

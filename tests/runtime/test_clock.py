@@ -291,3 +291,42 @@ def test_now_reads_the_started_loop_and_fails_outside_a_running_loop():
     assert now == loop_time == 1.5
     with pytest.raises(RuntimeError):
         rt.clock.now()  # the run is over: no loop to read
+
+
+def test_a_real_file_descriptor_beside_a_simulation_is_served_at_once_and_the_self_pipe_is_still_drained():
+    import socket
+
+    from robomagellan.runtime.clock import VirtualTimeLoop, _VirtualSelector
+
+    loop = VirtualTimeLoop()
+    a, b = socket.socketpair()
+    a.setblocking(False)
+    heard = []
+    try:
+        loop.add_reader(a.fileno(), lambda: heard.append((loop.time(), a.recv(16))))
+
+        async def main():
+            b.send(b"x")  # as a serial port would: data arrives while virtual time runs
+            await asyncio.sleep(5.0)
+
+        loop.run_until_complete(main())
+        assert heard == [(0.0, b"x")]  # read before virtual time moved on, not 5 s later
+        loop.remove_reader(a.fileno())
+        # Only the loop's self-pipe left: it is not polled every turn, but drained now and then.
+        selector = loop._selector
+        assert isinstance(selector, _VirtualSelector) and selector._registered == 1
+        for _ in range(3 * _VirtualSelector.SELF_PIPE_POLL):
+            loop.call_soon_threadsafe(lambda: None)  # writes a byte to the self-pipe each
+            loop.run_until_complete(asyncio.sleep(0.01))
+        pending = loop._ssock.recv(4096) if _readable(loop._ssock) else b""
+        assert len(pending) < _VirtualSelector.SELF_PIPE_POLL
+    finally:
+        loop.close()
+        a.close()
+        b.close()
+
+
+def _readable(sock) -> bool:
+    import select
+
+    return bool(select.select([sock], [], [], 0)[0])
