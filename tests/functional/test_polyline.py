@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robomagellan.functional.polyline import Polyline
+from robomagellan.functional.polyline import LOOP_SEGMENTS, Polyline
 
 
 def test_projection_on_an_l_shaped_route():
@@ -57,3 +57,46 @@ def test_projection_is_the_nearest_point_of_the_polyline(points, x, y):
     assert abs(p.cross_track) <= brute + 1e-6
     assert route.point_at(p.along) == pytest.approx(p.foot, abs=1e-6)
     assert math.hypot(p.foot[0] - x, p.foot[1] - y) == pytest.approx(abs(p.cross_track), abs=1e-9)
+
+
+@given(st.lists(st.tuples(coords, coords), min_size=1, max_size=12), coords, coords,
+       st.integers(-2, 14), st.one_of(st.none(), st.integers(-2, 14)))
+def test_the_plain_float_projection_gives_the_vectorized_ones_bits(points, x, y, first, last):
+    route = Polyline(points)
+    fast = route.project(x, y, first, last)
+    if route.segment_count == 0:
+        assert fast.segment == 0 and fast.cross_track == pytest.approx(math.dist((x, y), route.points[0]))
+        return
+    n = route.segment_count
+    lo = max(0, min(first, n - 1))
+    hi = n if last is None else max(lo + 1, min(last + 1, n))
+    assert fast == route.project_vectorized(x, y, lo, hi)
+
+
+def test_a_long_search_goes_through_numpy_and_agrees_with_the_loop():
+    rng = np.random.default_rng(3)
+    route = Polyline(np.cumsum(rng.normal(size=(4 * LOOP_SEGMENTS, 2)), axis=0))
+    for x, y in rng.uniform(-20, 20, size=(200, 2)):
+        whole = route.project(x, y)  # more than LOOP_SEGMENTS: vectorized
+        assert whole == route.project_vectorized(x, y, 0, route.segment_count)
+        # the winner's neighbourhood, small enough for the loop, finds the same point
+        lo = max(0, whole.segment - LOOP_SEGMENTS // 2)
+        near = route.project(x, y, lo, lo + LOOP_SEGMENTS - 1)
+        assert near.segment == whole.segment and near.along == whole.along and near.foot == whole.foot
+
+
+@given(st.lists(st.tuples(coords, coords), min_size=1, max_size=10), st.floats(-20, 200), st.floats(-5, 100))
+def test_lookups_by_arc_length_match_their_definitions(points, start, distance):
+    route = Polyline(points)
+    # max_turn_within: the largest turn at a vertex within [start, start + distance]
+    seg = np.diff(route.points, axis=0)
+    turns = np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(seg[:, 1], seg[:, 0])))))
+    inside = (route.cumulative[1:-1] >= start) & (route.cumulative[1:-1] <= start + distance)
+    assert route.max_turn_within(start, distance) == (float(turns[inside].max()) if inside.any() else 0.0)
+    # segment_at and point_at: the segment whose span holds the arc length, and the point along it
+    if route.segment_count:
+        i = max(0, min(int(np.searchsorted(route.cumulative, start, side="right")) - 1, route.segment_count - 1))
+        assert route.segment_at(start) == i
+        if 0.0 < start < route.length:
+            t = (start - route.cumulative[i]) / np.hypot(*seg[i])
+            assert route.point_at(start) == tuple(float(v) for v in route.points[i] + t * seg[i])
