@@ -55,7 +55,10 @@ class Footprint:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Distance (m) from each body-frame point (..., 2) to the footprint (0 inside)."""
-        px, py = points[..., 0], points[..., 1]
+        return self.distance_xy(points[..., 0], points[..., 1])
+
+    def distance_xy(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """:meth:`distance` for the points' coordinates given apart (no stacking)."""
         dx = np.maximum(np.maximum(px - self.front, -self.rear - px), 0.0)
         dy = np.maximum(np.abs(py) - self.half_width, 0.0)
         return np.hypot(dx, dy)
@@ -78,38 +81,70 @@ def arc_poses(curvatures: np.ndarray, distances: np.ndarray) -> tuple[np.ndarray
     return x, y, heading
 
 
+#: rounding allowance (m) of the tests that set aside points no arc can bring near (see free_distance)
+_REACH_SLACK = 1e-6
+#: up to this many points within reach are swept without looking for the ones beside the arcs
+_FEW_POINTS = 4
+
+
 def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footprint, margin: float,
-                  horizon: float, step: float = 0.05, max_turn: float = math.pi / 2) -> np.ndarray:
+                  horizon: float, step: float = 0.05, max_turn: float = math.pi / 2, *,
+                  gaps: np.ndarray | None = None) -> np.ndarray:
     """How far (m) the footprint can go along each arc before a point comes within ``margin``.
 
-    ``points`` are body-frame obstacle points (N x 2). Each arc is looked at
+    ``points`` are body-frame obstacle points (N x 2); ``gaps``, if the caller
+    has them, their ``footprint.distance``. Each arc is looked at
     up to ``horizon`` metres or ``max_turn`` radians of heading change,
     whichever comes first; an arc clear that far gets its full length. A
     point already nearer than ``margin`` stops an arc only if the arc brings
     it nearer still (the robot may drive away from what it is close to). A
     point touching the footprint ahead of the reference point blocks every
     forward arc; one touching it behind is left behind.
+
+    The sweep costs (arcs x samples x points); most points are nowhere near
+    the arcs (a wall passed at the side, echoes beyond the reach), so first
+    it sets aside every point farther than the footprint's radius plus the
+    margin from all the arcs' circles, or from the origin by more than the
+    longest arc: no sample pose can bring those within the margin, and the
+    answer is the same bits as sweeping them too.
     """
     curvatures = np.asarray(curvatures, dtype=float)
     limits = np.minimum(horizon, max_turn / np.maximum(np.abs(curvatures), 1e-9))
     if len(points) == 0:
         return limits
-    now = footprint.distance(points)
-    if np.any((now <= 0.0) & (points[:, 0] >= 0.0)):
-        return np.zeros_like(curvatures)
-    # Only points the swept footprint could reach at all.
-    keep = (now > 0.0) & (np.hypot(points[:, 0], points[:, 1]) <= horizon + footprint.radius + margin)
-    pts, now = points[keep], now[keep]
-    if len(pts) == 0:
+    px, py = points[:, 0], points[:, 1]
+    # A pose s along an arc is within s of the origin; the footprint within its radius of the pose.
+    reach = footprint.radius + margin + _REACH_SLACK
+    within = np.hypot(px, py) <= min(horizon, float(limits.max())) + 1e-9 + reach
+    if not within.any():
         return limits
+    if not within.all():
+        px, py = px[within], py[within]
+        if gaps is not None:
+            gaps = gaps[within]
+    now = footprint.distance_xy(px, py) if gaps is None else gaps
+    if np.any((now <= 0.0) & (px >= 0.0)):
+        return np.zeros_like(curvatures)
+    keep = now > 0.0
+    if len(px) > _FEW_POINTS:
+        # Farther than ``reach`` from an arc's whole circle (a straight arc: its line, bent by the
+        # small-curvature parabola of arc_poses) = out of reach of that arc.
+        straight = np.abs(curvatures) < 1e-6
+        radius = 1.0 / np.where(straight, 1.0, curvatures)
+        off_circle = np.abs(np.hypot(px[None, :], py[None, :] - radius[:, None]) - np.abs(radius)[:, None])
+        off_line = np.abs(py)[None, :] - (0.5 * np.abs(curvatures) * horizon * horizon)[:, None]
+        keep &= (np.where(straight[:, None], off_line, off_circle) <= reach).any(axis=0)
+    if not keep.all():
+        if not keep.any():
+            return limits
+        px, py, now = px[keep], py[keep], now[keep]
     threshold = np.minimum(margin, now - 1e-9)
     s = np.arange(step, horizon + 1e-9, step)
     x, y, h = arc_poses(curvatures, s)  # (K, M)
     c, sn = np.cos(h)[..., None], np.sin(h)[..., None]
-    dx = pts[None, None, :, 0] - x[..., None]
-    dy = pts[None, None, :, 1] - y[..., None]
-    local = np.stack((c * dx + sn * dy, -sn * dx + c * dy), axis=-1)  # (K, M, N, 2)
-    gap = footprint.distance(local)
+    dx = px[None, None, :] - x[..., None]
+    dy = py[None, None, :] - y[..., None]
+    gap = footprint.distance_xy(c * dx + sn * dy, -sn * dx + c * dy)  # (K, M, N)
     hit = ((gap < threshold) | (gap <= 0.0)).any(axis=2)  # (K, M)
     hit &= s[None, :] <= limits[:, None] + 1e-9
     first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
@@ -164,12 +199,23 @@ class ObstacleMemory:
     radius: float = 6.0
     clear_tolerance: float = 0.15
     _points: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict)
+    #: the points as arrays, (keys, N x 3 of x, y, stamp), made when asked for after a change
+    _table: tuple[list[tuple[int, int]], np.ndarray] | None = None
+    #: the last mounts seen, and their x, y, yaw, half cone and maximum range as arrays
+    _mounts: Sequence[SonarMount] = ()
+    _mount_arrays: tuple[np.ndarray, ...] = ()
 
     def __len__(self) -> int:
         return len(self._points)
 
     def clear(self) -> None:
         self._points.clear()
+        self._table = None
+
+    def _arrays(self) -> tuple[list[tuple[int, int]], np.ndarray]:
+        if self._table is None:
+            self._table = list(self._points), np.array(list(self._points.values()), dtype=float).reshape(-1, 3)
+        return self._table
 
     def remember(self, pose: tuple[float, float, float], mounts: Sequence[SonarMount], ranges: Sequence[float],
                  echoes_body: np.ndarray, now: float) -> None:
@@ -177,27 +223,36 @@ class ObstacleMemory:
         c, s = math.cos(th), math.sin(th)
         # Forget what the sonars now see through, and what is old or far.
         if self._points:
-            keys = list(self._points)
-            world = np.array([self._points[k][:2] for k in keys])
-            body = np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
-                             -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
-            stamps = np.array([self._points[k][2] for k in keys])
-            drop = (now - stamps > self.lifetime) | (np.hypot(body[:, 0], body[:, 1]) > self.radius)
-            looking = [(m, r) for m, r in zip(mounts, ranges) if not math.isnan(r)]
-            if looking:
-                # every point against every sonar that has a reading, at once (points x sonars)
-                mx, my, yaw, half, seen = (np.array(v) for v in zip(*(
-                    (m.x, m.y, m.yaw, m.field_of_view / 2, min(r, m.max_range) - self.clear_tolerance)
-                    for m, r in looking)))
-                rx, ry = body[:, :1] - mx, body[:, 1:] - my
-                bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(ry, rx) - yaw))))
-                drop |= ((bearing <= half) & (np.hypot(rx, ry) < seen)).any(axis=1)
-            for key, d in zip(keys, drop):
-                if d:
-                    del self._points[key]
-        for bx, by in echoes_body:
-            wx, wy = x + c * bx - s * by, y + s * bx + c * by
-            self._points[(math.floor(wx / self.cell), math.floor(wy / self.cell))] = (wx, wy, now)
+            keys, table = self._arrays()
+            wx, wy = table[:, 0], table[:, 1]
+            bx, by = c * (wx - x) + s * (wy - y), -s * (wx - x) + c * (wy - y)
+            drop = (now - table[:, 2] > self.lifetime) | (np.hypot(bx, by) > self.radius)
+            if mounts is not self._mounts:
+                self._mounts = mounts
+                self._mount_arrays = tuple(np.array(v, dtype=float) for v in zip(*(
+                    (m.x, m.y, m.yaw, m.field_of_view / 2, m.max_range) for m in mounts)))
+            mx, my, yaw, half, max_range = self._mount_arrays
+            # every point against every sonar (points x sonars); a NaN range sees nothing (NaN compares false)
+            seen = np.minimum(np.asarray(ranges, dtype=float), max_range) - self.clear_tolerance
+            rx, ry = bx[:, None] - mx, by[:, None] - my
+            rows, cols = np.nonzero(np.hypot(rx, ry) < seen)
+            if len(rows):
+                # the bearings only of the pairs in range (the costly part, done for few)
+                bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(ry[rows, cols], rx[rows, cols]) - yaw[cols]))))
+                drop[rows[bearing <= half[cols]]] = True
+            gone = np.flatnonzero(drop).tolist()
+            if gone:
+                for k in gone:
+                    del self._points[keys[k]]
+                self._table = None
+        if len(echoes_body):
+            ex, ey = echoes_body[:, 0], echoes_body[:, 1]
+            wx, wy = x + c * ex - s * ey, y + s * ex + c * ey
+            cx, cy = np.floor(wx / self.cell).astype(int).tolist(), np.floor(wy / self.cell).astype(int).tolist()
+            points = self._points
+            for key, px, py in zip(zip(cx, cy), wx.tolist(), wy.tolist()):
+                points[key] = (px, py, now)
+            self._table = None
 
     def body_points(self, pose: tuple[float, float, float]) -> np.ndarray:
         """The remembered points in the body frame at ``pose`` (N x 2)."""
@@ -205,7 +260,7 @@ class ObstacleMemory:
             return np.zeros((0, 2))
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
-        world = np.array([p[:2] for p in self._points.values()])
+        world = self._arrays()[1]
         return np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
                          -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
 
@@ -291,22 +346,23 @@ class ReactiveAvoider:
         v = stopping_speed(free - c.stop_distance, c.reaction_time, c.decel)
         return min(v, max_speed * min(1.0, max(0.0, free - c.stop_distance) / c.slow_distance))
 
-    def proximity_limit(self, points: np.ndarray, max_speed: float) -> float:
+    def proximity_limit(self, points: np.ndarray, max_speed: float, gaps: np.ndarray | None = None) -> float:
         """The speed from which the robot can stop short of the nearest echo ahead, wherever its arc goes.
 
         The arc checks see a person walking across the route only once they
         are in the arc - at a metre per second, a tenth of a second before the
         bumper. Any echo in the sector ahead is treated as if it were on the
         arc, by its stopping distance alone (no slowing ramp: a wall passed
-        at the side of the sector barely slows the robot).
+        at the side of the sector barely slows the robot). ``gaps``: the
+        points' ``footprint.distance``, if the caller has them.
         """
         c = self.config
         if len(points) == 0:
             return max_speed
-        ahead = points[(points[:, 0] > 0.0) & (np.abs(np.arctan2(points[:, 1], points[:, 0])) <= c.proximity_sector)]
-        if len(ahead) == 0:
+        ahead = (points[:, 0] > 0.0) & (np.abs(np.arctan2(points[:, 1], points[:, 0])) <= c.proximity_sector)
+        if not ahead.any():
             return max_speed
-        near = float(self.footprint.distance(ahead).min())
+        near = float((self.footprint.distance(points) if gaps is None else gaps)[ahead].min())
         return min(max_speed, stopping_speed(near - c.stop_distance, c.reaction_time, c.decel))
 
     def adjust(self, linear: float, angular: float, points: np.ndarray, max_speed: float,
@@ -314,15 +370,16 @@ class ReactiveAvoider:
         """The avoided command for the tracker's (``linear``, ``angular``); ``dt`` = the control period."""
         c = self.config
         fp = self.footprint
-        max_speed = self.proximity_limit(points, max_speed)
+        gaps = fp.distance(points)  # once, for every sweep below
+        max_speed = self.proximity_limit(points, max_speed, gaps)
         if linear <= 1e-3:
             return self._turn_in_place(angular, points, dt)
         wanted = angular / linear
-        free_wanted = float(free_distance(points, np.array([wanted]), fp, c.margin, c.horizon, c.step)[0])
+        free_wanted = float(free_distance(points, np.array([wanted]), fp, c.margin, c.horizon, c.step, gaps=gaps)[0])
         limit = min(c.horizon, math.pi / 2 / max(abs(wanted), 1e-9))
         if free_wanted >= min(c.clear_distance, limit):
             v = min(linear, self.speed_limit(free_wanted, max_speed))
-            near = len(points) > 0 and float(fp.distance(points).min()) < c.engage_distance
+            near = len(points) > 0 and float(gaps.min()) < c.engage_distance
             self._clear_ticks = 0 if near else self._clear_ticks + 1
             if self._clear_ticks >= c.release_ticks:
                 self.side = 0.0
@@ -331,7 +388,7 @@ class ReactiveAvoider:
             return AvoidanceResult(v, v * wanted, free_wanted, "clear" if v >= linear else "slowed", wanted)
         self._clear_ticks = 0
         ks = self.candidates
-        free = free_distance(points, ks, fp, c.margin, c.horizon, c.step)
+        free = free_distance(points, ks, fp, c.margin, c.horizon, c.step, gaps=gaps)
         limits = np.minimum(c.horizon, math.pi / 2 / np.maximum(np.abs(ks), 1e-9))
         reach = np.minimum(free / np.minimum(limits, c.clear_distance), 1.0)
         score = reach - c.turn_weight * np.abs(ks - wanted) / (2 * c.max_curvature)

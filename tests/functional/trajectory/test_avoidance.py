@@ -7,8 +7,8 @@ import pytest
 
 from robomagellan.functional.sonar import StuckSonarDetector, bruce_sonar_fan, echo_points, mounts_from_profile
 from robomagellan.functional.trajectory.avoidance import (
-    AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, free_distance, free_rotation,
-    stopping_speed,
+    AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, arc_poses, free_distance,
+    free_rotation, stopping_speed,
 )
 
 BRUCE = Footprint.rectangle(0.43, 0.30)
@@ -177,3 +177,113 @@ def test_an_echo_ahead_but_beside_the_arc_slows_the_robot_to_a_speed_it_can_stop
     assert ReactiveAvoider(BRUCE).proximity_limit(np.array([[-0.6, 0.0]]), 1.0) == 1.0
     # and nothing at all: no limit
     assert ReactiveAvoider(BRUCE).proximity_limit(np.zeros((0, 2)), 0.8) == 0.8
+
+
+def _sweep_every_point(points, curvatures, footprint, margin, horizon, step=0.05, max_turn=math.pi / 2):
+    """free_distance as first written: every point against every sample pose (the reference)."""
+    curvatures = np.asarray(curvatures, dtype=float)
+    limits = np.minimum(horizon, max_turn / np.maximum(np.abs(curvatures), 1e-9))
+    if len(points) == 0:
+        return limits
+    now = footprint.distance(points)
+    if np.any((now <= 0.0) & (points[:, 0] >= 0.0)):
+        return np.zeros_like(curvatures)
+    keep = (now > 0.0) & (np.hypot(points[:, 0], points[:, 1]) <= horizon + footprint.radius + margin)
+    pts, now = points[keep], now[keep]
+    if len(pts) == 0:
+        return limits
+    threshold = np.minimum(margin, now - 1e-9)
+    s = np.arange(step, horizon + 1e-9, step)
+    x, y, h = arc_poses(curvatures, s)
+    c, sn = np.cos(h)[..., None], np.sin(h)[..., None]
+    dx = pts[None, None, :, 0] - x[..., None]
+    dy = pts[None, None, :, 1] - y[..., None]
+    gap = footprint.distance(np.stack((c * dx + sn * dy, -sn * dx + c * dy), axis=-1))
+    hit = ((gap < threshold) | (gap <= 0.0)).any(axis=2)
+    hit &= s[None, :] <= limits[:, None] + 1e-9
+    first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
+    return np.maximum(np.where(first >= 0, s[np.maximum(first, 0)] - step, limits), 0.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_setting_aside_the_points_beside_the_arcs_changes_no_bit(seed):
+    """free_distance skips points no arc can reach; its answer is the full sweep's, bit for bit."""
+    rng = np.random.default_rng(seed)
+    fans = [np.linspace(-2.0, 2.0, 25), np.array([0.0]), np.array([1e-7]), np.array([-0.3]), np.array([1.7])]
+    for trial in range(60):
+        n = int(rng.integers(1, 120))
+        # clutter everywhere, plus points placed just outside and just inside a straight or bent path
+        points = rng.uniform(-4.0, 4.0, size=(n, 2))
+        edge = BRUCE.half_width + 0.12 + rng.normal(0.0, 0.02, size=(8, 1))
+        beside = np.hstack((rng.uniform(0.3, 3.0, size=(8, 1)), edge * rng.choice([-1, 1], (8, 1))))
+        points = np.vstack((points, beside))
+        if trial % 10 == 0:
+            points = np.vstack((points, [[0.2, 0.0]]))  # touching ahead: everything blocked
+        for ks in fans:
+            for horizon, step, margin in ((3.0, 0.1, 0.12), (0.2, 0.025, 0.05)):
+                gaps = BRUCE.distance(points) if trial % 2 else None
+                got = free_distance(points, ks, BRUCE, margin, horizon, step, gaps=gaps)
+                want = _sweep_every_point(points, ks, BRUCE, margin, horizon, step)
+                assert got.tobytes() == want.tobytes(), (trial, ks, horizon)
+
+
+class _EveryPairMemory:
+    """ObstacleMemory as first written: every point's bearing to every sonar (the reference)."""
+
+    def __init__(self, memory: ObstacleMemory) -> None:
+        self.m = memory  # its settings
+        self.points: dict = {}
+
+    def remember(self, pose, mounts, ranges, echoes_body, now):
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        if self.points:
+            keys = list(self.points)
+            world = np.array([self.points[k][:2] for k in keys])
+            body = np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
+                             -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
+            stamps = np.array([self.points[k][2] for k in keys])
+            drop = (now - stamps > self.m.lifetime) | (np.hypot(body[:, 0], body[:, 1]) > self.m.radius)
+            looking = [(m, r) for m, r in zip(mounts, ranges) if not math.isnan(r)]
+            if looking:
+                mx, my, yaw, half, seen = (np.array(v) for v in zip(*(
+                    (m.x, m.y, m.yaw, m.field_of_view / 2, min(r, m.max_range) - self.m.clear_tolerance)
+                    for m, r in looking)))
+                rx, ry = body[:, :1] - mx, body[:, 1:] - my
+                bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(ry, rx) - yaw))))
+                drop |= ((bearing <= half) & (np.hypot(rx, ry) < seen)).any(axis=1)
+            for key, d in zip(keys, drop):
+                if d:
+                    del self.points[key]
+        for bx, by in echoes_body:
+            wx, wy = x + c * bx - s * by, y + s * bx + c * by
+            self.points[(math.floor(wx / self.m.cell), math.floor(wy / self.m.cell))] = (wx, wy, now)
+
+    def body_points(self, pose):
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        world = np.array([p[:2] for p in self.points.values()]).reshape(-1, 2)
+        return np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
+                         -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_memory_keeps_and_forgets_the_same_points_as_checking_every_pair(seed):
+    """Bearings only for the pairs in range: the same points kept, in the same order, to the bit."""
+    rng = np.random.default_rng(seed)
+    fan = bruce_sonar_fan()
+    memory = ObstacleMemory(lifetime=2.0)
+    reference = _EveryPairMemory(memory)
+    pose = np.zeros(3)
+    for tick in range(300):
+        pose += (rng.normal(0.05, 0.02), rng.normal(0.0, 0.02), rng.normal(0.0, 0.05))
+        ranges = list(rng.uniform(0.1, 5.0, size=len(fan)))
+        for k in rng.choice(len(fan), size=int(rng.integers(0, 4)), replace=False):
+            ranges[k] = [math.nan, math.inf][int(rng.integers(2))]
+        # every other tick the same sweep again (the sonars run at half the control rate)
+        echoes = echo_points(fan, ranges) if tick % 2 == 0 else echoes
+        for m in (memory, reference):
+            m.remember(tuple(pose), fan, ranges, echoes, now=0.05 * tick)
+        assert len(memory) == len(reference.points)
+        assert memory.body_points(tuple(pose)).tobytes() == reference.body_points(tuple(pose)).tobytes()
+    assert len(memory) > 20  # the test saw a full memory, not an empty one
