@@ -75,11 +75,16 @@ def echo_points(mounts: Sequence[SonarMount], ranges: Sequence[float], arc_point
     Each echo gives ``arc_points`` points across the cone at that range.
     """
     pts = []
+    cones: dict[float, list[float]] = {}  # the offsets across a cone, per cone width (the fan's are alike)
     for mount, r in zip(mounts, ranges):
         if not math.isfinite(r) or r > mount.max_range:
             continue
         r = max(r, mount.min_range)
-        offsets = np.linspace(-mount.field_of_view / 2, mount.field_of_view / 2, arc_points) if arc_points > 1 else [0.0]
+        offsets = cones.get(mount.field_of_view)
+        if offsets is None:
+            half = mount.field_of_view / 2
+            offsets = cones[mount.field_of_view] = np.linspace(-half, half, arc_points).tolist() if arc_points > 1 \
+                else [0.0]
         for a in offsets:
             ang = mount.yaw + a
             pts.append((mount.x + r * math.cos(ang), mount.y + r * math.sin(ang)))
