@@ -83,8 +83,6 @@ def arc_poses(curvatures: np.ndarray, distances: np.ndarray) -> tuple[np.ndarray
 
 #: rounding allowance (m) of the tests that set aside points no arc can bring near (see free_distance)
 _REACH_SLACK = 1e-6
-#: up to this many points within reach are swept without looking for the ones beside the arcs
-_FEW_POINTS = 4
 
 
 def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footprint, margin: float,
@@ -113,27 +111,22 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     if len(points) == 0:
         return limits
     px, py = points[:, 0], points[:, 1]
-    # A pose s along an arc is within s of the origin; the footprint within its radius of the pose.
+    # A pose s along an arc is within s of the origin and on the arc's circle; the footprint within
+    # its radius of the pose. (A point touching the footprint passes both: the circles pass through
+    # the origin.)
     reach = footprint.radius + margin + _REACH_SLACK
-    within = np.hypot(px, py) <= min(horizon, float(limits.max())) + 1e-9 + reach
-    if not within.any():
-        return limits
-    if not within.all():
-        px, py = px[within], py[within]
+    near = np.hypot(px, py) <= min(horizon, float(limits.max())) + 1e-9 + reach
+    near &= _near_arcs(px, py, curvatures, horizon, reach)
+    if not near.all():
+        if not near.any():
+            return limits
+        px, py = px[near], py[near]
         if gaps is not None:
-            gaps = gaps[within]
+            gaps = gaps[near]
     now = footprint.distance_xy(px, py) if gaps is None else gaps
     if np.any((now <= 0.0) & (px >= 0.0)):
         return np.zeros_like(curvatures)
     keep = now > 0.0
-    if len(px) > _FEW_POINTS:
-        # Farther than ``reach`` from an arc's whole circle (a straight arc: its line, bent by the
-        # small-curvature parabola of arc_poses) = out of reach of that arc.
-        straight = np.abs(curvatures) < 1e-6
-        radius = 1.0 / np.where(straight, 1.0, curvatures)
-        off_circle = np.abs(np.hypot(px[None, :], py[None, :] - radius[:, None]) - np.abs(radius)[:, None])
-        off_line = np.abs(py)[None, :] - (0.5 * np.abs(curvatures) * horizon * horizon)[:, None]
-        keep &= (np.where(straight[:, None], off_line, off_circle) <= reach).any(axis=0)
     if not keep.all():
         if not keep.any():
             return limits
@@ -150,6 +143,23 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
     free = np.where(first >= 0, s[np.maximum(first, 0)] - step, limits)
     return np.maximum(free, 0.0)
+
+
+def _near_arcs(px: np.ndarray, py: np.ndarray, curvatures: np.ndarray, horizon: float,
+               reach: float) -> np.ndarray:
+    """Which points lie within ``reach`` of at least one arc's whole circle (a straight arc's: its
+    line, bent by arc_poses' small-curvature parabola up to ``horizon``)."""
+    if len(curvatures) == 1:  # the common case, with the arc's constants as plain floats
+        k = float(curvatures[0])
+        if abs(k) < 1e-6:
+            return np.abs(py) - 0.5 * abs(k) * horizon * horizon <= reach
+        radius = 1.0 / k
+        return np.abs(np.hypot(px, py - radius) - abs(radius)) <= reach
+    straight = np.abs(curvatures) < 1e-6
+    radius = 1.0 / np.where(straight, 1.0, curvatures)
+    off_circle = np.abs(np.hypot(px[None, :], py[None, :] - radius[:, None]) - np.abs(radius)[:, None])
+    off_line = np.abs(py)[None, :] - (0.5 * np.abs(curvatures) * horizon * horizon)[:, None]
+    return (np.where(straight[:, None], off_line, off_circle) <= reach).any(axis=0)
 
 
 def free_rotation(points: np.ndarray, footprint: Footprint, margin: float, direction: float,
