@@ -15,12 +15,15 @@ diagnostic at its file:line:col (once, until the message changes), the call
 is skipped and a condition counts as false.
 
 Lines are compiled once, when a behaviour is loaded, into closures over
-their typed parameters, so the per-tick path does no lookups by name.
+their typed parameters, so the per-tick path does no lookups by name; a
+function whose parameters can all be passed by position gets them so (no
+keyword dictionary built per call).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import inspect
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,6 +91,20 @@ class CallSite:
 Step = Callable[[], Any]
 
 
+def _positional_order(fn: Callable[..., Any], names: Iterable[str]) -> tuple[str, ...] | None:
+    """``names`` in the order ``fn`` takes them after its context, when they are exactly its other
+    parameters and all can be passed by position; otherwise None (the call goes by keyword)."""
+    try:
+        parameters = list(inspect.signature(fn).parameters.values())[1:]
+    except (TypeError, ValueError):  # a builtin or an odd callable: no signature to read
+        return None
+    order = tuple(p.name for p in parameters)
+    by_position = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    if any(p.kind not in by_position for p in parameters) or sorted(order) != sorted(names):
+        return None
+    return order
+
+
 class Controller:
     """Runs a :class:`Machine` against a runtime and a world model."""
 
@@ -150,33 +167,69 @@ class Controller:
                         + ("; counted as false" if condition else ""))
             return False
 
+        def unreadable(name: str, variable: str, exc: Exception) -> bool:
+            if isinstance(exc, VariableError):
+                text = str(exc)
+                if not text.startswith(("variable", "unknown")):
+                    text = f"variable '{variable}' {text}"
+                site.report(Level.ERROR, f"parameter '{name}' of {site.label}: {text}; "
+                            + ("counted as false" if condition else "call skipped"))
+            else:
+                site.report(Level.ERROR, f"parameter '{name}' of {site.label}: reading '{variable}' "
+                            f"failed: {type(exc).__name__}: {exc}; "
+                            + ("counted as false" if condition else "call skipped"))
+            return False
+
+        order = _positional_order(fn, checked.args)
+        if order is not None:
+            # Arguments by position, in the function's order: no keyword dictionary per call.
+            template = [site, *(static.get(name) for name in order)]
+            slots = tuple((order.index(name) + 1, read, type_, variable, name)
+                          for name, read, type_, variable in dynamic)
+            if not slots:
+                args = tuple(template)
+
+                def invoke() -> bool:
+                    try:
+                        result = fn(*args)
+                    except Exception as exc:  # a library or plugin bug stays at its line
+                        return failed(exc)
+                    return bool(result)
+
+                return invoke
+
+            def invoke_with_variables_by_position() -> bool:
+                values = template.copy()
+                for slot, read, type_, variable, name in slots:
+                    try:
+                        values[slot] = coerce(read(), type_) if type_ is not ParamType.TEXT else read()
+                    except Exception as exc:
+                        return unreadable(name, variable, exc)
+                try:
+                    result = fn(*values)
+                except Exception as exc:
+                    return failed(exc)
+                return bool(result)
+
+            return invoke_with_variables_by_position
+
         if not dynamic:
-            def invoke() -> bool:
+            def invoke_by_keyword() -> bool:
                 try:
                     result = fn(site, **static)
                 except Exception as exc:  # a library or plugin bug stays at its line
                     return failed(exc)
                 return bool(result)
 
-            return invoke
+            return invoke_by_keyword
 
         def invoke_with_variables() -> bool:
             kwargs = dict(static)
             for name, read, type_, variable in dynamic:
                 try:
                     kwargs[name] = coerce(read(), type_) if type_ is not ParamType.TEXT else read()
-                except VariableError as exc:
-                    text = str(exc)
-                    if not text.startswith(("variable", "unknown")):
-                        text = f"variable '{variable}' {text}"
-                    site.report(Level.ERROR, f"parameter '{name}' of {site.label}: {text}; "
-                                + ("counted as false" if condition else "call skipped"))
-                    return False
                 except Exception as exc:
-                    site.report(Level.ERROR, f"parameter '{name}' of {site.label}: reading '{variable}' "
-                                f"failed: {type(exc).__name__}: {exc}; "
-                                + ("counted as false" if condition else "call skipped"))
-                    return False
+                    return unreadable(name, variable, exc)
             try:
                 result = fn(site, **kwargs)
             except Exception as exc:

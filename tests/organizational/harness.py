@@ -33,7 +33,8 @@ class Trace:
 
 
 def recording_library(trace: Trace) -> Library:
-    """The built-ins plus ``mark(tag)``, ``flag(name)``, ``never(tag)``, ``boom()`` and ``test.value``."""
+    """The built-ins plus ``mark(tag)``, ``flag(name)``, ``never(tag)``, ``above(tag, value, low)`` (and
+    ``above_kw``, its keyword-only twin), ``boom()`` and ``test.value``."""
 
     @action("mark", params=[Param("tag", ParamType.TEXT)], doc="record tag")
     def mark(ctx, tag):
@@ -54,6 +55,17 @@ def recording_library(trace: Trace) -> Library:
         trace.events.append((ctx.tick, f"never {tag}"))
         return False
 
+    @condition("above", params=[Param("tag", ParamType.TEXT), Param("value", ParamType.NUMBER),
+                                Param("low", ParamType.NUMBER, 0.0)], doc="value > low, recorded")
+    def above(ctx, low, value, tag):  # (the order differs from the declaration's on purpose)
+        trace.events.append((ctx.tick, f"{tag} {value:g}>{low:g}"))
+        return value > low
+
+    @condition("above_kw", params=[Param("tag", ParamType.TEXT), Param("value", ParamType.NUMBER),
+                                   Param("low", ParamType.NUMBER, 0.0)], doc="above, keyword-only parameters")
+    def above_kw(ctx, *, tag, value, low):
+        return above(ctx, low, value, tag)
+
     @action("boom", doc="a buggy plugin action")
     def boom(ctx):
         raise ZeroDivisionError("plugin maths")
@@ -65,7 +77,7 @@ def recording_library(trace: Trace) -> Library:
     library = Library()
     for source in (builtins, velocity, planner_actions):
         library.add_from(source)
-    library.add_from([mark, raise_flag, flag, never, boom, test_value])
+    library.add_from([mark, raise_flag, flag, never, above, above_kw, boom, test_value])
     return library
 
 
@@ -121,6 +133,8 @@ HEADER = """@Actions
 @Conditions
 + flag : flag
 + never : never
++ above : above
++ above_kw : above_kw
 + after : check_timer
 + more : check_counter_bigger
 + failed : module_failed

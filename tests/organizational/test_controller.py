@@ -4,7 +4,9 @@ import pytest
 
 from robomagellan.runtime import Module
 
-from .harness import HEADER, PERIOD, tick_machine
+from robomagellan.organizational.controller import _positional_order
+
+from .harness import HEADER, PERIOD, Trace, recording_library, tick_machine
 
 
 def line_of(text: str, snippet: str) -> int:
@@ -146,6 +148,38 @@ def test_a_variable_of_the_wrong_type_at_run_time_is_a_diagnostic_and_false():
         "(a boolean), not a number; counted as false",
     ]
     assert [(t.source, t.target) for t in run.controller.transitions] == [("a", "b")]
+
+
+def test_calls_by_position_and_by_keyword_see_the_same_arguments_and_errors():
+    """Library functions are called with positional arguments when their signature allows (faster);
+    a keyword-only one goes by keyword. Both see the same values, fail the same way."""
+    text = machine("a b", """+ a
+    above(tag: p, value: test.value, low: 2) && above_kw(tag: k, value: test.value, low: 2) >> mark(tag: both)
+    above(tag: p0, value: 1.5) && above_kw(tag: k0, value: 1.5) >> mark(tag: fixed)
++ b
+""")
+
+    def feed(controller):
+        controller.world.values["raw"] = [True, 1.0, 5.0, 5.0][controller.tick_count - 1]  # (for the next tick)
+
+    # tick 1: no value yet: both lines' variable reads fail; the fixed line runs (1.5 > 0)
+    # tick 2: a boolean: both fail again (another message); tick 3: 1 > 2 is false for both
+    # tick 4: 5 > 2 for both: both
+    run = tick_machine(text, 4, between=feed)
+    assert run.trace.by_tick() == {
+        1: ["p0 1.5>0", "k0 1.5>0", "fixed"],
+        2: ["p0 1.5>0", "k0 1.5>0", "fixed"],
+        3: ["p 1>2", "k 1>2", "p0 1.5>0", "k0 1.5>0", "fixed"],
+        4: ["p 5>2", "k 5>2", "both", "p0 1.5>0", "k0 1.5>0", "fixed"],
+    }
+    errors = [e.split(": error: ", 1)[1] for e in run.errors()]
+    by_position = [e for e in errors if "of above:" in e]
+    by_keyword = [e.replace("of above_kw:", "of above:") for e in errors if "of above_kw:" in e]
+    assert len(by_position) == 2 and by_position == by_keyword
+    # and the two did go the two ways
+    library = recording_library(Trace())
+    assert _positional_order(library.get("above").func, ["tag", "value", "low"]) == ("low", "value", "tag")
+    assert _positional_order(library.get("above_kw").func, ["tag", "value", "low"]) is None
 
 
 class Exploding(Module):
