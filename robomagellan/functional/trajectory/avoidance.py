@@ -116,6 +116,8 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     # the origin.)
     reach = footprint.radius + margin + _REACH_SLACK
     near = np.hypot(px, py) <= min(horizon, float(limits.max())) + 1e-9 + reach
+    if not near.any():
+        return limits
     near &= _near_arcs(px, py, curvatures, horizon, reach)
     if not near.all():
         if not near.any():
@@ -211,7 +213,7 @@ class ObstacleMemory:
     _points: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict)
     #: the points as arrays, (keys, N x 3 of x, y, stamp), made when asked for after a change
     _table: tuple[list[tuple[int, int]], np.ndarray] | None = None
-    #: the last mounts seen, and their x, y, yaw, half cone and maximum range as arrays
+    #: the last mounts seen, and their x, y, yaw, half cone, maximum range, axis and cone cosine as arrays
     _mounts: Sequence[SonarMount] = ()
     _mount_arrays: tuple[np.ndarray, ...] = ()
 
@@ -239,15 +241,19 @@ class ObstacleMemory:
             drop = (now - table[:, 2] > self.lifetime) | (np.hypot(bx, by) > self.radius)
             if mounts is not self._mounts:
                 self._mounts = mounts
-                self._mount_arrays = tuple(np.array(v, dtype=float) for v in zip(*(
+                mx, my, yaw, half, max_range = (np.array(v, dtype=float) for v in zip(*(
                     (m.x, m.y, m.yaw, m.field_of_view / 2, m.max_range) for m in mounts)))
-            mx, my, yaw, half, max_range = self._mount_arrays
+                self._mount_arrays = mx, my, yaw, half, max_range, np.cos(yaw), np.sin(yaw), np.cos(half) - 1e-9
+            mx, my, yaw, half, max_range, axis_x, axis_y, cos_half = self._mount_arrays
             # every point against every sonar (points x sonars); a NaN range sees nothing (NaN compares false)
             seen = np.minimum(np.asarray(ranges, dtype=float), max_range) - self.clear_tolerance
             rx, ry = bx[:, None] - mx, by[:, None] - my
-            rows, cols = np.nonzero(np.hypot(rx, ry) < seen)
+            distance = np.hypot(rx, ry)
+            # In range and not plainly outside the cone (the cosine to the axis, with room for rounding) ...
+            maybe = (distance < seen) & (rx * axis_x + ry * axis_y >= distance * cos_half)
+            rows, cols = np.nonzero(maybe)
             if len(rows):
-                # the bearings only of the pairs in range (the costly part, done for few)
+                # ... and for those few, the bearing as it always was decides
                 bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(ry[rows, cols], rx[rows, cols]) - yaw[cols]))))
                 drop[rows[bearing <= half[cols]]] = True
             gone = np.flatnonzero(drop).tolist()
