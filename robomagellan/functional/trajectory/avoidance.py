@@ -100,11 +100,11 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     forward arc; one touching it behind is left behind.
 
     The sweep costs (arcs x samples x points); most points are nowhere near
-    the arcs (a wall passed at the side, echoes beyond the reach), so first
-    it sets aside every point farther than the footprint's radius plus the
-    margin from all the arcs' circles, or from the origin by more than the
-    longest arc: no sample pose can bring those within the margin, and the
-    answer is the same bits as sweeping them too.
+    an arc (a wall passed at the side, echoes beyond the reach), so first it
+    pairs each arc with the points within the footprint's radius plus the
+    margin of its circle and within that of the origin plus its length, and
+    sweeps only those pairs: no sample pose of an arc can bring another point
+    within the margin, and the answer is the same bits as sweeping them all.
     """
     curvatures = np.asarray(curvatures, dtype=float)
     limits = np.minimum(horizon, max_turn / np.maximum(np.abs(curvatures), 1e-9))
@@ -115,14 +115,16 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     # its radius of the pose. (A point touching the footprint passes both: the circles pass through
     # the origin.)
     reach = footprint.radius + margin + _REACH_SLACK
-    near = np.hypot(px, py) <= min(horizon, float(limits.max())) + 1e-9 + reach
-    if not near.any():
+    distance = np.hypot(px, py)
+    if not np.any(distance <= min(horizon, float(limits.max())) + 1e-9 + reach):
         return limits
-    near &= _near_arcs(px, py, curvatures, horizon, reach)
+    # which points each arc can bring within reach (arcs x points)
+    pairs = _near_arcs(px, py, curvatures, horizon, reach) & (distance[None, :] <= limits[:, None] + 1e-9 + reach)
+    near = pairs.any(axis=0)
     if not near.all():
         if not near.any():
             return limits
-        px, py = px[near], py[near]
+        px, py, pairs = px[near], py[near], pairs[:, near]
         if gaps is not None:
             gaps = gaps[near]
     now = footprint.distance_xy(px, py) if gaps is None else gaps
@@ -132,36 +134,48 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     if not keep.all():
         if not keep.any():
             return limits
-        px, py, now = px[keep], py[keep], now[keep]
+        px, py, now, pairs = px[keep], py[keep], now[keep], pairs[:, keep]
     threshold = np.minimum(margin, now - 1e-9)
     s = np.arange(step, horizon + 1e-9, step)
     x, y, h = arc_poses(curvatures, s)  # (K, M)
-    c, sn = np.cos(h)[..., None], np.sin(h)[..., None]
-    dx = px[None, None, :] - x[..., None]
-    dy = py[None, None, :] - y[..., None]
-    gap = footprint.distance_xy(c * dx + sn * dy, -sn * dx + c * dy)  # (K, M, N)
-    hit = ((gap < threshold) | (gap <= 0.0)).any(axis=2)  # (K, M)
+    c, sn = np.cos(h), np.sin(h)
+    if len(curvatures) == 1:
+        dx = px[None, None, :] - x[..., None]
+        dy = py[None, None, :] - y[..., None]
+        c, sn = c[..., None], sn[..., None]
+        gap = footprint.distance_xy(c * dx + sn * dy, -sn * dx + c * dy)  # (K, M, N)
+        hit = ((gap < threshold) | (gap <= 0.0)).any(axis=2)  # (K, M)
+    else:
+        # Only the (arc, point) pairs that can meet, each along its arc's samples (pairs x M).
+        arc, point = np.nonzero(pairs)  # (by arc)
+        dx = px[point][:, None] - x[arc]
+        dy = py[point][:, None] - y[arc]
+        c, sn = c[arc], sn[arc]
+        gap = footprint.distance_xy(c * dx + sn * dy, -sn * dx + c * dy)
+        pair_hit = (gap < threshold[point][:, None]) | (gap <= 0.0)
+        first_pair = np.flatnonzero(np.concatenate(([True], arc[1:] != arc[:-1])))
+        hit = np.zeros(x.shape, dtype=bool)
+        hit[arc[first_pair]] = np.logical_or.reduceat(pair_hit, first_pair, axis=0)
     hit &= s[None, :] <= limits[:, None] + 1e-9
     first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
     free = np.where(first >= 0, s[np.maximum(first, 0)] - step, limits)
     return np.maximum(free, 0.0)
 
-
 def _near_arcs(px: np.ndarray, py: np.ndarray, curvatures: np.ndarray, horizon: float,
                reach: float) -> np.ndarray:
-    """Which points lie within ``reach`` of at least one arc's whole circle (a straight arc's: its
-    line, bent by arc_poses' small-curvature parabola up to ``horizon``)."""
+    """Which points (columns) lie within ``reach`` of each arc's (rows) whole circle (a straight
+    arc's: its line, bent by arc_poses' small-curvature parabola up to ``horizon``)."""
     if len(curvatures) == 1:  # the common case, with the arc's constants as plain floats
         k = float(curvatures[0])
         if abs(k) < 1e-6:
-            return np.abs(py) - 0.5 * abs(k) * horizon * horizon <= reach
+            return (np.abs(py) - 0.5 * abs(k) * horizon * horizon <= reach)[None, :]
         radius = 1.0 / k
-        return np.abs(np.hypot(px, py - radius) - abs(radius)) <= reach
+        return (np.abs(np.hypot(px, py - radius) - abs(radius)) <= reach)[None, :]
     straight = np.abs(curvatures) < 1e-6
     radius = 1.0 / np.where(straight, 1.0, curvatures)
     off_circle = np.abs(np.hypot(px[None, :], py[None, :] - radius[:, None]) - np.abs(radius)[:, None])
     off_line = np.abs(py)[None, :] - (0.5 * np.abs(curvatures) * horizon * horizon)[:, None]
-    return (np.where(straight[:, None], off_line, off_circle) <= reach).any(axis=0)
+    return np.where(straight[:, None], off_line, off_circle) <= reach
 
 
 def free_rotation(points: np.ndarray, footprint: Footprint, margin: float, direction: float,
