@@ -225,11 +225,12 @@ class ObstacleMemory:
     radius: float = 6.0
     clear_tolerance: float = 0.15
     _points: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict)
+    # Derived from the above, for speed (not part of what a memory is: no repr, no comparison).
     #: the points as arrays, (keys, N x 3 of x, y, stamp), made when asked for after a change
-    _table: tuple[list[tuple[int, int]], np.ndarray] | None = None
+    _table: tuple[list[tuple[int, int]], np.ndarray] | None = field(default=None, repr=False, compare=False)
     #: the last mounts seen, and their x, y, yaw, half cone, maximum range, axis and cone cosine as arrays
-    _mounts: Sequence[SonarMount] = ()
-    _mount_arrays: tuple[np.ndarray, ...] = ()
+    _mounts: Sequence[SonarMount] = field(default=(), repr=False, compare=False)
+    _mount_arrays: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self._points)
