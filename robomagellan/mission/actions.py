@@ -106,5 +106,12 @@ def near_gps(ctx, latitude: float, longitude: float, distance: float) -> bool:
     if origin is None or estimate is None or estimate.frame_id != "map":
         ctx.warn("near_gps: no localization estimate in the map frame yet (no origin?): false")
         return False
-    x, y = LocalFrame(origin.latitude, origin.longitude, origin.altitude).to_xy(latitude, longitude)
+    # The goal in the map frame, kept at this call site until the origin or the coordinates change
+    # (a cruise line asks twenty times a second).
+    key = (origin.latitude, origin.longitude, origin.altitude, latitude, longitude)
+    if ctx.memory.get("near_gps_key") != key:
+        ctx.memory["near_gps_key"] = key
+        ctx.memory["near_gps_xy"] = LocalFrame(origin.latitude, origin.longitude, origin.altitude).to_xy(
+            latitude, longitude)
+    x, y = ctx.memory["near_gps_xy"]
     return math.hypot(estimate.pose.x - x, estimate.pose.y - y) <= distance

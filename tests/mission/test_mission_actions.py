@@ -71,15 +71,19 @@ def test_near_gps_measures_from_the_localization_estimate():
     runtime = Runtime(seed=0)
     frame = LocalFrame(37.6583, -121.888)
     warnings = []
-    ctx = SimpleNamespace(runtime=runtime, warn=warnings.append)
+    ctx = SimpleNamespace(runtime=runtime, warn=warnings.append, memory={})
     goal = frame.to_lat_lon(30.0, 40.0)  # 50 m from the origin
+    nearer = frame.to_lat_lon(24.0, 32.0)  # 10 m from the goal
 
     async def main(rt):
         answers = [near_gps(ctx, *goal, distance=100.0)]  # no estimate yet: false, and said why
         rt.bus.publish(topics.ORIGIN, NavSatFix(latitude=frame.latitude, longitude=frame.longitude, stamp=0.0))
         rt.bus.publish(topics.ODOM_FILTERED, Odometry(pose=Pose2D(x=0.0, y=0.0), frame_id="map", stamp=0.0))
         answers += [near_gps(ctx, *goal, distance=49.9), near_gps(ctx, *goal, distance=50.1)]
+        # a new origin (the behaviour set it again): the goal is placed anew in the map frame
+        rt.bus.publish(topics.ORIGIN, NavSatFix(latitude=nearer[0], longitude=nearer[1], stamp=0.1))
+        answers += [near_gps(ctx, *goal, distance=9.9), near_gps(ctx, *goal, distance=10.1)]
         return answers
 
-    assert runtime.run(main) == [False, False, True]
+    assert runtime.run(main) == [False, False, True, False, True]
     assert len(warnings) == 1 and "no localization estimate" in warnings[0]
