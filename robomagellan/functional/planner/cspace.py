@@ -102,7 +102,9 @@ class ConfigurationSpace:
         self.height, self.width = cost.shape
         self.blocked = _distance_to(obstacle) < self._radius_cells()
         intermediate = (cost > 0) & (cost < settings.lethal_cost) & ~self.blocked
-        if settings.cost_weight > 0 and intermediate.any():
+        #: the free cells that carry a penalty (kept so that temporary obstacles can tell when none is left)
+        self._penalised_cells = int(np.count_nonzero(intermediate)) if settings.cost_weight > 0 else 0
+        if self._penalised_cells:
             penalty = np.ones(cost.shape, np.float32)
             penalty[intermediate] += settings.cost_weight * cost[intermediate].astype(np.float32) / LETHAL
             self.penalty: np.ndarray | None = penalty
@@ -151,6 +153,10 @@ class ConfigurationSpace:
         inner[self.blocked] = -1.0
         del inner, clearance
         self._stride = self.width + 2
+        self._label_regions()
+
+    def _label_regions(self) -> None:
+        """The free regions of ``free``: labels, their count, their sizes, the top row of each."""
         # With the regions' areas from OpenCV: a bincount of the labels would cast them to int64 first.
         count, labels, stats, _ = cv2.connectedComponentsWithStats(self.free.astype(np.uint8), connectivity=4)
         if count <= np.iinfo(np.uint16).max + 1:
@@ -159,24 +165,154 @@ class ConfigurationSpace:
         self.component_count = int(count) - 1
         #: free cells per region label (index 0: the blocked cells)
         self.region_sizes = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
+        # The row of each region's first cell in scan order (row-major, as OpenCV numbers them): where
+        # :meth:`with_obstacles` looks for it.
+        self._region_top_rows = stats[:, cv2.CC_STAT_TOP].astype(np.int64)
 
     def with_obstacles(self, extra: np.ndarray) -> "ConfigurationSpace":
         """This C-space plus the obstacle cells of ``extra`` (a bool grid): temporary obstacles.
 
-        Built afresh: the distance transforms are OpenCV's and take tens of
-        milliseconds on a 1500 x 1500 grid, which a windowed update does not
-        beat once the tracing table and the regions are redone. (What is
-        worth sharing - the planner's tables and roadmap - is shared by
-        :meth:`.rrt.RoutePlanner.with_cspace`.) No new cells: this C-space.
+        Exactly what a fresh ``ConfigurationSpace(costmap, settings,
+        extra_obstacles=...)`` with all the extra cells would hold, but
+        updated in windows around the new cells (sonar hits lie within a few
+        metres of the robot), not rebuilt over the whole map: a rebuild is two
+        full-map distance transforms and a labelling, ~0.1 s, which the
+        planner's worker spends on every replan. Arrays that do not change are
+        shared with this C-space (no C-space is ever written to). No new
+        cells: this C-space.
         """
-        added = self._checked_extra(extra) & ~self.obstacle
-        if not added.any():
+        extra = self._checked_extra(extra)
+        box = _box_of(extra)
+        if box is None:
             return self
-        costmap, settings = self.costmap, self.settings
-        base = costmap.cost >= settings.lethal_cost
-        if not settings.unknown_is_free:
-            base |= costmap.cost == UNKNOWN
-        return ConfigurationSpace(costmap, settings, extra_obstacles=(self.obstacle & ~base) | added)
+        j0, j1, i0, i1 = box
+        added = extra[j0:j1, i0:i1] & ~self.obstacle[j0:j1, i0:i1]
+        box = _box_of(added)
+        if box is None:
+            return self
+        aj0, aj1, ai0, ai1 = box
+        added = added[aj0:aj1, ai0:ai1]
+        j0, i0 = j0 + aj0, i0 + ai0
+        return self._with_added(added, j0, j0 + added.shape[0], i0, i0 + added.shape[1])
+
+    def _with_added(self, added: np.ndarray, j0: int, j1: int, i0: int, i1: int) -> "ConfigurationSpace":
+        """This C-space plus the new obstacle cells ``added`` (rows ``j0:j1``, columns ``i0:i1``)."""
+        out = object.__new__(ConfigurationSpace)
+        out.__dict__.update(self.__dict__)
+        out.obstacle = self.obstacle.copy()
+        out.obstacle[j0:j1, i0:i1] |= added
+        # Blocked: the cells within the inflation radius of a new obstacle cell - a window as large as
+        # the new cells' box grown by the radius. The distance transform is exact (the square root of
+        # an integer squared distance), so the distance to all obstacles is the smaller of the distances
+        # to the old ones and to the new ones, and "closer than the radius" is an OR.
+        radius = self._radius_cells()
+        grow = int(math.ceil(radius)) + 1
+        bj0, bj1 = max(j0 - grow, 0), min(j1 + grow, self.height)
+        bi0, bi1 = max(i0 - grow, 0), min(i1 + grow, self.width)
+        targets = np.zeros((bj1 - bj0, bi1 - bi0), bool)
+        targets[j0 - bj0:j1 - bj0, i0 - bi0:i1 - bi0] = added
+        newly = (_distance_to(targets) < radius) & ~self.blocked[bj0:bj1, bi0:bi1]
+        box = _box_of(newly)
+        if box is None:
+            return out  # the new cells lie within what was blocked already: nothing else changes
+        nj0, nj1, ni0, ni1 = box
+        newly = newly[nj0:nj1, ni0:ni1]
+        j0, j1, i0, i1 = bj0 + nj0, bj0 + nj1, bi0 + ni0, bi0 + ni1  # now the newly blocked cells' box
+        out.blocked = self.blocked.copy()
+        out.blocked[j0:j1, i0:i1] |= newly
+        out.free = ~out.blocked
+        if self.penalty is not None:
+            cost = self.costmap.cost[j0:j1, i0:i1]
+            lost = int(np.count_nonzero(newly & (cost > 0) & (cost < self.settings.lethal_cost)))
+            out._penalised_cells = self._penalised_cells - lost
+            if out._penalised_cells:
+                out.penalty = self.penalty.copy()
+                out.penalty[j0:j1, i0:i1][newly] = 1.0
+            else:
+                out.penalty = None
+        out._safe = self._lowered_safe(newly, j0, j1, i0, i1)
+        out._relabel_regions(self, newly, j0, j1, i0, i1)
+        return out
+
+    def _lowered_safe(self, newly: np.ndarray, j0: int, j1: int, i0: int, i1: int) -> array:
+        """The tracing table with the newly blocked cells ``newly`` (rows ``j0:j1``, columns ``i0:i1``).
+
+        A cell's clearance can only fall, to its distance to the newly blocked
+        cells when that is smaller; the table is a monotone function of the
+        clearance, so the new table is the smaller of the old one and that
+        function of the distance to the new cells - bit for bit what a rebuild
+        gives. Which cells can that reach? Were a cell ``c`` outside a window
+        lowered, with ``n`` its nearest new cell, the segment from ``c`` to
+        ``n`` would cross the window's outermost ring of cells in some cell
+        ``q``, within half a diagonal of the segment; and as distances are
+        1-Lipschitz, ``distance(q, new) - clearance(q)`` would be less than a
+        diagonal (1.42 cells). So a window is large enough once every cell of
+        its ring (on the sides with cells beyond) has a distance to the new
+        cells at least 1.5 cells more than its old clearance; the window grows
+        until it is.
+        """
+        safe = self._safe[:]
+        table = np.frombuffer(safe, np.float32).reshape(self.height + 2, self.width + 2)
+        old = np.frombuffer(self._safe, np.float32).reshape(table.shape)
+        rows, cols = table.shape
+        j0, j1, i0, i1 = j0 + 1, j1 + 1, i0 + 1, i1 + 1  # padded grid
+        reach = 32
+        while True:
+            wj0, wj1 = max(j0 - reach, 0), min(j1 + reach, rows)
+            wi0, wi1 = max(i0 - reach, 0), min(i1 + reach, cols)
+            targets = np.zeros((wj1 - wj0, wi1 - wi0), bool)
+            targets[j0 - wj0:j1 - wj0, i0 - wi0:i1 - wi0] = newly
+            distance = _distance_to(targets)
+            whole = (wj0, wj1, wi0, wi1) == (0, rows, 0, cols)
+            if whole or _ring_unreached(distance, old[wj0:wj1, wi0:wi1],
+                                        (wj0 > 0, wj1 < rows, wi0 > 0, wi1 < cols)):
+                break
+            reach *= 2
+        # The same float32 steps as in :meth:`_derive`, so the same values.
+        distance *= self.resolution
+        np.divide(distance, self.resolution, out=distance)
+        distance -= _SQRT2
+        np.maximum(distance, 0.0, out=distance)
+        window = table[wj0:wj1, wi0:wi1]
+        np.minimum(window, distance, out=window)  # blocked cells (-1) stay blocked
+        table[j0:j1, i0:i1][newly] = -1.0
+        del table, old, window
+        return safe
+
+    def _relabel_regions(self, before: "ConfigurationSpace", newly: np.ndarray,
+                         j0: int, j1: int, i0: int, i1: int) -> None:
+        """The regions of ``before`` less the newly blocked cells ``newly`` (rows ``j0:j1``, columns ``i0:i1``).
+
+        Removing free cells can only shrink, split or remove regions. In a
+        window larger than the new cells' box on every side (so its outermost
+        ring keeps its cells), the old free cells fall into pieces; when each
+        old piece keeps exactly one connected piece, every path through the
+        window can be rerouted through what is left of its piece, so no region
+        splits or vanishes. (A window one cell larger is tried first; a hit
+        beside a wall may cut that window's free cells in two that join around
+        the hit, so larger ones follow.) If, further, no region loses its first
+        cell in scan order - what OpenCV numbers the regions by - every label
+        stays as it was and only the new cells drop out. Anything else (rare: a
+        sonar hit that closes a passage) labels the whole map afresh.
+        """
+        kept = any(_pieces_kept(before.free, self.free, j0, j1, i0, i1, grow) for grow in (1, 16, 64, 256))
+        labels = before.component[j0:j1, i0:i1][newly]
+        if kept:
+            for label in np.unique(labels).tolist():
+                top = int(before._region_top_rows[label])
+                first = int(np.argmax(before.component[top] == label))
+                if j0 <= top < j1 and i0 <= first < i1 and newly[top - j0, first - i0]:
+                    kept = False
+                    break
+        if not kept:
+            self._label_regions()
+            return
+        self.component = before.component.copy()
+        self.component[j0:j1, i0:i1][newly] = 0
+        sizes = before.region_sizes.copy()
+        sizes -= np.bincount(labels, minlength=sizes.size)
+        sizes[0] += labels.size
+        self.region_sizes = sizes
 
     # Frames ------------------------------------------------------------------
 
@@ -356,9 +492,70 @@ class ConfigurationSpace:
         return float(mx), float(my)
 
 
+def _box_of(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """``(row0, row1, col0, col1)``, the smallest box holding every ``True`` cell (``None``: none)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    j0, j1 = int(rows[0]), int(rows[-1]) + 1
+    cols = np.flatnonzero(mask[j0:j1].any(axis=0))
+    return j0, j1, int(cols[0]), int(cols[-1]) + 1
+
+
+def _pieces_kept(old_free: np.ndarray, new_free: np.ndarray, j0: int, j1: int, i0: int, i1: int,
+                 grow: int) -> bool:
+    """In the box ``j0:j1, i0:i1`` grown by ``grow`` cells, does every 4-connected piece of ``old_free``
+    keep exactly one piece in ``new_free`` (its subset, equal outside the box)?"""
+    height, width = old_free.shape
+    window = np.s_[max(j0 - grow, 0):min(j1 + grow, height), max(i0 - grow, 0):min(i1 + grow, width)]
+    old_free, new_free = old_free[window], new_free[window]
+    old_count, old_pieces = cv2.connectedComponents(old_free.astype(np.uint8), connectivity=4)
+    new_count, new_pieces = cv2.connectedComponents(new_free.astype(np.uint8), connectivity=4)
+    if new_count != old_count:
+        return False
+    piece_of = np.zeros(new_count, np.int64)
+    piece_of[new_pieces[new_free]] = old_pieces[new_free]  # each new piece lies within one old piece
+    return np.unique(piece_of[1:]).size == new_count - 1
+
+
+def _ring_unreached(distance: np.ndarray, safe: np.ndarray, beyond: tuple[bool, bool, bool, bool]) -> bool:
+    """On a window's outermost cells (the sides with cells ``beyond``: top, bottom, left, right rows/columns),
+    is every distance (cells) to the new blocked cells 1.5 cells or more past the old clearance?
+
+    ``safe`` is the old tracing table there: clearance - sqrt 2 (at most
+    sqrt 2 at 0, and 0 for blocked cells), so clearance <= max(safe, 0) + sqrt 2.
+    """
+    sides = []
+    if beyond[0]:
+        sides.append((distance[0], safe[0]))
+    if beyond[1]:
+        sides.append((distance[-1], safe[-1]))
+    if beyond[2]:
+        sides.append((distance[:, 0], safe[:, 0]))
+    if beyond[3]:
+        sides.append((distance[:, -1], safe[:, -1]))
+    # 1e-2: far above float32 rounding of clearances up to a few thousand cells.
+    return all(bool(np.all(d >= np.maximum(s, 0.0) + (_SQRT2 + 1.5 + 1e-2))) for d, s in sides)
+
+
 def _distance_to(mask: np.ndarray) -> np.ndarray:
-    """Exact Euclidean distance (cells) from each cell centre to the nearest ``True`` cell centre."""
+    """Exact Euclidean distance (cells) from each cell centre to the nearest ``True`` cell centre.
+
+    Exact to the bit: the float32 square root of the integer squared
+    distance, whatever the grid's size. :meth:`ConfigurationSpace.with_obstacles`
+    relies on that - it takes the smaller of an old distance and one measured
+    in a window, which must be what a whole-map transform gives. OpenCV's own
+    transform is exact, but on small images (under 2^14 pixels, or on one
+    thread) it hands over to IPP, whose values are a few ulps off; rounding the
+    squares back to integers (the error is far below half of one for
+    distances up to thousands of cells) gives the exact values in both cases.
+    """
     if not mask.any():
         return np.full(mask.shape, np.inf, np.float32)
     # OpenCV measures the distance to the nearest zero pixel: zeros are the targets.
-    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    distance = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    squared = np.square(distance, dtype=np.float64)
+    np.rint(squared, out=squared)
+    np.sqrt(squared, out=squared)
+    distance[...] = squared  # float32 rounding of an exact float64 root: the float32 root of the integer
+    return distance
