@@ -143,8 +143,8 @@ class ConfigurationSpace:
         # Sphere-tracing table over the padded grid, in cells: a point anywhere in
         # a cell is at least (clearance - sqrt 2) from any point of a blocked cell
         # (half a diagonal on each side). -1 marks blocked cells and the border.
-        # Computed in place in the table's own buffer (a planner rebuilds this with every set of temporary
-        # obstacles: whole-grid temporaries would be more float32 copies of the map).
+        # Computed in place in the table's own buffer (whole-grid temporaries would be more float32 copies
+        # of the map); temporary obstacles lower it in a window (:meth:`_lowered_safe`).
         self._safe = array("f", [-1.0]) * ((self.height + 2) * (self.width + 2))
         inner = np.frombuffer(self._safe, np.float32).reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
         np.divide(clearance, self.resolution, out=inner)
