@@ -195,15 +195,9 @@ class _OrderedTimerHandle(asyncio.TimerHandle):
         if loop._debug:
             super().__init__(when, callback, args, loop, context=context)
         else:
-            # TimerHandle.__init__'s fields, set here in one call (a timer is made for every sleep);
+            # TimerHandle.__init__'s fields, set here (a timer is made for every sleep);
             # tests/runtime/test_clock.py checks they match what asyncio's own __init__ sets.
-            self._context = contextvars.copy_context() if context is None else context
-            self._loop = loop
-            self._callback = callback
-            self._args = args
-            self._cancelled = False
-            self._repr = None
-            self._source_traceback = None
+            _fill_handle(self, callback, args, loop, context)
             self._when = when
             self._scheduled = False
         self._seq = seq
@@ -230,13 +224,18 @@ class _ReadyHandle(asyncio.Handle):
     __slots__ = ()
 
     def __init__(self, callback, args, loop, context):
-        self._context = contextvars.copy_context() if context is None else context
-        self._loop = loop
-        self._callback = callback
-        self._args = args
-        self._cancelled = False
-        self._repr = None
-        self._source_traceback = None
+        _fill_handle(self, callback, args, loop, context)
+
+
+def _fill_handle(handle: asyncio.Handle, callback, args, loop, context) -> None:
+    """``asyncio.Handle.__init__``'s fields outside debug mode, without its checks and its traceback."""
+    handle._context = contextvars.copy_context() if context is None else context
+    handle._loop = loop
+    handle._callback = callback
+    handle._args = args
+    handle._cancelled = False
+    handle._repr = None
+    handle._source_traceback = None
 
 
 class _OffloadedJob:

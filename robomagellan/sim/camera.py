@@ -157,6 +157,17 @@ def color_temperature_gains(kelvin: float) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=256)  # asked for the same few colours every frame
+def obstacle_outline(o: ObstacleSpec) -> np.ndarray:
+    """An obstacle's footprint as a polygon in the world (N x 2, metres): a box's corners, a cylinder's 24-gon."""
+    c, s = math.cos(o.theta), math.sin(o.theta)
+    if o.shape == "cylinder":
+        a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+        return np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
+    hl, hw = o.length / 2, o.width / 2
+    return np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
+                     for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+
+
 def _is_orange(rgb: tuple[int, int, int]) -> bool:
     r, g, b = rgb
     hsv = cv2.cvtColor(np.uint8([[[r, g, b]]]), cv2.COLOR_RGB2HSV)[0, 0]
@@ -241,14 +252,7 @@ class CameraRenderer:
         return np.concatenate(radii).astype(np.float32), np.concatenate(codes)[None, :]
 
     def _rasterise(self, o: ObstacleSpec, lethal, heights, colors) -> None:
-        c, s = math.cos(o.theta), math.sin(o.theta)
-        if o.shape == "cylinder":
-            a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
-            pts = np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
-        else:
-            hl, hw = o.length / 2, o.width / 2
-            pts = np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
-                            for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+        pts = obstacle_outline(o)
         gx, gy = self.course.site.costmap.world_to_grid(pts[:, 0], pts[:, 1])
         poly = np.round(np.stack([gx, gy], axis=1) * 8).astype(np.int32)
         # Filled in a window around the polygon, not over the whole grid: a whole-cell shift

@@ -193,14 +193,9 @@ def test_the_course_can_change_the_light_during_the_run(tmp_path):
 
 def _rasterise_on_the_whole_grid(renderer, o, lethal, heights, colors):
     """The obstacle filled over the whole grid (the general path the windowed fill must match)."""
-    c, s = math.cos(o.theta), math.sin(o.theta)
-    if o.shape == "cylinder":
-        a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
-        pts = np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
-    else:
-        hl, hw = o.length / 2, o.width / 2
-        pts = np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
-                        for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+    from robomagellan.sim.camera import obstacle_outline
+
+    pts = obstacle_outline(o)
     costmap = renderer.course.site.costmap
     gx, gy = costmap.world_to_grid(pts[:, 0], pts[:, 1])
     mask = np.zeros(lethal.shape, np.uint8)
