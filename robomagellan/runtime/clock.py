@@ -339,13 +339,28 @@ class Clock:
         that instant if the work is not done yet. On the wall clock the work
         simply runs concurrently and returns when it finishes (never earlier
         than ``latency``).
+
+        Where it runs: in a worker thread, except on an unpaced virtual loop
+        (a headless simulation, as fast as the CPU allows), where it runs at
+        once on the loop's thread. There virtual time does not move while it
+        runs, so the run is the same; a thread would only add the hand-over
+        and contend for the interpreter (measured: a vision-bound run ~15 %
+        faster without it). A paced loop keeps the thread, so what is
+        shown stays smooth while a route is computed.
         """
         loop = self._loop()
-        if self._executor is None:
-            self._executor = concurrent.futures.ThreadPoolExecutor(
-                max_workers=2, thread_name_prefix="offload"
-            )
-        work = self._executor.submit(fn, *args)
+        if isinstance(loop, VirtualTimeLoop) and loop._factor is None:
+            work: concurrent.futures.Future = concurrent.futures.Future()
+            try:
+                work.set_result(fn(*args))
+            except Exception as exc:  # handed back at the latency, as from a thread
+                work.set_exception(exc)
+        else:
+            if self._executor is None:
+                self._executor = concurrent.futures.ThreadPoolExecutor(
+                    max_workers=2, thread_name_prefix="offload"
+                )
+            work = self._executor.submit(fn, *args)
         if not isinstance(loop, VirtualTimeLoop):
             started = loop.time()
             result = await asyncio.wrap_future(work)

@@ -330,3 +330,22 @@ def _readable(sock) -> bool:
     import select
 
     return bool(select.select([sock], [], [], 0)[0])
+
+
+@pytest.mark.parametrize("pace", [None, 1000.0])
+def test_offloaded_work_runs_on_the_loop_when_unpaced_in_a_worker_when_paced_and_lands_the_same(pace):
+    import threading
+
+    loop_thread = threading.get_ident()
+
+    def where(x):
+        return x, threading.get_ident() == loop_thread
+
+    async def main(rt):
+        t0 = rt.clock.now()
+        (value, on_loop) = await rt.clock.offload(where, 7, latency=0.25)
+        return value, on_loop, rt.clock.now() - t0
+
+    value, on_loop, elapsed = Runtime(realtime_factor=pace).run(main)
+    assert value == 7 and elapsed == pytest.approx(0.25)
+    assert on_loop is (pace is None)
