@@ -41,6 +41,8 @@ def _direct_init(cls: type) -> type:
     about a third cheaper. Same signature, same defaults, still immutable:
     tests/runtime/test_messages.py checks it against the dataclass's.
     """
+    if hasattr(cls, "__post_init__"):
+        return cls  # the dataclass's own __init__ calls it; this one would not
     params, body = [], []
     env: dict[str, Any] = {"_FROM_FACTORY": _FROM_FACTORY}
     for f in dataclasses.fields(cls):
