@@ -24,9 +24,6 @@ from collections.abc import AsyncIterator, Callable
 from typing import Any
 
 
-_running_loop = asyncio._get_running_loop  # the running loop or None: no exception to raise and catch
-
-
 @types.coroutine
 def _yield_once():
     """Give the other tasks one turn (``asyncio.sleep(0)``'s own bare yield)."""
@@ -267,8 +264,9 @@ class Clock:
         self._origin: float | None = None
         self._executor: concurrent.futures.ThreadPoolExecutor | None = None
         # The loop the runtime started on, remembered so that ``now()`` (called
-        # thousands of times per simulated second) is a pointer comparison and
-        # a subtraction; any other running loop takes the general path.
+        # thousands of times per simulated second) is an attribute read and a
+        # subtraction: a clock started on a virtual loop reads that loop until
+        # close(); otherwise it reads the running loop.
         self._started_loop: asyncio.AbstractEventLoop | None = None
         self._virtual_loop: VirtualTimeLoop | None = None
 
@@ -292,8 +290,10 @@ class Clock:
 
     def now(self) -> float:
         """Seconds since the runtime started."""
-        loop = _running_loop()
-        if loop is not None and loop is self._virtual_loop:
+        loop = self._virtual_loop
+        if loop is not None:
+            # Started on a virtual loop (bound until close()): its time, without asking asyncio for the
+            # running loop (~0.5 us a call, and now() is called on every publish and every tick).
             return loop._now - self._origin  # type: ignore[operator]
         loop = self._loop()
         return loop.time() - self._origin  # type: ignore[operator]
@@ -422,8 +422,8 @@ class Rate:
                 self.missed += 1
                 deadline = self._start + self._k * self.period
         clock = self.clock
-        loop = _running_loop()
-        if loop is not None and loop is clock._virtual_loop:
+        loop = clock._virtual_loop
+        if loop is not None:
             await clock._sleep_until_virtual(loop, deadline)
         else:
             await clock.sleep_until(deadline)
