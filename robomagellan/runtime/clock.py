@@ -263,11 +263,9 @@ class Clock:
     def __init__(self) -> None:
         self._origin: float | None = None
         self._executor: concurrent.futures.ThreadPoolExecutor | None = None
-        # The loop the runtime started on, remembered so that ``now()`` (called
-        # thousands of times per simulated second) is an attribute read and a
-        # subtraction: a clock started on a virtual loop reads that loop until
-        # close(); otherwise it reads the running loop.
-        self._started_loop: asyncio.AbstractEventLoop | None = None
+        # The virtual loop the runtime started on, remembered so that ``now()``
+        # (called thousands of times per simulated second) is an attribute read
+        # and a subtraction until close(); on the wall clock it reads the running loop.
         self._virtual_loop: VirtualTimeLoop | None = None
 
     def _loop(self) -> asyncio.AbstractEventLoop:
@@ -280,7 +278,6 @@ class Clock:
         """Set time zero to now; called by the runtime when its loop starts."""
         loop = asyncio.get_running_loop()
         self._origin = loop.time()
-        self._started_loop = loop
         self._virtual_loop = loop if isinstance(loop, VirtualTimeLoop) else None
 
     @property
@@ -381,7 +378,7 @@ class Clock:
 
     def close(self) -> None:
         """Release the offload worker threads (and forget the loop: the run is over)."""
-        self._started_loop = self._virtual_loop = None
+        self._virtual_loop = None
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
