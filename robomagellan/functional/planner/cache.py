@@ -1,8 +1,9 @@
 """A site's planner, built once per map and kept on disk.
 
 Building the C-space, the passage tables and the roadmap of a 300 x 300 m
-map takes 1.5 s and a transient ~150 MB; loading them back takes 0.05 s and
-no transient. A robot drives the same site many times (and a simulation
+map takes 1.5 s and a transient ~150 MB; loading them back costs next to
+nothing: the arrays are mapped from the file (copy-on-write), so a run reads
+only the pages its routes touch, and its memory holds only those. A robot drives the same site many times (and a simulation
 runs it over many seeds), so the first run on a map keeps what it built
 under ``$ROBOMAGELLAN_CACHE`` (default ``~/.cache/robomagellan``), keyed by
 everything the tables depend on: the map's cells, resolution and origin,
@@ -18,8 +19,10 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import mmap
 import os
 import pickle
+import struct
 import tempfile
 from pathlib import Path
 from typing import Callable, TypeVar
@@ -33,8 +36,11 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 #: bump when what is stored changes shape in a way the source digest would not show
-FORMAT = 1
-_MAGIC = b"robomagellan-planner-site\n"
+FORMAT = 2
+_MAGIC = b"robomagellan-planner-site 2\n"
+#: after the magic: the pickle's length and the number of arrays' buffers, then each buffer's (offset, length)
+_HEADER = struct.Struct("<QQ")
+_ALIGN = 64
 _SOURCES = ("cspace.py", "rrt.py", "roadmap.py", "smoothing.py", "cache.py")
 #: sites kept on disk, the most recently written
 KEEP = 6
@@ -79,10 +85,10 @@ def load_or_build(key: str, build: Callable[[], T], directory: Path | None = Non
         return build()
     path = directory / f"site-{key}.pickle"
     try:
-        with open(path, "rb") as f:
-            if f.read(len(_MAGIC)) == _MAGIC:
-                return pickle.load(f)
-            log.warning("planner cache: %s is not a planner site; rebuilding it", path)
+        site = _load(path)
+        if site is not None:
+            return site
+        log.warning("planner cache: %s is not a planner site; rebuilding it", path)
     except FileNotFoundError:
         pass
     except Exception as exc:  # truncated, or written by an incompatible version: build anew
@@ -92,15 +98,55 @@ def load_or_build(key: str, build: Callable[[], T], directory: Path | None = Non
     return site
 
 
+def _load(path: Path) -> object | None:
+    """The site in ``path`` (None if the file is not one), its arrays mapped from the file, not read.
+
+    The mapping is copy-on-write: the planner may write into an array it
+    loaded (as into one it built) without touching the file or another run.
+    """
+    with open(path, "rb") as f:
+        if f.read(len(_MAGIC)) != _MAGIC:
+            return None
+        size = os.fstat(f.fileno()).st_size
+        mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
+    view = memoryview(mapped)
+    start = len(_MAGIC)
+    length, count = _HEADER.unpack_from(view, start)
+    table = struct.unpack_from(f"<{2 * count}Q", view, start + _HEADER.size)
+    body = start + _HEADER.size + 16 * count
+    spans = [(body, length)] + list(zip(table[::2], table[1::2]))
+    if any(offset + n > size for offset, n in spans):
+        raise ValueError(f"truncated: {size} bytes where the header promises {max(o + n for o, n in spans)}")
+    return pickle.loads(view[body:body + length], buffers=[view[o:o + n] for o, n in spans[1:]])
+
+
 def _store(path: Path, site: object) -> None:
-    """Write ``site`` whole or not at all (a temporary file renamed), so a reader never sees half of it."""
+    """Write ``site`` whole or not at all (a temporary file renamed), so a reader never sees half of it.
+
+    Its arrays are written out of band (pickle protocol 5), each aligned, so
+    that :func:`_load` can map them instead of reading and copying them.
+    """
     try:
+        buffers: list[pickle.PickleBuffer] = []
+        data = pickle.dumps(site, protocol=5, buffer_callback=buffers.append)
+        raws = [b.raw() for b in buffers]
+        offset = len(_MAGIC) + _HEADER.size + 16 * len(raws) + len(data)
+        table = []
+        for raw in raws:
+            offset += -offset % _ALIGN
+            table += [offset, raw.nbytes]
+            offset += raw.nbytes
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as f:
                 f.write(_MAGIC)
-                pickle.dump(site, f, protocol=pickle.HIGHEST_PROTOCOL)
+                f.write(_HEADER.pack(len(data), len(raws)))
+                f.write(struct.pack(f"<{len(table)}Q", *table))
+                f.write(data)
+                for raw, at in zip(raws, table[::2]):
+                    f.write(bytes(at - f.tell()))
+                    f.write(raw)
             os.replace(tmp, path)
         except BaseException:
             os.unlink(tmp)

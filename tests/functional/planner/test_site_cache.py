@@ -54,7 +54,8 @@ def test_the_key_changes_with_the_cells_the_settings_and_the_origin():
     assert cache.site_key(walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()) == key
 
 
-@pytest.mark.parametrize("content", [b"", b"not a pickle at all", cache._MAGIC + b"\x80\x05truncated"])
+@pytest.mark.parametrize("content", [b"", b"not a pickle at all", cache._MAGIC + b"\x80\x05truncated",
+                                     cache._MAGIC + cache._HEADER.pack(10**9, 1) + bytes(16)])
 def test_a_damaged_cache_file_is_rebuilt_and_replaced(tmp_path, content, caplog):
     cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()
     key = cache.site_key(cm, inflation, settings)
@@ -95,3 +96,17 @@ def test_only_the_most_recent_sites_are_kept(tmp_path):
         cache.load_or_build(key, build, tmp_path)
     kept = {p.name for p in tmp_path.glob("site-*.pickle")}
     assert kept == {f"site-{k}.pickle" for k in keys[-cache.KEEP:]}
+
+
+def test_loaded_arrays_are_the_runs_own_to_write(tmp_path):
+    """The arrays are mapped copy-on-write: writing one changes neither the file nor the next load."""
+    cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()
+    key = cache.site_key(cm, inflation, settings)
+    build, builds = build_counter(cm, inflation, settings)
+    built, _ = cache.load_or_build(key, build, tmp_path)
+    first, _ = cache.load_or_build(key, build, tmp_path)
+    assert len(builds) == 1
+    first.blocked[:] = True
+    again, _ = cache.load_or_build(key, build, tmp_path)
+    np.testing.assert_array_equal(again.blocked, built.blocked)
+    assert first.blocked.all() and not again.blocked.all()
