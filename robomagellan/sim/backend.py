@@ -492,8 +492,7 @@ class SimBackend:
         self._imu_last = (now, forward)
         if self._silent("imu", now):
             return
-        _, _, th = self.world.pose()
-        yaw, rate, acc = self._imu.measure(self.course.site.world_to_enu_yaw(th), yaw_rate, accel)
+        yaw, rate, acc = self._imu.measure(self.course.site.world_to_enu_yaw(self.world.heading()), yaw_rate, accel)
         yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
         p = self.profile.imu
         self._publish("imu", topics.IMU, Imu(yaw=yaw, yaw_rate=rate, linear_acceleration=acc,

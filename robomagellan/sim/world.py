@@ -31,6 +31,11 @@ CAT_WORLD = 0b10
 ALL = pymunk.ShapeFilter.ALL_MASKS()
 #: what the sonars (and other rays) see: everything but the robot itself
 RAY_FILTER = pymunk.ShapeFilter(mask=ALL ^ CAT_ROBOT)
+#: a body's setters, called directly (see World.step)
+_SET_POSITION = pymunk.Body.position.fset
+_SET_ANGLE = pymunk.Body.angle.fset
+_SET_VELOCITY = pymunk.Body.velocity.fset
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
 
 ROBOT, BUMPER, MAP, OBSTACLE, CONE, MOVER = range(1, 7)
 KIND_NAMES = {MAP: "map", OBSTACLE: "obstacle", CONE: "cone", MOVER: "mover"}
@@ -320,10 +325,13 @@ class World:
         v = 0.5 * (left + right)
         w = (right - left) / (2.0 * self.robot.half_track)
         before, angle = body.position, body.angle
-        drive.position = before  # the drive body rides with the robot: its joints only match velocities
-        drive.angle = angle
-        drive.velocity = (v * math.cos(angle) + drift[0], v * math.sin(angle) + drift[1])
-        drive.angular_velocity = w
+        # The drive body rides with the robot: its joints only match velocities. (Set through the
+        # properties' setters: the same calls as ``drive.position = ...`` without pymunk's
+        # attribute hook in front of each, four per physics step.)
+        _SET_POSITION(drive, before)
+        _SET_ANGLE(drive, angle)
+        _SET_VELOCITY(drive, (v * math.cos(angle) + drift[0], v * math.sin(angle) + drift[1]))
+        _SET_ANGULAR_VELOCITY(drive, w)
         self.space.step(dt)
         self.steps += 1
         self.time = self.steps * dt
@@ -350,11 +358,18 @@ class World:
         position = b.position
         return float(position.x), float(position.y), _wrap(float(b.angle))
 
+    def heading(self) -> float:
+        """The third of :meth:`pose`, without reading the position."""
+        return _wrap(float(self.robot.body.angle))
+
     def body_twist(self) -> tuple[float, float, float]:
         """(forward, lateral, yaw rate) of the robot, in its own frame."""
         b = self.robot.body
-        local = b.velocity.rotated(-b.angle)
-        return float(local.x), float(local.y), float(b.angular_velocity)
+        vx, vy = b.velocity
+        # Vec2d.rotated(-angle)'s arithmetic, on the floats
+        turn = -b.angle
+        c, s = math.cos(turn), math.sin(turn)
+        return vx * c - vy * s, vx * s + vy * c, b.angular_velocity
 
     def to_world(self, x: float, y: float) -> tuple[float, float]:
         p = self.robot.body.local_to_world((x, y))
@@ -386,27 +401,45 @@ class World:
         """:meth:`raycast`, or ``None`` when no ray hits anything.
 
         Most beams are empty (a sonar facing open ground): one bounding-box
-        query over the fan of rays settles that before any ray is cast. A
-        ray can only hit a shape whose bounding box meets the box around
-        all the rays, so skipping the rays when there is none changes nothing.
+        query settles that before any ray is cast. A ray can only hit a shape
+        whose bounding box meets a box around the ray, so skipping the rays
+        when no shape's box meets one around them all changes nothing. That
+        box is the one around the circular sector the rays sweep (from the
+        smallest angle to the largest): its corner rays and the compass
+        points between them, a few cosines instead of one per ray.
         """
         ox, oy = origin
-        ends = []
-        for a in angles:
-            dx, dy = math.cos(a), math.sin(a)
-            ends.append((dx, dy, ox + dx * max_range, oy + dy * max_range))
-        xs = [e[2] for e in ends]
-        ys = [e[3] for e in ends]
+        lo, hi = min(angles), max(angles)
+        if hi - lo < _TWO_PI:
+            cl, sl, ch, sh = math.cos(lo), math.sin(lo), math.cos(hi), math.sin(hi)
+            x0, x1 = (cl, ch) if cl < ch else (ch, cl)
+            y0, y1 = (sl, sh) if sl < sh else (sh, sl)
+            width = hi - lo
+            # A compass point inside the sector is an extreme of it: east, north, west, south.
+            if (0.0 - lo) % _TWO_PI <= width:
+                x1 = 1.0
+            if (_HALF_PI - lo) % _TWO_PI <= width:
+                y1 = 1.0
+            if (math.pi - lo) % _TWO_PI <= width:
+                x0 = -1.0
+            if (-_HALF_PI - lo) % _TWO_PI <= width:
+                y0 = -1.0
+            x0, x1, y0, y1 = min(x0, 0.0), max(x1, 0.0), min(y0, 0.0), max(y1, 0.0)  # the origin
+        else:
+            x0 = y0 = -1.0
+            x1 = y1 = 1.0
         margin = 1e-6 * (1.0 + max_range)
-        box = pymunk.BB(min(ox, *xs) - margin, min(oy, *ys) - margin, max(ox, *xs) + margin, max(oy, *ys) + margin)
+        box = pymunk.BB(ox + x0 * max_range - margin, oy + y0 * max_range - margin,
+                        ox + x1 * max_range + margin, oy + y1 * max_range + margin)
         if not self.space.bb_query(box, RAY_FILTER):
             return None
-        dist = np.full(len(ends), math.inf)
-        incidence = np.zeros(len(ends))
+        dist = np.full(len(angles), math.inf)
+        incidence = np.zeros(len(angles))
         query = self.space.segment_query_first
         hit_any = False
-        for k, (dx, dy, ex, ey) in enumerate(ends):
-            hit = query((ox, oy), (ex, ey), 0.0, RAY_FILTER)
+        for k, a in enumerate(angles):
+            dx, dy = math.cos(a), math.sin(a)
+            hit = query((ox, oy), (ox + dx * max_range, oy + dy * max_range), 0.0, RAY_FILTER)
             if hit is not None:
                 hit_any = True
                 dist[k] = hit.alpha * max_range
@@ -417,6 +450,10 @@ class World:
 
 def _box(x0: float, x1: float, half_width: float) -> list[tuple[float, float]]:
     return [(x0, -half_width), (x1, -half_width), (x1, half_width), (x0, half_width)]
+
+
+_TWO_PI = 2.0 * math.pi
+_HALF_PI = 0.5 * math.pi
 
 
 def _wrap(a: float) -> float:

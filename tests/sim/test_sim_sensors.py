@@ -269,3 +269,39 @@ def test_the_sensor_switch_shortcuts_agree_with_the_full_rules(mode, dropout):
             frozen = None
             assert out is message
     assert fast.dropped == full.dropped
+
+
+def _reference_step(world, dt, left, right):
+    """World.step as first written: the drive body set through pymunk's attributes."""
+    body, drive = world.robot.body, world.robot.drive
+    v = 0.5 * (left + right)
+    w = (right - left) / (2.0 * world.robot.half_track)
+    before, angle = body.position, body.angle
+    drive.position = before
+    drive.angle = angle
+    drive.velocity = (v * math.cos(angle), v * math.sin(angle))
+    drive.angular_velocity = w
+    world.space.step(dt)
+    world.steps += 1
+    world.time = world.steps * dt
+    after = body.position
+    world.distance += math.hypot(after.x - before.x, after.y - before.y)
+
+
+def test_the_worlds_shortcut_readings_and_step_agree_with_pymunks_own():
+    from robomagellan.sim.course import MAPS_ROOT, load_course
+    from robomagellan.sim.world import World
+
+    course, robot = load_course("default", MAPS_ROOT), load_robot("bruce")
+    fast, reference = World(course, robot), World(course, robot)
+    rng = np.random.default_rng(4)
+    for _ in range(400):
+        left, right = rng.uniform(-1.0, 1.5, 2)
+        fast.step(0.01, left, right)
+        _reference_step(reference, 0.01, left, right)
+        assert fast.pose() == reference.pose() and fast.distance == reference.distance
+        b = fast.robot.body
+        local = b.velocity.rotated(-b.angle)
+        assert fast.body_twist() == (float(local.x), float(local.y), float(b.angular_velocity))
+        assert fast.heading() == fast.pose()[2]
+    assert fast.distance > 1.0 and abs(fast.body_twist()[2]) > 0.0  # it really drove and turned
