@@ -267,6 +267,18 @@ class Bus:
         topic = self._topics.get(name)
         return None if topic is None else topic.latest
 
+    def latest_pair(self, name: str) -> tuple[Any, float] | None:
+        """:meth:`latest` as a plain (message, time) pair, or None.
+
+        For a reader polling many topics every tick (the trajectory module
+        reads its eleven sonars at 20 Hz): no :class:`Latest` is made for
+        each message read.
+        """
+        topic = self._topics.get(name)
+        if topic is None or topic.latest_time is None:
+            return None
+        return topic.latest_message, topic.latest_time
+
     def latest_message(self, name: str, default: Any = None) -> Any:
         """Just the latest message on ``name`` (``default`` if none yet)."""
         topic = self._topics.get(name)

@@ -27,6 +27,25 @@ def test_latest_value_and_age_follow_the_runtime_clock():
     assert age == pytest.approx(0.25)
 
 
+def test_latest_pair_is_latest_without_the_latest_object():
+    async def main(rt):
+        pairs = [rt.bus.latest_pair("/sonar/front")]
+        pub = rt.bus.advertise("/sonar/front", Range)
+        pairs.append(rt.bus.latest_pair("/sonar/front"))  # declared, nothing published yet
+        for k in range(3):
+            await rt.clock.sleep(0.1 * (k + 1))
+            pub.publish(Range(range=1.0 + k, stamp=rt.clock.now()))
+            latest = rt.bus.latest("/sonar/front")
+            pairs.append((rt.bus.latest_pair("/sonar/front"), (latest.message, latest.time)))
+        return pairs
+
+    pairs = run(main)
+    assert pairs[:2] == [None, None]
+    for pair, expected in pairs[2:]:
+        assert pair[0] is expected[0] and pair[1] == expected[1]
+    assert [p[0][0].range for p in pairs[2:]] == [1.0, 2.0, 3.0]
+
+
 def test_latest_is_the_same_pair_until_the_next_publish_and_listeners_see_the_new_one():
     async def main(rt):
         pub = rt.bus.advertise("/bumper", Bool)

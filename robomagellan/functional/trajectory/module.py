@@ -203,11 +203,12 @@ class TrajectoryModule(Module):
         """Ranges (NaN = blind) and the names of blind sonars."""
         ranges, blind = [], []
         timeout = self.params["sonar_timeout"]
+        latest_pair = self.bus.latest_pair
         for mount, topic in zip(self.sonars, self._sonar_topics):
-            latest = self.bus.latest(topic)
+            latest = latest_pair(topic)
             r = math.nan
-            if latest is not None and now - latest.time <= timeout:
-                reading: Range = latest.message
+            if latest is not None and now - latest[1] <= timeout:
+                reading: Range = latest[0]
                 value = reading.range
                 if not math.isnan(value):
                     r = value if value >= 0 else math.nan
@@ -219,9 +220,9 @@ class TrajectoryModule(Module):
         return ranges, blind
 
     def _memory_pose(self, now: float, estimate: Odometry) -> tuple[float, float, float]:
-        latest = self.bus.latest(ODOM)
-        if latest is not None and now - latest.time <= self.params["odom_timeout"]:
-            p = latest.message.pose
+        latest = self.bus.latest_pair(ODOM)
+        if latest is not None and now - latest[1] <= self.params["odom_timeout"]:
+            p = latest[0].pose
             if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta):
                 if self._memory_frame != "odom":
                     self.memory.clear()
@@ -264,12 +265,12 @@ class TrajectoryModule(Module):
             self._hold(self._route_problem, "route")
             return
         self._clear_problem("route", "following the route")
-        latest = self.bus.latest(ODOM_FILTERED)
-        if latest is None or now - latest.time > p["pose_timeout"]:
-            age = math.inf if latest is None else now - latest.time
+        latest = self.bus.latest_pair(ODOM_FILTERED)
+        if latest is None or now - latest[1] > p["pose_timeout"]:
+            age = math.inf if latest is None else now - latest[1]
             self._hold("no pose estimate" if latest is None else f"the pose estimate is {age:.1f} s old", "pose")
             return
-        est: Odometry = latest.message
+        est: Odometry = latest[0]
         pose = est.pose
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.theta)):
             self._hold("the pose estimate is not a number", "pose")
