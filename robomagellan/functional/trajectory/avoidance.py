@@ -21,6 +21,7 @@ Everything here is pure: points in, command and trace out.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -241,7 +242,10 @@ class ObstacleMemory:
 
     def _arrays(self) -> tuple[list[tuple[int, int]], np.ndarray]:
         if self._table is None:
-            self._table = list(self._points), np.array(list(self._points.values()), dtype=float).reshape(-1, 3)
+            # (x, y, stamp) rows straight from the values: no list of tuples for numpy to inspect first
+            values = self._points.values()
+            table = np.fromiter(itertools.chain.from_iterable(values), dtype=float, count=3 * len(values))
+            self._table = list(self._points), table.reshape(-1, 3)
         return self._table
 
     def remember(self, pose: tuple[float, float, float], mounts: Sequence[SonarMount], ranges: Sequence[float],

@@ -98,6 +98,9 @@ class TrajectoryModule(Module):
         self._problems: dict[str, str] = {}
         self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
         self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
+        #: the last ranges given to echo_points and its points (see _echoes)
+        self._echo_key: tuple[float, ...] | None = None
+        self._echo_points = np.zeros((0, 2))
         self._origin: tuple[float, float] | None = None
         self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route), self.bus.listen(ORIGIN, NavSatFix,
                                                                                         self._on_origin)]
@@ -219,6 +222,20 @@ class TrajectoryModule(Module):
             ranges.append(r)
         return ranges, blind
 
+    def _echoes(self, ranges: list[float]) -> np.ndarray:
+        """``echo_points`` of the ranges, kept while they repeat.
+
+        The sonars read at half the tick rate, so every other tick sees the
+        ranges of the one before; the points are a function of the ranges
+        alone (the mounts are fixed). Read-only: they are shared between ticks.
+        """
+        key = tuple(ranges)
+        if key != self._echo_key:
+            points = echo_points(self.sonars, ranges)
+            points.flags.writeable = False
+            self._echo_key, self._echo_points = key, points
+        return self._echo_points
+
     def _memory_pose(self, now: float, estimate: Odometry) -> tuple[float, float, float]:
         latest = self.bus.latest_pair(ODOM)
         if latest is not None and now - latest[1] <= self.params["odom_timeout"]:
@@ -286,7 +303,7 @@ class TrajectoryModule(Module):
             if self.stuck_detector.stuck(mount, ranges[k], mpose):
                 ranges[k] = math.nan
                 blind.append(mount.name)
-        echoes = echo_points(self.sonars, ranges)
+        echoes = self._echoes(ranges)
         self.memory.remember(mpose, self.sonars, ranges, echoes, now)
         points = self.memory.body_points(mpose)
         if len(echoes):

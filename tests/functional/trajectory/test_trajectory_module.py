@@ -182,3 +182,19 @@ def test_a_route_in_another_frame_is_refused():
                               ROUTE, Path(poses=(Pose2D(), Pose2D(x=5.0)), frame_id="odom")))
     assert any("routes must be in 'map'" in m for m in result.messages())
     assert result.robot.truth.x == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_echo_points_kept_while_the_ranges_repeat_are_the_ones_the_ranges_give():
+    from robomagellan.functional.sonar import echo_points
+
+    traj = Runtime().add_module(TrajectoryModule)
+    rng = np.random.default_rng(8)
+    ranges: list[float] = []
+    for tick in range(200):
+        if tick % 2 == 0 or rng.random() < 0.2:  # the sonars' half rate, and now and then a change between
+            ranges = list(rng.uniform(0.1, 5.0, size=len(traj.sonars)))
+            for k in rng.choice(len(ranges), size=int(rng.integers(0, 4)), replace=False):
+                ranges[k] = [math.nan, math.inf][int(rng.integers(2))]
+        got = traj._echoes(list(ranges))
+        assert got.tobytes() == echo_points(traj.sonars, ranges).tobytes() and got.shape[1] == 2
+        assert not got.flags.writeable  # shared between ticks: nobody may change it
