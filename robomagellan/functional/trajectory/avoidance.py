@@ -162,6 +162,21 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     free = np.where(first >= 0, s[np.maximum(first, 0)] - step, limits)
     return np.maximum(free, 0.0)
 
+def free_distance_along(points: np.ndarray, curvature: float, footprint: Footprint, margin: float,
+                        horizon: float, step: float = 0.05, max_turn: float = math.pi / 2, *,
+                        gaps: np.ndarray | None = None) -> float:
+    """:func:`free_distance` along one arc, as a float.
+
+    With no points (half the avoider's and the monitor's calls on an open
+    course) the answer is the arc's limit, worked out here on floats: the
+    same operations, exact in either, without the arrays around them.
+    """
+    if len(points) == 0 and math.isfinite(curvature):
+        return float(min(horizon, max_turn / max(abs(curvature), 1e-9)))
+    return float(free_distance(points, np.array([curvature]), footprint, margin, horizon, step, max_turn,
+                               gaps=gaps)[0])
+
+
 def _near_arcs(px: np.ndarray, py: np.ndarray, curvatures: np.ndarray, horizon: float,
                reach: float) -> np.ndarray:
     """Which points (columns) lie within ``reach`` of each arc's (rows) whole circle (a straight
@@ -405,12 +420,12 @@ class ReactiveAvoider:
         """The avoided command for the tracker's (``linear``, ``angular``); ``dt`` = the control period."""
         c = self.config
         fp = self.footprint
-        gaps = fp.distance(points)  # once, for every sweep below
+        gaps = fp.distance(points) if len(points) else None  # once, for every sweep below
         max_speed = self.proximity_limit(points, max_speed, gaps)
         if linear <= 1e-3:
             return self._turn_in_place(angular, points, dt)
         wanted = angular / linear
-        free_wanted = float(free_distance(points, np.array([wanted]), fp, c.margin, c.horizon, c.step, gaps=gaps)[0])
+        free_wanted = free_distance_along(points, wanted, fp, c.margin, c.horizon, c.step, gaps=gaps)
         limit = min(c.horizon, math.pi / 2 / max(abs(wanted), 1e-9))
         if free_wanted >= min(c.clear_distance, limit):
             v = min(linear, self.speed_limit(free_wanted, max_speed))
@@ -507,15 +522,15 @@ class CollisionMonitor:
         if linear < -1e-3:
             if linear < -self.max_reverse:
                 return MonitorResult(0.0, 0.0, f"reverse faster than {self.max_reverse:.2f} m/s refused")
-            free = float(free_distance(points * [-1.0, 1.0], np.array([angular / linear]), self.footprint.reversed(),
-                                       self.margin, self.stop_distance + 0.05, 0.025)[0])
+            behind = points * [-1.0, 1.0] if len(points) else points
+            free = free_distance_along(behind, angular / linear, self.footprint.reversed(), self.margin,
+                                       self.stop_distance + 0.05, 0.025)
             if free < self.stop_distance:
                 return MonitorResult(0.0, 0.0, f"obstacle within {self.stop_distance:.2f} m behind: stopped")
             return MonitorResult(linear, angular)
         if linear > 1e-3:
             k = angular / linear
-            free = float(free_distance(points, np.array([k]), self.footprint, self.margin,
-                                       self.stop_distance + 0.05, 0.025)[0])
+            free = free_distance_along(points, k, self.footprint, self.margin, self.stop_distance + 0.05, 0.025)
             if free < self.stop_distance:
                 room = free_rotation(points, self.footprint, self.margin / 2, angular) if abs(angular) > 1e-6 else 0
                 keep = angular if room >= math.radians(10.0) else 0.0

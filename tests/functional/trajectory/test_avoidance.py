@@ -8,7 +8,7 @@ import pytest
 from robomagellan.functional.sonar import StuckSonarDetector, bruce_sonar_fan, echo_points, mounts_from_profile
 from robomagellan.functional.trajectory.avoidance import (
     AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, arc_poses, free_distance,
-    free_rotation, stopping_speed,
+    free_distance_along, free_rotation, stopping_speed,
 )
 
 BRUCE = Footprint.rectangle(0.43, 0.30)
@@ -287,3 +287,18 @@ def test_the_memory_keeps_and_forgets_the_same_points_as_checking_every_pair(see
         assert len(memory) == len(reference.points)
         assert memory.body_points(tuple(pose)).tobytes() == reference.body_points(tuple(pose)).tobytes()
     assert len(memory) > 20  # the test saw a full memory, not an empty one
+
+
+def test_one_arcs_free_distance_as_a_float_is_the_arrays_answer_with_or_without_points():
+    """free_distance_along works out the empty case on floats: the same bits as free_distance."""
+    rng = np.random.default_rng(11)
+    ks = [0.0, -0.0, 1e-9, 5e-10, -1e-7, 0.3, -1.7, 2.0, 40.0, 1e12, math.inf, -math.inf, math.nan,
+          *rng.normal(0.0, 1.5, 200), *rng.uniform(-1e-8, 1e-8, 20)]
+    for k in ks:
+        for points in (np.zeros((0, 2)), rng.uniform(-3.0, 3.0, size=(int(rng.integers(1, 30)), 2))):
+            for horizon, step, margin, max_turn in ((3.0, 0.1, 0.12, math.pi / 2), (0.2, 0.025, 0.05, math.pi / 2),
+                                                    (1.0, 0.05, 0.1, 0.7)):
+                got = free_distance_along(points, k, BRUCE, margin, horizon, step, max_turn)
+                want = float(free_distance(points, np.array([k]), BRUCE, margin, horizon, step, max_turn)[0])
+                assert type(got) is float
+                assert got == want or (math.isnan(got) and math.isnan(want)), (k, len(points), horizon)
