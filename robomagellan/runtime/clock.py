@@ -145,6 +145,24 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         self._ready.append(handle)
         return handle
 
+    def _alone_until(self, when: float) -> bool:
+        """Whether the running task may jump the clock to ``when`` itself, the same run as sleeping.
+
+        True when, were it to sleep until ``when``, the loop's next turn would
+        be exactly this: nothing ready, no offloaded result to hand back, no
+        real descriptor to poll, no stop asked, and no timer due before
+        ``when`` or with it (one within the clock's resolution after it fires
+        in the same turn, so that too leaves the task to sleep). The
+        simulator's physics (100 Hz) is alone like this at most of its ticks.
+        Never on a paced loop: there the wait for the wall clock is the point.
+        """
+        if self._ready or self._stopping or self._due_jobs or self._factor is not None:
+            return False
+        if self._selector._registered > 1:  # type: ignore[attr-defined]  # a real descriptor beside the self-pipe
+            return False
+        scheduled = self._scheduled
+        return not scheduled or scheduled[0]._when >= when + self._clock_resolution
+
     def _advance(self, timeout: float, real: selectors.BaseSelector):
         target = self._now + timeout
         if self._scheduled:
@@ -308,15 +326,23 @@ class Clock:
 
         The arithmetic is ``asyncio.sleep``'s to the last bit (the deadline is
         ``loop.time() + (t - now())``), and so is the path: a deadline already
-        reached yields once, as ``asyncio.sleep(0)`` does.
+        reached yields once, as ``asyncio.sleep(0)`` does. A task alone until
+        its deadline (see ``VirtualTimeLoop._alone_until``) moves the clock
+        there without sleeping: the loop would have done only that.
         """
         loop_time = loop._now
         delay = t - (loop_time - self._origin)  # type: ignore[operator]
         if delay <= 0.0:
             await _yield_once()
             return
+        when = loop_time + delay
+        if loop._alone_until(when):
+            # Nothing else would run before the timer fired: go there straight (the loop would
+            # only jump its clock to the deadline and wake this task; no wake-up is the same run).
+            loop._now = when
+            return
         future = loop.create_future()
-        timer = loop.call_at(loop_time + delay, _wake, future)
+        timer = loop.call_at(when, _wake, future)
         try:
             await future
         except BaseException:  # cancelled while asleep; woken normally, the timer has already fired

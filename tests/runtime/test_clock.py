@@ -4,6 +4,7 @@ import asyncio
 import subprocess
 import sys
 import time
+import types
 
 import pytest
 
@@ -349,3 +350,61 @@ def test_offloaded_work_runs_on_the_loop_when_unpaced_in_a_worker_when_paced_and
     value, on_loop, elapsed = Runtime(realtime_factor=pace).run(main)
     assert value == 7 and elapsed == pytest.approx(0.25)
     assert on_loop is (pace is None)
+
+
+def _mixed_run(alone_allowed: bool):
+    """Periodic tasks, a subscriber woken by some ticks, sleeps and stray timers: the log of who ran when."""
+    from robomagellan.runtime.clock import VirtualTimeLoop
+    from robomagellan.runtime.messages import Bool
+
+    log, shortcuts = [], []
+    original = VirtualTimeLoop._alone_until
+
+    def alone_until(loop, when):
+        answer = alone_allowed and original(loop, when)
+        shortcuts.append(answer)
+        return answer
+
+    async def main(rt):
+        loop = asyncio.get_running_loop()
+        loop._alone_until = types.MethodType(alone_until, loop)
+        pub = rt.bus.advertise("/tick", Bool)
+        sub = rt.bus.subscribe("/tick", Bool, maxlen=100)
+
+        async def physics():
+            async for t in rt.clock.rate(100):
+                log.append(("physics", t, rt.clock.now(), loop.time()))
+                if round(t * 100) % 7 == 3:
+                    pub.publish(Bool(data=True, stamp=t))  # wakes the reader at this instant
+
+        async def reader():
+            async for msg in sub:
+                log.append(("reader", msg.stamp, rt.clock.now(), loop.time()))
+
+        async def module():
+            async for t in rt.clock.rate(20):
+                log.append(("module", t, rt.clock.now(), loop.time()))
+                if round(t * 20) % 9 == 4:
+                    # a stray timer half a nanosecond after the physics' next deadline, one far from any
+                    loop.call_at(loop.time() + 0.01 + 5e-10, lambda: log.append(("stray", loop.time())))
+                    loop.call_at(loop.time() + 0.0237, lambda: log.append(("far", loop.time())))
+
+        async def sleeper():
+            for k in range(40):
+                await rt.clock.sleep(0.0731)
+                log.append(("sleeper", k, rt.clock.now(), loop.time()))
+
+        for coro, name in ((physics(), "physics"), (reader(), "reader"), (module(), "module"), (sleeper(), "s")):
+            rt.spawn(coro, name)
+        await rt.clock.sleep(3.0)
+
+    Runtime().run(main)
+    return log, shortcuts
+
+
+def test_a_task_alone_until_its_deadline_jumps_there_and_the_run_is_the_same():
+    fast, shortcuts = _mixed_run(alone_allowed=True)
+    general, _ = _mixed_run(alone_allowed=False)
+    assert fast == general
+    assert len([e for e in fast if e[0] == "physics"]) == 301 and any(e[0] == "stray" for e in fast)
+    assert 0.3 * len(shortcuts) < sum(shortcuts) < len(shortcuts)  # the shortcut taken often, not always
