@@ -270,8 +270,8 @@ class ObstacleMemory:
         # Forget what the sonars now see through, and what is old or far.
         if self._points:
             keys, table = self._arrays()
-            wx, wy = table[:, 0], table[:, 1]
-            bx, by = c * (wx - x) + s * (wy - y), -s * (wx - x) + c * (wy - y)
+            dx, dy = table[:, 0] - x, table[:, 1] - y
+            bx, by = c * dx + s * dy, -s * dx + c * dy
             drop = (now - table[:, 2] > self.lifetime) | (np.hypot(bx, by) > self.radius)
             if mounts is not self._mounts:
                 self._mounts = mounts
@@ -311,8 +311,11 @@ class ObstacleMemory:
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         world = self._arrays()[1]
-        return np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
-                         -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
+        dx, dy = world[:, 0] - x, world[:, 1] - y
+        body = np.empty((len(world), 2))  # the columns written in place (np.stack's checks cost more than them)
+        body[:, 0] = c * dx + s * dy
+        body[:, 1] = -s * dx + c * dy
+        return body
 
 
 # Avoider and monitor -------------------------------------------------------------------
