@@ -21,6 +21,7 @@ Everything here is pure: points in, command and trace out.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -161,6 +162,21 @@ def free_distance(points: np.ndarray, curvatures: np.ndarray, footprint: Footpri
     free = np.where(first >= 0, s[np.maximum(first, 0)] - step, limits)
     return np.maximum(free, 0.0)
 
+def free_distance_along(points: np.ndarray, curvature: float, footprint: Footprint, margin: float,
+                        horizon: float, step: float = 0.05, max_turn: float = math.pi / 2, *,
+                        gaps: np.ndarray | None = None) -> float:
+    """:func:`free_distance` along one arc, as a float.
+
+    With no points (half the avoider's and the monitor's calls on an open
+    course) the answer is the arc's limit, worked out here on floats: the
+    same operations, exact in either, without the arrays around them.
+    """
+    if len(points) == 0 and math.isfinite(curvature):
+        return float(min(horizon, max_turn / max(abs(curvature), 1e-9)))
+    return float(free_distance(points, np.array([curvature]), footprint, margin, horizon, step, max_turn,
+                               gaps=gaps)[0])
+
+
 def _near_arcs(px: np.ndarray, py: np.ndarray, curvatures: np.ndarray, horizon: float,
                reach: float) -> np.ndarray:
     """Which points (columns) lie within ``reach`` of each arc's (rows) whole circle (a straight
@@ -241,7 +257,10 @@ class ObstacleMemory:
 
     def _arrays(self) -> tuple[list[tuple[int, int]], np.ndarray]:
         if self._table is None:
-            self._table = list(self._points), np.array(list(self._points.values()), dtype=float).reshape(-1, 3)
+            # (x, y, stamp) rows straight from the values: no list of tuples for numpy to inspect first
+            values = self._points.values()
+            table = np.fromiter(itertools.chain.from_iterable(values), dtype=float, count=3 * len(values))
+            self._table = list(self._points), table.reshape(-1, 3)
         return self._table
 
     def remember(self, pose: tuple[float, float, float], mounts: Sequence[SonarMount], ranges: Sequence[float],
@@ -251,8 +270,8 @@ class ObstacleMemory:
         # Forget what the sonars now see through, and what is old or far.
         if self._points:
             keys, table = self._arrays()
-            wx, wy = table[:, 0], table[:, 1]
-            bx, by = c * (wx - x) + s * (wy - y), -s * (wx - x) + c * (wy - y)
+            dx, dy = table[:, 0] - x, table[:, 1] - y
+            bx, by = c * dx + s * dy, -s * dx + c * dy
             drop = (now - table[:, 2] > self.lifetime) | (np.hypot(bx, by) > self.radius)
             if mounts is not self._mounts:
                 self._mounts = mounts
@@ -292,8 +311,11 @@ class ObstacleMemory:
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         world = self._arrays()[1]
-        return np.stack((c * (world[:, 0] - x) + s * (world[:, 1] - y),
-                         -s * (world[:, 0] - x) + c * (world[:, 1] - y)), axis=1)
+        dx, dy = world[:, 0] - x, world[:, 1] - y
+        body = np.empty((len(world), 2))  # the columns written in place (np.stack's checks cost more than them)
+        body[:, 0] = c * dx + s * dy
+        body[:, 1] = -s * dx + c * dy
+        return body
 
 
 # Avoider and monitor -------------------------------------------------------------------
@@ -401,12 +423,12 @@ class ReactiveAvoider:
         """The avoided command for the tracker's (``linear``, ``angular``); ``dt`` = the control period."""
         c = self.config
         fp = self.footprint
-        gaps = fp.distance(points)  # once, for every sweep below
+        gaps = fp.distance(points) if len(points) else None  # once, for every sweep below
         max_speed = self.proximity_limit(points, max_speed, gaps)
         if linear <= 1e-3:
             return self._turn_in_place(angular, points, dt)
         wanted = angular / linear
-        free_wanted = float(free_distance(points, np.array([wanted]), fp, c.margin, c.horizon, c.step, gaps=gaps)[0])
+        free_wanted = free_distance_along(points, wanted, fp, c.margin, c.horizon, c.step, gaps=gaps)
         limit = min(c.horizon, math.pi / 2 / max(abs(wanted), 1e-9))
         if free_wanted >= min(c.clear_distance, limit):
             v = min(linear, self.speed_limit(free_wanted, max_speed))
@@ -503,15 +525,15 @@ class CollisionMonitor:
         if linear < -1e-3:
             if linear < -self.max_reverse:
                 return MonitorResult(0.0, 0.0, f"reverse faster than {self.max_reverse:.2f} m/s refused")
-            free = float(free_distance(points * [-1.0, 1.0], np.array([angular / linear]), self.footprint.reversed(),
-                                       self.margin, self.stop_distance + 0.05, 0.025)[0])
+            behind = points * [-1.0, 1.0] if len(points) else points
+            free = free_distance_along(behind, angular / linear, self.footprint.reversed(), self.margin,
+                                       self.stop_distance + 0.05, 0.025)
             if free < self.stop_distance:
                 return MonitorResult(0.0, 0.0, f"obstacle within {self.stop_distance:.2f} m behind: stopped")
             return MonitorResult(linear, angular)
         if linear > 1e-3:
             k = angular / linear
-            free = float(free_distance(points, np.array([k]), self.footprint, self.margin,
-                                       self.stop_distance + 0.05, 0.025)[0])
+            free = free_distance_along(points, k, self.footprint, self.margin, self.stop_distance + 0.05, 0.025)
             if free < self.stop_distance:
                 room = free_rotation(points, self.footprint, self.margin / 2, angular) if abs(angular) > 1e-6 else 0
                 keep = angular if room >= math.radians(10.0) else 0.0

@@ -98,6 +98,9 @@ class TrajectoryModule(Module):
         self._problems: dict[str, str] = {}
         self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
         self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
+        #: the last ranges given to echo_points and its points (see _echoes)
+        self._echo_key: tuple[float, ...] | None = None
+        self._echo_points = np.zeros((0, 2))
         self._origin: tuple[float, float] | None = None
         self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route), self.bus.listen(ORIGIN, NavSatFix,
                                                                                         self._on_origin)]
@@ -203,11 +206,12 @@ class TrajectoryModule(Module):
         """Ranges (NaN = blind) and the names of blind sonars."""
         ranges, blind = [], []
         timeout = self.params["sonar_timeout"]
+        latest_pair = self.bus.latest_pair
         for mount, topic in zip(self.sonars, self._sonar_topics):
-            latest = self.bus.latest(topic)
+            latest = latest_pair(topic)
             r = math.nan
-            if latest is not None and now - latest.time <= timeout:
-                reading: Range = latest.message
+            if latest is not None and now - latest[1] <= timeout:
+                reading: Range = latest[0]
                 value = reading.range
                 if not math.isnan(value):
                     r = value if value >= 0 else math.nan
@@ -218,10 +222,24 @@ class TrajectoryModule(Module):
             ranges.append(r)
         return ranges, blind
 
+    def _echoes(self, ranges: list[float]) -> np.ndarray:
+        """``echo_points`` of the ranges, kept while they repeat.
+
+        The sonars read at half the tick rate, so every other tick sees the
+        ranges of the one before; the points are a function of the ranges
+        alone (the mounts are fixed). Read-only: they are shared between ticks.
+        """
+        key = tuple(ranges)
+        if key != self._echo_key:
+            points = echo_points(self.sonars, ranges)
+            points.flags.writeable = False
+            self._echo_key, self._echo_points = key, points
+        return self._echo_points
+
     def _memory_pose(self, now: float, estimate: Odometry) -> tuple[float, float, float]:
-        latest = self.bus.latest(ODOM)
-        if latest is not None and now - latest.time <= self.params["odom_timeout"]:
-            p = latest.message.pose
+        latest = self.bus.latest_pair(ODOM)
+        if latest is not None and now - latest[1] <= self.params["odom_timeout"]:
+            p = latest[0].pose
             if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta):
                 if self._memory_frame != "odom":
                     self.memory.clear()
@@ -264,12 +282,12 @@ class TrajectoryModule(Module):
             self._hold(self._route_problem, "route")
             return
         self._clear_problem("route", "following the route")
-        latest = self.bus.latest(ODOM_FILTERED)
-        if latest is None or now - latest.time > p["pose_timeout"]:
-            age = math.inf if latest is None else now - latest.time
+        latest = self.bus.latest_pair(ODOM_FILTERED)
+        if latest is None or now - latest[1] > p["pose_timeout"]:
+            age = math.inf if latest is None else now - latest[1]
             self._hold("no pose estimate" if latest is None else f"the pose estimate is {age:.1f} s old", "pose")
             return
-        est: Odometry = latest.message
+        est: Odometry = latest[0]
         pose = est.pose
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.theta)):
             self._hold("the pose estimate is not a number", "pose")
@@ -285,7 +303,7 @@ class TrajectoryModule(Module):
             if self.stuck_detector.stuck(mount, ranges[k], mpose):
                 ranges[k] = math.nan
                 blind.append(mount.name)
-        echoes = echo_points(self.sonars, ranges)
+        echoes = self._echoes(ranges)
         self.memory.remember(mpose, self.sonars, ranges, echoes, now)
         points = self.memory.body_points(mpose)
         if len(echoes):
