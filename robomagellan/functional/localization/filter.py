@@ -504,7 +504,7 @@ class PoseFilter:
         """Fuse one reading (at its stamp, rewinding if it is late)."""
         if not all(map(math.isfinite, _values(m))):
             return FusionResult(False, "reading is not finite (NaN or infinity)")
-        self._estimate = None
+        estimate, self._estimate = self._estimate, None
         s = self._state
         if m.stamp >= s.time:
             log = self._log
@@ -516,6 +516,10 @@ class PoseFilter:
             if log:
                 log[-1].after = s.copy()
             log.append(_Instant(m.stamp, [m]))
+            if estimate is not None and estimate.time == m.stamp and m.stamp > s.time:
+                # The publisher often asks for the very instant the next readings
+                # then come at: its estimate is the prediction _apply would make.
+                self._advance(s, m.stamp, estimate.state.copy(), estimate.covariance.copy())
             result = self._apply(s, m)
             self._prune()  # the time moved on: instants may have fallen out of the history
             return result
@@ -577,24 +581,26 @@ class PoseFilter:
             step = min(remaining, c.max_step)
             remaining -= step
             decay = math.exp(-step / c.gps_bias_time)
-            F = _IDENTITY.copy()
+            F = _IDENTITY.copy()  # contiguous: ravel() below is a view
             travelled = abs(v) * step
             q_pos = slip2 * travelled
             if heading_known:
                 mid = th + 0.5 * om * step
                 cm, sm = math.cos(mid), math.sin(mid)
                 vdt = v * step
-                F.flat[_JACOBIAN_ENTRIES] = (-vdt * sm, step * cm, -vdt * sm * 0.5 * step,
-                                             vdt * cm, step * sm, vdt * cm * 0.5 * step, step, decay, decay)
+                F.ravel()[_JACOBIAN_ENTRIES] = (-vdt * sm, step * cm, -vdt * sm * 0.5 * step,
+                                                vdt * cm, step * sm, vdt * cm * 0.5 * step, step, decay, decay)
                 px += v * step * cm
                 py += v * step * sm
             else:
-                F.flat[_JACOBIAN_ENTRIES[6:]] = (step, decay, decay)
+                F.ravel()[_JACOBIAN_ENTRIES[6:]] = (step, decay, decay)
                 q_pos += v**2 * step * c.unknown_heading_coherence
             q_bias = gps_bias_var * (1.0 - decay * decay)
             P = F.dot(P).dot(F.T)  # F @ P @ F.T: the same numbers, in half the time on an 8x8
-            P.flat[::STATE_SIZE + 1] += (q_pos, q_pos, heading_slip2 * (travelled + abs(om) * step), accel2 * step,
-                                         yaw_accel2 * step, bias_walk2 * step, q_bias, q_bias)
+            # the diagonal through a view of the flat array (dot's result is contiguous; .flat is slower)
+            diagonal = P.ravel()[::STATE_SIZE + 1]
+            diagonal += (q_pos, q_pos, heading_slip2 * (travelled + abs(om) * step), accel2 * step,
+                         yaw_accel2 * step, bias_walk2 * step, q_bias, q_bias)
             th = wrap_angle(th + om * step)
             ge *= decay
             gn *= decay
@@ -617,12 +623,16 @@ class PoseFilter:
         Q[THETA, THETA] = c.heading_slip_noise**2 * (travelled + abs(x[OMEGA]) * dt)
         return Q
 
+    @staticmethod
+    def _advance(s: _Snapshot, time: float, x: np.ndarray, P: np.ndarray) -> None:
+        """Move ``s`` on to ``time``, where the prediction from ``s`` is ``x``, ``P``."""
+        if s.track is not None:
+            s.track = s.track.moved(s.x, time - s.time)
+        s.x, s.P, s.time = x, P, time
+
     def _apply(self, s: _Snapshot, m: Measurement) -> FusionResult:
         if m.stamp > s.time:
-            if s.track is not None:
-                s.track = s.track.moved(s.x, m.stamp - s.time)
-            s.x, s.P = self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known, s.gps_bias_var)
-            s.time = m.stamp
+            self._advance(s, m.stamp, *self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known, s.gps_bias_var))
         c = self._config
         if isinstance(m, WheelTwist):
             return self._fuse_wheels(s, m)
@@ -689,7 +699,7 @@ class PoseFilter:
         if len(reads) == 1:
             i = reads[0]
             y = z - x.item(i)
-            Ph = P[:, i].copy()
+            Ph = P[:, i]  # a view: read before P changes (K below is a new array)
             S = Ph.item(i) + r
         else:
             i, j = reads

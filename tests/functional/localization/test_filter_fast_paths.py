@@ -207,3 +207,28 @@ def test_a_fix_without_a_usable_covariance_gets_the_default(covariance, white):
     s = filt._state.copy()
     R = filt._split_fix_covariance(s, np.array(covariance).reshape(2, 2))
     np.testing.assert_allclose(R.ravel(), white, rtol=1e-12)
+
+
+def test_readings_after_an_estimate_of_their_instant_reuse_its_prediction_exactly():
+    """The publisher often asks for the instant the next readings come at; fusing them then predicts no more."""
+    readings = instants(3.0)
+    asked = PoseFilter(heading=0.0)
+    plain = PoseFilter(heading=0.0)
+    calls = []
+    predicted = asked._predicted
+
+    def counting(*args):
+        calls.append(args[2])
+        return predicted(*args)
+
+    asked._predicted = counting
+    for r in readings:
+        if r.stamp > asked.time:
+            asked.estimate(r.stamp)  # the estimate of the instant about to come
+        asked.fuse(r)
+        plain.fuse(r)
+        a, b = asked.estimate(), plain.estimate()
+        assert np.array_equal(a.state, b.state) and np.array_equal(a.covariance, b.covariance)
+    assert len(calls) == 150  # one prediction per instant: the estimate's, not a second one for the readings
+    # the reused arrays are the state's own, not the (read-only) estimate's
+    assert asked._state.x.flags.writeable and asked._state.P.flags.writeable
