@@ -181,6 +181,10 @@ class FusionResult(NamedTuple):
     replayed: bool = False
 
 
+#: flat indices (in the 8x8 covariance) of the (x, y, theta) block, row-major
+_POSE_COVARIANCE_ENTRIES = np.array([r * STATE_SIZE + c for r in (X, Y, THETA) for c in (X, Y, THETA)])
+
+
 @dataclass(frozen=True, slots=True)
 class Estimate:
     """The filter's belief at ``time``."""
@@ -192,32 +196,37 @@ class Estimate:
 
     @property
     def x(self) -> float:
-        return float(self.state[X])
+        return self.state.item(X)
 
     @property
     def y(self) -> float:
-        return float(self.state[Y])
+        return self.state.item(Y)
 
     @property
     def theta(self) -> float:
-        return float(self.state[THETA])
+        return self.state.item(THETA)
 
     @property
     def linear(self) -> float:
-        return float(self.state[V])
+        return self.state.item(V)
 
     @property
     def angular(self) -> float:
-        return float(self.state[OMEGA])
+        return self.state.item(OMEGA)
 
     @property
     def gyro_bias(self) -> float:
-        return float(self.state[BIAS])
+        return self.state.item(BIAS)
 
     @property
     def pose_covariance(self) -> np.ndarray:
         """3x3 covariance of (x, y, theta)."""
         return self.covariance[:3, :3].copy()
+
+    @property
+    def pose_covariance_row_major(self) -> tuple[float, ...]:
+        """``pose_covariance`` as the 9 numbers a message carries (taken straight, no 3x3 copy)."""
+        return tuple(self.covariance.take(_POSE_COVARIANCE_ENTRIES).tolist())
 
     @property
     def position_sigma(self) -> float:
@@ -226,7 +235,7 @@ class Estimate:
 
     @property
     def heading_sigma(self) -> float:
-        return math.sqrt(max(0.0, float(self.covariance[THETA, THETA])))
+        return math.sqrt(max(0.0, self.covariance.item(THETA, THETA)))
 
 
 # The filter ------------------------------------------------------------------

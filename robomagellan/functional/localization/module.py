@@ -314,9 +314,8 @@ class LocalizationModule(Module):
             k += 1
 
     def _message(self, est: Estimate, now: float) -> Odometry:
-        cov = est.pose_covariance
         return Odometry(pose=Pose2D(x=est.x, y=est.y, theta=est.theta), linear=est.linear, angular=est.angular,
-                        covariance=tuple(cov.ravel().tolist()),
+                        covariance=est.pose_covariance_row_major,
                         frame_id="map" if self.frame is not None else "odom", stamp=now)
 
     def _watch_inputs(self, now: float) -> None:

@@ -232,3 +232,13 @@ def test_readings_after_an_estimate_of_their_instant_reuse_its_prediction_exactl
     assert len(calls) == 150  # one prediction per instant: the estimate's, not a second one for the readings
     # the reused arrays are the state's own, not the (read-only) estimate's
     assert asked._state.x.flags.writeable and asked._state.P.flags.writeable
+
+
+def test_the_pose_covariance_a_message_carries_is_the_pose_block_row_major():
+    filt = PoseFilter(heading=0.0)
+    for r in instants(2.0):
+        filt.fuse(r)
+    est = filt.estimate(2.01)
+    assert est.pose_covariance_row_major == tuple(est.pose_covariance.ravel().tolist())
+    assert all(type(v) is float for v in est.pose_covariance_row_major)
+    assert (est.x, est.y, est.theta) == tuple(float(v) for v in est.state[:3]) and type(est.x) is float
