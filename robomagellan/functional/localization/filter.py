@@ -379,6 +379,36 @@ def _angle_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([wrap_angle(float(a[0] - b[0]))])
 
 
+def _inverse_2x2(S: np.ndarray) -> np.ndarray:
+    """``numpy.linalg.inv`` of a 2x2, to the last bit, in a third of the time.
+
+    LAPACK's steps written out on floats: LU with partial pivoting (the
+    larger entry of the first column pivots; the column is scaled by the
+    pivot's reciprocal), then the two triangular solves against the permuted
+    identity, each through the reciprocal of the diagonal. The tests compare
+    it with ``numpy.linalg.inv`` bit for bit; a zero pivot (a singular S)
+    goes to LAPACK, which says so.
+    """
+    (a, b), (c, d) = S.tolist()
+    swapped = abs(c) > abs(a)
+    if swapped:
+        a, b, c, d = c, d, a, b
+    if a == 0.0:
+        return np.linalg.inv(S)
+    r0 = 1.0 / a
+    lower = c * r0
+    upper = d - lower * b
+    if upper == 0.0:
+        return np.linalg.inv(S)
+    r1 = 1.0 / upper
+    # the solution of L U x = e for the permuted identity's columns e = (1, 0) and (0, 1)
+    x1 = (0.0 - lower) * r1
+    first = ((1.0 - b * x1) * r0, x1)
+    second = ((0.0 - b * r1) * r0, r1)
+    (p, q), (r, t) = (second, first) if swapped else (first, second)
+    return np.array([[p, r], [q, t]])
+
+
 def _squared_distance_2x2(S: list[list[float]], v) -> float:
     """``v' S^-1 v`` for a 2x2 ``S`` in closed form (``numpy.linalg.solve`` costs ~20 us on a 2x2).
 
@@ -661,7 +691,7 @@ class PoseFilter:
         y = _angle_residual(z, hx) if angular else z - hx
         PHt = s.P @ H.T
         S = H @ PHt + R
-        S_inv = np.linalg.inv(S)
+        S_inv = _inverse_2x2(S) if S.shape == (2, 2) else np.linalg.inv(S)
         d2 = float(y @ S_inv @ y)
         if gate is not None and d2 > gate:
             return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))

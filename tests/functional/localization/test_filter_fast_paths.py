@@ -242,3 +242,22 @@ def test_the_pose_covariance_a_message_carries_is_the_pose_block_row_major():
     assert est.pose_covariance_row_major == tuple(est.pose_covariance.ravel().tolist())
     assert all(type(v) is float for v in est.pose_covariance_row_major)
     assert (est.x, est.y, est.theta) == tuple(float(v) for v in est.state[:3]) and type(est.x) is float
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_2x2_inverse_equals_lapacks_bit_for_bit(seed):
+    """Covariances (as GPS fixes and the wheels make them), diagonal ones, any matrix, over twelve decades."""
+    rng = np.random.default_rng(400 + seed)
+    for k in range(500):
+        scale = 10.0 ** rng.uniform(-6, 6)
+        B = rng.normal(0, scale, (2, 2))
+        S = B @ B.T + rng.uniform(0.0, 2.0) * scale**2 * np.eye(2) if k % 3 else B
+        if k % 7 == 0:
+            S[0, 1] = S[1, 0] = 0.0  # the inverse's zeros keep their sign too
+        assert ekf._inverse_2x2(S).tobytes() == np.linalg.inv(S).tobytes(), S
+
+
+def test_a_singular_2x2_is_refused_as_lapack_refuses_it():
+    for S in (np.zeros((2, 2)), np.array([[1.0, 2.0], [2.0, 4.0]])):
+        with pytest.raises(np.linalg.LinAlgError):
+            ekf._inverse_2x2(S)
