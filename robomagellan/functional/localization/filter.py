@@ -303,6 +303,15 @@ class _Snapshot:
         return _Snapshot(self.time, self.x.copy(), self.P.copy(), self.heading_known, self.gps_bias_var,
                          self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
 
+    def handed_over(self) -> "_Snapshot":
+        """A snapshot that takes this one's arrays (no copies): for a state about to predict.
+
+        The prediction gives the state new arrays before anything changes
+        one in place, so the old ones can be the snapshot's own.
+        """
+        return _Snapshot(self.time, self.x, self.P, self.heading_known, self.gps_bias_var,
+                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
+
 
 def propagate(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
     """The motion model: constant speed and yaw rate over ``dt`` (midpoint heading)."""
@@ -553,7 +562,9 @@ class PoseFilter:
                 log[-1].readings.append(m)
                 return result
             if log:
-                log[-1].after = s.copy()
+                # the state moves on to m.stamp: _apply's prediction (or the reused
+                # estimate's copies) gives it new arrays, and the old ones are the snapshot's
+                log[-1].after = s.handed_over() if m.stamp > s.time else s.copy()
             log.append(_Instant(m.stamp, [m]))
             if estimate is not None and estimate.time == m.stamp and m.stamp > s.time:
                 # The publisher often asks for the very instant the next readings

@@ -261,3 +261,15 @@ def test_a_singular_2x2_is_refused_as_lapack_refuses_it():
     for S in (np.zeros((2, 2)), np.array([[1.0, 2.0], [2.0, 4.0]])):
         with pytest.raises(np.linalg.LinAlgError):
             ekf._inverse_2x2(S)
+
+
+def test_the_snapshots_that_take_the_states_arrays_share_none_with_it_or_each_other():
+    filt = PoseFilter(FilterConfig(history=0.5), heading=0.0)
+    for r in instants(2.0):
+        filt.fuse(r)
+        filt.estimate(r.stamp + 0.02)  # the next instant's estimate too: its arrays are reused
+    snaps = [filt._state, filt._base, *(i.after for i in filt._log if i.after is not None)]
+    arrays = [a for snap in snaps for a in (snap.x, snap.P)]
+    assert len(snaps) > 20
+    assert not any(np.shares_memory(a, b) for k, a in enumerate(arrays) for b in arrays[k + 1:])
+    assert all(a.flags.writeable for a in arrays)
