@@ -181,6 +181,10 @@ class FusionResult(NamedTuple):
     replayed: bool = False
 
 
+#: flat indices (in the 8x8 covariance) of the (x, y, theta) block, row-major
+_POSE_COVARIANCE_ENTRIES = np.array([r * STATE_SIZE + c for r in (X, Y, THETA) for c in (X, Y, THETA)])
+
+
 @dataclass(frozen=True, slots=True)
 class Estimate:
     """The filter's belief at ``time``."""
@@ -192,32 +196,37 @@ class Estimate:
 
     @property
     def x(self) -> float:
-        return float(self.state[X])
+        return self.state.item(X)
 
     @property
     def y(self) -> float:
-        return float(self.state[Y])
+        return self.state.item(Y)
 
     @property
     def theta(self) -> float:
-        return float(self.state[THETA])
+        return self.state.item(THETA)
 
     @property
     def linear(self) -> float:
-        return float(self.state[V])
+        return self.state.item(V)
 
     @property
     def angular(self) -> float:
-        return float(self.state[OMEGA])
+        return self.state.item(OMEGA)
 
     @property
     def gyro_bias(self) -> float:
-        return float(self.state[BIAS])
+        return self.state.item(BIAS)
 
     @property
     def pose_covariance(self) -> np.ndarray:
         """3x3 covariance of (x, y, theta)."""
         return self.covariance[:3, :3].copy()
+
+    @property
+    def pose_covariance_row_major(self) -> tuple[float, ...]:
+        """``pose_covariance`` as the 9 numbers a message carries (taken straight, no 3x3 copy)."""
+        return tuple(self.covariance.take(_POSE_COVARIANCE_ENTRIES).tolist())
 
     @property
     def position_sigma(self) -> float:
@@ -226,7 +235,7 @@ class Estimate:
 
     @property
     def heading_sigma(self) -> float:
-        return math.sqrt(max(0.0, float(self.covariance[THETA, THETA])))
+        return math.sqrt(max(0.0, self.covariance.item(THETA, THETA)))
 
 
 # The filter ------------------------------------------------------------------
@@ -292,6 +301,15 @@ class _Snapshot:
     def copy(self) -> "_Snapshot":
         # Field by field (every reading takes one): dataclasses.replace inspects the fields each call.
         return _Snapshot(self.time, self.x.copy(), self.P.copy(), self.heading_known, self.gps_bias_var,
+                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
+
+    def handed_over(self) -> "_Snapshot":
+        """A snapshot that takes this one's arrays (no copies): for a state about to predict.
+
+        The prediction gives the state new arrays before anything changes
+        one in place, so the old ones can be the snapshot's own.
+        """
+        return _Snapshot(self.time, self.x, self.P, self.heading_known, self.gps_bias_var,
                          self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
 
 
@@ -368,6 +386,36 @@ _SPEED_READS, _GYRO_READS, _HEADING_READS = (V,), (OMEGA, BIAS), (THETA,)
 
 def _angle_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([wrap_angle(float(a[0] - b[0]))])
+
+
+def _inverse_2x2(S: np.ndarray) -> np.ndarray:
+    """``numpy.linalg.inv`` of a 2x2, to the last bit, in a third of the time.
+
+    LAPACK's steps written out on floats: LU with partial pivoting (the
+    larger entry of the first column pivots; the column is scaled by the
+    pivot's reciprocal), then the two triangular solves against the permuted
+    identity, each through the reciprocal of the diagonal. The tests compare
+    it with ``numpy.linalg.inv`` bit for bit; a zero pivot (a singular S)
+    goes to LAPACK, which says so.
+    """
+    (a, b), (c, d) = S.tolist()
+    swapped = abs(c) > abs(a)
+    if swapped:
+        a, b, c, d = c, d, a, b
+    if a == 0.0:
+        return np.linalg.inv(S)
+    r0 = 1.0 / a
+    lower = c * r0
+    upper = d - lower * b
+    if upper == 0.0:
+        return np.linalg.inv(S)
+    r1 = 1.0 / upper
+    # the solution of L U x = e for the permuted identity's columns e = (1, 0) and (0, 1)
+    x1 = (0.0 - lower) * r1
+    first = ((1.0 - b * x1) * r0, x1)
+    second = ((0.0 - b * r1) * r0, r1)
+    (p, q), (r, t) = (second, first) if swapped else (first, second)
+    return np.array([[p, r], [q, t]])
 
 
 def _squared_distance_2x2(S: list[list[float]], v) -> float:
@@ -504,7 +552,7 @@ class PoseFilter:
         """Fuse one reading (at its stamp, rewinding if it is late)."""
         if not all(map(math.isfinite, _values(m))):
             return FusionResult(False, "reading is not finite (NaN or infinity)")
-        self._estimate = None
+        estimate, self._estimate = self._estimate, None
         s = self._state
         if m.stamp >= s.time:
             log = self._log
@@ -514,8 +562,14 @@ class PoseFilter:
                 log[-1].readings.append(m)
                 return result
             if log:
-                log[-1].after = s.copy()
+                # the state moves on to m.stamp: _apply's prediction (or the reused
+                # estimate's copies) gives it new arrays, and the old ones are the snapshot's
+                log[-1].after = s.handed_over() if m.stamp > s.time else s.copy()
             log.append(_Instant(m.stamp, [m]))
+            if estimate is not None and estimate.time == m.stamp and m.stamp > s.time:
+                # The publisher often asks for the very instant the next readings
+                # then come at: its estimate is the prediction _apply would make.
+                self._advance(s, m.stamp, estimate.state.copy(), estimate.covariance.copy())
             result = self._apply(s, m)
             self._prune()  # the time moved on: instants may have fallen out of the history
             return result
@@ -577,24 +631,26 @@ class PoseFilter:
             step = min(remaining, c.max_step)
             remaining -= step
             decay = math.exp(-step / c.gps_bias_time)
-            F = _IDENTITY.copy()
+            F = _IDENTITY.copy()  # contiguous: ravel() below is a view
             travelled = abs(v) * step
             q_pos = slip2 * travelled
             if heading_known:
                 mid = th + 0.5 * om * step
                 cm, sm = math.cos(mid), math.sin(mid)
                 vdt = v * step
-                F.flat[_JACOBIAN_ENTRIES] = (-vdt * sm, step * cm, -vdt * sm * 0.5 * step,
-                                             vdt * cm, step * sm, vdt * cm * 0.5 * step, step, decay, decay)
+                F.ravel()[_JACOBIAN_ENTRIES] = (-vdt * sm, step * cm, -vdt * sm * 0.5 * step,
+                                                vdt * cm, step * sm, vdt * cm * 0.5 * step, step, decay, decay)
                 px += v * step * cm
                 py += v * step * sm
             else:
-                F.flat[_JACOBIAN_ENTRIES[6:]] = (step, decay, decay)
+                F.ravel()[_JACOBIAN_ENTRIES[6:]] = (step, decay, decay)
                 q_pos += v**2 * step * c.unknown_heading_coherence
             q_bias = gps_bias_var * (1.0 - decay * decay)
             P = F.dot(P).dot(F.T)  # F @ P @ F.T: the same numbers, in half the time on an 8x8
-            P.flat[::STATE_SIZE + 1] += (q_pos, q_pos, heading_slip2 * (travelled + abs(om) * step), accel2 * step,
-                                         yaw_accel2 * step, bias_walk2 * step, q_bias, q_bias)
+            # the diagonal through a view of the flat array (dot's result is contiguous; .flat is slower)
+            diagonal = P.ravel()[::STATE_SIZE + 1]
+            diagonal += (q_pos, q_pos, heading_slip2 * (travelled + abs(om) * step), accel2 * step,
+                         yaw_accel2 * step, bias_walk2 * step, q_bias, q_bias)
             th = wrap_angle(th + om * step)
             ge *= decay
             gn *= decay
@@ -617,12 +673,16 @@ class PoseFilter:
         Q[THETA, THETA] = c.heading_slip_noise**2 * (travelled + abs(x[OMEGA]) * dt)
         return Q
 
+    @staticmethod
+    def _advance(s: _Snapshot, time: float, x: np.ndarray, P: np.ndarray) -> None:
+        """Move ``s`` on to ``time``, where the prediction from ``s`` is ``x``, ``P``."""
+        if s.track is not None:
+            s.track = s.track.moved(s.x, time - s.time)
+        s.x, s.P, s.time = x, P, time
+
     def _apply(self, s: _Snapshot, m: Measurement) -> FusionResult:
         if m.stamp > s.time:
-            if s.track is not None:
-                s.track = s.track.moved(s.x, m.stamp - s.time)
-            s.x, s.P = self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known, s.gps_bias_var)
-            s.time = m.stamp
+            self._advance(s, m.stamp, *self._predicted(s.x, s.P, m.stamp - s.time, s.heading_known, s.gps_bias_var))
         c = self._config
         if isinstance(m, WheelTwist):
             return self._fuse_wheels(s, m)
@@ -642,7 +702,7 @@ class PoseFilter:
         y = _angle_residual(z, hx) if angular else z - hx
         PHt = s.P @ H.T
         S = H @ PHt + R
-        S_inv = np.linalg.inv(S)
+        S_inv = _inverse_2x2(S) if S.shape == (2, 2) else np.linalg.inv(S)
         d2 = float(y @ S_inv @ y)
         if gate is not None and d2 > gate:
             return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
@@ -689,7 +749,7 @@ class PoseFilter:
         if len(reads) == 1:
             i = reads[0]
             y = z - x.item(i)
-            Ph = P[:, i].copy()
+            Ph = P[:, i]  # a view: read before P changes (K below is a new array)
             S = Ph.item(i) + r
         else:
             i, j = reads

@@ -207,3 +207,69 @@ def test_a_fix_without_a_usable_covariance_gets_the_default(covariance, white):
     s = filt._state.copy()
     R = filt._split_fix_covariance(s, np.array(covariance).reshape(2, 2))
     np.testing.assert_allclose(R.ravel(), white, rtol=1e-12)
+
+
+def test_readings_after_an_estimate_of_their_instant_reuse_its_prediction_exactly():
+    """The publisher often asks for the instant the next readings come at; fusing them then predicts no more."""
+    readings = instants(3.0)
+    asked = PoseFilter(heading=0.0)
+    plain = PoseFilter(heading=0.0)
+    calls = []
+    predicted = asked._predicted
+
+    def counting(*args):
+        calls.append(args[2])
+        return predicted(*args)
+
+    asked._predicted = counting
+    for r in readings:
+        if r.stamp > asked.time:
+            asked.estimate(r.stamp)  # the estimate of the instant about to come
+        asked.fuse(r)
+        plain.fuse(r)
+        a, b = asked.estimate(), plain.estimate()
+        assert np.array_equal(a.state, b.state) and np.array_equal(a.covariance, b.covariance)
+    assert len(calls) == 150  # one prediction per instant: the estimate's, not a second one for the readings
+    # the reused arrays are the state's own, not the (read-only) estimate's
+    assert asked._state.x.flags.writeable and asked._state.P.flags.writeable
+
+
+def test_the_pose_covariance_a_message_carries_is_the_pose_block_row_major():
+    filt = PoseFilter(heading=0.0)
+    for r in instants(2.0):
+        filt.fuse(r)
+    est = filt.estimate(2.01)
+    assert est.pose_covariance_row_major == tuple(est.pose_covariance.ravel().tolist())
+    assert all(type(v) is float for v in est.pose_covariance_row_major)
+    assert (est.x, est.y, est.theta) == tuple(float(v) for v in est.state[:3]) and type(est.x) is float
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_2x2_inverse_equals_lapacks_bit_for_bit(seed):
+    """Covariances (as GPS fixes and the wheels make them), diagonal ones, any matrix, over twelve decades."""
+    rng = np.random.default_rng(400 + seed)
+    for k in range(500):
+        scale = 10.0 ** rng.uniform(-6, 6)
+        B = rng.normal(0, scale, (2, 2))
+        S = B @ B.T + rng.uniform(0.0, 2.0) * scale**2 * np.eye(2) if k % 3 else B
+        if k % 7 == 0:
+            S[0, 1] = S[1, 0] = 0.0  # the inverse's zeros keep their sign too
+        assert ekf._inverse_2x2(S).tobytes() == np.linalg.inv(S).tobytes(), S
+
+
+def test_a_singular_2x2_is_refused_as_lapack_refuses_it():
+    for S in (np.zeros((2, 2)), np.array([[1.0, 2.0], [2.0, 4.0]])):
+        with pytest.raises(np.linalg.LinAlgError):
+            ekf._inverse_2x2(S)
+
+
+def test_the_snapshots_that_take_the_states_arrays_share_none_with_it_or_each_other():
+    filt = PoseFilter(FilterConfig(history=0.5), heading=0.0)
+    for r in instants(2.0):
+        filt.fuse(r)
+        filt.estimate(r.stamp + 0.02)  # the next instant's estimate too: its arrays are reused
+    snaps = [filt._state, filt._base, *(i.after for i in filt._log if i.after is not None)]
+    arrays = [a for snap in snaps for a in (snap.x, snap.P)]
+    assert len(snaps) > 20
+    assert not any(np.shares_memory(a, b) for k, a in enumerate(arrays) for b in arrays[k + 1:])
+    assert all(a.flags.writeable for a in arrays)
