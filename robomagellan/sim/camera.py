@@ -40,6 +40,7 @@ import numpy as np
 
 from .course import CONE_BASE, CONE_HEIGHT, BannerSpec, Course, Lighting, ObstacleSpec
 from .robots import CameraSpec
+from .wall_field import WallField
 
 NEAR = 0.05  # m: nothing closer than this to the lens is drawn
 MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
@@ -47,7 +48,6 @@ MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
 #: grid is dilated by for those samples). Wider spacing far away, against a fattened grid, so
 #: thin walls are not stepped over; the fattening is under a pixel at those distances.
 SAMPLING = ((50.0, 0.5, 0), (150.0, 1.0, 1), (300.0, 2.0, 1), (math.inf, 4.0, 2))
-_SHADING_BAND = 64  # rows: the face shading is computed band by band
 REFINE = 16  # each hit is refined by this many samples between its last free and first blocked one
 CONE_ORANGE = (250, 90, 10)  # sRGB of traffic-cone orange in daylight
 SKIN = (200, 160, 130)
@@ -186,29 +186,22 @@ class CameraRenderer:
         self._res = cm.resolution
         self._ox, self._oy, self._oyaw = cm.origin
         self._inv_res = 1.0 / cm.resolution
-        heights = site.heights_dm.copy()  # decimetres
-        colors = site.colors.copy()
-        lethal = site.lethal.copy()
-        for obstacle in course.obstacles:
-            self._rasterise(obstacle, lethal, heights, colors)
+        heights, colors, lethal = site.heights_dm, site.colors, site.lethal  # decimetres, RGB, impassable
+        if course.obstacles:  # drawn into copies: the site is shared
+            heights, colors, lethal = heights.copy(), colors.copy(), lethal.copy()
+            for obstacle in course.obstacles:
+                self._rasterise(obstacle, lethal, heights, colors)
         h, w = lethal.shape
         self._gw, self._gh = w, h
-        # Sample codes: 3 = impassable, 2 = within one cell of it, 1 = within two cells, 0 = free.
-        code = np.zeros((h, w), np.uint8)
-        blocked8 = lethal.astype(np.uint8)
-        code[cv2.dilate(blocked8, np.ones((5, 5), np.uint8)).astype(bool)] = 1
-        code[cv2.dilate(blocked8, np.ones((3, 3), np.uint8)).astype(bool)] = 2
-        code[lethal] = 3
+        # Sample codes: 3 = impassable, 2 = within one cell of it, 1 = within two cells, 0 = free
+        # (each dilation holds the next: their sum).
+        blocked8 = lethal.view(np.uint8)
+        code = cv2.add(cv2.dilate(blocked8, np.ones((5, 5), np.uint8)), cv2.dilate(blocked8, np.ones((3, 3), np.uint8)))
+        cv2.add(code, blocked8, dst=code)
         self._code = code
         self._code_flat = code.ravel()
-        dist, labels = self._distances()
-        blocked = np.flatnonzero(lethal.ravel()).astype(np.int32)
-        # For every cell, its nearest impassable cell (labels number the zero pixels in raster order).
-        labels = labels.ravel()
-        np.maximum(labels, 1, out=labels)
-        labels -= 1
-        self._nearest = blocked[labels] if len(blocked) else np.zeros(h * w, np.int32)
-        del labels, blocked, lethal
+        self._lethal = lethal
+        self._walls: WallField | None = None  # made by the first _light (it needs the sun)
         self._heights = heights.ravel()
         self._colors = colors.reshape(-1, 3)
         self._radii, self._thresholds = self._sample_radii(self._res)
@@ -233,7 +226,7 @@ class CameraRenderer:
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._noise = self._noise_frames(noise)
         self.orange_obstacles = tuple(o for o in course.obstacles if _is_orange(o.color))
-        self._light(lighting or course.lighting, dist)
+        self._light(lighting or course.lighting)
 
     # Set-up --------------------------------------------------------------------
 
@@ -283,18 +276,11 @@ class CameraRenderer:
             frames.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
         return frames
 
-    def _distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every cell's distance (cells, float32) to the nearest impassable one, and that cell's label."""
-        free = (self._code != 3).astype(np.uint8)
-        return cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
-
     def set_lighting(self, lighting: Lighting) -> None:
         """Change the light (brightness, colour temperature, sun, shadows) from the next frame."""
-        self._light(lighting, self._distances()[0])
+        self._light(lighting)
 
-    def _light(self, lighting: Lighting, dist: np.ndarray) -> None:
-        """:meth:`set_lighting` with the distance field at hand (it is not kept: a float32 map, needed
-        only here, is recomputed in a few milliseconds when the light changes)."""
+    def _light(self, lighting: Lighting) -> None:
         self.lighting = lighting
         self._gain = color_temperature_gains(lighting.color_temperature) * lighting.brightness
         self._gain_tuple = tuple(float(g) for g in self._gain)
@@ -306,33 +292,13 @@ class CameraRenderer:
         self._sun = np.array([c * east - s * north, s * east + c * north])
         self._sun_elev = math.radians(lighting.sun_elevation)
         self._background = self._draw_background()
-        self._face_shade = self._face_shading(dist)
+        # The walls' faces: lit by the sun along the distance field's gradient.
+        sun, k = (float(self._sun[0]), float(self._sun[1])), 0.45 * math.cos(self._sun_elev * 0.5)
+        if self._walls is None:
+            self._walls = WallField(self._lethal, sun, k)
+        else:
+            self._walls.set_light(sun, k)
         self._haze = np.array([200.0, 212.0, 225.0]) * self._gain
-
-    def _face_shading(self, dist: np.ndarray) -> np.ndarray:
-        """Per free cell, how lit a wall face seen from it is (its normal is the distance field's gradient).
-
-        float32 and OpenCV's in-place arithmetic, by bands of rows (the
-        gradient reads one row either side): a band's temporaries, not the
-        whole grid's.
-        """
-        h = dist.shape[0]
-        out = np.empty(dist.shape, np.uint8)
-        k = 0.45 * math.cos(self._sun_elev * 0.5)
-        sun_x, sun_y = float(self._sun[0]), float(self._sun[1])
-        for top in range(0, h, _SHADING_BAND):
-            bottom = min(top + _SHADING_BAND, h)
-            lo, hi = max(top - 1, 0), min(bottom + 1, h)
-            gx = cv2.Sobel(dist[top:bottom], cv2.CV_32F, 1, 0, ksize=1)
-            gy = cv2.Sobel(dist[lo:hi], cv2.CV_32F, 0, 1, ksize=1)[top - lo:top - lo + bottom - top]
-            norm = cv2.magnitude(gx, gy)
-            np.maximum(norm, 1e-6, out=norm)
-            lit = cv2.addWeighted(gx, sun_x, gy, sun_y, 0.0)
-            del gx, gy
-            cv2.divide(lit, norm, dst=lit)
-            np.maximum(lit, 0.0, out=lit)
-            out[top:bottom] = cv2.convertScaleAbs(lit, alpha=255.0 * k, beta=255.0 * 0.55)
-        return out.ravel()
 
     def _draw_background(self) -> np.ndarray:
         m = self.model
@@ -402,7 +368,7 @@ class CameraRenderer:
             first = np.argmax(fine >= self._thresholds[0, kk][:, None], axis=1)
             d = t[np.arange(len(idx)), first].astype(np.float64)
             distance[idx] = d * self._res
-            cells[idx] = self._nearest.take(self._flat(gx0 + d * dx[idx], gy0 + d * dy[idx]), mode="clip")
+            cells[idx] = self._walls.nearest(self._flat(gx0 + d * dx[idx], gy0 + d * dy[idx]))
         return distance, cells, dx, dy
 
     def _flat(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -420,7 +386,7 @@ class CameraRenderer:
         # The face's lighting, read one cell in front of the hit, along the ray.
         gw = self._gw
         front = (cells // gw - np.round(dy).astype(np.int64)) * gw + cells % gw - np.round(dx).astype(np.int64)
-        shade = self._face_shade.take(front, mode="clip")[:, None] * (1.0 / 255.0)
+        shade = self._walls.shade(front)[:, None] * (1.0 / 255.0)
         rgb = base * shade * self._gain
         haze = (1.0 - np.exp(-distance / 250.0))[:, None]
         return rgb * (1.0 - haze) + self._haze * haze
