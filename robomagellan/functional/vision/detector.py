@@ -297,8 +297,7 @@ class ConeDetector:
         first_ground_row = int(math.ceil(camera.horizon_row())) + 2
         if first_ground_row < 0.75 * frame.shape[0]:
             frame = frame[max(0, first_ground_row):]
-        medians = np.median(frame[::step, ::step].reshape(-1, 3), axis=0)
-        medians = np.maximum(medians, 1.0)
+        medians = np.maximum(_channel_medians(frame[::step, ::step].reshape(-1, 3)), 1.0)
         grey = float(medians.mean())
         exposure = min(c.max_exposure_gain, max(1.0 / c.max_exposure_gain, c.target_grey / grey))
         limit = c.max_white_balance_gain
@@ -326,20 +325,20 @@ class ConeDetector:
         truncated_top = y <= 0
         truncated_bottom = y + h >= camera.height
         quarter = max(1, h // 4)
-        top_width = float(extent[:quarter].mean())
-        bottom_width = float(extent[-quarter:].mean())
+        # (sums over counts: the means of whole numbers, exactly, without numpy's per-call overhead)
+        top_width = float(extent[:quarter].sum()) / quarter
+        bottom_width = float(extent[-quarter:].sum()) / quarter
         # the body (above the base) sets the axis and the shape tests
         body = _body_rows(extent)
-        rows = np.arange(body, dtype=np.float64)
         mids = x + 0.5 * (first[:body] + last[:body] + 1.0)
-        axis_x = float(mids.mean())
-        axis_y = y + float(rows.mean()) + 0.5
+        axis_x = float(mids.sum()) / body
+        axis_y = y + (body - 1) / 2 + 0.5  # the mean row of the body
         body_width = float(extent[:body].max())
         top_ratio = extent[0] / body_width if truncated_top else _CONE_TOP_RATIO
         template = _template_overlap(first[:body] + x, last[:body] + x + 1.0, axis_x, body_width, top_ratio)
 
         # down the body the width grows (a pole on an orange patch is narrow, then wide)
-        growth = float(np.median(extent[(3 * body) // 4:body])) / max(1.0, float(np.median(extent[:max(1, body // 4)])))
+        growth = _median(extent[(3 * body) // 4:body]) / max(1.0, _median(extent[:max(1, body // 4)]))
         features = {
             "aspect": h / w,
             "growth": growth,
@@ -490,8 +489,26 @@ def _piece_widths(cache: dict, box: tuple[int, int, int, int], contour: np.ndarr
         cv2.drawContours(roi, [contour], -1, 1, thickness=cv2.FILLED, offset=(-x, -y))
         rows = roi.sum(axis=1)
         third = max(1, h // 3)
-        cache[key] = (float(rows[:third].mean()), float(rows[-third:].mean()))
+        cache[key] = (float(rows[:third].sum()) / third, float(rows[-third:].sum()) / third)
     return cache[key]
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a small 1-D array, without its per-call overhead (the same float: the middle
+    value, or the mean of the two middle ones)."""
+    n = values.shape[0]
+    s = np.sort(values)
+    return float(s[n // 2]) if n % 2 else (float(s[n // 2 - 1]) + float(s[n // 2])) / 2
+
+
+def _channel_medians(pixels: np.ndarray) -> np.ndarray:
+    """``np.median(pixels, axis=0)`` of N x 3 uint8 pixels (float64), by one partition."""
+    n = pixels.shape[0]
+    k = n // 2
+    if n % 2:
+        return np.partition(pixels, k, axis=0)[k].astype(np.float64)
+    part = np.partition(pixels, (k - 1, k), axis=0)
+    return (part[k - 1].astype(np.float64) + part[k]) / 2
 
 
 def _body_rows(extent: np.ndarray) -> int:
@@ -506,10 +523,14 @@ def _body_rows(extent: np.ndarray) -> int:
     fit = max(2, int(0.6 * h))
     if h < 5:
         return h
-    rows = np.arange(fit, dtype=np.float64)
+    # The least-squares line, as np.mean and np.var compute it: the rows' mean, (fit - 1) / 2, and their
+    # variance, (fit^2 - 1) / 12, are exact in floating point, so they are written out.
+    row_mean = (fit - 1) / 2
     y = extent[:fit]
-    slope = float(np.mean((rows - rows.mean()) * (y - y.mean())) / np.var(rows))
-    intercept = float(y.mean()) - slope * float(rows.mean())
+    y_mean = float(y.sum()) / fit
+    covariance = float(np.add.reduce((np.arange(fit, dtype=np.float64) - row_mean) * (y - y_mean))) / fit
+    slope = covariance / (fit * (fit * fit - 1) / 12 / fit)
+    intercept = y_mean - slope * row_mean
     below = np.arange(fit, h, dtype=np.float64)
     jumps = np.flatnonzero(extent[fit:] > 1.15 * (intercept + slope * below) + 1.5)
     return fit + int(jumps[0]) if jumps.size else h
