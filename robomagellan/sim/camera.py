@@ -555,9 +555,11 @@ class CameraRenderer:
             if fwd < NEAR:
                 return
             pts.append(self.model.project(fwd, left, 0.0))
-        pts_arr = self._fx(pts)
-        row = int(np.clip(np.mean([p[1] for p in pts]), 0, self.model.height - 1))
-        col = int(np.clip(np.mean([p[0] for p in pts]), 0, self.model.width - 1))
+        xy = np.asarray(pts, np.float64)
+        pts_arr = np.round(xy * 16).astype(np.int32)
+        # the corners' mean: numpy's sum over four, as np.mean takes it
+        row = int(min(max(xy[:, 1].sum() / 4, 0), self.model.height - 1))
+        col = int(min(max(xy[:, 0].sum() / 4, 0), self.model.width - 1))
         ground = img[row, col].astype(float) * 0.55
         colour = (int(ground[0]), int(ground[1]), int(ground[2]))
         _, _, a_c, b_c, visible = self._columns_visible(min(p[0] for p in pts), max(p[0] for p in pts), depth,
@@ -600,7 +602,12 @@ class CameraRenderer:
         return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
 
     def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, strips: int):
-        """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it."""
+        """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it.
+
+        Every corner of every strip's quadrilaterals is computed in one numpy expression (the same
+        floating-point operations, in the same order, as one corner at a time); painted strip by strip,
+        its sections from the base up and then its collar.
+        """
         m = self.model
         f = m.f
         # Which side the sun lights, as seen from the camera: the sun's direction in the camera frame.
@@ -608,6 +615,22 @@ class CameraRenderer:
         c, s = math.cos(yaw), math.sin(yaw)
         sun_left = -s * self._sun[0] + c * self._sun[1]
         sun_fwd = c * self._sun[0] + s * self._sun[1]
+        # The quadrilaterals of one strip, as (height, radius, which side) per corner.
+        quads = [((h0, r0, 0), (h0, r0, 1), (h1, r1, 1), (h1, r1, 0)) for (h0, r0), (h1, r1) in zip(profile, profile[1:])]
+        if collar:
+            lo, hi = 0.22, 0.33
+            r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
+            r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
+            quads.append(((lo, r_lo, 0), (lo, r_lo, 1), (hi, r_hi, 1), (hi, r_hi, 0)))
+        corners = np.array(quads, np.float64).reshape(-1, 3)
+        heights, radii, side = corners[:, 0], corners[:, 1], corners[:, 2].astype(np.intp)
+        v = m.cy + f * (m.cam_height - heights) / fwd
+        edges = -1.0 + 2.0 * np.arange(strips + 1) / strips
+        a = np.stack([edges[:-1], edges[1:]], axis=1)[:, side]  # per strip, per corner: its side's position
+        u = uc + f * radii * a / fwd
+        xy = np.empty(u.shape + (2,))
+        xy[..., 0], xy[..., 1] = u, v
+        pts = np.round(xy * 16).astype(np.int32).reshape(strips, len(quads), 4, 2)  # 1/16 pixel fixed point
         polys = []
         for k in range(strips):
             a0, a1 = -1.0 + 2.0 * k / strips, -1.0 + 2.0 * (k + 1) / strips
@@ -617,21 +640,11 @@ class CameraRenderer:
             normal_fwd = -math.sqrt(max(0.0, 1.0 - mid * mid))
             lit = max(0.0, normal_left * sun_left + normal_fwd * sun_fwd)
             factor = 0.5 + 0.55 * lit
-            for (h0, r0), (h1, r1) in zip(profile, profile[1:]):
-                pts = [(uc + f * r0 * a0 / fwd, m.cy + f * (m.cam_height - h0) / fwd),
-                       (uc + f * r0 * a1 / fwd, m.cy + f * (m.cam_height - h0) / fwd),
-                       (uc + f * r1 * a1 / fwd, m.cy + f * (m.cam_height - h1) / fwd),
-                       (uc + f * r1 * a0 / fwd, m.cy + f * (m.cam_height - h1) / fwd)]
-                polys.append((self._fx(pts), self._shade(CONE_ORANGE, factor)))
+            orange = self._shade(CONE_ORANGE, factor)
+            for j in range(len(quads) - collar):
+                polys.append((pts[k, j], orange))
             if collar:
-                lo, hi = 0.22, 0.33
-                r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
-                r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
-                pts = [(uc + f * r_lo * a0 / fwd, m.cy + f * (m.cam_height - lo) / fwd),
-                       (uc + f * r_lo * a1 / fwd, m.cy + f * (m.cam_height - lo) / fwd),
-                       (uc + f * r_hi * a1 / fwd, m.cy + f * (m.cam_height - hi) / fwd),
-                       (uc + f * r_hi * a0 / fwd, m.cy + f * (m.cam_height - hi) / fwd)]
-                polys.append((self._fx(pts), self._shade((235, 235, 230), factor)))
+                polys.append((pts[k, -1], self._shade((235, 235, 230), factor)))
         return polys
 
     def _draw_person(self, img, sp: Sprite, wall_depth, cam):
