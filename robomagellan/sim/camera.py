@@ -40,6 +40,7 @@ import numpy as np
 
 from .course import CONE_BASE, CONE_HEIGHT, BannerSpec, Course, Lighting, ObstacleSpec
 from .robots import CameraSpec
+from . import disk_cache
 from .wall_field import WallField
 
 NEAR = 0.05  # m: nothing closer than this to the lens is drawn
@@ -156,6 +157,25 @@ def color_temperature_gains(kelvin: float) -> np.ndarray:
     return rgb(kelvin) / rgb(6500.0)
 
 
+#: the noise patterns are fixed (which one a frame gets is seeded by the run)
+_NOISE_SEED = 12345
+
+
+def noise_patterns(shape: tuple[int, int, int], sigma: float, count: int) -> np.ndarray:
+    """``count`` sensor-noise patterns of normal noise, split into their positive and negative parts.
+
+    count x 2 x shape, uint8: the pattern is added to a frame, the second
+    part subtracted (saturating, like a sensor).
+    """
+    out = np.empty((count, 2) + tuple(shape), np.uint8)
+    gen = np.random.default_rng(_NOISE_SEED)
+    for i in range(count):
+        n = gen.normal(0.0, sigma, shape)
+        out[i, 0] = np.clip(n, 0, 255).astype(np.uint8)
+        out[i, 1] = np.clip(-n, 0, 255).astype(np.uint8)
+    return out
+
+
 @functools.lru_cache(maxsize=256)  # asked for the same few colours every frame
 def obstacle_outline(o: ObstacleSpec) -> np.ndarray:
     """An obstacle's footprint as a polygon in the world (N x 2, metres): a box's corners, a cylinder's 24-gon."""
@@ -267,14 +287,11 @@ class CameraRenderer:
         colors[window][m] = o.color
 
     def _noise_frames(self, sigma: float, count: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
-        """A few precomputed sensor-noise patterns (positive part, negative part)."""
-        frames = []
+        """A few precomputed sensor-noise patterns (positive part, negative part), kept on disk between runs."""
         shape = (self.model.height, self.model.width, 3)
-        gen = np.random.default_rng(12345)  # the pattern is fixed; which one a frame gets is seeded
-        for _ in range(count):
-            n = gen.normal(0.0, sigma, shape)
-            frames.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
-        return frames
+        stack = disk_cache.load_or_build("camera-noise", (shape, float(sigma), count, _NOISE_SEED),
+                                         lambda: noise_patterns(shape, sigma, count))
+        return [(stack[i, 0], stack[i, 1]) for i in range(count)]
 
     def set_lighting(self, lighting: Lighting) -> None:
         """Change the light (brightness, colour temperature, sun, shadows) from the next frame."""

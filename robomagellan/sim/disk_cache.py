@@ -1,0 +1,70 @@
+"""Arrays the simulator computes identically in every run, kept on disk between runs.
+
+The camera's sensor-noise patterns are a fixed function of the frame's size
+and the noise level: ~4 million normal draws, a fifth of a second-long run's
+camera start-up, for the same bytes every time. They are kept in the
+directory the planner keeps its sites in (``$ROBOMAGELLAN_CACHE``, default
+``~/.cache/robomagellan``; empty turns it off), under a digest of everything
+they depend on - numpy's version included, whose generator draws them. What
+is loaded is what would have been built, so a run is the same run with or
+without it; anything wrong with the cache (no home, a read-only disk, a
+truncated file) costs only the time to build.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+def cache_dir() -> Path | None:
+    """``$ROBOMAGELLAN_CACHE`` (empty: no cache), else ``~/.cache/robomagellan`` - the planner's directory."""
+    given = os.environ.get("ROBOMAGELLAN_CACHE")
+    if given is not None:
+        return Path(given) if given else None
+    try:
+        return Path.home() / ".cache" / "robomagellan"
+    except RuntimeError:  # no home directory
+        return None
+
+
+def load_or_build(kind: str, key: tuple, build: Callable[[], np.ndarray], directory: Path | None = None) -> np.ndarray:
+    """The array stored for ``kind`` and ``key`` (its repr is digested), or ``build()`` (then stored)."""
+    directory = cache_dir() if directory is None else directory
+    if directory is None:
+        return build()
+    digest = hashlib.sha256(repr((kind, np.__version__) + tuple(key)).encode()).hexdigest()[:24]
+    path = directory / f"{kind}-{digest}.npy"
+    try:
+        return np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        pass
+    except Exception as exc:  # truncated, or not ours: build anew
+        log.warning("simulator cache: %s unreadable (%s: %s); rebuilding it", path, type(exc).__name__, exc)
+    array = build()
+    _store(path, array)
+    return array
+
+
+def _store(path: Path, array: np.ndarray) -> None:
+    """Write ``array`` whole or not at all (a temporary file renamed), so a reader never sees half of it."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.save(f, array, allow_pickle=False)
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+    except OSError as exc:
+        log.info("simulator cache: not kept (%s); the next run builds it again", exc)
