@@ -188,6 +188,26 @@ def obstacle_outline(o: ObstacleSpec) -> np.ndarray:
                      for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
 
 
+def _background(m: CameraModel, gain: np.ndarray) -> np.ndarray:
+    """The frame before anything is drawn: a sky gradient above the horizon, textured grass below, lit by ``gain``."""
+    img = np.zeros((m.height, m.width, 3), np.float32)
+    rows = np.arange(m.height, dtype=np.float32)
+    horizon = m.cy
+    sky_top, sky_low = np.array([70.0, 120.0, 200.0]), np.array([190.0, 210.0, 230.0])
+    t = np.clip((horizon - rows) / max(horizon, 1.0), 0.0, 1.0)[:, None]
+    sky = sky_low * (1 - t) + sky_top * t
+    grass_far, grass_near = np.array([120.0, 140.0, 100.0]), np.array([80.0, 120.0, 55.0])
+    g = np.clip((rows - horizon) / max(m.height - horizon, 1.0), 0.0, 1.0)[:, None] ** 0.5
+    ground = grass_far * (1 - g) + grass_near * g
+    above = (rows < horizon)[:, None]
+    img[:] = np.where(above, sky, ground)[:, None, :]
+    texture = np.random.default_rng(7).normal(0.0, 9.0, (m.height, m.width, 1)).astype(np.float32)
+    texture = cv2.GaussianBlur(texture, (3, 3), 0)[:, :, None]
+    img += np.where(above[:, :, None], 0.0, texture)
+    img *= gain
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
 def _is_orange(rgb: tuple[int, int, int]) -> bool:
     r, g, b = rgb
     hsv = cv2.cvtColor(np.uint8([[[r, g, b]]]), cv2.COLOR_RGB2HSV)[0, 0]
@@ -225,6 +245,7 @@ class CameraRenderer:
         self._heights = heights.ravel()
         self._colors = colors.reshape(-1, 3)
         self._radii, self._thresholds = self._sample_radii(self._res)
+        self._radii_before = np.concatenate([np.zeros(1, np.float32), self._radii[:-1]])  # 0 before the first
         self._refine_steps = (np.arange(1, REFINE + 1, dtype=np.float32) / REFINE)
         # One wall ray per ``ray_stride`` columns, through the middle of each group of columns.
         if ray_stride not in (1, 2, 4) or self.model.width % ray_stride:
@@ -318,23 +339,11 @@ class CameraRenderer:
         self._haze = np.array([200.0, 212.0, 225.0]) * self._gain
 
     def _draw_background(self) -> np.ndarray:
+        """Sky and grass under the current light (kept on disk: a function of the camera and the light alone)."""
         m = self.model
-        img = np.zeros((m.height, m.width, 3), np.float32)
-        rows = np.arange(m.height, dtype=np.float32)
-        horizon = m.cy
-        sky_top, sky_low = np.array([70.0, 120.0, 200.0]), np.array([190.0, 210.0, 230.0])
-        t = np.clip((horizon - rows) / max(horizon, 1.0), 0.0, 1.0)[:, None]
-        sky = sky_low * (1 - t) + sky_top * t
-        grass_far, grass_near = np.array([120.0, 140.0, 100.0]), np.array([80.0, 120.0, 55.0])
-        g = np.clip((rows - horizon) / max(m.height - horizon, 1.0), 0.0, 1.0)[:, None] ** 0.5
-        ground = grass_far * (1 - g) + grass_near * g
-        above = (rows < horizon)[:, None]
-        img[:] = np.where(above, sky, ground)[:, None, :]
-        texture = np.random.default_rng(7).normal(0.0, 9.0, (m.height, m.width, 1)).astype(np.float32)
-        texture = cv2.GaussianBlur(texture, (3, 3), 0)[:, :, None]
-        img += np.where(above[:, :, None], 0.0, texture)
-        img *= self._gain
-        return np.clip(img, 0, 255).astype(np.uint8)
+        key = (m.height, m.width, float(m.cy), tuple(float(g) for g in self._gain))
+        return disk_cache.load_or_build("camera-background", key, lambda: _background(m, self._gain))
+
 
     # Rendering ---------------------------------------------------------------
 
@@ -377,7 +386,7 @@ class CameraRenderer:
             idx = np.nonzero(has)[0]
             kk = k[idx]
             hi = self._radii[kk]
-            lo = np.where(kk > 0, self._radii[np.maximum(kk - 1, 0)], 0.0).astype(np.float32)
+            lo = self._radii_before[kk]
             t = lo[:, None] + (hi - lo)[:, None] * self._refine_steps[None, :]
             ddx, ddy = dx[idx].astype(np.float32)[:, None], dy[idx].astype(np.float32)[:, None]
             fine = cv2.remap(self._code, t * ddx + np.float32(gx0 - 0.5), t * ddy + np.float32(gy0 - 0.5),

@@ -1,8 +1,9 @@
 """Arrays the simulator computes identically in every run, kept on disk between runs.
 
 The camera's sensor-noise patterns are a fixed function of the frame's size
-and the noise level: ~4 million normal draws, a fifth of a second-long run's
-camera start-up, for the same bytes every time. They are kept in the
+and the noise level: ~4 million normal draws, the same bytes every time, and
+most of the camera's start-up in a 10-second run; its background (sky and
+textured grass) is a function of the camera and the light. They are kept in the
 directory the planner keeps its sites in (``$ROBOMAGELLAN_CACHE``, default
 ``~/.cache/robomagellan``; empty turns it off), under a digest of everything
 they depend on - numpy's version included, whose generator draws them. What

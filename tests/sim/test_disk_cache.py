@@ -1,7 +1,8 @@
 """The simulator's disk cache gives back what would have been built, and never stops a run.
 
 And the camera's noise patterns it keeps are those the renderer drew
-itself, frame by frame, when it had no cache.
+itself, frame by frame, when it had no cache; frames are the same with the
+cache off, being filled, and read.
 """
 
 import numpy as np
@@ -75,6 +76,7 @@ def test_renderers_with_and_without_the_cache_draw_the_same_frames(tmp_path, mon
         renderer = CameraRenderer(course, camera, rng=np.random.default_rng(4))
         frames.append([renderer.render(pose, [], [])[0] for _ in range(8)])
     assert len(list(tmp_path.glob("camera-noise-*.npy"))) == 1
+    assert len(list(tmp_path.glob("camera-background-*.npy"))) == 1
     for other in frames[1:]:
         for a, b in zip(frames[0], other):
             np.testing.assert_array_equal(a, b)
