@@ -41,6 +41,7 @@ says why each blob was kept or rejected.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -180,6 +181,9 @@ _MIN_FRAME = 16
 _MAX_FRAME = 4096
 _OPEN_KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (2, 2))
 _CLOSE_KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+#: empty pixels kept around the seeds' box beyond their growth: the closing's dilation reaches one
+#: pixel out, its erosion reads one more, and one is findContours' own border
+_BOX_MARGIN = 3
 
 
 class ConeDetector:
@@ -244,7 +248,7 @@ class ConeDetector:
         # (h -> 240 - h degrees), which moves orange and red from the wrap at
         # 0/180 to the middle (about 220 degrees): one range, no wrap.
         cv2.cvtColor(image, cv2.COLOR_BGR2HSV, dst=self._hsv)
-        strong, weak = self._strong, self._weak
+        strong = self._strong
         cv2.inRange(self._hsv, *self._strong_range, dst=strong)
         # sensor noise, amplified in a dark frame, makes grey pixels look
         # saturated one by one: an opening by 2x2 drops them (and keeps any
@@ -253,17 +257,28 @@ class ConeDetector:
         # mask a pixel down and right with an even kernel - a biased base row)
         cv2.erode(strong, _OPEN_KERNEL, dst=self._scratch, anchor=(0, 0))
         cv2.dilate(self._scratch, _OPEN_KERNEL, dst=self._seeds, anchor=(1, 1))
-        if c.grow_steps:
-            # ... then the blobs grow into the faintly orange pixels around
-            # them (hysteresis): the thin tip of a far cone, blurred against
-            # the sky, is pale orange rather than orange
-            cv2.inRange(self._hsv, *self._weak_range, dst=weak)
-            grown = self._seeds
-            for _ in range(c.grow_steps):
-                cv2.dilate(grown, _CLOSE_KERNEL, dst=self._scratch)
-                cv2.bitwise_and(self._scratch, weak, dst=grown)
-        cv2.morphologyEx(self._seeds, cv2.MORPH_CLOSE, _CLOSE_KERNEL, dst=self._closed)
-        contours, _ = cv2.findContours(self._closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        # What follows only spreads the seeds a few pixels: it is done in their box and a margin (where
+        # the masks' edges are empty, as in the whole frame), the rest of the closed mask left empty.
+        closed = self._closed
+        closed.fill(0)
+        sx, sy, sw, sh = cv2.boundingRect(self._seeds)
+        contours: Sequence[np.ndarray] = ()
+        if sw:
+            margin = c.grow_steps + _BOX_MARGIN
+            box = (slice(max(sy - margin, 0), min(sy + sh + margin, height)),
+                   slice(max(sx - margin, 0), min(sx + sw + margin, width)))
+            grown, scratch = self._seeds[box], self._scratch[box]
+            if c.grow_steps:
+                # ... then the blobs grow into the faintly orange pixels around
+                # them (hysteresis): the thin tip of a far cone, blurred against
+                # the sky, is pale orange rather than orange
+                weak = cv2.inRange(self._hsv[box], *self._weak_range, dst=self._weak[box])
+                for _ in range(c.grow_steps):
+                    cv2.dilate(grown, _CLOSE_KERNEL, dst=scratch)
+                    cv2.bitwise_and(scratch, weak, dst=grown)
+            cv2.morphologyEx(grown, cv2.MORPH_CLOSE, _CLOSE_KERNEL, dst=closed[box])
+            contours, _ = cv2.findContours(closed[box], cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE,
+                                           offset=(box[1].start, box[0].start))
 
         candidates: list[CandidateTrace] | None = [] if trace else None
         detections: list[Detection] = []

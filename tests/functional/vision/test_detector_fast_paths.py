@@ -3,13 +3,24 @@
 Per blob the detector takes medians, means and a least-squares line of a
 few dozen numbers; written out without numpy's per-call overhead they must
 still give the very floats ``np.median``, ``np.mean`` and ``np.var`` give, or
-a detection's confidence would change in its last digits.
+a detection's confidence would change in its last digits. And the masks
+worked only in the box of the seeds (and a margin) equal those worked over the
+whole frame.
 """
 
+import cv2
 import numpy as np
 import pytest
 
-from robomagellan.functional.vision.detector import _body_rows, _channel_medians, _median
+from robomagellan.functional.vision.detector import (
+    _CLOSE_KERNEL,
+    _OPEN_KERNEL,
+    ConeDetector,
+    ConeDetectorConfig,
+    _body_rows,
+    _channel_medians,
+    _median,
+)
 
 
 def body_rows_with_numpy(extent: np.ndarray) -> int:
@@ -56,3 +67,45 @@ def test_body_rows_are_the_numpy_versions(seed):
             grow[-base:] += rng.integers(2, 15)
         for extent in (np.maximum(grow, 1.0), rng.integers(1, 80, h).astype(np.float64)):
             assert _body_rows(extent) == body_rows_with_numpy(extent)
+
+
+def closed_mask_over_the_whole_frame(det: ConeDetector) -> np.ndarray:
+    """The closed mask as first computed: every step over the whole frame (from the detector's HSV)."""
+    c = det.config
+    strong = cv2.inRange(det._hsv, *det._strong_range)
+    seeds = cv2.dilate(cv2.erode(strong, _OPEN_KERNEL, anchor=(0, 0)), _OPEN_KERNEL, anchor=(1, 1))
+    if c.grow_steps:
+        weak = cv2.inRange(det._hsv, *det._weak_range)
+        for _ in range(c.grow_steps):
+            seeds = cv2.bitwise_and(cv2.dilate(seeds, _CLOSE_KERNEL), weak)
+    return cv2.morphologyEx(seeds, cv2.MORPH_CLOSE, _CLOSE_KERNEL)
+
+
+def orange_frame(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
+    """Grass and sky with orange and pale-orange shapes anywhere, edges and corners included, and noise."""
+    frame = np.empty((h, w, 3), np.uint8)
+    frame[: h // 2] = (150, 190, 230)
+    frame[h // 2:] = (90, 125, 60)
+    for _ in range(rng.integers(0, 8)):
+        colour = tuple(int(v) for v in rng.choice([(250, 90, 10), (240, 150, 90), (230, 60, 30), (255, 120, 60)]))
+        x, y = int(rng.integers(-10, w + 10)), int(rng.integers(-10, h + 10))
+        if rng.random() < 0.5:
+            cv2.rectangle(frame, (x, y), (x + int(rng.integers(1, 40)), y + int(rng.integers(1, 60))), colour, -1)
+        else:
+            pts = np.array([(x, y), (x - int(rng.integers(1, 20)), y + int(rng.integers(2, 50))),
+                            (x + int(rng.integers(1, 20)), y + int(rng.integers(2, 50)))], np.int32)
+            cv2.fillConvexPoly(frame, pts, colour)
+    noise = rng.normal(0.0, rng.uniform(0.0, 25.0), frame.shape)
+    return np.clip(frame + noise, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("grow_steps", [0, 1, 2])
+def test_the_masks_worked_in_the_seeds_box_equal_the_whole_frames(grow_steps):
+    rng = np.random.default_rng(grow_steps)
+    det = ConeDetector(config=ConeDetectorConfig(grow_steps=grow_steps))
+    for _ in range(150):
+        h, w = int(rng.integers(40, 240)), int(rng.integers(40, 320))
+        result = det.detect(orange_frame(rng, h, w), 1.0, trace=True)
+        closed = closed_mask_over_the_whole_frame(det)
+        np.testing.assert_array_equal(det._closed, closed)
+        np.testing.assert_array_equal(result.trace.mask, closed)
