@@ -52,6 +52,7 @@ SAMPLING = ((50.0, 0.5, 0), (150.0, 1.0, 1), (300.0, 2.0, 1), (math.inf, 4.0, 2)
 REFINE = 16  # each hit is refined by this many samples between its last free and first blocked one
 CONE_ORANGE = (250, 90, 10)  # sRGB of traffic-cone orange in daylight
 SKIN = (200, 160, 130)
+_SQUARE3 = np.ones((3, 3), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -234,10 +235,13 @@ class CameraRenderer:
         h, w = lethal.shape
         self._gw, self._gh = w, h
         # Sample codes: 3 = impassable, 2 = within one cell of it, 1 = within two cells, 0 = free
-        # (each dilation holds the next: their sum).
+        # (each dilation holds the next: their sum; two 3 x 3 dilations are the 5 x 5 one).
         blocked8 = lethal.view(np.uint8)
-        code = cv2.add(cv2.dilate(blocked8, np.ones((5, 5), np.uint8)), cv2.dilate(blocked8, np.ones((3, 3), np.uint8)))
+        near = cv2.dilate(blocked8, _SQUARE3)
+        code = cv2.dilate(near, _SQUARE3)
+        cv2.add(code, near, dst=code)
         cv2.add(code, blocked8, dst=code)
+        del near
         self._code = code
         self._code_flat = code.ravel()
         self._lethal = lethal

@@ -98,7 +98,6 @@ class WallField:
         if h * w >= _NEAREST_BITS:
             raise ValueError(f"a {w} x {h} grid has more cells than the wall field can number")
         self._lethal = lethal
-        self._free = np.logical_not(lethal).view(np.uint8)
         self._h, self._w, self._size = h, w, h * w
         self._tile, self._margin = tile, margin
         self._certified_below = float(margin - _SLACK)
@@ -163,7 +162,7 @@ class WallField:
         wr0, wr1, wc0, wc1 = max(r0 - m, 0), min(r1 + m, self._h), max(c0 - m, 0), min(c1 + m, self._w)
         self.tiles_computed += 1
         self._done[tile_id] = True
-        free = self._free[wr0:wr1, wc0:wc1]
+        free = np.logical_not(self._lethal[wr0:wr1, wc0:wc1]).view(np.uint8)
         blocked = np.flatnonzero(free.ravel() == 0)
         if not len(blocked):  # no wall in reach: nothing here is certified (the whole grid answers)
             return
@@ -185,6 +184,6 @@ class WallField:
 
     def _whole_tables(self) -> tuple[np.ndarray, np.ndarray]:
         if self._whole is None:
-            dist, labels = distances(self._free)
+            dist, labels = distances(np.logical_not(self._lethal).view(np.uint8))
             self._whole = (dist, nearest_blocked(self._lethal, labels))
         return self._whole

@@ -9,6 +9,7 @@ in and out of the light - must be equal to the byte.
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -109,3 +110,17 @@ def test_frames_around_the_cones_equal_the_reference_renderers(course_name, shad
         assert truth_a == truth_b
         drawn += any(c.visible for c in truth_a.cones)
     assert drawn > 20  # the cones were in view, drawn by both
+
+
+@pytest.mark.parametrize("course_name", ["fine_approach", "distractors", "odometry_route"])
+def test_the_sample_codes_are_the_three_masks_as_first_built(course_name):
+    course = load_course(course_name)
+    renderer = CameraRenderer(course, load_robot("bruce").camera, rng=np.random.default_rng(0))
+    lethal = renderer._lethal
+    blocked8 = lethal.astype(np.uint8)
+    code = np.zeros(lethal.shape, np.uint8)
+    code[cv2.dilate(blocked8, np.ones((5, 5), np.uint8)).astype(bool)] = 1
+    code[cv2.dilate(blocked8, np.ones((3, 3), np.uint8)).astype(bool)] = 2
+    code[lethal] = 3
+    np.testing.assert_array_equal(renderer._code, code)
+    assert (code == 3).sum() == lethal.sum() > 0
