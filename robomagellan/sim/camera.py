@@ -249,6 +249,7 @@ class CameraRenderer:
         self._heights = heights.ravel()
         self._colors = colors.reshape(-1, 3)
         self._radii, self._thresholds = self._sample_radii(self._res)
+        self._cone_shapes: dict = {}  # corner tables of the cone's strips, by shape (see _cone_shape)
         self._radii_before = np.concatenate([np.zeros(1, np.float32), self._radii[:-1]])  # 0 before the first
         self._refine_steps = (np.arange(1, REFINE + 1, dtype=np.float32) / REFINE)
         # One wall ray per ``ray_stride`` columns, through the middle of each group of columns.
@@ -631,6 +632,26 @@ class CameraRenderer:
             bbox = (a_c, int(max(v_top, 0)), b_c, int(min(v_bottom, m.height - 1)))
         return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
 
+    def _cone_shape(self, profile: tuple, collar: bool, strips: int):
+        """The corners of a cone's strips, independent of where it stands: (quadrilaterals per strip, each
+        corner's height and radius, and its side's position across the cone, per strip). Kept per shape."""
+        key = (profile, collar, strips)
+        shape = self._cone_shapes.get(key)
+        if shape is None:
+            # The quadrilaterals of one strip, as (height, radius, which side) per corner.
+            quads = [((h0, r0, 0), (h0, r0, 1), (h1, r1, 1), (h1, r1, 0))
+                     for (h0, r0), (h1, r1) in zip(profile, profile[1:])]
+            if collar:
+                lo, hi = 0.22, 0.33
+                r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
+                r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
+                quads.append(((lo, r_lo, 0), (lo, r_lo, 1), (hi, r_hi, 1), (hi, r_hi, 0)))
+            corners = np.array(quads, np.float64).reshape(-1, 3)
+            edges = -1.0 + 2.0 * np.arange(strips + 1) / strips
+            a = np.stack([edges[:-1], edges[1:]], axis=1)[:, corners[:, 2].astype(np.intp)]
+            shape = self._cone_shapes[key] = (len(quads), corners[:, 0].copy(), corners[:, 1].copy(), a)
+        return shape
+
     def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, strips: int):
         """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it.
 
@@ -645,22 +666,12 @@ class CameraRenderer:
         c, s = math.cos(yaw), math.sin(yaw)
         sun_left = -s * self._sun[0] + c * self._sun[1]
         sun_fwd = c * self._sun[0] + s * self._sun[1]
-        # The quadrilaterals of one strip, as (height, radius, which side) per corner.
-        quads = [((h0, r0, 0), (h0, r0, 1), (h1, r1, 1), (h1, r1, 0)) for (h0, r0), (h1, r1) in zip(profile, profile[1:])]
-        if collar:
-            lo, hi = 0.22, 0.33
-            r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
-            r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
-            quads.append(((lo, r_lo, 0), (lo, r_lo, 1), (hi, r_hi, 1), (hi, r_hi, 0)))
-        corners = np.array(quads, np.float64).reshape(-1, 3)
-        heights, radii, side = corners[:, 0], corners[:, 1], corners[:, 2].astype(np.intp)
+        n_quads, heights, radii, a = self._cone_shape(tuple(profile), collar, strips)
         v = m.cy + f * (m.cam_height - heights) / fwd
-        edges = -1.0 + 2.0 * np.arange(strips + 1) / strips
-        a = np.stack([edges[:-1], edges[1:]], axis=1)[:, side]  # per strip, per corner: its side's position
         u = uc + f * radii * a / fwd
         xy = np.empty(u.shape + (2,))
         xy[..., 0], xy[..., 1] = u, v
-        pts = np.round(xy * 16).astype(np.int32).reshape(strips, len(quads), 4, 2)  # 1/16 pixel fixed point
+        pts = np.round(xy * 16).astype(np.int32).reshape(strips, n_quads, 4, 2)  # 1/16 pixel fixed point
         polys = []
         for k in range(strips):
             a0, a1 = -1.0 + 2.0 * k / strips, -1.0 + 2.0 * (k + 1) / strips
@@ -671,7 +682,7 @@ class CameraRenderer:
             lit = max(0.0, normal_left * sun_left + normal_fwd * sun_fwd)
             factor = 0.5 + 0.55 * lit
             orange = self._shade(CONE_ORANGE, factor)
-            for j in range(len(quads) - collar):
+            for j in range(n_quads - collar):
                 polys.append((pts[k, j], orange))
             if collar:
                 polys.append((pts[k, -1], self._shade((235, 235, 230), factor)))
