@@ -312,11 +312,12 @@ class ConeDetector:
         first_ground_row = int(math.ceil(camera.horizon_row())) + 2
         if first_ground_row < 0.75 * frame.shape[0]:
             frame = frame[max(0, first_ground_row):]
-        medians = np.maximum(_channel_medians(frame[::step, ::step].reshape(-1, 3)), 1.0)
-        grey = float(medians.mean())
+        medians = [max(m, 1.0) for m in _channel_medians(frame[::step, ::step].reshape(-1, 3)).tolist()]
+        # medians of bytes are whole or half numbers: their sum is exact, whatever the order
+        grey = (medians[0] + medians[1] + medians[2]) / 3
         exposure = min(c.max_exposure_gain, max(1.0 / c.max_exposure_gain, c.target_grey / grey))
         limit = c.max_white_balance_gain
-        r, g, b = (min(limit, max(1.0 / limit, grey / float(m))) * exposure for m in medians)
+        r, g, b = (min(limit, max(1.0 / limit, grey / m)) * exposure for m in medians)
         return r, g, b
 
     def _examine(self, contour: np.ndarray, box: tuple[int, int, int, int], camera: PinholeCamera,

@@ -109,3 +109,28 @@ def test_the_masks_worked_in_the_seeds_box_equal_the_whole_frames(grow_steps):
         closed = closed_mask_over_the_whole_frame(det)
         np.testing.assert_array_equal(det._closed, closed)
         np.testing.assert_array_equal(result.trace.mask, closed)
+
+
+def lighting_gains_with_numpy(det: ConeDetector, frame: np.ndarray, camera) -> tuple[float, float, float]:
+    """``_lighting_gains`` as first written, with np.median and np.mean."""
+    c = det.config
+    step = max(1, min(frame.shape[0], frame.shape[1]) // 30)
+    first_ground_row = int(np.ceil(camera.horizon_row())) + 2
+    if first_ground_row < 0.75 * frame.shape[0]:
+        frame = frame[max(0, first_ground_row):]
+    medians = np.maximum(np.median(frame[::step, ::step].reshape(-1, 3), axis=0), 1.0)
+    grey = float(medians.mean())
+    exposure = min(c.max_exposure_gain, max(1.0 / c.max_exposure_gain, c.target_grey / grey))
+    limit = c.max_white_balance_gain
+    return tuple(min(limit, max(1.0 / limit, grey / float(m))) * exposure for m in medians)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_lighting_gains_are_the_numpy_versions(seed):
+    rng = np.random.default_rng(seed)
+    det = ConeDetector()
+    for _ in range(40):
+        h, w = int(rng.integers(16, 260)), int(rng.integers(16, 340))
+        frame = (rng.integers(0, 256, (h, w, 3)) * rng.uniform(0.0, 1.0, 3)).astype(np.uint8)
+        camera = det.camera_for(w, h, float(rng.uniform(0.5, 1.8)))
+        assert det._lighting_gains(frame, camera) == lighting_gains_with_numpy(det, frame, camera)
