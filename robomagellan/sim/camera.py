@@ -13,10 +13,13 @@ How it is fast (about half a millisecond per 320 x 240 frame): walls are
 found by casting one ray per pair of image columns, all sampled at once
 against the occupancy grid with ``cv2.remap`` (dense near the camera,
 sparser far away against a slightly fattened grid), then refined by a
-second, finer sampling; their faces' shading is a per-cell map computed
-when the light changes; sky and ground are a precomputed background;
-sprites are a handful of OpenCV convex polygons drawn far to near, tested
-against the walls' per-column depth.
+second, finer sampling; which wall a hit shows and how lit its face is
+come from tables computed tile by tile where rays land
+(:mod:`robomagellan.sim.wall_field`), not over the whole site at start-up;
+sky and ground are a precomputed background, and the sensor noise a few
+precomputed patterns (both kept on disk between runs,
+:mod:`robomagellan.sim.disk_cache`); sprites are a handful of OpenCV convex
+polygons drawn far to near, tested against the walls' per-column depth.
 
 Limits: one wall per column (a tall building behind a fence is hidden by
 the fence), no ground texture from the map, no occlusion between sprites
