@@ -13,10 +13,13 @@ How it is fast (about half a millisecond per 320 x 240 frame): walls are
 found by casting one ray per pair of image columns, all sampled at once
 against the occupancy grid with ``cv2.remap`` (dense near the camera,
 sparser far away against a slightly fattened grid), then refined by a
-second, finer sampling; their faces' shading is a per-cell map computed
-when the light changes; sky and ground are a precomputed background;
-sprites are a handful of OpenCV convex polygons drawn far to near, tested
-against the walls' per-column depth.
+second, finer sampling; which wall a hit shows and how lit its face is
+come from tables computed tile by tile where rays land
+(:mod:`robomagellan.sim.wall_field`), not over the whole site at start-up;
+sky and ground are a precomputed background, and the sensor noise a few
+precomputed patterns (both kept on disk between runs,
+:mod:`robomagellan.sim.disk_cache`); sprites are a handful of OpenCV convex
+polygons drawn far to near, tested against the walls' per-column depth.
 
 Limits: one wall per column (a tall building behind a fence is hidden by
 the fence), no ground texture from the map, no occlusion between sprites
@@ -40,6 +43,8 @@ import numpy as np
 
 from .course import CONE_BASE, CONE_HEIGHT, BannerSpec, Course, Lighting, ObstacleSpec
 from .robots import CameraSpec
+from . import disk_cache
+from .wall_field import WallField
 
 NEAR = 0.05  # m: nothing closer than this to the lens is drawn
 MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
@@ -47,10 +52,10 @@ MAX_RANGE = 120.0  # m: walls beyond this are not drawn (lost in the haze)
 #: grid is dilated by for those samples). Wider spacing far away, against a fattened grid, so
 #: thin walls are not stepped over; the fattening is under a pixel at those distances.
 SAMPLING = ((50.0, 0.5, 0), (150.0, 1.0, 1), (300.0, 2.0, 1), (math.inf, 4.0, 2))
-_SHADING_BAND = 64  # rows: the face shading is computed band by band
 REFINE = 16  # each hit is refined by this many samples between its last free and first blocked one
 CONE_ORANGE = (250, 90, 10)  # sRGB of traffic-cone orange in daylight
 SKIN = (200, 160, 130)
+_SQUARE3 = np.ones((3, 3), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -156,6 +161,25 @@ def color_temperature_gains(kelvin: float) -> np.ndarray:
     return rgb(kelvin) / rgb(6500.0)
 
 
+#: the noise patterns are fixed (which one a frame gets is seeded by the run)
+_NOISE_SEED = 12345
+
+
+def noise_patterns(shape: tuple[int, int, int], sigma: float, count: int) -> np.ndarray:
+    """``count`` sensor-noise patterns of normal noise, split into their positive and negative parts.
+
+    count x 2 x shape, uint8: the pattern is added to a frame, the second
+    part subtracted (saturating, like a sensor).
+    """
+    out = np.empty((count, 2) + tuple(shape), np.uint8)
+    gen = np.random.default_rng(_NOISE_SEED)
+    for i in range(count):
+        n = gen.normal(0.0, sigma, shape)
+        out[i, 0] = np.clip(n, 0, 255).astype(np.uint8)
+        out[i, 1] = np.clip(-n, 0, 255).astype(np.uint8)
+    return out
+
+
 @functools.lru_cache(maxsize=256)  # asked for the same few colours every frame
 def obstacle_outline(o: ObstacleSpec) -> np.ndarray:
     """An obstacle's footprint as a polygon in the world (N x 2, metres): a box's corners, a cylinder's 24-gon."""
@@ -166,6 +190,26 @@ def obstacle_outline(o: ObstacleSpec) -> np.ndarray:
     hl, hw = o.length / 2, o.width / 2
     return np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
                      for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+
+
+def _background(m: CameraModel, gain: np.ndarray) -> np.ndarray:
+    """The frame before anything is drawn: a sky gradient above the horizon, textured grass below, lit by ``gain``."""
+    img = np.zeros((m.height, m.width, 3), np.float32)
+    rows = np.arange(m.height, dtype=np.float32)
+    horizon = m.cy
+    sky_top, sky_low = np.array([70.0, 120.0, 200.0]), np.array([190.0, 210.0, 230.0])
+    t = np.clip((horizon - rows) / max(horizon, 1.0), 0.0, 1.0)[:, None]
+    sky = sky_low * (1 - t) + sky_top * t
+    grass_far, grass_near = np.array([120.0, 140.0, 100.0]), np.array([80.0, 120.0, 55.0])
+    g = np.clip((rows - horizon) / max(m.height - horizon, 1.0), 0.0, 1.0)[:, None] ** 0.5
+    ground = grass_far * (1 - g) + grass_near * g
+    above = (rows < horizon)[:, None]
+    img[:] = np.where(above, sky, ground)[:, None, :]
+    texture = np.random.default_rng(7).normal(0.0, 9.0, (m.height, m.width, 1)).astype(np.float32)
+    texture = cv2.GaussianBlur(texture, (3, 3), 0)[:, :, None]
+    img += np.where(above[:, :, None], 0.0, texture)
+    img *= gain
+    return np.clip(img, 0, 255).astype(np.uint8)
 
 
 def _is_orange(rgb: tuple[int, int, int]) -> bool:
@@ -186,32 +230,30 @@ class CameraRenderer:
         self._res = cm.resolution
         self._ox, self._oy, self._oyaw = cm.origin
         self._inv_res = 1.0 / cm.resolution
-        heights = site.heights_dm.copy()  # decimetres
-        colors = site.colors.copy()
-        lethal = site.lethal.copy()
-        for obstacle in course.obstacles:
-            self._rasterise(obstacle, lethal, heights, colors)
+        heights, colors, lethal = site.heights_dm, site.colors, site.lethal  # decimetres, RGB, impassable
+        if course.obstacles:  # drawn into copies: the site is shared
+            heights, colors, lethal = heights.copy(), colors.copy(), lethal.copy()
+            for obstacle in course.obstacles:
+                self._rasterise(obstacle, lethal, heights, colors)
         h, w = lethal.shape
         self._gw, self._gh = w, h
-        # Sample codes: 3 = impassable, 2 = within one cell of it, 1 = within two cells, 0 = free.
-        code = np.zeros((h, w), np.uint8)
-        blocked8 = lethal.astype(np.uint8)
-        code[cv2.dilate(blocked8, np.ones((5, 5), np.uint8)).astype(bool)] = 1
-        code[cv2.dilate(blocked8, np.ones((3, 3), np.uint8)).astype(bool)] = 2
-        code[lethal] = 3
+        # Sample codes: 3 = impassable, 2 = within one cell of it, 1 = within two cells, 0 = free
+        # (each dilation holds the next: their sum; two 3 x 3 dilations are the 5 x 5 one).
+        blocked8 = lethal.view(np.uint8)
+        near = cv2.dilate(blocked8, _SQUARE3)
+        code = cv2.dilate(near, _SQUARE3)
+        cv2.add(code, near, dst=code)
+        cv2.add(code, blocked8, dst=code)
+        del near
         self._code = code
         self._code_flat = code.ravel()
-        dist, labels = self._distances()
-        blocked = np.flatnonzero(lethal.ravel()).astype(np.int32)
-        # For every cell, its nearest impassable cell (labels number the zero pixels in raster order).
-        labels = labels.ravel()
-        np.maximum(labels, 1, out=labels)
-        labels -= 1
-        self._nearest = blocked[labels] if len(blocked) else np.zeros(h * w, np.int32)
-        del labels, blocked, lethal
+        self._lethal = lethal
+        self._walls: WallField | None = None  # made by the first _light (it needs the sun)
         self._heights = heights.ravel()
         self._colors = colors.reshape(-1, 3)
         self._radii, self._thresholds = self._sample_radii(self._res)
+        self._cone_shapes: dict = {}  # corner tables of the cone's strips, by shape (see _cone_shape)
+        self._radii_before = np.concatenate([np.zeros(1, np.float32), self._radii[:-1]])  # 0 before the first
         self._refine_steps = (np.arange(1, REFINE + 1, dtype=np.float32) / REFINE)
         # One wall ray per ``ray_stride`` columns, through the middle of each group of columns.
         if ray_stride not in (1, 2, 4) or self.model.width % ray_stride:
@@ -233,7 +275,7 @@ class CameraRenderer:
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._noise = self._noise_frames(noise)
         self.orange_obstacles = tuple(o for o in course.obstacles if _is_orange(o.color))
-        self._light(lighting or course.lighting, dist)
+        self._light(lighting or course.lighting)
 
     # Set-up --------------------------------------------------------------------
 
@@ -274,27 +316,17 @@ class CameraRenderer:
         colors[window][m] = o.color
 
     def _noise_frames(self, sigma: float, count: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
-        """A few precomputed sensor-noise patterns (positive part, negative part)."""
-        frames = []
+        """A few precomputed sensor-noise patterns (positive part, negative part), kept on disk between runs."""
         shape = (self.model.height, self.model.width, 3)
-        gen = np.random.default_rng(12345)  # the pattern is fixed; which one a frame gets is seeded
-        for _ in range(count):
-            n = gen.normal(0.0, sigma, shape)
-            frames.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
-        return frames
-
-    def _distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every cell's distance (cells, float32) to the nearest impassable one, and that cell's label."""
-        free = (self._code != 3).astype(np.uint8)
-        return cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+        stack = disk_cache.load_or_build("camera-noise", (shape, float(sigma), count, _NOISE_SEED),
+                                         lambda: noise_patterns(shape, sigma, count))
+        return [(stack[i, 0], stack[i, 1]) for i in range(count)]
 
     def set_lighting(self, lighting: Lighting) -> None:
         """Change the light (brightness, colour temperature, sun, shadows) from the next frame."""
-        self._light(lighting, self._distances()[0])
+        self._light(lighting)
 
-    def _light(self, lighting: Lighting, dist: np.ndarray) -> None:
-        """:meth:`set_lighting` with the distance field at hand (it is not kept: a float32 map, needed
-        only here, is recomputed in a few milliseconds when the light changes)."""
+    def _light(self, lighting: Lighting) -> None:
         self.lighting = lighting
         self._gain = color_temperature_gains(lighting.color_temperature) * lighting.brightness
         self._gain_tuple = tuple(float(g) for g in self._gain)
@@ -306,52 +338,20 @@ class CameraRenderer:
         self._sun = np.array([c * east - s * north, s * east + c * north])
         self._sun_elev = math.radians(lighting.sun_elevation)
         self._background = self._draw_background()
-        self._face_shade = self._face_shading(dist)
+        # The walls' faces: lit by the sun along the distance field's gradient.
+        sun, k = (float(self._sun[0]), float(self._sun[1])), 0.45 * math.cos(self._sun_elev * 0.5)
+        if self._walls is None:
+            self._walls = WallField(self._lethal, sun, k)
+        else:
+            self._walls.set_light(sun, k)
         self._haze = np.array([200.0, 212.0, 225.0]) * self._gain
 
-    def _face_shading(self, dist: np.ndarray) -> np.ndarray:
-        """Per free cell, how lit a wall face seen from it is (its normal is the distance field's gradient).
-
-        float32 and OpenCV's in-place arithmetic, by bands of rows (the
-        gradient reads one row either side): a band's temporaries, not the
-        whole grid's.
-        """
-        h = dist.shape[0]
-        out = np.empty(dist.shape, np.uint8)
-        k = 0.45 * math.cos(self._sun_elev * 0.5)
-        sun_x, sun_y = float(self._sun[0]), float(self._sun[1])
-        for top in range(0, h, _SHADING_BAND):
-            bottom = min(top + _SHADING_BAND, h)
-            lo, hi = max(top - 1, 0), min(bottom + 1, h)
-            gx = cv2.Sobel(dist[top:bottom], cv2.CV_32F, 1, 0, ksize=1)
-            gy = cv2.Sobel(dist[lo:hi], cv2.CV_32F, 0, 1, ksize=1)[top - lo:top - lo + bottom - top]
-            norm = cv2.magnitude(gx, gy)
-            np.maximum(norm, 1e-6, out=norm)
-            lit = cv2.addWeighted(gx, sun_x, gy, sun_y, 0.0)
-            del gx, gy
-            cv2.divide(lit, norm, dst=lit)
-            np.maximum(lit, 0.0, out=lit)
-            out[top:bottom] = cv2.convertScaleAbs(lit, alpha=255.0 * k, beta=255.0 * 0.55)
-        return out.ravel()
-
     def _draw_background(self) -> np.ndarray:
+        """Sky and grass under the current light (kept on disk: a function of the camera and the light alone)."""
         m = self.model
-        img = np.zeros((m.height, m.width, 3), np.float32)
-        rows = np.arange(m.height, dtype=np.float32)
-        horizon = m.cy
-        sky_top, sky_low = np.array([70.0, 120.0, 200.0]), np.array([190.0, 210.0, 230.0])
-        t = np.clip((horizon - rows) / max(horizon, 1.0), 0.0, 1.0)[:, None]
-        sky = sky_low * (1 - t) + sky_top * t
-        grass_far, grass_near = np.array([120.0, 140.0, 100.0]), np.array([80.0, 120.0, 55.0])
-        g = np.clip((rows - horizon) / max(m.height - horizon, 1.0), 0.0, 1.0)[:, None] ** 0.5
-        ground = grass_far * (1 - g) + grass_near * g
-        above = (rows < horizon)[:, None]
-        img[:] = np.where(above, sky, ground)[:, None, :]
-        texture = np.random.default_rng(7).normal(0.0, 9.0, (m.height, m.width, 1)).astype(np.float32)
-        texture = cv2.GaussianBlur(texture, (3, 3), 0)[:, :, None]
-        img += np.where(above[:, :, None], 0.0, texture)
-        img *= self._gain
-        return np.clip(img, 0, 255).astype(np.uint8)
+        key = (m.height, m.width, float(m.cy), tuple(float(g) for g in self._gain))
+        return disk_cache.load_or_build("camera-background", key, lambda: _background(m, self._gain))
+
 
     # Rendering ---------------------------------------------------------------
 
@@ -394,7 +394,7 @@ class CameraRenderer:
             idx = np.nonzero(has)[0]
             kk = k[idx]
             hi = self._radii[kk]
-            lo = np.where(kk > 0, self._radii[np.maximum(kk - 1, 0)], 0.0).astype(np.float32)
+            lo = self._radii_before[kk]
             t = lo[:, None] + (hi - lo)[:, None] * self._refine_steps[None, :]
             ddx, ddy = dx[idx].astype(np.float32)[:, None], dy[idx].astype(np.float32)[:, None]
             fine = cv2.remap(self._code, t * ddx + np.float32(gx0 - 0.5), t * ddy + np.float32(gy0 - 0.5),
@@ -402,7 +402,7 @@ class CameraRenderer:
             first = np.argmax(fine >= self._thresholds[0, kk][:, None], axis=1)
             d = t[np.arange(len(idx)), first].astype(np.float64)
             distance[idx] = d * self._res
-            cells[idx] = self._nearest.take(self._flat(gx0 + d * dx[idx], gy0 + d * dy[idx]), mode="clip")
+            cells[idx] = self._walls.nearest(self._flat(gx0 + d * dx[idx], gy0 + d * dy[idx]))
         return distance, cells, dx, dy
 
     def _flat(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -420,7 +420,7 @@ class CameraRenderer:
         # The face's lighting, read one cell in front of the hit, along the ray.
         gw = self._gw
         front = (cells // gw - np.round(dy).astype(np.int64)) * gw + cells % gw - np.round(dx).astype(np.int64)
-        shade = self._face_shade.take(front, mode="clip")[:, None] * (1.0 / 255.0)
+        shade = self._walls.shade(front)[:, None] * (1.0 / 255.0)
         rgb = base * shade * self._gain
         haze = (1.0 - np.exp(-distance / 250.0))[:, None]
         return rgb * (1.0 - haze) + self._haze * haze
@@ -589,9 +589,11 @@ class CameraRenderer:
             if fwd < NEAR:
                 return
             pts.append(self.model.project(fwd, left, 0.0))
-        pts_arr = self._fx(pts)
-        row = int(np.clip(np.mean([p[1] for p in pts]), 0, self.model.height - 1))
-        col = int(np.clip(np.mean([p[0] for p in pts]), 0, self.model.width - 1))
+        xy = np.asarray(pts, np.float64)
+        pts_arr = np.round(xy * 16).astype(np.int32)
+        # the corners' mean: numpy's sum over four, as np.mean takes it
+        row = int(min(max(xy[:, 1].sum() / 4, 0), self.model.height - 1))
+        col = int(min(max(xy[:, 0].sum() / 4, 0), self.model.width - 1))
         ground = img[row, col].astype(float) * 0.55
         colour = (int(ground[0]), int(ground[1]), int(ground[2]))
         _, _, a_c, b_c, visible = self._columns_visible(min(p[0] for p in pts), max(p[0] for p in pts), depth,
@@ -633,8 +635,33 @@ class CameraRenderer:
             bbox = (a_c, int(max(v_top, 0)), b_c, int(min(v_bottom, m.height - 1)))
         return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
 
+    def _cone_shape(self, profile: tuple, collar: bool, strips: int):
+        """The corners of a cone's strips, independent of where it stands: (quadrilaterals per strip, each
+        corner's height and radius, and its side's position across the cone, per strip). Kept per shape."""
+        key = (profile, collar, strips)
+        shape = self._cone_shapes.get(key)
+        if shape is None:
+            # The quadrilaterals of one strip, as (height, radius, which side) per corner.
+            quads = [((h0, r0, 0), (h0, r0, 1), (h1, r1, 1), (h1, r1, 0))
+                     for (h0, r0), (h1, r1) in zip(profile, profile[1:])]
+            if collar:
+                lo, hi = 0.22, 0.33
+                r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
+                r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
+                quads.append(((lo, r_lo, 0), (lo, r_lo, 1), (hi, r_hi, 1), (hi, r_hi, 0)))
+            corners = np.array(quads, np.float64).reshape(-1, 3)
+            edges = -1.0 + 2.0 * np.arange(strips + 1) / strips
+            a = np.stack([edges[:-1], edges[1:]], axis=1)[:, corners[:, 2].astype(np.intp)]
+            shape = self._cone_shapes[key] = (len(quads), corners[:, 0].copy(), corners[:, 1].copy(), a)
+        return shape
+
     def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, strips: int):
-        """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it."""
+        """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it.
+
+        Every corner of every strip's quadrilaterals is computed in one numpy expression (the same
+        floating-point operations, in the same order, as one corner at a time); painted strip by strip,
+        its sections from the base up and then its collar.
+        """
         m = self.model
         f = m.f
         # Which side the sun lights, as seen from the camera: the sun's direction in the camera frame.
@@ -642,6 +669,12 @@ class CameraRenderer:
         c, s = math.cos(yaw), math.sin(yaw)
         sun_left = -s * self._sun[0] + c * self._sun[1]
         sun_fwd = c * self._sun[0] + s * self._sun[1]
+        n_quads, heights, radii, a = self._cone_shape(tuple(profile), collar, strips)
+        v = m.cy + f * (m.cam_height - heights) / fwd
+        u = uc + f * radii * a / fwd
+        xy = np.empty(u.shape + (2,))
+        xy[..., 0], xy[..., 1] = u, v
+        pts = np.round(xy * 16).astype(np.int32).reshape(strips, n_quads, 4, 2)  # 1/16 pixel fixed point
         polys = []
         for k in range(strips):
             a0, a1 = -1.0 + 2.0 * k / strips, -1.0 + 2.0 * (k + 1) / strips
@@ -651,21 +684,11 @@ class CameraRenderer:
             normal_fwd = -math.sqrt(max(0.0, 1.0 - mid * mid))
             lit = max(0.0, normal_left * sun_left + normal_fwd * sun_fwd)
             factor = 0.5 + 0.55 * lit
-            for (h0, r0), (h1, r1) in zip(profile, profile[1:]):
-                pts = [(uc + f * r0 * a0 / fwd, m.cy + f * (m.cam_height - h0) / fwd),
-                       (uc + f * r0 * a1 / fwd, m.cy + f * (m.cam_height - h0) / fwd),
-                       (uc + f * r1 * a1 / fwd, m.cy + f * (m.cam_height - h1) / fwd),
-                       (uc + f * r1 * a0 / fwd, m.cy + f * (m.cam_height - h1) / fwd)]
-                polys.append((self._fx(pts), self._shade(CONE_ORANGE, factor)))
+            orange = self._shade(CONE_ORANGE, factor)
+            for j in range(n_quads - collar):
+                polys.append((pts[k, j], orange))
             if collar:
-                lo, hi = 0.22, 0.33
-                r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
-                r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
-                pts = [(uc + f * r_lo * a0 / fwd, m.cy + f * (m.cam_height - lo) / fwd),
-                       (uc + f * r_lo * a1 / fwd, m.cy + f * (m.cam_height - lo) / fwd),
-                       (uc + f * r_hi * a1 / fwd, m.cy + f * (m.cam_height - hi) / fwd),
-                       (uc + f * r_hi * a0 / fwd, m.cy + f * (m.cam_height - hi) / fwd)]
-                polys.append((self._fx(pts), self._shade((235, 235, 230), factor)))
+                polys.append((pts[k, -1], self._shade((235, 235, 230), factor)))
         return polys
 
     def _draw_person(self, img, sp: Sprite, wall_depth, cam):
