@@ -16,25 +16,14 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import os
-import tempfile
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from ..cache_files import cache_dir, write_whole
+
 log = logging.getLogger(__name__)
-
-
-def cache_dir() -> Path | None:
-    """``$ROBOMAGELLAN_CACHE`` (empty: no cache), else ``~/.cache/robomagellan`` - the planner's directory."""
-    given = os.environ.get("ROBOMAGELLAN_CACHE")
-    if given is not None:
-        return Path(given) if given else None
-    try:
-        return Path.home() / ".cache" / "robomagellan"
-    except RuntimeError:  # no home directory
-        return None
 
 
 def load_or_build(kind: str, key: tuple, build: Callable[[], np.ndarray], directory: Path | None = None) -> np.ndarray:
@@ -58,14 +47,6 @@ def load_or_build(kind: str, key: tuple, build: Callable[[], np.ndarray], direct
 def _store(path: Path, array: np.ndarray) -> None:
     """Write ``array`` whole or not at all (a temporary file renamed), so a reader never sees half of it."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.save(f, array, allow_pickle=False)
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+        write_whole(path, lambda f: np.save(f, array, allow_pickle=False))
     except OSError as exc:
         log.info("simulator cache: not kept (%s); the next run builds it again", exc)

@@ -23,12 +23,12 @@ import mmap
 import os
 import pickle
 import struct
-import tempfile
 from pathlib import Path
 from typing import Callable, TypeVar
 
 import numpy as np
 
+from robomagellan.cache_files import cache_dir, write_whole
 from robomagellan.geo.costmap import CostMap
 
 log = logging.getLogger(__name__)
@@ -44,17 +44,6 @@ _ALIGN = 64
 _SOURCES = ("cspace.py", "rrt.py", "roadmap.py", "smoothing.py", "cache.py")
 #: sites kept on disk, the most recently written
 KEEP = 6
-
-
-def cache_dir() -> Path | None:
-    """Where sites are kept: ``$ROBOMAGELLAN_CACHE`` (empty: no cache), else ``~/.cache/robomagellan``."""
-    given = os.environ.get("ROBOMAGELLAN_CACHE")
-    if given is not None:
-        return Path(given) if given else None
-    try:
-        return Path.home() / ".cache" / "robomagellan"
-    except RuntimeError:  # no home directory
-        return None
 
 
 def _code_digest() -> bytes:
@@ -136,21 +125,17 @@ def _store(path: Path, site: object) -> None:
             offset += -offset % _ALIGN
             table += [offset, raw.nbytes]
             offset += raw.nbytes
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(_MAGIC)
-                f.write(_HEADER.pack(len(data), len(raws)))
-                f.write(struct.pack(f"<{len(table)}Q", *table))
-                f.write(data)
-                for raw, at in zip(raws, table[::2]):
-                    f.write(bytes(at - f.tell()))
-                    f.write(raw)
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+
+        def write(f) -> None:
+            f.write(_MAGIC)
+            f.write(_HEADER.pack(len(data), len(raws)))
+            f.write(struct.pack(f"<{len(table)}Q", *table))
+            f.write(data)
+            for raw, at in zip(raws, table[::2]):
+                f.write(bytes(at - f.tell()))
+                f.write(raw)
+
+        write_whole(path, write)
         _prune(path.parent)
     except OSError as exc:
         log.info("planner cache: not kept (%s); the next run builds the site again", exc)

@@ -1,0 +1,44 @@
+"""Where computed tables are kept between runs, and how a file there is written.
+
+The planner's sites (``functional/planner/cache.py``) and the simulator's
+camera tables (``sim/disk_cache.py``) are both things a run computes the same
+way every time; both keep them under ``$ROBOMAGELLAN_CACHE`` (default
+``~/.cache/robomagellan``; empty turns the keeping off). A file there is
+written whole or not at all - several runs (a benchmark's, in parallel) may
+read while one writes - and a cache that cannot be written costs only the
+time to build next time, never a run.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import BinaryIO, Callable
+
+
+def cache_dir() -> Path | None:
+    """``$ROBOMAGELLAN_CACHE`` (empty: no cache), else ``~/.cache/robomagellan``; None without a home."""
+    given = os.environ.get("ROBOMAGELLAN_CACHE")
+    if given is not None:
+        return Path(given) if given else None
+    try:
+        return Path.home() / ".cache" / "robomagellan"
+    except RuntimeError:  # no home directory
+        return None
+
+
+def write_whole(path: Path, write: Callable[[BinaryIO], None]) -> None:
+    """``write(f)`` into a temporary file beside ``path``, then renamed over it: a reader never sees half.
+
+    Raises OSError when the directory cannot be made or written.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
