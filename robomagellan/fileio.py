@@ -119,6 +119,21 @@ def _key_lines(node: yaml.Node, prefix: str, out: dict[str, int]) -> None:
             _key_lines(item, name + ".", out)
 
 
+#: libyaml's parser where PyYAML was built with it: ~10x faster than the pure-Python one, the same
+#: nodes, values and line marks
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _parse(text: str, loader_type: type) -> tuple[yaml.Node | None, Any]:
+    """The document's node tree (for the keys' lines) and its value, from one parse."""
+    loader = loader_type(text)
+    try:
+        node = loader.get_single_node()
+        return node, (loader.construct_document(node) if node is not None else None)
+    finally:
+        loader.dispose()
+
+
 def read_yaml(path: str | Path, what: str = "file") -> YamlDoc:
     """Load a YAML mapping; any problem becomes a :class:`ConfigError`."""
     p = Path(path)
@@ -133,13 +148,15 @@ def read_yaml(path: str | Path, what: str = "file") -> YamlDoc:
     except OSError as exc:
         raise ConfigError(p, f"cannot be read: {exc.strerror}") from None
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = mark.line + 1 if mark is not None else None
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(p, f"is not valid YAML: {problem}", line=line) from None
+        node, data = _parse(text, _FAST_LOADER)
+    except yaml.YAMLError:
+        try:  # parsed again by the pure-Python parser, whose messages say more ("found character '\t'")
+            node, data = _parse(text, yaml.SafeLoader)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            line = mark.line + 1 if mark is not None else None
+            problem = getattr(exc, "problem", None) or str(exc)
+            raise ConfigError(p, f"is not valid YAML: {problem}", line=line) from None
     if not isinstance(data, dict):
         raise ConfigError(p, f"must be a YAML mapping of keys to values, got {type(data).__name__}")
     lines: dict[str, int] = {}
