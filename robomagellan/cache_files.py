@@ -11,10 +11,15 @@ time to build next time, never a run.
 
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO, Callable, TypeVar
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 
 def cache_dir() -> Path | None:
@@ -42,3 +47,27 @@ def write_whole(path: Path, write: Callable[[BinaryIO], None]) -> None:
     except BaseException:
         os.unlink(tmp)
         raise
+
+
+def load_or_build(path: Path | None, load: Callable[[Path], T], build: Callable[[], T],
+                  store: Callable[[Path, T], None], what: str) -> T:
+    """``load(path)``, or else ``build()`` - then ``store``d there for next time (``path`` None: no cache).
+
+    A file that cannot be loaded (truncated, foreign, an older format) is
+    rebuilt and replaced, with a warning; one that cannot be stored only
+    costs the next run the build.
+    """
+    if path is None:
+        return build()
+    try:
+        return load(path)
+    except FileNotFoundError:
+        pass
+    except Exception as exc:  # truncated, or not ours: build anew
+        log.warning("%s: %s unreadable (%s: %s); rebuilding it", what, path, type(exc).__name__, exc)
+    value = build()
+    try:
+        store(path, value)
+    except OSError as exc:
+        log.info("%s: not kept (%s); the next run builds it again", what, exc)
+    return value

@@ -15,38 +15,20 @@ truncated file) costs only the time to build.
 from __future__ import annotations
 
 import hashlib
-import logging
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from .. import cache_files
 from ..cache_files import cache_dir, write_whole
-
-log = logging.getLogger(__name__)
 
 
 def load_or_build(kind: str, key: tuple, build: Callable[[], np.ndarray], directory: Path | None = None) -> np.ndarray:
     """The array stored for ``kind`` and ``key`` (its repr is digested), or ``build()`` (then stored)."""
     directory = cache_dir() if directory is None else directory
-    if directory is None:
-        return build()
     digest = hashlib.sha256(repr((kind, np.__version__) + tuple(key)).encode()).hexdigest()[:24]
-    path = directory / f"{kind}-{digest}.npy"
-    try:
-        return np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        pass
-    except Exception as exc:  # truncated, or not ours: build anew
-        log.warning("simulator cache: %s unreadable (%s: %s); rebuilding it", path, type(exc).__name__, exc)
-    array = build()
-    _store(path, array)
-    return array
-
-
-def _store(path: Path, array: np.ndarray) -> None:
-    """Write ``array`` whole or not at all (a temporary file renamed), so a reader never sees half of it."""
-    try:
-        write_whole(path, lambda f: np.save(f, array, allow_pickle=False))
-    except OSError as exc:
-        log.info("simulator cache: not kept (%s); the next run builds it again", exc)
+    path = None if directory is None else directory / f"{kind}-{digest}.npy"
+    return cache_files.load_or_build(path, lambda p: np.load(p, allow_pickle=False), build,
+                                     lambda p, a: write_whole(p, lambda f: np.save(f, a, allow_pickle=False)),
+                                     "simulator cache")

@@ -18,7 +18,6 @@ foreign file - costs only the time to build; it never stops a run.
 from __future__ import annotations
 
 import hashlib
-import logging
 import mmap
 import os
 import pickle
@@ -28,10 +27,9 @@ from typing import Callable, TypeVar
 
 import numpy as np
 
+from robomagellan import cache_files
 from robomagellan.cache_files import cache_dir, write_whole
 from robomagellan.geo.costmap import CostMap
-
-log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
@@ -70,32 +68,19 @@ def site_key(costmap: CostMap, *settings: object) -> str:
 def load_or_build(key: str, build: Callable[[], T], directory: Path | None = None) -> T:
     """The site stored under ``key``, or ``build()`` (then stored for next time)."""
     directory = cache_dir() if directory is None else directory
-    if directory is None:
-        return build()
-    path = directory / f"site-{key}.pickle"
-    try:
-        site = _load(path)
-        if site is not None:
-            return site
-        log.warning("planner cache: %s is not a planner site; rebuilding it", path)
-    except FileNotFoundError:
-        pass
-    except Exception as exc:  # truncated, or written by an incompatible version: build anew
-        log.warning("planner cache: %s unreadable (%s: %s); rebuilding it", path, type(exc).__name__, exc)
-    site = build()
-    _store(path, site)
-    return site
+    path = None if directory is None else directory / f"site-{key}.pickle"
+    return cache_files.load_or_build(path, _load, build, _store, "planner cache")
 
 
-def _load(path: Path) -> object | None:
-    """The site in ``path`` (None if the file is not one), its arrays mapped from the file, not read.
+def _load(path: Path) -> object:
+    """The site in ``path``, its arrays mapped from the file, not read.
 
     The mapping is copy-on-write: the planner may write into an array it
     loaded (as into one it built) without touching the file or another run.
     """
     with open(path, "rb") as f:
         if f.read(len(_MAGIC)) != _MAGIC:
-            return None
+            raise ValueError("not a planner site of this version")
         size = os.fstat(f.fileno()).st_size
         mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
     view = memoryview(mapped)
@@ -110,35 +95,32 @@ def _load(path: Path) -> object | None:
 
 
 def _store(path: Path, site: object) -> None:
-    """Write ``site`` whole or not at all (a temporary file renamed), so a reader never sees half of it.
+    """Write ``site`` whole or not at all (:func:`write_whole`), then prune the old sites.
 
     Its arrays are written out of band (pickle protocol 5), each aligned, so
     that :func:`_load` can map them instead of reading and copying them.
     """
-    try:
-        buffers: list[pickle.PickleBuffer] = []
-        data = pickle.dumps(site, protocol=5, buffer_callback=buffers.append)
-        raws = [b.raw() for b in buffers]
-        offset = len(_MAGIC) + _HEADER.size + 16 * len(raws) + len(data)
-        table = []
-        for raw in raws:
-            offset += -offset % _ALIGN
-            table += [offset, raw.nbytes]
-            offset += raw.nbytes
+    buffers: list[pickle.PickleBuffer] = []
+    data = pickle.dumps(site, protocol=5, buffer_callback=buffers.append)
+    raws = [b.raw() for b in buffers]
+    offset = len(_MAGIC) + _HEADER.size + 16 * len(raws) + len(data)
+    table = []
+    for raw in raws:
+        offset += -offset % _ALIGN
+        table += [offset, raw.nbytes]
+        offset += raw.nbytes
 
-        def write(f) -> None:
-            f.write(_MAGIC)
-            f.write(_HEADER.pack(len(data), len(raws)))
-            f.write(struct.pack(f"<{len(table)}Q", *table))
-            f.write(data)
-            for raw, at in zip(raws, table[::2]):
-                f.write(bytes(at - f.tell()))
-                f.write(raw)
+    def write(f) -> None:
+        f.write(_MAGIC)
+        f.write(_HEADER.pack(len(data), len(raws)))
+        f.write(struct.pack(f"<{len(table)}Q", *table))
+        f.write(data)
+        for raw, at in zip(raws, table[::2]):
+            f.write(bytes(at - f.tell()))
+            f.write(raw)
 
-        write_whole(path, write)
-        _prune(path.parent)
-    except OSError as exc:
-        log.info("planner cache: not kept (%s); the next run builds the site again", exc)
+    write_whole(path, write)
+    _prune(path.parent)
 
 
 def _prune(directory: Path) -> None:
