@@ -17,6 +17,7 @@ foreign file - costs only the time to build; it never stops a run.
 
 from __future__ import annotations
 
+import array
 import hashlib
 import mmap
 import os
@@ -50,6 +51,27 @@ def _code_digest() -> bytes:
     for name in _SOURCES:
         h.update((here / name).read_bytes())
     return h.digest()
+
+
+def typed_arrays_out(state: dict) -> dict:
+    """``state`` with each ``array.array`` seen as a numpy array: a ``__getstate__`` for the cache.
+
+    The planner keeps its large tables in typed arrays (scalar indexing from
+    Python is several times faster than numpy's), but pickle copies those
+    inline, twice over on loading; a numpy view of the same bytes goes out of
+    band and is mapped from the file (:func:`_load`).
+    """
+    return {k: np.frombuffer(v, v.typecode) if isinstance(v, array.array) else v for k, v in state.items()}
+
+
+def typed_arrays_in(state: dict, typecodes: dict[str, str]) -> dict:
+    """The inverse of :func:`typed_arrays_out` for the attributes in ``typecodes``: one copy each."""
+    for name, code in typecodes.items():
+        packed = state[name]
+        if not isinstance(packed, array.array):
+            state[name] = array.array(code)
+            state[name].frombytes(memoryview(np.ascontiguousarray(packed)).cast("B"))
+    return state
 
 
 def site_key(costmap: CostMap, *settings: object) -> str:

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .cache import typed_arrays_in, typed_arrays_out
 from .cspace import ConfigurationSpace
 from .smoothing import shortcut_path, smooth_path
 
@@ -217,7 +218,7 @@ class Roadmap:
                 edges[key] = (length, line if u < v else line[::-1])
 
         # Chains, cut every `spacing` cells of arc length: one edge per piece.
-        self._pieces: list[np.ndarray] = []
+        cut: list[np.ndarray] = []  # the pieces
         ends: list[tuple[int, int]] = []  # (u, v) of each piece
         for chain in chains:
             cells = np.array(chain, np.int64)
@@ -236,9 +237,9 @@ class Roadmap:
                 line = shortcut_path(cs, _centres(steps4, w))
                 u, v = node(int(piece[0])), node(int(piece[-1]))
                 add(u, v, line)
-                self._pieces.append(piece)
+                cut.append(piece)
                 ends.append((u, v))
-        self._index_chains(ends)
+        self._index_chains(cut, ends)
         self.xs = np.array(xs)
         self.ys = np.array(ys)
         self.node_count = len(xs)
@@ -271,7 +272,7 @@ class Roadmap:
                     if free(xs[u], ys[u], xs[v], ys[v]):
                         add(u, v, [(xs[u], ys[u]), (xs[v], ys[v])])
                         break
-        self._lines = {key: line for key, (_, line) in edges.items()}
+        self._lines = _EdgeLines({key: line for key, (_, line) in edges.items()}, len(xs))
         self.edge_count = len(edges)
         # The graph, symmetric, with two spare rows (start n, goal n + 1) of _ATTACH entries each: a
         # query writes its start's and goal's edges there (unused ones are loops of no consequence).
@@ -291,18 +292,27 @@ class Roadmap:
                                   np.concatenate([base.indices, np.repeat([n, n + 1], _ATTACH)]), indptr),
                                  shape=(n + 2, n + 2))
 
-    def _index_chains(self, ends: list[tuple[int, int]]) -> None:
+    def __getstate__(self) -> dict:
+        return typed_arrays_out(self.__dict__)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(typed_arrays_in(state, {"_chain_cells": "q", "_chain_piece": "i", "_chain_index": "i"}))
+
+    def _index_chains(self, pieces: list[np.ndarray], ends: list[tuple[int, int]]) -> None:
         """Which piece each skeleton cell is on (the first piece, where pieces share a cell: a junction).
 
         Sorted typed arrays searched by bisection, not a dict of tuples: the
         skeleton has tens of thousands of cells (a dict took 5 MB on the
         competition field for a lookup only a retraction makes).
         """
-        sizes = [len(p) for p in self._pieces]
-        cells = np.concatenate(self._pieces) if self._pieces else np.zeros(0, np.int64)
+        sizes = [len(p) for p in pieces]
+        cells = np.concatenate(pieces) if pieces else np.zeros(0, np.int64)
+        # the pieces end to end, and where each starts: one array, not a thousand (the site's cache maps it)
+        self._piece_cells = cells
+        self._piece_starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         cells, first = np.unique(cells, return_index=True)  # the first occurrence of each cell
         piece = np.repeat(np.arange(len(sizes)), sizes)[first]
-        starts = np.concatenate([[0], np.cumsum(sizes)])[:-1].astype(np.int64)
+        starts = self._piece_starts[:-1]
         self._chain_cells = array.array("q", cells.astype(np.int64).tobytes())
         self._chain_piece = array.array("i", piece.astype(np.int32).tobytes())
         self._chain_index = array.array("i", (first - starts[piece]).astype(np.int32).tobytes())
@@ -357,7 +367,7 @@ class Roadmap:
                 centre = (float(cell % w) + 0.5, float(cell // w) + 0.5)
                 if not cs.grid_segment_free(gx, gy, *centre):
                     return []
-                piece = self._pieces[pid]
+                piece = self._piece_cells[self._piece_starts[pid]:self._piece_starts[pid + 1]]
                 out = []
                 for end, cells in ((u, piece[:k + 1][::-1]), (v, piece[k:])):
                     steps4 = _four_connected(cells, cs.free, w)
@@ -461,6 +471,28 @@ class Roadmap:
             points.extend(line[1:])
         points.extend(last[nodes[-2]][::-1][1:])
         return points
+
+
+class _EdgeLines:
+    """Each roadmap edge's polyline, by ``(u, v)`` with ``u < v``: all the points in one array.
+
+    A dict of ten thousand short lists of tuples took 10 ms to unpickle at
+    every run's start; these arrays are mapped from the site's cache.
+    """
+
+    def __init__(self, lines: dict[tuple[int, int], list[tuple[float, float]]], node_count: int) -> None:
+        keys = sorted(lines)
+        self._stride = node_count
+        self._codes = np.array([u * node_count + v for u, v in keys], np.int64)
+        self._starts = np.concatenate([[0], np.cumsum([len(lines[k]) for k in keys])]).astype(np.int64)
+        self._points = np.array([p for k in keys for p in lines[k]], float).reshape(-1, 2)
+
+    def __getitem__(self, key: tuple[int, int]) -> list[tuple[float, float]]:
+        code = key[0] * self._stride + key[1]
+        at = int(np.searchsorted(self._codes, code))
+        if at == len(self._codes) or self._codes[at] != code:
+            raise KeyError(key)
+        return [(x, y) for x, y in self._points[self._starts[at]:self._starts[at + 1]].tolist()]
 
 
 class _NodeGrid:

@@ -55,6 +55,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .cache import typed_arrays_in, typed_arrays_out
 from .cspace import ConfigurationSpace
 from .roadmap import Roadmap, RoadmapSettings
 from .smoothing import route_cost, smooth_path
@@ -748,6 +749,12 @@ class PassagesNearby:
         # A typed array, not a list: Python indexing as fast, 4 bytes a cell instead of ~40 (a million cells)
         self.cells = array.array("i")
         self.cells.frombytes(memoryview(flat).cast("B"))  # one copy, no bytes object in between
+
+    def __getstate__(self) -> dict:
+        return typed_arrays_out(self.__dict__)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(typed_arrays_in(state, {"cells": "i"}))
 
     def pick(self, gx: float, gy: float, u: float) -> int:
         """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""

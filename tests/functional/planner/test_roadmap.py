@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import connected_components
@@ -169,3 +170,16 @@ def test_replanning_to_the_same_goal_reuses_its_tree_and_gives_what_a_fresh_road
         kept = roadmap._goal_tree[1]
         fresh._goal_tree = None
         assert [g.points for g in again] == [g.points for g in fresh.guides(sx, sy, gx, gy)]
+
+
+def test_edge_lines_give_back_each_polyline_by_its_ends_and_refuse_other_pairs():
+    from robomagellan.functional.planner.roadmap import _EdgeLines
+
+    lines = {(0, 3): [(0.5, 0.5), (2.25, 1.0)], (1, 2): [(1.0, 1.0), (1.5, 2.0), (3.0, 2.0)],
+             (2, 3): [(3.0, 2.0), (2.25, 1.0)]}
+    packed = _EdgeLines(lines, 4)
+    for key, line in lines.items():
+        assert packed[key] == line
+    for missing in [(0, 1), (3, 0), (0, 2), (3, 3)]:
+        with pytest.raises(KeyError):
+            packed[missing]

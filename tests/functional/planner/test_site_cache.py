@@ -110,3 +110,24 @@ def test_loaded_arrays_are_the_runs_own_to_write(tmp_path):
     again, _ = cache.load_or_build(key, build, tmp_path)
     np.testing.assert_array_equal(again.blocked, built.blocked)
     assert first.blocked.all() and not again.blocked.all()
+
+
+def test_the_typed_tables_go_out_of_band_and_come_back_typed(tmp_path):
+    """The C-space's, passages' and roadmap's typed arrays are stored as mapped buffers, not inline in the
+    pickle (which copies them twice on loading), and load back as the same typed arrays."""
+    import array
+    import struct
+
+    cm, inflation, settings = walled_field(), InflationSettings(robot_radius=0.3), PlannerSettings()
+    key = cache.site_key(cm, inflation, settings)
+    build, _ = build_counter(cm, inflation, settings)
+    _, built = cache.load_or_build(key, build, tmp_path)
+    _, loaded = cache.load_or_build(key, build, tmp_path)
+    pairs = [(built.cspace._safe, loaded.cspace._safe), (built.passages.cells, loaded.passages.cells),
+             (built.roadmap._chain_cells, loaded.roadmap._chain_cells)]
+    for a, b in pairs:
+        assert isinstance(b, array.array) and b.typecode == a.typecode and b == a
+    (path,) = tmp_path.glob("site-*.pickle")
+    data = path.read_bytes()
+    inline, _ = struct.unpack_from("<QQ", data, len(cache._MAGIC))
+    assert inline < sum(len(a) * a.itemsize for a, _ in pairs) / 4
