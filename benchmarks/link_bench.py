@@ -158,7 +158,8 @@ def link_figures(echoes: int, window_s: float) -> dict[str, object]:
         runtime = Runtime(simulated=False)
         figures = runtime.run(lambda rt: _link_figures(rt, emulator.port, echoes, window_s))
         figures["emulator_speed"] = seconds(int(emulator.query()["cycle"]) - c0) / (time.monotonic() - w0)
-        beats = [f.cycle for f in emulator.frames("sensor", received=True) if f.value(p.DatumId.HEARTBEAT_PI) is not None]
+        beats = [f.cycle for f in emulator.frames("sensor", received=True)
+                 if f.value(p.DatumId.HEARTBEAT_PI) is not None]
         figures["heartbeat_gaps"] = sorted(1000 * seconds(b - a) for a, b in zip(beats, beats[1:]))
         return figures
 

@@ -133,7 +133,8 @@ def two_thousand_lines() -> str:
     for k, s in enumerate(states):
         nxt = states[(k + 1) % len(states)]
         body += [f"+ {s}", f"    timer(name: t{k})", "    vel(linear: 0.5, angular: 0.1)",
-                 f"    after(name: t{k}, time: 2) && near(us_number: 3, distance: 1.5) >> say(message: leaving {s}) && go(next: {nxt})"]
+                 f"    after(name: t{k}, time: 2) && near(us_number: 3, distance: 1.5)"
+                 f" >> say(message: leaving {s}) && go(next: {nxt})"]
     text = head + "".join(f"+ {s}\n" for s in states) + "@FSM\n" + "\n".join(body) + "\n"
     return text
 

@@ -284,8 +284,9 @@ class SyntheticRobot(Module):
 
     def _odom_twist(self) -> tuple[float, float]:
         t, n = self.truth, self.noise
-        v = t.linear * (1 + n.odom_scale_error) + self._noise_rng["odom"].normal(0, n.odom_speed_sigma) * (abs(t.linear) > 1e-3)
-        w = t.angular * n.odom_yaw_rate_gain + self._noise_rng["odom"].normal(0, n.odom_yaw_rate_sigma) * (abs(t.angular) > 1e-3)
+        rng = self._noise_rng["odom"]
+        v = t.linear * (1 + n.odom_scale_error) + rng.normal(0, n.odom_speed_sigma) * (abs(t.linear) > 1e-3)
+        w = t.angular * n.odom_yaw_rate_gain + rng.normal(0, n.odom_yaw_rate_sigma) * (abs(t.angular) > 1e-3)
         return v, w
 
     def _integrate_odometry(self, dt: float) -> None:
@@ -306,7 +307,8 @@ class SyntheticRobot(Module):
         rate = t.angular + self._gyro_bias + self._noise_rng["imu"].normal(0, n.gyro_sigma)
         yaw = math.nan
         if n.compass_sigma is not None:
-            yaw = (t.theta + n.compass_bias + self._noise_rng["compass"].normal(0, n.compass_sigma) + math.pi) % (2 * math.pi) - math.pi
+            noisy = t.theta + n.compass_bias + self._noise_rng["compass"].normal(0, n.compass_sigma)
+            yaw = (noisy + math.pi) % (2 * math.pi) - math.pi
         self._pub_imu.publish(Imu(yaw=yaw, yaw_rate=rate, yaw_variance=(n.compass_sigma or 0.0) ** 2,
                                   yaw_rate_variance=n.gyro_sigma**2, stamp=now))
 

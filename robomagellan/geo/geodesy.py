@@ -75,7 +75,8 @@ class GeodesyError(ValueError):
 def check_lat_lon(lat: float, lon: float, where: str = "") -> None:
     """Raise :class:`GeodesyError` unless ``lat``, ``lon`` are valid WGS84 degrees."""
     prefix = f"{where}: " if where else ""
-    if not (isinstance(lat, (int, float)) and isinstance(lon, (int, float))) or isinstance(lat, bool) or isinstance(lon, bool):
+    if (not (isinstance(lat, (int, float)) and isinstance(lon, (int, float)))
+            or isinstance(lat, bool) or isinstance(lon, bool)):
         raise GeodesyError(f"{prefix}latitude and longitude must be numbers, got {lat!r}, {lon!r}")
     if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
         raise GeodesyError(f"{prefix}latitude {lat!r} is outside [-90, 90] degrees")
@@ -206,5 +207,6 @@ def geodesic_distance(lat1: float, lon1: float, lat2: float, lon2: float) -> flo
     k1 = (math.sqrt(1 + u_sq) - 1) / (math.sqrt(1 + u_sq) + 1)
     big_a = (1 + k1 * k1 / 4) / (1 - k1)
     big_b = k1 * (1 - 3 / 8 * k1 * k1)
-    ds = big_b * ss * (c2sm + big_b / 4 * (cs * (-1 + 2 * c2sm * c2sm) - big_b / 6 * c2sm * (-3 + 4 * ss * ss) * (-3 + 4 * c2sm * c2sm)))
+    ds = big_b * ss * (c2sm + big_b / 4 * (cs * (-1 + 2 * c2sm * c2sm)
+                                           - big_b / 6 * c2sm * (-3 + 4 * ss * ss) * (-3 + 4 * c2sm * c2sm)))
     return b * big_a * (sigma - ds)

@@ -235,7 +235,8 @@ class BoardEmulator:
             while not predicate():
                 remaining = deadline - time.monotonic()
                 if remaining <= 0 or not self.running:
-                    raise EmulatorError(f"timed out after {timeout} s waiting for {what}; stderr: {self.stderr_tail[-5:]}")
+                    raise EmulatorError(f"timed out after {timeout} s waiting for {what}; "
+                                        f"stderr: {self.stderr_tail[-5:]}")
                 self._lock.wait(min(remaining, 0.05))
 
     # Internals -----------------------------------------------------------

@@ -150,7 +150,8 @@ def _refine_compare(raw: Mapping[str, str]):
             hint = (f"; {arg}Type: {declared} means a literal {declared}: to compare a world-model "
                     f"variable write {arg}Type: v_{declared}")
         else:
-            hint = f"; {arg}Type: {declared} means a world-model variable: for a literal write {arg}Type: {declared[2:]}"
+            hint = (f"; {arg}Type: {declared} means a world-model variable: "
+                    f"for a literal write {arg}Type: {declared[2:]}")
         kinds[arg] = ValueKind(base.type, base.source, hint)
     t1, t2 = raw.get("arg1Type", ""), raw.get("arg2Type", "")
     if t1 in _COMPARE_TYPES and t2 in _COMPARE_TYPES:
@@ -267,7 +268,8 @@ def _odometry(runtime) -> tuple[float, float, float] | None:
     return ox + c * dx + s * dy, oy - s * dx + c * dy, _wrap(p.theta - th0)
 
 
-@action("set_odometry", params=[Param("x", ParamType.NUMBER, 0.0, "metres"), Param("y", ParamType.NUMBER, 0.0, "metres")],
+@action("set_odometry",
+        params=[Param("x", ParamType.NUMBER, 0.0, "metres"), Param("y", ParamType.NUMBER, 0.0, "metres")],
         doc="Define the robot's current pose as (x, y) heading 0: odometry x is then measured along today's heading.")
 def set_odometry(ctx, x: float, y: float) -> None:
     odom: Odometry | None = ctx.runtime.bus.latest_message(topics.ODOM)
@@ -290,7 +292,8 @@ def odometry_x_bigger(ctx, value: float) -> bool:
     return _need_odometry(ctx)[0] > value
 
 
-@condition("odometry_theta_bigger", params=[Param("value", ParamType.NUMBER, doc="degrees", minimum=0.0, maximum=180.0)],
+@condition("odometry_theta_bigger",
+           params=[Param("value", ParamType.NUMBER, doc="degrees", minimum=0.0, maximum=180.0)],
            doc="True when the heading has turned more than `value` degrees (either way) since set_odometry.")
 def odometry_theta_bigger(ctx, value: float) -> bool:
     return abs(math.degrees(_need_odometry(ctx)[2])) > value

@@ -285,7 +285,8 @@ class _Checker:
                 self.states[body.name].body = body.pos
             elif self.has_states_section:
                 self.err(f"body for undeclared state '{body.name}'"
-                         + (did_you_mean(body.name, self.state_names) or f" (declare it under @States: '+ {body.name}')"),
+                         + (did_you_mean(body.name, self.state_names)
+                            or f" (declare it under @States: '+ {body.name}')"),
                          body.pos, len(body.name))
             elif body.name not in SPECIAL_TARGETS:
                 # no @States section (reported once): take the bodies as the declarations

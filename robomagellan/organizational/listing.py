@@ -57,7 +57,8 @@ def to_markdown(library: Library) -> str:
         out += _md_spec(spec)
     out += ["## World-model variables", "", "| name | type | doc |", "|---|---|---|"]
     for var in library.variables():
-        out.append(f"| `{var.name}` | {var.type.value} | {var.doc}" + (f" *(module `{var.module}`)*" if var.module else "") + " |")
+        module = f" *(module `{var.module}`)*" if var.module else ""
+        out.append(f"| `{var.name}` | {var.type.value} | {var.doc}{module} |")
     out += ["", "Course variables announced by the backend are accepted by `check` before the course is known: "
             "`final.latitude` / `.longitude` (the final cone), `cone<N>.latitude` / `.longitude` (the cones in "
             "course order), `<cone name>.latitude` / `.longitude`, `cone_count`, "

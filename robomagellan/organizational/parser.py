@@ -15,7 +15,8 @@ from lark import Lark, Token, Tree, UnexpectedCharacters, UnexpectedInput, Unexp
 from ..runtime.params import closest
 from .diagnostics import Problem, error
 from .source import LogicalLine, SourceError, SourceFile, logical_lines, read_source
-from .syntax import SECTIONS, Alias, Argument, Behaviour, BodyLine, Call, Pos, SectionHeader, StateBody, StateDecl, Value
+from .syntax import (SECTIONS, Alias, Argument, Behaviour, BodyLine, Call, Pos, SectionHeader, StateBody, StateDecl,
+                     Value)
 
 _PARSER = Lark.open(
     "grammar.lark",

@@ -148,7 +148,8 @@ class ParamSet:
             if p is None:
                 raise ParameterError(
                     f"{owner}: unknown parameter '{key}'" + did_you_mean(key, self.all_names())
-                    + (f" (parameters: {', '.join(q.name for q in self.params)})" if self.params else " (it takes none)")
+                    + (f" (parameters: {', '.join(q.name for q in self.params)})" if self.params
+                       else " (it takes none)")
                 )
             if p.name in bound:
                 raise ParameterError(f"{owner}: parameter '{p.name}' given twice")

@@ -148,7 +148,8 @@ class Runtime:
         owner = getattr(callback, "__qualname__", repr(callback))
         if topic == "/diagnostics":
             return  # never recurse through a failing diagnostics listener
-        self.diagnose(f"bus{topic}", Level.ERROR, f"listener {owner} on {topic} raised {type(exc).__name__}: {exc}", text)
+        self.diagnose(f"bus{topic}", Level.ERROR,
+                      f"listener {owner} on {topic} raised {type(exc).__name__}: {exc}", text)
 
     # Running -----------------------------------------------------------------
 

@@ -381,7 +381,8 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         name = f.text("name")
         movers.append((name, f, MoverSpec(name, r.points(f, "path", f"mover {name!r}"),
                                           f.number("speed", 1.2, positive=True, maximum=10.0),
-                                          f.number("radius", 0.25, positive=True), f.number("height", 1.75, positive=True),
+                                          f.number("radius", 0.25, positive=True),
+                                          f.number("height", 1.75, positive=True),
                                           f.color("shirt", (60, 90, 150)), f.color("trousers", (40, 40, 60)))))
     _unique([(n, f) for n, f, _ in movers], "movers")
 
@@ -425,7 +426,8 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         if isinstance(f.data.get("mode"), bool):  # YAML 1.1 reads a bare off / on as a boolean
             f.data["mode"] = "ok" if f.data["mode"] else "off"
         faults.append(SensorFault(name, f.text("mode", "ok", choices=FAULT_MODES),
-                                  f.number("dropout", 0.0, minimum=0.0, maximum=1.0), f.number("from", 0.0, minimum=0.0),
+                                  f.number("dropout", 0.0, minimum=0.0, maximum=1.0),
+                                  f.number("from", 0.0, minimum=0.0),
                                   f.number("until", minimum=0.0) if f.has("until") else math.inf))
 
     buttons = []

@@ -581,7 +581,8 @@ class PoseFilter:
         return self._replay_with(m)
 
     def _replay_with(self, late: Measurement) -> FusionResult:
-        """Rewind to the last instant not after ``late``, fuse it there (after that instant's readings), replay the rest."""
+        """Rewind to the last instant not after ``late``, fuse it there (after that instant's readings), replay
+        the rest."""
         instants = list(self._log)
         split = len(instants)
         while split > 0 and instants[split - 1].stamp > late.stamp:

@@ -3,8 +3,9 @@
 Building the C-space, the passage tables and the roadmap of a 300 x 300 m
 map takes 1.5 s and a transient ~150 MB; loading them back costs next to
 nothing: the arrays are mapped from the file (copy-on-write), so a run reads
-only the pages its routes touch, and its memory holds only those. A robot drives the same site many times (and a simulation
-runs it over many seeds), so the first run on a map keeps what it built
+only the pages its routes touch, and its memory holds only those. A robot
+drives the same site many times (and a simulation runs it over many seeds),
+so the first run on a map keeps what it built
 under ``$ROBOMAGELLAN_CACHE`` (default ``~/.cache/robomagellan``), keyed by
 everything the tables depend on: the map's cells, resolution and origin,
 the inflation and planner settings, and the planner's own source code (an

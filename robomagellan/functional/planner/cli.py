@@ -240,7 +240,8 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(entries))
     else:
         print(f"map {args.map}: {cspace.width} x {cspace.height} cells at {cspace.resolution:g} m, "
-              f"obstacles inflated by {inflation.inflation_radius:g} m (setup with the roadmap {setup_s * 1000:.0f} ms, "
+              f"obstacles inflated by {inflation.inflation_radius:g} m "
+              f"(setup with the roadmap {setup_s * 1000:.0f} ms, "
               "not counted in the planning times)")
     if args.png is not None:
         status = max(status, _write_png(args.png, cspace, results))
