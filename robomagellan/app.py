@@ -7,6 +7,7 @@ here once; everything above it is the same whatever it is.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -44,6 +45,7 @@ from .runtime import Runtime
 from .runtime.messages import Diagnostic, Level, Twist
 from .runtime.messages import Path as PathMsg
 from .runtime.memory import collector_for_a_run, release_freed_memory
+from .runtime.threads import opencv_on_one_thread
 from .runtime.module import Module
 
 if TYPE_CHECKING:
@@ -389,7 +391,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
 
     started = time.perf_counter()
     try:
-        with collector_for_a_run():
+        with collector_for_a_run(), opencv_on_one_thread() if simulated else contextlib.nullcontext():
             reason = runtime.run(main, until=config.time_limit)
     except KeyboardInterrupt:
         reason = "interrupted"

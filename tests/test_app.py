@@ -44,6 +44,21 @@ def test_square_dance_drives_5_m_turns_90_right_and_ends_in_desligar(tmp_path, c
     assert data["wall_time_s"] >= 0 and data["diagnostics"] == []
 
 
+def test_a_simulated_run_keeps_opencv_on_its_own_thread_and_gives_the_pool_back():
+    """A simulation works on the loop's thread alone (runtime/threads.py): OpenCV's pool would only spin."""
+    import cv2
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(3)
+    try:
+        seen = []
+        run(RunConfig(behaviour=str(SQUARE_DANCE), time_limit=1.0),
+            on_start=lambda rt, c: seen.append(cv2.getNumThreads()))
+        assert seen == [1] and cv2.getNumThreads() == 3
+    finally:
+        cv2.setNumThreads(before)
+
+
 def _run_subprocess(args, hashseed, cwd=ROOT):
     env = dict(os.environ, PYTHONHASHSEED=str(hashseed), PYTHONPATH=str(ROOT))
     return subprocess.run([sys.executable, "-m", "robomagellan", *args], capture_output=True, text=True,
