@@ -30,12 +30,9 @@ fastest possible, >= 50x real time headless, peak memory under 300 MB.
 from __future__ import annotations
 
 import argparse
-import io
 import math
-import multiprocessing
 import os
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -44,43 +41,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from robomagellan.mission.sweep import SweepJob, describe, is_success, summarise, sweep  # noqa: E402
+
 BEHAVIOUR = ROOT / "behaviours" / "robomagellan_multi.fsm"
 ROBOT = "bruce"
 GOALS = {"success": 0.95, "ratio": 1.5, "rtf": 50.0, "peak_mb": 300.0}
-
-
-def one_run(job: tuple[str, int]) -> dict:
-    """One whole run in this (fresh) process; the figures the table needs."""
-    course, seed = job
-    import logging
-
-    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # the run's diagnostics are in its report
-    from robomagellan.app import RunConfig, run
-    from robomagellan.sim import SimBackend
-
-    backend = SimBackend(course, ROBOT)
-    limit = backend.course.time_limit
-    report = run(RunConfig(behaviour=str(BEHAVIOUR), seed=seed, time_limit=limit), backend=backend,
-                 out=io.StringIO()).report
-    finished = report["result"] == "finished"
-    return {"course": course, "seed": seed, "finished": finished, "collisions": len(report["collisions"]),
-            "score": report["score"], "run_time": report["score_detail"]["elapsed_s"] if finished else limit,
-            "rtf": report["realtime_factor"], "peak_mb": report["peak_rss_mb"],
-            "touched": report["cones_touched"], "end": report["end_reason"]}
-
-
-def warm_up(course: str) -> dict:
-    """A first, short run on ``course``'s site: the planner builds the site and keeps it (its cache)."""
-    import logging
-
-    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)
-    from robomagellan.app import RunConfig, run
-    from robomagellan.sim import SimBackend
-
-    backend = SimBackend(course, ROBOT)
-    started = time.perf_counter()
-    report = run(RunConfig(behaviour=str(BEHAVIOUR), seed=0, time_limit=5.0), backend=backend, out=io.StringIO()).report
-    return {"site": backend.course.site.name, "wall": time.perf_counter() - started, "peak_mb": report["peak_rss_mb"]}
 
 
 def fastest_possible(course_name: str) -> tuple[float, float]:
@@ -112,38 +77,30 @@ def table(rows: list[dict], fastest: dict[str, tuple[float, float]], seeds: int,
     lines = [f"robomagellan_multi.fsm, robot {ROBOT}, seeds 0..{seeds - 1}, camera on, headless "
              f"({wall:.0f} s wall in all)", head, "-" * len(head)]
     verdict = {"success": True, "collisions": True, "ratio": True, "rtf": True, "peak_mb": True}
-    for course in sorted({r["course"] for r in rows}):
-        runs = [r for r in rows if r["course"] == course]
-        ok = [r for r in runs if r["finished"] and r["collisions"] == 0]
-        success = len(ok) / len(runs)
-        collisions = sum(r["collisions"] for r in runs)
-        scores = [r["score"] for r in runs if r["score"] is not None]
-        run_time = statistics.median(r["run_time"] for r in runs)
+    for course, s in sorted(summarise(rows).items()):
         best_m, best_s = fastest[course]
-        ratio = run_time / best_s
-        rtf = statistics.median(r["rtf"] for r in runs)
-        peak = max(r["peak_mb"] for r in runs)
-        score = f"{statistics.median(scores):8.1f}" if scores else f"{'-':>8}"
-        lines.append(f"{course:<32}{len(runs):>5}{success:>8.0%} {collisions:>7}{score}{run_time:>8.1f}"
-                     f"{best_s:>8.1f}{ratio:>7.2f}{rtf:>6.0f}{peak:>9.0f}")
-        verdict["success"] &= success >= GOALS["success"]
-        verdict["collisions"] &= collisions == 0
+        ratio = s["median_run_time_s"] / best_s
+        score = f"{s['median_score']:8.1f}" if s["median_score"] is not None else f"{'-':>8}"
+        lines.append(f"{course:<32}{s['runs']:>5}{s['success_rate']:>8.0%} {s['collisions']:>7}{score}"
+                     f"{s['median_run_time_s']:>8.1f}{best_s:>8.1f}{ratio:>7.2f}{s['median_realtime_factor']:>6.0f}"
+                     f"{s['peak_rss_mb']:>9.0f}")
+        verdict["success"] &= s["success_rate"] >= GOALS["success"]
+        verdict["collisions"] &= s["collisions"] == 0 and s["errors"] == 0
         verdict["ratio"] &= ratio <= GOALS["ratio"]
-        verdict["rtf"] &= rtf >= GOALS["rtf"]
-        verdict["peak_mb"] &= peak < GOALS["peak_mb"]
+        verdict["rtf"] &= s["median_realtime_factor"] >= GOALS["rtf"]
+        verdict["peak_mb"] &= s["peak_rss_mb"] < GOALS["peak_mb"]
     lines.append("")
     lines.append("goals: " + ", ".join(f"{name} {'met' if met else 'NOT met'}" for name, met in verdict.items())
                  + f"  (success >= {GOALS['success']:.0%}, zero collisions, ratio <= {GOALS['ratio']}, "
                    f"RTF >= {GOALS['rtf']:.0f}, peak < {GOALS['peak_mb']:.0f} MB)")
-    failed = [r for r in rows if not (r["finished"] and r["collisions"] == 0)]
-    for r in failed:
-        lines.append(f"  not a success: {r['course']} seed {r['seed']}: {r['end']}, touched "
-                     f"{', '.join(r['touched']) or 'nothing'}, {r['collisions']} collisions")
+    for r in rows:
+        if not is_success(r):
+            lines.append(f"  not a success: {r['course']} seed {r['seed']}: {describe(r)}")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> None:
-    from robomagellan.sim.course import list_courses, resolve_course
+    from robomagellan.sim.course import list_courses
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per course (default 20)")
@@ -151,26 +108,25 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--course", action="append", help="only these courses (repeatable; default: all shipped)")
     args = parser.parse_args(argv)
     courses = args.course or list_courses()
-    jobs = [(c, s) for c in courses for s in range(args.seeds)]
+    jobs = [SweepJob(str(BEHAVIOUR), c, ROBOT, s) for c in courses for s in range(args.seeds)]
     # The planner's site cache in a directory of the benchmark's own: each site is built once, in a first
     # short run reported on its own line (a robot's first run on a new map), and loaded by the runs measured.
     os.environ["ROBOMAGELLAN_CACHE"] = tempfile.mkdtemp(prefix="robomagellan-bench-cache-")
-    first = {}
-    for c in courses:
-        first.setdefault(resolve_course(c).parents[2].name, c)
     started = time.perf_counter()
-    # One process per run: its peak memory is its own, and nothing leaks from one run into the next.
-    with multiprocessing.get_context("spawn").Pool(args.jobs, maxtasksperchild=1) as pool:
-        for w in pool.imap(warm_up, list(first.values())):
-            print(f"first run on {w['site']} (builds the planner's site): {w['wall']:.1f} s wall for 5 s, "
-                  f"peak {w['peak_mb']:.0f} MB")
-        rows = []
-        for k, row in enumerate(pool.imap_unordered(one_run, jobs), start=1):
-            rows.append(row)
-            print(f"  [{k}/{len(jobs)}] {row['course']} seed {row['seed']}: "
-                  f"{'finished' if row['finished'] else row['end']} in {row['run_time']:.1f} s, "
-                  f"{row['collisions']} collisions, {row['rtf']:.0f}x, {row['peak_mb']:.0f} MB", file=sys.stderr)
-    fastest = {c: fastest_possible(c) for c in courses}
+
+    def warmed(w: dict) -> None:
+        print(f"first run on {w['site']} (builds the planner's site): {w['wall']:.1f} s wall for 5 s, "
+              f"peak {w['peak_rss_mb']:.0f} MB")
+
+    done = [0]
+
+    def progress(row: dict) -> None:
+        done[0] += 1
+        print(f"  [{done[0]}/{len(jobs)}] {row['course']} seed {row['seed']}: {describe(row)}, "
+              f"{row.get('realtime_factor') or 0:.0f}x, {row.get('peak_rss_mb') or 0:.0f} MB", file=sys.stderr)
+
+    rows = sweep(jobs, args.jobs, progress, warmed)
+    fastest = {r["course"]: fastest_possible(r["course"]) for r in rows}
     print(table(rows, fastest, args.seeds, time.perf_counter() - started))
     shutil.rmtree(os.environ["ROBOMAGELLAN_CACHE"], ignore_errors=True)
 

@@ -33,6 +33,8 @@ if TYPE_CHECKING:
 SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("plan", "plan a route on a map (the route planner)", "robomagellan.functional.planner.cli"),
     ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
+    ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
+     "robomagellan.mission.sweep"),
 ]
 
 EXIT_OK = 0

@@ -1,0 +1,303 @@
+"""``python -m robomagellan sweep BEHAVIOUR.fsm``: one behaviour over many seeds and courses, summarised.
+
+What a team runs after changing a behaviour: does it still touch the final
+cone on most seeds, with no collision, and is the median score better? One
+seed says little - the GPS noise, the sonar echoes and the people walking
+about all come from it.
+
+Each run is exactly ``run BEHAVIOUR --course C --seed N`` (the same report,
+to the last digit), in a process of its own - its peak memory is its own and
+nothing of one run leaks into the next - spread over the machine's cores.
+Each site's planner tables are built first, once, in a short run of their
+own (``functional/planner/cache.py``), so that runs starting together do not
+all build them.
+
+Per course it prints: runs, success (the final cone touched with no
+collision), collisions over all runs, the median, best and worst RoboGames
+score, the median run time (to the final cone's touch; the time limit for a
+run that did not touch it), the median real-time factor and the largest
+peak memory; then, for every run that was not a success, the command that
+repeats it. ``--report FILE.json`` holds every run's figures and the
+summaries.
+
+Bad input - a behaviour that does not check, an unknown course or robot, a
+plugin that fails to import, an unwritable report path - is one line and
+exit status 2 before any run starts. A run that fails inside (a bug) is a
+row with its error, and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import multiprocessing
+import statistics
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+@dataclass(frozen=True)
+class SweepJob:
+    """One run of the sweep (picklable: it is sent to a worker process)."""
+
+    behaviour: str
+    course: str
+    robot: str
+    seed: int
+    #: simulated seconds; None: the course's own limit
+    time_limit: float | None = None
+    plugins: tuple[str, ...] = ()
+
+
+def run_job(job: SweepJob, *, time_limit: float | None = None) -> dict[str, Any]:
+    """One whole run in this process: the figures a sweep keeps (``error`` set if the run itself failed)."""
+    import logging
+
+    logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # the run's diagnostics are in its report
+    row: dict[str, Any] = {"course": job.course, "seed": job.seed}
+    try:
+        from robomagellan.app import RunConfig, run
+        from robomagellan.sim import SimBackend
+
+        backend = SimBackend(job.course, job.robot)
+        limit = time_limit or job.time_limit or backend.course.time_limit
+        report = run(RunConfig(behaviour=job.behaviour, seed=job.seed, time_limit=limit, plugins=job.plugins),
+                     backend=backend, out=io.StringIO()).report
+    except Exception as exc:  # a bug, not the user's input (checked before the sweep): a row, not a lost sweep
+        return {**row, "result": "error", "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc()}
+    finished = report["result"] == "finished"
+    return {**row, "result": report["result"], "end_reason": report["end_reason"],
+            "final_state": report["final_state"], "score": report["score"],
+            "run_time_s": report["score_detail"]["elapsed_s"] if finished else limit,
+            "cones_touched": report["cones_touched"], "collisions": len(report["collisions"]),
+            "sim_time_s": report["sim_time_s"], "wall_time_s": report["wall_time_s"],
+            "realtime_factor": report["realtime_factor"], "peak_rss_mb": report["peak_rss_mb"]}
+
+
+def warm_up(job: SweepJob) -> dict[str, Any]:
+    """A first short run on ``job``'s site: the planner builds the site's tables and keeps them."""
+    from robomagellan.sim.course import resolve_course
+
+    started = time.perf_counter()
+    row = run_job(job, time_limit=5.0)
+    return {**row, "site": resolve_course(job.course).parents[2].name, "wall": time.perf_counter() - started}
+
+
+def is_success(row: dict[str, Any]) -> bool:
+    return row["result"] == "finished" and row["collisions"] == 0
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per course (in the rows' order): the figures of the table."""
+    out = {}
+    for course in dict.fromkeys(r["course"] for r in rows):
+        runs = [r for r in rows if r["course"] == course]
+        ran = [r for r in runs if r["result"] != "error"]
+        scores = [r["score"] for r in ran if r["score"] is not None]
+
+        def median(key: str) -> float | None:
+            values = [r[key] for r in ran if r[key] is not None]
+            return statistics.median(values) if values else None
+
+        out[course] = {
+            "runs": len(runs), "successes": sum(map(is_success, runs)),
+            "success_rate": sum(map(is_success, runs)) / len(runs),
+            "errors": len(runs) - len(ran), "collisions": sum(r["collisions"] for r in ran),
+            "median_score": statistics.median(scores) if scores else None,
+            "best_score": min(scores) if scores else None, "worst_score": max(scores) if scores else None,
+            "median_run_time_s": median("run_time_s"), "median_realtime_factor": median("realtime_factor"),
+            "peak_rss_mb": max((r["peak_rss_mb"] for r in ran), default=None),
+        }
+    return out
+
+
+def _number(value: float | None, width: int, digits: int = 1) -> str:
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}.{digits}f}"
+
+
+def format_table(summary: dict[str, dict[str, Any]], heading: str) -> str:
+    head = (f"{'course':<32}{'runs':>5}{'success':>9}{'collis.':>8}{'score':>8}{'best':>8}{'worst':>8}"
+            f"{'time s':>8}{'RTF':>6}{'peak MB':>9}")
+    lines = [heading, head, "-" * len(head)]
+    for course, s in summary.items():
+        lines.append(f"{course:<32}{s['runs']:>5}{s['success_rate']:>8.0%} {s['collisions']:>7}"
+                     f"{_number(s['median_score'], 8)}{_number(s['best_score'], 8)}{_number(s['worst_score'], 8)}"
+                     f"{_number(s['median_run_time_s'], 8)}{_number(s['median_realtime_factor'], 6, 0)}"
+                     f"{_number(s['peak_rss_mb'], 9, 0)}")
+    return "\n".join(lines)
+
+
+def describe(row: dict[str, Any]) -> str:
+    """One run's outcome in a few words."""
+    if row["result"] == "error":
+        return f"error: {row['error']}"
+    score = "" if row["score"] is None else f", score {row['score']:.1f}"
+    touched = ", ".join(row["cones_touched"]) or "no cone"
+    return (f"{row['result']} ({row['end_reason']}, state {row['final_state']}){score}, touched {touched}, "
+            f"{row['collisions']} collisions")
+
+
+def sweep(jobs: Sequence[SweepJob], workers: int, on_row: Callable[[dict[str, Any]], None],
+          on_warm_up: Callable[[dict[str, Any]], None] = lambda row: None) -> list[dict[str, Any]]:
+    """Every job, ``workers`` at a time, each in a fresh process; rows in job order.
+
+    The first job of each site warms its planner cache first (one short run
+    per site). ``on_row`` sees each row as it comes (in finishing order). On
+    Ctrl-C the workers are stopped and the rows so far are returned, the
+    ``KeyboardInterrupt`` re-raised through ``Interrupted``.
+    """
+    from robomagellan.sim.course import resolve_course
+
+    first_of_site: dict[str, SweepJob] = {}
+    for job in jobs:
+        first_of_site.setdefault(str(resolve_course(job.course).parents[2]), job)
+    rows: list[dict[str, Any]] = []
+    with multiprocessing.get_context("spawn").Pool(max(1, workers), maxtasksperchild=1) as pool:
+        try:
+            for row in pool.imap(warm_up, list(first_of_site.values())):
+                on_warm_up(row)
+            for row in pool.imap_unordered(run_job, jobs):
+                rows.append(row)
+                on_row(row)
+        except KeyboardInterrupt:
+            pool.terminate()
+            raise Interrupted(_in_job_order(rows, jobs)) from None
+    return _in_job_order(rows, jobs)
+
+
+class Interrupted(Exception):
+    """Ctrl-C during a sweep; ``rows`` are the runs that finished."""
+
+    def __init__(self, rows: list[dict[str, Any]]) -> None:
+        super().__init__("interrupted")
+        self.rows = rows
+
+
+def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> list[dict[str, Any]]:
+    order = {(j.course, j.seed): k for k, j in enumerate(jobs)}
+    return sorted(rows, key=lambda r: order[(r["course"], r["seed"])])
+
+
+# The subcommand ----------------------------------------------------------------------------
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from robomagellan.sim.course import DEFAULT_COURSE
+
+    p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
+    p.add_argument("file", metavar="FILE.fsm")
+    p.add_argument("--course", action="append", metavar="NAME|PATH",
+                   help=f"a course as for run (repeatable; 'all': every shipped course; default {DEFAULT_COURSE})")
+    p.add_argument("--robot", default="bruce", metavar="NAME|PATH", help="robot profile (default bruce)")
+    p.add_argument("--seeds", type=_count, default=10, metavar="N", help="seeds 0..N-1 (default 10)")
+    p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
+    p.add_argument("--jobs", type=_count, default=max(1, multiprocessing.cpu_count()), metavar="J",
+                   help="runs at a time, each in its own process (default: one per core)")
+    p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
+                   help="simulated seconds per run (default: each course's time limit)")
+    p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
+                   help="load your actions, conditions, variables and modules (repeatable)")
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
+    return value
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
+    return value
+
+
+def _checked_setup(args: argparse.Namespace) -> list[str]:
+    """The courses to run; raises SetupError/ConfigError for anything wrong, before any run."""
+    from robomagellan.app import SetupError, check_report_path, prepare
+    from robomagellan.organizational.diagnostics import format_report
+    from robomagellan.sim.course import DEFAULT_COURSE, MAPS_ROOT, list_courses, load_course, resolve_course
+    from robomagellan.sim.robots import load_robot
+
+    check_report_path(args.report)
+    _, _, result = prepare(args.file, args.plugin)
+    if result.machine is None:
+        raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
+    courses = args.course or [DEFAULT_COURSE]
+    if "all" in courses:
+        courses = list_courses()
+    load_robot(args.robot)
+    named = []
+    for course in courses:
+        load_course(course)
+        path = resolve_course(course).resolve()
+        named.append(f"{path.parents[2].name}/{path.parent.name}" if path.is_relative_to(MAPS_ROOT) else course)
+    return list(dict.fromkeys(named))  # each once, in the order given
+
+
+def main(args: argparse.Namespace) -> int:
+    from robomagellan.app import SetupError
+    from robomagellan.fileio import ConfigError
+
+    try:
+        courses = _checked_setup(args)
+    except (SetupError, ConfigError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = [SweepJob(args.file, c, args.robot, s, args.time_limit, tuple(args.plugin)) for c in courses for s in seeds]
+    started = time.perf_counter()
+    done = [0]
+
+    def progress(row: dict[str, Any]) -> None:
+        done[0] += 1
+        rtf = "" if row["result"] == "error" else f" ({row['realtime_factor']:.0f}x)"
+        print(f"[{done[0]}/{len(jobs)}] {row['course']} seed {row['seed']}: {describe(row)}{rtf}", file=sys.stderr)
+
+    def warmed(row: dict[str, Any]) -> None:
+        print(f"planner tables for site {row['site']} ready ({row['wall']:.1f} s)", file=sys.stderr)
+
+    status = EXIT_OK
+    try:
+        rows = sweep(jobs, args.jobs, progress, warmed)
+    except Interrupted as stop:
+        rows, status = stop.rows, EXIT_INTERRUPTED
+        print(f"interrupted: {len(rows)} of {len(jobs)} runs finished", file=sys.stderr)
+    if not rows:
+        return status
+    summary = summarise(rows)
+    heading = (f"{args.file}, robot {args.robot}, seeds {seeds.start}..{seeds.stop - 1}, "
+               f"{len(rows)} runs in {time.perf_counter() - started:.0f} s wall")
+    print(format_table(summary, heading))
+    failed = [r for r in rows if not is_success(r)]
+    if failed:
+        print("\nnot a success (repeat one with the command after it):")
+    for r in failed:
+        print(f"  {r['course']} seed {r['seed']}: {describe(r)}\n"
+              f"    python -m robomagellan run {args.file} --course {r['course']} --robot {args.robot} "
+              f"--seed {r['seed']}" + (f" --time-limit {args.time_limit:g}" if args.time_limit else "")
+              + "".join(f" --plugin {p}" for p in args.plugin))
+    if args.report is not None:
+        with open(args.report, "w", encoding="utf-8") as f:
+            json.dump({"behaviour": args.file, "robot": args.robot, "seeds": [seeds.start, seeds.stop - 1],
+                       "courses": summary, "runs": rows}, f, indent=2, ensure_ascii=False)
+            f.write("\n")
+    if status == EXIT_OK and any(r["result"] == "error" for r in rows):
+        status = EXIT_RUN_FAILED
+    return status

@@ -1,0 +1,85 @@
+"""``sweep``: a behaviour over seeds and courses - each run the run ``run --seed N`` makes, summarised."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from robomagellan.app import RunConfig, run
+from robomagellan.cli import main
+from robomagellan.mission.sweep import SweepJob, run_job, summarise
+from robomagellan.sim import SimBackend
+
+ROOT = Path(__file__).resolve().parents[2]
+SINGLE = str(ROOT / "behaviours" / "robomagellan.fsm")
+
+
+def test_each_row_is_the_run_that_run_makes_with_that_seed(tmp_path, capsys):
+    out = tmp_path / "sweep.json"
+    status = main(["sweep", SINGLE, "--course", "fine_approach", "--seeds", "2", "--first-seed", "3",
+                   "--jobs", "2", "--report", str(out)])
+    assert status == 0
+    data = json.loads(out.read_text())
+    assert [(r["course"], r["seed"]) for r in data["runs"]] == [("competition_field/fine_approach", 3),
+                                                                  ("competition_field/fine_approach", 4)]
+    for row in data["runs"]:
+        backend = SimBackend("fine_approach", "bruce")
+        alone = run(RunConfig(behaviour=SINGLE, seed=row["seed"], time_limit=backend.course.time_limit),
+                    backend=backend, out=io.StringIO()).report
+        assert (row["result"], row["score"], row["cones_touched"], row["sim_time_s"], row["collisions"]) == (
+            alone["result"], alone["score"], alone["cones_touched"], alone["sim_time_s"], len(alone["collisions"]))
+    summary = data["courses"]["competition_field/fine_approach"]
+    assert summary["runs"] == 2 and summary["successes"] == 2 and summary["errors"] == 0
+    assert summary["median_score"] == pytest.approx(sum(r["score"] for r in data["runs"]) / 2)
+    table = capsys.readouterr().out
+    assert "competition_field/fine_approach" in table and "100%" in table and "not a success" not in table
+
+
+def test_a_run_that_is_not_a_success_is_listed_with_the_command_that_repeats_it(capsys):
+    status = main(["sweep", SINGLE, "--course", "fine_approach", "--seeds", "1", "--time-limit", "2",
+                   "--jobs", "1"])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert "  0%" in out
+    assert "competition_field/fine_approach seed 0: timeout" in out
+    assert (f"python -m robomagellan run {SINGLE} --course competition_field/fine_approach --robot bruce "
+            f"--seed 0 --time-limit 2") in out
+
+
+def test_a_run_that_fails_inside_is_a_row_with_its_error_not_a_lost_sweep():
+    row = run_job(SweepJob(SINGLE, "no_such_course", "bruce", 5))
+    assert row["result"] == "error" and row["seed"] == 5 and "no_such_course" in row["error"]
+    ok = {"course": "c", "seed": 1, "result": "finished", "score": 10.0, "collisions": 0, "run_time_s": 10.0,
+          "realtime_factor": 40.0, "peak_rss_mb": 150.0}
+    summary = summarise([{**row, "course": "c"}, ok])["c"]
+    assert (summary["runs"], summary["errors"], summary["successes"], summary["median_score"]) == (2, 1, 1, 10.0)
+
+
+def test_summary_counts_success_only_with_the_final_cone_and_no_collision():
+    def row(seed, result, score, collisions, time):
+        return {"course": "c", "seed": seed, "result": result, "score": score, "collisions": collisions,
+                "run_time_s": time, "realtime_factor": 30.0 + seed, "peak_rss_mb": 100.0 + seed}
+
+    rows = [row(0, "finished", 100.0, 0, 100.0), row(1, "finished", 80.0, 1, 80.0),
+            row(2, "timeout", None, 0, 300.0), row(3, "finished", 120.0, 0, 120.0)]
+    s = summarise(rows)["c"]
+    assert s["successes"] == 2 and s["success_rate"] == 0.5 and s["collisions"] == 1
+    assert (s["median_score"], s["best_score"], s["worst_score"]) == (100.0, 80.0, 120.0)
+    assert s["median_run_time_s"] == 110.0  # of 80, 100, 120 and the 300 s limit
+    assert s["median_realtime_factor"] == 31.5 and s["peak_rss_mb"] == 103.0
+
+
+@pytest.mark.parametrize("args, says", [
+    (["nothere.fsm"], "no such file"),
+    ([SINGLE, "--course", "nowhere"], "is not a known course"),
+    ([SINGLE, "--robot", "r2d2"], "is not a known robot"),
+    ([SINGLE, "--report", "/no/such/folder/x.json"], "does not exist"),
+    ([SINGLE, "--plugin", "/no/such/plugin.py"], "no such plugin file"),
+])
+def test_bad_input_is_one_message_and_status_2_before_any_run(args, says, capsys):
+    assert main(["sweep", *args]) == 2
+    captured = capsys.readouterr()
+    assert says in captured.err and captured.out == "" and "seed" not in captured.err
