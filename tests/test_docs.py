@@ -58,6 +58,8 @@ def test_the_tutorial_runs_as_written(tmp_path):
     run_line = "python -m robomagellan run my_first.fsm --course fine_approach --report first.json"
     assert "result         finished: touched the final cone" in outputs[run_line].stdout
     assert (tmp_path / "first.json").exists() and (tmp_path / "first.rrd").exists()
+    sweep = outputs["python -m robomagellan sweep my_first.fsm --course fine_approach --seeds 10"].stdout
+    assert re.search(r"^competition_field/fine_approach +10 +100% +0 ", sweep, re.MULTILINE), sweep
     plugin_run = next(line for line in outputs if "--plugin" in line and " run " in line)
     assert "almost there" in outputs[plugin_run].stderr
 
