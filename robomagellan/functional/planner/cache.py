@@ -54,25 +54,30 @@ def _code_digest() -> bytes:
     return h.digest()
 
 
-def typed_arrays_out(state: dict) -> dict:
-    """``state`` with each ``array.array`` seen as a numpy array: a ``__getstate__`` for the cache.
+class TypedArraysOutOfBand:
+    """Pickling for the planner's tables: the ``array.array`` attributes named in ``TYPED_ARRAYS`` (name ->
+    typecode) travel as numpy views of their bytes.
 
     The planner keeps its large tables in typed arrays (scalar indexing from
     Python is several times faster than numpy's), but pickle copies those
-    inline, twice over on loading; a numpy view of the same bytes goes out of
-    band and is mapped from the file (:func:`_load`).
+    inline, twice over on loading; a numpy view goes out of band and is
+    mapped from the file (:func:`_load`), then copied once into its typed
+    array.
     """
-    return {k: np.frombuffer(v, v.typecode) if isinstance(v, array.array) else v for k, v in state.items()}
 
+    TYPED_ARRAYS: dict[str, str] = {}
 
-def typed_arrays_in(state: dict, typecodes: dict[str, str]) -> dict:
-    """The inverse of :func:`typed_arrays_out` for the attributes in ``typecodes``: one copy each."""
-    for name, code in typecodes.items():
-        packed = state[name]
-        if not isinstance(packed, array.array):
-            state[name] = array.array(code)
-            state[name].frombytes(memoryview(np.ascontiguousarray(packed)).cast("B"))
-    return state
+    def __getstate__(self) -> dict:
+        return {k: np.frombuffer(v, v.typecode) if isinstance(v, array.array) else v
+                for k, v in self.__dict__.items()}
+
+    def __setstate__(self, state: dict) -> None:
+        for name, code in self.TYPED_ARRAYS.items():
+            packed = state[name]
+            if not isinstance(packed, array.array):
+                state[name] = array.array(code)
+                state[name].frombytes(memoryview(np.ascontiguousarray(packed)).cast("B"))
+        self.__dict__.update(state)
 
 
 def site_key(costmap: CostMap, *settings: object) -> str:

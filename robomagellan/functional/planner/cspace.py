@@ -43,7 +43,7 @@ import cv2
 import numpy as np
 
 from ...geo.costmap import LETHAL, UNKNOWN, CostMap
-from .cache import typed_arrays_in, typed_arrays_out
+from .cache import TypedArraysOutOfBand
 
 _SQRT2 = math.sqrt(2.0)
 #: sphere-tracing steps shorter than this (cells) switch to an exact cell-by-cell walk
@@ -84,8 +84,10 @@ class InflationSettings:
         return self.robot_radius + self.margin
 
 
-class ConfigurationSpace:
+class ConfigurationSpace(TypedArraysOutOfBand):
     """A cost map's C-space for a disc robot, with fast segment checks."""
+
+    TYPED_ARRAYS = {"_safe": "f"}
 
     def __init__(self, costmap: CostMap, settings: InflationSettings = InflationSettings(),
                  extra_obstacles: np.ndarray | None = None) -> None:
@@ -136,12 +138,6 @@ class ConfigurationSpace:
         distance = _distance_to(padded)
         distance *= self.resolution
         return distance[1:-1, 1:-1]  # a view: no second copy of the grid
-
-    def __getstate__(self) -> dict:
-        return typed_arrays_out(self.__dict__)
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(typed_arrays_in(state, {"_safe": "f"}))
 
     def _derive(self) -> None:
         """What follows from ``blocked``: free cells, the tracing table (from the clearance), the regions."""

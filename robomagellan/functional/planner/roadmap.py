@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .cache import typed_arrays_in, typed_arrays_out
+from .cache import TypedArraysOutOfBand
 from .cspace import ConfigurationSpace
 from .smoothing import shortcut_path, smooth_path
 
@@ -109,8 +109,10 @@ class RoadmapSettings:
                 raise ValueError(f"roadmap setting {name} = {getattr(self, name)!r} is out of range")
 
 
-class Roadmap:
+class Roadmap(TypedArraysOutOfBand):
     """The skeleton of one C-space's free space as a graph with shortcuts. Build once, query per route."""
+
+    TYPED_ARRAYS = {"_chain_cells": "q", "_chain_piece": "i", "_chain_index": "i"}
 
     def __init__(self, cs: ConfigurationSpace, settings: RoadmapSettings = RoadmapSettings()) -> None:
         self.cs = cs
@@ -291,12 +293,6 @@ class Roadmap:
         self._graph = csr_matrix((np.concatenate([base.data, np.ones(2 * _ATTACH)]),
                                   np.concatenate([base.indices, np.repeat([n, n + 1], _ATTACH)]), indptr),
                                  shape=(n + 2, n + 2))
-
-    def __getstate__(self) -> dict:
-        return typed_arrays_out(self.__dict__)
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(typed_arrays_in(state, {"_chain_cells": "q", "_chain_piece": "i", "_chain_index": "i"}))
 
     def _index_chains(self, pieces: list[np.ndarray], ends: list[tuple[int, int]]) -> None:
         """Which piece each skeleton cell is on (the first piece, where pieces share a cell: a junction).

@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cache import typed_arrays_in, typed_arrays_out
+from .cache import TypedArraysOutOfBand
 from .cspace import ConfigurationSpace
 from .roadmap import Roadmap, RoadmapSettings
 from .smoothing import route_cost, smooth_path
@@ -705,7 +705,7 @@ class FreeCells:
         return block * self._BLOCK + np.argmax(seen > within[..., None], axis=-1)
 
 
-class PassagesNearby:
+class PassagesNearby(TypedArraysOutOfBand):
     """For each patch of the map, the narrow-passage cells within a radius: local passage sampling.
 
     A tree stuck in a fenced field finds the field's gaps by sampling
@@ -714,6 +714,7 @@ class PassagesNearby:
     """
 
     _PATCH = 32  # cells
+    TYPED_ARRAYS = {"cells": "i"}
 
     def __init__(self, cs: ConfigurationSpace, max_clearance: float, radius: float) -> None:
         cells, crossing = passage_cell_index(cs, max_clearance)
@@ -749,12 +750,6 @@ class PassagesNearby:
         # A typed array, not a list: Python indexing as fast, 4 bytes a cell instead of ~40 (a million cells)
         self.cells = array.array("i")
         self.cells.frombytes(memoryview(flat).cast("B"))  # one copy, no bytes object in between
-
-    def __getstate__(self) -> dict:
-        return typed_arrays_out(self.__dict__)
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(typed_arrays_in(state, {"cells": "i"}))
 
     def pick(self, gx: float, gy: float, u: float) -> int:
         """A passage near grid point ``(gx, gy)`` chosen by ``u`` in [0, 1): ``cell * 2 + crossing``, -1 if none."""
