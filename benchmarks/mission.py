@@ -2,8 +2,10 @@
 
 For each course (every ``maps/*/courses/*/world.yaml``: each has cones) and
 each seed, one whole run on the simulator (bruce, camera on, headless, as
-fast as the CPU allows), each in its own process - so that its peak memory
-is its own - spread over the machine's cores. Per course it prints:
+fast as the CPU allows), run as ``python -m robomagellan sweep`` runs them
+(``robomagellan/mission/sweep.py``: each in its own process - so that its
+peak memory is its own - spread over the machine's cores). Per course it
+prints:
 
 - success: the final cone touched with zero collisions (ground truth);
 - collisions over all runs;
