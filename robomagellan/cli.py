@@ -177,7 +177,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _positive(text: str) -> float:
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number > 0 (other subcommands use it too)."""
     try:
         value = float(text)
     except ValueError:
@@ -299,10 +300,10 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                         "or play a recording (video file, frames/%%04d.png), and publish /camera/image")
     p.add_argument("--no-camera", action="store_true", help="do not render camera images (faster)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run; default 0)")
-    p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
+    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
                    help="seconds (simulated, or wall-clock with --hardware) before the run is stopped "
                         "(default: the course's time limit, 600 s without a course)")
-    p.add_argument("--rate", type=_positive, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
+    p.add_argument("--rate", type=positive_number, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
     p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
     p.add_argument("--watch", action="store_true",
                    help="reload the behaviour when the file changes (an invalid version is reported "

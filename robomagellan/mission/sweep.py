@@ -190,6 +190,7 @@ def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> l
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from robomagellan.cli import positive_number
     from robomagellan.sim.course import DEFAULT_COURSE
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
@@ -201,7 +202,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
     p.add_argument("--jobs", type=_count, default=max(1, multiprocessing.cpu_count()), metavar="J",
                    help="runs at a time, each in its own process (default: one per core)")
-    p.add_argument("--time-limit", type=_positive, default=None, metavar="S",
+    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
                    help="simulated seconds per run (default: each course's time limit)")
     p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
@@ -215,16 +216,6 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
-    return value
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
     return value
 
 

@@ -64,16 +64,6 @@ def _point(text: str) -> tuple[float, float]:
     return x, y
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
-
 def _non_negative(text: str) -> float:
     try:
         value = float(text)
@@ -86,6 +76,8 @@ def _non_negative(text: str) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare ``plan``'s arguments on ``parser`` (its own, or a ``robomagellan`` subcommand's)."""
+    from robomagellan.cli import positive_number
+
     parser.add_argument("map", metavar="MAP_YAML", type=Path, help="the map (ROS map_server YAML + image)")
     parser.add_argument("--start", type=_point, metavar="X,Y", help="start point, map-frame metres")
     parser.add_argument("--goal", type=_point, metavar="X,Y", help="goal point, map-frame metres")
@@ -96,7 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--margin", type=_non_negative, default=InflationSettings.margin, metavar="M",
                         help="extra clearance in metres on top of the radius (default %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="random seed: same seed, same routes (default 0)")
-    parser.add_argument("--time-limit", type=_positive, default=PlannerSettings.time_limit_s, metavar="S",
+    parser.add_argument("--time-limit", type=positive_number, default=PlannerSettings.time_limit_s, metavar="S",
                         help="planning time limit per query in seconds (default %(default)s)")
     parser.add_argument("--json", action="store_true", help="print one JSON list, an entry per query")
     parser.add_argument("--png", type=Path, metavar="OUT.png",
