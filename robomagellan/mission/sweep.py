@@ -84,11 +84,11 @@ def run_job(job: SweepJob, *, time_limit: float | None = None) -> dict[str, Any]
 
 def warm_up(job: SweepJob) -> dict[str, Any]:
     """A first short run on ``job``'s site: the planner builds the site's tables and keeps them."""
-    from robomagellan.sim.course import resolve_course
+    from robomagellan.sim.course import load_course
 
     started = time.perf_counter()
     row = run_job(job, time_limit=5.0)
-    return {**row, "site": resolve_course(job.course).parents[2].name, "wall": time.perf_counter() - started}
+    return {**row, "site": load_course(job.course).site.name, "wall": time.perf_counter() - started}
 
 
 def is_success(row: dict[str, Any]) -> bool:
@@ -154,11 +154,11 @@ def sweep(jobs: Sequence[SweepJob], workers: int, on_row: Callable[[dict[str, An
     Ctrl-C the workers are stopped and the rows so far are returned, the
     ``KeyboardInterrupt`` re-raised through ``Interrupted``.
     """
-    from robomagellan.sim.course import resolve_course
+    from robomagellan.sim.course import load_course
 
     first_of_site: dict[str, SweepJob] = {}
-    for job in jobs:
-        first_of_site.setdefault(str(resolve_course(job.course).parents[2]), job)
+    for course in dict.fromkeys(job.course for job in jobs):
+        first_of_site.setdefault(str(load_course(course).site.map_path), next(j for j in jobs if j.course == course))
     rows: list[dict[str, Any]] = []
     with multiprocessing.get_context("spawn").Pool(max(1, workers), maxtasksperchild=1) as pool:
         try:
