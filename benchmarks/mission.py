@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{row.get('realtime_factor') or 0:.0f}x, {row.get('peak_rss_mb') or 0:.0f} MB", file=sys.stderr)
 
     rows = sweep(jobs, args.jobs, progress, warmed)
-    fastest = {r["course"]: fastest_possible(r["course"]) for r in rows}
+    fastest = {c: fastest_possible(c) for c in dict.fromkeys(r["course"] for r in rows)}
     print(table(rows, fastest, args.seeds, time.perf_counter() - started))
     shutil.rmtree(os.environ["ROBOMAGELLAN_CACHE"], ignore_errors=True)
 
