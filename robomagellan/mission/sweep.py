@@ -20,6 +20,11 @@ peak memory; then, for every run that was not a success, the command that
 repeats it. ``--report FILE.json`` holds every run's figures and the
 summaries.
 
+``--baseline OTHER.fsm`` runs another version too, on the same courses and
+seeds, and compares the two seed by seed (``compare``): a seed draws the
+same noise for both, so the pairs show the change itself, where two
+medians would also show the luck of the draw.
+
 Bad input - a behaviour that does not check, an unknown course or robot, a
 plugin that fails to import, an unwritable report path - is one line and
 exit status 2 before any run starts. A run that fails inside (a bug) is a
@@ -38,6 +43,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -61,7 +67,7 @@ def run_job(job: SweepJob, *, time_limit: float | None = None) -> dict[str, Any]
     import logging
 
     logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # the run's diagnostics are in its report
-    row: dict[str, Any] = {"course": job.course, "seed": job.seed}
+    row: dict[str, Any] = {"behaviour": job.behaviour, "course": job.course, "seed": job.seed}
     try:
         from robomagellan.app import RunConfig, run
         from robomagellan.sim import SimBackend
@@ -135,6 +141,53 @@ def format_table(summary: dict[str, dict[str, Any]], heading: str) -> str:
     return "\n".join(lines)
 
 
+def compare(rows: Sequence[dict[str, Any]], behaviour: str, baseline: str) -> dict[str, dict[str, Any]]:
+    """Per course: ``behaviour`` against ``baseline``, seed by seed.
+
+    The same seed draws the same GPS noise, sonar echoes and walkers for
+    both, so the difference on a seed is the behaviours' own; a few seeds
+    compared in pairs say more than the two medians. On a seed, the better
+    run is the success over the failure, else the lower score.
+    """
+    out = {}
+    for course in dict.fromkeys(r["course"] for r in rows):
+        by_seed: dict[int, dict[str, dict[str, Any]]] = {}
+        for r in rows:
+            if r["course"] == course:
+                by_seed.setdefault(r["seed"], {})[r["behaviour"]] = r
+        better = worse = same = 0
+        changes = []
+        for pair in by_seed.values():
+            if behaviour not in pair or baseline not in pair:
+                continue  # interrupted before both ran
+            new, old = pair[behaviour], pair[baseline]
+            new_ok, old_ok = is_success(new), is_success(old)
+            if new_ok and old_ok:
+                changes.append(new["score"] - old["score"])
+                better += new["score"] < old["score"]
+                worse += new["score"] > old["score"]
+                same += new["score"] == old["score"]
+            else:
+                better += new_ok and not old_ok
+                worse += old_ok and not new_ok
+                same += not (new_ok or old_ok)
+        out[course] = {"seeds": better + worse + same, "better": better, "worse": worse, "same": same,
+                       "median_score_change": statistics.median(changes) if changes else None}
+    return out
+
+
+def format_comparison(comparison: dict[str, dict[str, Any]], heading: str) -> str:
+    head = f"{'course':<32}{'seeds':>6}{'better':>8}{'worse':>7}{'same':>6}{'score change':>14}"
+    lines = [heading, head, "-" * len(head)]
+    for course, c in comparison.items():
+        change = c["median_score_change"]
+        lines.append(f"{course:<32}{c['seeds']:>6}{c['better']:>8}{c['worse']:>7}{c['same']:>6}"
+                     + (f"{'-':>14}" if change is None else f"{change:>+14.1f}"))
+    lines.append("(better: a success where the baseline failed, or a lower score; score change: the median "
+                 "difference where both succeeded)")
+    return "\n".join(lines)
+
+
 def describe(row: dict[str, Any]) -> str:
     """One run's outcome in a few words."""
     if row["result"] == "error":
@@ -182,8 +235,8 @@ class Interrupted(Exception):
 
 
 def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> list[dict[str, Any]]:
-    order = {(j.course, j.seed): k for k, j in enumerate(jobs)}
-    return sorted(rows, key=lambda r: order[(r["course"], r["seed"])])
+    order = {(j.behaviour, j.course, j.seed): k for k, j in enumerate(jobs)}
+    return sorted(rows, key=lambda r: order[(r["behaviour"], r["course"], r["seed"])])
 
 
 # The subcommand ----------------------------------------------------------------------------
@@ -207,6 +260,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
                    help="load your actions, conditions, variables and modules (repeatable)")
+    p.add_argument("--baseline", metavar="OTHER.fsm",
+                   help="also run this behaviour on the same courses and seeds, and compare the two seed by seed")
 
 
 def _count(text: str) -> int:
@@ -227,9 +282,12 @@ def _checked_setup(args: argparse.Namespace) -> list[str]:
     from robomagellan.sim.robots import load_robot
 
     check_report_path(args.report)
-    _, _, result = prepare(args.file, args.plugin)
-    if result.machine is None:
-        raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
+    if args.baseline and Path(args.baseline).resolve() == Path(args.file).resolve():
+        raise SetupError(f"--baseline {args.baseline}: is the behaviour swept itself; give the other version")
+    for behaviour in [args.file] + ([args.baseline] if args.baseline else []):
+        _, _, result = prepare(behaviour, args.plugin)
+        if result.machine is None:
+            raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
     courses = args.course or [DEFAULT_COURSE]
     if "all" in courses:
         courses = list_courses()
@@ -252,14 +310,19 @@ def main(args: argparse.Namespace) -> int:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    jobs = [SweepJob(args.file, c, args.robot, s, args.time_limit, tuple(args.plugin)) for c in courses for s in seeds]
+    behaviours = [args.file] + ([args.baseline] if args.baseline else [])
+    # a seed's runs of both behaviours side by side: the machine's ups and downs fall on both alike
+    jobs = [SweepJob(b, c, args.robot, s, args.time_limit, tuple(args.plugin))
+            for c in courses for s in seeds for b in behaviours]
     started = time.perf_counter()
     done = [0]
 
     def progress(row: dict[str, Any]) -> None:
         done[0] += 1
         rtf = "" if row["result"] == "error" else f" ({row['realtime_factor']:.0f}x)"
-        print(f"[{done[0]}/{len(jobs)}] {row['course']} seed {row['seed']}: {describe(row)}{rtf}", file=sys.stderr)
+        which = f"{row['behaviour']} " if args.baseline else ""
+        print(f"[{done[0]}/{len(jobs)}] {which}{row['course']} seed {row['seed']}: {describe(row)}{rtf}",
+              file=sys.stderr)
 
     def warmed(row: dict[str, Any]) -> None:
         print(f"planner tables for site {row['site']} ready ({row['wall']:.1f} s)", file=sys.stderr)
@@ -272,22 +335,32 @@ def main(args: argparse.Namespace) -> int:
         print(f"interrupted: {len(rows)} of {len(jobs)} runs finished", file=sys.stderr)
     if not rows:
         return status
-    summary = summarise(rows)
-    heading = (f"{args.file}, robot {args.robot}, seeds {seeds.start}..{seeds.stop - 1}, "
-               f"{len(rows)} runs in {time.perf_counter() - started:.0f} s wall")
-    print(format_table(summary, heading))
+    wall = time.perf_counter() - started
+    summaries = {}
+    for behaviour in behaviours:
+        own = [r for r in rows if r["behaviour"] == behaviour]
+        summaries[behaviour] = summary = summarise(own)
+        heading = (f"{behaviour}, robot {args.robot}, seeds {seeds.start}..{seeds.stop - 1}, {len(own)} runs"
+                   + ("" if args.baseline else f" in {wall:.0f} s wall"))
+        print(format_table(summary, heading) + "\n")
+    comparison = compare(rows, args.file, args.baseline) if args.baseline else None
+    if comparison is not None:
+        heading = f"{args.file} against {args.baseline}, seed by seed ({len(rows)} runs in {wall:.0f} s wall)"
+        print(format_comparison(comparison, heading) + "\n")
     failed = [r for r in rows if not is_success(r)]
     if failed:
-        print("\nnot a success (repeat one with the command after it):")
+        print("not a success (repeat one with the command after it):")
     for r in failed:
-        print(f"  {r['course']} seed {r['seed']}: {describe(r)}\n"
-              f"    python -m robomagellan run {args.file} --course {r['course']} --robot {args.robot} "
+        print(f"  {r['behaviour']} on {r['course']} seed {r['seed']}: {describe(r)}\n"
+              f"    python -m robomagellan run {r['behaviour']} --course {r['course']} --robot {args.robot} "
               f"--seed {r['seed']}" + (f" --time-limit {args.time_limit:g}" if args.time_limit else "")
               + "".join(f" --plugin {p}" for p in args.plugin))
     if args.report is not None:
         with open(args.report, "w", encoding="utf-8") as f:
-            json.dump({"behaviour": args.file, "robot": args.robot, "seeds": [seeds.start, seeds.stop - 1],
-                       "courses": summary, "runs": rows}, f, indent=2, ensure_ascii=False)
+            json.dump({"behaviour": args.file, "baseline": args.baseline, "robot": args.robot,
+                       "seeds": [seeds.start, seeds.stop - 1], "courses": summaries[args.file],
+                       "baseline_courses": summaries.get(args.baseline), "comparison": comparison, "runs": rows},
+                      f, indent=2, ensure_ascii=False)
             f.write("\n")
     if status == EXIT_OK and any(r["result"] == "error" for r in rows):
         status = EXIT_RUN_FAILED

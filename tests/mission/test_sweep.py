@@ -83,3 +83,40 @@ def test_bad_input_is_one_message_and_status_2_before_any_run(args, says, capsys
     assert main(["sweep", *args]) == 2
     captured = capsys.readouterr()
     assert says in captured.err and captured.out == "" and "seed" not in captured.err
+
+
+def test_seed_by_seed_a_success_beats_a_failure_and_a_lower_score_a_higher_one():
+    from robomagellan.mission.sweep import compare
+
+    def row(behaviour, seed, result, score, collisions=0):
+        return {"behaviour": behaviour, "course": "c", "seed": seed, "result": result, "score": score,
+                "collisions": collisions}
+
+    rows = [row("new", 0, "finished", 100.0), row("old", 0, "finished", 110.0),  # better by 10
+            row("new", 1, "finished", 90.0), row("old", 1, "finished", 86.0),  # worse by 4
+            row("new", 2, "finished", 95.0), row("old", 2, "timeout", None),  # better: the old one failed
+            row("new", 3, "finished", 80.0, collisions=1), row("old", 3, "finished", 99.0),  # worse: a collision
+            row("new", 4, "timeout", None), row("old", 4, "stopped", None),  # same: neither
+            row("new", 5, "finished", 70.0)]  # the old run never came (interrupted): not compared
+    c = compare(rows, "new", "old")["c"]
+    assert (c["seeds"], c["better"], c["worse"], c["same"]) == (5, 2, 2, 1)
+    assert c["median_score_change"] == pytest.approx(-3.0)  # of -10 and +4
+
+
+def test_a_baseline_runs_on_the_same_courses_and_seeds_and_is_compared(tmp_path, capsys):
+    multi = str(ROOT / "behaviours" / "robomagellan_multi.fsm")
+    out = tmp_path / "ab.json"
+    assert main(["sweep", SINGLE, "--baseline", multi, "--course", "fine_approach", "--seeds", "2",
+                 "--report", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert sorted((r["behaviour"], r["seed"]) for r in data["runs"]) == [(SINGLE, 0), (SINGLE, 1), (multi, 0),
+                                                                         (multi, 1)]
+    c = data["comparison"]["competition_field/fine_approach"]
+    assert c["seeds"] == 2 and c["better"] + c["worse"] + c["same"] == 2
+    text = capsys.readouterr().out
+    assert f"{SINGLE} against {multi}, seed by seed" in text and text.count("competition_field/fine_approach") >= 3
+
+
+def test_a_baseline_that_is_the_behaviour_itself_is_refused(capsys):
+    assert main(["sweep", SINGLE, "--baseline", SINGLE]) == 2
+    assert "is the behaviour swept itself" in capsys.readouterr().err
