@@ -121,8 +121,11 @@ class FollowResult:
 
 def follow_route(seed: int, route: list[tuple[float, float]] | None, *, boxes=(), truth: UnicycleTruth | None = None,
                  seconds: float = 60.0, during: Callable | None = None, stop_at_goal: bool = True,
-                 noise: SensorNoise | None = None, **traj_params) -> FollowResult:
-    """The synthetic robot obeying /cmd_vel/path, a perfect pose, the trajectory module in mode 1."""
+                 noise: SensorNoise | None = None, sonars=None, **traj_params) -> FollowResult:
+    """The synthetic robot obeying /cmd_vel/path, a perfect pose, the trajectory module in mode 1.
+
+    ``sonars`` (mounts) replace bruce's fan on the robot and in the module alike.
+    """
     from robomagellan.executive.topics import ROUTE, cmd_vel_source
     from robomagellan.functional.synthetic import PerfectLocalization
     from robomagellan.functional.trajectory import TrajectoryModule
@@ -130,9 +133,9 @@ def follow_route(seed: int, route: list[tuple[float, float]] | None, *, boxes=()
 
     rt = Runtime(seed=seed)
     robot = rt.add_module(SyntheticRobot, truth=truth or UnicycleTruth(), boxes=tuple(boxes), noise=noise,
-                          command_topic=cmd_vel_source("path"))
+                          sonars=sonars, command_topic=cmd_vel_source("path"))
     rt.add_module(PerfectLocalization, robot=robot)
-    traj = rt.add_module(TrajectoryModule, **traj_params)
+    traj = rt.add_module(TrajectoryModule, sonars=sonars, **traj_params)
     commands: list[tuple[float, float, float]] = []
     rt.bus.listen(cmd_vel_source("path"), Twist, lambda m: commands.append((m.stamp, m.linear, m.angular)))
 

@@ -15,6 +15,10 @@ While following, every tick: the tracker's command for the pose on
 ``/odom/filtered``, bent or slowed by the avoider for the sonar echoes (and
 the ones remembered in the ``/odom`` frame), limited in acceleration, and
 finally checked by the collision monitor, published on ``/cmd_vel/path``.
+The sonars read slower than the module ticks (10 Hz against 20 Hz in the
+simulator, 5 Hz on the original board): each reading enters the memory once,
+placed with the pose at its stamp (interpolated between /odom poses), not
+again at every tick from wherever the robot has got to since.
 Bad input holds the robot (a zero request) with a diagnostic saying why:
 no route or an empty one, no pose or a stale one, a pose not in the route's
 frame. A sonar that is silent, stale, NaN or stuck (the same finite reading while
@@ -31,10 +35,11 @@ from typing import Any
 import numpy as np
 
 from ...executive.topics import ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_NAMES, cmd_vel_source, sonar_topic
-from ...runtime.messages import Level, NavSatFix, Odometry, Path, Range, Twist
+from ...runtime.messages import Level, NavSatFix, Odometry, Path, Pose2D, Range, Twist
 from ...runtime.module import Module, Param
 from ...runtime.params import ParamType
 from ..polyline import Polyline
+from ..pose_history import PoseHistory
 from ..sonar import SonarMount, StuckSonarDetector, echo_points, mounts_from_profile, sonar_fan
 from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
@@ -93,6 +98,11 @@ class TrajectoryModule(Module):
         self.memory = ObstacleMemory()
         self.stuck_detector = StuckSonarDetector()
         self._memory_frame = ""
+        #: the poses the memory's frame had, by their stamps: where the robot was at a reading's stamp
+        self._memory_poses = PoseHistory(horizon=1.0, tolerance=0.25)
+        self._kept_stamp = -math.inf
+        #: per sonar, the stamp of its last reading in the memory (each goes in once)
+        self._remembered = [-math.inf] * len(self.sonars)
         self._build()
         self._last_cmd = (0.0, 0.0)
         self._problems: dict[str, str] = {}
@@ -202,14 +212,15 @@ class TrajectoryModule(Module):
         self.tracker = RouteTracker(route, self.tracker_config) if route is not None else None
         self.avoider.reset()
 
-    def _sonar_ranges(self, now: float) -> tuple[list[float], list[str]]:
-        """Ranges (NaN = blind) and the names of blind sonars."""
-        ranges, blind = [], []
+    def _sonar_ranges(self, now: float) -> tuple[list[float], list[float], list[str]]:
+        """Ranges (NaN = blind), their readings' stamps (-inf: none) and the names of blind sonars."""
+        ranges, stamps, blind = [], [], []
         timeout = self.params["sonar_timeout"]
         latest_pair = self.bus.latest_pair
         for mount, topic in zip(self.sonars, self._sonar_topics):
             latest = latest_pair(topic)
             r = math.nan
+            stamps.append(-math.inf if latest is None else latest[1])
             if latest is not None and now - latest[1] <= timeout:
                 reading: Range = latest[0]
                 value = reading.range
@@ -220,7 +231,7 @@ class TrajectoryModule(Module):
             if math.isnan(r):
                 blind.append(mount.name)
             ranges.append(r)
-        return ranges, blind
+        return ranges, stamps, blind
 
     def _echoes(self, ranges: list[float]) -> np.ndarray:
         """``echo_points`` of the ranges, kept while they repeat.
@@ -237,19 +248,48 @@ class TrajectoryModule(Module):
         return self._echo_points
 
     def _memory_pose(self, now: float, estimate: Odometry) -> tuple[float, float, float]:
+        """The pose in the memory's frame (/odom while it is fresh, else the estimate's), kept by its stamp."""
         latest = self.bus.latest_pair(ODOM)
         if latest is not None and now - latest[1] <= self.params["odom_timeout"]:
             p = latest[0].pose
             if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta):
-                if self._memory_frame != "odom":
-                    self.memory.clear()
-                    self._memory_frame = "odom"
+                self._memory_in("odom")
+                self._keep_pose(latest[1], p)
                 return p.x, p.y, p.theta
-        if self._memory_frame != "estimate":
-            self.memory.clear()
-            self._memory_frame = "estimate"
+        self._memory_in("estimate")
         p = estimate.pose
+        self._keep_pose(estimate.stamp, p)
         return p.x, p.y, p.theta
+
+    def _keep_pose(self, stamp: float, pose: Pose2D) -> None:
+        if stamp > self._kept_stamp:  # the same message is read again at the next tick
+            self._kept_stamp = stamp
+            self._memory_poses.add(stamp, pose)
+
+    def _memory_in(self, frame: str) -> None:
+        if self._memory_frame != frame:  # points and poses of another frame mean nothing in this one
+            self.memory.clear()
+            self._memory_poses.clear()
+            self._kept_stamp = -math.inf
+            self._memory_frame = frame
+
+    def _remember_new_readings(self, ranges: list[float], stamps: list[float],
+                               pose: tuple[float, float, float]) -> None:
+        """The readings not yet in the memory, placed with the pose at the newest one's stamp.
+
+        (One pose for the batch: the simulator's sonars read together, and a board that reads them in
+        turn stamps them within a period, a few centimetres of travel.) The others are NaN: they neither
+        add nor clear.
+        """
+        fresh = [r if stamp > seen else math.nan for r, stamp, seen in zip(ranges, stamps, self._remembered)]
+        new = [stamp for stamp, seen in zip(stamps, self._remembered) if stamp > seen]
+        if not new:
+            return
+        self._remembered = [max(stamp, seen) for stamp, seen in zip(stamps, self._remembered)]
+        stamp = max(new)
+        then: Pose2D | None = self._memory_poses.at(stamp)
+        at = pose if then is None else (then.x, then.y, then.theta)
+        self.memory.remember(at, self.sonars, fresh, echo_points(self.sonars, fresh), stamp)
 
     # The loop ------------------------------------------------------------------------
 
@@ -297,14 +337,14 @@ class TrajectoryModule(Module):
                        "pose")
             return
         self._clear_problem("pose", "pose estimate back")
-        ranges, blind = self._sonar_ranges(now)
+        ranges, stamps, blind = self._sonar_ranges(now)
         mpose = self._memory_pose(now, est)
         for k, mount in enumerate(self.sonars):
             if self.stuck_detector.stuck(mount, ranges[k], mpose):
                 ranges[k] = math.nan
                 blind.append(mount.name)
         echoes = self._echoes(ranges)
-        self.memory.remember(mpose, self.sonars, ranges, echoes, now)
+        self._remember_new_readings(ranges, stamps, mpose)
         points = self.memory.body_points(mpose)
         if len(echoes):
             points = np.vstack((points, echoes))

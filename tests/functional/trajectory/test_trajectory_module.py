@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from robomagellan.executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, cmd_vel_source, sonar_topic
-from robomagellan.functional.synthetic import Box, UnicycleTruth
+from robomagellan.functional.sonar import SonarMount
+from robomagellan.functional.synthetic import Box, SensorNoise, UnicycleTruth
 from robomagellan.functional.trajectory import TrajectoryModule
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import NavSatFix, Odometry, Path, Pose2D, Range, Twist
@@ -198,3 +199,27 @@ def test_the_echo_points_kept_while_the_ranges_repeat_are_the_ones_the_ranges_gi
         got = traj._echoes(list(ranges))
         assert got.tobytes() == echo_points(traj.sonars, ranges).tobytes() and got.shape[1] == 2
         assert not got.flags.writeable  # shared between ticks: nobody may change it
+
+
+def test_each_sonar_reading_is_remembered_where_the_robot_was_when_it_was_taken():
+    """The sonars read at 10 Hz, the module ticks at 20 Hz: a reading is placed with the pose at its stamp,
+    once, not again a tick later from 5 cm further on (at 1 m/s; a real board at 5 Hz would smear it 20 cm)."""
+    front = (SonarMount("us1", 0.215, 0.0, 0.0),)
+    wall = Box(x=6.5, y=0.0, half_length=0.5, half_width=3.0, angle=0.0)  # its face across the route at x = 6
+    exact = SensorNoise(odom_scale_error=0.0, odom_speed_sigma=0.0, odom_yaw_rate_sigma=0.0, odom_yaw_rate_gain=1.0,
+                        sonar_sigma=0.0)
+    remembered = []
+
+    def during(rt, t):
+        truth, memory = rt.module("synthetic_robot").truth, rt.module("trajectory").memory
+        if abs(truth.theta) < 1e-9 and len(memory):  # driving straight at the wall at speed (it bends away later)
+            remembered.append(memory.body_points((0.0, 0.0, 0.0))[:, 0].copy())  # odom = world: x along the route
+
+    result = follow_route(3, STRAIGHT, boxes=[wall], noise=exact, seconds=8.0, sonars=front, stop_at_goal=False,
+                          during=during)
+    xs = np.concatenate(remembered)
+    assert result.robot.truth.x < 6.0 - 0.215 and len(remembered) > 20  # it saw the wall from afar, stopped short
+    # each echo is an arc across the 20-degree cone at the range: on the axis it touches the face, off it
+    # falls short by at most 4 m x (1 - cos 10 deg); a point from a pose after the reading would lie beyond
+    assert 6.0 - 4.0 * (1 - math.cos(math.radians(10))) - 0.005 < xs.min() and xs.max() < 6.005
+    assert (xs > 5.995).any()
