@@ -156,10 +156,11 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
     assert truth["odometry_distance_m"] == pytest.approx(rolled, abs=0.01)
 
     # The boards' link: up throughout, no frame damaged or lost. The Pi opens the port while the sensor
-    # board streams, so the bytes before the first 0x00 may be the tail of a frame (one framing error, as the
-    # decoder documents); any frame damaged after the first good one would also be a sequence gap.
+    # board streams, so what it reads first may be the tail of a frame, or (on a loaded machine, the board
+    # having filled the pty before the port opened) frames run together: one damaged stretch, of any kind,
+    # before the first good frame. Any frame damaged or lost after the first good one is a sequence gap.
     assert truth["reconnects"] == 0 and truth["open_failures"] == 0
-    assert truth["framing_errors"] <= 1 and truth["crc_errors"] == truth["oversize"] == truth["seq_gaps"] == 0
+    assert truth["framing_errors"] + truth["crc_errors"] + truth["oversize"] <= 1 and truth["seq_gaps"] == 0
 
     # The IMU, read 50 times a second throughout: at least 90 % of 50 Hz x the run's time less its first
     # 0.5 s (opening and configuring the chip takes ~0.05 s; a loaded machine may skip a tick now and then),
