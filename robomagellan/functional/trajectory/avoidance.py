@@ -304,6 +304,17 @@ class ObstacleMemory:
                 points[key] = (px, py, now)
             self._table = None
 
+    def expire(self, now: float) -> None:
+        """Forget the points older than ``lifetime`` (what ``remember`` does first, without new readings)."""
+        if not self._points:
+            return
+        keys, table = self._arrays()
+        old = np.flatnonzero(now - table[:, 2] > self.lifetime).tolist()
+        if old:
+            for k in old:
+                del self._points[keys[k]]
+            self._table = None
+
     def body_points(self, pose: tuple[float, float, float]) -> np.ndarray:
         """The remembered points in the body frame at ``pose`` (N x 2)."""
         if not self._points:

@@ -274,16 +274,17 @@ class TrajectoryModule(Module):
             self._memory_frame = frame
 
     def _remember_new_readings(self, ranges: list[float], stamps: list[float],
-                               pose: tuple[float, float, float]) -> None:
+                               pose: tuple[float, float, float], now: float) -> None:
         """The readings not yet in the memory, placed with the pose at the newest one's stamp.
 
         (One pose for the batch: the simulator's sonars read together, and a board that reads them in
         turn stamps them within a period, a few centimetres of travel.) The others are NaN: they neither
-        add nor clear.
+        add nor clear. Without a new reading the old points still expire (silent sonars keep nothing).
         """
         fresh = [r if stamp > seen else math.nan for r, stamp, seen in zip(ranges, stamps, self._remembered)]
         new = [stamp for stamp, seen in zip(stamps, self._remembered) if stamp > seen]
         if not new:
+            self.memory.expire(now)
             return
         self._remembered = [max(stamp, seen) for stamp, seen in zip(stamps, self._remembered)]
         stamp = max(new)
@@ -344,7 +345,7 @@ class TrajectoryModule(Module):
                 ranges[k] = math.nan
                 blind.append(mount.name)
         echoes = self._echoes(ranges)
-        self._remember_new_readings(ranges, stamps, mpose)
+        self._remember_new_readings(ranges, stamps, mpose, now)
         points = self.memory.body_points(mpose)
         if len(echoes):
             points = np.vstack((points, echoes))

@@ -223,3 +223,17 @@ def test_each_sonar_reading_is_remembered_where_the_robot_was_when_it_was_taken(
     # falls short by at most 4 m x (1 - cos 10 deg); a point from a pose after the reading would lie beyond
     assert 6.0 - 4.0 * (1 - math.cos(math.radians(10))) - 0.005 < xs.min() and xs.max() < 6.005
     assert (xs > 5.995).any()
+
+
+def test_what_the_sonars_saw_is_forgotten_after_its_lifetime_when_they_fall_silent():
+    wall = Box(x=6.5, y=0.0, half_length=0.5, half_width=3.0, angle=0.0)
+    counts = {}
+
+    def during(rt, t):
+        if 5.0 <= t < 5.05:
+            rt.module("synthetic_robot").muted.add("sonar")
+        counts[round(t, 2)] = len(rt.module("trajectory").memory)
+
+    follow_route(4, STRAIGHT, boxes=[wall], seconds=11.0, stop_at_goal=False, during=during, memory_time=3.0)
+    assert counts[5.0] > 0  # the wall, seen
+    assert counts[7.5] > 0 and counts[8.5] == 0  # the last reading (4.9-5.0 s) lives 3 s, then goes
