@@ -37,6 +37,7 @@ import argparse
 import io
 import json
 import multiprocessing
+import os
 import statistics
 import sys
 import time
@@ -253,8 +254,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="bruce", metavar="NAME|PATH", help="robot profile (default bruce)")
     p.add_argument("--seeds", type=_count, default=10, metavar="N", help="seeds 0..N-1 (default 10)")
     p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
-    p.add_argument("--jobs", type=_count, default=max(1, multiprocessing.cpu_count()), metavar="J",
-                   help="runs at a time, each in its own process (default: one per core)")
+    p.add_argument("--jobs", type=_count, default=default_jobs(), metavar="J",
+                   help=f"runs at a time, each in its own process (default: one per core, as many as the free "
+                        f"memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
     p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
                    help="simulated seconds per run (default: each course's time limit)")
     p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
@@ -262,6 +264,36 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="load your actions, conditions, variables and modules (repeatable)")
     p.add_argument("--baseline", metavar="OTHER.fsm",
                    help="also run this behaviour on the same courses and seeds, and compare the two seed by seed")
+
+
+#: what one run may take at its peak (benchmarks/mission.py: 140-216 MB on the shipped courses), with room
+RUN_MEMORY_MB = 300
+
+
+def default_jobs(cpus: int | None = None, free_bytes: int | None = None) -> int:
+    """Runs at a time: one per core, but no more than the free memory holds (on the robot's 1 GB Pi, four
+    cores would be four runs of ~200 MB each, and the robot's own software besides)."""
+    cpus = multiprocessing.cpu_count() if cpus is None else cpus
+    free_bytes = _available_memory() if free_bytes is None else free_bytes
+    if free_bytes is None:  # not known on this system: the cores decide
+        return max(1, cpus)
+    return max(1, min(cpus, free_bytes // (RUN_MEMORY_MB << 20)))
+
+
+def _available_memory() -> int | None:
+    """Bytes a new process can have without swapping: Linux's MemAvailable (free memory counts the page
+    cache as used), else the free pages."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 def _count(text: str) -> int:

@@ -120,3 +120,12 @@ def test_a_baseline_runs_on_the_same_courses_and_seeds_and_is_compared(tmp_path,
 def test_a_baseline_that_is_the_behaviour_itself_is_refused(capsys):
     assert main(["sweep", SINGLE, "--baseline", SINGLE]) == 2
     assert "is the behaviour swept itself" in capsys.readouterr().err
+
+
+def test_runs_at_a_time_are_one_per_core_as_far_as_the_free_memory_goes():
+    from robomagellan.mission.sweep import RUN_MEMORY_MB, default_jobs
+
+    mb = 1 << 20
+    assert default_jobs(cpus=8, free_bytes=64 * 1024 * mb) == 8
+    assert default_jobs(cpus=4, free_bytes=700 * mb) == 700 // RUN_MEMORY_MB  # a 1 GB Pi with 700 MB free: 2
+    assert default_jobs(cpus=4, free_bytes=100 * mb) == 1  # never none
