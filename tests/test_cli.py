@@ -25,6 +25,14 @@ def test_help_everywhere():
         assert done.returncode == 0 and "usage:" in done.stdout, args
 
 
+def test_no_command_lists_the_commands_and_exits_2():
+    done = cli()
+    assert done.returncode == 2
+    for command in ("check", "graph", "library", "run", "plan", "inspect", "sweep"):
+        assert f"\n    {command} " in done.stderr, command
+    assert "error:" not in done.stderr and done.stdout == ""
+
+
 def test_run_prints_a_summary_and_exits_0():
     done = cli("run", str(SQUARE_DANCE), "--time-limit", "30")
     assert done.returncode == 0, done.stderr
