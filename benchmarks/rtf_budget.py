@@ -126,17 +126,17 @@ def _column(rows: list[dict], parts: tuple[str, ...]) -> float:
 
 def table(rows: list[dict]) -> str:
     columns = SIMULATOR + ROBOT + LOOP
-    head = f"{'course':<32}{'runs':>5}" + "".join(f"{h:>9}" for h, _ in columns)
+    head = f"{'course':<32}{'runs':>5}" + "".join(f"{h:>11}" for h, _ in columns)
     head += f"{'total':>8}{'RTF':>6}{'robot':>8}{'no cam':>8}"
-    lines = ["ms of wall time per simulated second (50x real time = 20 ms in all); "
-             "RTF: as measured here, then with the simulator costing nothing (robot), "
-             "and with the camera's rendering costing nothing (no cam)", head, "-" * len(head)]
+    lines = ["ms of wall time per simulated second (50x real time = 20 ms in all).",
+             "RTF: as measured here; 'robot': with the simulator costing nothing; "
+             "'no cam': with the camera's rendering costing nothing.", head, "-" * len(head)]
     for course in dict.fromkeys(r["course"] for r in rows):
         runs = [r for r in rows if r["course"] == course]
         values = [_column(runs, parts) for _, parts in columns]
         total = sum(values)
         simulator = sum(values[: len(SIMULATOR)])
-        line = f"{course:<32}{len(runs):>5}" + "".join(f"{v:>9.2f}" for v in values)
+        line = f"{course:<32}{len(runs):>5}" + "".join(f"{v:>11.2f}" for v in values)
         line += f"{total:>8.2f}{1000 / total:>6.0f}{1000 / (total - simulator):>8.0f}{1000 / (total - values[0]):>8.0f}"
         lines.append(line)
     return "\n".join(lines)
