@@ -12,7 +12,7 @@ prints:
 - the median RoboGames score;
 - the median run time (to the final cone's touch; the time limit when it was
   not touched) and its ratio to the fastest possible run: the reference
-  shortest collision-free path (``functional/planner/reference.py``, on the
+  shortest collision-free path (``mission/course_check.py``, on the
   map inflated as the planner inflates it) from the start through the bonus
   cones in course order to the final cone, at the robot's top speed;
 - the median real-time factor (simulated seconds per wall-clock second of
@@ -32,7 +32,6 @@ fastest possible, >= 50x real time headless, peak memory under 300 MB.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import shutil
 import sys
@@ -51,26 +50,12 @@ GOALS = {"success": 0.95, "ratio": 1.5, "rtf": 50.0, "peak_mb": 300.0}
 
 
 def fastest_possible(course_name: str) -> tuple[float, float]:
-    """(length m, seconds) of the shortest collision-free path through the cones in order at top speed."""
-    from robomagellan.functional.planner.cspace import ConfigurationSpace, InflationSettings
-    from robomagellan.functional.planner.module import PlannerModule
-    from robomagellan.functional.planner.reference import ReferenceGraph
-    from robomagellan.geo.costmap import load_map
+    """(length m, seconds) of the shortest collision-free route through the cones in order at top speed."""
+    from robomagellan.mission.course_check import fastest_possible as of_course
     from robomagellan.sim.course import load_course
     from robomagellan.sim.robots import load_robot
 
-    course, robot = load_course(course_name), load_robot(ROBOT)
-    margin = next(p.default for p in PlannerModule.PARAMETERS if p.name == "margin")
-    radius = PlannerModule.parameters_for(robot)["robot_radius"]
-    cspace = ConfigurationSpace(load_map(course.site.map_path), InflationSettings(robot_radius=radius, margin=margin))
-    graph = ReferenceGraph(cspace)
-    order = [c for c in course.cones if not c.final] + [course.final_cone]
-    points = [(course.start.place.x, course.start.place.y)] + [(c.place.x, c.place.y) for c in order]
-    length = 0.0
-    for a, b in zip(points, points[1:]):
-        leg = graph.route(a, b)
-        length += leg.length_m if leg.ok else math.dist(a, b)  # a cone in the margin: as the crow flies
-    return length, length / robot.max_wheel_speed
+    return of_course(load_course(course_name), load_robot(ROBOT))
 
 
 def table(rows: list[dict], fastest: dict[str, tuple[float, float]], seeds: int, wall: float) -> str:

@@ -35,6 +35,8 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
     ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
      "robomagellan.mission.sweep"),
+    ("course", "check a course and show what it holds (without one: list the shipped courses)",
+     "robomagellan.mission.course_check"),
 ]
 
 EXIT_OK = 0
