@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
+from .fileio import ConfigError
 from .functional import dance, velocity
 from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
@@ -47,6 +48,8 @@ from .runtime.messages import Path as PathMsg
 from .runtime.memory import collector_for_a_run, release_freed_memory
 from .runtime.threads import opencv_on_one_thread
 from .runtime.module import Module
+from .runtime.param_file import merged, read_parameter_file
+from .runtime.params import ParameterError
 
 if TYPE_CHECKING:
     from .viz.rerun_viewer import RerunViewer, ViewerTarget
@@ -74,6 +77,21 @@ def build_library(plugins: Sequence[Plugin] = ()) -> Library:
     for plugin in plugins:
         add_plugin(library, plugin)
     return library
+
+
+def run_modules(plugins: Sequence[Plugin] = ()) -> tuple[type[Module], ...]:
+    """The modules a run hosts besides the backend's: the functional ones, then the plugins'."""
+    return FUNCTIONAL_MODULES + tuple(m for plugin in plugins for m in plugin.modules)
+
+
+def module_parameters(path: str | None, plugins: Sequence[Plugin] = ()) -> dict[str, dict[str, Any]]:
+    """The user's parameter file, checked against the run's modules (raises SetupError); {} without one."""
+    if path is None:
+        return {}
+    try:
+        return read_parameter_file(path, run_modules(plugins))
+    except ConfigError as exc:
+        raise SetupError(str(exc)) from None
 
 
 def prepare(path: str, plugin_paths: Sequence[str] = ()) -> tuple[Library, list[Plugin], CheckResult]:
@@ -105,6 +123,8 @@ class RunConfig:
     rerun_trees: bool = False
     #: show the run's progress on ``out`` (a line on a terminal, a log line every 10 s elsewhere)
     progress: bool = False
+    #: a YAML file of module parameters (``--params``; ``runtime/param_file.py``)
+    parameters: str | None = None
 
 
 @dataclass
@@ -249,6 +269,14 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
     return write
 
 
+def _configured(make: Callable[[], Any], path: str | None, module: str) -> None:
+    """Add or configure a module with the user's parameters: a combination it refuses is the file's mistake."""
+    try:
+        make()
+    except (ParameterError, ValueError) as exc:
+        raise SetupError(f"{path}: module {module}: {exc}") from None
+
+
 def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     """Per-module parameters from the backend's robot profile: its size, its sonar and camera mounts.
 
@@ -331,6 +359,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
     if any(p.severity == "warning" for p in result.problems):
         out.write(format_report(result.path, result.problems, result.lines))
+    user_parameters = module_parameters(config.parameters, plugins)
     backend = backend or KinematicBackend()
     # The boards keep real time; every other backend runs on simulated time.
     simulated = getattr(backend, "simulated", True)
@@ -341,14 +370,21 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     runtime.services["library"] = library
     runtime.services[MAP_PATH_SERVICE] = backend.map_path()
     backend.install(runtime)
-    robot = robot_parameters(backend)
+    parameters = merged(robot_parameters(backend), user_parameters)
     for module_type in FUNCTIONAL_MODULES:
-        if not runtime.has_module(module_type.name):  # a backend may bring its own stand-in
-            runtime.add_module(module_type, **robot.get(module_type.name, {}))
+        given = parameters.get(module_type.name, {})
+        if runtime.has_module(module_type.name):  # a backend may bring its own stand-in
+            if module_type.name in user_parameters:
+                _configured(lambda: runtime.module(module_type.name).configure(**user_parameters[module_type.name]),
+                            config.parameters, module_type.name)
+        elif module_type.name in user_parameters:
+            _configured(lambda: runtime.add_module(module_type, **given), config.parameters, module_type.name)
+        else:
+            runtime.add_module(module_type, **given)
     for plugin in plugins:
         for module_type in plugin.modules:
             try:
-                runtime.add_module(module_type)
+                runtime.add_module(module_type, **parameters.get(module_type.name, {}))
             except Exception as exc:
                 raise SetupError(f"{plugin.path}: cannot add module {module_type.__name__}: {exc}") from None
     controller = Controller(runtime, result.machine, world, rate=config.rate)
@@ -407,6 +443,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         transitions=[t.as_dict() for t in controller.transitions], truth=truth,
         routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
         seed=config.seed, diagnostics=diagnostics, start_time=truth.get("start_time", 0.0),
+        parameters=user_parameters,
     ))
     if viewer is not None:
         problem = viewer.finish(outcome.report, format_summary(outcome.report))

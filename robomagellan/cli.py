@@ -48,6 +48,12 @@ def _add_plugin_option(p: argparse.ArgumentParser) -> None:
                    help="a Python file of extra actions, conditions, variables and modules (repeatable)")
 
 
+def add_params_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--params", metavar="FILE.yaml",
+                   help="module parameters ('module: {parameter: value}', e.g. 'trajectory: {max_speed: 1.2}'); "
+                        "'library' lists them")
+
+
 def _checked(args: argparse.Namespace):
     """The check result of ``args.file`` with ``args.plugin``, or None (a plugin error, printed)."""
     from .app import SetupError, prepare
@@ -81,16 +87,18 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_library(args: argparse.Namespace) -> int:
-    from .app import SetupError, build_library, load_plugins
+    from .app import SetupError, build_library, load_plugins, run_modules
     from .organizational.listing import to_markdown, to_text
     from .organizational.plugins import PluginError
 
     try:
-        library = build_library(load_plugins(args.plugin))
+        plugins = load_plugins(args.plugin)
+        library = build_library(plugins)
     except (PluginError, SetupError) as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
-    sys.stdout.write(to_markdown(library) if args.format == "markdown" else to_text(library))
+    modules = run_modules(plugins)
+    sys.stdout.write(to_markdown(library, modules) if args.format == "markdown" else to_text(library, modules))
     return EXIT_OK
 
 
@@ -167,7 +175,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         time_limit = backend.course_variables().get("time_limit", 600.0)
     config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=time_limit, rate=args.rate,
                        realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report,
-                       rerun=viewer, rerun_trees=args.rerun_trees, progress=not args.quiet)
+                       rerun=viewer, rerun_trees=args.rerun_trees, progress=not args.quiet,
+                       parameters=args.params)
     try:
         outcome = run(config, backend=backend)
     except SetupError as exc:
@@ -267,8 +276,9 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_graph)
 
-    p = sub.add_parser("library", help="list every action, condition and world-model variable",
-                       description="List the library: parameters, types, defaults and docs.")
+    p = sub.add_parser("library", help="list every action, condition, world-model variable and module parameter",
+                       description="List the library (parameters, types, defaults and docs) and the parameters "
+                                   "of the modules, which --params FILE.yaml sets.")
     p.add_argument("--format", choices=("text", "markdown"), default="text", help="output format (default text)")
     _add_plugin_option(p)
     p.set_defaults(func=_cmd_library)
@@ -307,6 +317,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                         "(default: the course's time limit, 600 s without a course)")
     p.add_argument("--rate", type=positive_number, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
     p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
+    add_params_option(p)
     p.add_argument("--watch", action="store_true",
                    help="reload the behaviour when the file changes (an invalid version is reported "
                         "and the running one kept)")

@@ -221,3 +221,48 @@ def test_a_behaviour_with_errors_does_not_start(tmp_path):
     with pytest.raises(SetupError) as info:
         run(RunConfig(behaviour=str(fsm)))
     assert "unknown action 'shout'" in str(info.value)
+
+
+def _top_speed(backend) -> float:
+    """The true robot's fastest speed over the run, from the simulator's 10 Hz ground truth."""
+    samples = backend.truth.trajectory
+    return max(math.hypot(x1 - x0, y1 - y0) / (t1 - t0)
+               for (t0, x0, y0, _), (t1, x1, y1, _) in zip(samples, samples[1:]) if t1 > t0)
+
+
+def test_a_parameter_file_tunes_the_modules_and_the_report_says_so(tmp_path):
+    from robomagellan.mission.report import format_summary
+    from robomagellan.sim import SimBackend
+
+    behaviour = str(ROOT / "behaviours" / "robomagellan.fsm")
+    params = tmp_path / "slow.yaml"
+    params.write_text("trajectory:\n  max_speed: 0.5\napproach:\n  max_speed: 0.4\n")
+    seen = {}
+
+    def look(rt, controller):
+        seen.update(trajectory=rt.module("trajectory").params["max_speed"],
+                    approach=rt.module("approach").params["max_speed"],
+                    camera_height=rt.module("vision").params["camera_height"])
+
+    default_backend = SimBackend("fine_approach", "bruce")
+    default = run(RunConfig(behaviour=behaviour, time_limit=60), backend=default_backend).report
+    backend = SimBackend("fine_approach", "bruce")
+    tuned = run(RunConfig(behaviour=behaviour, time_limit=60, parameters=str(params)), backend=backend,
+                on_start=look).report
+    # the file's values over the robot profile's (the approach's top speed) and beside them (the camera's mount)
+    assert seen == {"trajectory": 0.5, "approach": 0.4, "camera_height": backend.profile.camera.height}
+    assert tuned["parameters"] == {"trajectory": {"max_speed": 0.5}, "approach": {"max_speed": 0.4}}
+    assert "parameters     trajectory.max_speed=0.5, approach.max_speed=0.4" in format_summary(tuned)
+    assert default["parameters"] == {} and "parameters" not in format_summary(default)
+    assert tuned["result"] == default["result"] == "finished"
+    assert _top_speed(backend) <= 0.5 * 1.05 < _top_speed(default_backend)
+    assert tuned["score"] > default["score"]
+
+
+def test_a_parameter_file_with_a_mistake_stops_the_run_before_it_starts(tmp_path):
+    params = tmp_path / "typo.yaml"
+    params.write_text("trajectory:\n  max_sped: 0.5\n")
+    with pytest.raises(SetupError) as err:
+        run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params)))
+    assert str(err.value).startswith(f"{params}:2: field 'trajectory.max_sped': unknown parameter 'max_sped'; "
+                                     "did you mean 'max_speed'?")

@@ -48,6 +48,7 @@ def test_run_prints_a_summary_and_exits_0():
      "--report /no/such/folder/r.json: folder /no/such/folder does not exist"),
     (["run", "behaviours/square_dance.fsm", "--plugin", "nothere.py"], "nothere.py: no such plugin file"),
     (["check", "behaviours"], "behaviours:1:1: error: is a directory, not a behaviour file"),
+    (["run", "behaviours/square_dance.fsm", "--params", "tuning.yaml"], "tuning.yaml: parameter file not found"),
 ])
 def test_bad_input_is_one_clear_message_and_exit_2(args, message):
     done = cli(*args)
@@ -80,7 +81,7 @@ def test_graph_of_an_invalid_file_prints_diagnostics_and_exits_2(tmp_path, capsy
 
 
 def test_library_lists_every_spec_name_and_docs_are_current(capsys):
-    from robomagellan.app import build_library
+    from robomagellan.app import build_library, run_modules
     from robomagellan.organizational.listing import to_markdown
 
     assert main(["library"]) == 0
@@ -102,8 +103,14 @@ def test_library_lists_every_spec_name_and_docs_are_current(capsys):
         assert library.get(name).kind == "action", name
     for name in spec4_conditions:
         assert library.get(name).kind == "condition", name
+    # and every module's parameters, as --params sets them
+    for module in run_modules():
+        assert f"\n  {module.name}: {module.description}\n" in text
+        for p in module.PARAMETERS:
+            assert f"\n      {p.name}: " in text, (module.name, p.name)
     doc = (ROOT / "docs" / "library.md").read_text(encoding="utf-8")
-    assert doc == to_markdown(library), "docs/library.md is stale: python -m robomagellan library --format markdown > docs/library.md"
+    assert doc == to_markdown(library, run_modules()), \
+        "docs/library.md is stale: python -m robomagellan library --format markdown > docs/library.md"
 
 
 BAD_PLUGIN = "import math\n\nVALUE = math.sqrt(-1)\n"

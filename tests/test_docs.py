@@ -53,13 +53,16 @@ def run_as_written(doc: str, folder: Path) -> tuple[list[str], dict[str, subproc
 
 def test_the_tutorial_runs_as_written(tmp_path):
     files, outputs = run_as_written("tutorial.md", tmp_path)
-    assert files == ["my_first.fsm", "my_conditions.py", "my_first.fsm"]
+    assert files == ["my_first.fsm", "slow.yaml", "my_conditions.py", "my_first.fsm"]
     assert len(outputs) >= 9
     run_line = "python -m robomagellan run my_first.fsm --course fine_approach --report first.json"
     assert "result         finished: touched the final cone" in outputs[run_line].stdout
     assert (tmp_path / "first.json").exists() and (tmp_path / "first.rrd").exists()
     sweep = outputs["python -m robomagellan sweep my_first.fsm --course fine_approach --seeds 10"].stdout
     assert re.search(r"^competition_field/fine_approach +10 +100% +0 ", sweep, re.MULTILINE), sweep
+    tuned = outputs["python -m robomagellan run my_first.fsm --course fine_approach --params slow.yaml"].stdout
+    assert "parameters     approach.max_speed=0.6, approach.touch_speed=0.3" in tuned
+    assert "result         finished: touched the final cone" in tuned
     plugin_run = next(line for line in outputs if "--plugin" in line and " run " in line)
     assert "almost there" in outputs[plugin_run].stderr
 

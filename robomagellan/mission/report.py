@@ -68,7 +68,8 @@ def cone_outcomes(truth: Mapping[str, Any]) -> list[ConeOutcome]:
 def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_time_s: float, wall_time_s: float,
                  transitions: Sequence[Mapping[str, Any]], truth: Mapping[str, Any], routes: int, goals: int,
                  behaviour: str, backend: str, seed: int, diagnostics: Sequence[Mapping[str, Any]] = (),
-                 start_time: float = 0.0) -> dict[str, Any]:
+                 start_time: float = 0.0, parameters: Mapping[str, Mapping[str, Any]] | None = None,
+                 ) -> dict[str, Any]:
     """The run's summary (see the module docstring); keys as documented in docs/tutorial.md."""
     cones = cone_outcomes(truth)
     score = robogames_score(cones, start_time)
@@ -86,6 +87,7 @@ def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_t
         "course": truth.get("course"),
         "robot": truth.get("robot"),
         "seed": seed,
+        "parameters": {name: dict(values) for name, values in (parameters or {}).items()},
         "sim_time_s": round(sim_time_s, 6),
         "wall_time_s": round(wall_time_s, 3),
         "realtime_factor": round(sim_time_s / wall_time_s, 2) if wall_time_s > 0 else None,
@@ -131,6 +133,10 @@ def format_summary(report: Mapping[str, Any]) -> str:
     if report.get("backend") != "sim" and result != "finished":
         why = f"{report['end_reason']} (no ground truth of cones on the {report.get('backend')} backend)"
     row("result", f"{result}: {why}")
+    given = report.get("parameters") or {}
+    if given:  # a run with the team's own module parameters (--params) is not the defaults' run
+        row("parameters", ", ".join(f"{m}.{k}={v:g}" if isinstance(v, float) else f"{m}.{k}={v}"
+                                    for m, values in given.items() for k, v in values.items()))
     rtf = report.get("realtime_factor")
     rtf_text = f" ({rtf:.0f}x real time)" if rtf else ""
     row("run time", f"{report['sim_time_s']:.1f} s simulated in {report['wall_time_s']:.1f} s{rtf_text}")

@@ -20,10 +20,12 @@ peak memory; then, for every run that was not a success, the command that
 repeats it. ``--report FILE.json`` holds every run's figures and the
 summaries.
 
-``--baseline OTHER.fsm`` runs another version too, on the same courses and
-seeds, and compares the two seed by seed (``compare``): a seed draws the
-same noise for both, so the pairs show the change itself, where two
-medians would also show the luck of the draw.
+``--params FILE.yaml`` gives every run the team's module parameters
+(``run --params``). ``--baseline OTHER.fsm`` and/or ``--baseline-params
+OLD.yaml`` run another version too - another behaviour, other parameters,
+or both - on the same courses and seeds, and compare the two seed by seed
+(``compare``): a seed draws the same noise for both, so the pairs show the
+change itself, where two medians would also show the luck of the draw.
 
 Bad input - a behaviour that does not check, an unknown course or robot, a
 plugin that fails to import, an unwritable report path - is one line and
@@ -61,6 +63,17 @@ class SweepJob:
     #: simulated seconds; None: the course's own limit
     time_limit: float | None = None
     plugins: tuple[str, ...] = ()
+    #: a module parameter file (``run --params``)
+    parameters: str | None = None
+
+    @property
+    def version(self) -> str:
+        """What is compared: the behaviour with its parameters."""
+        return version_label(self.behaviour, self.parameters)
+
+
+def version_label(behaviour: str, parameters: str | None) -> str:
+    return behaviour if parameters is None else f"{behaviour} --params {parameters}"
 
 
 def run_job(job: SweepJob, *, time_limit: float | None = None) -> dict[str, Any]:
@@ -68,15 +81,16 @@ def run_job(job: SweepJob, *, time_limit: float | None = None) -> dict[str, Any]
     import logging
 
     logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # the run's diagnostics are in its report
-    row: dict[str, Any] = {"behaviour": job.behaviour, "course": job.course, "seed": job.seed}
+    row: dict[str, Any] = {"behaviour": job.behaviour, "parameters": job.parameters, "version": job.version,
+                           "course": job.course, "seed": job.seed}
     try:
         from robomagellan.app import RunConfig, run
         from robomagellan.sim import SimBackend
 
         backend = SimBackend(job.course, job.robot)
         limit = time_limit or job.time_limit or backend.course.time_limit
-        report = run(RunConfig(behaviour=job.behaviour, seed=job.seed, time_limit=limit, plugins=job.plugins),
-                     backend=backend, out=io.StringIO()).report
+        report = run(RunConfig(behaviour=job.behaviour, seed=job.seed, time_limit=limit, plugins=job.plugins,
+                               parameters=job.parameters), backend=backend, out=io.StringIO()).report
     except Exception as exc:  # a bug, not the user's input (checked before the sweep): a row, not a lost sweep
         return {**row, "result": "error", "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
@@ -142,11 +156,12 @@ def format_table(summary: dict[str, dict[str, Any]], heading: str) -> str:
     return "\n".join(lines)
 
 
-def compare(rows: Sequence[dict[str, Any]], behaviour: str, baseline: str) -> dict[str, dict[str, Any]]:
-    """Per course: ``behaviour`` against ``baseline``, seed by seed.
+def compare(rows: Sequence[dict[str, Any]], version: str, baseline: str) -> dict[str, dict[str, Any]]:
+    """Per course: ``version`` against ``baseline`` (rows' ``version``: a behaviour and its parameters), seed
+    by seed.
 
     The same seed draws the same GPS noise, sonar echoes and walkers for
-    both, so the difference on a seed is the behaviours' own; a few seeds
+    both, so the difference on a seed is the versions' own; a few seeds
     compared in pairs say more than the two medians. On a seed, the better
     run is the success over the failure, else the lower score.
     """
@@ -155,13 +170,13 @@ def compare(rows: Sequence[dict[str, Any]], behaviour: str, baseline: str) -> di
         by_seed: dict[int, dict[str, dict[str, Any]]] = {}
         for r in rows:
             if r["course"] == course:
-                by_seed.setdefault(r["seed"], {})[r["behaviour"]] = r
+                by_seed.setdefault(r["seed"], {})[r["version"]] = r
         better = worse = same = 0
         changes = []
         for pair in by_seed.values():
-            if behaviour not in pair or baseline not in pair:
+            if version not in pair or baseline not in pair:
                 continue  # interrupted before both ran
-            new, old = pair[behaviour], pair[baseline]
+            new, old = pair[version], pair[baseline]
             new_ok, old_ok = is_success(new), is_success(old)
             if new_ok and old_ok:
                 changes.append(new["score"] - old["score"])
@@ -236,15 +251,15 @@ class Interrupted(Exception):
 
 
 def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> list[dict[str, Any]]:
-    order = {(j.behaviour, j.course, j.seed): k for k, j in enumerate(jobs)}
-    return sorted(rows, key=lambda r: order[(r["behaviour"], r["course"], r["seed"])])
+    order = {(j.version, j.course, j.seed): k for k, j in enumerate(jobs)}
+    return sorted(rows, key=lambda r: order[(r["version"], r["course"], r["seed"])])
 
 
 # The subcommand ----------------------------------------------------------------------------
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import positive_number
+    from robomagellan.cli import add_params_option, positive_number
     from robomagellan.sim.course import DEFAULT_COURSE
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
@@ -262,8 +277,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
                    help="load your actions, conditions, variables and modules (repeatable)")
+    add_params_option(p)
     p.add_argument("--baseline", metavar="OTHER.fsm",
                    help="also run this behaviour on the same courses and seeds, and compare the two seed by seed")
+    p.add_argument("--baseline-params", metavar="FILE.yaml|none",
+                   help="the baseline's module parameters (default: the same as the sweep's; 'none': the "
+                        "defaults); without --baseline, the same behaviour with these parameters is the baseline")
 
 
 #: what one run may take at its peak (benchmarks/mission.py: 140-216 MB on the shipped courses), with room
@@ -306,20 +325,38 @@ def _count(text: str) -> int:
     return value
 
 
+def versions(args: argparse.Namespace) -> list[tuple[str, str | None]]:
+    """(behaviour, parameter file) of what is swept, then of the baseline if there is one."""
+    swept = (args.file, args.params)
+    if not (args.baseline or args.baseline_params):
+        return [swept]
+    params = args.params if args.baseline_params is None else (
+        None if args.baseline_params == "none" else args.baseline_params)
+    return [swept, (args.baseline or args.file, params)]
+
+
+def _same_file(a: str | None, b: str | None) -> bool:
+    return a == b or (a is not None and b is not None and Path(a).resolve() == Path(b).resolve())
+
+
 def _checked_setup(args: argparse.Namespace) -> list[str]:
     """The courses to run; raises SetupError/ConfigError for anything wrong, before any run."""
-    from robomagellan.app import SetupError, check_report_path, prepare
+    from robomagellan.app import SetupError, check_report_path, module_parameters, prepare
     from robomagellan.organizational.diagnostics import format_report
     from robomagellan.sim.course import DEFAULT_COURSE, MAPS_ROOT, list_courses, load_course, resolve_course
     from robomagellan.sim.robots import load_robot
 
     check_report_path(args.report)
-    if args.baseline and Path(args.baseline).resolve() == Path(args.file).resolve():
-        raise SetupError(f"--baseline {args.baseline}: is the behaviour swept itself; give the other version")
-    for behaviour in [args.file] + ([args.baseline] if args.baseline else []):
-        _, _, result = prepare(behaviour, args.plugin)
+    swept = versions(args)
+    if len(swept) == 2 and all(_same_file(a, b) for a, b in zip(*swept)):
+        what = f"--baseline {args.baseline}" if args.baseline else f"--baseline-params {args.baseline_params}"
+        raise SetupError(f"{what}: the baseline is the version swept itself; give another behaviour (--baseline) "
+                         "or other parameters (--baseline-params)")
+    for behaviour, parameters in swept:
+        _, plugins, result = prepare(behaviour, args.plugin)
         if result.machine is None:
             raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
+        module_parameters(parameters, plugins)
     courses = args.course or [DEFAULT_COURSE]
     if "all" in courses:
         courses = list_courses()
@@ -342,17 +379,18 @@ def main(args: argparse.Namespace) -> int:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    behaviours = [args.file] + ([args.baseline] if args.baseline else [])
-    # a seed's runs of both behaviours side by side: the machine's ups and downs fall on both alike
-    jobs = [SweepJob(b, c, args.robot, s, args.time_limit, tuple(args.plugin))
-            for c in courses for s in seeds for b in behaviours]
+    swept = versions(args)
+    labels = [version_label(*v) for v in swept]
+    # a seed's runs of both versions side by side: the machine's ups and downs fall on both alike
+    jobs = [SweepJob(b, c, args.robot, s, args.time_limit, tuple(args.plugin), p)
+            for c in courses for s in seeds for b, p in swept]
     started = time.perf_counter()
     done = [0]
 
     def progress(row: dict[str, Any]) -> None:
         done[0] += 1
         rtf = "" if row["result"] == "error" else f" ({row['realtime_factor']:.0f}x)"
-        which = f"{row['behaviour']} " if args.baseline else ""
+        which = f"{row['version']} " if len(swept) > 1 else ""
         print(f"[{done[0]}/{len(jobs)}] {which}{row['course']} seed {row['seed']}: {describe(row)}{rtf}",
               file=sys.stderr)
 
@@ -369,29 +407,32 @@ def main(args: argparse.Namespace) -> int:
         return status
     wall = time.perf_counter() - started
     summaries = {}
-    for behaviour in behaviours:
-        own = [r for r in rows if r["behaviour"] == behaviour]
-        summaries[behaviour] = summary = summarise(own)
-        heading = (f"{behaviour}, robot {args.robot}, seeds {seeds.start}..{seeds.stop - 1}, {len(own)} runs"
-                   + ("" if args.baseline else f" in {wall:.0f} s wall"))
+    for label in labels:
+        own = [r for r in rows if r["version"] == label]
+        summaries[label] = summary = summarise(own)
+        heading = (f"{label}, robot {args.robot}, seeds {seeds.start}..{seeds.stop - 1}, {len(own)} runs"
+                   + ("" if len(labels) > 1 else f" in {wall:.0f} s wall"))
         print(format_table(summary, heading) + "\n")
-    comparison = compare(rows, args.file, args.baseline) if args.baseline else None
+    comparison = compare(rows, *labels) if len(labels) > 1 else None
     if comparison is not None:
-        heading = f"{args.file} against {args.baseline}, seed by seed ({len(rows)} runs in {wall:.0f} s wall)"
+        heading = f"{labels[0]} against {labels[1]}, seed by seed ({len(rows)} runs in {wall:.0f} s wall)"
         print(format_comparison(comparison, heading) + "\n")
     failed = [r for r in rows if not is_success(r)]
     if failed:
         print("not a success (repeat one with the command after it):")
     for r in failed:
-        print(f"  {r['behaviour']} on {r['course']} seed {r['seed']}: {describe(r)}\n"
+        print(f"  {r['version']} on {r['course']} seed {r['seed']}: {describe(r)}\n"
               f"    python -m robomagellan run {r['behaviour']} --course {r['course']} --robot {args.robot} "
               f"--seed {r['seed']}" + (f" --time-limit {args.time_limit:g}" if args.time_limit else "")
-              + "".join(f" --plugin {p}" for p in args.plugin))
+              + "".join(f" --plugin {p}" for p in args.plugin)
+              + (f" --params {r['parameters']}" if r["parameters"] else ""))
     if args.report is not None:
         with open(args.report, "w", encoding="utf-8") as f:
-            json.dump({"behaviour": args.file, "baseline": args.baseline, "robot": args.robot,
-                       "seeds": [seeds.start, seeds.stop - 1], "courses": summaries[args.file],
-                       "baseline_courses": summaries.get(args.baseline), "comparison": comparison, "runs": rows},
+            json.dump({"behaviour": args.file, "parameters": args.params, "version": labels[0],
+                       "baseline": labels[1] if len(labels) > 1 else None, "robot": args.robot,
+                       "seeds": [seeds.start, seeds.stop - 1], "courses": summaries[labels[0]],
+                       "baseline_courses": summaries[labels[1]] if len(labels) > 1 else None,
+                       "comparison": comparison, "runs": rows},
                       f, indent=2, ensure_ascii=False)
             f.write("\n")
     if status == EXIT_OK and any(r["result"] == "error" for r in rows):

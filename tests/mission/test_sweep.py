@@ -78,6 +78,8 @@ def test_summary_counts_success_only_with_the_final_cone_and_no_collision():
     ([SINGLE, "--robot", "r2d2"], "is not a known robot"),
     ([SINGLE, "--report", "/no/such/folder/x.json"], "does not exist"),
     ([SINGLE, "--plugin", "/no/such/plugin.py"], "no such plugin file"),
+    ([SINGLE, "--params", "/no/such/tuning.yaml"], "parameter file not found"),
+    ([SINGLE, "--baseline-params", "/no/such/old.yaml"], "parameter file not found"),
 ])
 def test_bad_input_is_one_message_and_status_2_before_any_run(args, says, capsys):
     assert main(["sweep", *args]) == 2
@@ -89,8 +91,8 @@ def test_seed_by_seed_a_success_beats_a_failure_and_a_lower_score_a_higher_one()
     from robomagellan.mission.sweep import compare
 
     def row(behaviour, seed, result, score, collisions=0):
-        return {"behaviour": behaviour, "course": "c", "seed": seed, "result": result, "score": score,
-                "collisions": collisions}
+        return {"behaviour": behaviour, "version": behaviour, "course": "c", "seed": seed, "result": result,
+                "score": score, "collisions": collisions}
 
     rows = [row("new", 0, "finished", 100.0), row("old", 0, "finished", 110.0),  # better by 10
             row("new", 1, "finished", 90.0), row("old", 1, "finished", 86.0),  # worse by 4
@@ -119,7 +121,7 @@ def test_a_baseline_runs_on_the_same_courses_and_seeds_and_is_compared(tmp_path,
 
 def test_a_baseline_that_is_the_behaviour_itself_is_refused(capsys):
     assert main(["sweep", SINGLE, "--baseline", SINGLE]) == 2
-    assert "is the behaviour swept itself" in capsys.readouterr().err
+    assert "the baseline is the version swept itself" in capsys.readouterr().err
 
 
 def test_runs_at_a_time_are_one_per_core_as_far_as_the_free_memory_goes():
@@ -129,3 +131,26 @@ def test_runs_at_a_time_are_one_per_core_as_far_as_the_free_memory_goes():
     assert default_jobs(cpus=8, free_bytes=64 * 1024 * mb) == 8
     assert default_jobs(cpus=4, free_bytes=700 * mb) == 700 // RUN_MEMORY_MB  # a 1 GB Pi with 700 MB free: 2
     assert default_jobs(cpus=4, free_bytes=100 * mb) == 1  # never none
+
+
+def test_other_parameters_are_a_baseline_of_their_own(tmp_path, capsys):
+    slow = tmp_path / "slow.yaml"
+    slow.write_text("approach:\n  max_speed: 0.4\n")
+    out = tmp_path / "params.json"
+    assert main(["sweep", SINGLE, "--params", str(slow), "--baseline-params", "none", "--course", "fine_approach",
+                 "--seeds", "1", "--report", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert sorted((r["parameters"] or "") for r in data["runs"]) == ["", str(slow)]
+    slow_run = next(r for r in data["runs"] if r["parameters"])
+    default_run = next(r for r in data["runs"] if not r["parameters"])
+    assert slow_run["score"] > default_run["score"]  # the approach at 0.4 m/s takes longer
+    c = data["comparison"]["competition_field/fine_approach"]
+    assert (c["seeds"], c["worse"]) == (1, 1) and c["median_score_change"] > 0
+    assert f"{SINGLE} --params {slow} against {SINGLE}, seed by seed" in capsys.readouterr().out
+
+
+def test_a_baseline_with_the_same_behaviour_and_parameters_is_refused(tmp_path, capsys):
+    tuning = tmp_path / "t.yaml"
+    tuning.write_text("approach:\n  max_speed: 0.4\n")
+    assert main(["sweep", SINGLE, "--params", str(tuning), "--baseline-params", str(tuning)]) == 2
+    assert "the baseline is the version swept itself" in capsys.readouterr().err
