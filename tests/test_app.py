@@ -266,3 +266,17 @@ def test_a_parameter_file_with_a_mistake_stops_the_run_before_it_starts(tmp_path
         run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params)))
     assert str(err.value).startswith(f"{params}:2: field 'trajectory.max_sped': unknown parameter 'max_sped'; "
                                      "did you mean 'max_speed'?")
+
+
+@pytest.mark.parametrize("module, parameter", [("velocity", "timeout"), ("trajectory", "pose_timeout"),
+                                               ("trajectory", "sonar_timeout"), ("vision", "max_frame_age")])
+def test_a_parameter_file_cannot_switch_off_a_stop_on_stale_inputs(tmp_path, module, parameter):
+    from robomagellan.runtime.params import STALE_LIMIT
+
+    params = tmp_path / "lax.yaml"
+    params.write_text(f"{module}:\n  {parameter}: 60\n")
+    with pytest.raises(SetupError, match=rf"must be <= {STALE_LIMIT}, got 60"):
+        run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params)))
+    params.write_text(f"{module}:\n  {parameter}: {STALE_LIMIT}\n")  # as lax as it may be: accepted
+    outcome = run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params), time_limit=5))
+    assert outcome.report["parameters"] == {module: {parameter: STALE_LIMIT}}

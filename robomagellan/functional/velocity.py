@@ -28,7 +28,7 @@ import math
 from ..executive import topics
 from ..runtime.messages import Twist
 from ..runtime.module import Module
-from ..runtime.params import Param, ParamType
+from ..runtime.params import STALE_LIMIT, Param, ParamType
 from ..organizational.library import action
 
 #: request sources, highest priority first
@@ -43,7 +43,8 @@ class VelocityArbiter(Module):
     enabled_at_start = True
     PARAMETERS = (
         Param("rate", ParamType.NUMBER, 20.0, "output rate (Hz)", minimum=1.0),
-        Param("timeout", ParamType.NUMBER, 0.25, "a request older than this is ignored (s)", minimum=0.01),
+        Param("timeout", ParamType.NUMBER, 0.25, "a request older than this is ignored (s)", minimum=0.01,
+              maximum=STALE_LIMIT),
     )
 
     def __init__(self, runtime, **params) -> None:

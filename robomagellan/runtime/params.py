@@ -28,6 +28,11 @@ class ParamType(str, Enum):
     CHOICE = "choice"  # one of ``choices``
 
 
+#: the longest a module that stops the robot on a stale input may be configured to wait (s): a
+#: parameter file can tune the robot's safety stops, never switch them off
+STALE_LIMIT = 2.0
+
+
 class _Required:
     def __repr__(self) -> str:
         return "REQUIRED"

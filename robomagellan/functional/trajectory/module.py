@@ -37,7 +37,7 @@ import numpy as np
 from ...executive.topics import ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_NAMES, cmd_vel_source, sonar_topic
 from ...runtime.messages import Level, NavSatFix, Odometry, Path, Pose2D, Range, Twist
 from ...runtime.module import Module, Param
-from ...runtime.params import ParamType
+from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
 from ..pose_history import PoseHistory
 from ..sonar import SonarMount, StuckSonarDetector, echo_points, mounts_from_profile, sonar_fan
@@ -74,12 +74,14 @@ class TrajectoryModule(Module):
         Param("reference_offset", N, 0.0, "the pose's reference point ahead of the footprint's centre, m"),
         Param("margin", N, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0),
         Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0),
-        Param("sonar_timeout", N, 0.5, "a sonar reading older than this is blind, s", minimum=0.01),
+        Param("sonar_timeout", N, 0.5, "a sonar reading older than this is blind, s", minimum=0.01,
+              maximum=STALE_LIMIT),
         Param("blind_speed", N, 0.25, "speed limit while a side sonar is blind, m/s", minimum=0.0),
         Param("blind_sector_deg", N, 45.0, "sonars within this of straight ahead are 'ahead', degrees",
               minimum=0.0, maximum=90.0),
         Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0),
-        Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01),
+        Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01,
+              maximum=STALE_LIMIT),
         Param("odom_timeout", N, 0.5, "/odom older than this: remember echoes in the estimate's frame, s",
               minimum=0.01),
     )

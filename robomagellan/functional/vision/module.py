@@ -33,7 +33,7 @@ from typing import Any
 from ...executive import topics
 from ...runtime.messages import ConeDetection, Image, Level, Odometry, Pose2D
 from ...runtime.module import Module
-from ...runtime.params import Param, ParamType
+from ...runtime.params import STALE_LIMIT, Param, ParamType
 from ..pose_history import PoseHistory
 from .camera import CameraMount
 from .detector import ConeDetector, ConeDetectorConfig, ConeModel, DetectionResult, FrameError
@@ -98,7 +98,8 @@ class VisionModule(Module):
         Param("found_confidence", ParamType.NUMBER, 0.5,
               "confidence from which a frame's detection is published as found", minimum=0.0, maximum=1.0),
         Param("max_frame_age", ParamType.NUMBER, 0.5,
-              "cone_found is false when the newest processed frame is older than this, s", minimum=0.01),
+              "cone_found is false when the newest processed frame is older than this, s", minimum=0.01,
+              maximum=STALE_LIMIT),
         Param("latency", ParamType.NUMBER, 0.05,
               "processing time charged per frame in simulation (the camera pipeline's delay), s", minimum=0.0),
         Param("idle_after", ParamType.NUMBER, 1.0,
