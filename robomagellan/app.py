@@ -269,14 +269,6 @@ def diagnostic_printer(out: TextIO, runtime: Runtime) -> Callable[[Diagnostic], 
     return write
 
 
-def _configured(make: Callable[[], Any], path: str | None, module: str) -> None:
-    """Add or configure a module with the user's parameters: a combination it refuses is the file's mistake."""
-    try:
-        make()
-    except (ParameterError, ValueError) as exc:
-        raise SetupError(f"{path}: module {module}: {exc}") from None
-
-
 def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     """Per-module parameters from the backend's robot profile: its size, its sonar and camera mounts.
 
@@ -372,15 +364,16 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     backend.install(runtime)
     parameters = merged(robot_parameters(backend), user_parameters)
     for module_type in FUNCTIONAL_MODULES:
-        given = parameters.get(module_type.name, {})
-        if runtime.has_module(module_type.name):  # a backend may bring its own stand-in
-            if module_type.name in user_parameters:
-                _configured(lambda: runtime.module(module_type.name).configure(**user_parameters[module_type.name]),
-                            config.parameters, module_type.name)
-        elif module_type.name in user_parameters:
-            _configured(lambda: runtime.add_module(module_type, **given), config.parameters, module_type.name)
-        else:
-            runtime.add_module(module_type, **given)
+        name, user = module_type.name, user_parameters.get(module_type.name)
+        try:
+            if not runtime.has_module(name):
+                runtime.add_module(module_type, **parameters.get(name, {}))
+            elif user:  # a backend brought its own stand-in: the user's values still apply
+                runtime.module(name).configure(**user)
+        except (ParameterError, ValueError) as exc:
+            if user is None:
+                raise  # the robot profile's values: a bug, not the user's mistake
+            raise SetupError(f"{config.parameters}: module {name}: {exc}") from None
     for plugin in plugins:
         for module_type in plugin.modules:
             try:

@@ -280,3 +280,20 @@ def test_a_parameter_file_cannot_switch_off_a_stop_on_stale_inputs(tmp_path, mod
     params.write_text(f"{module}:\n  {parameter}: {STALE_LIMIT}\n")  # as lax as it may be: accepted
     outcome = run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params), time_limit=5))
     assert outcome.report["parameters"] == {module: {parameter: STALE_LIMIT}}
+
+
+def test_a_module_the_backend_brings_itself_still_takes_the_files_parameters(tmp_path):
+    from robomagellan.executive.kinematic import KinematicBackend
+    from robomagellan.functional.velocity import VelocityArbiter
+
+    class WithOwnArbiter(KinematicBackend):
+        def install(self, runtime):
+            super().install(runtime)
+            runtime.add_module(VelocityArbiter, timeout=0.1)  # the backend's own, with its own setting
+
+    params = tmp_path / "p.yaml"
+    params.write_text("velocity:\n  timeout: 0.3\n")
+    seen = []
+    run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params), time_limit=5), backend=WithOwnArbiter(),
+        on_start=lambda rt, c: seen.append(rt.module("velocity").params["timeout"]))
+    assert seen == [0.3]
