@@ -28,7 +28,8 @@ or both - on the same courses and seeds, and compare the two seed by seed
 change itself, where two medians would also show the luck of the draw.
 
 Bad input - a behaviour that does not check, an unknown course or robot, a
-plugin that fails to import, an unwritable report path - is one line and
+plugin that fails to import, a parameter file with a mistake, an
+unwritable report path - is one line and
 exit status 2 before any run starts. A run that fails inside (a bug) is a
 row with its error, and the sweep goes on.
 """
