@@ -163,3 +163,17 @@ def read_yaml(path: str | Path, what: str = "file") -> YamlDoc:
     if node is not None:
         _key_lines(node, "", lines)
     return YamlDoc(p, data, lines)
+
+
+def write_image(path: str | Path, image: Any) -> None:
+    """Write an image (OpenCV's BGR array; the format from the suffix); a failure is a :class:`ConfigError`."""
+    import cv2
+
+    try:
+        written = cv2.imwrite(str(path), image)
+    except cv2.error as exc:
+        written, reason = False, str(exc).strip().splitlines()[-1]
+    else:
+        reason = "unknown image format or folder does not exist"
+    if not written:
+        raise ConfigError(path, f"cannot write the image: {reason}")

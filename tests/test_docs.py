@@ -70,8 +70,10 @@ def test_the_tutorial_runs_as_written(tmp_path):
 def test_the_site_guide_runs_as_written(tmp_path):
     _, outputs = run_as_written("sites.md", tmp_path)
     assert len(outputs) == 3
-    check = outputs["python -m robomagellan course maps/competition_field/courses/three_cones/world.yaml"].stdout
+    check = outputs["python -m robomagellan course maps/competition_field/courses/three_cones/world.yaml "
+                    "--png course.png"].stdout
     assert "bonus_2 -> final:" in check and "fastest possible run:" in check
+    assert (tmp_path / "course.png").exists()
     assert (tmp_path / "route.png").exists() and (tmp_path / "site.rrd").exists()
 
 

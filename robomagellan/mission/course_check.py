@@ -24,10 +24,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:
+    from ..functional.planner.cspace import ConfigurationSpace
     from ..sim.course import Course, RfEvent, SensorFault
     from ..sim.robots import RobotProfile
 
@@ -45,40 +48,48 @@ class Leg:
     straight_m: float
     reachable: bool
     note: str = ""
+    #: the route's vertices in map metres (the straight line when ``note`` says why)
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
 
-def course_route(course: Course, robot: RobotProfile) -> list[Leg]:
-    """The legs from the start through the bonus cones (course order) to the final cone.
-
-    On the map inflated as the planner inflates it for ``robot``. A cone
-    within that margin of an obstacle (a cone by a wall, as courses often
-    place the final one) is reached as the crow flies over its last metres;
-    a cone in a free region of its own cannot be reached at all.
-    """
+def course_cspace(course: Course, robot: RobotProfile) -> ConfigurationSpace:
+    """The course's map inflated as the planner inflates it for ``robot`` (its radius and the planner's margin)."""
     from ..functional.planner.cspace import ConfigurationSpace, InflationSettings
     from ..functional.planner.module import PlannerModule
-    from ..functional.planner.reference import ReferenceGraph
     from ..geo.costmap import load_map
 
     margin = next(p.default for p in PlannerModule.PARAMETERS if p.name == "margin")
     radius = PlannerModule.parameters_for(robot)["robot_radius"]
-    cspace = ConfigurationSpace(load_map(course.site.map_path), InflationSettings(robot_radius=radius, margin=margin))
-    graph = ReferenceGraph(cspace)
+    return ConfigurationSpace(load_map(course.site.map_path), InflationSettings(robot_radius=radius, margin=margin))
+
+
+def course_route(course: Course, robot: RobotProfile, cspace: ConfigurationSpace | None = None) -> list[Leg]:
+    """The legs from the start through the bonus cones (course order) to the final cone.
+
+    On the map inflated as the planner inflates it for ``robot``
+    (:func:`course_cspace`). A cone within that margin of an obstacle (a
+    cone by a wall, as courses often place the final one) is reached as the
+    crow flies over its last metres; a cone in a free region of its own
+    cannot be reached at all.
+    """
+    from ..functional.planner.reference import ReferenceGraph
+
+    graph = ReferenceGraph(cspace if cspace is not None else course_cspace(course, robot))
     order = [c for c in course.cones if not c.final] + [course.final_cone]
     stops = [("start", (course.start.place.x, course.start.place.y))] + [(c.name, (c.place.x, c.place.y))
                                                                         for c in order]
     legs = []
     for (a_name, a), (b_name, b) in zip(stops, stops[1:]):
-        straight = math.dist(a, b)
+        straight, line = math.dist(a, b), np.array([a, b])
         route = graph.route(a, b)
         if route.ok:
-            legs.append(Leg(a_name, b_name, route.length_m, straight, True))
+            legs.append(Leg(a_name, b_name, route.length_m, straight, True, path=route.path))
         elif "separate free regions" in route.reason:
             legs.append(Leg(a_name, b_name, straight, straight, False,
-                            "no route: the two are in separate free regions of the map"))
+                            "no route: the two are in separate free regions of the map", line))
         else:  # an end within the obstacles' margin: the robot goes in to touch the cone
             legs.append(Leg(a_name, b_name, straight, straight, True,
-                            "within the planner's margin of an obstacle: as the crow flies"))
+                            "within the planner's margin of an obstacle: as the crow flies", line))
     return legs
 
 
@@ -173,6 +184,73 @@ def describe(course: Course, robot: RobotProfile, legs: list[Leg], variables: di
     return "\n".join(lines) + "\n"
 
 
+# BGR colours of the picture
+_CONE, _START, _ROUTE, _NO_ROUTE = (0, 120, 255), (60, 170, 60), (0, 0, 220), (120, 0, 120)
+_OBSTACLE, _PERSON, _BANNER, _TEXT = (40, 70, 120), (200, 120, 0), (0, 160, 240), (0, 0, 0)
+
+
+def draw_course(course: Course, cspace: ConfigurationSpace, legs: list[Leg], *, margin_m: float = 15.0,
+                min_size: int = 800) -> np.ndarray:
+    """The course over its inflated map (BGR, north up): the route leg by leg, the start and its heading,
+    the cones by name, and what the world adds - obstacles, the people's paths, banners.
+
+    The picture is the part of the map the course uses, ``margin_m`` round it, scaled up by a whole factor
+    to at least ``min_size`` pixels (a 6 m course is readable, a site-wide one stays a pixel a cell).
+    """
+    import cv2
+
+    from ..functional.planner.render import draw_map
+    from ..sim.camera import obstacle_outline
+
+    s = course.start
+    shapes = [np.array([[s.place.x, s.place.y]]), np.array([[c.place.x, c.place.y] for c in course.cones])]
+    shapes += [obstacle_outline(o) for o in course.obstacles] + [np.array(m.path) for m in course.movers]
+    shapes += [np.array([b.a, b.b]) for b in course.banners] + [leg.path for leg in legs if len(leg.path)]
+    height = cspace.height
+
+    def cells(points: np.ndarray) -> np.ndarray:
+        """Map metres -> (column, row) of the north-up map picture, in cells (fractional)."""
+        gx, gy = cspace.to_grid(points[:, 0], points[:, 1])
+        return np.stack([np.asarray(gx, float), height - np.asarray(gy, float)], axis=1)
+
+    every = cells(np.vstack(shapes))
+    pad = margin_m / cspace.resolution
+    (c0, r0), (c1, r1) = np.floor(every.min(axis=0) - pad), np.ceil(every.max(axis=0) + pad)
+    c0, r0, c1, r1 = max(0, int(c0)), max(0, int(r0)), min(cspace.width, int(c1)), min(height, int(r1))
+    k = max(1, math.ceil(min_size / max(c1 - c0, r1 - r0, 1)))
+    image = np.ascontiguousarray(np.repeat(np.repeat(draw_map(cspace)[::-1][r0:r1, c0:c1], k, axis=0), k, axis=1))
+    thick = max(1, round(max(image.shape[:2]) / 600))
+
+    def px(points: np.ndarray) -> np.ndarray:
+        return np.round((cells(np.asarray(points, float).reshape(-1, 2)) - (c0, r0)) * k).astype(np.int32)
+
+    for o in course.obstacles:
+        cv2.fillPoly(image, [px(obstacle_outline(o))], _OBSTACLE, cv2.LINE_AA)
+    lines = [(np.array(m.path), _PERSON, thick) for m in course.movers]
+    lines += [(np.array([b.a, b.b]), _BANNER, 2 * thick) for b in course.banners]
+    lines += [(leg.path, _ROUTE if leg.reachable else _NO_ROUTE, 2 * thick) for leg in legs]
+    for points, colour, width in lines:
+        cv2.polylines(image, [px(points)], False, colour, width, cv2.LINE_AA)
+    here = px([[s.place.x, s.place.y]])[0]
+    arrow = 30 * thick / k * cspace.resolution  # metres that are 30 line widths on the picture
+    ahead = px([[s.place.x + arrow * math.cos(s.theta), s.place.y + arrow * math.sin(s.theta)]])[0]
+    cv2.arrowedLine(image, tuple(map(int, here)), tuple(map(int, ahead)), _START, thick, cv2.LINE_AA, tipLength=0.35)
+    cv2.circle(image, tuple(map(int, here)), 4 * thick, _START, -1, cv2.LINE_AA)
+    labels = [("start", here)]
+    for c in course.cones:
+        at = tuple(map(int, px([[c.place.x, c.place.y]])[0]))
+        cv2.circle(image, at, 4 * thick, _CONE, -1, cv2.LINE_AA)
+        if c.final:
+            cv2.circle(image, at, 7 * thick, _TEXT, thick, cv2.LINE_AA)
+        labels.append((c.name, at))
+    font, size = cv2.FONT_HERSHEY_SIMPLEX, 0.45 * thick
+    for name, (x, y) in labels:
+        (w, h), _ = cv2.getTextSize(name, font, size, thick)
+        left = int(x) + 8 * thick if int(x) + 8 * thick + w < image.shape[1] else int(x) - 8 * thick - w
+        cv2.putText(image, name, (left, max(h, int(y) - 8 * thick)), font, size, _TEXT, thick, cv2.LINE_AA)
+    return image
+
+
 def list_shipped() -> str:
     """One line per shipped course: its name, cones and description."""
     from ..sim.course import list_courses, load_course
@@ -196,24 +274,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "or the path of any world.yaml")
     parser.add_argument("--robot", default="bruce", metavar="NAME|PATH",
                         help="the robot profile the route is inflated for (default bruce)")
+    parser.add_argument("--png", metavar="OUT.png",
+                        help="also draw the course: its inflated map, the route, the start, the cones by name, "
+                             "the obstacles, people's paths and banners the map does not show")
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..fileio import ConfigError
+    from ..fileio import ConfigError, write_image
 
     try:
         if args.course is None:
+            if args.png:
+                raise ConfigError(args.png, "--png draws one course: give the course too")
             sys.stdout.write(list_shipped())
             return EXIT_OK
         from ..sim import SimBackend
 
         backend = SimBackend(args.course, args.robot, camera=False)  # every check of a run's world
+        course, robot = backend.course, backend.profile
+        cspace = course_cspace(course, robot)
+        legs = course_route(course, robot, cspace)
+        if args.png:
+            write_image(args.png, draw_course(course, cspace, legs))
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
-    legs = course_route(backend.course, backend.profile)
-    sys.stdout.write(describe(backend.course, backend.profile, legs, backend.course_variables()))
+    sys.stdout.write(describe(course, robot, legs, backend.course_variables()))
     return EXIT_OK if all(leg.reachable for leg in legs) else EXIT_UNREACHABLE
 
 
-__all__ = ["Leg", "course_route", "describe", "fastest_possible", "list_shipped"]
+__all__ = ["Leg", "course_cspace", "course_route", "describe", "draw_course", "fastest_possible", "list_shipped"]

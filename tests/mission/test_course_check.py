@@ -104,3 +104,60 @@ buttons:
     for shown in ("1 person(s) walking", "walker (1.2 m/s)", "CEP 4 m, outages 30-45 s",
                   "us3 stuck from 20 s", "camera dropout 0.1", "green button at 3 s, RF trigger off at 120 s"):
         assert shown in out, shown
+
+
+def _pixels_of(image, bgr, tolerance=30):
+    """(rows, columns) of the pixels within ``tolerance`` of a colour."""
+    import numpy as np
+
+    near = np.abs(image.astype(int) - np.array(bgr)).max(axis=2) <= tolerance
+    return np.nonzero(near)
+
+
+def test_the_picture_is_north_up_with_the_cone_where_the_course_puts_it(tmp_path, capsys):
+    import cv2
+
+    from robomagellan.mission.course_check import _CONE, _ROUTE, _START
+
+    # the cone 20 m east and 12 m north of the start
+    world = write_course(tmp_path / "site", """
+start: {x: 8.0, y: 4.0, heading: 0}
+cones:
+  - {name: final, x: 28.0, y: 16.0, final: true}
+""", width_m=40.0, height_m=20.0)
+    out = tmp_path / "course.png"
+    assert main(["course", str(world), "--png", str(out)]) == 0
+    image = cv2.imread(str(out))
+    assert max(image.shape[:2]) >= 800  # a small course scaled up to be read
+    cone_rows, cone_cols = _pixels_of(image, _CONE)
+    start_rows, start_cols = _pixels_of(image, _START)
+    assert len(cone_rows) and len(start_rows) and len(_pixels_of(image, _ROUTE)[0])
+    assert cone_cols.mean() > start_cols.mean()  # east is to the right
+    assert cone_rows.mean() < start_rows.mean()  # north is up
+    # 20 m east against 12 m north, as drawn (the picture is to scale)
+    ratio = (cone_cols.mean() - start_cols.mean()) / (start_rows.mean() - cone_rows.mean())
+    assert abs(ratio - 20.0 / 12.0) < 0.25
+
+
+def test_an_unreachable_cone_is_drawn_with_the_no_route_line(tmp_path):
+    import cv2
+
+    from robomagellan.mission.course_check import _NO_ROUTE, _ROUTE
+
+    world = write_course(tmp_path / "site", """
+start: {x: 5.0, y: 10.0, heading: 0}
+cones:
+  - {name: final, x: 30.0, y: 10.0, final: true}
+""", walls=((24.0, 4.0, 36.0, 5.0), (24.0, 15.0, 36.0, 16.0), (24.0, 4.0, 25.0, 16.0), (35.0, 4.0, 36.0, 16.0)))
+    out = tmp_path / "course.png"
+    assert main(["course", str(world), "--png", str(out)]) == 1
+    image = cv2.imread(str(out))
+    assert len(_pixels_of(image, _NO_ROUTE, 20)[0]) > 100 and len(_pixels_of(image, _ROUTE, 20)[0]) == 0
+
+
+def test_a_picture_that_cannot_be_written_is_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["course", "fine_approach", "--png", str(tmp_path / "no" / "such" / "x.png")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "cannot write the image" in line
+    assert main(["course", "--png", str(tmp_path / "x.png")]) == 2
+    assert "give the course too" in capsys.readouterr().err

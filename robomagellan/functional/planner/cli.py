@@ -251,19 +251,13 @@ def _summarise(number: int, result: PlanResult) -> None:
 
 
 def _write_png(path: Path, cspace: ConfigurationSpace, results: list[PlanResult]) -> int:
-    import cv2
-
+    from ...fileio import ConfigError, write_image
     from .render import draw_plans
 
-    image = draw_plans(cspace, results)
     try:
-        written = cv2.imwrite(str(path), image)
-    except cv2.error as exc:
-        written, reason = False, str(exc).strip().splitlines()[-1]
-    else:
-        reason = "unknown image format or folder does not exist"
-    if not written:
-        print(f"plan: cannot write {path}: {reason}", file=sys.stderr)
+        write_image(path, draw_plans(cspace, results))
+    except ConfigError as exc:
+        print(f"plan: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return EXIT_OK
 

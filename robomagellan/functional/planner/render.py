@@ -25,10 +25,9 @@ _RAW = (0, 150, 255)
 _GUIDE = (200, 0, 200)  # the roadmap's route that guided the trees, magenta
 
 
-def draw_plans(cspace: ConfigurationSpace, results: Sequence[PlanResult]) -> np.ndarray:
-    """Draw every result's trees (if kept), guide, raw route and smoothed route over the map."""
-    h, w = cspace.height, cspace.width
-    image = np.empty((h, w, 3), np.uint8)
+def draw_map(cspace: ConfigurationSpace) -> np.ndarray:
+    """The map as the planner sees it, unflipped (row = grid row): obstacles, their margin, costs in grey."""
+    image = np.empty((cspace.height, cspace.width, 3), np.uint8)
     image[:] = _FREE
     image[cspace.blocked] = _MARGIN
     image[cspace.obstacle] = _OBSTACLE
@@ -37,22 +36,33 @@ def draw_plans(cspace: ConfigurationSpace, results: Sequence[PlanResult]) -> np.
     if mid.any():
         shade = (255 - cost[mid].astype(np.int32) * 2).clip(0, 255).astype(np.uint8)
         image[mid] = np.stack([shade, shade, shade], axis=1)
-    thick = max(1, int(round(max(h, w) / 600)))
+    return image
+
+
+def line_width(cspace: ConfigurationSpace) -> int:
+    """Pixels of a route's line: wider on a bigger map, so it shows when the picture is scaled down."""
+    return max(1, int(round(max(cspace.height, cspace.width) / 600)))
+
+
+def draw_plans(cspace: ConfigurationSpace, results: Sequence[PlanResult]) -> np.ndarray:
+    """Draw every result's trees (if kept), guide, raw route and smoothed route over the map."""
+    image = draw_map(cspace)
+    thick = line_width(cspace)
     for result in results:
         if result.trees is not None:
             for tree, colour in zip(result.trees, (_START_TREE, _GOAL_TREE)):
                 _draw_tree(image, cspace, tree, colour)
         if result.ok:
-            _draw_line(image, cspace, result.raw_path, _RAW, 1)
-            _draw_line(image, cspace, result.path, _ROUTE, thick)
-        _draw_line(image, cspace, result.guide, _GUIDE, 1)  # on top, thin: the trees walked along it
+            draw_line(image, cspace, result.raw_path, _RAW, 1)
+            draw_line(image, cspace, result.path, _ROUTE, thick)
+        draw_line(image, cspace, result.guide, _GUIDE, 1)  # on top, thin: the trees walked along it
         for point, colour in ((result.start, _START_TREE), (result.goal, _GOAL_TREE)):
             if point is not None:
-                cv2.circle(image, _pixel(cspace, np.array([point]))[0], 3 * thick, colour, -1)
+                cv2.circle(image, pixels(cspace, np.array([point]))[0], 3 * thick, colour, -1)
     return np.ascontiguousarray(image[::-1])  # row 0 of the grid is the bottom: flip to north up
 
 
-def _pixel(cs: ConfigurationSpace, points: np.ndarray) -> list[tuple[int, int]]:
+def pixels(cs: ConfigurationSpace, points: np.ndarray) -> list[tuple[int, int]]:
     """Map points -> pixel coordinates of the unflipped grid image (row = grid row)."""
     if len(points) == 0:
         return []
@@ -60,14 +70,15 @@ def _pixel(cs: ConfigurationSpace, points: np.ndarray) -> list[tuple[int, int]]:
     return [(int(x), int(y)) for x, y in zip(np.floor(gx), np.floor(gy))]
 
 
-def _draw_line(image: np.ndarray, cs: ConfigurationSpace, points: np.ndarray, colour, thickness: int) -> None:
-    pixels = _pixel(cs, points)
-    for a, b in zip(pixels, pixels[1:]):
+def draw_line(image: np.ndarray, cs: ConfigurationSpace, points: np.ndarray, colour, thickness: int) -> None:
+    """A polyline of map points, on the unflipped image."""
+    where = pixels(cs, points)
+    for a, b in zip(where, where[1:]):
         cv2.line(image, a, b, colour, thickness, cv2.LINE_AA)
 
 
 def _draw_tree(image: np.ndarray, cs: ConfigurationSpace, tree: Tree, colour) -> None:
-    pixels = _pixel(cs, tree.nodes)
+    where = pixels(cs, tree.nodes)
     for k, parent in enumerate(tree.parents.tolist()):
         if parent >= 0:
-            cv2.line(image, pixels[k], pixels[parent], colour, 1, cv2.LINE_AA)
+            cv2.line(image, where[k], where[parent], colour, 1, cv2.LINE_AA)
