@@ -25,6 +25,7 @@ import argparse
 import math
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -103,10 +104,8 @@ def _lat_lon(lat: float, lon: float) -> str:
     return f"{lat:.7f}, {lon:.7f}"
 
 
-def _shown(path) -> str:
+def _shown(path: str | Path) -> str:
     """A path as the user would type it: relative to the working directory when under it."""
-    from pathlib import Path
-
     try:
         return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
