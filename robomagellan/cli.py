@@ -43,7 +43,7 @@ EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 
 
-def _add_plugin_option(p: argparse.ArgumentParser) -> None:
+def add_plugin_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
                    help="a Python file of extra actions, conditions, variables and modules (repeatable)")
 
@@ -265,7 +265,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="check a behaviour file; print diagnostics (exit 0 ok, 2 errors)",
                        description="Check a behaviour file and print every problem, compiler-style.")
     p.add_argument("file", metavar="FILE.fsm")
-    _add_plugin_option(p)
+    add_plugin_option(p)
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("graph", help="print the state machine as a Graphviz or Mermaid graph",
@@ -273,14 +273,14 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                                    "their conditions and file line, the initial state is marked.")
     p.add_argument("file", metavar="FILE.fsm")
     p.add_argument("--format", choices=("dot", "mermaid"), default="dot", help="output format (default dot)")
-    _add_plugin_option(p)
+    add_plugin_option(p)
     p.set_defaults(func=_cmd_graph)
 
     p = sub.add_parser("library", help="list every action, condition, world-model variable and module parameter",
                        description="List the library (parameters, types, defaults and docs) and the parameters "
                                    "of the modules, which --params FILE.yaml sets.")
     p.add_argument("--format", choices=("text", "markdown"), default="text", help="output format (default text)")
-    _add_plugin_option(p)
+    add_plugin_option(p)
     p.set_defaults(func=_cmd_library)
 
     p = sub.add_parser("run", help="run a behaviour (headless, on simulated time)",
@@ -330,7 +330,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true",
                    help="no progress line (by default: a self-updating line on a terminal, a line every 10 "
                         "simulated seconds elsewhere, on stderr)")
-    _add_plugin_option(p)
+    add_plugin_option(p)
     p.set_defaults(func=_cmd_run)
 
     chosen = _command_in(argv)

@@ -260,7 +260,7 @@ def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> l
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import add_params_option, positive_number
+    from robomagellan.cli import add_params_option, add_plugin_option, positive_number
     from robomagellan.sim.course import DEFAULT_COURSE
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
@@ -276,8 +276,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
                    help="simulated seconds per run (default: each course's time limit)")
     p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
-    p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
-                   help="load your actions, conditions, variables and modules (repeatable)")
+    add_plugin_option(p)
     add_params_option(p)
     p.add_argument("--baseline", metavar="OTHER.fsm",
                    help="also run this behaviour on the same courses and seeds, and compare the two seed by seed")
