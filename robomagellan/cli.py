@@ -354,7 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(argv)
     if not (sys.argv[1:] if argv is None else argv):  # no command at all: what there is to do, not an error
         parser.print_help(sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))

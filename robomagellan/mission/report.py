@@ -70,7 +70,7 @@ def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_t
                  behaviour: str, backend: str, seed: int, diagnostics: Sequence[Mapping[str, Any]] = (),
                  start_time: float = 0.0, parameters: Mapping[str, Mapping[str, Any]] | None = None,
                  ) -> dict[str, Any]:
-    """The run's summary (see the module docstring); keys as documented in docs/tutorial.md."""
+    """The run's summary (see the module docstring), with the module parameters a --params file gave."""
     cones = cone_outcomes(truth)
     score = robogames_score(cones, start_time)
     touched = sorted((c for c in cones if c.touched_at is not None), key=lambda c: c.touched_at)
