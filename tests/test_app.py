@@ -148,13 +148,14 @@ class Beacon(Module):
     """A user's module: counts to 3, then reports ready."""
     name = "beacon"
     enabled_at_start = True
+    PARAMETERS = (Param("warm_up", ParamType.NUMBER, 0.3, "s before it is ready", minimum=0.0),)
 
     def __init__(self, runtime, **params):
         super().__init__(runtime, **params)
         self.ready = False
 
     async def run(self):
-        await self.clock.sleep(0.3)
+        await self.clock.sleep(self.params["warm_up"])
         self.ready = True
 
 
@@ -205,6 +206,20 @@ def test_plugin_action_condition_and_module(tmp_path, capsys):
     buggy = [d for d in outcome.diagnostics if "buggy" in d["message"]]
     assert len(buggy) == 1  # reported once although it failed on every tick
     assert buggy[0]["message"] == f"{fsm}:12:5: error: action buggy failed: KeyError: 'oops'"
+
+
+def test_a_plugins_module_takes_its_parameters_from_the_file_too(tmp_path):
+    plugin = tmp_path / "my_robot.py"
+    plugin.write_text(PLUGIN)
+    fsm = tmp_path / "p.fsm"
+    fsm.write_text(PLUGIN_BEHAVIOUR)
+    params = tmp_path / "p.yaml"
+    params.write_text("beacon:\n  warm_up: 1.5\n")
+    outcome = run(RunConfig(behaviour=str(fsm), plugins=[str(plugin)], parameters=str(params)))
+    assert outcome.transitions[0]["t"] == pytest.approx(1.5, abs=0.051)
+    params.write_text("beacon:\n  warm_up: -1\n")
+    with pytest.raises(SetupError, match=r"p.yaml:2: field 'beacon.warm_up': parameter 'warm_up' must be >= 0"):
+        run(RunConfig(behaviour=str(fsm), plugins=[str(plugin)], parameters=str(params)))
 
 
 def test_a_plugin_that_fails_to_import_is_one_line_with_its_line(tmp_path):
