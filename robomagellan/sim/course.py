@@ -234,6 +234,8 @@ def resolve_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Path:
             return maps_root / site / "courses" / course / "world.yaml"
         if len(matches) > 1:
             raise ConfigError(f"course '{text}'", f"is in several sites: {', '.join(matches)}; say which")
+    if path.is_dir():  # not a shipped course's name either
+        raise ConfigError(path, "is a folder without a world.yaml (give a course's world.yaml, or its folder)")
     bare = sorted({k.split("/", 1)[1] for k in known})
     raise ConfigError(f"course '{text}'", f"is not a known course{did_you_mean(text, known + bare)} "
                                           f"(known: {', '.join(known)}; or give the path of a world.yaml)")

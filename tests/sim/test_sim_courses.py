@@ -74,6 +74,16 @@ def test_unknown_names_suggest_the_closest():
         resolve_course("nowhere/world.yaml")
 
 
+def test_a_folder_without_a_world_yaml_is_named_as_such(tmp_path, monkeypatch):
+    (tmp_path / "mycourse").mkdir()
+    with pytest.raises(ConfigError, match=r"mycourse: is a folder without a world.yaml"):
+        resolve_course(tmp_path / "mycourse")
+    # a shipped course's name wins over a folder of that name where the user stands
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "three_cones").mkdir()
+    assert resolve_course("three_cones") == MAPS_ROOT / "competition_field" / "courses" / "three_cones" / "world.yaml"
+
+
 def _course(tmp_path, body, walls=()):
     return write_course(tmp_path / "site", body, walls=walls)
 
