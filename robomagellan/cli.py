@@ -199,6 +199,17 @@ def positive_number(text: str) -> float:
     return value
 
 
+def count(text: str) -> int:
+    """An argparse type: a whole number >= 1 (seeds, runs at a time)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
+    return value
+
+
 def _serial_port(text: str, example: str) -> tuple[str, int | None]:
     """``PORT`` or ``PORT:BAUD`` -> (port, baud or None). A pyserial URL (``socket://host:port``) takes no baud."""
     if "://" in text:

@@ -260,7 +260,7 @@ def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> l
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import add_params_option, add_plugin_option, positive_number
+    from robomagellan.cli import add_params_option, add_plugin_option, count, positive_number
     from robomagellan.sim.course import DEFAULT_COURSE
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
@@ -268,9 +268,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--course", action="append", metavar="NAME|PATH",
                    help=f"a course as for run (repeatable; 'all': every shipped course; default {DEFAULT_COURSE})")
     p.add_argument("--robot", default="bruce", metavar="NAME|PATH", help="robot profile (default bruce)")
-    p.add_argument("--seeds", type=_count, default=10, metavar="N", help="seeds 0..N-1 (default 10)")
+    p.add_argument("--seeds", type=count, default=10, metavar="N", help="seeds 0..N-1 (default 10)")
     p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
-    p.add_argument("--jobs", type=_count, default=default_jobs(), metavar="J",
+    p.add_argument("--jobs", type=count, default=default_jobs(), metavar="J",
                    help=f"runs at a time, each in its own process (default: one per core, as many as the free "
                         f"memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
     p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
@@ -313,16 +313,6 @@ def _available_memory() -> int | None:
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):
         return None
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
-    return value
 
 
 def versions(args: argparse.Namespace) -> list[tuple[str, str | None]]:
