@@ -26,6 +26,7 @@ from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
 from .functional.localization import LocalizationModule
 from .functional.localization import actions as localization_actions
+from .functional.localization.map_match_module import MapMatchModule
 from .functional.planner import actions as planner_actions
 from .functional.planner.module import MAP_PATH_SERVICE, PlannerModule
 from .functional.trajectory import TrajectoryModule
@@ -59,7 +60,8 @@ LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_acti
                    vision_actions, approach_actions, hardware_actions, mission_actions)
 #: functional modules every run hosts
 FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
-                                                 PlannerModule, TrajectoryModule, VisionModule, ApproachModule)
+                                                 MapMatchModule, PlannerModule, TrajectoryModule, VisionModule,
+                                                 ApproachModule)
 
 
 class SetupError(Exception):
@@ -279,10 +281,12 @@ def robot_parameters(backend: Backend) -> dict[str, dict[str, Any]]:
     if profile is None:
         return {}
     out = {TrajectoryModule.name: TrajectoryModule.parameters_for(profile),
-           PlannerModule.name: PlannerModule.parameters_for(profile)}
+           PlannerModule.name: PlannerModule.parameters_for(profile),
+           MapMatchModule.name: MapMatchModule.parameters_for(profile)}
     # The approach drives at the robot's top speed at most (Bruce's is its default).
     default = next(p.default for p in ApproachModule.PARAMETERS if p.name == "max_speed")
-    top = {"max_speed": min(default, getattr(profile, "max_wheel_speed", default))}
+    top = {"max_speed": min(default, getattr(profile, "max_wheel_speed", default)),
+           **ApproachModule.parameters_for(profile)}
     out[ApproachModule.name] = top
     camera = getattr(profile, "camera", None)
     if camera is not None:

@@ -35,9 +35,13 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
     ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
      "robomagellan.mission.sweep"),
-    ("course", "check a course and show what it holds (without one: list the shipped courses)",
+    ("course", "check a course and show what it holds (without one: list the shipped courses; 'course generate "
+               "SITE --seed N': write a random course on a site)",
      "robomagellan.mission.course_check"),
 ]
+
+#: (subcommand, its verb) -> the module that provides that verb instead of the subcommand's own
+VERBS: dict[tuple[str, str], str] = {("course", "generate"): "robomagellan.mission.generate_cli"}
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -264,6 +268,16 @@ def _command_in(argv: Sequence[str] | None) -> str | None:
     return next((w for w in words if not w.startswith("-")), None)
 
 
+def _verb_in(argv: Sequence[str] | None, command: str | None) -> str | None:
+    """The word after the subcommand, when it is one of that subcommand's verbs (``course generate``)."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    if command is None or command not in words:
+        return None
+    rest = words[words.index(command) + 1:]
+    verb = rest[0] if rest else None
+    return verb if (command, verb) in VERBS else None
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser for ``argv`` (default ``sys.argv``): only its subcommand's module is imported."""
     parser = argparse.ArgumentParser(
@@ -345,10 +359,13 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     chosen = _command_in(argv)
+    verb = _verb_in(argv, chosen)
     for name, help_text, module_name in SUBCOMMANDS:
         if name != chosen:  # listed by --help; its module (scipy, rerun) is imported only to run it
             sub.add_parser(name, help=help_text, description=help_text)
             continue
+        if verb is not None:
+            module_name = VERBS[(name, verb)]
         try:
             provider = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:

@@ -1,10 +1,10 @@
 """Draw the project's sites: cost maps, the simulator's height/colour layers, and the courses.
 
-No satellite imagery is available here, so the two sites are drawn by hand,
+No satellite imagery is available here, so the sites are drawn by hand,
 procedurally and deterministically (fixed seeds, no randomness from the
 environment): running this script again rewrites byte-identical files.
 
-    python maps/tools/draw_sites.py            # rewrite maps/competition_field and maps/brasilia_block
+    python maps/tools/draw_sites.py            # rewrite every site under maps/
     python maps/tools/draw_sites.py --out DIR  # draw them elsewhere (the tests compare with maps/)
 
 A site is a directory with
@@ -117,6 +117,14 @@ class Canvas:
     def ellipse(self, cx, cy, rx, ry, kind: Kind) -> None:
         a = np.linspace(0, 2 * math.pi, 64, endpoint=False)
         self.polygon(np.stack([cx + rx * np.cos(a), cy + ry * np.sin(a)], axis=1), kind)
+
+    def clear_of(self, x: float, y: float, r: float) -> bool:
+        """No impassable cell within ``r`` metres (a square) of (x, y), and on the canvas."""
+        c0, c1 = int((x - r) / RESOLUTION), int(math.ceil((x + r) / RESOLUTION))
+        r0, r1 = int(self.h - (y + r) / RESOLUTION), int(math.ceil(self.h - (y - r) / RESOLUTION))
+        if c0 < 0 or r0 < 0 or c1 > self.w or r1 > self.h:
+            return False
+        return bool((self.grey[r0:r1, c0:c1] != 0).all())
 
     def line(self, points, width: float, kind: Kind, gaps=()) -> None:
         """A thick polyline (fence, hedge, path); ``gaps`` are (from_m, to_m) along it left open."""
@@ -259,6 +267,165 @@ def brasilia_block() -> Canvas:
         c.disc(x, y, float(rng.uniform(0.25, 0.5)), TRUNK)
     # A bus shelter on the south street's edge.
     c.rect(60, 10, 66, 11.5, KIOSK)
+    return c
+
+
+def posts(canvas: Canvas, points, spacing: float, size: float, kind: Kind) -> None:
+    """Square posts (bollards, pillars) every ``spacing`` metres along a polyline, ends included."""
+    pts = [tuple(map(float, p)) for p in points]
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:]):
+        n = max(1, int(round(math.hypot(x1 - x0, y1 - y0) / spacing)))
+        for k in range(n + 1):
+            canvas.rect(x0 + (x1 - x0) * k / n - size / 2, y0 + (y1 - y0) * k / n - size / 2,
+                        x0 + (x1 - x0) * k / n + size / 2, y0 + (y1 - y0) * k / n + size / 2, kind)
+
+
+def trees(canvas: Canvas, rng, n: int, x0, y0, x1, y1, spacing: float, radius=(0.2, 0.4), clearance=1.5,
+          kind: Kind = TRUNK) -> None:
+    """Up to ``n`` trunks in a rectangle, ``spacing`` apart, each ``clearance`` from what is already drawn."""
+    for x, y in scatter(rng, n, x0, y0, x1, y1, spacing):
+        if canvas.clear_of(x, y, clearance):
+            canvas.disc(x, y, float(rng.uniform(*radius)), kind)
+
+
+WALL = Kind(0, 1.0, (170, 160, 150))  # a low wall (a planter's edge, a garden wall)
+PILLAR = Kind(0, 3.2, (200, 198, 190))  # a column under a slab: the slab is overhead, the robot drives under it
+ROCK = Kind(0, 0.8, (120, 118, 110))
+LOG = Kind(0, 0.5, (90, 64, 40))
+CHAIN_LINK = Kind(0, 2.0, (150, 156, 150))
+
+
+def fenced_campus() -> Canvas:
+    """~240 x 200 m university campus: buildings with narrow passages, yards fenced with 2-3.5 m gaps.
+
+    What makes it hard: a 2 m x 30 m corridor between two buildings and a 2.5 m one, fence and hedge
+    gaps of 2.0-3.5 m (the robot's footprint is 0.30 m wide, its planner keeps ~0.46 m from everything),
+    a covered walkway whose slab stands on pillars, bike racks, benches and trees in the yards.
+    """
+    rng = np.random.default_rng(1962)
+    c = Canvas(240.0, 200.0)
+    c.rect(0, 0, 240, 7, ROAD)
+    c.rect(116, 7, 124, 200, PATH)  # the north-south mall
+    c.rect(0, 98, 240, 104, PATH)  # the east-west walk
+    # Buildings north of the walk: two pairs with a 2 m and a 2.5 m passage between them.
+    c.rect(20, 118, 70, 172, BUILDING)
+    c.rect(72, 130, 108, 160, BUILDING)  # 2.0 m x 30 m corridor at x 70..72
+    c.rect(132, 122, 172, 168, BUILDING)
+    c.rect(174.5, 126, 204, 164, BUILDING)  # 2.5 m x 38 m corridor at x 172..174.5
+    c.polygon([(210, 120), (232, 120), (232, 175), (215, 175), (215, 150), (210, 150)], BUILDING)
+    # South of the walk: a lecture hall, a lab with a courtyard, a kiosk.
+    c.rect(20, 30, 60, 70, HALL)
+    c.polygon([(140, 20), (200, 20), (200, 62), (185, 62), (185, 35), (155, 35), (155, 62), (140, 62)], BUILDING)
+    c.rect(85, 60, 91, 64, KIOSK)
+    # A covered walkway along the walk: its slab stands on pillars 4 m apart in two rows 3.5 m apart.
+    posts(c, [(24, 106.5), (104, 106.5)], 4.0, 0.4, PILLAR)
+    posts(c, [(24, 110.0), (104, 110.0)], 4.0, 0.4, PILLAR)
+    # Fences: the walk's south side, the mall's west side and the north strip, with gaps of 2-3.5 m.
+    c.line([(4, 95), (236, 95)], 0.2, CHAIN_LINK, gaps=[(35, 37), (70, 73), (112, 124), (150, 152.5), (205, 208.5)])
+    c.line([(112, 8), (112, 95)], 0.2, CHAIN_LINK, gaps=[(25, 27.2), (62, 65.2)])
+    c.line([(4, 184), (236, 184)], 0.2, CHAIN_LINK, gaps=[(55, 57), (120, 123), (190, 193.5)])
+    # A fenced sports court with one 2 m gate.
+    c.line([(68, 12), (104, 12), (104, 40), (68, 40), (68, 12)], 0.2, CHAIN_LINK, gaps=[(48, 50)])
+    # Hedges beside the mall with gaps.
+    c.line([(126, 10), (126, 92)], 1.0, HEDGE, gaps=[(20, 22.5), (48, 51), (75, 77.5)])
+    c.line([(126, 106), (126, 196)], 1.0, HEDGE, gaps=[(14, 17), (60, 62.5)])
+    # Bike racks (rows of thin stands) and benches by the buildings, bins.
+    for x0, y in ((30, 114), (140, 116), (150, 72)):
+        for k in range(8):
+            c.box(x0 + 1.0 * k, y, 1.6, 0.08, 90, POLE)
+    for x, y in ((78, 124), (96, 124), (180, 118), (60, 90), (170, 90), (220, 90), (30, 78), (210, 30)):
+        c.box(x, y, 1.8, 0.5, 0, BENCH)
+        c.disc(x + 2.0, y, 0.3, BIN)
+    # Trees in the yards, and a row along the road.
+    trees(c, rng, 60, 5, 10, 236, 92, 7.0, clearance=2.0)
+    trees(c, rng, 40, 5, 112, 236, 196, 6.0, clearance=2.0)
+    for x in np.arange(8.0, 236.0, 9.0):
+        if c.clear_of(float(x), 9.5, 0.8):
+            c.disc(float(x), 9.5, 0.3, TRUNK)
+    return c
+
+
+def forest_park() -> Canvas:
+    """~250 x 250 m wooded park: dense stands of trees, a stream with two footbridges, logs, rocks, a pond.
+
+    Dense woods (trunks 2.5-5 m apart) in the west and north, open meadows in the south-east, a stream
+    from north to south crossed by a 2.5 m and a 4 m footbridge, fallen logs and rocks among the trees,
+    a fenced dog run with a 2 m gate, picnic tables in the clearings.
+    """
+    rng = np.random.default_rng(1890)
+    c = Canvas(250.0, 250.0)
+    c.polygon([(0, 120), (60, 126), (110, 118), (150, 130), (250, 124), (250, 130), (150, 136), (110, 124),
+               (60, 132), (0, 126)], PATH)
+    c.rect(170, 0, 176, 250, PATH)
+    # The stream (west of the north-south path): 3 m of water from edge to edge, crossed only by a 4 m
+    # footbridge on the east-west path and a 2.5 m one in the south.
+    stream = [(150, 250), (146, 220), (152, 190), (144, 160), (151, 131), (142, 100), (148, 70), (140, 40),
+              (146, 0)]
+    c.line(stream, 3.0, POND)
+    c.rect(138, 129, 158, 133, PATH)
+    c.rect(136, 58, 156, 60.5, PATH)
+    c.ellipse(205, 200, 18, 11, POND)
+    # A fenced dog run with a 2 m gate in the meadow.
+    c.line([(190, 30), (230, 30), (230, 60), (190, 60), (190, 30)], 0.2, CHAIN_LINK, gaps=[(20, 22)])
+    # Picnic tables in the meadow and clearings.
+    for x, y in ((185, 80), (195, 84), (210, 78), (60, 100), (90, 150), (220, 150)):
+        c.box(x, y, 1.8, 1.5, float(rng.uniform(0, 180)), BENCH)
+    # Rocks and fallen logs in the woods, then the trees round them.
+    for _ in range(25):
+        x, y = float(rng.uniform(10, 135)), float(rng.uniform(10, 240))
+        if c.clear_of(x, y, 3.0):
+            c.disc(x, y, float(rng.uniform(0.4, 1.2)), ROCK)
+    for _ in range(18):
+        x, y = float(rng.uniform(10, 135)), float(rng.uniform(10, 240))
+        if c.clear_of(x, y, 4.0):
+            c.box(x, y, float(rng.uniform(3.0, 7.0)), 0.4, float(rng.uniform(0, 180)), LOG)
+    trees(c, rng, 1600, 3, 3, 138, 247, 3.2, radius=(0.15, 0.45), clearance=1.3)  # the west wood
+    trees(c, rng, 500, 180, 170, 247, 247, 3.8, radius=(0.15, 0.4), clearance=1.3)  # the north-east wood
+    trees(c, rng, 60, 180, 3, 247, 168, 9.0, radius=(0.2, 0.5), clearance=2.0)  # meadow trees
+    trees(c, rng, 50, 152, 3, 168, 247, 6.0, radius=(0.2, 0.4), clearance=1.5)  # along the stream
+    return c
+
+
+def parking_plaza() -> Canvas:
+    """~220 x 180 m shopping centre: a parking lot, a plaza with a fountain, bollards, a building on pilotis.
+
+    The parking lot's rows of cars with 7 m aisles, light poles and planter islands; a plaza with a
+    fountain, planters, benches, kiosks and a line of bollards 2.2 m apart across its entrance; a
+    building raised on columns (pilotis, 6 m apart) that the robot drives under; trees in grates.
+    """
+    rng = np.random.default_rng(1975)
+    c = Canvas(220.0, 180.0)
+    c.rect(0, 0, 220, 8, ROAD)
+    c.rect(8, 12, 212, 92, ROAD)  # the lot's asphalt
+    for y in (22, 46, 70):
+        parking_row(c, rng, 14, 206, y, facing_north=False, fill=0.75)
+        parking_row(c, rng, 14, 206, y, facing_north=True, fill=0.75)
+        for x in (14, 62, 110, 158, 206):
+            c.disc(x, y, 0.25, POLE)
+    # Planter islands at the rows' ends and the lot's north edge, with gaps for pedestrians.
+    c.line([(8, 95), (212, 95)], 0.8, HEDGE, gaps=[(30, 33), (70, 72.5), (94, 118), (150, 152), (180, 183)])
+    # Bollards across the plaza entrance (clear gaps ~2 m), the plaza's planters, a fountain.
+    posts(c, [(96.4, 99), (124.0, 99)], 2.3, 0.25, POLE)
+    c.disc(110, 130, 5.0, POND)
+    for x, y in ((85, 115), (135, 115), (85, 145), (135, 145)):
+        c.box(x, y, 4.0, 1.2, 0, WALL)
+    for x, y in ((95, 112), (125, 112), (95, 148), (125, 148), (70, 130), (150, 130)):
+        c.box(x, y, 1.8, 0.5, 90 if x in (70, 150) else 0, BENCH)
+    c.rect(60, 105, 66, 109, KIOSK)
+    c.rect(154, 150, 160, 154, KIOSK)
+    # The mall along the north edge, and a building on pilotis on the west: its slab is overhead.
+    c.rect(20, 160, 200, 178, HALL)
+    for x in np.arange(12.0, 49.0, 6.0):
+        for y in np.arange(104.0, 141.0, 6.0):
+            c.rect(float(x) - 0.3, float(y) - 0.3, float(x) + 0.3, float(y) + 0.3, PILLAR)
+    c.rect(10, 145, 50, 150, BUILDING)  # its stair and lift core
+    # A garden wall with two openings east of the plaza, trees in grates.
+    c.line([(170, 100), (170, 155)], 0.4, WALL, gaps=[(12, 15), (38, 40.5)])
+    for x in np.arange(70.0, 160.0, 10.0):
+        for y in (104.0, 156.0):
+            if c.clear_of(float(x), y, 1.0):
+                c.disc(float(x), y, 0.3, TRUNK)
+    trees(c, rng, 40, 175, 100, 215, 155, 7.0, clearance=2.0)
     return c
 
 
@@ -411,6 +578,16 @@ def main(argv: list[str] | None = None) -> None:
                        "A superquadra-like city block in Brasilia (drawn), at the thesis's IDA map corner",
                        declination=-22.4)
     brasilia_courses(CourseWriter(maps / "brasilia_block", block))
+    # Sites without courses of their own: `python -m robomagellan course generate SITE` writes courses on them.
+    write_site(maps / "fenced_campus", fenced_campus(), (-15.7660, -47.8720),
+               "A university campus (drawn) at UnB's Darcy Ribeiro campus, Brasilia: narrow passages, fenced yards",
+               declination=-21.9)
+    write_site(maps / "forest_park", forest_park(), (37.7680, -122.4900),
+               "A wooded park (drawn), at Golden Gate Park, San Francisco: dense trees, a stream with footbridges",
+               declination=13.2)
+    write_site(maps / "parking_plaza", parking_plaza(), (37.5470, -122.3040),
+               "A shopping centre (drawn) in San Mateo, CA: a parking lot, a plaza with bollards, a building on "
+               "pilotis", declination=13.3)
 
 
 if __name__ == "__main__":

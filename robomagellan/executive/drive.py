@@ -3,7 +3,18 @@
 Shared by the simulator and the hardware conversion layer, so both turn a
 ``/cmd_vel`` into wheel setpoints the same way and both stop the wheels for
 the same reasons: the command went stale, the dead-man trigger was released,
-the RF remote is in manual mode, or the link to the boards dropped.
+the RF remote is in manual mode, or the link to the boards dropped. And one
+reflex: while the bumper is pressed the robot does not push on. A command
+forward (or to turn, which would sweep what it touches aside) becomes a slow
+reverse, ``BUMPER_BACKOFF``, until the bumper lets go; a command to back
+away is obeyed. Once it has let go, forward motion stays refused (turning
+is allowed) until a command stops asking for it - a stop or a reverse: the
+robot does not bump again and again into what it touched while nobody
+above has taken notice. At the board's rate, not after the upper levels have heard
+of it: stopping the wheels alone lets the robot roll on for a motor's time
+constant (2.4 cm at 0.2 m/s for Bruce), and the upper levels take a tenth
+of a second more to react - a touched cone would move 3-4 cm, and
+RoboGames voids a bonus cone that was moved. Reversing brakes the motors.
 """
 
 from __future__ import annotations
@@ -48,6 +59,10 @@ class DiffDrive:
         return 0.5 * (left + right), (right - left) / self.track_width
 
 
+#: m/s: how fast the bumper reflex backs away from what it touches
+BUMPER_BACKOFF = 0.1
+
+
 class CommandGate:
     """Decides, at each control step, whether the latest ``/cmd_vel`` may drive.
 
@@ -65,6 +80,10 @@ class CommandGate:
         self._received = -math.inf
         self.rf: RfState | None = None
         self.link_ok = True
+        #: the bumper as the board last read it (the backend keeps it up to date)
+        self.bumper = False
+        #: the bumper was pressed and no command has yet stopped asking to go forward
+        self._bumped = False
         self.reason = "no command yet"
         self.rejected = 0
 
@@ -88,7 +107,15 @@ class CommandGate:
             self.reason = "no command yet"
         elif now - self._received > self.timeout:
             self.reason = f"no velocity command for {now - self._received:.2f} s"
+        elif self.bumper and self._twist.linear >= 0.0:
+            self._bumped = True
+            self.reason = "bumper pressed: backing away"
+            return -BUMPER_BACKOFF, 0.0
+        elif self._bumped and self._twist.linear > 0.0:
+            self.reason = "bumped: no forward motion until a command stops asking for it"
+            return 0.0, self._twist.angular
         else:
+            self._bumped = False
             self.reason = ""
             return self._twist.linear, self._twist.angular
         return 0.0, 0.0

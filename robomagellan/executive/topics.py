@@ -15,11 +15,13 @@ from ..runtime.messages import (
     Diagnostic,
     Image,
     Imu,
+    MapMatch,
     NavSatFix,
     Odometry,
     Path,
     Range,
     RfState,
+    SonarHealth,
     Transition,
     Twist,
     WheelSpeeds,
@@ -53,8 +55,10 @@ def sonar_topic(name: str) -> str:
 # Functional level.
 ODOM_FILTERED = "/odom/filtered"  # Odometry, localization estimate in the map (local ENU) frame
 ORIGIN = "/localization/origin"  # NavSatFix, the local frame's origin once set
+MAP_MATCH = "/localization/map_match"  # MapMatch, the position the sonars' echoes give against the map
 ROUTE = "/route"  # Path, the planned route in the map frame
 CONE = "/cone"  # ConeDetection, the camera's cone detections
+SONAR_HEALTH = "/sonar/health"  # SonarHealth, the sonars not to be believed (stuck, silent, stale), on change
 
 
 def cmd_vel_source(source: str) -> str:
@@ -82,8 +86,10 @@ TYPES: dict[str, type] = {
     CMD_VEL: Twist,
     ODOM_FILTERED: Odometry,
     ORIGIN: NavSatFix,
+    MAP_MATCH: MapMatch,
     ROUTE: Path,
     CONE: ConeDetection,
+    SONAR_HEALTH: SonarHealth,
     FSM_STATE: Transition,
     FSM_TRANSITION: Transition,
     DIAGNOSTICS: Diagnostic,

@@ -93,29 +93,40 @@ def echo_points(mounts: Sequence[SonarMount], ranges: Sequence[float], arc_point
 
 @dataclass
 class StuckSonarDetector:
-    """Flags a sonar whose finite reading stays identical while the robot drives toward what it saw.
+    """Flags a sonar whose finite reading stays identical while the robot moves so that it should change.
 
     A sensor (or its driver) that hangs may keep reporting its last value
     with fresh stamps: no staleness check sees it. A real echo from a
-    static object shortens as the robot closes in; an identical reading
-    after ``distance`` metres driven along the sensor's axis is a stuck one.
-    (Something moving away at the robot's speed - a person walking ahead -
-    looks the same; treating it as blind is the safe mistake.)
+    static object shortens as the robot closes in, and leaves the cone as
+    the robot turns; an identical reading after ``distance`` metres driven
+    along the sensor's axis, or after the robot turned by ``turn`` radians
+    (twice a cone's width: odometry misjudges a skid-steer robot's turns by
+    tens of percent, and a round thing near the axis of the turn keeps its
+    range), over at least ``readings`` readings, is a stuck one. (Something
+    moving away at the robot's speed - a person walking ahead - looks the
+    same; treating it as blind is the safe mistake.)
     """
 
     distance: float = 0.5
-    #: per sonar: (the reading, where the robot was when it first gave it)
-    _since: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    turn: float = math.radians(45.0)
+    readings: int = 8
+    #: per sonar: (the reading, how many times in a row, where the robot was when it first gave it: x, y, heading)
+    _since: dict[str, tuple[float, int, float, float, float]] = field(default_factory=dict)
 
-    def stuck(self, mount: SonarMount, reading: float, pose: tuple[float, float, float]) -> bool:
+    def stuck(self, mount: SonarMount, reading: float, pose: tuple[float, float, float], fresh: bool = True) -> bool:
+        """Take ``mount``'s reading (``fresh``: a new one, not the last one read again) at ``pose``."""
         x, y, theta = pose
         if not math.isfinite(reading):
             self._since.pop(mount.name, None)
             return False
         first = self._since.get(mount.name)
         if first is None or first[0] != reading:
-            self._since[mount.name] = (reading, x, y)
+            self._since[mount.name] = (reading, 1, x, y, theta)
+            return False
+        if fresh:
+            first = self._since[mount.name] = (reading, first[1] + 1, *first[2:])
+        if first[1] < self.readings:
             return False
         axis = theta + mount.yaw
-        along = (x - first[1]) * math.cos(axis) + (y - first[2]) * math.sin(axis)
-        return along > self.distance
+        along = (x - first[2]) * math.cos(axis) + (y - first[3]) * math.sin(axis)
+        return along > self.distance or abs(math.remainder(theta - first[4], math.tau)) > self.turn

@@ -173,7 +173,8 @@ class BoardsModule(Module):
             self.odometry.integrate(left * SPEED_SAMPLE_PERIOD, right * SPEED_SAMPLE_PERIOD)
             self._publish_odometry(*self.drive.twist(left, right), now)
         if ID.BUMPER in values:
-            self._bumper_pub.publish(Bool(data=bool(values[ID.BUMPER]), stamp=now))
+            self.gate.bumper = bool(values[ID.BUMPER])
+            self._bumper_pub.publish(Bool(data=self.gate.bumper, stamp=now))
         if ID.BUTTONS in values:
             bits = values[ID.BUTTONS]
             self._buttons_pub.publish(Buttons(green=bool(bits & BUTTON_GREEN), black=bool(bits & BUTTON_BLACK),

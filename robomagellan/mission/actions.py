@@ -94,6 +94,24 @@ def waypoint_is_final(ctx) -> bool:
     return number == len(order)
 
 
+@condition("position_good_for_route", params=[
+    Param("distance", ParamType.NUMBER, 30.0, "how much of the route ahead the position must be good for (m)",
+          minimum=0.0)],
+    doc="True when the position is good enough to set off on the route: its 1-sigma within how far the robot may "
+        "stray from the route over the next `distance` metres (the free width between walls on both sides), or "
+        "as good as waiting will make it soon (its uncertainty stopped shrinking). Replaces odom_ok's fixed sigma "
+        "at the start line.")
+def position_good_for_route(ctx, distance: float) -> bool:
+    localization = ctx.module("localization")
+    if not localization.origin_received:
+        return False
+    leeway = ctx.module("planner").route_leeway(distance)
+    if math.isnan(leeway):
+        ctx.warn("position_good_for_route: no route (or no pose) yet: false")
+        return False
+    return localization.position_sigma <= leeway or localization.settled()
+
+
 @condition("near_gps", params=[
     Param("latitude", ParamType.NUMBER, doc="degrees (WGS84)", minimum=-90.0, maximum=90.0),
     Param("longitude", ParamType.NUMBER, doc="degrees (WGS84)", minimum=-180.0, maximum=180.0),

@@ -53,15 +53,20 @@ class Leg:
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
 
-def course_cspace(course: Course, robot: RobotProfile) -> ConfigurationSpace:
-    """The course's map inflated as the planner inflates it for ``robot`` (its radius and the planner's margin)."""
+def robot_cspace(map_path: str | Path, robot: RobotProfile) -> ConfigurationSpace:
+    """A map inflated as the planner inflates it for ``robot`` (its radius and the planner's margin)."""
     from ..functional.planner.cspace import ConfigurationSpace, InflationSettings
     from ..functional.planner.module import PlannerModule
     from ..geo.costmap import load_map
 
     margin = next(p.default for p in PlannerModule.PARAMETERS if p.name == "margin")
     radius = PlannerModule.parameters_for(robot)["robot_radius"]
-    return ConfigurationSpace(load_map(course.site.map_path), InflationSettings(robot_radius=radius, margin=margin))
+    return ConfigurationSpace(load_map(map_path), InflationSettings(robot_radius=radius, margin=margin))
+
+
+def course_cspace(course: Course, robot: RobotProfile) -> ConfigurationSpace:
+    """The course's map inflated as the planner inflates it for ``robot`` (:func:`robot_cspace`)."""
+    return robot_cspace(course.site.map_path, robot)
 
 
 def course_route(course: Course, robot: RobotProfile, cspace: ConfigurationSpace | None = None) -> list[Leg]:
@@ -302,4 +307,5 @@ def main(args: argparse.Namespace) -> int:
     return EXIT_OK if all(leg.reachable for leg in legs) else EXIT_UNREACHABLE
 
 
-__all__ = ["Leg", "course_cspace", "course_route", "describe", "draw_course", "fastest_possible", "list_shipped"]
+__all__ = ["Leg", "course_cspace", "course_route", "describe", "draw_course", "fastest_possible", "list_shipped",
+           "robot_cspace"]

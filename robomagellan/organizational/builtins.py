@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..executive import topics
-from ..runtime.messages import Bool, Buttons, Odometry, Range
+from ..runtime.messages import Bool, Buttons, Odometry, Range, SonarHealth
 from ..runtime.module import ModuleStatus
 from ..runtime.params import Param, ParamType
 from .library import ValueKind, action, condition, variable
@@ -215,10 +215,15 @@ _SONAR_TOPICS = tuple(topics.sonar_topic(name) for name in topics.SONAR_NAMES)
     Param("us_number", ParamType.INTEGER, doc="sonar index, 0 = us1 (right, -90 deg) .. 10 = us11 (left)",
           minimum=0, maximum=10),
     Param("distance", ParamType.NUMBER, doc="metres", minimum=0.0)],
-    doc="True when that sonar sees something closer than `distance` (no echo or no reading: false).")
+    doc="True when that sonar sees something closer than `distance` (no echo, no reading, or a sonar found stuck "
+        "or silent - on /sonar/health: false).")
 def us_reading_smaller(ctx, us_number: int, distance: float) -> bool:
-    reading: Range | None = ctx.runtime.bus.latest_message(_SONAR_TOPICS[us_number])
-    return reading is not None and 0.0 < reading.range < distance
+    bus = ctx.runtime.bus
+    reading: Range | None = bus.latest_message(_SONAR_TOPICS[us_number])
+    if reading is None or not 0.0 < reading.range < distance:
+        return False
+    health: SonarHealth | None = bus.latest_message(topics.SONAR_HEALTH)
+    return health is None or not health.is_blind(topics.SONAR_NAMES[us_number])
 
 
 @condition("check_touch_sensor", params=[

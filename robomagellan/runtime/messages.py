@@ -273,6 +273,33 @@ class ConeDetection:
     stamp: float = 0.0
 
 
+@_msg
+class MapMatch:
+    """The robot's position found by matching the sonars' echoes to the site's map, in the ``map`` frame.
+
+    ``covariance`` is (xx, xy, yx, yy); ``echoes`` how many were matched, ``inliers`` how many fell on the
+    map's obstacles.
+    """
+
+    x: float
+    y: float
+    covariance: tuple[float, float, float, float]
+    echoes: int = 0
+    inliers: int = 0
+    stamp: float = 0.0
+
+
+@_msg
+class SonarHealth:
+    """Which sonars are not to be believed now, and why (``(name, reason)`` pairs; empty: all are fine)."""
+
+    blind: tuple[tuple[str, str], ...] = ()
+    stamp: float = 0.0
+
+    def is_blind(self, name: str) -> bool:
+        return any(n == name for n, _ in self.blind)
+
+
 class Level(IntEnum):
     OK = 0
     WARN = 1

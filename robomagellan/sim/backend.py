@@ -519,7 +519,9 @@ class SimBackend:
                 self.buttons = Buttons(green=self.buttons.green and button != "green",
                                        black=self.buttons.black and button != "black", stamp=now)
         if not self._silent("bumper", now):
-            self._publish("bumper", topics.BUMPER, Bool(data=self.world.bumper_pressed, stamp=now))
+            reading = self.switches["bumper"].output(now, Bool(data=self.world.bumper_pressed, stamp=now))
+            self.gate.bumper = reading.data  # the board's reflex works on what the switch reads, faults and all
+            self._pub[topics.BUMPER].publish(reading)
         self._pub[topics.BUTTONS].publish(Buttons(green=self.buttons.green, black=self.buttons.black, stamp=now))
         self._pub[topics.RF].publish(RfState(mode=self.rf.mode, trigger=self.rf.trigger, stamp=now))
         self._pub[topics.LINK].publish(Bool(data=True, stamp=now))

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from robomagellan.executive.drive import CommandGate, DiffDrive
+from robomagellan.executive.drive import BUMPER_BACKOFF, CommandGate, DiffDrive
 from robomagellan.runtime.messages import RfMode, RfState, Twist
 
 
@@ -46,3 +46,26 @@ def test_gate_stops_on_stale_commands_released_trigger_manual_mode_and_lost_link
     assert gate.command(2.1) == (0.0, 0.0) and "link" in gate.reason
     gate.link_ok = True
     assert gate.command(2.1) == (0.7, 0.0)
+
+
+def test_the_bumper_reflex_backs_away_then_refuses_forward_motion_until_the_command_stops_asking():
+    # (executive/drive.py: a touched cone must not be pushed on while the upper levels react)
+    gate = CommandGate(timeout=0.5)
+    gate.accept(Twist(linear=0.25, angular=0.3), 0.0)
+    assert gate.command(0.01) == (0.25, 0.3)
+    gate.bumper = True  # touching: forward (and turning, which sweeps the cone aside) becomes a slow reverse
+    assert gate.command(0.02) == (-BUMPER_BACKOFF, 0.0) and gate.reason == "bumper pressed: backing away"
+    gate.accept(Twist(linear=-0.3, angular=0.0), 0.03)  # a command to back away is obeyed, pressed or not
+    assert gate.command(0.04) == (-0.3, 0.0)
+    gate.accept(Twist(linear=0.25, angular=0.3), 0.05)
+    assert gate.command(0.06) == (-BUMPER_BACKOFF, 0.0)
+    gate.bumper = False  # let go: no bumping into it again while the command still asks to go forward
+    assert gate.command(0.07) == (0.0, 0.3) and gate.reason.startswith("bumped: no forward motion")
+    gate.accept(Twist(linear=0.0, angular=0.0), 0.08)  # someone above took notice: a stop clears it
+    assert gate.command(0.09) == (0.0, 0.0) and not gate.stopped
+    gate.accept(Twist(linear=0.5, angular=0.0), 0.1)
+    assert gate.command(0.11) == (0.5, 0.0)
+    # the stop rules come first: a released dead-man stops it, reflex or not
+    gate.bumper = True
+    gate.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=False)
+    assert gate.command(0.12) == (0.0, 0.0) and gate.reason == "dead-man trigger released"

@@ -10,11 +10,27 @@ import cv2
 import numpy as np
 import pytest
 
-from robomagellan.sim.course import MAPS_ROOT, list_courses, load_course
+from robomagellan.sim.course import MAPS_ROOT, load_course
 from robomagellan.sim.robots import load_robot
 from robomagellan.sim.world import RAY_FILTER, World
 
-SITES = ("competition_field", "brasilia_block")
+SITES = ("competition_field", "brasilia_block", "fenced_campus", "forest_park", "parking_plaza")
+
+
+def a_course_on(site: str, folder: Path):
+    """A course on the site: its first shipped one, or one generated for it (sites without courses of their own)."""
+    shipped = sorted((MAPS_ROOT / site / "courses").glob("*/world.yaml"))
+    if shipped:
+        return load_course(shipped[0])
+    from robomagellan.mission.course_check import robot_cspace
+    from robomagellan.mission.generator import generate_course, world_yaml
+    from robomagellan.sim.site import load_site
+
+    map_path = MAPS_ROOT / site / "map.yaml"
+    site_ = load_site(map_path)
+    course = generate_course(site_, robot_cspace(map_path, load_robot("bruce")), 0)
+    (folder / "world.yaml").write_text(world_yaml(course, site_, str(map_path)))
+    return load_course(folder / "world.yaml")
 
 
 def test_the_committed_sites_are_what_the_generator_draws(tmp_path):
@@ -28,8 +44,8 @@ def test_the_committed_sites_are_what_the_generator_draws(tmp_path):
 
 
 @pytest.mark.parametrize("site", SITES)
-def test_every_obstacle_edge_of_the_map_is_a_wall_of_the_world(site):
-    course = load_course(next(c for c in list_courses() if c.startswith(site)))
+def test_every_obstacle_edge_of_the_map_is_a_wall_of_the_world(site, tmp_path):
+    course = a_course_on(site, tmp_path)
     world = World(course, load_robot("bruce"))
     lethal = course.site.lethal
     # Every free cell touching an impassable one has a wall of the world within 1.25 cells of its

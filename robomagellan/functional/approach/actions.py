@@ -21,6 +21,8 @@ def send_enable_follow_camera(ctx, value: bool) -> None:
     if value:
         if trajectory is not None:
             trajectory.set_mode(3)
+            if approach.layer is not trajectory.layer:
+                approach.use_layer(trajectory.layer)  # what the sonars saw on the way in, and which of them lie
         approach.enable()
     else:
         approach.disable()
@@ -34,3 +36,10 @@ def approach_stopped(ctx) -> bool:
     approach = ctx.module(MODULE)
     return bool(approach.enabled and approach.controller.mode is ApproachMode.STOPPED)
 
+
+
+@condition("touched_cone", module=MODULE,
+           doc="True when the bumper is pressed where the approach believes the cone stands (within its "
+               "touch_range, ahead): the cone's touch, not a bump into something else.")
+def touched_cone(ctx) -> bool:
+    return bool(ctx.module(MODULE).touching_cone())

@@ -59,7 +59,9 @@ class ApproachMode(enum.Enum):
 @dataclass(frozen=True)
 class ApproachConfig:
     max_speed: float = 1.2  # m/s, far from the cone (Bruce's top speed)
-    touch_speed: float = 0.35  # m/s for the last stretch: fast enough to press the bumper
+    #: m/s for the last stretch: fast enough to press the bumper, slow enough that the touch barely moves the
+    #: cone (the board's bumper reflex backs away at once: 1.4 cm for Bruce at 0.25 m/s, 1.9 cm at 0.35)
+    touch_speed: float = 0.25
     slow_distance: float = 1.6  # m: slowing starts here (at the latest: braking may start earlier)
     touch_distance: float = 0.4  # m from the camera: touch speed from here in
     deceleration: float = 0.8  # m/s^2: the profile never needs harder braking than this
@@ -76,8 +78,11 @@ class ApproachConfig:
     stale_timeout: float = 0.5  # s
     #: weight of a new detection in the target estimate (1 = use only the newest)
     smoothing: float = 0.5
-    #: a detection this far from the estimate starts a new one (another cone, or a bad estimate)
+    #: a detection this far from the estimate starts a new one (another cone, or a bad estimate) - unless the
+    #: estimate is within ``lock_distance`` of the camera: so close, the cone fills the frame or has left it,
+    #: and a cone seen far away is another one (the next waypoint behind the one being touched)
     jump_distance: float = 1.0  # m
+    lock_distance: float = 2.5  # m
     creep_distance: float = 1.0  # m
     creep_margin: float = 0.4  # m beyond the estimated distance
     creep_time_margin: float = 2.0  # s beyond the time the estimated distance takes at touch speed
@@ -181,13 +186,22 @@ class ApproachController:
         heading = pose.theta + cone.bearing
         z = (cam_x + cone.distance * math.cos(heading), cam_y + cone.distance * math.sin(heading))
         t = self._target
-        if t is None or math.hypot(z[0] - t[0], z[1] - t[1]) > c.jump_distance:
+        if t is not None and math.hypot(z[0] - t[0], z[1] - t[1]) > c.jump_distance:
+            if math.hypot(t[0] - cam_x, t[1] - cam_y) <= c.lock_distance:
+                return  # another cone, farther away: this one is nearly touched
+            self._target = z
+        elif t is None:
             self._target = z
         else:
             k = c.smoothing
             self._target = (t[0] + k * (z[0] - t[0]), t[1] + k * (z[1] - t[1]))
         self._seen_at = cone.stamp
         self._run += 1
+
+    @property
+    def target(self) -> tuple[float, float] | None:
+        """Where the cone is believed to stand, in the odometry frame (None before any detection)."""
+        return self._target
 
     def target_from(self, pose: Pose2D) -> tuple[float, float] | None:
         """(distance from the camera, bearing) of the target estimate seen from ``pose``."""

@@ -9,18 +9,40 @@ its command every tick - zero when it has stopped - so the velocity
 arbiter always has a fresh word from it. Disabling it publishes one zero.
 Odometry older than ``odom_timeout`` is not used (the controller then
 dead-reckons on its own commands); a stale ``/cone`` stops it.
+
+The camera sees the cone, not what stands between: the command goes
+through the same sonar avoidance as the route follower's (an
+:class:`~robomagellan.functional.trajectory.obstacle_layer.SonarObstacleLayer`;
+the reactive avoider; the collision monitor), with the echoes within
+``cone_clearance`` of where the cone is believed to be left out - the robot
+must be able to touch it. The layer is the route follower's, lent by
+``send_enable_follow_camera`` (what the sonars saw on the way in is known,
+and which of them lie); a run without a route follower keeps one of its
+own, watched every tick. So it bends
+round a tree on the way in, slows near anything but the cone, stops short
+of a pillar, and steps out of the way of someone walking at it. Blind
+sonars limit its speed as they do the follower's; a robot whose sonars were
+never heard from (a camera-only test rig) drives on the camera alone, and
+says so once. :meth:`ApproachModule.touching_cone` tells the cone's touch
+from a bump into something else: the bumper pressed where the cone is
+believed to stand.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from ...executive import topics
-from ...runtime.messages import Twist
+from ...runtime.messages import Level, Range, Twist
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
+from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from ..trajectory.avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ReactiveAvoider, dodge
+from ..trajectory.obstacle_layer import SonarInput, SonarObstacleLayer, blind_speed_limit
 from .controller import ApproachCommand, ApproachConfig, ApproachController, ApproachMode
 
 SOURCE = "approach"
@@ -55,14 +77,55 @@ class ApproachModule(Module):
               "the most it turns looking for a lost cone, degrees", minimum=0.0, maximum=360.0),
         Param("search_time", ParamType.NUMBER, _D.search_time, "the longest it looks for a lost cone, s", minimum=0.0),
         Param("camera_forward", ParamType.NUMBER, _D.camera_forward, "camera position ahead of the robot's centre, m"),
+        Param("cone_clearance", ParamType.NUMBER, 0.5,
+              "sonar echoes within this of where the cone is believed to stand are the cone, m (and, farther "
+              "off, within cone_range_error of its distance along the line of sight)", minimum=0.0),
+        Param("cone_range_error", ParamType.NUMBER, 0.15,
+              "how far off the camera's distance to the cone may be, as a share of it", minimum=0.0),
+        Param("touch_range", ParamType.NUMBER, 0.6,
+              "touching_cone: the cone believed at most this far from the camera when the bumper fires, m",
+              minimum=0.0),
+        Param("robot_length", ParamType.NUMBER, 0.43, "footprint length, m", minimum=0.05),
+        Param("robot_width", ParamType.NUMBER, 0.30, "footprint width, m", minimum=0.05),
+        Param("margin", ParamType.NUMBER, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0),
+        Param("stop_distance", ParamType.NUMBER, 0.15, "collision monitor: stop when this close along the motion, m",
+              minimum=0.0),
     )
 
-    def __init__(self, runtime: Any, **params: Any) -> None:
+    def __init__(self, runtime: Any, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
+        """``sonars``: where each sonar sits (default Bruce's fan; a robot profile gives its own)."""
         super().__init__(runtime, **params)
         self.controller = ApproachController(self._config())
+        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        #: its own layer, kept up to date by it, until a route follower lends its own (use_layer)
+        self.layer = SonarObstacleLayer(self.sonars)
+        self._own_layer = True
+        self._sonar_topics = [topics.sonar_topic(m.name) for m in self.sonars]
+        self._build_avoidance()
         self.last_command: ApproachCommand | None = None
+        #: what the avoidance did to the last command ("" when it passed unchanged)
+        self.last_avoidance = ""
         self._cmd_pub = self.bus.advertise(topics.cmd_vel_source(SOURCE), Twist)
         self._reported: tuple[ApproachMode, str] | None = None
+        self._warned_no_sonar = False
+        #: any sonar reading seen at all (a camera-only rig has none: then there is nothing to avoid with)
+        self._sonars_heard = False
+
+    @staticmethod
+    def parameters_for(profile: Any) -> dict[str, Any]:
+        """Module parameters for a robot profile: its footprint and its sonars' mounts, beam and range."""
+        sonar = profile.sonar
+        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
+        return {"robot_length": profile.length, "robot_width": profile.width,
+                "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
+
+    def _build_avoidance(self) -> None:
+        p = self.params
+        self.footprint = Footprint.rectangle(p["robot_length"], p["robot_width"])
+        self.avoider = ReactiveAvoider(self.footprint, AvoidanceConfig(margin=p["margin"],
+                                                                       stop_distance=p["stop_distance"]))
+        self.monitor = CollisionMonitor(self.footprint, stop_distance=p["stop_distance"],
+                                        margin=min(p["margin"], 0.05), max_reverse=0.3)
 
     def _config(self) -> ApproachConfig:
         p = self.params
@@ -75,9 +138,16 @@ class ApproachModule(Module):
 
     def on_configure(self, changed: Mapping[str, Any]) -> None:
         self.controller.config = self._config()
+        self._build_avoidance()
+
+    def use_layer(self, layer: SonarObstacleLayer) -> None:
+        """See the sonars through ``layer`` (the route follower's, which keeps it up to date) from now on."""
+        self.layer, self._own_layer = layer, False
+        self._sonars_heard = True
 
     def on_enable(self) -> None:
         self.controller.reset()
+        self.avoider.reset()
         self._reported = None
 
     def on_disable(self) -> None:
@@ -91,8 +161,78 @@ class ApproachModule(Module):
 
     async def run(self) -> None:
         async for _ in self.clock.rate(self.params["rate"]):
+            if self._own_layer:
+                self._sense(self.clock.now())  # enabled or not: what is beside the robot is known when it starts
             if self.enabled:
                 self.step()
+
+    def _sense(self, now: float) -> None:
+        """The obstacle layer brought up to date with the sonars' latest readings and the odometry."""
+        odom = self.bus.latest(topics.ODOM)
+        if odom is None or now - odom.time > ODOM_TIMEOUT:
+            return  # no pose to place echoes with: the layer keeps what it had (its readings go stale)
+        readings: list[SonarInput | None] = []
+        for topic in self._sonar_topics:
+            latest = self.bus.latest_pair(topic)
+            reading: Range | None = None if latest is None else latest[0]
+            readings.append(None if reading is None else SonarInput(reading.range, reading.max_range, latest[1]))
+        self._sonars_heard = self._sonars_heard or any(r is not None for r in readings)
+        self.layer.update(now, readings, "odom", odom.time, odom.message.pose)
+
+    def touching_cone(self) -> bool:
+        """The bumper is pressed and the cone is believed right there (within ``touch_range`` of the camera,
+        ahead): the cone's touch, not a bump into something else."""
+        bumper = self.bus.latest_message(topics.BUMPER)
+        if bumper is None or not bumper.data:
+            return False
+        odom = self.bus.latest_message(topics.ODOM)
+        target = None if odom is None else self.controller.target_from(odom.pose)
+        return target is not None and target[0] <= self.params["touch_range"] and abs(target[1]) < math.radians(45)
+
+    def _without_the_cone(self, points: np.ndarray) -> np.ndarray:
+        """The body-frame points but those that may be the cone: within ``cone_clearance`` of where it is
+        believed to stand, or - the camera's distance is the least certain part - on the line of sight to it,
+        within ``cone_range_error`` of its distance and ``cone_clearance`` across."""
+        target = self.controller.target
+        if target is None or len(points) == 0:
+            return points
+        x, y, th = self.layer.pose
+        c, s = math.cos(th), math.sin(th)
+        dx, dy = target[0] - x, target[1] - y
+        tx, ty = c * dx + s * dy, -s * dx + c * dy
+        distance = math.hypot(tx, ty)
+        clearance = self.params["cone_clearance"]
+        near = np.hypot(points[:, 0] - tx, points[:, 1] - ty) <= clearance
+        if distance > 1e-6:
+            ux, uy = tx / distance, ty / distance
+            along = points[:, 0] * ux + points[:, 1] * uy
+            across = np.abs(-points[:, 0] * uy + points[:, 1] * ux)
+            near |= (np.abs(along - distance) <= clearance + self.params["cone_range_error"] * distance) \
+                & (across <= clearance)
+        return points[~near]
+
+    def _safe(self, command: ApproachCommand) -> tuple[float, float]:
+        """The controller's command through the sonar avoidance, the cone's own echoes left out."""
+        if not self._sonars_heard:
+            if not self._warned_no_sonar:
+                self._warned_no_sonar = True
+                self.runtime.diagnose(self.name, Level.WARN, "no sonar reading at all: approaching on the camera "
+                                                             "alone, without obstacle avoidance")
+            self.last_avoidance = ""
+            return command.linear, command.angular
+        points = self._without_the_cone(self.layer.points())
+        blind = list(self.layer.blind)
+        top = self.params["max_speed"]
+        if blind:
+            top = blind_speed_limit(self.sonars, blind, top, stop_distance=self.params["stop_distance"])
+        avoided = dodge((command.linear, command.angular), self.layer.movers(), points, self.footprint,
+                        self.params["margin"]) \
+            or self.avoider.adjust(command.linear, command.angular, points, top, 1.0 / self.params["rate"])
+        linear, angular = min(avoided.linear, top), avoided.angular
+        checked = self.monitor.check(linear, angular, points)
+        changed = (checked.linear, checked.angular) != (command.linear, command.angular)
+        self.last_avoidance = (checked.reason or avoided.action) if changed else ""
+        return checked.linear, checked.angular
 
     def step(self) -> ApproachCommand:
         """One control tick: read the latest inputs, command, report a change of mode."""
@@ -112,7 +252,7 @@ class ApproachModule(Module):
             speed=odom.message.linear if fresh else None,
         )
         self.last_command = command
-        self._publish(command.linear, command.angular)
+        self._publish(*self._safe(command))
         if self._reported != (command.mode, command.reason):
             self._reported = (command.mode, command.reason)
             self.report(mode=command.mode.value, reason=command.reason,

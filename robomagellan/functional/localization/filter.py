@@ -88,7 +88,24 @@ class PositionFix:
     covariance: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
-Measurement = WheelTwist | GyroRate | CompassHeading | PositionFix
+@dataclass(frozen=True, slots=True)
+class MapFix:
+    """The position found by matching what the sonars see against the site's map, in the local frame.
+
+    Unlike a GPS fix it carries no receiver bias: it says where the robot
+    is relative to the map's obstacles, which is what matters near them -
+    and, fused beside the GPS fixes, it tells the filter what the receiver's
+    bias is. ``covariance`` (ee, en, ne, nn) is the match's own: narrow
+    across a corridor, wide along it.
+    """
+
+    stamp: float
+    east: float
+    north: float
+    covariance: tuple[float, float, float, float]
+
+
+Measurement = WheelTwist | GyroRate | CompassHeading | PositionFix | MapFix
 
 
 def _values(m: Measurement) -> tuple[float, ...]:
@@ -98,7 +115,7 @@ def _values(m: Measurement) -> tuple[float, ...]:
         return (m.stamp, m.rate, m.variance)
     if isinstance(m, CompassHeading):
         return (m.stamp, m.yaw, m.variance)
-    return (m.stamp, m.east, m.north, *m.covariance)
+    return (m.stamp, m.east, m.north, *m.covariance)  # PositionFix, MapFix
 
 
 # Configuration and results ---------------------------------------------------
@@ -297,11 +314,14 @@ class _Snapshot:
     #: running mean of the fixes' innovations (expected: zero)
     drift: tuple[float, float] = (0.0, 0.0)
     track: _MotionTrack | None = None
+    #: when the last map fix was accepted
+    last_map_fix: float = -math.inf
 
     def copy(self) -> "_Snapshot":
         # Field by field (every reading takes one): dataclasses.replace inspects the fields each call.
         return _Snapshot(self.time, self.x.copy(), self.P.copy(), self.heading_known, self.gps_bias_var,
-                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
+                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track,
+                         self.last_map_fix)
 
     def handed_over(self) -> "_Snapshot":
         """A snapshot that takes this one's arrays (no copies): for a state about to predict.
@@ -310,7 +330,8 @@ class _Snapshot:
         one in place, so the old ones can be the snapshot's own.
         """
         return _Snapshot(self.time, self.x, self.P, self.heading_known, self.gps_bias_var,
-                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
+                         self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track,
+                         self.last_map_fix)
 
 
 def propagate(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
@@ -355,6 +376,8 @@ _H_HEADING[0, THETA] = 1.0
 _H_POSITION = np.zeros((2, STATE_SIZE))
 _H_POSITION[0, X] = _H_POSITION[0, GPS_E] = 1.0
 _H_POSITION[1, Y] = _H_POSITION[1, GPS_N] = 1.0
+_H_MAP = np.zeros((2, STATE_SIZE))
+_H_MAP[0, X] = _H_MAP[1, Y] = 1.0
 
 #: where ``motion_jacobian`` puts its entries that are not the identity's, in
 #: the order ``_predicted`` lists their values (flat indices of the 8x8)
@@ -695,6 +718,8 @@ class PoseFilter:
             return self._update_unit(s, m.rate, _GYRO_READS, var)
         if isinstance(m, CompassHeading):
             return self._fuse_heading(s, m)
+        if isinstance(m, MapFix):
+            return self._fuse_map(s, m)
         return self._fuse_position(s, m)
 
     def _update(self, s: _Snapshot, z: np.ndarray, H: np.ndarray, R: np.ndarray, *, gate: float | None = None,
@@ -843,6 +868,21 @@ class PoseFilter:
                                 result.mahalanobis, reset=True)
         return result
 
+    def _fuse_map(self, s: _Snapshot, m: MapFix) -> FusionResult:
+        """The position itself, no receiver bias in it: gated like a fix (a wrong match is an outlier)."""
+        R = np.array(m.covariance, dtype=float).reshape(2, 2)
+        if not (R[0, 0] > 0 and R[1, 1] > 0 and R[0, 0] * R[1, 1] - R[0, 1] * R[1, 0] > 0):
+            return FusionResult(False, "map fix covariance is not positive definite")
+        position, bias = s.x[X:Y + 1].copy(), s.x[GPS_E:GPS_N + 1].copy()
+        result = self._update(s, np.array([m.east, m.north]), _H_MAP, R, gate=self._config.gps_gate)
+        if result.accepted:
+            # The GPS said position + bias; the map says the position: what moved the position was the
+            # receiver's bias, and the fixes to come agree with the moved position (no slide to suspect).
+            s.x[GPS_E:GPS_N + 1] = bias - (s.x[X:Y + 1] - position)
+            s.last_map_fix = m.stamp
+            s.drift = (0.0, 0.0)
+        return result
+
     def _keep_consistent(self, s: _Snapshot, z: np.ndarray, R: np.ndarray) -> None:
         """Grow the position covariance while the fixes keep disagreeing the same way."""
         c = self._config
@@ -899,6 +939,7 @@ __all__ = [
     "FilterConfig",
     "FusionResult",
     "GyroRate",
+    "MapFix",
     "Measurement",
     "PoseFilter",
     "PositionFix",

@@ -32,18 +32,20 @@ on /diagnostics), its covariance visibly growing.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ...executive.topics import GPS_FIX, IMU, ODOM, ODOM_FILTERED, ORIGIN, ROUTE
+from ...executive.topics import GPS_FIX, IMU, MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, ROUTE
 from ...geo.geodesy import LocalFrame
-from ...runtime.messages import FixStatus, Imu, Level, NavSatFix, Odometry, Path, Pose2D
+from ...runtime.messages import FixStatus, Imu, Level, MapMatch, NavSatFix, Odometry, Path, Pose2D
 from ...runtime.module import Module, Param
 from ...runtime.params import ParamType
 from ..polyline import Polyline
-from .filter import CompassHeading, Estimate, FilterConfig, FusionResult, GyroRate, PoseFilter, PositionFix, WheelTwist
+from .filter import (CompassHeading, Estimate, FilterConfig, FusionResult, GyroRate, MapFix, PoseFilter, PositionFix,
+                     WheelTwist)
 from .origin import OriginAverager, OriginFix
 
 N = ParamType.NUMBER
@@ -92,7 +94,8 @@ class LocalizationModule(Module):
         self._last_input: dict[str, float] = {"odom": -math.inf, "imu": -math.inf, "gps": -math.inf}
         self._stale: dict[str, bool] = {"odom": False, "imu": False, "gps": False}
         self.counts: dict[str, int] = {"odom": 0, "imu": 0, "gps": 0, "rejected_fixes": 0, "rejected_headings": 0,
-                                       "refused": 0, "late": 0, "resets": 0, "no_fix": 0}
+                                       "refused": 0, "late": 0, "resets": 0, "no_fix": 0, "map_matches": 0,
+                                       "rejected_map_matches": 0}
         self._pub = self.bus.advertise(ODOM_FILTERED, Odometry)
         self._pub_origin = self.bus.advertise(ORIGIN, NavSatFix)
         self._warned: set[str] = set()
@@ -101,9 +104,12 @@ class LocalizationModule(Module):
             self.bus.listen(IMU, Imu, self._on_imu),
             self.bus.listen(GPS_FIX, NavSatFix, self._on_fix),
             self.bus.listen(ROUTE, Path, self._on_route),
+            self.bus.listen(MAP_MATCH, MapMatch, self._on_map_match),
         ]
         if self.params["auto_origin"]:
             self._averager = OriginAverager(self.params["origin_fixes"])
+        #: (time, position 1-sigma) of the estimates published since the origin: is it still improving?
+        self._sigmas: deque[tuple[float, float]] = deque()
 
     def _filter_config(self) -> FilterConfig:
         p = self.params
@@ -164,6 +170,22 @@ class LocalizationModule(Module):
         """The origin is set and the position 1-sigma is below ``max_sigma`` (default: parameter)."""
         limit = self.params["odom_ok_sigma"] if max_sigma is None else max_sigma
         return self.origin_received and self.position_sigma < limit
+
+    def settled(self, window: float = 2.0, fraction: float = 0.02) -> bool:
+        """The origin is set and the position's uncertainty has stopped shrinking: it fell by less than
+        ``fraction`` over the last ``window`` seconds.
+
+        Standing at the start line, a hobby receiver's error is mostly its
+        slowly wandering bias: after the first few fixes have averaged away
+        the white part, waiting shrinks the uncertainty by a few per cent a
+        minute (a 5 m CEP receiver needs minutes to reach a 2.5 m sigma).
+        Once settled, the position is as good as waiting will make it soon.
+        """
+        if not self.origin_received or not self._sigmas:
+            return False
+        now, sigma = self._sigmas[-1]
+        then = next((s for t, s in self._sigmas if t >= now - window), None)
+        return self._sigmas[0][0] <= now - window and then is not None and sigma >= (1.0 - fraction) * then
 
     def distance_from_route(self) -> float:
         """Cross-track distance (m) from the estimate to ``/route``; NaN without a route."""
@@ -256,6 +278,15 @@ class LocalizationModule(Module):
             self.counts["rejected_fixes"] += 1
             self.runtime.diagnose(self.name, Level.WARN, f"gps: fix rejected as an outlier ({result.reason})")
 
+    def _on_map_match(self, msg: MapMatch) -> None:
+        """Where the sonars' echoes put the robot on the map: a position without the GPS receiver's bias."""
+        if self.frame is None:
+            return
+        result = self._fuse("map match", MapFix(msg.stamp, msg.x, msg.y, msg.covariance))
+        if result is None:
+            return
+        self.counts["map_matches" if result.accepted else "rejected_map_matches"] += 1
+
     def _fix_variance(self, msg: NavSatFix) -> float:
         c = msg.position_covariance
         if c[0] > 0 and c[4] > 0 and math.isfinite(c[0]) and math.isfinite(c[4]):
@@ -308,10 +339,19 @@ class LocalizationModule(Module):
                 continue
             est = self.filter.estimate(now)
             self._pub.publish(self._message(est, now))
+            self._keep_sigma(now, est.position_sigma)
             self._watch_inputs(now)
             if k % report_every == 0:
                 self._report(est)
             k += 1
+
+    def _keep_sigma(self, now: float, sigma: float) -> None:
+        if not self.origin_received:
+            self._sigmas.clear()
+            return
+        self._sigmas.append((now, sigma))
+        while self._sigmas and self._sigmas[0][0] < now - 5.0:
+            self._sigmas.popleft()
 
     def _message(self, est: Estimate, now: float) -> Odometry:
         return Odometry(pose=Pose2D(x=est.x, y=est.y, theta=est.theta), linear=est.linear, angular=est.angular,

@@ -48,12 +48,15 @@ def set_calculating_route(ctx, value: bool) -> None:
 
 @action("insert_us_obstacles_in_map", params=[
     Param("obstacle_inflation", ParamType.NUMBER, doc="radius of the obstacle put behind each sonar echo (m)",
-          minimum=0.0)],
+          minimum=0.0),
+    Param("all_echoes", ParamType.BOOLEAN, False,
+          "also the echoes the map may explain (an obstacle of the map within the echo's uncertainty)")],
     module="planner",
-    doc="Put the current sonar echoes into the map as temporary obstacles for the next route (ignored while "
-        "calculating; refused for a cool-down after a route that used them).")
-def insert_us_obstacles_in_map(ctx, obstacle_inflation: float) -> None:
-    _warn(ctx, ctx.module("planner").insert_sonar_obstacles(obstacle_inflation))
+    doc="Put the current sonar echoes into the map as temporary obstacles for the next route - but those the map "
+        "already explains, unless all_echoes (ignored while calculating; refused for a cool-down after a route "
+        "that used them).")
+def insert_us_obstacles_in_map(ctx, obstacle_inflation: float, all_echoes: bool) -> None:
+    _warn(ctx, ctx.module("planner").insert_sonar_obstacles(obstacle_inflation, all_echoes))
 
 
 @condition("route_calculated", module="planner",

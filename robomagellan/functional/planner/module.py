@@ -56,16 +56,19 @@ from typing import Any
 import numpy as np
 
 from ...executive.backend import loaded_map
-from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, sonar_topic
+from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, sonar_topic
 from ...geo.costmap import CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
-from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range
+from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range, SonarHealth
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..sonar import SonarMount, mounts_from_profile, sonar_fan
 from .cache import load_or_build, site_key
 from .cspace import ConfigurationSpace, InflationSettings
-from .obstacles import Echo, disc_cells, echo_obstacle_centres, north_aligned_corners
+from .commitment import choose
+from .obstacles import (Echo, disc_cells, echo_obstacle_centres, echo_points_of, echo_tolerance, explained_by_map,
+                        north_aligned_corners)
+from .passages import samples, widths_across
 from .roadmap import import_graph_kernels
 from .rrt import PlannerSettings, PlanResult, RoutePlanner
 
@@ -124,6 +127,8 @@ class _Job:
     goal: tuple[float, float]
     obstacles: tuple[tuple[np.ndarray, float], ...]
     seed: int
+    #: the route the robot follows now (map's own frame), kept unless the new one is clearly better
+    current: np.ndarray | None = None
 
 
 class PlannerModule(Module):
@@ -185,6 +190,11 @@ class PlannerModule(Module):
         #: why the latest finished request has no route ('' when it has one)
         self.problem = ""
         self.last_trace: PlanTrace | None = None
+        #: the route on /route, in the map's own frame (None: none, or planned in another frame), and its message
+        self._current_path: np.ndarray | None = None
+        self._current_route: Path | None = None
+        #: echoes left out of the last insertions because the map explains them
+        self.explained_echoes = 0
 
     @staticmethod
     def parameters_for(profile: Any) -> dict[str, Any]:
@@ -254,11 +264,15 @@ class PlannerModule(Module):
         self._wake.set()
         return ""
 
-    def insert_sonar_obstacles(self, inflation: float) -> str:
+    def insert_sonar_obstacles(self, inflation: float, all_echoes: bool = False) -> str:
         """The current sonar echoes become temporary obstacles for the next plan; returns a warning or ''.
 
-        Ignored while calculating, refused during the cool-down after a plan
-        that used obstacles.
+        Echoes the map may explain - within their own uncertainty, the
+        robot's position error included, of an obstacle of the map - are
+        left out (:func:`.obstacles.explained_by_map`), unless ``all_echoes``
+        (the robot is blocked: whatever is in the way goes in). Ignored
+        while calculating, refused during the cool-down after a plan that
+        used obstacles.
         """
         self._need()
         if self.calculating:
@@ -275,14 +289,51 @@ class PlannerModule(Module):
         if self._transform is None:
             return f"sonar obstacles not inserted: {self._frames_problem()}"
         echoes = self._echoes(now)
+        if echoes and not all_echoes and self._site is not None:
+            surfaces = echo_points_of((pose.x, pose.y, pose.theta), echoes)
+            sx, sy = self._transform.inverse(surfaces[:, 0], surfaces[:, 1])
+            known = explained_by_map(self._site.cspace.obstacle, self._site.cspace.costmap, np.column_stack([sx, sy]),
+                                     echo_tolerance(echoes, self._position_sigma()))
+            self.explained_echoes += int(known.sum())
+            echoes = [e for e, k in zip(echoes, known) if not k]
         if not echoes:
             return ""
         local = echo_obstacle_centres((pose.x, pose.y, pose.theta), echoes, float(inflation))
         mx, my = self._transform.inverse(local[:, 0], local[:, 1])
         self._obstacles.append((np.column_stack([mx, my]), float(inflation)))
         self._obstacles_version += 1
-        self.report(obstacles=sum(len(c) for c, _ in self._obstacles))
+        self.report(obstacles=sum(len(c) for c, _ in self._obstacles), explained_echoes=self.explained_echoes)
         return ""
+
+    def _position_sigma(self) -> float:
+        """The localization's position 1-sigma (m) from the latest /odom/filtered's covariance."""
+        latest = self.bus.latest_message(ODOM_FILTERED)
+        if latest is None:
+            return 0.0
+        c = latest.covariance
+        variance = 0.5 * (c[0] + c[4]) if len(c) >= 5 else 0.0
+        return math.sqrt(variance) if math.isfinite(variance) and variance > 0 else 0.0
+
+    def route_leeway(self, ahead: float) -> float:
+        """How far (m) the robot may be off the route over its next ``ahead`` metres from where it is now
+        before it touches the map's obstacles: the free width across the route, wall to wall, halved, less
+        the robot's radius, at the narrowest; inf where the route never runs between walls on both sides
+        (a route round a corner may be off it the other way). NaN without a route or a pose."""
+        trace, site, transform = self.last_trace, self._site, self._transform
+        pose = self._pose()
+        if trace is None or site is None or transform is None or isinstance(pose, str) or not trace.result.ok \
+                or not self.route_calculated:
+            return math.nan
+        path = trace.result.path
+        x, y = transform.inverse(pose.x, pose.y)
+        points, directions = samples(path, 0.5)
+        if len(points) == 0:
+            return math.inf
+        nearest = int(np.argmin(np.hypot(points[:, 0] - x, points[:, 1] - y)))
+        stretch = slice(nearest, nearest + int(ahead / 0.5) + 1)
+        cs = site.cspace
+        widths = widths_across(cs.obstacle, cs.to_grid, cs.resolution, points[stretch], directions[stretch], 5.0)
+        return max(0.0, float(widths.min()) / 2 - self.params["robot_radius"]) if len(widths) else math.inf
 
     # Inputs ------------------------------------------------------------------------------
 
@@ -297,6 +348,7 @@ class PlannerModule(Module):
             return
         if self._ready:
             self._ready = 0  # the route was planned in the old frame: void
+        self._current_path = self._current_route = None
         self._fit()
 
     def _need(self) -> None:
@@ -360,7 +412,10 @@ class PlannerModule(Module):
 
     def _echoes(self, now: float) -> list[Echo]:
         out = []
+        health: SonarHealth | None = self.bus.latest_message(SONAR_HEALTH)
         for mount in self.sonars:
+            if health is not None and health.is_blind(mount.name):
+                continue  # stuck, or silent: what it says is not there
             latest = self.bus.latest(sonar_topic(mount.name))
             if latest is None or now - latest.time > self.params["sonar_timeout"]:
                 continue
@@ -467,7 +522,7 @@ class PlannerModule(Module):
         gx, gy = transform.inverse(*goal_local)
         seed = int(self.rng.integers(2**63))
         return _Job(self._site.planner, (pose.x, pose.y), (float(sx), float(sy)), (float(gx), float(gy)),
-                    tuple(self._obstacles), seed)
+                    tuple(self._obstacles), seed, self._current_path)
 
     def _deliver(self, request: _Request, result: PlanResult | None, problem: str, job: _Job | None = None) -> None:
         now = self.clock.now()
@@ -489,7 +544,10 @@ class PlannerModule(Module):
             self.report(route="none", reason=problem, request=request.number)
             return
         assert job is not None and self._transform is not None
-        route = route_message(result, job.robot, self._transform, now)
+        kept = self._current_route is not None and result.path is job.current
+        # a kept route goes out as it was: the follower carries on where it is along it
+        route = self._current_route if kept else route_message(result, job.robot, self._transform, now)
+        self._current_path, self._current_route = result.path, route
         self._route_pub.publish(route)
         self._ready = request.number
         self.problem = ""
@@ -524,7 +582,9 @@ def route_message(result: PlanResult, robot: tuple[float, float], to_local: Tran
 
 
 def _plan(job: _Job) -> PlanResult:
-    """One plan, in the worker thread: temporary obstacles into the C-space, then the search."""
+    """One plan, in the worker thread: temporary obstacles into the C-space, the search, then the route to
+    follow - the new one, or the rest of the current one if it is still free and the new one is not clearly
+    better (:mod:`.commitment`)."""
     planner = job.planner
     if job.obstacles:
         costmap = planner.cspace.costmap
@@ -532,4 +592,11 @@ def _plan(job: _Job) -> PlanResult:
         for centres, radius in job.obstacles:
             cells |= disc_cells(costmap, centres, radius)
         planner = planner.with_cspace(planner.cspace.with_obstacles(cells))
-    return planner.plan(job.start, job.goal, np.random.default_rng(job.seed), keep_trees=True)
+    result = planner.plan(job.start, job.goal, np.random.default_rng(job.seed), keep_trees=True)
+    if not result.ok:
+        return result
+    path, note = choose(job.current, result.path, job.start, planner.cspace)
+    if not note:
+        return result
+    length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+    return dataclasses.replace(result, path=path, length_m=length, notes=result.notes + (note,))

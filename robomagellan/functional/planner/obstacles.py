@@ -3,8 +3,13 @@
 Pure geometry for :mod:`.module`: no bus, no clock.
 
 A sonar echo at range ``r`` says something is ``r`` away somewhere in a
-20-degree cone. As on the original robot, the obstacle put into the map for
-it is a disc of radius ``inflation`` just *behind* the echo - centred at
+20-degree cone. An echo that may be an obstacle the map already has - one
+within the echo's own uncertainty of a mapped obstacle, the robot's
+position error relative to the map included (:func:`explained_by_map`) - is
+that obstacle: put into the map again a little off (by the GPS's metres),
+a gap's own edges would close the gap. For any other echo, as on the
+original robot, the obstacle put into the map is a disc of radius
+``inflation`` just *behind* the echo - centred at
 ``r + inflation`` along the beam, so it touches the echoing surface and does
 not swallow the robot that is looking at it - here at the cone's centre line
 and at both of its edges, so that the whole arc that echoed is covered. The
@@ -49,6 +54,54 @@ def echo_obstacle_centres(pose: tuple[float, float, float], echoes: Sequence[Ech
             by = m.y + reach * math.sin(m.yaw + off)
             out.append((px + c * bx - s * by, py + s * bx + c * by))
     return np.array(out, float).reshape(-1, 2)
+
+
+def echo_points_of(pose: tuple[float, float, float], echoes: Sequence[Echo]) -> np.ndarray:
+    """Where each echo's surface is believed to be (N x 2, the pose's frame): on the cone's axis at its range."""
+    px, py, heading = pose
+    c, s = math.cos(heading), math.sin(heading)
+    out = []
+    for echo in echoes:
+        m = echo.mount
+        bx, by = m.x + echo.range * math.cos(m.yaw), m.y + echo.range * math.sin(m.yaw)
+        out.append((px + c * bx - s * by, py + s * bx + c * by))
+    return np.array(out, float).reshape(-1, 2)
+
+
+def echo_tolerance(echoes: Sequence[Echo], position_sigma: float, k: float = 2.0) -> np.ndarray:
+    """How far (m) from where it is believed to be each echo's surface may really be, relative to the map.
+
+    The echo is where the sonar says relative to the robot (to its cone's
+    half-width: ``range x tan(half cone)`` across), and the robot is where
+    the localization says relative to the map only to ``k`` sigmas of its
+    position error - a hobby GPS's is metres.
+    """
+    return np.array([k * position_sigma + e.range * math.tan(e.mount.field_of_view / 2) for e in echoes], float)
+
+
+def explained_by_map(obstacle: np.ndarray, costmap: CostMap, points: np.ndarray,
+                     tolerance: np.ndarray) -> np.ndarray:
+    """Which points (map metres) have an obstacle cell of the map within their tolerance (m): an echo there
+    may well be the mapped obstacle itself (a gap's edge, a wall), seen from where the robot really is."""
+    out = np.zeros(len(points), bool)
+    if len(points) == 0:
+        return out
+    h, w = obstacle.shape
+    gx, gy = costmap.world_to_grid(points[:, 0], points[:, 1])
+    for k, (cx, cy, tol) in enumerate(zip(np.atleast_1d(gx).tolist(), np.atleast_1d(gy).tolist(),
+                                          tolerance.tolist())):
+        r = tol / costmap.resolution + 0.5  # to the cell's edge, not its centre
+        i0, i1 = max(int(math.floor(cx - r)), 0), min(int(math.ceil(cx + r)) + 1, w)
+        j0, j1 = max(int(math.floor(cy - r)), 0), min(int(math.ceil(cy + r)) + 1, h)
+        if i0 >= i1 or j0 >= j1:
+            out[k] = True  # off the map: the map's edge is an obstacle
+            continue
+        window = obstacle[j0:j1, i0:i1]
+        if not window.any():
+            continue
+        jj, ii = np.nonzero(window)
+        out[k] = bool(np.any((ii + i0 + 0.5 - cx) ** 2 + (jj + j0 + 0.5 - cy) ** 2 <= r * r))
+    return out
 
 
 def disc_cells(costmap: CostMap, centres: np.ndarray, radius: float) -> np.ndarray:

@@ -80,17 +80,36 @@ class ReferenceGraph:
 
     def route(self, start: tuple[float, float], goal: tuple[float, float]) -> ReferenceRoute:
         """The shortest route from ``start`` to ``goal`` (map metres)."""
+        problem = self._unroutable(start, goal)
+        if problem:
+            return ReferenceRoute(False, np.zeros((0, 2)), math.inf, math.inf, problem)
+        source, target = self._flat(*self.cspace.cell_of(*start)), self._flat(*self.cspace.cell_of(*goal))
+        parent, _ = self._search(source, target)
+        return self._extract(parent, source, target, start, goal)
+
+    def tree(self, start: tuple[float, float]) -> "ReferenceTree":
+        """Every reachable cell's shortest route from ``start`` (one search; then as many routes as wanted)."""
+        if not self.cspace.is_free(*start):
+            raise ValueError(f"start {start} is not in free space")
+        source = self._flat(*self.cspace.cell_of(*start))
+        parent, dist = self._search(source, -1)
+        return ReferenceTree(self, start, source, parent, dist)
+
+    def _unroutable(self, start: tuple[float, float], goal: tuple[float, float]) -> str:
+        """Why there is no route between the two ('' when there may be one)."""
         cs = self.cspace
-        empty = np.zeros((0, 2))
         for name, point in (("start", start), ("goal", goal)):
             if not cs.is_free(*point):
-                return ReferenceRoute(False, empty, math.inf, math.inf, f"{name} {point} is not in free space")
-        si, sj = cs.cell_of(*start)  # type: ignore[misc]
-        gi, gj = cs.cell_of(*goal)  # type: ignore[misc]
-        if cs.component[sj, si] != cs.component[gj, gi]:
-            return ReferenceRoute(False, empty, math.inf, math.inf, "start and goal are in separate free regions")
-        source, target = self._flat(si, sj), self._flat(gi, gj)
-        parent = self._search(source, target)
+                return f"{name} {point} is not in free space"
+        if cs.region_of(*start) != cs.region_of(*goal):
+            return "start and goal are in separate free regions"
+        return ""
+
+    def _extract(self, parent: np.ndarray, source: int, target: int, start: tuple[float, float],
+                 goal: tuple[float, float]) -> ReferenceRoute:
+        """The route to ``target`` down the search's ``parent`` moves, string-pulled."""
+        cs = self.cspace
+        empty = np.zeros((0, 2))
         if target != source and parent[target] < 0:
             # Cannot happen while the regions are 4-connected like this graph; never backtrack garbage.
             return ReferenceRoute(False, empty, math.inf, math.inf, "the grid search did not reach the goal")
@@ -114,8 +133,9 @@ class ReferenceGraph:
         length = float(np.sum(np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))))
         return ReferenceRoute(True, path, length, grid_length)
 
-    def _search(self, source: int, target: int) -> np.ndarray:
-        """Dijkstra with Dial's unit buckets; returns the move index that reached each settled cell."""
+    def _search(self, source: int, target: int) -> tuple[np.ndarray, np.ndarray]:
+        """Dijkstra with Dial's unit buckets: the move index that reached each settled cell, and the cells'
+        distances (cells); ``target`` -1 settles every reachable cell."""
         dist = np.full(self._size, np.inf)
         parent = np.full(self._size, -1, np.int8)
         settled = np.zeros(self._size, bool)
@@ -133,7 +153,7 @@ class ReferenceGraph:
             if cells.size == 0:
                 continue
             settled[cells] = True
-            if settled[target]:
+            if target >= 0 and settled[target]:
                 break
             base = dist[cells]
             reached = []
@@ -152,7 +172,32 @@ class ReferenceGraph:
             bucket = np.floor(dist[nb]).astype(np.int64)
             for b in np.unique(bucket).tolist():
                 buckets.setdefault(b, []).append(nb[bucket == b])
-        return parent
+        return parent, dist
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceTree:
+    """The shortest routes from one start to every reachable free cell (:meth:`ReferenceGraph.tree`)."""
+
+    graph: ReferenceGraph
+    start: tuple[float, float]
+    _source: int
+    _parent: np.ndarray
+    _dist: np.ndarray
+
+    def grid_distance(self) -> np.ndarray:
+        """(rows, cols) metres along the 16-connected grid route from the start to each cell (inf: none)."""
+        g = self.graph
+        h, w = g.cspace.height, g.cspace.width
+        return self._dist.reshape(h + 2 * _PAD, w + 2 * _PAD)[_PAD:-_PAD, _PAD:-_PAD] * g.cspace.resolution
+
+    def route(self, goal: tuple[float, float]) -> ReferenceRoute:
+        """The shortest route from the start to ``goal`` (map metres)."""
+        g = self.graph
+        problem = g._unroutable(self.start, goal)
+        if problem:
+            return ReferenceRoute(False, np.zeros((0, 2)), math.inf, math.inf, problem)
+        return g._extract(self._parent, self._source, g._flat(*g.cspace.cell_of(*goal)), self.start, goal)
 
 
 def pull_string(cs: ConfigurationSpace, points: list[tuple[float, float]]) -> list[tuple[float, float]]:

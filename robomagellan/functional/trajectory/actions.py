@@ -31,3 +31,11 @@ def _route_goal_reached(runtime):
            doc="True when the route being followed has been driven to its end (within the goal tolerance).")
 def route_completed(ctx) -> bool:
     return bool(ctx.module(MODULE).goal_reached)
+
+
+@condition("route_blocked", params=[Param("time", ParamType.NUMBER, 5.0, "seconds without progress", minimum=0.0)],
+           module=MODULE,
+           doc="True when the follower has been following for `time` seconds without getting 0.3 m further along "
+               "its route: something the map does not show is in the way (plan round it).")
+def route_blocked(ctx, time: float) -> bool:
+    return ctx.module(MODULE).blocked_for(ctx.runtime.clock.now()) > time

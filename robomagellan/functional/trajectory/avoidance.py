@@ -11,6 +11,11 @@ The thesis left this unfinished (its simulated robot hit a building). Here:
   otherwise picks the clear arc nearest to it, at a speed from which the
   robot can still stop before the obstacle; with no clear arc it turns in
   place toward the more open side, or stops;
+* :func:`dodge`: someone walking at the robot (the obstacle layer's movers)
+  is not waited for - stopping in their way is being walked into - but
+  stepped away from: of a handful of motions (forward arcs, turns, backing
+  off), the one that keeps the robot farthest from where they will be over
+  the next seconds, among those that keep it clear of everything else;
 * :class:`CollisionMonitor` is the last word: forward motion stops when the
   footprint would touch something within ``stop_distance`` along the
   commanded arc, and a turn in place is refused if the swinging corners
@@ -232,17 +237,20 @@ class ObstacleMemory:
     """Recent echo points in the odometry frame, thinned to one per grid cell.
 
     ``remember`` adds the echoes seen from a pose and forgets remembered
-    points that a sonar now sees through (inside its cone, nearer than its
-    current reading by more than ``clear_tolerance``).
+    points that a sonar now sees through (inside the ``clear_cone`` share of
+    its cone round its axis, nearer than its current reading by more than
+    ``clear_tolerance``).
     """
 
     lifetime: float = 5.0
     cell: float = 0.1
     radius: float = 6.0
     clear_tolerance: float = 0.15
-    _points: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict)
+    clear_cone: float = 1.0
+    #: per cell: x, y, stamp and the index of the sonar that saw it
+    _points: dict[tuple[int, int], tuple[float, float, float, float]] = field(default_factory=dict)
     # Derived from the above, for speed (not part of what a memory is: no repr, no comparison).
-    #: the points as arrays, (keys, N x 3 of x, y, stamp), made when asked for after a change
+    #: the points as arrays, (keys, N x 4 of x, y, stamp, sonar), made when asked for after a change
     _table: tuple[list[tuple[int, int]], np.ndarray] | None = field(default=None, repr=False, compare=False)
     #: the last mounts seen, and their x, y, yaw, half cone, maximum range, axis and cone cosine as arrays
     _mounts: Sequence[SonarMount] = field(default=(), repr=False, compare=False)
@@ -259,12 +267,14 @@ class ObstacleMemory:
         if self._table is None:
             # (x, y, stamp) rows straight from the values: no list of tuples for numpy to inspect first
             values = self._points.values()
-            table = np.fromiter(itertools.chain.from_iterable(values), dtype=float, count=3 * len(values))
-            self._table = list(self._points), table.reshape(-1, 3)
+            table = np.fromiter(itertools.chain.from_iterable(values), dtype=float, count=4 * len(values))
+            self._table = list(self._points), table.reshape(-1, 4)
         return self._table
 
     def remember(self, pose: tuple[float, float, float], mounts: Sequence[SonarMount], ranges: Sequence[float],
-                 echoes_body: np.ndarray, now: float) -> None:
+                 echoes_body: np.ndarray, now: float, sources: Sequence[int] | None = None) -> None:
+        """Forget what ``ranges`` see through, then add ``echoes_body`` (body-frame points seen from ``pose``;
+        ``sources``: the index of the sonar each came from, -1 when not said)."""
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         # Forget what the sonars now see through, and what is old or far.
@@ -276,7 +286,7 @@ class ObstacleMemory:
             if mounts is not self._mounts:
                 self._mounts = mounts
                 mx, my, yaw, half, max_range = (np.array(v, dtype=float) for v in zip(*(
-                    (m.x, m.y, m.yaw, m.field_of_view / 2, m.max_range) for m in mounts)))
+                    (m.x, m.y, m.yaw, self.clear_cone * m.field_of_view / 2, m.max_range) for m in mounts)))
                 self._mount_arrays = mx, my, yaw, half, max_range, np.cos(yaw), np.sin(yaw), np.cos(half) - 1e-9
             mx, my, yaw, half, max_range, axis_x, axis_y, cos_half = self._mount_arrays
             # every point against every sonar (points x sonars); a NaN range sees nothing (NaN compares false)
@@ -299,9 +309,10 @@ class ObstacleMemory:
             ex, ey = echoes_body[:, 0], echoes_body[:, 1]
             wx, wy = x + c * ex - s * ey, y + s * ex + c * ey
             cx, cy = np.floor(wx / self.cell).astype(int).tolist(), np.floor(wy / self.cell).astype(int).tolist()
+            seen_by = [-1.0] * len(cx) if sources is None else [float(k) for k in sources]
             points = self._points
-            for key, px, py in zip(zip(cx, cy), wx.tolist(), wy.tolist()):
-                points[key] = (px, py, now)
+            for key, px, py, source in zip(zip(cx, cy), wx.tolist(), wy.tolist(), seen_by):
+                points[key] = (px, py, now, source)
             self._table = None
 
     def expire(self, now: float) -> None:
@@ -314,6 +325,23 @@ class ObstacleMemory:
             for k in old:
                 del self._points[keys[k]]
             self._table = None
+
+    def recent_points(self, pose: tuple[float, float, float], since: float, exclude_source: int = -1,
+                      sources: frozenset[int] | None = None) -> np.ndarray:
+        """The points remembered at ``since`` or later, but for those of sonar ``exclude_source`` (and, given
+        ``sources``, only those of these sonars), in the body frame at ``pose`` (N x 2)."""
+        if not self._points:
+            return np.zeros((0, 2))
+        table = self._arrays()[1]
+        keep = (table[:, 2] >= since) & (table[:, 3] != exclude_source)
+        if sources is not None:
+            keep &= np.isin(table[:, 3], list(sources))
+        if not keep.any():
+            return np.zeros((0, 2))
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        dx, dy = table[keep, 0] - x, table[keep, 1] - y
+        return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1)
 
     def body_points(self, pose: tuple[float, float, float]) -> np.ndarray:
         """The remembered points in the body frame at ``pose`` (N x 2)."""
@@ -504,6 +532,89 @@ class ReactiveAvoider:
             return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
         self._backed += c.backoff_speed * dt
         return AvoidanceResult(-c.backoff_speed, 0.0, room, "backing")
+
+
+@dataclass(frozen=True, slots=True)
+class Mover:
+    """Someone coming: where (body frame, m) and how fast (body frame, m/s)."""
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    radius: float = 0.3
+
+
+@dataclass(frozen=True, slots=True)
+class DodgeConfig:
+    """How the robot steps out of the way of someone walking at it."""
+
+    #: how far ahead (s) where they will be is looked at, in steps of ``step``
+    horizon: float = 2.5
+    step: float = 0.1
+    #: a motion that keeps the robot's body this far (m) from them all the while is safe: no dodge needed
+    safe_gap: float = 0.4
+    speeds: tuple[float, ...] = (-0.25, 0.0, 0.35, 0.7)
+    turn_rates: tuple[float, ...] = (-1.2, -0.6, 0.0, 0.6, 1.2)
+    #: what is left behind the robot is known only from what the sonars saw: it backs off no farther than this
+    backoff_distance: float = 0.6
+
+
+def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray, footprint: Footprint,
+          margin: float, config: DodgeConfig = DodgeConfig()) -> AvoidanceResult | None:
+    """The motion that keeps the robot farthest from the ``movers`` over the next seconds, or None when the
+    wished-for (linear, angular) already keeps it far enough (``safe_gap``) from every one of them.
+
+    Each mover is taken to keep walking as it does; each motion is followed
+    for ``horizon`` seconds, and only if the robot's footprint stays clear
+    of the static ``points`` (body frame) along it: a forward arc clear for
+    what it drives, a turn in place that sweeps nothing, a back-off no
+    longer than ``backoff_distance`` into what the sonars saw behind.
+    """
+    c = config
+    if not movers:
+        return None
+    times = np.arange(c.step, c.horizon + 1e-9, c.step)
+    mx = np.array([[m.x + m.vx * t for t in times] for m in movers])  # (movers, times)
+    my = np.array([[m.y + m.vy * t for t in times] for m in movers])
+    radii = np.array([m.radius for m in movers])[:, None]
+    reach = footprint.radius
+
+    def gap(v: float, w: float) -> float:
+        """The smallest gap between the robot's body (a disc round it) and a mover along the motion."""
+        heading = w * times
+        if abs(w) < 1e-6:
+            px, py = v * times, np.zeros_like(times)
+        else:
+            px, py = v / w * np.sin(heading), v / w * (1.0 - np.cos(heading))
+        return float(np.min(np.hypot(mx - px[None, :], my - py[None, :]) - radii - reach))
+
+    def clear(v: float, w: float) -> bool:
+        travel = abs(v) * c.horizon
+        if v > 1e-3:  # clear as far as it drives, or as far as the sweep looks (a quarter turn)
+            need = min(travel, 3.0, math.pi / 2 / max(abs(w / v), 1e-9))
+            return free_distance_along(points, w / v, footprint, margin, need) >= need - 1e-6
+        if v < -1e-3:
+            behind = points * [-1.0, 1.0] if len(points) else points
+            back = min(travel, c.backoff_distance)
+            return free_distance_along(behind, -w / v, footprint.reversed(), margin / 2, back) >= back - 1e-6
+        return abs(w) < 1e-6 or free_rotation(points, footprint, margin / 2, w) >= math.radians(30.0)
+
+    if gap(*wish) >= c.safe_gap:
+        return None
+    best: tuple[float, float, float, float] | None = None  # (score, closeness to the wish, v, w)
+    for v in c.speeds:
+        for w in c.turn_rates:
+            if not clear(v, w):
+                continue
+            score = min(gap(v, w), c.safe_gap)
+            closeness = -abs(v - wish[0]) - 0.3 * abs(w - wish[1])
+            if best is None or (score, closeness) > best[:2]:
+                best = (score, closeness, v, w)
+    if best is None:
+        return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
+    _, _, v, w = best
+    return AvoidanceResult(v, w, 0.0, "dodging", w / v if abs(v) > 1e-3 else 0.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,18 +12,20 @@ Modes, as the original's ``send_enable_path_follow`` values:
 ====  =====================================================================
 
 While following, every tick: the tracker's command for the pose on
-``/odom/filtered``, bent or slowed by the avoider for the sonar echoes (and
-the ones remembered in the ``/odom`` frame), limited in acceleration, and
-finally checked by the collision monitor, published on ``/cmd_vel/path``.
-The sonars read slower than the module ticks (10 Hz against 20 Hz in the
-simulator, 5 Hz on the original board): each reading enters the memory once,
-placed with the pose at its stamp (interpolated between /odom poses), not
-again at every tick from wherever the robot has got to since.
+``/odom/filtered``, bent or slowed by the avoider for what the sonars show
+(:class:`~.obstacle_layer.SonarObstacleLayer`: the echoes, the ones
+remembered in the ``/odom`` frame, and where people walking at the robot
+will be), limited in acceleration, and finally checked by the collision
+monitor, published on ``/cmd_vel/path``. The layer is kept up to date in
+every mode (what the sonars saw, and which of them lie, is known when
+following starts); which sonars are not to be believed is published on
+``/sonar/health`` when it changes.
 Bad input holds the robot (a zero request) with a diagnostic saying why:
 no route or an empty one, no pose or a stale one, a pose not in the route's
-frame. A sonar that is silent, stale, NaN or stuck (the same finite reading while
-the robot drives toward it) counts as blind: blind ahead
-means no forward motion, blind at the side means ``blind_speed`` at most.
+frame. A sonar that is silent, stale, NaN or stuck (frozen on an echo or on
+no echo) counts as blind: every sonar blind stops the robot; blind ones
+looking ahead limit the speed to one from which it stops short of a thing
+``blind_object`` wide that they hide (:func:`~.obstacle_layer.blind_speed_limit`).
 """
 
 from __future__ import annotations
@@ -34,14 +36,15 @@ from typing import Any
 
 import numpy as np
 
-from ...executive.topics import ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_NAMES, cmd_vel_source, sonar_topic
-from ...runtime.messages import Level, NavSatFix, Odometry, Path, Pose2D, Range, Twist
+from ...executive.topics import (ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, SONAR_NAMES, cmd_vel_source,
+                                 sonar_topic)
+from ...runtime.messages import Level, NavSatFix, Odometry, Path, Range, SonarHealth, Twist
 from ...runtime.module import Module, Param
 from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
-from ..pose_history import PoseHistory
-from ..sonar import SonarMount, StuckSonarDetector, echo_points, mounts_from_profile, sonar_fan
-from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider
+from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, dodge
+from .obstacle_layer import LayerConfig, SonarInput, SonarObstacleLayer, blind_speed_limit
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
 N = ParamType.NUMBER
@@ -76,9 +79,8 @@ class TrajectoryModule(Module):
         Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0),
         Param("sonar_timeout", N, 0.5, "a sonar reading older than this is blind, s", minimum=0.01,
               maximum=STALE_LIMIT),
-        Param("blind_speed", N, 0.25, "speed limit while a side sonar is blind, m/s", minimum=0.0),
-        Param("blind_sector_deg", N, 45.0, "sonars within this of straight ahead are 'ahead', degrees",
-              minimum=0.0, maximum=90.0),
+        Param("blind_object", N, 0.2, "blind sonars: the speed lets the robot stop short of a thing this wide "
+              "that they hide, m", minimum=0.05),
         Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0),
         Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01,
               maximum=STALE_LIMIT),
@@ -97,22 +99,17 @@ class TrajectoryModule(Module):
         self._route_msg: Path | None = None
         self._route_problem = "no route received yet"
         self.tracker: RouteTracker | None = None
-        self.memory = ObstacleMemory()
-        self.stuck_detector = StuckSonarDetector()
-        self._memory_frame = ""
-        #: the poses the memory's frame had, by their stamps: where the robot was at a reading's stamp
-        self._memory_poses = PoseHistory(horizon=1.0, tolerance=0.25)
-        self._kept_stamp = -math.inf
-        #: per sonar, the stamp of its last reading in the memory (each goes in once)
-        self._remembered = [-math.inf] * len(self.sonars)
+        self.layer = SonarObstacleLayer(self.sonars)
+        #: the health last published on /sonar/health
+        self._health: tuple[tuple[str, str], ...] | None = None
         self._build()
         self._last_cmd = (0.0, 0.0)
+        #: (along the route, when it got there): the last 0.3 m of progress
+        self._progress: tuple[float, float] | None = None
         self._problems: dict[str, str] = {}
         self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
+        self._health_pub = self.bus.advertise(SONAR_HEALTH, SonarHealth)
         self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
-        #: the last ranges given to echo_points and its points (see _echoes)
-        self._echo_key: tuple[float, ...] | None = None
-        self._echo_points = np.zeros((0, 2))
         self._origin: tuple[float, float] | None = None
         self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route), self.bus.listen(ORIGIN, NavSatFix,
                                                                                         self._on_origin)]
@@ -124,10 +121,11 @@ class TrajectoryModule(Module):
     @staticmethod
     def parameters_for(profile: Any) -> dict[str, Any]:
         """Module parameters for a robot profile (``robomagellan.sim.robots.RobotProfile`` or alike):
-        its footprint and its sonars' mounts, beam and range."""
+        its footprint, its sonars' mounts, beam and range, and its top speed as the cruise speed (the
+        avoider slows it wherever it must)."""
         sonar = profile.sonar
         mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
-        return {"robot_length": profile.length, "robot_width": profile.width,
+        return {"robot_length": profile.length, "robot_width": profile.width, "max_speed": profile.max_wheel_speed,
                 "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
 
     def _build(self) -> None:
@@ -144,8 +142,8 @@ class TrajectoryModule(Module):
         self.avoider = ReactiveAvoider(self.footprint, AvoidanceConfig(margin=p["margin"],
                                                                        stop_distance=p["stop_distance"]))
         self.monitor = CollisionMonitor(self.footprint, stop_distance=p["stop_distance"],
-                                        margin=min(p["margin"], 0.05))
-        self.memory.lifetime = p["memory_time"]
+                                        margin=min(p["margin"], 0.05), max_reverse=0.3)
+        self.layer.reconfigure(LayerConfig(timeout=p["sonar_timeout"], memory_time=p["memory_time"]))
         if self.route is not None:
             self.tracker = RouteTracker(self.route, self.tracker_config)
 
@@ -163,16 +161,30 @@ class TrajectoryModule(Module):
         was_following = self.mode in FOLLOWING
         if value in FOLLOWING:
             self.enable()
-            if not was_following and self.tracker is not None:
-                self.tracker.reset()
+            if not was_following:
+                self._progress = None
+                if self.tracker is not None:
+                    self.tracker.reset()
         elif value == 0 and self.mode != 0:
             self._publish(0.0, 0.0)
         self.mode = value
         self.report(mode=MODES[value])
 
     @property
+    def memory(self) -> ObstacleMemory:
+        """What the sonars saw lately (the obstacle layer's memory, in the ``/odom`` frame)."""
+        return self.layer.memory
+
+    @property
     def following(self) -> bool:
         return self.enabled and self.mode in FOLLOWING
+
+    def blocked_for(self, now: float) -> float:
+        """Seconds the follower has been following without getting 0.3 m further along its route (0 when not
+        following, or at the goal): something the map does not show stands in the way."""
+        if not self.following or self.tracker is None or self.tracker.goal_reached or self._progress is None:
+            return 0.0
+        return now - self._progress[1]
 
     @property
     def goal_reached(self) -> bool:
@@ -188,6 +200,7 @@ class TrajectoryModule(Module):
     def _on_route(self, msg: Path) -> None:
         previous = self._route_msg
         if previous is not None and msg.poses == previous.poses and msg.frame_id == previous.frame_id:
+            self._progress = None  # a replan answered: the blocked clock starts again
             return  # the same route again: keep the progress
         self._route_msg = msg
         pts = msg.points
@@ -210,89 +223,52 @@ class TrajectoryModule(Module):
 
     def _set_route(self, route: Polyline | None, problem: str) -> None:
         self.route = route
+        self._progress = None
         self._route_problem = problem
         self.tracker = RouteTracker(route, self.tracker_config) if route is not None else None
         self.avoider.reset()
 
-    def _sonar_ranges(self, now: float) -> tuple[list[float], list[float], list[str]]:
-        """Ranges (NaN = blind), their readings' stamps (-inf: none) and the names of blind sonars."""
-        ranges, stamps, blind = [], [], []
-        timeout = self.params["sonar_timeout"]
+    def _readings(self) -> list[SonarInput | None]:
+        """Each sonar's latest reading, stamped when it was published (None: none yet)."""
         latest_pair = self.bus.latest_pair
-        for mount, topic in zip(self.sonars, self._sonar_topics):
+        out: list[SonarInput | None] = []
+        for topic in self._sonar_topics:
             latest = latest_pair(topic)
-            r = math.nan
-            stamps.append(-math.inf if latest is None else latest[1])
-            if latest is not None and now - latest[1] <= timeout:
+            if latest is None:
+                out.append(None)
+            else:
                 reading: Range = latest[0]
-                value = reading.range
-                if not math.isnan(value):
-                    r = value if value >= 0 else math.nan
-                    if value >= reading.max_range:
-                        r = math.inf  # some drivers report "nothing" as the maximum range
-            if math.isnan(r):
-                blind.append(mount.name)
-            ranges.append(r)
-        return ranges, stamps, blind
+                out.append(SonarInput(reading.range, reading.max_range, latest[1]))
+        return out
 
-    def _echoes(self, ranges: list[float]) -> np.ndarray:
-        """``echo_points`` of the ranges, kept while they repeat.
-
-        The sonars read at half the tick rate, so every other tick sees the
-        ranges of the one before; the points are a function of the ranges
-        alone (the mounts are fixed). Read-only: they are shared between ticks.
-        """
-        key = tuple(ranges)
-        if key != self._echo_key:
-            points = echo_points(self.sonars, ranges)
-            points.flags.writeable = False
-            self._echo_key, self._echo_points = key, points
-        return self._echo_points
-
-    def _memory_pose(self, now: float, estimate: Odometry) -> tuple[float, float, float]:
-        """The pose in the memory's frame (/odom while it is fresh, else the estimate's), kept by its stamp."""
+    def _sense(self, now: float, estimate: Odometry | None) -> bool:
+        """Bring the obstacle layer up to date: the readings with the pose in the memory's frame (/odom while
+        it is fresh, else the estimate's); False when there is no pose at all."""
         latest = self.bus.latest_pair(ODOM)
         if latest is not None and now - latest[1] <= self.params["odom_timeout"]:
             p = latest[0].pose
             if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta):
-                self._memory_in("odom")
-                self._keep_pose(latest[1], p)
-                return p.x, p.y, p.theta
-        self._memory_in("estimate")
-        p = estimate.pose
-        self._keep_pose(estimate.stamp, p)
-        return p.x, p.y, p.theta
+                self.layer.update(now, self._readings(), "odom", latest[1], p)
+                self._publish_health(now)
+                return True
+        if estimate is None:
+            return False
+        self.layer.update(now, self._readings(), "estimate", estimate.stamp, estimate.pose)
+        self._publish_health(now)
+        return True
 
-    def _keep_pose(self, stamp: float, pose: Pose2D) -> None:
-        if stamp > self._kept_stamp:  # the same message is read again at the next tick
-            self._kept_stamp = stamp
-            self._memory_poses.add(stamp, pose)
+    def _fresh_estimate(self, now: float) -> Odometry | None:
+        latest = self.bus.latest_pair(ODOM_FILTERED)
+        if latest is None or now - latest[1] > self.params["pose_timeout"]:
+            return None
+        p = latest[0].pose
+        return latest[0] if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta) else None
 
-    def _memory_in(self, frame: str) -> None:
-        if self._memory_frame != frame:  # points and poses of another frame mean nothing in this one
-            self.memory.clear()
-            self._memory_poses.clear()
-            self._kept_stamp = -math.inf
-            self._memory_frame = frame
-
-    def _remember_new_readings(self, ranges: list[float], stamps: list[float],
-                               pose: tuple[float, float, float], now: float) -> None:
-        """The readings not yet in the memory, placed with the pose at the newest one's stamp.
-
-        (One pose for the batch: the simulator's sonars read together, and a board that reads them in
-        turn stamps them within a period, a few centimetres of travel.) The others are NaN: they neither
-        add nor clear. Without a new reading the old points still expire (silent sonars keep nothing).
-        """
-        fresh = [r if stamp > seen else math.nan for r, stamp, seen in zip(ranges, stamps, self._remembered)]
-        new = [stamp for stamp, seen in zip(stamps, self._remembered) if stamp > seen]
-        if not new:
-            self.memory.expire(now)
-            return
-        self._remembered = [max(stamp, seen) for stamp, seen in zip(stamps, self._remembered)]
-        stamp = max(new)
-        then: Pose2D | None = self._memory_poses.at(stamp)
-        at = pose if then is None else (then.x, then.y, then.theta)
-        self.memory.remember(at, self.sonars, fresh, echo_points(self.sonars, fresh), stamp)
+    def _publish_health(self, now: float) -> None:
+        health = tuple(sorted(self.layer.blind.items()))
+        if health != self._health:
+            self._health = health
+            self._health_pub.publish(SonarHealth(blind=health, stamp=now))
 
     # The loop ------------------------------------------------------------------------
 
@@ -301,6 +277,9 @@ class TrajectoryModule(Module):
         k = 0
         async for now in self.clock.rate(self.params["rate"]):
             if not self.following:
+                # The sonars are watched all the same: what they saw, and which of them lie, is known when
+                # following starts (and on /sonar/health for everyone else).
+                self._sense(now, self._fresh_estimate(now))
                 self._last_cmd = (0.0, 0.0)
                 continue
             self._step(now, period, report=k % max(1, round(0.2 / period)) == 0)
@@ -340,18 +319,12 @@ class TrajectoryModule(Module):
                        "pose")
             return
         self._clear_problem("pose", "pose estimate back")
-        ranges, stamps, blind = self._sonar_ranges(now)
-        mpose = self._memory_pose(now, est)
-        for k, mount in enumerate(self.sonars):
-            if self.stuck_detector.stuck(mount, ranges[k], mpose):
-                ranges[k] = math.nan
-                blind.append(mount.name)
-        echoes = self._echoes(ranges)
-        self._remember_new_readings(ranges, stamps, mpose, now)
-        points = self.memory.body_points(mpose)
-        if len(echoes):
-            points = np.vstack((points, echoes))
+        self._sense(now, est)
+        blind = list(self.layer.blind)
+        points = self.layer.points()
         cmd = self.tracker.command(pose.x, pose.y, pose.theta, est.linear, allow_rotation=not self.avoider.engaged)
+        if self._progress is None or cmd.along >= self._progress[0] + 0.3:
+            self._progress = (cmd.along, now)
         linear, angular = self._limit_rates(cmd.linear, cmd.angular, dt)
         linear, angular, action, clearance = self._avoid(cmd, linear, angular, points)
         linear, angular, blind_note = self._blind_limits(linear, angular, blind)
@@ -362,8 +335,8 @@ class TrajectoryModule(Module):
             self._problems.setdefault("sonar", "")
             if self._problems["sonar"] != ",".join(blind):
                 self._problems["sonar"] = ",".join(blind)
-                self.runtime.diagnose(self.name, Level.STALE, f"sonar blind (silent, stale, NaN or stuck): "
-                                      f"{', '.join(blind)}; {blind_note}")
+                why = ", ".join(f"{name} ({self.layer.blind[name]})" for name in blind)
+                self.runtime.diagnose(self.name, Level.STALE, f"sonar blind: {why}; {blind_note}")
         else:
             self._clear_problem("sonar", "all sonars reading")
         if report or cmd.goal_reached:
@@ -373,7 +346,8 @@ class TrajectoryModule(Module):
                points: np.ndarray) -> tuple[float, float, str, float]:
         if cmd.goal_reached:
             return 0.0, 0.0, "goal", math.inf
-        result = self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
+        result = dodge((linear, angular), self.layer.movers(), points, self.footprint, self.params["margin"]) \
+            or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
         return result.linear, result.angular, result.action, result.clearance
 
     def _blind_limits(self, linear: float, angular: float, blind: list[str]) -> tuple[float, float, str]:
@@ -381,12 +355,9 @@ class TrajectoryModule(Module):
             return linear, angular, ""
         if len(blind) == len(self.sonars):
             return 0.0, 0.0, "every sonar blind: stopped"
-        sector = math.radians(self.params["blind_sector_deg"])
-        ahead = [m.name for m in self.sonars if m.name in blind and abs(m.yaw) <= sector]
-        if ahead:
-            return 0.0, angular, f"blind ahead ({', '.join(ahead)}): no forward motion"
-        return min(linear, self.params["blind_speed"]), angular, f"blind at the side: at most " \
-                                                                 f"{self.params['blind_speed']:.2f} m/s"
+        limit = blind_speed_limit(self.sonars, blind, self.params["max_speed"], smallest=self.params["blind_object"],
+                                  stop_distance=self.params["stop_distance"])
+        return min(linear, limit), angular, f"at most {limit:.2f} m/s"
 
     def _limit_rates(self, linear: float, angular: float, dt: float) -> tuple[float, float]:
         """Speed up gently, keeping the arc's curvature; slowing down is never delayed."""
@@ -408,7 +379,7 @@ class TrajectoryModule(Module):
         self.report(mode=MODES[self.mode], along=cmd.along, remaining=cmd.remaining, cross_track=cmd.cross_track,
                     heading_error=cmd.heading_error, goal_reached=cmd.goal_reached, rotating=cmd.rotating,
                     avoidance=action, clearance=clearance, blind=tuple(blind), stopped_by=stop, holding="",
-                    remembered=len(self.memory))
+                    remembered=len(self.layer.memory), people_coming=len(self.layer.approaching))
 
     def on_stop(self) -> None:
         for unlisten in self._unlisten:

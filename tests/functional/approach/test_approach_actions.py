@@ -5,6 +5,8 @@ from __future__ import annotations
 from robomagellan.executive import topics
 from robomagellan.functional.approach import actions
 from robomagellan.functional.approach.module import ApproachModule
+from robomagellan.functional.sonar import sonar_fan
+from robomagellan.functional.trajectory.obstacle_layer import SonarObstacleLayer
 from robomagellan.organizational.library import Library
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import ConeDetection
@@ -13,13 +15,14 @@ from tests.functional.vision.call_context import Context
 
 
 class Trajectory(Module):
-    """A stand-in route follower that records the modes it is set to."""
+    """A stand-in route follower that records the modes it is set to, with an obstacle layer to lend."""
 
     name = "trajectory"
 
     def __init__(self, runtime, **params):
         super().__init__(runtime, **params)
         self.modes: list[int] = []
+        self.layer = SonarObstacleLayer(sonar_fan())
 
     def set_mode(self, value: int) -> None:
         self.modes.append(value)
@@ -29,7 +32,7 @@ def test_declared_with_the_original_name():
     library = Library()
     library.add_from(actions)
     assert [s.signature() for s in library.actions()] == ["send_enable_follow_camera(value: boolean)"]
-    assert [s.signature() for s in library.conditions()] == ["approach_stopped()"]
+    assert [s.signature() for s in library.conditions()] == ["approach_stopped()", "touched_cone()"]
 
 
 def test_enabling_switches_the_route_follower_to_camera_mode_and_back():
@@ -46,6 +49,7 @@ def test_enabling_switches_the_route_follower_to_camera_mode_and_back():
 
     assert rt.run(main) == (True, False)
     assert trajectory.modes == [3, 0]
+    assert approach.layer is trajectory.layer  # it sees the sonars through the route follower's layer
 
 
 def test_without_a_route_follower_it_only_drives_the_approach_and_reports_when_it_gives_up():

@@ -156,7 +156,8 @@ def test_a_snapshot_copy_keeps_every_field_and_shares_no_array():
     from robomagellan.functional.localization import filter as ekf
 
     values = {"time": 1.5, "x": np.arange(8.0), "P": np.eye(8) * 2, "heading_known": True, "gps_bias_var": 2.0,
-              "last_gyro": 3.0, "gps_rejections": 4, "heading_rejections": 5, "drift": (6.0, 7.0), "track": None}
+              "last_gyro": 3.0, "gps_rejections": 4, "heading_rejections": 5, "drift": (6.0, 7.0), "track": None,
+              "last_map_fix": 8.0}
     assert {f.name for f in dataclasses.fields(ekf._Snapshot)} == set(values)
     snap = ekf._Snapshot(**values)
     copy = snap.copy()

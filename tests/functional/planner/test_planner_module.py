@@ -179,6 +179,7 @@ def test_sonar_obstacles_serve_one_plan_then_insertions_are_refused_for_the_cool
         planner.request_route()
         await until(rt, lambda: planner.route_calculated)
         seen["refused"] = planner.refused_insertions
+        seen["kept"] = planner.last_trace.result.notes
         await rt.clock.sleep(5.0)  # the cool-down is over
         echo(rt, "us6", 1.0)
         planner.insert_sonar_obstacles(0.5)
@@ -186,9 +187,11 @@ def test_sonar_obstacles_serve_one_plan_then_insertions_are_refused_for_the_cool
         await until(rt, lambda: planner.route_calculated)
 
     planner, routes, diagnostics, _ = rig(script, obstacle_cooldown=5.0)
-    around, straight, around_again = (r.points for r in routes)
+    around, kept, around_again = (r.points for r in routes)
     goal = local_of((5.0, 15.0))
-    assert len(straight) == 2 and straight[-1] == pytest.approx(goal, abs=1e-6)  # the straight line
+    # Without the obstacle the straight line is found, but the route round it is still free and the line is
+    # not clearly shorter: the robot keeps to its route (planner/commitment.py).
+    assert kept == pytest.approx(around, abs=1e-6) and any("kept the current route" in n for n in seen["kept"])
     for bent in (around, around_again):
         assert len(bent) > 2 and bent[-1] == pytest.approx(goal, abs=1e-6)
         # The echo at 1 m from the front sonar (0.215 m ahead): that surface is kept clear.

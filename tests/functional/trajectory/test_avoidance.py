@@ -149,7 +149,7 @@ def test_mounts_from_a_robot_profile():
 
 def test_a_reading_that_does_not_shorten_as_the_robot_closes_in_is_stuck():
     front, side = bruce_sonar_fan()[5], bruce_sonar_fan()[10]
-    detector = StuckSonarDetector(distance=0.5)
+    detector = StuckSonarDetector(distance=0.5, readings=3)
     assert not detector.stuck(front, 2.0, (0.0, 0.0, 0.0))
     assert not detector.stuck(front, 2.0, (0.4, 0.0, 0.0))
     assert detector.stuck(front, 2.0, (0.6, 0.0, 0.0))  # 0.6 m closer, the same 2.0 m: stuck
@@ -157,6 +157,18 @@ def test_a_reading_that_does_not_shorten_as_the_robot_closes_in_is_stuck():
     assert not detector.stuck(side, 1.0, (0.0, 0.0, 0.0))
     assert not detector.stuck(side, 1.0, (3.0, 0.0, 0.0))  # driving past a wall: a side sonar may read constant
     assert not detector.stuck(front, math.inf, (5.0, 0.0, 0.0)) and not detector.stuck(front, math.inf, (9.0, 0, 0))
+
+
+def test_a_reading_that_stays_while_the_robot_turns_away_is_stuck_but_not_before_enough_readings():
+    front = bruce_sonar_fan()[5]
+    detector = StuckSonarDetector(readings=8)
+    headings = np.radians(np.arange(0.0, 80.0, 8.0))  # turning in place, a reading every 8 degrees
+    stuck = [detector.stuck(front, 0.53, (0.0, 0.0, float(h))) for h in headings]
+    # 45 degrees turned (twice the 20-degree cone) and 8 identical readings: stuck from the 8th on
+    assert stuck == [False] * 7 + [True] * 3
+    # the same reading read again (not a new one) does not count as another
+    again = StuckSonarDetector(readings=8)
+    assert not any(again.stuck(front, 0.53, (0.0, 0.0, float(h)), fresh=k == 0) for k, h in enumerate(headings))
 
 
 def test_an_echo_ahead_but_beside_the_arc_slows_the_robot_to_a_speed_it_can_stop_from():
@@ -247,7 +259,8 @@ class _EveryPairMemory:
             looking = [(m, r) for m, r in zip(mounts, ranges) if not math.isnan(r)]
             if looking:
                 mx, my, yaw, half, seen = (np.array(v) for v in zip(*(
-                    (m.x, m.y, m.yaw, m.field_of_view / 2, min(r, m.max_range) - self.m.clear_tolerance)
+                    (m.x, m.y, m.yaw, self.m.clear_cone * m.field_of_view / 2,
+                     min(r, m.max_range) - self.m.clear_tolerance)
                     for m, r in looking)))
                 rx, ry = body[:, :1] - mx, body[:, 1:] - my
                 bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(ry, rx) - yaw))))
@@ -303,3 +316,24 @@ def test_one_arcs_free_distance_as_a_float_is_the_arrays_answer_with_or_without_
                 want = float(free_distance(points, np.array([k]), BRUCE, margin, horizon, step, max_turn)[0])
                 assert type(got) is float
                 assert got == want or (math.isnan(got) and math.isnan(want)), (k, len(points), horizon)
+
+
+def test_someone_walking_at_the_robot_is_stepped_away_from_not_waited_for():
+    from robomagellan.functional.trajectory.avoidance import Mover, dodge
+
+    # someone 2.5 m dead ahead walking at the robot at 1.2 m/s; the robot wants to drive on at 0.5 m/s
+    ahead = [Mover(2.5, 0.0, -1.2, 0.0)]
+    step = dodge((0.5, 0.0), ahead, np.zeros((0, 2)), BRUCE, 0.12)
+    assert step is not None and step.action == "dodging"
+    # the step it takes keeps it out of their way for the next 2.5 s (its body a disc round it)
+    v, w = step.linear, step.angular
+    for t in np.arange(0.1, 2.5, 0.1):
+        x, y = (v * t, 0.0) if abs(w) < 1e-6 else (v / w * math.sin(w * t), v / w * (1 - math.cos(w * t)))
+        assert math.hypot(2.5 - 1.2 * t - x, -y) - 0.3 - BRUCE.radius > 0.0
+    # a wall along its left: it steps the other way
+    wall = np.array([[x, 0.45] for x in np.arange(-1.0, 3.0, 0.1)])
+    right = dodge((0.5, 0.0), ahead, wall, BRUCE, 0.12)
+    assert right is not None and right.angular <= 0.0
+    # someone walking away, or passing well clear: nothing to dodge
+    assert dodge((0.5, 0.0), [Mover(2.5, 0.0, 1.2, 0.0)], np.zeros((0, 2)), BRUCE, 0.12) is None
+    assert dodge((0.5, 0.0), [Mover(2.5, 3.0, -1.2, 0.0)], np.zeros((0, 2)), BRUCE, 0.12) is None

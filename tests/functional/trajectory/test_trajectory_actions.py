@@ -12,7 +12,7 @@ def test_declared_with_the_original_name_and_parameter():
     assert [s.signature() for s in library.actions()] == ["send_enable_path_follow(value: integer)"]
     spec = library.get("send_enable_path_follow")
     assert spec.params.lookup("value").maximum == 4
-    assert [s.signature() for s in library.conditions()] == ["route_completed()"]
+    assert [s.signature() for s in library.conditions()] == ["route_blocked(time: number = 5.0)", "route_completed()"]
     assert {v.name for v in library.variables()} == {"route_remaining", "route_goal_reached"}
 
 

@@ -81,9 +81,14 @@ def test_nan_readings_on_the_front_sonars_mean_blind_ahead():
             for name in ("us5", "us6", "us7"):
                 rt.bus.publish(sonar_topic(name), Range(range=math.nan, stamp=t))
 
-    result = follow_route(3, [(0, 0), (30, 0)], seconds=7.0, during=during, stop_at_goal=False)
-    assert result.robot.truth.linear == pytest.approx(0.0, abs=0.02)
-    assert any("us5, us6, us7" in m and "blind ahead" in m for m in result.messages())
+    speeds = []
+    result = follow_route(3, [(0, 0), (30, 0)], seconds=8.0, stop_at_goal=False,
+                          during=lambda rt, t: (during(rt, t), t > 6.0 and speeds.append(rt.module(
+                              "synthetic_robot").truth.linear)))
+    # Three neighbours blind leave 52 degrees ahead unwatched (us4's and us8's cones' edges at -26 and 26):
+    # a thing 0.2 m wide is seen 0.2 m away, so it creeps at the speed it stops from in 5 cm.
+    assert 0.05 < max(speeds) < 0.16
+    assert any("us5" in m and "us6" in m and "us7" in m and "at most 0.14 m/s" in m for m in result.messages())
 
 
 def test_a_stale_pose_stops_the_robot():
@@ -188,16 +193,17 @@ def test_a_route_in_another_frame_is_refused():
 def test_the_echo_points_kept_while_the_ranges_repeat_are_the_ones_the_ranges_give():
     from robomagellan.functional.sonar import echo_points
 
-    traj = Runtime().add_module(TrajectoryModule)
+    layer = Runtime().add_module(TrajectoryModule).layer
     rng = np.random.default_rng(8)
     ranges: list[float] = []
     for tick in range(200):
         if tick % 2 == 0 or rng.random() < 0.2:  # the sonars' half rate, and now and then a change between
-            ranges = list(rng.uniform(0.1, 5.0, size=len(traj.sonars)))
+            ranges = list(rng.uniform(0.1, 5.0, size=len(layer.mounts)))
             for k in rng.choice(len(ranges), size=int(rng.integers(0, 4)), replace=False):
                 ranges[k] = [math.nan, math.inf][int(rng.integers(2))]
-        got = traj._echoes(list(ranges))
-        assert got.tobytes() == echo_points(traj.sonars, ranges).tobytes() and got.shape[1] == 2
+        layer.ranges = list(ranges)
+        got = layer.echoes()
+        assert got.tobytes() == echo_points(layer.mounts, ranges).tobytes() and got.shape[1] == 2
         assert not got.flags.writeable  # shared between ticks: nobody may change it
 
 

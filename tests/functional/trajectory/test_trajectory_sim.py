@@ -50,8 +50,12 @@ def test_a_box_on_the_route_is_never_touched_in_the_simulator(tmp_path, robot, s
 
 
 @pytest.mark.parametrize("fault", ["off", "stuck"])
-def test_a_failed_front_sonar_stops_forward_motion_in_the_simulator(tmp_path, fault):
-    """us6 fails while a wall is about 3 m ahead: silent (off) or repeating its last reading (stuck)."""
+def test_a_failed_front_sonar_slows_the_robot_that_still_never_touches_the_wall(tmp_path, fault):
+    """us6 fails while a wall is about 3 m ahead: silent (off) or repeating its last reading (stuck).
+
+    Its neighbours' cones leave 16 degrees ahead unwatched: a thing 0.2 m wide is seen 0.7 m away, so the
+    robot carries on at the speed it stops from in 0.55 m (0.74 m/s) and finds the wall with the others.
+    """
     body = f"""
 start: {{x: 5.0, y: 10.0, heading: 90}}
 cones:
@@ -63,9 +67,12 @@ sensors:
   us6: {{mode: {fault}, from: 7.0}}
 """
     result = follow_in_simulator(write_course(tmp_path / "site", body), seed=5, route_length=20.0, seconds=14.0)
-    trajectory = result.backend.truth.trajectory
-    moved_after = max(abs(x - trajectory[-1][1]) for t, x, *_ in trajectory if t >= 10.0)
-    assert moved_after < 0.05  # three seconds after the fault it stands still
-    assert result.backend.truth.collisions == []
+    truth = result.backend.truth
+    assert truth.collisions == []
     blind = [d.message for d in result.diagnostics if d.name == "trajectory" and "sonar blind" in d.message]
-    assert blind and "us6" in blind[0] and "no forward motion" in blind[0]
+    assert blind and "us6" in blind[0] and "at most 0.74 m/s" in blind[0]
+    found = next(d.stamp for d in result.diagnostics if d.name == "trajectory" and "sonar blind" in d.message)
+    track = [(t, x) for t, x, *_ in truth.trajectory if t >= found + 0.5]
+    speeds = [(x1 - x0) / (t1 - t0) for (t0, x0), (t1, x1) in zip(track, track[1:])]
+    assert max(speeds) < 0.8  # slowed to what the blind cone allows ...
+    assert truth.trajectory[-1][1] > 11.5  # ... and carried on up to the wall (its face at 12.85)

@@ -248,7 +248,8 @@ def test_a_run_gives_vision_and_approach_the_camera_mount_of_its_robot_profile(r
     params = robot_parameters(SimBackend("fine_approach", robot))
     assert params["vision"] == pytest.approx({"camera_height": height, "camera_pitch": pitch, "camera_forward": forward})
     # and the approach no faster than the robot's top speed (the profiles' wheels.max_speed)
-    assert params["approach"] == pytest.approx({"camera_forward": forward, "max_speed": top_speed})
+    approach = {k: v for k, v in params["approach"].items() if k in ("camera_forward", "max_speed")}
+    assert approach == pytest.approx({"camera_forward": forward, "max_speed": top_speed})
     assert robot_parameters(KinematicBackend()) == {}  # no robot profile: the defaults (Bruce's) hold
 
 

@@ -1,0 +1,212 @@
+"""The map-match module: the position the sonars' echoes give against the site's map, on /localization/map_match.
+
+Every sonar reading (but those of sonars ``/sonar/health`` says not to
+believe) is kept for ``window`` seconds as an arc across its cone at its
+range, placed in the ``/odom`` frame with the wheel odometry at its stamp
+(the robot moves on; the echoes stay where they were). Every ``period``
+seconds, once the localization has an origin, the arcs are put where the
+current estimate (``/odom/filtered``) says they are on the map and matched
+to the map's obstacles within the estimate's uncertainty
+(:func:`.map_match.match`); a match is published as a
+:class:`~robomagellan.runtime.messages.MapMatch` with its covariance, which
+the localization fuses (without the GPS receiver's bias). Far from anything
+the map shows - an open field - there is nothing to match, and nothing is
+published.
+
+The map is the run's (the backend's ``map_path``, or the ``map`` parameter);
+its distance field is built once, off the loop, when the origin is first
+set. A robot without a map, or a map without a ``geo:`` block, simply gets
+no matches (its report says why).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from ...executive.backend import loaded_map
+from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HEALTH, sonar_topic
+from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
+from ...geo.geodesy import GeodesyError, LocalFrame
+from ...runtime.messages import MapMatch, NavSatFix, Odometry, SonarHealth
+from ...runtime.module import Module
+from ...runtime.params import Param, ParamType
+from ..planner.module import MAP_PATH_SERVICE
+from ..pose_history import PoseHistory
+from ..sonar import SonarMount, mounts_from_profile, sonar_fan
+from .map_match import MatchConfig, ObstacleDistance, match
+
+N = ParamType.NUMBER
+#: points across a cone an echo is kept as
+ARC_POINTS = 3
+
+
+class MapMatchModule(Module):
+    """Matches the sonars' recent echoes to the map's obstacles; publishes the position they give."""
+
+    name = "map_match"
+    description = "the position the sonars' echoes give against the site's map (/localization/map_match)"
+    enabled_at_start = True
+    PARAMETERS = (
+        Param("map", ParamType.TEXT, "", "the site's map.yaml (empty: the backend's map)"),
+        Param("period", N, 1.0, "a match every this many seconds, s", minimum=0.05),
+        Param("window", N, 2.0, "echoes of the last this many seconds are matched, s", minimum=0.1),
+        Param("max_range", N, 3.0, "echoes farther than this are not used (the cone is wide there), m",
+              minimum=0.1),
+        Param("max_echoes", ParamType.INTEGER, 60, "at most this many echoes are matched (spread over the window)",
+              minimum=1),
+        Param("sonar_timeout", N, 0.5, "sonar readings older than this are not used, s", minimum=0.01),
+        Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01),
+    )
+
+    def __init__(self, runtime: Any, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
+        """``sonars``: where each sonar sits (default Bruce's fan; a robot profile gives its own)."""
+        super().__init__(runtime, **params)
+        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        self._topics = [sonar_topic(m.name) for m in self.sonars]
+        self._pub = self.bus.advertise(MAP_MATCH, MapMatch)
+        self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
+        self._costmap: CostMap | None = None
+        self._field: ObstacleDistance | None = None
+        self._building = False
+        self._problem = ""
+        self._frame: LocalFrame | None = None
+        self._transform: Transform2D | None = None
+        self._odom = PoseHistory(horizon=1.0, tolerance=0.15)
+        self._kept_odom = -math.inf
+        #: (stamp, arc points in the /odom frame: ARC_POINTS x 2) of each reading kept
+        self._echoes: deque[tuple[float, np.ndarray]] = deque()
+        self._taken = [-math.inf] * len(self.sonars)
+        self.config = MatchConfig()
+        self.matches = 0
+        self.attempts = 0
+        self.last_reason = ""
+        offsets = np.linspace(-0.5, 0.5, ARC_POINTS)
+        self._arc = [(m, m.yaw + offsets * m.field_of_view) for m in self.sonars]
+
+    @staticmethod
+    def parameters_for(profile: Any) -> dict[str, Any]:
+        """Module parameters for a robot profile: its sonars' mounts, beam and range."""
+        sonar = profile.sonar
+        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
+        return {"sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
+
+    def _on_origin(self, msg: NavSatFix) -> None:
+        try:
+            self._frame = LocalFrame(msg.latitude, msg.longitude, msg.altitude)
+        except GeodesyError:
+            self._frame = None
+        self._transform = None
+
+    async def run(self) -> None:
+        await self._read_map()
+        period = self.params["period"]
+        last = -math.inf
+        async for now in self.clock.rate(10.0):
+            if not self.enabled:
+                continue
+            self._collect(now)
+            if now - last >= period:
+                last = now
+                await self._match(now)
+
+    async def _read_map(self) -> None:
+        given = self.params["map"]
+        path = FilePath(given) if given else self.runtime.services.get(MAP_PATH_SERVICE)
+        if path is None:
+            self._problem = "no map: nothing to match the echoes to"
+            return
+        try:
+            known = loaded_map(self.runtime, FilePath(path))
+            self._costmap = known if known is not None else await self.clock.offload(load_map, FilePath(path))
+        except MapError as exc:
+            self._problem = f"no map: {exc}"
+        if self._costmap is not None and self._costmap.geo is None:
+            self._problem = "the map has no geo: block: echoes cannot be placed on it"
+            self._costmap = None
+
+    def _collect(self, now: float) -> None:
+        """Keep the sonars' new readings as arcs in the /odom frame, placed with the odometry at their stamp."""
+        latest = self.bus.latest_pair(ODOM)
+        if latest is None or now - latest[1] > self.params["odom_timeout"]:
+            return
+        if latest[1] > self._kept_odom:
+            self._kept_odom = latest[1]
+            self._odom.add(latest[1], latest[0].pose)
+        health: SonarHealth | None = self.bus.latest_message(SONAR_HEALTH)
+        reach = self.params["max_range"]
+        for k, ((mount, angles), topic) in enumerate(zip(self._arc, self._topics)):
+            reading = self.bus.latest_pair(topic)
+            if reading is None or reading[1] <= self._taken[k]:
+                continue
+            self._taken[k] = reading[1]
+            r: float = reading[0].range
+            if not (math.isfinite(r) and 0.0 < r <= min(reach, reading[0].max_range)) \
+                    or now - reading[1] > self.params["sonar_timeout"] \
+                    or (health is not None and health.is_blind(mount.name)):
+                continue
+            pose = self._odom.at(reading[1])
+            if pose is None:
+                continue
+            bx, by = mount.x + r * np.cos(angles), mount.y + r * np.sin(angles)
+            c, s = math.cos(pose.theta), math.sin(pose.theta)
+            self._echoes.append((reading[1], np.column_stack([pose.x + c * bx - s * by, pose.y + s * bx + c * by])))
+        while self._echoes and self._echoes[0][0] < now - self.params["window"]:
+            self._echoes.popleft()
+
+    async def _match(self, now: float) -> None:
+        if self._problem:
+            if self.attempts == 0:  # a robot without a (georeferenced) map: nothing to do, said in the report
+                self.report(matching="off", reason=self._problem)
+            self.attempts += 1
+            return
+        estimate: Odometry | None = self.bus.latest_message(ODOM_FILTERED)
+        odom = self._odom.latest
+        if self._frame is None or self._costmap is None or estimate is None or estimate.frame_id != "map" \
+                or odom is None or len(self._echoes) < self.config.min_inliers:
+            return
+        if self._transform is None:
+            self._transform = self._costmap.local_transform(self._frame)
+        if self._field is None:
+            if not self._building:
+                self._building = True
+                obstacle = self._costmap.cost >= LETHAL
+                self._field = await self.clock.offload(ObstacleDistance, self._costmap, obstacle)
+            return
+        self.attempts += 1
+        # odom -> the estimate's map frame, now; then -> the map's own frame
+        est = estimate.pose
+        turn = est.theta - odom.theta
+        c, s = math.cos(turn), math.sin(turn)
+        arcs = np.stack([points for _, points in self._echoes])
+        if len(arcs) > self.params["max_echoes"]:  # evenly over the window: the match costs echoes x shifts
+            arcs = arcs[np.linspace(0, len(arcs) - 1, self.params["max_echoes"]).round().astype(int)]
+        dx, dy = arcs[..., 0] - odom.x, arcs[..., 1] - odom.y
+        lx, ly = est.x + c * dx - s * dy, est.y + s * dx + c * dy
+        t = self._transform
+        mx, my = t.inverse(lx, ly)
+        cov = np.array(estimate.covariance, float).reshape(3, 3)[:2, :2]
+        rotation = np.array([[math.cos(t.theta), -math.sin(t.theta)], [math.sin(t.theta), math.cos(t.theta)]])
+        prior = rotation.T @ cov @ rotation  # local -> the map's own frame
+        rx, ry = t.inverse(est.x, est.y)
+        result = match(self._field, np.stack([mx, my], axis=-1), prior, self.config, robot=(float(rx), float(ry)))
+        self.last_reason = result.reason
+        if not result.ok:
+            return
+        shift = rotation @ np.array(result.shift)
+        covariance = rotation @ result.covariance @ rotation.T
+        self.matches += 1
+        self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),
+                                   covariance=tuple(float(v) for v in covariance.ravel()),
+                                   echoes=result.points, inliers=result.inliers, stamp=estimate.stamp))
+        self.report(matches=self.matches, attempts=self.attempts, shift=(round(float(shift[0]), 3),
+                                                                        round(float(shift[1]), 3)))
+
+    def on_stop(self) -> None:
+        for unlisten in self._unlisten:
+            unlisten()

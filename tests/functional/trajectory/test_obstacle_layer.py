@@ -1,0 +1,111 @@
+"""The sonars' obstacle layer: a sonar frozen on no echo found by the others, people coming, blind speed limits."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.functional.sonar import bruce_sonar_fan
+from robomagellan.functional.trajectory.avoidance import stopping_speed
+from robomagellan.functional.trajectory.obstacle_layer import (LayerConfig, SonarInput, SonarObstacleLayer,
+                                                               blind_speed_limit)
+from robomagellan.runtime.messages import Pose2D
+
+FAN = bruce_sonar_fan()
+US6 = 5  # index of the front sonar
+
+
+def readings(ranges, stamp):
+    return [SonarInput(r, 4.0, stamp) for r in ranges]
+
+
+def test_a_sonar_frozen_on_no_echo_is_found_when_the_others_keep_seeing_things_in_its_cone():
+    """The robot turns slowly on the spot among posts: each post passes through every cone in turn. A healthy
+    us6 echoes each; a dead one (inf) never does, while the posts the others just saw stand in its cone."""
+    posts = [(1.5 * math.cos(a), 1.5 * math.sin(a)) for a in np.radians(np.arange(0, 360, 30))]
+
+    def sweep(dead: bool) -> list[tuple[float, bool]]:
+        layer = SonarObstacleLayer(FAN, LayerConfig())
+        seen = []
+        for tick in range(400):  # 40 s at 10 Hz, turning at 0.3 rad/s
+            t = 0.1 * tick
+            theta = 0.3 * t
+            ranges = []
+            for m in FAN:
+                axis = theta + m.yaw
+                hits = [math.hypot(px, py) - 0.2 for px, py in posts
+                        if abs(math.remainder(math.atan2(py, px) - axis, math.tau)) < m.field_of_view / 2]
+                ranges.append(min(hits, default=math.inf))
+            if dead:
+                ranges[US6] = math.inf
+            layer.update(t, readings(ranges, t), "odom", t, Pose2D(theta=theta))
+            seen.append((t, "us6" in layer.blind))
+        return seen
+
+    dead, alive = sweep(True), sweep(False)
+    assert not any(b for _, b in alive)  # a healthy sonar among the same posts is never suspected
+    found = next(t for t, b in dead if b)
+    assert found < 20.0 and all(b for t, b in dead if t >= found)  # found, and not forgotten while it stays dead
+
+
+def test_a_frozen_sonar_that_echoes_again_is_believed_again():
+    layer = SonarObstacleLayer(FAN, LayerConfig())
+    layer._frozen["us6"] = "stuck (no echo where the other sonars see something)"
+    layer.update(0.0, readings([math.inf] * 11, 0.0), "odom", 0.0, Pose2D())
+    assert "us6" in layer.blind
+    ranges = [math.inf] * 11
+    ranges[US6] = 2.0
+    layer.update(0.1, readings(ranges, 0.1), "odom", 0.1, Pose2D())
+    assert "us6" not in layer.blind
+
+
+def _drive(layer_ranges, speed: float, seconds: float = 2.0):
+    """The robot drives along x at ``speed``; ``layer_ranges(t, x)`` gives the front sonar's range."""
+    layer = SonarObstacleLayer(FAN, LayerConfig())
+    found = []
+    for tick in range(int(seconds * 10)):
+        t = 0.1 * tick
+        x = speed * t
+        ranges = [math.inf] * 11
+        ranges[US6] = layer_ranges(t, x)
+        layer.update(t, readings(ranges, t), "odom", t, Pose2D(x=x))
+        found.append((t, layer.approaching))
+    return layer, found
+
+
+def test_someone_walking_at_the_robot_is_told_from_a_wall_it_drives_at():
+    # a wall 4 m ahead of the sonar, the robot at 1 m/s: the range falls at the robot's own speed
+    _, wall = _drive(lambda t, x: 4.0 - x, speed=1.0)
+    assert all(not a for _, a in wall)
+    # someone walking at 1.2 m/s at the robot standing still, and at the robot driving at 0.5 m/s
+    for speed in (0.0, 0.5):
+        layer, person = _drive(lambda t, x: 3.9 - (1.2 + speed) * t, speed=speed, seconds=1.5)
+        coming = [a for _, a in person if a]
+        assert coming, f"not seen coming at robot speed {speed}"
+        (echo,) = coming[-1]
+        assert echo.sonar == "us6" and echo.speed == pytest.approx(1.2, abs=0.1)
+        # coming along the sonar's axis, at the robot
+        (mover,) = layer.movers()
+        assert mover.x == pytest.approx(FAN[US6].x + echo.range) and mover.y == pytest.approx(0.0)
+        assert mover.vx == pytest.approx(-echo.speed) and mover.vy == pytest.approx(0.0)
+
+
+def test_a_turning_cone_sweeping_along_a_wall_is_not_someone_coming():
+    layer = SonarObstacleLayer(FAN, LayerConfig())
+    for tick in range(20):  # turning in place at 0.5 rad/s toward a wall at 45 degrees: the range shrinks fast
+        t = 0.1 * tick
+        ranges = [math.inf] * 11
+        ranges[US6] = 3.0 - 1.0 * t
+        layer.update(t, readings(ranges, t), "odom", t, Pose2D(theta=0.5 * t))
+        assert not layer.approaching
+
+
+def test_the_speed_with_blind_sonars_lets_the_robot_stop_short_of_what_they_hide():
+    assert blind_speed_limit(FAN, [], 1.2) == 1.2
+    assert blind_speed_limit(FAN, [m.name for m in FAN], 1.2) == 0.0
+    # us6 blind: its neighbours' cones (18 degrees away, 20 wide) leave 16 degrees ahead unwatched
+    reach = 0.1 / math.tan(math.radians(8.0))
+    assert blind_speed_limit(FAN, ["us6"], 1.2) == pytest.approx(stopping_speed(reach - 0.15, 0.3, 0.8))
+    # three front sonars blind leave more unwatched (slower); a side one (90 degrees) does not limit
+    assert blind_speed_limit(FAN, ["us5", "us6", "us7"], 1.2) < blind_speed_limit(FAN, ["us6"], 1.2) < 0.8
+    assert blind_speed_limit(FAN, ["us11"], 1.2) == 1.2
