@@ -32,7 +32,7 @@ then, per set, all its runs together (success, collisions, the median and
 the worst run's ratio) against the goals, and every run that was not a
 success with what happened.
 
-The planner keeps each site's tables in a cache (``functional/planner/cache.py``):
+The planner keeps each site's tables in a cache (``storage/planner_sites.py``):
 the benchmark gives it a fresh directory and first builds each site in a short
 run of its own, printed apart (a robot's first run on a new map), so that the
 runs measured are the ones a team repeats.
@@ -73,7 +73,7 @@ def fastest_possible(course_name: str) -> tuple[float, float]:
     """(length m, seconds) of the shortest collision-free route through the cones in order at top speed."""
     from robomagellan.mission.course_check import fastest_possible as of_course
     from robomagellan.sim.course import load_course
-    from robomagellan.sim.robots import load_robot
+    from robomagellan.robot import load_robot
 
     return of_course(load_course(course_name), load_robot(ROBOT))
 
@@ -83,7 +83,7 @@ def generate(site: str, seed: int, difficulty: str, folder: Path) -> str:
     from robomagellan.mission.course_check import robot_cspace
     from robomagellan.mission.generate_cli import resolve_site
     from robomagellan.mission.generator import generate_course, world_yaml
-    from robomagellan.sim.robots import load_robot
+    from robomagellan.robot import load_robot
     from robomagellan.sim.site import load_site
 
     map_path = resolve_site(site)

@@ -35,7 +35,8 @@ from .functional.vision import actions as vision_actions
 from .functional.vision.module import VisionModule
 from .hardware import actions as hardware_actions
 from .mission import actions as mission_actions
-from .mission.report import RouteCounter, build_report, format_summary
+from .functional.planner.routes import RouteCounter
+from .mission.report import build_report, format_summary
 from .organizational import builtins
 from .organizational.checker import CheckResult, check_file
 from .organizational.controller import Controller
@@ -51,9 +52,11 @@ from .runtime.threads import opencv_on_one_thread
 from .runtime.module import Module
 from .runtime.param_file import merged, read_parameter_file
 from .runtime.params import ParameterError
+from .storage.planner_sites import PlannerSites
 
 if TYPE_CHECKING:
-    from .viz.rerun_viewer import RerunViewer, ViewerTarget
+    from .viz.rerun_viewer import RerunViewer
+    from .viz.target import ViewerTarget
 
 #: the library every behaviour can use, module by module
 LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
@@ -248,7 +251,8 @@ async def _settle(runtime: Runtime, controller: Controller, settle: float) -> No
     still = 0.0
     while True:
         await runtime.clock.sleep(period)
-        cmd: Twist | None = runtime.bus.latest_message(topics.CMD_VEL)
+        latest = runtime.bus.latest(topics.CMD_VEL)
+        cmd: Twist | None = None if latest is None else latest.message
         at_rest = cmd is None or (cmd.linear == 0.0 and cmd.angular == 0.0)
         still = still + period if controller.in_final_state and at_rest else 0.0
         if still >= settle:
@@ -301,9 +305,10 @@ def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> Rer
     """Open the recording ``config.rerun`` asks for and add the viewer module (raises SetupError)."""
     from .executive.backend import loaded_map
     from .geo.costmap import MapError, load_map
-    from .sim.backend import DEFAULT_ROBOT
-    from .sim.robots import load_robot
-    from .viz.rerun_viewer import RerunViewer, RobotShape, ViewerTargetError, blueprint, open_recording
+    from .viz.blueprint import blueprint
+    from .viz.recording import Timeline, open_recording
+    from .viz.rerun_viewer import RerunViewer
+    from .viz.target import ViewerTargetError
 
     map_path = backend.map_path()
     try:
@@ -313,14 +318,15 @@ def install_viewer(runtime: Runtime, backend: Backend, config: RunConfig) -> Rer
     course = getattr(getattr(backend, "course", None), "name", None)
     name = f"{os.path.basename(config.behaviour)}{f' on {course}' if course else ''}, seed {config.seed}"
     try:
-        recording = open_recording(config.rerun, name, blueprint(camera=getattr(backend, "camera_enabled", True)))
+        layout = blueprint(Timeline.name_for(runtime.simulated), costmap,
+                           camera=getattr(backend, "camera_enabled", True))
+        recording = open_recording(config.rerun, name, layout)
     except ViewerTargetError as exc:
         raise SetupError(str(exc)) from None
     # Paced to the wall clock, someone is watching: send every sample at once rather than every 2 s.
     live = config.realtime or not runtime.simulated
-    # The simulator knows its robot; the boards are Bruce's (its body and sonar mounts are drawn).
-    profile = getattr(backend, "profile", None) or load_robot(DEFAULT_ROBOT)
-    return runtime.add_module(RerunViewer, recording=recording, costmap=costmap, robot=RobotShape.of(profile),
+    # The simulator and the boards know their robot (its body and sonar mounts are drawn); else the default one's.
+    return runtime.add_module(RerunViewer, recording=recording, costmap=costmap, robot=getattr(backend, "profile", None),
                               trees=config.rerun_trees, batch=0.0 if live else 2.0)
 
 
@@ -340,7 +346,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     check_report_path(config.report)
     viewing = config.rerun is not None and config.rerun.enabled
     if viewing:
-        from .viz.rerun_viewer import ViewerTargetError
+        from .viz.target import ViewerTargetError
 
         try:
             config.rerun.check()  # type: ignore[union-attr]
@@ -362,8 +368,6 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     runtime = Runtime(seed=config.seed, simulated=simulated,
                       realtime_factor=1.0 if config.realtime and simulated else None)
     world = WorldModel(runtime, library, backend.course_variables())
-    runtime.services["world"] = world
-    runtime.services["library"] = library
     runtime.services[MAP_PATH_SERVICE] = backend.map_path()
     backend.install(runtime)
     parameters = merged(robot_parameters(backend), user_parameters)
@@ -371,9 +375,11 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         name, user = module_type.name, user_parameters.get(module_type.name)
         try:
             if not runtime.has_module(name):
-                runtime.add_module(module_type, **parameters.get(name, {}))
+                # the planner keeps its site's tables on disk between runs
+                collaborators = {"sites": PlannerSites()} if module_type is PlannerModule else {}
+                runtime.add_module(module_type, **parameters.get(name, {}), **collaborators)
             elif user:  # a backend brought its own stand-in: the user's values still apply
-                runtime.module(name).configure(**user)
+                runtime.module_named(name).configure(**user)
         except (ParameterError, ValueError) as exc:
             if user is None:
                 raise  # the robot profile's values: a bug, not the user's mistake

@@ -7,7 +7,7 @@ message - or the diagnostics - and exit status 2 before anything starts.
 Other parts of the project add subcommands through :data:`SUBCOMMANDS`: a
 module path whose module offers ``add_arguments(parser)`` and
 ``main(args) -> int`` (the route planner's ``plan``, for instance, lives in
-``robomagellan.functional.planner.cli``). A listed module that is not
+``robomagellan.mission.plan``). A listed module that is not
 installed is simply not offered.
 """
 
@@ -18,26 +18,32 @@ import importlib
 import logging
 import math
 import os
+import re
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from . import __version__
+from .arguments import count, positive_number, serial_port_argument
 from .organizational.diagnostics import format_report
 
 if TYPE_CHECKING:
-    from .sim.robots import RobotProfile
+    from .robot import RobotProfile
     from .sim.site import Site
 
 #: (name, one-line help, module providing add_arguments(parser) and main(args) -> int)
 SUBCOMMANDS: list[tuple[str, str, str]] = [
-    ("plan", "plan a route on a map (the route planner)", "robomagellan.functional.planner.cli"),
-    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
+    ("plan", "plan a route on a map (the route planner)", "robomagellan.mission.plan"),
+    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.mission.inspect"),
     ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
      "robomagellan.mission.sweep"),
+    ("tune", "search the modules' parameters (Optuna) over courses and seeds; write the best as a --params file",
+     "robomagellan.mission.tune"),
     ("course", "check a course and show what it holds (without one: list the shipped courses; 'course generate "
                "SITE --seed N': write a random course on a site)",
      "robomagellan.mission.course_check"),
+    ("gps", "check a GPS receiver (or a log of its NMEA): every fix as the robot would publish it, then a summary",
+     "robomagellan.hardware.gps_check"),
 ]
 
 #: (subcommand, its verb) -> the module that provides that verb instead of the subcommand's own
@@ -56,6 +62,19 @@ def add_params_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="FILE.yaml",
                    help="module parameters ('module: {parameter: value}', e.g. 'trajectory: {max_speed: 1.2}'); "
                         "'library' lists them")
+
+
+def add_executor_options(p: argparse.ArgumentParser) -> None:
+    """Where the runs happen: this machine's cores (``--jobs``) or a Dask cluster (``--scheduler``)."""
+    from .mission.sweep import RUN_MEMORY_MB, default_jobs
+
+    p.add_argument("--jobs", type=count, default=None, metavar="J",
+                   help=f"runs at a time on this machine, each in its own process (default: one per core, as many "
+                        f"as the free memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="send the runs to this Dask scheduler's workers ('dask scheduler' on one machine, "
+                        "'dask worker tcp://HOST:8786' on each; the runs' files travel with them) instead of "
+                        "running them on this machine")
 
 
 def _checked(args: argparse.Namespace):
@@ -117,7 +136,7 @@ def _backend(args: argparse.Namespace):
             raise ConfigError(args.hardware, "serial port does not exist (is the board plugged in? "
                                              "look for it with: ls /dev/ttyACM* /dev/ttyUSB*)")
         from .sim.course import load_course
-        from .sim.robots import load_robot
+        from .robot import load_robot
 
         # On the robot the course is still needed: its cones' coordinates and its map.
         course, robot = load_course(args.course), load_robot(args.robot)
@@ -145,7 +164,7 @@ def _backend(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .app import RunConfig, SetupError, run
     from .fileio import ConfigError
-    from .viz.rerun_viewer import ViewerTarget, ViewerTargetError
+    from .viz.target import ViewerTarget, ViewerTargetError
 
     logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # diagnostics are printed by the run
     try:
@@ -192,46 +211,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def positive_number(text: str) -> float:
-    """An argparse type: a finite number > 0 (other subcommands use it too)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
-
-
-def count(text: str) -> int:
-    """An argparse type: a whole number >= 1 (seeds, runs at a time)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
-    return value
-
-
-def _serial_port(text: str, example: str) -> tuple[str, int | None]:
-    """``PORT`` or ``PORT:BAUD`` -> (port, baud or None). A pyserial URL (``socket://host:port``) takes no baud."""
-    if "://" in text:
-        return text, None
-    port, colon, baud = text.rpartition(":")
-    if not colon:
-        return text, None
-    if not port or not baud.isdigit() or not 300 <= int(baud) <= 921600:
-        raise argparse.ArgumentTypeError(f"expected PORT or PORT:BAUD (e.g. {example}), got {text!r}")
-    return port, int(baud)
-
-
 def _gps_port(text: str) -> tuple[str, int | None]:
-    return _serial_port(text, "/dev/ttyUSB0:4800")
+    return serial_port_argument(text, "/dev/ttyUSB0:4800")
 
 
 def _imu_port(text: str) -> tuple[str, int | None]:
-    return _serial_port(text, "/dev/serial0:115200")
+    return serial_port_argument(text, "/dev/serial0:115200")
 
 
 def _port_params(port: str, baud: int | None) -> dict[str, object]:
@@ -378,9 +363,26 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: a list of numbers whose first is negative ("-13.97,-23.93"): a value, though argparse takes it for an option
+_NEGATIVE_LIST = re.compile(r"-\d[\d.eE+-]*(,\s*[+-]?[\d.eE+-]+)+")
+
+
+def attach_negative_values(words: Sequence[str]) -> list[str]:
+    """``--start -13.97,-23.93`` as ``--start=-13.97,-23.93``: argparse refuses a value that begins with '-'
+    unless it is a single number, and every ROS map with a negative origin needs such points."""
+    out: list[str] = []
+    for word in words:
+        if out and _NEGATIVE_LIST.fullmatch(word) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={word}"
+        else:
+            out.append(word)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = attach_negative_values(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
-    if not (sys.argv[1:] if argv is None else argv):  # no command at all: what there is to do, not an error
+    if not argv:  # no command at all: what there is to do, not an error
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
     args = parser.parse_args(argv)

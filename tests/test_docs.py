@@ -69,7 +69,11 @@ def test_the_tutorial_runs_as_written(tmp_path):
 
 def test_the_site_guide_runs_as_written(tmp_path):
     _, outputs = run_as_written("sites.md", tmp_path)
-    assert len(outputs) == 3
+    assert len(outputs) == 4
+    generated = outputs["python -m robomagellan course generate fenced_campus --seed 3 --difficulty hard --out "
+                        "gen/campus-3 --png gen/campus-3.png"].stdout
+    assert generated.startswith("fenced_campus/generated-hard-3 ") and "fastest possible run:" in generated
+    assert (tmp_path / "gen" / "campus-3" / "world.yaml").exists() and (tmp_path / "gen" / "campus-3.png").exists()
     check = outputs["python -m robomagellan course maps/competition_field/courses/three_cones/world.yaml "
                     "--png course.png"].stdout
     assert "bonus_2 -> final:" in check and "fastest possible run:" in check

@@ -11,14 +11,18 @@ so localization cannot tell them apart:
 - a fix: ``status`` FIX (SBAS_FIX for a differential fix, GBAS_FIX for
   RTK), latitude and longitude in degrees, altitude above the WGS84
   ellipsoid, and the simulator's covariance shape: east and north
-  ``(HDOP x uere)^2``, up four times that (``(2 x HDOP x uere)^2``), as ROS's
-  nmea_navsat_driver does it; all zeros ("unknown", localization then uses
-  its ``gps_sigma``) when the receiver gives no HDOP;
-- no fix - GGA quality 0, or a quality that is not a measurement (6
-  estimated, 7 manual, 8 simulation), or RMC status V for the same epoch:
-  ``status`` NO_FIX, latitude and longitude NaN, covariance infinite, as the
-  simulator publishes during an outage. Localization counts it and fuses
-  nothing, and a behaviour waiting for the origin keeps waiting.
+  ``(HDOP x uere)^2`` (``position_covariance_type`` APPROXIMATED, as ROS's
+  nmea_navsat_driver marks its HDOP-based one), up four times that
+  (``(2 x HDOP x uere)^2``, see :data:`UP_VARIANCE_FACTOR`); all zeros and
+  UNKNOWN (localization then uses its ``gps_sigma``) when the receiver gives
+  no HDOP;
+- no fix - GGA quality 0 (or empty), a quality that is not a measurement (6
+  estimated, 7 manual, 8 simulation), 0 satellites in use (unless the
+  epoch's RMC is valid), or an RMC of the same epoch that is not valid
+  (status V or empty, or mode N): ``status``
+  NO_FIX, latitude and longitude NaN, covariance infinite and UNKNOWN, as
+  the simulator publishes during an outage. Localization counts it and
+  fuses nothing, and a behaviour waiting for the origin keeps waiting.
 
 The port is kept open by :class:`~.serial_port.KeptPort`: a receiver not
 plugged in at start, or unplugged mid-run, is a diagnostic and a retry, not
@@ -38,10 +42,10 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 from ..executive import topics
-from ..runtime.messages import FixStatus, Level, NavSatFix
+from ..runtime.messages import CovarianceType, FixStatus, Level, NavSatFix
 from ..runtime.module import Module
 from ..runtime.params import Param, ParamType
 from .nmea import Gga, NmeaParser, Rejected, Rmc
@@ -54,6 +58,11 @@ QUALITY_NAMES = {0: "no fix", 1: "GPS", 2: "differential", 3: "PPS", 4: "RTK fix
                  6: "estimated", 7: "manual input", 8: "simulation", 9: "SBAS"}
 #: what the simulator publishes for "no fix": no position, infinite uncertainty
 NO_FIX_COVARIANCE = (math.inf, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0, math.inf)
+#: the up variance over the horizontal one. A receiver's vertical error is 1.5 to 2 times its horizontal
+#: (VDOP over HDOP), so 4 (twice the sigma) - the simulator's shape. ROS's nmea_navsat_driver publishes 16
+#: (it doubles the error for altitude and then doubles HDOP again, a line it marks FIXME); nothing here
+#: fuses altitude, so only a consumer of /gps/fix outside the robot would see the difference.
+UP_VARIANCE_FACTOR = 4.0
 #: a GGA waits this long at most for its epoch's RMC once the receiver is known to send RMC, s
 RMC_TIMEOUT = 2.0
 #: how often the receiver's state is checked, Hz
@@ -72,16 +81,30 @@ class Epoch:
     def status(self) -> FixStatus:
         if self.rmc is not None and not self.rmc.valid:
             return FixStatus.NO_FIX
-        if self.gga.latitude is None or self.gga.longitude is None:
+        if self.gga.latitude is None or self.gga.longitude is None or self._unvouched_zero_satellites:
             return FixStatus.NO_FIX
         return FIX_STATUS.get(self.gga.quality, FixStatus.NO_FIX)
+
+    @property
+    def _unvouched_zero_satellites(self) -> bool:
+        """0 satellites in use, and no valid RMC of the epoch to say the receiver merely does not count them.
+
+        Some receivers (a Garmin Foretrex in gpsd's logs) send 00 beside a
+        valid RMC and a moving position: their fix is kept. Alone, 0
+        satellites says nothing was measured.
+        """
+        return self.gga.no_satellites and not (self.rmc is not None and self.rmc.valid)
 
     def why_no_fix(self) -> str:
         """What says there is no fix ("fix quality 0 (no fix)", "RMC status V ...")."""
         quality = self.gga.quality
         if quality not in FIX_STATUS:
             return f"fix quality {quality} ({QUALITY_NAMES.get(quality, 'unknown')})"
+        if self._unvouched_zero_satellites:
+            return "0 satellites in use (and no valid RMC to vouch for the fix)"
         if self.rmc is not None and not self.rmc.valid:
+            if self.rmc.mode == "N":
+                return "RMC mode N (the receiver's word that the data are not valid)"
             return "RMC status V (the receiver's warning)"
         return "no position"
 
@@ -96,12 +119,12 @@ def fix_message(epoch: Epoch, uere: float) -> NavSatFix:
     assert gga.latitude is not None and gga.longitude is not None  # a fix has a position (Epoch.status)
     altitude = math.nan if gga.altitude is None else gga.altitude + (gga.geoid_separation or 0.0)
     if gga.hdop is None:
-        covariance = (0.0,) * 9
+        covariance, kind = (0.0,) * 9, CovarianceType.UNKNOWN
     else:
         h = (gga.hdop * uere) ** 2
-        covariance = (h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, 4.0 * h)
+        covariance, kind = (h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, UP_VARIANCE_FACTOR * h), CovarianceType.APPROXIMATED
     return NavSatFix(latitude=gga.latitude, longitude=gga.longitude, altitude=altitude, status=status,
-                     position_covariance=covariance, stamp=epoch.stamp)
+                     position_covariance=covariance, position_covariance_type=kind, stamp=epoch.stamp)
 
 
 class EpochAssembler:
@@ -146,6 +169,22 @@ class EpochAssembler:
             out.append(Epoch(sentence, None, stamp))
         return out
 
+    def expire(self, now: float) -> list[Epoch]:
+        """The waiting GGA, alone, once it has waited ``rmc_timeout`` (its RMC lost, and nothing sent since)."""
+        if self._gga is None or now - self._gga[1] < self.rmc_timeout:
+            return []
+        gga, at = self._gga
+        self._gga = None
+        return [Epoch(gga, None, at)]
+
+
+class GpsTap(Protocol):
+    """What a tool sees of the module's work (the ``gps`` command): every epoch as published, every refusal."""
+
+    def published(self, epoch: Epoch, fix: NavSatFix) -> None: ...
+
+    def refused(self, rejected: Rejected) -> None: ...
+
 
 class ReceiverState(enum.Enum):
     CLOSED = "closed"  # the port is not open (missing, vanished, or not tried yet)
@@ -189,9 +228,11 @@ class GpsReceiverModule(Module):
               minimum=0.2),
     )
 
-    def __init__(self, runtime: Any, *, opener: Opener | None = None, **params: Any) -> None:
+    def __init__(self, runtime: Any, *, opener: Opener | None = None, tap: GpsTap | None = None,
+                 **params: Any) -> None:
         super().__init__(runtime, **params)
         p = self.params
+        self.tap = tap
         self.parser = NmeaParser()
         self.epochs = EpochAssembler()
         self.counters = GpsCounters()
@@ -206,7 +247,9 @@ class GpsReceiverModule(Module):
         self._opened_at = -math.inf
         self._heard = -math.inf  # the latest valid sentence
         self._bytes_at = -math.inf  # the latest bytes, valid or not
-        self._gga_at = -math.inf
+        self._gga_at = -math.inf  # the latest GGA read
+        self._gga_refused_at = -math.inf  # the latest GGA refused (too long, a bad field ...)
+        self._latest_gga_refused: Rejected | None = None
         self._fix_at = -math.inf
         self._refusals = RefusalWindow()
 
@@ -217,6 +260,8 @@ class GpsReceiverModule(Module):
         await self.serial.run_watched(self._serve, self._tick, WATCH_RATE)
 
     def _tick(self, now: float, tick: int) -> None:
+        for epoch in self.epochs.expire(now):
+            self._publish(epoch)
         self._watch(now)
         if tick % WATCH_RATE == 0:
             self.report(**self.summary())
@@ -239,6 +284,10 @@ class GpsReceiverModule(Module):
         for item in self.parser.feed(data):
             if isinstance(item, Rejected):
                 self.latest_rejected = item
+                if item.text[3:6] == "GGA":
+                    self._gga_refused_at, self._latest_gga_refused = now, item
+                if self.tap is not None:
+                    self.tap.refused(item)
                 continue
             if isinstance(item, Gga):
                 self._gga_at = now
@@ -257,6 +306,8 @@ class GpsReceiverModule(Module):
             self._fix_at = epoch.stamp
             self.latest_fix = epoch
         self.latest = epoch
+        if self.tap is not None:
+            self.tap.published(epoch, fix)
         if self.enabled:
             self._fix_pub.publish(fix)
 
@@ -291,11 +342,15 @@ class GpsReceiverModule(Module):
                 self._event(Level.ERROR, f"nothing from the receiver on {port} for {timeout:g} s: wrong port, "
                                          "receiver unpowered, or its TX not wired to the adapter's RX?")
         elif state is ReceiverState.NO_FIX:
-            if now - self._gga_at > timeout:
+            if now - self._gga_at > timeout and now - self._gga_refused_at <= timeout:
+                self._event(Level.ERROR, f"every GGA from {port} for {timeout:g} s was refused, so no fix is "
+                                         f"published; the latest: {self._latest_gga_refused}")
+            elif now - self._gga_at > timeout:
                 sends = (["RMC"] if self.parser.counters.rmc else []) + sorted(
                     self.parser.ignored, key=self.parser.ignored.__getitem__, reverse=True)[:4]
-                self._event(Level.WARN, f"the receiver on {port} sends {', '.join(sends)} but no GGA: enable GGA "
-                                        "output in its configuration; no fix is published without it")
+                self._event(Level.WARN, f"the receiver on {port} sends {', '.join(sends) or 'nothing we read'} but "
+                                        "no GGA: enable GGA output in its configuration; no fix is published "
+                                        "without it")
             else:
                 latest = self.latest
                 why = "no epoch complete yet" if latest is None else (

@@ -28,7 +28,9 @@ import math
 
 from ..executive import topics
 from ..geo.geodesy import LocalFrame
-from ..organizational.library import action, condition, variable
+from ..declarations import action, condition, variable
+from ..functional.localization.module import LocalizationModule
+from ..functional.planner.module import PlannerModule
 from ..organizational.world import VariableError
 from ..runtime.messages import NavSatFix, Odometry
 from ..runtime.params import Param, ParamType
@@ -66,18 +68,18 @@ def _coordinate(world, axis: str) -> float:
 
 @variable("waypoint.latitude", ParamType.NUMBER,
           "latitude of the current waypoint: the course's bonus cones in order, then the final cone")
-def _waypoint_latitude(runtime):
-    return _coordinate(runtime.services["world"], "latitude")
+def _waypoint_latitude(ctx):
+    return _coordinate(ctx.world, "latitude")
 
 
 @variable("waypoint.longitude", ParamType.NUMBER, "longitude of the current waypoint")
-def _waypoint_longitude(runtime):
-    return _coordinate(runtime.services["world"], "longitude")
+def _waypoint_longitude(ctx):
+    return _coordinate(ctx.world, "longitude")
 
 
 @variable("waypoint.number", ParamType.INTEGER, "the current waypoint, counting from 1")
-def _waypoint_number(runtime):
-    return _current(runtime.services["world"])[0]
+def _waypoint_number(ctx):
+    return _current(ctx.world)[0]
 
 
 @action("next_waypoint",
@@ -102,10 +104,10 @@ def waypoint_is_final(ctx) -> bool:
         "as good as waiting will make it soon (its uncertainty stopped shrinking). Replaces odom_ok's fixed sigma "
         "at the start line.")
 def position_good_for_route(ctx, distance: float) -> bool:
-    localization = ctx.module("localization")
+    localization = ctx.module(LocalizationModule)
     if not localization.origin_received:
         return False
-    leeway = ctx.module("planner").route_leeway(distance)
+    leeway = ctx.module(PlannerModule).route_leeway(distance)
     if math.isnan(leeway):
         ctx.warn("position_good_for_route: no route (or no pose) yet: false")
         return False
@@ -119,11 +121,12 @@ def position_good_for_route(ctx, distance: float) -> bool:
     doc="True when the localization estimate is within `distance` of this GPS position.")
 def near_gps(ctx, latitude: float, longitude: float, distance: float) -> bool:
     bus = ctx.runtime.bus
-    origin: NavSatFix | None = bus.latest_message(topics.ORIGIN)
-    estimate: Odometry | None = bus.latest_message(topics.ODOM_FILTERED)
-    if origin is None or estimate is None or estimate.frame_id != "map":
+    latest_origin, latest_estimate = bus.latest(topics.ORIGIN), bus.latest(topics.ODOM_FILTERED)
+    if latest_origin is None or latest_estimate is None or latest_estimate.message.frame_id != "map":
         ctx.warn("near_gps: no localization estimate in the map frame yet (no origin?): false")
         return False
+    origin: NavSatFix = latest_origin.message
+    estimate: Odometry = latest_estimate.message
     # The goal in the map frame, kept at this call site until the origin or the coordinates change
     # (a cruise line asks twenty times a second).
     key = (origin.latitude, origin.longitude, origin.altitude, latitude, longitude)

@@ -33,7 +33,7 @@ import numpy as np
 if TYPE_CHECKING:
     from ..functional.planner.cspace import ConfigurationSpace
     from ..sim.course import Course, RfEvent, SensorFault
-    from ..sim.robots import RobotProfile
+    from ..robot import RobotProfile
 
 EXIT_OK, EXIT_UNREACHABLE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -203,7 +203,7 @@ def draw_course(course: Course, cspace: ConfigurationSpace, legs: list[Leg], *, 
     """
     import cv2
 
-    from ..functional.planner.render import draw_map
+    from ..viz.planner_image import draw_map
     from ..sim.camera import obstacle_outline
 
     s = course.start

@@ -70,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from ..fileio import ConfigError, write_image
     from ..sim import SimBackend
-    from ..sim.robots import load_robot
+    from ..robot import load_robot
     from ..sim.site import load_site
     from .course_check import course_route, describe, draw_course, robot_cspace
     from .generator import GenerationError, generate_course, world_yaml

@@ -26,6 +26,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from ..executive import topics
+from ..functional.planner.module import PlannerModule
 from ..geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
 from ..runtime.messages import NavSatFix, Odometry, Twist
 
@@ -42,8 +43,7 @@ def goal_distance(runtime: Any) -> float | None:
     believes it is (the real robot).
     """
     truth = runtime.services.get("ground_truth")
-    planner = runtime.module("planner") if runtime.has_module("planner") else None
-    goal = getattr(planner, "goal", None)
+    goal = runtime.module(PlannerModule).goal if runtime.has_module(PlannerModule) else None
     if goal is not None:
         here = _robot_lat_lon(runtime, truth)
         return None if here is None else geodesic_distance(here[0], here[1], goal[0], goal[1])
@@ -57,10 +57,11 @@ def goal_distance(runtime: Any) -> float | None:
 def _robot_lat_lon(runtime: Any, truth: Any) -> tuple[float, float] | None:
     if truth is not None:
         return truth.lat_lon()
-    estimate: Odometry | None = runtime.bus.latest_message(topics.ODOM_FILTERED)
-    origin: NavSatFix | None = runtime.bus.latest_message(topics.ORIGIN)
-    if estimate is None or origin is None or estimate.frame_id != "map":
+    latest_estimate, latest_origin = runtime.bus.latest(topics.ODOM_FILTERED), runtime.bus.latest(topics.ORIGIN)
+    if latest_estimate is None or latest_origin is None or latest_estimate.message.frame_id != "map":
         return None
+    estimate: Odometry = latest_estimate.message
+    origin: NavSatFix = latest_origin.message
     try:
         lat, lon = LocalFrame(origin.latitude, origin.longitude).to_lat_lon(estimate.pose.x, estimate.pose.y)
     except GeodesyError:

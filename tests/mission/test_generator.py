@@ -13,7 +13,7 @@ from robomagellan.mission.course_check import course_route, robot_cspace
 from robomagellan.mission.generator import GAP_WIDTH, generate_course, world_yaml
 from robomagellan.sim import SimBackend
 from robomagellan.sim.course import MAPS_ROOT, load_course
-from robomagellan.sim.robots import load_robot
+from robomagellan.robot import load_robot
 from robomagellan.sim.site import load_site
 
 SITES = ("competition_field", "brasilia_block", "fenced_campus", "forest_park", "parking_plaza")

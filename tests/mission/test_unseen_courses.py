@@ -168,22 +168,24 @@ def test_a_front_sonar_frozen_is_found_and_the_robot_carries_on(tmp_path, frozen
     if frozen == "on an echo":  # frozen while a crate stands 2 m ahead of it
         things, heading = "  - {name: crate, shape: box, x: 7.6, y: 10.0, size: [0.4, 0.8], heading: 0, height: 0.8}\n", 90
         fault = "us6: {mode: stuck, from: 2.0}"
-    else:  # frozen on open ground; the robot turns on the spot among posts, which all the others see
+    else:  # frozen on open ground; the robot turns on the spot among posts at the start and by a bonus cone
+        posts = [(5.0, 11.5), (5.0, 8.5), (4.0, 11.1), (4.0, 8.9), (18.5, 12.0), (18.5, 8.0), (17.2, 11.6)]
         things = "".join(f"  - {{name: post_{k}, shape: cylinder, x: {x}, y: {y}, radius: 0.15, height: 1.0}}\n"
-                         for k, (x, y) in enumerate([(5.0, 11.5), (5.0, 8.5), (4.0, 11.1), (4.0, 8.9)]))
+                         for k, (x, y) in enumerate(posts))
         heading, fault = 270, "us6: {mode: stuck, from: 1.0}"
+    bonus = "" if frozen == "on an echo" else "  - {name: bonus, x: 18.0, y: 10.0, bonus: 0.5}\n"
     report, backend, fastest = drive(tmp_path, f"""
 time_limit: 120
 start: {{x: 5.0, y: 10.0, heading: {heading}}}
 cones:
-  - {{name: final, x: 35.0, y: 10.0, final: true}}
+{bonus}  - {{name: final, x: 35.0, y: 14.0, final: true}}
 obstacles:
 {things}sensors:
   {fault}
 """)
     assert finished_cleanly(report)
     found = [d for d in report["diagnostics"] if d["source"] == "trajectory" and "sonar blind: us6 (stuck" in d["message"]]
-    assert found and found[0]["t"] < 20.0
+    assert found and found[0]["t"] < 40.0
     # it carried on at the speed its other sonars allow (0.74 m/s with us6 blind), not at a crawl
     assert report["score_detail"]["elapsed_s"] < 2.5 * fastest
     speeds = [math.dist(a[1:3], b[1:3]) / (b[0] - a[0]) for a, b in zip(backend.truth.trajectory,

@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
+from robomagellan.robot import load_robot
 from robomagellan.sim.course import MAPS_ROOT, load_course
-from robomagellan.sim.robots import load_robot
 from robomagellan.sim.world import RAY_FILTER, World
 
 SITES = ("competition_field", "brasilia_block", "fenced_campus", "forest_park", "parking_plaza")

@@ -37,17 +37,16 @@ from typing import Any
 import numpy as np
 
 from ...executive import topics
-from ...runtime.messages import Level, Range, Twist
+from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
+from ...runtime.messages import Level, Twist
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
-from ..sonar import SonarMount, mounts_from_profile, sonar_fan
 from ..trajectory.avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ReactiveAvoider, dodge
-from ..trajectory.obstacle_layer import SonarInput, SonarObstacleLayer, blind_speed_limit
+from ..trajectory.obstacle_layer import SonarObstacleLayer, blind_speed_limit
+from ..vision.module import VisionModule
 from .controller import ApproachCommand, ApproachConfig, ApproachController, ApproachMode
 
 SOURCE = "approach"
-#: the module whose detections on /cone it drives on
-VISION = "vision"
 _D = ApproachConfig()  # the defaults
 #: odometry older than this is not used, s
 ODOM_TIMEOUT = 0.3
@@ -92,11 +91,11 @@ class ApproachModule(Module):
               minimum=0.0),
     )
 
-    def __init__(self, runtime: Any, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
-        """``sonars``: where each sonar sits (default Bruce's fan; a robot profile gives its own)."""
+    def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's)."""
         super().__init__(runtime, **params)
         self.controller = ApproachController(self._config())
-        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         #: its own layer, kept up to date by it, until a route follower lends its own (use_layer)
         self.layer = SonarObstacleLayer(self.sonars)
         self._own_layer = True
@@ -112,12 +111,9 @@ class ApproachModule(Module):
         self._sonars_heard = False
 
     @staticmethod
-    def parameters_for(profile: Any) -> dict[str, Any]:
-        """Module parameters for a robot profile: its footprint and its sonars' mounts, beam and range."""
-        sonar = profile.sonar
-        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
-        return {"robot_length": profile.length, "robot_width": profile.width,
-                "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
+    def parameters_for(profile: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: its footprint and its sonars."""
+        return {"robot_length": profile.length, "robot_width": profile.width, "sonars": profile.sonars}
 
     def _build_avoidance(self) -> None:
         p = self.params
@@ -169,24 +165,21 @@ class ApproachModule(Module):
     def _sense(self, now: float) -> None:
         """The obstacle layer brought up to date with the sonars' latest readings and the odometry."""
         odom = self.bus.latest(topics.ODOM)
-        if odom is None or now - odom.time > ODOM_TIMEOUT:
+        if odom is None or odom.age > ODOM_TIMEOUT:
             return  # no pose to place echoes with: the layer keeps what it had (its readings go stale)
-        readings: list[SonarInput | None] = []
-        for topic in self._sonar_topics:
-            latest = self.bus.latest_pair(topic)
-            reading: Range | None = None if latest is None else latest[0]
-            readings.append(None if reading is None else SonarInput(reading.range, reading.max_range, latest[1]))
-        self._sonars_heard = self._sonars_heard or any(r is not None for r in readings)
-        self.layer.update(now, readings, "odom", odom.time, odom.message.pose)
+        latest = self.bus.latest
+        readings = [sonar_echo(latest(topic), sonar.timeout) for sonar, topic in zip(self.sonars, self._sonar_topics)]
+        self._sonars_heard = self._sonars_heard or any(e.stamp > -math.inf for e in readings)
+        self.layer.update(now, readings, "odom", odom.stamp, odom.message.pose)
 
     def touching_cone(self) -> bool:
         """The bumper is pressed and the cone is believed right there (within ``touch_range`` of the camera,
         ahead): the cone's touch, not a bump into something else."""
-        bumper = self.bus.latest_message(topics.BUMPER)
-        if bumper is None or not bumper.data:
+        bumper = self.bus.latest(topics.BUMPER)
+        if bumper is None or not bumper.message.data:
             return False
-        odom = self.bus.latest_message(topics.ODOM)
-        target = None if odom is None else self.controller.target_from(odom.pose)
+        odom = self.bus.latest(topics.ODOM)
+        target = None if odom is None else self.controller.target_from(odom.message.pose)
         return target is not None and target[0] <= self.params["touch_range"] and abs(target[1]) < math.radians(45)
 
     def _without_the_cone(self, points: np.ndarray) -> np.ndarray:
@@ -237,16 +230,16 @@ class ApproachModule(Module):
     def step(self) -> ApproachCommand:
         """One control tick: read the latest inputs, command, report a change of mode."""
         now = self.clock.now()
-        if self.runtime.has_module(VISION):
-            self.runtime.module(VISION).want_frames()  # it drives on /cone: the camera must keep looking
+        if self.runtime.has_module(VisionModule):
+            self.runtime.module(VisionModule).want_frames()  # it drives on /cone: the camera must keep looking
         cone = self.bus.latest(topics.CONE)
         odom = self.bus.latest(topics.ODOM)
         bumper = self.bus.latest(topics.BUMPER)
-        fresh = odom is not None and now - odom.time <= ODOM_TIMEOUT
+        fresh = odom is not None and odom.age <= ODOM_TIMEOUT
         command = self.controller.update(
             now,
             cone.message if cone is not None else None,
-            cone.time if cone is not None else -math.inf,
+            cone.received if cone is not None else -math.inf,
             odom.message.pose if fresh else None,
             bool(bumper is not None and bumper.message.data),
             speed=odom.message.linear if fresh else None,

@@ -33,12 +33,12 @@ from ...executive.backend import loaded_map
 from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HEALTH, sonar_topic
 from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame
-from ...runtime.messages import MapMatch, NavSatFix, Odometry, SonarHealth
+from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
+from ...runtime.messages import MapMatch, NavSatFix, Odometry
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..planner.module import MAP_PATH_SERVICE
 from ..pose_history import PoseHistory
-from ..sonar import SonarMount, mounts_from_profile, sonar_fan
 from .map_match import MatchConfig, ObstacleDistance, match
 
 N = ParamType.NUMBER
@@ -60,14 +60,13 @@ class MapMatchModule(Module):
               minimum=0.1),
         Param("max_echoes", ParamType.INTEGER, 60, "at most this many echoes are matched (spread over the window)",
               minimum=1),
-        Param("sonar_timeout", N, 0.5, "sonar readings older than this are not used, s", minimum=0.01),
         Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01),
     )
 
-    def __init__(self, runtime: Any, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
-        """``sonars``: where each sonar sits (default Bruce's fan; a robot profile gives its own)."""
+    def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's)."""
         super().__init__(runtime, **params)
-        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         self._topics = [sonar_topic(m.name) for m in self.sonars]
         self._pub = self.bus.advertise(MAP_MATCH, MapMatch)
         self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
@@ -90,11 +89,9 @@ class MapMatchModule(Module):
         self._arc = [(m, m.yaw + offsets * m.field_of_view) for m in self.sonars]
 
     @staticmethod
-    def parameters_for(profile: Any) -> dict[str, Any]:
-        """Module parameters for a robot profile: its sonars' mounts, beam and range."""
-        sonar = profile.sonar
-        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
-        return {"sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
+    def parameters_for(profile: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: its sonars."""
+        return {"sonars": profile.sonars}
 
     def _on_origin(self, msg: NavSatFix) -> None:
         try:
@@ -131,31 +128,29 @@ class MapMatchModule(Module):
             self._costmap = None
 
     def _collect(self, now: float) -> None:
-        """Keep the sonars' new readings as arcs in the /odom frame, placed with the odometry at their stamp."""
-        latest = self.bus.latest_pair(ODOM)
-        if latest is None or now - latest[1] > self.params["odom_timeout"]:
+        """Keep the sonars' new echoes as arcs in the /odom frame, placed with the odometry at their stamp."""
+        latest = self.bus.latest(ODOM)
+        if latest is None or latest.age > self.params["odom_timeout"]:
             return
-        if latest[1] > self._kept_odom:
-            self._kept_odom = latest[1]
-            self._odom.add(latest[1], latest[0].pose)
-        health: SonarHealth | None = self.bus.latest_message(SONAR_HEALTH)
+        if latest.stamp > self._kept_odom:
+            self._kept_odom = latest.stamp
+            self._odom.add(latest.stamp, latest.message.pose)
+        health = self.bus.latest(SONAR_HEALTH)
         reach = self.params["max_range"]
-        for k, ((mount, angles), topic) in enumerate(zip(self._arc, self._topics)):
-            reading = self.bus.latest_pair(topic)
-            if reading is None or reading[1] <= self._taken[k]:
+        for k, ((sonar, angles), topic) in enumerate(zip(self._arc, self._topics)):
+            echo = sonar_echo(self.bus.latest(topic), sonar.timeout)
+            if echo.stamp <= self._taken[k]:
                 continue
-            self._taken[k] = reading[1]
-            r: float = reading[0].range
-            if not (math.isfinite(r) and 0.0 < r <= min(reach, reading[0].max_range)) \
-                    or now - reading[1] > self.params["sonar_timeout"] \
-                    or (health is not None and health.is_blind(mount.name)):
+            self._taken[k] = echo.stamp
+            if not echo.echo or echo.range > reach or (health is not None and health.message.is_blind(sonar.name)):
                 continue
-            pose = self._odom.at(reading[1])
+            pose = self._odom.at(echo.stamp)
             if pose is None:
                 continue
-            bx, by = mount.x + r * np.cos(angles), mount.y + r * np.sin(angles)
+            r = echo.range
+            bx, by = sonar.x + r * np.cos(angles), sonar.y + r * np.sin(angles)
             c, s = math.cos(pose.theta), math.sin(pose.theta)
-            self._echoes.append((reading[1], np.column_stack([pose.x + c * bx - s * by, pose.y + s * bx + c * by])))
+            self._echoes.append((echo.stamp, np.column_stack([pose.x + c * bx - s * by, pose.y + s * bx + c * by])))
         while self._echoes and self._echoes[0][0] < now - self.params["window"]:
             self._echoes.popleft()
 
@@ -165,7 +160,8 @@ class MapMatchModule(Module):
                 self.report(matching="off", reason=self._problem)
             self.attempts += 1
             return
-        estimate: Odometry | None = self.bus.latest_message(ODOM_FILTERED)
+        latest = self.bus.latest(ODOM_FILTERED)
+        estimate: Odometry | None = None if latest is None else latest.message
         odom = self._odom.latest
         if self._frame is None or self._costmap is None or estimate is None or estimate.frame_id != "map" \
                 or odom is None or len(self._echoes) < self.config.min_inliers:

@@ -48,10 +48,10 @@ import asyncio
 import dataclasses
 import math
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -59,11 +59,10 @@ from ...executive.backend import loaded_map
 from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, sonar_topic
 from ...geo.costmap import CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
-from ...runtime.messages import Level, NavSatFix, Path, Pose2D, Range, SonarHealth
+from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
+from ...runtime.messages import Level, NavSatFix, Path, Pose2D, SonarHealth
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
-from ..sonar import SonarMount, mounts_from_profile, sonar_fan
-from .cache import load_or_build, site_key
 from .cspace import ConfigurationSpace, InflationSettings
 from .commitment import choose
 from .obstacles import (Echo, disc_cells, echo_obstacle_centres, echo_points_of, echo_tolerance, explained_by_map,
@@ -73,10 +72,22 @@ from .roadmap import import_graph_kernels
 from .rrt import PlannerSettings, PlanResult, RoutePlanner
 
 N = ParamType.NUMBER
+T = TypeVar("T")
 #: the parameters the C-space and planner are built with
 _SITE_PARAMETERS = {"robot_radius", "margin", "unknown_is_free", "cost_weight", "iterations", "time_limit"}
 #: the service under which a run publishes its backend's ``map_path()`` (None: no map)
 MAP_PATH_SERVICE = "map_path"
+
+
+class SiteStore(Protocol):
+    """Where a site's planner tables are kept between runs (the disk: ``robomagellan.storage.planner_sites``).
+
+    What it gives back must be what ``build()`` would have built, so a run is
+    the same run with or without it.
+    """
+
+    def load_or_build(self, costmap: CostMap, inflation: InflationSettings, settings: PlannerSettings,
+                      build: Callable[[], T]) -> T: ...
 
 
 @dataclass(frozen=True)
@@ -150,17 +161,19 @@ class PlannerModule(Module):
         Param("pose_timeout", N, 1.0, "a pose older than this is not planned from (s)", minimum=0.01),
         Param("corner_tolerance", N, 5.0,
               "a bottom-left corner farther than this from the map's geo block is reported (m)", minimum=0.0),
-        Param("sonar_timeout", N, 0.5, "sonar readings older than this are ignored (s)", minimum=0.01),
         Param("sonar_obstacle_range", N, 1.9, "echoes nearer than this become obstacles (m)", minimum=0.0),
         Param("obstacle_cooldown", N, 5.0,
               "after a plan with sonar obstacles, new insertions are refused for this long (s)", minimum=0.0),
     )
 
-    def __init__(self, runtime, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
-        """``sonars``: where each sonar sits (default Bruce's fan; a robot profile gives its own)."""
+    def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, sites: SiteStore | None = None,
+                 **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's); ``sites``: where the site's tables are kept
+        between runs (None: built in every run)."""
         super().__init__(runtime, **params)
+        self._sites = sites
         import_graph_kernels()  # now, before the clock starts, not at the first route
-        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         self._route_pub = self.bus.advertise(ROUTE, Path)
         self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
         self._costmap: CostMap | None = None
@@ -197,13 +210,9 @@ class PlannerModule(Module):
         self.explained_echoes = 0
 
     @staticmethod
-    def parameters_for(profile: Any) -> dict[str, Any]:
-        """Module parameters for a robot profile (``robomagellan.sim.robots.RobotProfile`` or alike): the
-        radius of the disc round its body, and its sonars' mounts, beam and range."""
-        sonar = profile.sonar
-        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
-        return {"robot_radius": math.hypot(profile.length / 2, profile.width / 2),
-                "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
+    def parameters_for(profile: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: the radius of the disc round its body, and its sonars."""
+        return {"robot_radius": math.hypot(profile.length / 2, profile.width / 2), "sonars": profile.sonars}
 
     # The library's interface ------------------------------------------------------------
 
@@ -288,7 +297,7 @@ class PlannerModule(Module):
             return f"sonar obstacles not inserted: {pose}"
         if self._transform is None:
             return f"sonar obstacles not inserted: {self._frames_problem()}"
-        echoes = self._echoes(now)
+        echoes = self._echoes()
         if echoes and not all_echoes and self._site is not None:
             surfaces = echo_points_of((pose.x, pose.y, pose.theta), echoes)
             sx, sy = self._transform.inverse(surfaces[:, 0], surfaces[:, 1])
@@ -307,10 +316,10 @@ class PlannerModule(Module):
 
     def _position_sigma(self) -> float:
         """The localization's position 1-sigma (m) from the latest /odom/filtered's covariance."""
-        latest = self.bus.latest_message(ODOM_FILTERED)
+        latest = self.bus.latest(ODOM_FILTERED)
         if latest is None:
             return 0.0
-        c = latest.covariance
+        c = latest.message.covariance
         variance = 0.5 * (c[0] + c[4]) if len(c) >= 5 else 0.0
         return math.sqrt(variance) if math.isfinite(variance) and variance > 0 else 0.0
 
@@ -405,25 +414,20 @@ class PlannerModule(Module):
             return "no pose on /odom/filtered yet"
         if latest.message.frame_id != "map":
             return f"the pose is in frame '{latest.message.frame_id}', not 'map' (no localization origin yet?)"
-        age = self.clock.now() - latest.time
-        if age > self.params["pose_timeout"]:
-            return f"the latest pose is {age:.1f} s old"
+        if latest.age > self.params["pose_timeout"]:
+            return f"the latest pose is {latest.age:.1f} s old"
         return latest.message.pose
 
-    def _echoes(self, now: float) -> list[Echo]:
+    def _echoes(self) -> list[Echo]:
+        """The sonars' fresh echoes nearer than ``sonar_obstacle_range`` (no echo and blind sonars add nothing)."""
         out = []
-        health: SonarHealth | None = self.bus.latest_message(SONAR_HEALTH)
-        for mount in self.sonars:
-            if health is not None and health.is_blind(mount.name):
+        health = self.bus.latest(SONAR_HEALTH)
+        for sonar in self.sonars:
+            if health is not None and health.message.is_blind(sonar.name):
                 continue  # stuck, or silent: what it says is not there
-            latest = self.bus.latest(sonar_topic(mount.name))
-            if latest is None or now - latest.time > self.params["sonar_timeout"]:
-                continue
-            reading: Range = latest.message
-            r = reading.range
-            # At or beyond the maximum range a sonar heard no echo (nothing there, as far as it knows).
-            if math.isfinite(r) and r < min(reading.max_range, mount.max_range, self.params["sonar_obstacle_range"]):
-                out.append(Echo(mount, max(r, reading.min_range, mount.min_range)))
+            echo = sonar_echo(self.bus.latest(sonar_topic(sonar.name)), sonar.timeout)
+            if echo.echo and echo.range < self.params["sonar_obstacle_range"]:
+                out.append(Echo(sonar, echo.range))
         return out
 
     # Planning ----------------------------------------------------------------------------
@@ -451,7 +455,7 @@ class PlannerModule(Module):
             cspace = ConfigurationSpace(costmap, inflation)
             return _Site(cspace, RoutePlanner(cspace, settings))
 
-        site = load_or_build(site_key(costmap, inflation, settings), build)
+        site = build() if self._sites is None else self._sites.load_or_build(costmap, inflation, settings, build)
         site.cspace.costmap = costmap  # the same cells (the key says so); the run's own object
         return site
 

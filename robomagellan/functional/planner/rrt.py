@@ -55,7 +55,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cache import TypedArraysOutOfBand
 from .cspace import ConfigurationSpace
 from .roadmap import Roadmap, RoadmapSettings
 from .smoothing import route_cost, smooth_path
@@ -308,7 +307,7 @@ class _Planner:
             return f"{name} ({x:.2f}, {y:.2f}) is outside the map"
         if cs.is_free(x, y):
             return x, y
-        where = "inside an obstacle" if cs.is_obstacle(x, y) else "in the inflation margin of an obstacle"
+        where = cs.why_blocked(x, y)
         moved = cs.nearest_free(x, y, tolerance)
         if moved is None:
             return f"{name} ({x:.2f}, {y:.2f}) is {where}, with no free cell within {tolerance:g} m"
@@ -705,7 +704,7 @@ class FreeCells:
         return block * self._BLOCK + np.argmax(seen > within[..., None], axis=-1)
 
 
-class PassagesNearby(TypedArraysOutOfBand):
+class PassagesNearby:
     """For each patch of the map, the narrow-passage cells within a radius: local passage sampling.
 
     A tree stuck in a fenced field finds the field's gaps by sampling
@@ -714,7 +713,6 @@ class PassagesNearby(TypedArraysOutOfBand):
     """
 
     _PATCH = 32  # cells
-    TYPED_ARRAYS = {"cells": "i"}
 
     def __init__(self, cs: ConfigurationSpace, max_clearance: float, radius: float) -> None:
         cells, crossing = passage_cell_index(cs, max_clearance)

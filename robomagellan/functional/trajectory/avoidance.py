@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sonar import SonarMount
+from ...robot.sonar import Sonar
 
 
 @dataclass(frozen=True, slots=True)
@@ -253,7 +253,7 @@ class ObstacleMemory:
     #: the points as arrays, (keys, N x 4 of x, y, stamp, sonar), made when asked for after a change
     _table: tuple[list[tuple[int, int]], np.ndarray] | None = field(default=None, repr=False, compare=False)
     #: the last mounts seen, and their x, y, yaw, half cone, maximum range, axis and cone cosine as arrays
-    _mounts: Sequence[SonarMount] = field(default=(), repr=False, compare=False)
+    _mounts: Sequence[Sonar] = field(default=(), repr=False, compare=False)
     _mount_arrays: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
 
     def __len__(self) -> int:
@@ -271,7 +271,7 @@ class ObstacleMemory:
             self._table = list(self._points), table.reshape(-1, 4)
         return self._table
 
-    def remember(self, pose: tuple[float, float, float], mounts: Sequence[SonarMount], ranges: Sequence[float],
+    def remember(self, pose: tuple[float, float, float], mounts: Sequence[Sonar], ranges: Sequence[float],
                  echoes_body: np.ndarray, now: float, sources: Sequence[int] | None = None) -> None:
         """Forget what ``ranges`` see through, then add ``echoes_body`` (body-frame points seen from ``pose``;
         ``sources``: the index of the sonar each came from, -1 when not said)."""

@@ -38,13 +38,13 @@ import numpy as np
 
 from ...executive.topics import (ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, SONAR_NAMES, cmd_vel_source,
                                  sonar_topic)
+from ...robot import RobotProfile, Sonar, SonarEcho, default_robot, sonar_echo
 from ...runtime.messages import Level, NavSatFix, Odometry, Path, Range, SonarHealth, Twist
 from ...runtime.module import Module, Param
 from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
-from ..sonar import SonarMount, mounts_from_profile, sonar_fan
 from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, dodge
-from .obstacle_layer import LayerConfig, SonarInput, SonarObstacleLayer, blind_speed_limit
+from .obstacle_layer import LayerConfig, SonarObstacleLayer, blind_speed_limit
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
 N = ParamType.NUMBER
@@ -77,8 +77,6 @@ class TrajectoryModule(Module):
         Param("reference_offset", N, 0.0, "the pose's reference point ahead of the footprint's centre, m"),
         Param("margin", N, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0),
         Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0),
-        Param("sonar_timeout", N, 0.5, "a sonar reading older than this is blind, s", minimum=0.01,
-              maximum=STALE_LIMIT),
         Param("blind_object", N, 0.2, "blind sonars: the speed lets the robot stop short of a thing this wide "
               "that they hide, m", minimum=0.05),
         Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0),
@@ -88,9 +86,10 @@ class TrajectoryModule(Module):
               minimum=0.01),
     )
 
-    def __init__(self, runtime, *, sonars: Sequence[SonarMount] | None = None, **params: Any) -> None:
+    def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's); each says when its reading is stale."""
         super().__init__(runtime, **params)
-        self.sonars: tuple[SonarMount, ...] = tuple(sonars) if sonars is not None else sonar_fan()
+        self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         if len(self.sonars) > len(SONAR_NAMES):
             raise ValueError(f"module trajectory: {len(self.sonars)} sonars given; the topic table has "
                              f"{len(SONAR_NAMES)}")
@@ -104,6 +103,8 @@ class TrajectoryModule(Module):
         self._health: tuple[tuple[str, str], ...] | None = None
         self._build()
         self._last_cmd = (0.0, 0.0)
+        #: the tracker's last command (None before the first tick on a route)
+        self._last_tracking: TrackerCommand | None = None
         #: (along the route, when it got there): the last 0.3 m of progress
         self._progress: tuple[float, float] | None = None
         self._problems: dict[str, str] = {}
@@ -119,14 +120,11 @@ class TrajectoryModule(Module):
             self.bus.subscribe(topic, type_, maxlen=1).close()
 
     @staticmethod
-    def parameters_for(profile: Any) -> dict[str, Any]:
-        """Module parameters for a robot profile (``robomagellan.sim.robots.RobotProfile`` or alike):
-        its footprint, its sonars' mounts, beam and range, and its top speed as the cruise speed (the
+    def parameters_for(profile: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: its footprint, its sonars, and its top speed as the cruise speed (the
         avoider slows it wherever it must)."""
-        sonar = profile.sonar
-        mounts = [(name, m.x, m.y, m.yaw) for name, m in profile.sonar_mounts]
-        return {"robot_length": profile.length, "robot_width": profile.width, "max_speed": profile.max_wheel_speed,
-                "sonars": mounts_from_profile(mounts, sonar.beam, sonar.max_range, sonar.min_range)}
+        return {"robot_length": profile.length, "robot_width": profile.width, "sonars": profile.sonars,
+                "max_speed": profile.max_wheel_speed}
 
     def _build(self) -> None:
         p = self.params
@@ -143,7 +141,7 @@ class TrajectoryModule(Module):
                                                                        stop_distance=p["stop_distance"]))
         self.monitor = CollisionMonitor(self.footprint, stop_distance=p["stop_distance"],
                                         margin=min(p["margin"], 0.05), max_reverse=0.3)
-        self.layer.reconfigure(LayerConfig(timeout=p["sonar_timeout"], memory_time=p["memory_time"]))
+        self.layer.reconfigure(LayerConfig(memory_time=p["memory_time"]))
         if self.route is not None:
             self.tracker = RouteTracker(self.route, self.tracker_config)
 
@@ -190,6 +188,11 @@ class TrajectoryModule(Module):
     def goal_reached(self) -> bool:
         return self.tracker is not None and self.tracker.goal_reached
 
+    @property
+    def remaining(self) -> float | None:
+        """Distance left along the route being followed (m), as of the last tick; None before one."""
+        return None if self._last_tracking is None else self._last_tracking.remaining
+
     def on_disable(self) -> None:
         if self.mode != 0:
             self._publish(0.0, 0.0)
@@ -226,29 +229,22 @@ class TrajectoryModule(Module):
         self._progress = None
         self._route_problem = problem
         self.tracker = RouteTracker(route, self.tracker_config) if route is not None else None
+        self._last_tracking = None
         self.avoider.reset()
 
-    def _readings(self) -> list[SonarInput | None]:
-        """Each sonar's latest reading, stamped when it was published (None: none yet)."""
-        latest_pair = self.bus.latest_pair
-        out: list[SonarInput | None] = []
-        for topic in self._sonar_topics:
-            latest = latest_pair(topic)
-            if latest is None:
-                out.append(None)
-            else:
-                reading: Range = latest[0]
-                out.append(SonarInput(reading.range, reading.max_range, latest[1]))
-        return out
+    def _readings(self) -> list[SonarEcho]:
+        """What each sonar's latest reading says now (``robot.sonar_echo``: echo, no echo or blind)."""
+        latest = self.bus.latest
+        return [sonar_echo(latest(topic), sonar.timeout) for sonar, topic in zip(self.sonars, self._sonar_topics)]
 
     def _sense(self, now: float, estimate: Odometry | None) -> bool:
         """Bring the obstacle layer up to date: the readings with the pose in the memory's frame (/odom while
         it is fresh, else the estimate's); False when there is no pose at all."""
-        latest = self.bus.latest_pair(ODOM)
-        if latest is not None and now - latest[1] <= self.params["odom_timeout"]:
-            p = latest[0].pose
+        latest = self.bus.latest(ODOM)
+        if latest is not None and latest.age <= self.params["odom_timeout"]:
+            p = latest.message.pose
             if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta):
-                self.layer.update(now, self._readings(), "odom", latest[1], p)
+                self.layer.update(now, self._readings(), "odom", latest.stamp, p)
                 self._publish_health(now)
                 return True
         if estimate is None:
@@ -258,11 +254,11 @@ class TrajectoryModule(Module):
         return True
 
     def _fresh_estimate(self, now: float) -> Odometry | None:
-        latest = self.bus.latest_pair(ODOM_FILTERED)
-        if latest is None or now - latest[1] > self.params["pose_timeout"]:
+        latest = self.bus.latest(ODOM_FILTERED)
+        if latest is None or latest.age > self.params["pose_timeout"]:
             return None
-        p = latest[0].pose
-        return latest[0] if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta) else None
+        p = latest.message.pose
+        return latest.message if math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(p.theta) else None
 
     def _publish_health(self, now: float) -> None:
         health = tuple(sorted(self.layer.blind.items()))
@@ -304,12 +300,12 @@ class TrajectoryModule(Module):
             self._hold(self._route_problem, "route")
             return
         self._clear_problem("route", "following the route")
-        latest = self.bus.latest_pair(ODOM_FILTERED)
-        if latest is None or now - latest[1] > p["pose_timeout"]:
-            age = math.inf if latest is None else now - latest[1]
-            self._hold("no pose estimate" if latest is None else f"the pose estimate is {age:.1f} s old", "pose")
+        latest = self.bus.latest(ODOM_FILTERED)
+        if latest is None or latest.age > p["pose_timeout"]:
+            self._hold("no pose estimate" if latest is None else f"the pose estimate is {latest.age:.1f} s old",
+                       "pose")
             return
-        est: Odometry = latest[0]
+        est: Odometry = latest.message
         pose = est.pose
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.theta)):
             self._hold("the pose estimate is not a number", "pose")
@@ -323,6 +319,7 @@ class TrajectoryModule(Module):
         blind = list(self.layer.blind)
         points = self.layer.points()
         cmd = self.tracker.command(pose.x, pose.y, pose.theta, est.linear, allow_rotation=not self.avoider.engaged)
+        self._last_tracking = cmd
         if self._progress is None or cmd.along >= self._progress[0] + 0.3:
             self._progress = (cmd.along, now)
         linear, angular = self._limit_rates(cmd.linear, cmd.angular, dt)

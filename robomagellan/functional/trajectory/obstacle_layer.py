@@ -4,9 +4,8 @@ Both controllers that move the robot near obstacles - the route follower
 and the camera approach - see the world through the same layer, one reading
 at a time:
 
-* **Readings** become ranges: a reading older than ``timeout``, NaN or
-  negative is *blind*; at or beyond the sensor's maximum range it is *no
-  echo* (``inf``).
+* **Readings** come as what they mean (:func:`robomagellan.robot.sonar_echo`:
+  echo, no echo, or blind - none, stale, not a distance).
 * **Memory** (:class:`~.avoidance.ObstacleMemory`): each reading enters it
   once, placed with the pose at its stamp, so a box the robot is passing
   stays known after it leaves the fan, and is forgotten once a sonar sees
@@ -14,11 +13,11 @@ at a time:
 * **Faults** found whichever value a sensor freezes on. Frozen on an echo
   (:class:`~robomagellan.functional.sonar.StuckSonarDetector`): the same
   range while the robot drives toward it or turns away from it. Frozen on
-  *no echo*: as the robot turns, a small thing its neighbour has just
-  heard (a post, a trunk, a person: things that echo from any side) comes
-  into its cone well within its range, and it hears nothing - again and
-  again, with never an echo in between (:class:`SilentSonarDetector`). A
-  faulty sonar is blind until it reads plausibly again.
+  *no echo*: as the robot turns, something its neighbour has just heard,
+  facing it, comes into its cone well within its range, and it hears
+  nothing - again and again, at different places, and never an echo of its
+  own for seconds (:class:`SilentSonarDetector`). A faulty sonar is blind
+  until it reads plausibly again.
 * **People coming**: an echo that closes in faster than the sonar itself
   moves - which no static surface can do (:class:`MoverDetector`) - is
   something walking toward the robot (:meth:`SonarObstacleLayer.movers`),
@@ -35,30 +34,19 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
-
 import numpy as np
 
+from ...robot import EchoKind, Sonar, SonarEcho
 from ...runtime.messages import Pose2D
 from ..pose_history import PoseHistory
-from ..sonar import SonarMount, StuckSonarDetector, echo_points
+from ..sonar import StuckSonarDetector, echo_points
 from .avoidance import Mover, ObstacleMemory, stopping_speed
-
-
-class SonarInput(NamedTuple):
-    """One sonar's latest reading: range (m; inf no echo), its maximum range, and its stamp."""
-
-    range: float
-    max_range: float
-    stamp: float
 
 
 @dataclass(frozen=True)
 class LayerConfig:
     """Time in s, distances in m, speeds in m/s."""
 
-    #: a reading older than this is blind
-    timeout: float = 0.5
     memory_time: float = 5.0
     #: frozen on an echo: the same range while the robot drives this far toward it, or turns this much
     stuck_distance: float = 0.5
@@ -71,6 +59,10 @@ class LayerConfig:
     silent_range: float = 0.6
     evidence_age: float = 1.0
     evidence_spacing: float = 0.2
+    #: ... at places at least ``evidence_places`` metres apart (a surface that reflects the sound away at one
+    #: place fools it once; a dead sensor is dead everywhere), and none of its own echoes for ``silent_time``
+    evidence_places: float = 1.0
+    silent_time: float = 10.0
     #: ... and only while the robot turns (this much over ``evidence_age``), and from the sonars next to it:
     #: turning brings what a neighbour saw into this one's cone at the angle the neighbour saw it (a wall
     #: beside a corridor, at a grazing angle for this one, is no evidence)
@@ -90,6 +82,9 @@ class LayerConfig:
     mover_readings: int = 4
     mover_fit: float = 0.05
     mover_turn: float = math.radians(5.0)
+    #: someone seen coming is kept in mind this long (s) after the last sighting, walking on as they did: the
+    #: robot stepping out of their way turns, and while it turns its sonars cannot tell them from the walls
+    mover_memory: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -120,38 +115,56 @@ class SilentSonarDetector:
         self.config = config
         self._count: dict[str, int] = {}
         self._last: dict[str, float] = {}
+        #: per sonar: where the robot was at each contradiction, and when it last heard an echo of its own
+        self._places: dict[str, list[tuple[float, float]]] = {}
+        self._quiet_since: dict[str, float] = {}
 
     def reset(self) -> None:
         self._count.clear()
         self._last.clear()
+        self._places.clear()
+        self._quiet_since.clear()
 
-    def observe(self, mount: SonarMount, reading: float, now: float, contradicted: bool) -> bool:
+    def observe(self, mount: Sonar, reading: float, now: float, contradicted: bool,
+                where: tuple[float, float] = (0.0, 0.0)) -> bool:
         """Take one new reading of ``mount`` (``contradicted``: it heard nothing where another sonar's recent
-        echo stands in its cone); True while the sonar counts as frozen on no echo."""
+        echo stands in its cone), the robot at ``where``; True while the sonar counts as frozen on no echo."""
+        c = self.config
         name = mount.name
         if math.isfinite(reading):  # an echo of its own: it is alive
             self._count.pop(name, None)
+            self._places.pop(name, None)
+            self._quiet_since[name] = now
             return False
-        if contradicted and now - self._last.get(name, -math.inf) >= self.config.evidence_spacing - 1e-6:
+        quiet = self._quiet_since.setdefault(name, now)
+        if contradicted and now - self._last.get(name, -math.inf) >= c.evidence_spacing - 1e-6:
             self._count[name] = self._count.get(name, 0) + 1
             self._last[name] = now
-        return self._count.get(name, 0) >= self.config.silent_contradictions
+            self._places.setdefault(name, []).append(where)
+        places = self._places.get(name, [])
+        spread = max((math.dist(a, b) for a in places for b in places), default=0.0)
+        return self._count.get(name, 0) >= c.silent_contradictions and spread >= c.evidence_places \
+            and now - quiet >= c.silent_time
 
 
 class MoverDetector:
     """Per sonar, its recent ranges and where it was; a range that closes in faster than the sonar moves is
     someone coming.
 
-    Whatever a static world's surfaces are, the range to the nearest of
-    them can shrink no faster than the sonar itself moves (the distance to
-    a fixed point changes at most at the speed of the one who measures it).
-    A range that falls steadily faster than that - by more than
-    ``mover_speed``, fitted to a straight line over the last readings
-    within ``mover_fit`` (a new surface coming into the cone is a jump,
-    not a slope) - belongs to something walking at the robot. Its own speed
-    is at least the difference. Only while the robot keeps its heading
-    (within ``mover_turn``): a turning cone sweeps along surfaces, and the
-    nearest one inside it is then no fixed point.
+    Whatever a static world's surfaces are, the range a sonar reads can
+    shrink only as fast as the sonar moves toward them: at its speed for a
+    surface square across its path, faster for one it sees obliquely - the
+    range along a ray to a wall shrinks at the speed over the cosine of the
+    ray's angle to the path, the nearest ray in the cone counting (a side
+    sonar driving past a wall can see it "close in" several times faster
+    than it moves; echoes beyond ``specular_angle`` are not heard). A range
+    that falls steadily faster than the most a static world allows - by more
+    than ``mover_speed``, fitted to a straight line over the last readings
+    within ``mover_fit`` (a new surface coming into the cone is a jump, not
+    a slope) - belongs to something walking at the robot, at the difference
+    at least. A robot standing still sees every one coming; driving, its
+    front sonars do. Only while the robot keeps its heading (within
+    ``mover_turn``): a turning cone sweeps along surfaces.
     """
 
     def __init__(self, config: LayerConfig) -> None:
@@ -161,7 +174,7 @@ class MoverDetector:
     def reset(self) -> None:
         self._readings.clear()
 
-    def add(self, mount: SonarMount, reading: float, stamp: float, pose: tuple[float, float, float]) -> None:
+    def add(self, mount: Sonar, reading: float, stamp: float, pose: tuple[float, float, float]) -> None:
         """A new reading of ``mount``, taken at ``pose`` (odometry frame); no echo forgets the sonar's past."""
         history = self._readings.setdefault(mount.name, deque(maxlen=12))
         if not math.isfinite(reading):
@@ -171,7 +184,7 @@ class MoverDetector:
         c, s = math.cos(th), math.sin(th)
         history.append((stamp, reading, x + c * mount.x - s * mount.y, y + s * mount.x + c * mount.y, th))
 
-    def approaching(self, mount: SonarMount, now: float) -> ApproachingEcho | None:
+    def approaching(self, mount: Sonar, now: float) -> ApproachingEcho | None:
         c = self.config
         history = self._readings.get(mount.name)
         if not history or len(history) < c.mover_readings:
@@ -191,8 +204,13 @@ class MoverDetector:
         stt = sum((t - mt) ** 2 for t in ts)
         slope = sum((t - mt) * (r - mr) for t, r in zip(ts, rs)) / stt
         residual = math.sqrt(sum((r - (mr + slope * (t - mt))) ** 2 for t, r in zip(ts, rs)) / n)
-        moved = math.hypot(last[2] - recent[0][2], last[3] - recent[0][3])
-        closing = -slope - moved / span  # what the sonar's own motion cannot explain
+        dx, dy = last[2] - recent[0][2], last[3] - recent[0][3]
+        moved = math.hypot(dx, dy)
+        oblique = 1.0
+        if moved > 1e-6:  # the nearest ray of the cone to the sonar's path, no farther off than an echo is heard
+            off_path = abs(math.remainder(math.atan2(dy, dx) - (last[4] + mount.yaw), math.tau))
+            oblique = 1.0 / math.cos(min(_SPECULAR, max(0.0, off_path - mount.field_of_view / 2)))
+        closing = -slope - oblique * moved / span  # what the sonar's own motion cannot explain
         if closing > c.mover_speed and residual <= c.mover_fit:
             return ApproachingEcho(mount.name, last[1], closing)
         return None
@@ -202,7 +220,7 @@ class MoverDetector:
 class SonarObstacleLayer:
     """The sonars' picture of the surroundings, kept up to date reading by reading (see the module doc)."""
 
-    mounts: tuple[SonarMount, ...]
+    mounts: tuple[Sonar, ...]
     config: LayerConfig = field(default_factory=LayerConfig)
 
     def __post_init__(self) -> None:
@@ -226,6 +244,10 @@ class SonarObstacleLayer:
         self.ranges: list[float] = [math.nan] * len(self.mounts)
         self.blind: dict[str, str] = {}
         self.approaching: tuple[ApproachingEcho, ...] = ()
+        #: people coming, in the memory's frame: (last seen, x, y, vx, vy) - see movers()
+        self._tracks: list[tuple[float, float, float, float, float]] = []
+        #: when the layer was last brought up to date
+        self._now = -math.inf
         self.pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
         #: the last ranges given to echo_points and its points (see echoes)
         self._echo_key: tuple[float, ...] | None = None
@@ -239,16 +261,15 @@ class SonarObstacleLayer:
 
     # Updating --------------------------------------------------------------------
 
-    def update(self, now: float, readings: Sequence[SonarInput | None], frame: str, stamp: float,
-               pose: Pose2D) -> None:
-        """Take the sonars' latest readings (one per mount, None: none yet) and the robot's pose in ``frame``
-        (the odometry frame, or the estimate's when odometry is stale) at ``stamp``."""
-        c = self.config
+    def update(self, now: float, readings: Sequence[SonarEcho], frame: str, stamp: float, pose: Pose2D) -> None:
+        """Take what the sonars' latest readings say (one per sonar) and the robot's pose in ``frame`` (the
+        odometry frame, or the estimate's when odometry is stale) at ``stamp``."""
         if frame != self._frame:  # points and poses of another frame mean nothing in this one
             self.memory.clear()
             self._poses.clear()
             self._kept_stamp = -math.inf
             self._movers.reset()
+            self._tracks.clear()
             self._headings.clear()
             self._frame = frame
         if stamp > self._kept_stamp:  # the same message is read again at the next tick
@@ -256,27 +277,22 @@ class SonarObstacleLayer:
             self._poses.add(stamp, pose)
         here = (pose.x, pose.y, pose.theta)
         self.pose = here
+        self._now = now
         self._headings.add(now, pose)
         ranges, stamps, blind = [], [], {}
-        for mount, reading in zip(self.mounts, readings):
-            r = math.nan
-            if reading is not None and now - reading.stamp <= c.timeout:
-                value = reading.range
-                if not math.isnan(value):
-                    r = value if value >= 0 else math.nan
-                    if value >= reading.max_range:
-                        r = math.inf  # some drivers report "nothing" as the maximum range
-            if math.isnan(r):
-                blind[mount.name] = "silent, stale or NaN"
-            ranges.append(r)
-            stamps.append(-math.inf if reading is None else reading.stamp)
+        for mount, echo in zip(self.mounts, readings):
+            if echo.kind is EchoKind.BLIND:
+                blind[mount.name] = "silent, stale or not a distance"
+            ranges.append(echo.range)
+            stamps.append(echo.stamp)
         fresh = [stamp_k > seen for stamp_k, seen in zip(stamps, self._taken)]
         for k, mount in enumerate(self.mounts):
             if mount.name in blind:
                 continue
             if self.stuck.stuck(mount, ranges[k], here, fresh[k]):
                 blind[mount.name] = "stuck (the same echo while the robot moves)"
-            elif fresh[k] and self.silent.observe(mount, ranges[k], now, self._contradicted(k, mount, now, here)):
+            elif fresh[k] and self.silent.observe(mount, ranges[k], now, self._contradicted(k, mount, now, here),
+                                                  here[:2]):
                 self._frozen[mount.name] = "stuck (no echo where the other sonars see something)"
             elif fresh[k] and math.isfinite(ranges[k]):
                 self._frozen.pop(mount.name, None)
@@ -298,8 +314,9 @@ class SonarObstacleLayer:
                 else:
                     by_sonar[mount.name] = found
         self.approaching = tuple(by_sonar[m.name] for m in self.mounts if m.name in by_sonar)
+        self._keep_track(now, here)
 
-    def _contradicted(self, k: int, mount: SonarMount, now: float, pose: tuple[float, float, float]) -> bool:
+    def _contradicted(self, k: int, mount: Sonar, now: float, pose: tuple[float, float, float]) -> bool:
         """Turning, a neighbour's echo of the last ``evidence_age`` seconds has come to stand well inside this
         sonar's cone (where the memory forgets what it sees through) and range."""
         c = self.config
@@ -370,19 +387,42 @@ class SonarObstacleLayer:
             return points
         return echoes if not len(points) else np.vstack((points, echoes))
 
-    def movers(self) -> list[Mover]:
-        """The people coming at the robot, in the body frame: where each echo is, walking along its sonar's
-        axis toward the robot at the speed it closes in by itself."""
+    def _keep_track(self, now: float, pose: tuple[float, float, float]) -> None:
+        """Put each echo seen coming into the memory's frame (where it is, how it walks), replacing what was kept
+        of the same person (within a metre); forget the ones not seen for ``mover_memory``."""
         by_name = {m.name: m for m in self.mounts}
-        out = []
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        tracks = [t for t in self._tracks if now - t[0] <= self.config.mover_memory]
         for a in self.approaching:
             m = by_name[a.sonar]
-            c, s = math.cos(m.yaw), math.sin(m.yaw)
-            out.append(Mover(m.x + a.range * c, m.y + a.range * s, -a.speed * c, -a.speed * s))
+            ax, ay = math.cos(m.yaw), math.sin(m.yaw)
+            bx, by = m.x + a.range * ax, m.y + a.range * ay
+            wx, wy = x + c * bx - s * by, y + s * bx + c * by
+            vx, vy = -a.speed * (c * ax - s * ay), -a.speed * (s * ax + c * ay)
+            tracks = [t for t in tracks if math.hypot(t[1] + t[3] * (now - t[0]) - wx,
+                                                      t[2] + t[4] * (now - t[0]) - wy) > 1.0]
+            tracks.append((now, wx, wy, vx, vy))
+        self._tracks = tracks
+
+    def movers(self) -> list[Mover]:
+        """The people coming at the robot, in the body frame: seen walking along a sonar's axis toward the robot
+        at the speed the echo closed in by itself, kept in mind (walking on) for ``mover_memory`` seconds."""
+        x, y, th = self.pose
+        c, s = math.cos(th), math.sin(th)
+        now = self._now
+        out = []
+        for seen, wx, wy, vx, vy in self._tracks:
+            px, py = wx + vx * (now - seen) - x, wy + vy * (now - seen) - y
+            out.append(Mover(c * px + s * py, -s * px + c * py, c * vx + s * vy, -s * vx + c * vy))
         return out
 
 
-def blind_speed_limit(mounts: Sequence[SonarMount], blind: Sequence[str], max_speed: float, *,
+#: the most oblique a surface can be and still echo (the sonar model's specular angle)
+_SPECULAR = math.radians(75.0)
+
+
+def blind_speed_limit(mounts: Sequence[Sonar], blind: Sequence[str], max_speed: float, *,
                       smallest: float = 0.2, stop_distance: float = 0.15, reaction_time: float = 0.3,
                       decel: float = 0.8, sector: float = math.radians(60.0)) -> float:
     """The speed from which the robot stops short of a thing ``smallest`` wide that the blind sonars hide.

@@ -5,8 +5,9 @@ from __future__ import annotations
 from robomagellan.executive import topics
 from robomagellan.functional.approach import actions
 from robomagellan.functional.approach.module import ApproachModule
-from robomagellan.functional.sonar import sonar_fan
+from robomagellan.functional.trajectory import TrajectoryModule
 from robomagellan.functional.trajectory.obstacle_layer import SonarObstacleLayer
+from robomagellan.robot import default_robot
 from robomagellan.organizational.library import Library
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import ConeDetection
@@ -14,15 +15,14 @@ from robomagellan.runtime.module import Module
 from tests.functional.vision.call_context import Context
 
 
-class Trajectory(Module):
-    """A stand-in route follower that records the modes it is set to, with an obstacle layer to lend."""
-
-    name = "trajectory"
+class Trajectory(TrajectoryModule):
+    """A stand-in route follower that records the modes it is set to (a trajectory module to the actions), with
+    an obstacle layer to lend."""
 
     def __init__(self, runtime, **params):
-        super().__init__(runtime, **params)
+        Module.__init__(self, runtime, **params)  # none of the real one's set-up
         self.modes: list[int] = []
-        self.layer = SonarObstacleLayer(sonar_fan())
+        self.layer = SonarObstacleLayer(default_robot().sonars)
 
     def set_mode(self, value: int) -> None:
         self.modes.append(value)

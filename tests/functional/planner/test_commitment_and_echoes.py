@@ -5,7 +5,7 @@ import numpy as np
 from robomagellan.functional.planner.commitment import choose
 from robomagellan.functional.planner.cspace import ConfigurationSpace, InflationSettings
 from robomagellan.functional.planner.obstacles import Echo, echo_points_of, echo_tolerance, explained_by_map
-from robomagellan.functional.sonar import bruce_sonar_fan
+from robomagellan.robot import default_robot
 from robomagellan.geo.costmap import CostMap
 
 RES = 0.2
@@ -42,7 +42,7 @@ def test_a_replan_keeps_the_current_route_unless_it_is_blocked_or_the_new_one_cl
 def test_echoes_within_their_uncertainty_of_a_mapped_obstacle_are_explained_by_the_map():
     costmap = field([(20.0, 0.0, 20.4, 9.0), (20.0, 11.0, 20.4, 20.0)])  # a fence with a 2 m gap
     obstacle = costmap.cost >= 100
-    us5, us6, us7 = bruce_sonar_fan()[4:7]
+    us5, us6, us7 = default_robot().sonars[4:7]
     # the robot 1.5 m before the gap (by its estimate), looking east: us5 and us7 hear the gap's edges
     pose = (18.3, 10.0, 0.0)
     edges = [Echo(us5, 1.6), Echo(us7, 1.6)]

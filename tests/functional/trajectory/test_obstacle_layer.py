@@ -5,47 +5,49 @@ import math
 import numpy as np
 import pytest
 
-from robomagellan.functional.sonar import bruce_sonar_fan
 from robomagellan.functional.trajectory.avoidance import stopping_speed
-from robomagellan.functional.trajectory.obstacle_layer import (LayerConfig, SonarInput, SonarObstacleLayer,
-                                                               blind_speed_limit)
+from robomagellan.functional.trajectory.obstacle_layer import LayerConfig, SonarObstacleLayer, blind_speed_limit
+from robomagellan.robot import EchoKind, SonarEcho, default_robot
 from robomagellan.runtime.messages import Pose2D
 
-FAN = bruce_sonar_fan()
+FAN = default_robot().sonars
 US6 = 5  # index of the front sonar
 
 
 def readings(ranges, stamp):
-    return [SonarInput(r, 4.0, stamp) for r in ranges]
+    """What each reading says (robot.sonar_echo's answer): an echo at a finite range, no echo at inf."""
+    return [SonarEcho(EchoKind.ECHO if math.isfinite(r) else EchoKind.NO_ECHO, r, stamp) for r in ranges]
 
 
 def test_a_sonar_frozen_on_no_echo_is_found_when_the_others_keep_seeing_things_in_its_cone():
-    """The robot turns slowly on the spot among posts: each post passes through every cone in turn. A healthy
-    us6 echoes each; a dead one (inf) never does, while the posts the others just saw stand in its cone."""
+    """The robot turns slowly among posts, creeping on: each post passes through every cone in turn, at one
+    place after another. A healthy us6 echoes each; a dead one (inf) never does, while the posts the others
+    just saw stand in its cone."""
     posts = [(1.5 * math.cos(a), 1.5 * math.sin(a)) for a in np.radians(np.arange(0, 360, 30))]
 
     def sweep(dead: bool) -> list[tuple[float, bool]]:
         layer = SonarObstacleLayer(FAN, LayerConfig())
         seen = []
-        for tick in range(400):  # 40 s at 10 Hz, turning at 0.3 rad/s
+        for tick in range(400):  # 40 s at 10 Hz, turning at 0.3 rad/s, creeping 2 m
             t = 0.1 * tick
-            theta = 0.3 * t
+            x, theta = 0.05 * t, 0.3 * t
             ranges = []
             for m in FAN:
                 axis = theta + m.yaw
-                hits = [math.hypot(px, py) - 0.2 for px, py in posts
-                        if abs(math.remainder(math.atan2(py, px) - axis, math.tau)) < m.field_of_view / 2]
+                sx, sy = x + m.x * math.cos(theta) - m.y * math.sin(theta), m.x * math.sin(theta) + m.y * math.cos(theta)
+                hits = [math.hypot(px - sx, py - sy) - 0.2 for px, py in posts
+                        if abs(math.remainder(math.atan2(py - sy, px - sx) - axis, math.tau)) < m.field_of_view / 2]
                 ranges.append(min(hits, default=math.inf))
             if dead:
                 ranges[US6] = math.inf
-            layer.update(t, readings(ranges, t), "odom", t, Pose2D(theta=theta))
+            layer.update(t, readings(ranges, t), "odom", t, Pose2D(x=x, theta=theta))
             seen.append((t, "us6" in layer.blind))
         return seen
 
     dead, alive = sweep(True), sweep(False)
     assert not any(b for _, b in alive)  # a healthy sonar among the same posts is never suspected
     found = next(t for t, b in dead if b)
-    assert found < 20.0 and all(b for t, b in dead if t >= found)  # found, and not forgotten while it stays dead
+    assert found < 30.0 and all(b for t, b in dead if t >= found)  # found, and not forgotten while it stays dead
 
 
 def test_a_frozen_sonar_that_echoes_again_is_believed_again():

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from robomagellan.executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, cmd_vel_source, sonar_topic
-from robomagellan.functional.sonar import SonarMount
-from robomagellan.functional.synthetic import Box, SensorNoise, UnicycleTruth
+from robomagellan.robot import Mount, Sonar, default_robot
+from robomagellan.sim.synthetic import Box, SensorNoise, UnicycleTruth
 from robomagellan.functional.trajectory import TrajectoryModule
 from robomagellan.runtime import Runtime
-from robomagellan.runtime.messages import NavSatFix, Odometry, Path, Pose2D, Range, Twist
+from robomagellan.runtime.messages import NavSatFix, Odometry, Path, Pose2D, Twist
 
 from ..helpers import follow_route
 
@@ -46,7 +46,7 @@ def test_a_wall_that_appears_ahead_is_never_touched():
     seen = {"x_speeds": []}
 
     def during(rt, t):
-        robot = rt.module("synthetic_robot")
+        robot = rt.module_named("synthetic_robot")
         if 4.0 <= t < 4.05:
             seen["speed"] = robot.truth.linear
             seen["wall"] = robot.truth.x + 0.215 + 1.0
@@ -65,9 +65,9 @@ def test_a_wall_that_appears_ahead_is_never_touched():
 def test_stale_sonar_stops_forward_motion_with_a_diagnostic():
     def during(rt, t):
         if 5.0 <= t < 5.05:
-            rt.module("synthetic_robot").muted.add("sonar")
+            rt.module_named("synthetic_robot").muted.add("sonar")
         if 6.5 <= t < 6.55:
-            during.speed = rt.module("synthetic_robot").truth.linear
+            during.speed = rt.module_named("synthetic_robot").truth.linear
 
     result = follow_route(2, [(0, 0), (30, 0)], seconds=7.0, during=during, stop_at_goal=False)
     assert during.speed == pytest.approx(0.0, abs=0.02)
@@ -79,11 +79,11 @@ def test_nan_readings_on_the_front_sonars_mean_blind_ahead():
     def during(rt, t):
         if t >= 5.0:
             for name in ("us5", "us6", "us7"):
-                rt.bus.publish(sonar_topic(name), Range(range=math.nan, stamp=t))
+                rt.bus.publish(sonar_topic(name), default_robot().sonar_named(name).reading(math.nan, t))
 
     speeds = []
     result = follow_route(3, [(0, 0), (30, 0)], seconds=8.0, stop_at_goal=False,
-                          during=lambda rt, t: (during(rt, t), t > 6.0 and speeds.append(rt.module(
+                          during=lambda rt, t: (during(rt, t), t > 6.0 and speeds.append(rt.module_named(
                               "synthetic_robot").truth.linear)))
     # Three neighbours blind leave 52 degrees ahead unwatched (us4's and us8's cones' edges at -26 and 26):
     # a thing 0.2 m wide is seen 0.2 m away, so it creeps at the speed it stops from in 5 cm.
@@ -94,7 +94,7 @@ def test_nan_readings_on_the_front_sonars_mean_blind_ahead():
 def test_a_stale_pose_stops_the_robot():
     def during(rt, t):
         if 5.0 <= t < 5.05:
-            rt.module("perfect_localization").disable()
+            rt.module_named("perfect_localization").disable()
 
     result = follow_route(4, [(0, 0), (30, 0)], seconds=7.0, during=during, stop_at_goal=False)
     assert result.robot.truth.linear == pytest.approx(0.0, abs=0.02)
@@ -123,8 +123,8 @@ def test_a_pose_without_an_origin_is_not_mixed_with_a_map_route():
         traj.set_mode(1)
         async for now in rt.clock.rate(20):
             rt.bus.publish(ODOM_FILTERED, Odometry(frame_id="odom", stamp=now))
-            for k in range(1, 12):
-                rt.bus.publish(sonar_topic(f"us{k}"), Range(range=math.inf, stamp=now))
+            for sonar in default_robot().sonars:
+                rt.bus.publish(sonar_topic(sonar.name), sonar.reading(math.inf, now))
             if now > 1.0:
                 return traj.last_report
 
@@ -144,8 +144,8 @@ def test_modes_follow_stop_and_hand_over():
         async def feed():
             async for now in rt.clock.rate(20):
                 rt.bus.publish(ODOM_FILTERED, Odometry(frame_id="map", stamp=now))
-                for k in range(1, 12):
-                    rt.bus.publish(sonar_topic(f"us{k}"), Range(range=math.inf, stamp=now))
+                for sonar in default_robot().sonars:
+                    rt.bus.publish(sonar_topic(sonar.name), sonar.reading(math.inf, now))
 
         rt.spawn(feed(), "feed")
         counts = {}
@@ -171,9 +171,9 @@ def test_a_new_origin_voids_the_route_and_max_range_means_no_echo():
         if 1.0 <= t < 1.05:
             rt.bus.publish(ORIGIN, NavSatFix(latitude=-15.0, longitude=-47.0, stamp=t))
         if t >= 1.0:  # the front sonar reports "nothing" as its maximum range
-            rt.bus.publish(sonar_topic("us6"), Range(range=4.0, max_range=4.0, stamp=t))
+            rt.bus.publish(sonar_topic("us6"), default_robot().sonar_named("us6").reading(4.0, t))
         if 3.0 <= t < 3.05:
-            during.speed = rt.module("synthetic_robot").truth.linear
+            during.speed = rt.module_named("synthetic_robot").truth.linear
             rt.bus.publish(ORIGIN, NavSatFix(latitude=-15.001, longitude=-47.0, stamp=t))
 
     result = follow_route(8, [(0, 0), (30, 0)], seconds=5.0, during=during, stop_at_goal=False)
@@ -210,14 +210,14 @@ def test_the_echo_points_kept_while_the_ranges_repeat_are_the_ones_the_ranges_gi
 def test_each_sonar_reading_is_remembered_where_the_robot_was_when_it_was_taken():
     """The sonars read at 10 Hz, the module ticks at 20 Hz: a reading is placed with the pose at its stamp,
     once, not again a tick later from 5 cm further on (at 1 m/s; a real board at 5 Hz would smear it 20 cm)."""
-    front = (SonarMount("us1", 0.215, 0.0, 0.0),)
+    front = (Sonar("us1", Mount(0.215, 0.0, 0.0), default_robot().sonar),)
     wall = Box(x=6.5, y=0.0, half_length=0.5, half_width=3.0, angle=0.0)  # its face across the route at x = 6
     exact = SensorNoise(odom_scale_error=0.0, odom_speed_sigma=0.0, odom_yaw_rate_sigma=0.0, odom_yaw_rate_gain=1.0,
                         sonar_sigma=0.0)
     remembered = []
 
     def during(rt, t):
-        truth, memory = rt.module("synthetic_robot").truth, rt.module("trajectory").memory
+        truth, memory = rt.module_named("synthetic_robot").truth, rt.module_named("trajectory").memory
         if abs(truth.theta) < 1e-9 and len(memory):  # driving straight at the wall at speed (it bends away later)
             remembered.append(memory.body_points((0.0, 0.0, 0.0))[:, 0].copy())  # odom = world: x along the route
 
@@ -237,8 +237,8 @@ def test_what_the_sonars_saw_is_forgotten_after_its_lifetime_when_they_fall_sile
 
     def during(rt, t):
         if 5.0 <= t < 5.05:
-            rt.module("synthetic_robot").muted.add("sonar")
-        counts[round(t, 2)] = len(rt.module("trajectory").memory)
+            rt.module_named("synthetic_robot").muted.add("sonar")
+        counts[round(t, 2)] = len(rt.module_named("trajectory").memory)
 
     follow_route(4, STRAIGHT, boxes=[wall], seconds=11.0, stop_at_goal=False, during=during, memory_time=3.0)
     assert counts[5.0] > 0  # the wall, seen
