@@ -57,6 +57,9 @@ class MatchConfig:
     near_best: float = 4.0
     #: the match never claims better than this (1-sigma)
     floor: float = 0.08
+    #: a shift one sigma of the prior away costs as much as this share of one echo off the map: between two
+    #: fits almost as good (a row of trees, a fence seen at two places) the nearer one wins
+    prior_weight: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -151,6 +154,7 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
         if len(shifts) == 0:
             return MatchResult(False, points=n, reason="every shift puts the robot inside an obstacle")
     score = _scores(field, echoes, shifts, c.truncation)
+    score += c.prior_weight * c.truncation**2 * np.einsum("ki,ij,kj->k", shifts, inverse, shifts)
     best = int(np.argmin(score))
     # refine round the best coarse shift
     fine_axis = np.arange(-c.coarse_step, c.coarse_step + 1e-9, c.fine_step)

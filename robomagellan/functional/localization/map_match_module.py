@@ -7,11 +7,14 @@ range, placed in the ``/odom`` frame with the wheel odometry at its stamp
 seconds, once the localization has an origin, the arcs are put where the
 current estimate (``/odom/filtered``) says they are on the map and matched
 to the map's obstacles within the estimate's uncertainty
-(:func:`.map_match.match`); a match is published as a
+(:func:`.map_match.match`). A match is published - as a
 :class:`~robomagellan.runtime.messages.MapMatch` with its covariance, which
-the localization fuses (without the GPS receiver's bias). Far from anything
-the map shows - an open field - there is nothing to match, and nothing is
-published.
+the localization fuses (without the GPS receiver's bias) - once the next
+one agrees with it: carried on by the wheel odometry, the position the
+first gave is within ``agreement`` of the second's (a fence seen where
+another fence is, a row of trees one tree off, fits once; the right place
+fits again). Far from anything the map shows - an open field - there is
+nothing to match, and nothing is published.
 
 The map is the run's (the backend's ``map_path``, or the ``map`` parameter);
 its distance field is built once, off the loop, when the origin is first
@@ -34,7 +37,7 @@ from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HE
 from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame
 from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
-from ...runtime.messages import MapMatch, NavSatFix, Odometry
+from ...runtime.messages import MapMatch, NavSatFix, Odometry, Pose2D
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..planner.module import MAP_PATH_SERVICE
@@ -60,6 +63,8 @@ class MapMatchModule(Module):
               minimum=0.1),
         Param("max_echoes", ParamType.INTEGER, 60, "at most this many echoes are matched (spread over the window)",
               minimum=1),
+        Param("agreement", N, 0.5, "a match is published when the next one agrees with it this well, m",
+              minimum=0.0),
         Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01),
     )
 
@@ -84,6 +89,9 @@ class MapMatchModule(Module):
         self.config = MatchConfig()
         self.matches = 0
         self.attempts = 0
+        #: the last match not yet confirmed: (the robot's position it gave, in the local frame; the odometry pose
+        #: then)
+        self._unconfirmed: tuple[tuple[float, float], Pose2D] | None = None
         self.last_reason = ""
         offsets = np.linspace(-0.5, 0.5, ARC_POINTS)
         self._arc = [(m, m.yaw + offsets * m.field_of_view) for m in self.sonars]
@@ -193,9 +201,22 @@ class MapMatchModule(Module):
         result = match(self._field, np.stack([mx, my], axis=-1), prior, self.config, robot=(float(rx), float(ry)))
         self.last_reason = result.reason
         if not result.ok:
+            self._unconfirmed = None
             return
         shift = rotation @ np.array(result.shift)
         covariance = rotation @ result.covariance @ rotation.T
+        found = (est.x + float(shift[0]), est.y + float(shift[1]))
+        before, self._unconfirmed = self._unconfirmed, (found, odom)
+        if before is None:
+            return
+        (bx, by), then = before
+        # the earlier match carried on by the wheels (their motion turned into the local frame)
+        dx, dy = odom.x - then.x, odom.y - then.y
+        c, s = math.cos(turn), math.sin(turn)
+        expected = (bx + c * dx - s * dy, by + s * dx + c * dy)
+        if math.dist(expected, found) > self.params["agreement"]:
+            self.last_reason = f"the match disagrees with the last one by {math.dist(expected, found):.1f} m"
+            return
         self.matches += 1
         self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),
                                    covariance=tuple(float(v) for v in covariance.ravel()),
