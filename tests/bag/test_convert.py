@@ -96,7 +96,8 @@ def test_a_camera_frame_and_its_field_of_view() -> None:
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.floats(-math.pi, math.pi), st.floats(-1e4, 1e4))
+# a subnormal heading is left out: half of 5e-324 is not a float, so no quaternion gives it back
+@given(st.floats(-math.pi, math.pi, allow_subnormal=False), st.floats(-1e4, 1e4))
 def test_any_heading_survives_its_quaternion(theta: float, x: float) -> None:
     odom = Odometry(pose=Pose2D(x=x, y=0.0, theta=theta), stamp=0.0)
     assert round_trip(odom).pose.theta == theta
