@@ -22,11 +22,13 @@ run: a full disk is one diagnostic, and the run goes on unrecorded.
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.writer import Connection
 
@@ -202,8 +204,26 @@ class BagRecorder:
         if writer is not None:
             try:
                 writer.close()
+                self._rewrite_custom_data()
             except OSError as exc:
                 self.problem = f"cannot finish the bag {self.folder}: {exc.strerror or exc}"
+
+    def _rewrite_custom_data(self) -> None:
+        """``metadata.yaml`` again, its values on one line each.
+
+        rosbags writes it with ruamel.yaml, whose emitter folds a long
+        double-quoted value after an escaped tab so that a reader (ruamel's own
+        or PyYAML) gets a space that was not there: a behaviour file's text came
+        back altered, depending on where the fold fell. Unfolded, every value
+        reads back as it was given.
+        """
+        meta = self.folder / "metadata.yaml"
+        info = yaml.safe_load(meta.read_text(encoding="utf-8"))
+        info["rosbag2_bagfile_information"]["custom_data"] = dict(self.metadata) or None
+        tmp = meta.with_suffix(".yaml.tmp")
+        tmp.write_text(yaml.safe_dump(info, default_flow_style=False, allow_unicode=True, sort_keys=False,
+                                      width=math.inf), encoding="utf-8")
+        tmp.replace(meta)
 
     def summary(self) -> dict[str, Any]:
         """For the run's report: where the bag is and what it holds."""
