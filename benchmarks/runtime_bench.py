@@ -7,7 +7,9 @@ Prints:
   synchronous listeners), on virtual time;
 - controller tick cost (microseconds, median and p99) for a 30-line state
   whose lines call real library conditions and actions;
-- ``check`` time for a 2,000-line behaviour file.
+- ``check`` time for a 2,000-line behaviour file;
+- the wall time an hour of simulated sleep takes (virtual time does not wait: the
+  goal is well under a second; it was a test once, but a speed is a figure).
 The machine is shared and noisy: figures are indicative, compare runs side by side.
 """
 
@@ -152,6 +154,20 @@ def bench_check(repeats: int = 5) -> tuple[float, int]:
     return best, n_lines
 
 
+def bench_virtual_hour(repeats: int = 5) -> float:
+    """Wall seconds (best of ``repeats``) for a task to sleep one simulated hour."""
+    async def main(rt):
+        await rt.clock.sleep(3600.0)
+        return rt.clock.now()
+
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        assert Runtime().run(main) == 3600.0
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     queue_rate, listen_rate = bench_bus()
     print(f"bus: {queue_rate:,.0f} messages/s delivered to 10 async subscribers (keep-last-64 queues)")
@@ -160,6 +176,7 @@ def main() -> None:
     print(f"controller tick, {lines}-line state: median {median:.1f} us, p99 {p99:.1f} us")
     seconds, n = bench_check()
     print(f"check, {n:,}-line file: {seconds * 1000:.0f} ms (best of 5)")
+    print(f"an hour of simulated sleep: {bench_virtual_hour() * 1000:.1f} ms of wall time (best of 5; goal < 1000)")
 
 
 if __name__ == "__main__":

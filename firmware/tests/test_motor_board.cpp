@@ -119,6 +119,32 @@ TEST(motor_board_drives_only_with_fresh_setpoints) {
   CHECK_EQ(last_value(link.bytes, rm::MOTOR_STOP_REASON), int64_t(rm::kSetpointTimeout));
 }
 
+TEST(motor_board_stops_when_one_sides_setpoints_go_stale_while_the_others_keep_coming) {
+  // The setpoints arrive in one frame on the real link, but each side has its own age: a frame that
+  // carries only one (a damaged or a buggy sender) must not keep the other side's wheel driving.
+  for (const uint8_t fresh_id : {uint8_t(rm::SETPOINT_LEFT), uint8_t(rm::SETPOINT_RIGHT)}) {
+    RecordingSink link;
+    rm::MotorBoard board(link);
+    board.begin(0);
+    for (uint8_t b : frame_of({{rm::SETPOINT_LEFT, 2000}, {rm::SETPOINT_RIGHT, 2000}})) board.on_byte(b, 10);
+    CHECK(board.sample(0, 0, 20).left > 0);
+    uint32_t now = 10;
+    uint8_t seq = 1;
+    while (now < 10 + rm::kMotorSetpointTimeoutMs) {  // only one side's setpoint, every 20 ms
+      now += 20;
+      for (uint8_t b : frame_of({{fresh_id, 2000}}, seq++)) board.on_byte(b, now);
+      board.tick(now);
+    }
+    now += 20;
+    for (uint8_t b : frame_of({{fresh_id, 2000}}, seq++)) board.on_byte(b, now);
+    board.tick(now);
+    CHECK_EQ(board.reason(), rm::kSetpointTimeout);
+    const rm::MotorDuties d = board.sample(0, 0, now);
+    CHECK_EQ(d.left, int16_t(0));
+    CHECK_EQ(d.right, int16_t(0));
+  }
+}
+
 TEST(motor_board_reports_measured_speed_and_clamps_wild_setpoints) {
   RecordingSink link;
   rm::MotorBoard board(link);

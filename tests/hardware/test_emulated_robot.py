@@ -49,14 +49,21 @@ def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_bu
 
         async def main(rt: Runtime):
             await _until(rt, _link_is(rt, True), 10.0, "the link")
+            # Driven for 1.5 s and until the odometry has 0.3 m: a loaded machine runs the emulated boards
+            # slower than the wall clock, so the distance is waited for, not assumed from the time.
             start = rt.clock.now()
-            while rt.clock.now() - start < 1.5:
+            while True:
                 rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
                 await rt.clock.sleep(0.05)
+                odom = rt.bus.latest_message(topics.ODOM)
+                if rt.clock.now() - start >= 1.5 and odom is not None and odom.pose.x >= 0.3:
+                    break
+                assert rt.clock.now() - start < 20.0, "the emulated robot did not drive 0.3 m in 20 s"
             driving = (rt.bus.latest_message(topics.WHEELS_MEASURED), rt.bus.latest_message(topics.ODOM),
                        rt.bus.latest_message("/sonar/us3"), rt.bus.latest_message(topics.RF))
             released = emu.rf(1000, 1500, 1500)
-            while rt.clock.now() - start < 2.5:
+            let_go = rt.clock.now()
+            while rt.clock.now() - let_go < 1.0:
                 rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
                 await rt.clock.sleep(0.05)
             return driving, released, rt.bus.latest_message(topics.RF)
@@ -67,7 +74,7 @@ def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_bu
         before = [m for m in emu.motor_samples() if m.cycle < released]
         assert abs(before[-1].left - target) < 0.05 * target and abs(before[-1].right - target) < 0.05 * target
         assert abs(measured.left - 0.3) < 0.02 and abs(measured.right - 0.3) < 0.02
-        assert 0.2 < odom.pose.x < 0.5 and abs(odom.pose.y) < 0.02  # about 1.2 s at 0.3 m/s, straight
+        assert 0.3 <= odom.pose.x < 0.6 and abs(odom.pose.y) < 0.02  # straight
         assert abs(us3.range - 1.25) <= 0.003
         assert rf.trigger and not rf_after.trigger
 
@@ -92,7 +99,8 @@ def test_the_link_survives_the_board_vanishing_and_coming_back(firmware_built: N
 
     async def main(rt: Runtime):
         await _until(rt, _link_is(rt, True), 10.0, "the link")
-        first.kill()  # the USB cable pulled
+        first.kill()  # the USB cable pulled: the board's device and the udev name pointing at it go
+        port.unlink()  # (the dead pty's number is free for any process on the machine to take meanwhile)
         await _until(rt, _link_is(rt, False), 2.0, "the link to drop")
         setpoint_down = rt.bus.latest_message(topics.WHEELS_SETPOINT)
         ticks_before = rt.bus.topics()[topics.WHEELS_SETPOINT]["published"]
@@ -100,7 +108,6 @@ def test_the_link_survives_the_board_vanishing_and_coming_back(firmware_built: N
         alive = rt.bus.topics()[topics.WHEELS_SETPOINT]["published"] > ticks_before  # the runtime kept going
         replacement = BoardEmulator(sensor=True, realtime=True).start()
         second.append(replacement)
-        port.unlink()
         os.symlink(replacement.port, port)
         await _until(rt, _link_is(rt, True), 10.0, "the link to come back")
         return setpoint_down, alive, rt.module("boards").link.counters.reconnects

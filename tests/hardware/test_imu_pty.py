@@ -85,15 +85,22 @@ def test_readings_arrive_at_the_rate_and_a_chip_missing_then_unplugged_is_read_a
 
 
 def test_run_hardware_with_imu_reports_the_imus_counters_and_readings(chip: PtyBno055, tmp_path: Path) -> None:
-    """``python -m robomagellan run --hardware PORT --imu PORT``: no board is plugged in (its port is only
-    retried); the IMU's part of the run report is what the chip was asked and answered."""
+    """``python -m robomagellan run --hardware PORT --imu PORT``: no board answers on its port (a serial
+    device, as --hardware wants, with nobody behind it); the IMU's part of the run report is what the chip
+    was asked and answered."""
     chip.plug()
     report = tmp_path / "report.json"
-    done = subprocess.run(
-        [sys.executable, "-m", "robomagellan", "run", str(ROOT / "behaviours" / "square_dance.fsm"),
-         "--hardware", str(tmp_path / "ttyNO_BOARD"), "--imu", f"{chip.link}:115200", "--time-limit", "3",
-         "--report", str(report), "--quiet"],
-        check=False, capture_output=True, text=True, cwd=ROOT, timeout=120, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    master, slave = os.openpty()
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "robomagellan", "run", str(ROOT / "behaviours" / "square_dance.fsm"),
+             "--hardware", os.ttyname(slave), "--imu", f"{chip.link}:115200", "--time-limit", "3",
+             "--report", str(report), "--quiet"],
+            check=False, capture_output=True, text=True, cwd=ROOT, timeout=120,
+            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    finally:
+        os.close(master)
+        os.close(slave)
     assert done.returncode == 0, done.stderr
     imu = json.loads(report.read_text(encoding="utf-8"))["ground_truth"]["imu"]
     assert imu["port"] == str(chip.link) and imu["baudrate"] == 115200 and imu["mode"] == "NDOF"

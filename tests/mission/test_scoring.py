@@ -29,11 +29,13 @@ def test_moved_knocked_over_and_late_bonus_cones_do_not_count():
              ConeOutcome("fallen", False, 0.5, 20.0, knocked_over=True),
              ConeOutcome("untouched", False, 0.5, None),
              ConeOutcome("ok", False, 0.9, 30.0),
+             ConeOutcome("late", False, 0.5, 100.5),  # touched after the final cone, on the way out
+             ConeOutcome("with_it", False, 0.8, 100.0),  # at the final cone's very instant: still before it ends
              final(100.0)]
     score = robogames_score(cones)
-    assert score.value == pytest.approx(90.0)
-    assert dict(score.void) == {"moved": "moved", "fallen": "knocked over"}
-    assert score.counted == ("ok",)
+    assert score.value == pytest.approx(100.0 * 0.9 * 0.8)
+    assert dict(score.void) == {"moved": "moved", "fallen": "knocked over", "late": "touched after the final cone"}
+    assert score.counted == ("ok", "with_it")
 
 
 # When the run's clock starts (the simulator's ground truth) ---------------------------------------------

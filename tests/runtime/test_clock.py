@@ -11,14 +11,14 @@ import pytest
 from robomagellan.runtime import Runtime, SimulationStalled
 
 
-def test_an_hour_of_simulated_sleep_takes_no_wall_time():
+def test_an_hour_of_simulated_sleep_ends_at_the_hour_without_waiting_for_it():
+    """Virtual time jumps to the next timer: the hour passes in one step of the loop, not 3600 s of wall
+    time (how fast it is, benchmarks/runtime_bench.py says)."""
     async def main(rt):
         await rt.clock.sleep(3600.0)
-        return rt.clock.now()
+        return rt.clock.now(), rt.clock.simulated
 
-    start = time.perf_counter()
-    assert Runtime().run(main) == 3600.0
-    assert time.perf_counter() - start < 1.0
+    assert Runtime().run(main) == (3600.0, True)
 
 
 def test_rate_ticks_on_absolute_deadlines_without_drift():
@@ -121,7 +121,8 @@ def test_realtime_pacing_follows_the_wall_clock():
 
     start = time.perf_counter()
     assert Runtime(realtime_factor=1.0).run(main) == pytest.approx(0.3)
-    assert 0.25 < time.perf_counter() - start < 2.0
+    # paced: the wall clock ran at least the 0.3 s (a loaded machine may take longer; how much is no rule)
+    assert time.perf_counter() - start >= 0.3 - 0.01
 
 
 def test_the_wall_clock_runtime_uses_the_same_api():

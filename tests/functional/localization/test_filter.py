@@ -60,6 +60,30 @@ def test_an_outlier_fix_is_rejected_and_does_not_move_the_pose():
     assert math.hypot(after.x - before.x, after.y - before.y) == 0.0
 
 
+def test_the_gps_gate_is_its_chi_square_threshold_for_fixes_a_few_sigma_off():
+    """Not only a 36 m jump: a fix just inside the 99.9 % gate is fused, one just outside it is not."""
+    from robomagellan.functional.localization.filter import CHI2_999, GPS_E, GPS_N, X, Y
+
+    def driven() -> PoseFilter:
+        filt = PoseFilter(heading=0.0)
+        drive(filt, np.random.default_rng(3), seconds=20, command=weave)
+        return filt
+
+    t, cov = 20.1, (0.25, 0.0, 0.0, 0.25)
+    probe = driven()
+    s = probe.estimate(t).state
+    east, north = s[X] + s[GPS_E], s[Y] + s[GPS_N]  # where the filter expects the fix: innovation zero
+    far = probe.fuse(PositionFix(t, east + 10.0, north, cov))
+    assert not far.accepted
+    edge = math.sqrt(CHI2_999[2]) * 10.0 / far.mahalanobis  # metres east where the distance is the gate's
+    assert 0.5 < edge < 5.0  # a few sigma of a 0.5 m receiver, not a jump
+    inside = driven().fuse(PositionFix(t, east + 0.97 * edge, north, cov))
+    outside = driven().fuse(PositionFix(t, east + 1.03 * edge, north, cov))
+    assert inside.accepted and inside.mahalanobis**2 <= CHI2_999[2]
+    assert not outside.accepted and outside.reason.startswith("outlier")
+    assert outside.mahalanobis == pytest.approx(1.03 * math.sqrt(CHI2_999[2]), rel=1e-6)
+
+
 def test_consistent_disagreeing_fixes_reset_the_position():
     """A run of fixes that all disagree means the estimate (not the sensor) is wrong."""
     filt = PoseFilter(FilterConfig(reset_after=5), heading=0.0)

@@ -112,6 +112,39 @@ def test_segment_check_agrees_with_dense_sampling(seed, n):
             assert not free
 
 
+def _two_cells(*cells: tuple[int, int]):
+    """A 12 x 12 grid of 1 m cells, free but for ``cells`` (column, row), not inflated."""
+    cost = np.zeros((12, 12), np.int8)
+    for i, j in cells:
+        cost[j, i] = 100
+    cs = cspace_of(cost, resolution=1.0, robot_radius=0.0, margin=0.0)
+    assert [tuple(c) for c in np.argwhere(cs.blocked)[:, ::-1]] == sorted(cells, key=lambda c: (c[1], c[0]))
+    return cs
+
+
+@pytest.mark.parametrize("corner", [(6.0, 6.0), (6.0 + 1e-12, 6.0 - 1e-12)])
+def test_a_segment_through_the_corner_between_two_blocked_cells_is_not_free(corner):
+    """docs/planner.md: through a cell's corner both cells beside it must be free - no slipping between two
+    blocked cells touching at a corner (here (5, 5) and (6, 6), the segment crossing from (5, 6) to (6, 5))."""
+    cs = _two_cells((5, 5), (6, 6))
+    cx, cy = corner
+    x0, y0, x1, y1 = cx - 0.5, cy + 0.5, cx + 0.5, cy - 0.5  # free cell (5, 6) to free cell (6, 5)
+    assert cs.grid_point_free(x0, y0) and cs.grid_point_free(x1, y1)
+    assert not cs.grid_segment_free(x0, y0, x1, y1) and not cs.grid_segment_free(x1, y1, x0, y0)
+    assert cs.grid_segment_free(x0, y0, x0 + 0.4, y0 - 0.4)  # stopping short of the corner is free
+
+
+def test_a_segment_ending_on_the_edge_of_a_blocked_cell_ends_in_it():
+    """docs/planner.md: a point on a cell's edge belongs to the cell above or right of it, as floor says."""
+    cs = _two_cells((6, 5))
+    assert not cs.grid_segment_free(2.5, 5.5, 6.0, 5.5)  # ends on the blocked cell's left edge: in it
+    assert cs.grid_segment_free(2.5, 5.5, 6.0 - 1e-9, 5.5)
+    assert not cs.grid_segment_free(6.5, 1.5, 6.5, 5.0)  # ends on its bottom edge: in it
+    assert cs.grid_segment_free(6.5, 1.5, 6.5, 5.0 - 1e-9)
+    assert cs.grid_segment_free(10.5, 5.5, 7.0, 5.5)  # its right edge belongs to the free cell (7, 5)
+    assert cs.grid_segment_free(6.5, 9.5, 6.5, 6.0)  # its top edge belongs to the free cell (6, 6)
+
+
 def test_temporary_obstacles_are_inflated_like_the_maps_own_and_leave_the_base_alone():
     cost = np.zeros((100, 100), np.int8)
     cost[:, 0:10] = 100

@@ -139,6 +139,20 @@ def test_the_collision_monitor_stops_forward_motion_and_unsafe_turns():
     assert monitor.check(-0.1, 0.0, np.array([[-0.35, 0.0]])).linear == 0.0  # remembered post behind
 
 
+@pytest.mark.parametrize("turn", [1.0, -1.0], ids=["left", "right"])
+def test_the_collision_monitor_follows_the_commanded_arc_turning_either_way(turn):
+    """A post off the front corner, beside the straight path: curving toward it stops the robot, curving
+    away or going straight does not. Bruce's front corner (0.215, 0.15) grown by the 5 cm margin swings
+    into a post at (0.24, 0.22) within the 15 cm stop distance on an arc of 0.5 m radius."""
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    post = np.array([[0.24, 0.22 * turn]])  # on the side the robot turns to
+    toward = monitor.check(0.5, 1.0 * turn, post)
+    assert toward.linear == 0.0 and toward.reason == "obstacle within 0.15 m ahead: stopped"
+    away = monitor.check(0.5, -1.0 * turn, post)
+    assert (away.linear, away.angular, away.reason) == (0.5, -1.0 * turn, "")
+    assert monitor.check(0.5, 0.0, post).linear == 0.5  # straight: 0.22 m is beyond the 0.20 m half-width + margin
+
+
 def test_mounts_from_a_robot_profile():
     mounts = mounts_from_profile([("us6", 0.25, 0.0, 0.0), ("us11", 0.15, 0.245, math.pi / 2)],
                                  field_of_view=math.radians(20), max_range=4.0)
