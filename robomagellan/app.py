@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
-from .fileio import ConfigError
+from .fileio import ConfigError, check_output_file
 from .functional import dance, velocity
 from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
@@ -171,25 +171,14 @@ class RunOutcome:
         return self.report
 
 
-def check_report_path(path: str | None) -> None:
+def check_report_path(path: str | None, inputs: Sequence[str | None] = ()) -> None:
+    """Refuse a ``--report`` path that cannot take the report, or that is one of the run's ``inputs``."""
     if path is None:
         return
-    if os.path.isdir(path):
-        raise SetupError(f"--report {path}: is a directory; give a file name such as report.json")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise SetupError(f"--report {path}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise SetupError(f"--report {path}: not writable")
-    # Permissions do not tell everything (root, read-only file systems): try, so no run is lost at its end.
-    existed = os.path.exists(path)
     try:
-        with open(path, "a", encoding="utf-8"):
-            pass
-    except OSError as exc:
-        raise SetupError(f"--report {path}: not writable ({exc.strerror})") from None
-    if not existed:
-        os.remove(path)
+        check_output_file(path, "--report", tuple(inputs))
+    except ConfigError as exc:
+        raise SetupError(str(exc)) from None
 
 
 class FileWatcher:
@@ -333,7 +322,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
     """
     out = out or sys.stderr
     release_freed_memory()  # map-sized temporaries go back to the system when freed (runtime/memory.py)
-    check_report_path(config.report)
+    check_report_path(config.report, (config.behaviour, config.parameters, *config.plugins))
     viewing = config.rerun is not None and config.rerun.enabled
     if viewing:
         from .viz.rerun_viewer import ViewerTargetError

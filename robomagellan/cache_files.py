@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import logging
 import os
-import tempfile
 from pathlib import Path
 from typing import BinaryIO, Callable, TypeVar
+
+from . import fileio
 
 log = logging.getLogger(__name__)
 
@@ -34,19 +35,13 @@ def cache_dir() -> Path | None:
 
 
 def write_whole(path: Path, write: Callable[[BinaryIO], None]) -> None:
-    """``write(f)`` into a temporary file beside ``path``, then renamed over it: a reader never sees half.
+    """``write(f)`` into ``path`` whole or not at all (:func:`robomagellan.fileio.write_whole`), its folder
+    made first.
 
     Raises OSError when the directory cannot be made or written.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    fileio.write_whole(path, write)
 
 
 def load_or_build(path: Path | None, load: Callable[[Path], T], build: Callable[[], T],

@@ -19,7 +19,7 @@ import logging
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from . import __version__
@@ -104,14 +104,10 @@ def _cmd_library(args: argparse.Namespace) -> int:
 
 def _backend(args: argparse.Namespace):
     """The executive level chosen on the command line (raises ConfigError on a bad course/robot)."""
-    from .fileio import ConfigError
-
     if args.hardware:
         from .hardware import HardwareBackend
 
-        if args.hardware.startswith("/dev/") and not os.path.exists(args.hardware):
-            raise ConfigError(args.hardware, "serial port does not exist (is the board plugged in? "
-                                             "look for it with: ls /dev/ttyACM* /dev/ttyUSB*)")
+        check_serial_port(args.hardware)
         from .sim.course import load_course
         from .sim.robots import load_robot
 
@@ -199,6 +195,41 @@ def positive_number(text: str) -> float:
     return value
 
 
+#: the controller's fastest tick (Hz): 20 is the thesis's; no sensor it reads is faster than 200
+MAX_RATE = 200.0
+#: the longest run (s): a day, simulated or on the robot
+MAX_DURATION = 86400.0
+#: seeds are 0 .. 2^63 - 1: numpy's generators take any, the run's JSON report a 64-bit integer
+MAX_SEED = 2**63 - 1
+
+
+def at_most(limit: float, unit: str, why: str) -> Callable[[str], float]:
+    """An argparse type: a finite number > 0 and <= ``limit`` (``why`` says why that is the limit)."""
+
+    def parse(text: str) -> float:
+        value = positive_number(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"must be at most {limit:g} {unit} ({why}), got {text!r}")
+        return value
+
+    return parse
+
+
+rate_hz = at_most(MAX_RATE, "Hz", "a behaviour's lines need no faster tick than the sensors they read")
+duration_s = at_most(MAX_DURATION, "s", "a day")
+
+
+def seed(text: str) -> int:
+    """An argparse type: a seed, a whole number from 0 to :data:`MAX_SEED`."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"a seed is a whole number from 0 to 2^63 - 1, got {text!r}")
+    return value
+
+
 def count(text: str) -> int:
     """An argparse type: a whole number >= 1 (seeds, runs at a time)."""
     try:
@@ -208,6 +239,31 @@ def count(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
     return value
+
+
+def check_serial_port(port: str) -> None:
+    """Refuse, before the run, a board's port that cannot be opened (raises ConfigError); a pyserial URL
+    (``socket://host:port``) is the link's to try. The port is not opened here: opening a serial port
+    resets an Arduino, and the run opens it a moment later."""
+    import stat
+
+    from .fileio import ConfigError
+
+    if "://" in port:
+        return
+    try:
+        mode = os.stat(port).st_mode
+    except FileNotFoundError:
+        raise ConfigError(port, "serial port does not exist (is the board plugged in? look for it with: "
+                                "ls /dev/ttyACM* /dev/ttyUSB*)") from None
+    except OSError as exc:
+        raise ConfigError(port, f"serial port cannot be opened: {exc.strerror or exc}") from None
+    if not stat.S_ISCHR(mode):
+        raise ConfigError(port, "is not a serial port (not a character device): give the board's device, "
+                                "e.g. /dev/ttyACM0")
+    if not os.access(port, os.R_OK | os.W_OK):
+        raise ConfigError(port, "serial port cannot be opened: permission denied (add yourself to the "
+                                "dialout group: sudo usermod -aG dialout $USER, then log in again)")
 
 
 def _serial_port(text: str, example: str) -> tuple[str, int | None]:
@@ -264,9 +320,18 @@ def _command_in(argv: Sequence[str] | None) -> str | None:
     return next((w for w in words if not w.startswith("-")), None)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a mistake on the command line said in one line (and where to read more)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        from .fileio import printable
+
+        self.exit(EXIT_BAD_INPUT, printable(f"{self.prog}: {message} (--help lists the options)") + "\n")
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser for ``argv`` (default ``sys.argv``): only its subcommand's module is imported."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m robomagellan",
         description="Check, draw and run robomagellan behaviour files (@Actions/@Conditions/@States/@FSM).")
     parser.add_argument("--version", action="version", version=f"robomagellan {__version__}")
@@ -322,11 +387,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                    help="with --hardware: read the camera on this V4L2 device (e.g. /dev/video0, or its index 0), "
                         "or play a recording (video file, frames/%%04d.png), and publish /camera/image")
     p.add_argument("--no-camera", action="store_true", help="do not render camera images (faster)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run; default 0)")
-    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
+    p.add_argument("--seed", type=seed, default=0, help="random seed (same seed, same run; default 0)")
+    p.add_argument("--time-limit", type=duration_s, default=None, metavar="S",
                    help="seconds (simulated, or wall-clock with --hardware) before the run is stopped "
                         "(default: the course's time limit, 600 s without a course)")
-    p.add_argument("--rate", type=positive_number, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
+    p.add_argument("--rate", type=rate_hz, default=20.0, metavar="HZ",
+                   help=f"controller tick rate (default 20, at most {MAX_RATE:g})")
     p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
     add_params_option(p)
     p.add_argument("--watch", action="store_true",

@@ -139,6 +139,30 @@ def test_watch_swaps_a_valid_file_keeps_the_state_and_rejects_an_invalid_one(tmp
     assert 2.0 < b_to_c["t"] <= 2.3
 
 
+def test_watch_on_a_file_replaced_by_a_fifo_rejects_it_at_once_and_keeps_running(tmp_path, capsys):
+    """Reading a FIFO nobody writes would block the run for ever: the reload is refused on the spot."""
+    path = tmp_path / "live.fsm"
+    _write(path, BEHAVIOUR_V1, 0)
+    seen = {}
+
+    def swap_for_a_fifo(runtime, controller):
+        async def editor():
+            await runtime.clock.sleep(1.0)
+            path.unlink()
+            os.mkfifo(path)
+            await runtime.clock.sleep(1.0)  # four polls of a FIFO
+            seen["state"] = controller.current
+            runtime.stop("test done")
+
+        runtime.spawn(editor(), "editor")
+
+    outcome = run(RunConfig(behaviour=str(path), watch=True, time_limit=60), on_start=swap_for_a_fifo)
+    err = capsys.readouterr().err
+    assert seen == {"state": "b"} and outcome.end_reason == "test done"
+    assert f"{path}:1:1: error: behaviour file is not a regular file (a named pipe (FIFO))" in err
+    assert err.count("not reloaded; still running the previous version") == 1  # once, until the file changes
+
+
 PLUGIN = '''
 from robomagellan.organizational.library import action, condition, variable
 from robomagellan.runtime import Module, Param, ParamType
@@ -205,7 +229,8 @@ def test_plugin_action_condition_and_module(tmp_path, capsys):
     assert "LISTO" in err
     buggy = [d for d in outcome.diagnostics if "buggy" in d["message"]]
     assert len(buggy) == 1  # reported once although it failed on every tick
-    assert buggy[0]["message"] == f"{fsm}:12:5: error: action buggy failed: KeyError: 'oops'"
+    defined = PLUGIN.splitlines().index('@action("buggy", doc="always raises")') + 1
+    assert buggy[0]["message"] == f"{fsm}:12:5: error: action buggy from {plugin}:{defined} failed: KeyError: 'oops'"
 
 
 def test_a_plugins_module_takes_its_parameters_from_the_file_too(tmp_path):

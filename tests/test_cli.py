@@ -13,6 +13,15 @@ ROOT = Path(__file__).resolve().parents[1]
 SQUARE_DANCE = ROOT / "behaviours" / "square_dance.fsm"
 
 
+@pytest.fixture
+def board_port():
+    """A serial device's name where no board answers: a pseudo-terminal's."""
+    master, slave = os.openpty()
+    yield os.ttyname(slave)
+    os.close(master)
+    os.close(slave)
+
+
 def cli(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.run([sys.executable, "-m", "robomagellan", *args], capture_output=True, text=True,
@@ -42,8 +51,8 @@ def test_run_prints_a_summary_and_exits_0():
 
 
 @pytest.mark.parametrize("args, message", [
-    (["run", "missing.fsm"], "missing.fsm:1:1: error: no such file"),
-    (["check", "missing.fsm"], "missing.fsm:1:1: error: no such file"),
+    (["run", "missing.fsm"], "missing.fsm:1:1: error: behaviour file not found"),
+    (["check", "missing.fsm"], "missing.fsm:1:1: error: behaviour file not found"),
     (["run", "behaviours/square_dance.fsm", "--report", "/no/such/folder/r.json"],
      "--report /no/such/folder/r.json: folder /no/such/folder does not exist"),
     (["run", "behaviours/square_dance.fsm", "--plugin", "nothere.py"], "nothere.py: no such plugin file"),
@@ -154,10 +163,10 @@ def test_gps_without_hardware_is_one_clear_line_and_exit_2(capsys):
 @pytest.mark.parametrize("value, expected", [
     ("/dev/ttyUSB0", ("/dev/ttyUSB0", None)), ("/dev/ttyUSB0:4800", ("/dev/ttyUSB0", 4800)),
     ("socket://localhost:7000", ("socket://localhost:7000", None))])
-def test_the_gps_option_takes_a_port_and_an_optional_baud_rate(tmp_path, value, expected):
+def test_the_gps_option_takes_a_port_and_an_optional_baud_rate(board_port, tmp_path, value, expected):
     from robomagellan.cli import _backend, build_parser
 
-    board = tmp_path / "ttyBOARD"  # --hardware checks that a /dev/ port exists; this one is not under /dev
+    board = board_port  # --hardware checks that the port is a serial device: a pty is one
     args = build_parser().parse_args(["run", str(SQUARE_DANCE), "--hardware", str(board), "--gps", value])
     assert args.gps == expected
     port, baud = expected
@@ -183,10 +192,10 @@ def test_imu_without_hardware_is_one_clear_line_and_exit_2(capsys):
 @pytest.mark.parametrize("value, expected", [
     ("/dev/serial0", {"port": "/dev/serial0"}), ("/dev/ttyAMA0:57600", {"port": "/dev/ttyAMA0", "baudrate": 57600}),
     ("socket://localhost:7001", {"port": "socket://localhost:7001"})])
-def test_the_imu_option_takes_a_port_and_an_optional_baud_rate(tmp_path, value, expected):
+def test_the_imu_option_takes_a_port_and_an_optional_baud_rate(board_port, tmp_path, value, expected):
     from robomagellan.cli import _backend, build_parser
 
-    board = tmp_path / "ttyBOARD"
+    board = board_port
     args = build_parser().parse_args(["run", str(SQUARE_DANCE), "--hardware", str(board), "--imu", value,
                                       "--gps", "/dev/ttyUSB0:4800"])
     backend = _backend(args)
@@ -194,7 +203,7 @@ def test_the_imu_option_takes_a_port_and_an_optional_baud_rate(tmp_path, value, 
     assert backend.gps == {"port": "/dev/ttyUSB0", "baudrate": 4800}  # each its own
 
 
-def test_the_imu_takes_its_mounting_from_the_robot_profile_and_the_declination_from_the_sites_map(tmp_path):
+def test_the_imu_takes_its_mounting_from_the_robot_profile_and_the_declination_from_the_sites_map(board_port, tmp_path):
     from robomagellan.cli import _backend, build_parser
 
     bruce = (Path(__file__).parents[1] / "robomagellan" / "data" / "robots" / "bruce.yaml").read_text()
@@ -205,7 +214,7 @@ def test_the_imu_takes_its_mounting_from_the_robot_profile_and_the_declination_f
         turned = turned.replace(line, instead)
     profile = tmp_path / "bruce_turned.yaml"
     profile.write_text(turned)
-    args = build_parser().parse_args(["run", str(SQUARE_DANCE), "--hardware", str(tmp_path / "ttyBOARD"),
+    args = build_parser().parse_args(["run", str(SQUARE_DANCE), "--hardware", board_port,
                                       "--imu", "/dev/serial0", "--robot", str(profile),
                                       "--course", "brasilia_block/odometry_route"])
     imu = _backend(args).imu
@@ -243,13 +252,13 @@ def test_camera_without_hardware_is_one_clear_line_and_exit_2(capsys):
     assert err == "--camera reads the robot's camera: give --hardware PORT too (the simulator renders its own)\n"
 
 
-def test_the_camera_option_adds_the_camera_with_the_robots_camera_and_the_robots_profile(tmp_path):
+def test_the_camera_option_adds_the_camera_with_the_robots_camera_and_the_robots_profile(board_port, tmp_path):
     import math
 
     from robomagellan.cli import _backend, build_parser
     from robomagellan.sim.robots import load_robot
 
-    board = tmp_path / "ttyBOARD"
+    board = board_port
     args = build_parser().parse_args(["run", str(SQUARE_DANCE), "--hardware", str(board), "--camera", "0",
                                       "--robot", "pioneer3at"])
     backend = _backend(args)

@@ -393,7 +393,7 @@ start: {{{w.ll(20, 90)}, heading: 90}}
 cones:
   - {{name: final, {w.ll(170, 150)}, final: true}}
 movers:
-  - {{name: resident, path: [{w.pt(125, 20)}, {w.pt(125, 160)}], speed: 1.1}}
+  - {{name: resident, path: [{w.pt(137, 20)}, {w.pt(137, 160)}], speed: 1.1}}  # east of the fenced playground
 """)
 
 

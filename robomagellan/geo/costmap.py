@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fileio import ConfigError, YamlDoc, read_yaml
+from ..fileio import ConfigError, YamlDoc, read_image, read_yaml
 from .geodesy import GeodesyError, LocalFrame, check_lat_lon
 
 FREE = 0
@@ -32,6 +32,11 @@ LETHAL = 100
 UNKNOWN = -1
 
 MODES = ("trinary", "scale", "raw")
+#: a cell between 5 mm (finer than the robot's sensors place anything) and 10 m (coarser than any gap it
+#: drives through); beyond these the planner's arithmetic overflows (1e-300) or means nothing (1e300)
+MIN_RESOLUTION, MAX_RESOLUTION = 0.005, 10.0
+#: the farthest a map's origin may be from its frame's zero (m): a UTM northing is under 10 000 km
+MAX_ORIGIN = 1e7
 CORNERS = ("bottom_left", "bottom_right", "top_left", "top_right")
 
 
@@ -192,15 +197,29 @@ def fit_corners(map_corners: dict[str, tuple[float, float]], geo: GeoCorners, fr
 # Loading --------------------------------------------------------------------
 
 
-def _read_image(path: Path, doc: YamlDoc) -> np.ndarray:
-    import cv2  # imported here: loading a map is the only place the core needs OpenCV
+#: the largest map the planner and the simulator take: their tables hold ~55 bytes a cell (measured on the
+#: 1500 x 1500 competition field: 120 MB), so 10 million cells - 630 x 630 m at 0.2 m - are ~550 MB, half the
+#: robot's 1 GB Raspberry Pi; a side of 10000 cells is 2 km at 0.2 m (longer ones stall the roadmap's search)
+MAX_MAP_CELLS = 10_000_000
+MAX_MAP_SIDE = 10_000
+MAP_LIMIT_WHY = ("the planner's tables take ~55 bytes a cell, and the robot's Raspberry Pi has 1 GB; "
+                 "crop the map to the course, or use a coarser resolution")
 
-    if not path.exists():
-        raise MapError(doc.path, f"image {str(path)!r} does not exist", field_name="image", line=doc.line_of("image"))
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None or img.size == 0:
-        raise MapError(doc.path, f"image {str(path)!r} cannot be read as PGM/PNG/BMP", field_name="image",
-                       line=doc.line_of("image"))
+
+def read_map_image(path: Path, what: str = "map image", colour: bool | None = None) -> np.ndarray:
+    """A map image (or a layer beside it) decoded, refused before decoding when too large for the planner."""
+    return read_image(path, what, colour=colour, max_side=MAX_MAP_SIDE, max_pixels=MAX_MAP_CELLS,
+                      why=MAP_LIMIT_WHY)
+
+
+def _read_image(path: Path, doc: YamlDoc) -> np.ndarray:
+    try:
+        img = read_map_image(path, f"image {str(path)!r}")
+    except ConfigError as exc:
+        if not path.exists() and not path.is_symlink():
+            raise MapError(doc.path, f"image {str(path)!r} does not exist", field_name="image",
+                           line=doc.line_of("image")) from None
+        raise MapError(doc.path, exc.detail, field_name="image", line=doc.line_of("image")) from None
     if img.dtype == np.uint16:
         img = (img.astype(np.float64) / 257.0).round().astype(np.uint8)
     elif img.dtype != np.uint8:
@@ -294,8 +313,11 @@ def load_map(yaml_path: str | Path, *, corner_tolerance: float = 0.02) -> CostMa
         raise MapError(exc.path, exc.detail, line=exc.line) from None
     try:
         image_name = doc.text("image")
-        resolution = doc.number("resolution", positive=True)
+        resolution = doc.number("resolution", positive=True, minimum=MIN_RESOLUTION, maximum=MAX_RESOLUTION)
         origin = doc.numbers("origin", 3)
+        if max(abs(origin[0]), abs(origin[1])) > MAX_ORIGIN or abs(origin[2]) > math.tau:
+            raise doc.error("origin", f"must be [x, y, yaw] with x and y within {MAX_ORIGIN:g} m (a UTM northing "
+                                      f"fits) and the yaw within -2 pi .. 2 pi radians, got {list(origin)}")
         negate = doc.boolean("negate", False)
         occupied = doc.number("occupied_thresh", 0.65, minimum=0.0, maximum=1.0)
         free = doc.number("free_thresh", 0.25, minimum=0.0, maximum=1.0)

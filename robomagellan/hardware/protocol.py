@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import binascii
 import enum
+import numbers
 import struct
 from itertools import starmap
 from dataclasses import dataclass, field
@@ -292,16 +293,27 @@ _DATUM = struct.Struct("<Bq")
 
 def encode_frame(seq: int, datums: list[Datum] | tuple[Datum, ...]) -> bytes:
     """The wire bytes of one frame, delimiter included."""
-    if not 1 <= len(datums) <= MAX_DATUMS:
-        raise ProtocolError(f"a frame carries 1 to {MAX_DATUMS} datums, not {len(datums)}")
+    if not _is_integer(seq):
+        raise ProtocolError(f"a frame's sequence number is an integer, not {seq!r}")
+    if not isinstance(datums, (list, tuple)) or not 1 <= len(datums) <= MAX_DATUMS:
+        count = len(datums) if isinstance(datums, (list, tuple)) else repr(datums)
+        raise ProtocolError(f"a frame carries a list of 1 to {MAX_DATUMS} datums, not {count}")
     body = bytearray([seq & 0xFF])
     for d in datums:
+        if not isinstance(d, Datum) or not _is_integer(d.id) or not _is_integer(d.value):
+            raise ProtocolError(f"a frame carries Datum(id, value) with integer id and value, not {d!r}")
         if not 0 <= d.id <= 0xFF or not _INT64_MIN <= d.value <= _INT64_MAX:
             raise ProtocolError(f"datum {d.id}={d.value} does not fit 1 + 8 bytes")
         body += _DATUM.pack(d.id, d.value)
     crc = crc16(bytes(body))
     body += bytes((crc >> 8, crc & 0xFF))
     return cobs_encode(bytes(body)) + b"\x00"
+
+
+def _is_integer(value: object) -> bool:
+    """An int (an IntEnum is one), not a bool - True is no identifier - and not a float that happens to be
+    whole: a value is fixed point on the wire, and 1.5 mm silently sent as 1 is a bug to say."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 @dataclass
@@ -333,7 +345,10 @@ class FrameDecoder:
     _overflow: bool = False
     _expected_seq: int | None = None
 
-    def feed(self, data: bytes) -> list[Frame]:
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
+        """The frames ``data`` completes: any bytes-like object (a serial read, a ``memoryview`` of a buffer)."""
+        if not isinstance(data, bytes):
+            data = memoryview(data).cast("B").tobytes()  # a bytearray, memoryview, array of any item size
         if not data:
             return []
         segments = data.split(b"\x00")

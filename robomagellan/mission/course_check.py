@@ -279,7 +279,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..fileio import ConfigError, write_image
+    from ..fileio import ConfigError, check_image_output, write_image
 
     try:
         if args.course is None:
@@ -287,6 +287,8 @@ def main(args: argparse.Namespace) -> int:
                 raise ConfigError(args.png, "--png draws one course: give the course too")
             sys.stdout.write(list_shipped())
             return EXIT_OK
+        if args.png:
+            check_image_output(args.png, "--png")
         from ..sim import SimBackend
 
         backend = SimBackend(args.course, args.robot, camera=False)  # every check of a run's world

@@ -260,7 +260,7 @@ def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> l
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import add_params_option, add_plugin_option, count, positive_number
+    from robomagellan.cli import add_params_option, add_plugin_option, count, duration_s, seed
     from robomagellan.sim.course import DEFAULT_COURSE
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
@@ -269,11 +269,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"a course as for run (repeatable; 'all': every shipped course; default {DEFAULT_COURSE})")
     p.add_argument("--robot", default="bruce", metavar="NAME|PATH", help="robot profile (default bruce)")
     p.add_argument("--seeds", type=count, default=10, metavar="N", help="seeds 0..N-1 (default 10)")
-    p.add_argument("--first-seed", type=int, default=0, metavar="S", help="start the seeds at S (default 0)")
+    p.add_argument("--first-seed", type=seed, default=0, metavar="S", help="start the seeds at S (default 0)")
     p.add_argument("--jobs", type=count, default=default_jobs(), metavar="J",
                    help=f"runs at a time, each in its own process (default: one per core, as many as the free "
                         f"memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
-    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
+    p.add_argument("--time-limit", type=duration_s, default=None, metavar="S",
                    help="simulated seconds per run (default: each course's time limit)")
     p.add_argument("--report", metavar="FILE.json", help="write every run's figures and the summary as JSON")
     add_plugin_option(p)
@@ -332,11 +332,12 @@ def _same_file(a: str | None, b: str | None) -> bool:
 def _checked_setup(args: argparse.Namespace) -> list[str]:
     """The courses to run; raises SetupError/ConfigError for anything wrong, before any run."""
     from robomagellan.app import SetupError, check_report_path, module_parameters, prepare
+    from robomagellan.cli import MAX_SEED
     from robomagellan.organizational.diagnostics import format_report
     from robomagellan.sim.course import DEFAULT_COURSE, MAPS_ROOT, list_courses, load_course, resolve_course
     from robomagellan.sim.robots import load_robot
 
-    check_report_path(args.report)
+    check_report_path(args.report, (args.file, args.baseline, args.params, args.baseline_params, *args.plugin))
     swept = versions(args)
     if len(swept) == 2 and all(_same_file(a, b) for a, b in zip(*swept)):
         what = f"--baseline {args.baseline}" if args.baseline else f"--baseline-params {args.baseline_params}"
@@ -347,9 +348,12 @@ def _checked_setup(args: argparse.Namespace) -> list[str]:
         if result.machine is None:
             raise SetupError(format_report(result.path, result.problems, result.lines).rstrip("\n"))
         module_parameters(parameters, plugins)
-    courses = args.course or [DEFAULT_COURSE]
-    if "all" in courses:
-        courses = list_courses()
+    if args.first_seed + args.seeds - 1 > MAX_SEED:
+        raise SetupError(f"--first-seed {args.first_seed} --seeds {args.seeds}: the last seed would pass "
+                         "2^63 - 1, the largest seed")
+    # 'all' stands for the shipped courses where it is given; every other name is still checked
+    courses = [c for given in (args.course or [DEFAULT_COURSE])
+               for c in (list_courses() if given == "all" else [given])]
     load_robot(args.robot)
     named = []
     for course in courses:

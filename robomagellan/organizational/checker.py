@@ -144,18 +144,32 @@ def _end_of_file(lines: tuple[str, ...]) -> tuple[int, int]:
     return len(lines), len(lines[-1]) + 1
 
 
+#: a number as a behaviour file writes it: ASCII digits only (Python's float() also takes Arabic-Indic and
+#: full-width digits and '1_000', which no reader of the file would take for the same number)
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+_INTEGER = re.compile(r"[+-]?[0-9]+", re.ASCII)
+_NOT_FINITE = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+#: integers a parameter can mean: a counter or a count, not a 400-digit number
+_MAX_INTEGER_DIGITS = 18
+
+
 def _number(text: str) -> float | None:
-    try:
-        return float(text)
-    except ValueError:
-        return None
+    return float(text) if _NUMBER.fullmatch(text) else None
 
 
 def _integer(text: str) -> int | None:
-    try:
-        return int(text)
-    except ValueError:
+    if not _INTEGER.fullmatch(text) or len(text.lstrip("+-")) > _MAX_INTEGER_DIGITS:
         return None
+    return int(text)
+
+
+def _number_like(text: str) -> bool:
+    """Text Python would read as a number although the file's rules do not (non-ASCII digits, '1_000')."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 _BOOLEANS = {"true": True, "false": False, "1": True, "0": False}
@@ -195,6 +209,12 @@ class _Checker:
                     a.value.text for line, c in zip(body.lines, checked) if c is None
                     for call in line.actions for a in call.args if a.value.text in self.states}
         if not self.states:
+            if not any(p.is_error for p in self.problems):
+                at = next((h.pos for h in self.b.sections if h.name == "States"), None)
+                line, column = (at.line, at.column) if at else _end_of_file(self.b.lines)
+                self.problems.append(error("the behaviour has no states: declare at least one under @States "
+                                           "('+ name') and give it its lines under @FSM", line, column,
+                                           len("@States") if at else 1))
             return None
         initial = self.state_names[0]
         self._reachability(initial)
@@ -411,7 +431,7 @@ class _Checker:
             if not value.quoted:
                 if type_ is ParamType.NUMBER:
                     literal = _number(text)
-                    if literal is not None and not math.isfinite(literal):
+                    if (literal is not None and not math.isfinite(literal)) or _NOT_FINITE.fullmatch(text):
                         fail(f"{where} must be a finite number, got '{text}'")
                         return None
                 elif type_ is ParamType.INTEGER:
@@ -429,7 +449,11 @@ class _Checker:
                     return None
                 return self._variable(text, type_, value, where)
             if type_ is ParamType.INTEGER and not value.quoted and _number(text) is not None:
-                fail(f"{where} expects an integer, got '{text}'")
+                fail(f"{where} expects an integer, got '{text}'"
+                     + (f" (at most {_MAX_INTEGER_DIGITS} digits)" if _INTEGER.fullmatch(text) else ""))
+            elif not value.quoted and type_ is not ParamType.BOOLEAN and _number_like(text):
+                fail(f"{where} expects {_WANT[type_]}, got '{text}': write numbers with the digits 0-9, "
+                     "a '.' and an exponent (e.g. 1500 or 1.5e3), nothing else")
             else:
                 shown = f'"{text}"' if value.quoted else f"'{text}'"
                 fail(f"{where} expects {_WANT[type_]}"

@@ -23,11 +23,15 @@ keyword dictionary built per call).
 from __future__ import annotations
 
 import inspect
+import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..executive import topics
+from ..runtime.failures import describe, message
 from ..runtime.messages import Level, Transition
 from ..runtime.params import ParamType
 from .checker import LAST_STATE, TERMINATE, CheckedCall, CheckedLine, Literal, Machine
@@ -89,6 +93,23 @@ class CallSite:
 
 
 Step = Callable[[], Any]
+
+
+def _kind_of(value: Any) -> str:
+    """What a value is, for a message: its type, and its shape if it has one."""
+    shape = getattr(value, "shape", None) if isinstance(value, np.ndarray) else None
+    return f"a value of type {type(value).__name__}" + (f" (shape {shape})" if shape is not None else "")
+
+
+_PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _plugin_file(fn: Callable[..., Any]) -> str | None:
+    """``file:line`` of a plugin's function (None for the package's own): where to fix it."""
+    code = getattr(inspect.unwrap(fn), "__code__", None)
+    if code is None or os.path.abspath(code.co_filename).startswith(_PACKAGE + os.sep):
+        return None
+    return f"{code.co_filename}:{code.co_firstlineno}"
 
 
 def _positional_order(fn: Callable[..., Any], names: Iterable[str]) -> tuple[str, ...] | None:
@@ -161,22 +182,38 @@ class Controller:
         dynamic = tuple((name, self.world.resolver(b.name), b.type, b.name)
                         for name, b in checked.args.items() if not isinstance(b, Literal))
         kind = "condition" if condition else "action"
+        plugin = _plugin_file(fn)
+        whose = f" from {plugin}" if plugin else ""
 
         def failed(exc: Exception) -> bool:
-            site.report(Level.ERROR, f"{kind} {site.label} failed: {type(exc).__name__}: {exc}"
+            site.report(Level.ERROR, f"{kind} {site.label}{whose} failed: {describe(exc)}"
                         + ("; counted as false" if condition else ""))
+            return False
+
+        def answer(result: Any) -> bool:
+            """A condition's answer as the line's truth: True or False only (an action's result is ignored).
+
+            ``bool()`` of a numpy array raises and of a list or a string is its length: a condition
+            that returns either has a bug, said at its line, not a guess at what it meant.
+            """
+            if not condition or result is True or result is False:
+                return result if condition else True
+            if isinstance(result, np.bool_):
+                return bool(result)
+            site.report(Level.ERROR, f"condition {site.label}{whose} returned {_kind_of(result)}, not true or false; "
+                        "counted as false")
             return False
 
         def unreadable(name: str, variable: str, exc: Exception) -> bool:
             if isinstance(exc, VariableError):
-                text = str(exc)
+                text = message(exc)
                 if not text.startswith(("variable", "unknown")):
                     text = f"variable '{variable}' {text}"
                 site.report(Level.ERROR, f"parameter '{name}' of {site.label}: {text}; "
                             + ("counted as false" if condition else "call skipped"))
             else:
                 site.report(Level.ERROR, f"parameter '{name}' of {site.label}: reading '{variable}' "
-                            f"failed: {type(exc).__name__}: {exc}; "
+                            f"failed: {describe(exc)}; "
                             + ("counted as false" if condition else "call skipped"))
             return False
 
@@ -194,7 +231,7 @@ class Controller:
                         result = fn(*args)
                     except Exception as exc:  # a library or plugin bug stays at its line
                         return failed(exc)
-                    return bool(result)
+                    return answer(result)
 
                 return invoke
 
@@ -209,7 +246,7 @@ class Controller:
                     result = fn(*values)
                 except Exception as exc:
                     return failed(exc)
-                return bool(result)
+                return answer(result)
 
             return invoke_with_variables_by_position
 
@@ -219,7 +256,7 @@ class Controller:
                     result = fn(site, **static)
                 except Exception as exc:  # a library or plugin bug stays at its line
                     return failed(exc)
-                return bool(result)
+                return answer(result)
 
             return invoke_by_keyword
 
@@ -234,7 +271,7 @@ class Controller:
                 result = fn(site, **kwargs)
             except Exception as exc:
                 return failed(exc)
-            return bool(result)
+            return answer(result)
 
         return invoke_with_variables
 

@@ -17,6 +17,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ..fileio import printable
+
 Severity = Literal["error", "warning", "note"]
 
 
@@ -60,13 +62,14 @@ def caret_line(source_line: str, column: int, length: int = 1) -> str:
 
 
 def _printable(text: str) -> str:
-    """The source line as it can be shown on a terminal (control characters escaped)."""
-    return "".join(ch if ch == "\t" or ch.isprintable() else "\ufffd" for ch in text)
+    """The source line as it can be shown on a terminal: a control character is one U+FFFD, so the caret
+    under it stays in its column (the message above escapes it in full)."""
+    return "".join(ch if ch == "\t" or (ch.isprintable() and printable(ch) == ch) else "\ufffd" for ch in text)
 
 
 def format_problem(path: str, problem: Problem, lines: Sequence[str]) -> str:
     """``path:line:col: severity: message``, the source line and a caret line."""
-    out = [f"{path}:{problem.line}:{problem.column}: {problem.severity}: {problem.message}"]
+    out = [printable(f"{path}:{problem.line}:{problem.column}: {problem.severity}: {problem.message}")]
     if 1 <= problem.line <= len(lines):
         text = _printable(lines[problem.line - 1])
         out.append(text)
@@ -81,13 +84,13 @@ def summary(path: str, problems: Iterable[Problem]) -> str:
     errors = sum(p.is_error for p in problems)
     warnings = sum(p.severity == "warning" for p in problems)
     if not errors and not warnings:
-        return f"{path}: ok"
+        return printable(f"{path}: ok")
     parts = []
     if errors:
         parts.append(f"{errors} error{'s' if errors != 1 else ''}")
     if warnings:
         parts.append(f"{warnings} warning{'s' if warnings != 1 else ''}")
-    return f"{path}: {', '.join(parts)}"
+    return printable(f"{path}: {', '.join(parts)}")
 
 
 def format_report(path: str, problems: Iterable[Problem], lines: Sequence[str]) -> str:

@@ -23,7 +23,9 @@ already typed and validated, as keywords.
 
 from __future__ import annotations
 
+import inspect
 import types
+import unicodedata
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
@@ -135,7 +137,7 @@ def _declare(kind: Kind, name: str | None, params: Sequence[Param], doc: str | N
         text = doc if doc is not None else (func.__doc__ or "").strip().splitlines()[0:1]
         if isinstance(text, list):
             text = text[0] if text else ""
-        spec = CallSpec(name or func.__name__, kind, ParamSet(tuple(params)), text, func, module,
+        spec = CallSpec(unicodedata.normalize("NFC", name or func.__name__), kind, ParamSet(tuple(params)), text, func, module,
                         getattr(func, "__module__", "robomagellan") or "robomagellan", refine)
         setattr(func, _ATTR, spec)
         return func
@@ -164,10 +166,20 @@ def variable(name: str, type_: ParamType, doc: str, module: str | None = None):
             # one reader per variable: a second name on the same function would replace the first
             raise LibraryError(f"{func.__qualname__} already reads variable '{existing.name}'; "
                                f"give '{name}' its own function")
-        setattr(func, _VAR_ATTR, VariableSpec(name, type_, doc, func, module))
+        setattr(func, _VAR_ATTR, VariableSpec(unicodedata.normalize("NFC", name), type_, doc, func, module))
         return func
 
     return decorate
+
+
+def _declared(obj: Any, attr: str) -> Any:
+    """What a decorator attached to ``obj`` as ``attr``, read without running the object's own code: a
+    plugin's object may have a ``__getattr__`` that raises or answers anything (a mock), or a metaclass
+    that does; the decorators set a plain attribute, and nothing else counts."""
+    try:
+        return inspect.getattr_static(obj, attr, None)
+    except Exception:  # noqa: BLE001 - an object that cannot even be looked at statically is no declaration
+        return None
 
 
 class LibraryError(ValueError):
@@ -200,11 +212,11 @@ class Library:
         items = vars(source).values() if isinstance(source, types.ModuleType) else source
         count = 0
         for obj in list(items):
-            spec = getattr(obj, _ATTR, None)
+            spec = _declared(obj, _ATTR)
             if isinstance(spec, CallSpec):
                 self.add(spec)
                 count += 1
-            var = getattr(obj, _VAR_ATTR, None)
+            var = _declared(obj, _VAR_ATTR)
             if isinstance(var, VariableSpec):
                 self.add_variable(var)
                 count += 1

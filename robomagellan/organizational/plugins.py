@@ -17,6 +17,8 @@ import traceback
 import types
 from dataclasses import dataclass, field
 
+from ..fileio import ConfigError, check_regular_file, printable
+from ..runtime.failures import describe
 from ..runtime.module import Module
 from .library import Library, LibraryError
 
@@ -43,9 +45,12 @@ def _failure_line(exc: BaseException, path: str) -> int | None:
 
 def load_plugin(path: str) -> Plugin:
     """Import ``path`` as a plugin; raises :class:`PluginError` with a one-line message."""
-    if not os.path.isfile(path):
-        raise PluginError(f"{path}: no such plugin file" if not os.path.exists(path)
-                          else f"{path}: a plugin must be a Python file")
+    if not os.path.exists(path):
+        raise PluginError(printable(f"{path}: no such plugin file"))
+    try:
+        check_regular_file(path, "plugin")
+    except ConfigError as exc:
+        raise PluginError(f"{exc} (a plugin is a Python file)") from None
     digest = hashlib.sha1(os.path.realpath(path).encode()).hexdigest()[:12]
     name = f"robomagellan_plugin_{digest}"
     spec = importlib.util.spec_from_file_location(name, path)
@@ -58,18 +63,33 @@ def load_plugin(path: str) -> Plugin:
     except SyntaxError as exc:
         sys.modules.pop(name, None)
         where = f"{path}:{exc.lineno}:{exc.offset}" if exc.lineno else path
-        raise PluginError(f"{where}: cannot load plugin: SyntaxError: {exc.msg}") from None
+        raise PluginError(printable(f"{where}: cannot load plugin: SyntaxError: {exc.msg}")) from None
     except BaseException as exc:  # noqa: BLE001 - a plugin may raise anything, even SystemExit
         sys.modules.pop(name, None)
         if isinstance(exc, KeyboardInterrupt):
             raise
         line = _failure_line(exc, path)
         where = f"{path}:{line}" if line else path
-        raise PluginError(f"{where}: cannot load plugin: {type(exc).__name__}: {exc}") from None
-    modules = [obj for obj in vars(namespace).values()
-               if isinstance(obj, type) and issubclass(obj, Module) and obj is not Module
-               and obj.__module__ == name]
-    return Plugin(path, namespace, modules)
+        raise PluginError(printable(f"{where}: cannot load plugin: {describe(exc)}")) from None
+    return Plugin(path, namespace, _modules(namespace, name, path))
+
+
+def _modules(namespace: types.ModuleType, name: str, path: str) -> list[type[Module]]:
+    """The Module subclasses the plugin defines (not those it imports), found without running its code:
+    a class's attributes are read from its ``__dict__``, so a hostile ``__getattr__`` or metaclass is
+    never called."""
+    modules = []
+    for key, obj in list(vars(namespace).items()):
+        if not isinstance(obj, type) or obj is Module:
+            continue
+        try:
+            is_module = Module in type.__getattribute__(obj, "__mro__")
+            defined_here = type.__getattribute__(obj, "__module__") == name
+        except Exception as exc:  # noqa: BLE001 - a class whose __mro__ is not a tuple of classes
+            raise PluginError(printable(f"{path}: '{key}' cannot be inspected: {describe(exc)}")) from None
+        if is_module and defined_here:
+            modules.append(obj)
+    return modules
 
 
 def add_plugin(library: Library, plugin: Plugin) -> None:
@@ -77,4 +97,4 @@ def add_plugin(library: Library, plugin: Plugin) -> None:
     try:
         library.add_from(plugin.namespace)
     except LibraryError as exc:
-        raise PluginError(f"{plugin.path}: {exc}") from None
+        raise PluginError(printable(f"{plugin.path}: {exc}")) from None

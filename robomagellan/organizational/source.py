@@ -18,13 +18,15 @@ from __future__ import annotations
 
 import os
 import re
+import unicodedata
 from dataclasses import dataclass
 from typing import Literal
 
+from ..fileio import MAX_TEXT_BYTES, ConfigError, read_bytes
 from .diagnostics import Problem, error
 
 #: behaviour files are a few kilobytes; refuse what cannot be one
-MAX_BYTES = 4 * 1024 * 1024
+MAX_BYTES = MAX_TEXT_BYTES
 
 LineKind = Literal["section", "plus", "body"]
 
@@ -69,24 +71,9 @@ def read_source(path: str | os.PathLike[str]) -> SourceFile:
     """Read and decode ``path``; raises :class:`SourceError` with a clear message."""
     shown = os.fspath(path)
     try:
-        if os.path.isdir(shown):
-            raise SourceError(shown, error("is a directory, not a behaviour file", 1, 1))
-        size = os.path.getsize(shown)
-        if size > MAX_BYTES:
-            raise SourceError(shown, error(
-                f"file is too large for a behaviour file ({size / 1e6:.1f} MB; the limit is "
-                f"{MAX_BYTES / 1e6:.0f} MB)", 1, 1))
-        with open(shown, "rb") as f:
-            data = f.read(MAX_BYTES + 1)
-    except FileNotFoundError:
-        raise SourceError(shown, error("no such file", 1, 1)) from None
-    except PermissionError:
-        raise SourceError(shown, error("permission denied: cannot read this file", 1, 1)) from None
-    except OSError as exc:
-        raise SourceError(shown, error(f"cannot read this file: {exc.strerror or exc}", 1, 1)) from None
-    if len(data) > MAX_BYTES:
-        raise SourceError(shown, error(f"file is too large for a behaviour file (the limit is "
-                                       f"{MAX_BYTES / 1e6:.0f} MB)", 1, 1))
+        data = read_bytes(shown, "behaviour file", MAX_BYTES)
+    except ConfigError as exc:
+        raise SourceError(shown, error(exc.detail, 1, 1)) from None
     return decode_source(data, shown)
 
 
@@ -123,6 +110,9 @@ def decode_source(data: bytes, path: str = "<text>") -> SourceFile:
         raise SourceError(path, error(
             f"the file is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}, column {column}); "
             "save it as UTF-8", line, column), lines) from None
+    # One spelling of every name: 'dançar' typed with a combining cedilla (NFD, as macOS files often
+    # are) is the state 'dançar' declared with the precomposed letter (NFC).
+    text = unicodedata.normalize("NFC", text)
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()

@@ -21,6 +21,7 @@ import numpy as np
 
 from .bus import Bus
 from .clock import Clock, VirtualTimeLoop
+from .failures import describe, message
 from .messages import Diagnostic, Level
 from .module import Module
 
@@ -111,10 +112,10 @@ class Runtime:
         except Exception as exc:
             text = traceback.format_exc()
             log.error("task %s failed:\n%s", name, text)
-            self.diagnose(name, Level.ERROR, f"{name} failed: {type(exc).__name__}: {exc}", text)
+            self.diagnose(name, Level.ERROR, f"{name} failed: {describe(exc)}", text)
             if critical:
                 self.fatal_error = exc
-                self.stop(f"{name} failed: {exc}")
+                self.stop(f"{name} failed: {message(exc)}")
 
     def _start_module(self, module: Module) -> None:
         self.spawn(self._supervise(module), f"module:{module.name}")
@@ -126,9 +127,9 @@ class Runtime:
             raise
         except Exception as exc:
             text = traceback.format_exc()
-            module._mark_failed(f"{type(exc).__name__}: {exc}")
+            module._mark_failed(describe(exc))
             log.error("module %s failed:\n%s", module.name, text)
-            self.diagnose(module.name, Level.ERROR, f"module {module.name} failed: {type(exc).__name__}: {exc}", text)
+            self.diagnose(module.name, Level.ERROR, f"module {module.name} failed: {describe(exc)}", text)
 
     # Diagnostics -------------------------------------------------------------
 
@@ -149,7 +150,7 @@ class Runtime:
         if topic == "/diagnostics":
             return  # never recurse through a failing diagnostics listener
         self.diagnose(f"bus{topic}", Level.ERROR,
-                      f"listener {owner} on {topic} raised {type(exc).__name__}: {exc}", text)
+                      f"listener {owner} on {topic} raised {describe(exc)}", text)
 
     # Running -----------------------------------------------------------------
 

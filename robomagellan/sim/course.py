@@ -23,12 +23,15 @@ is ``maps/<site>/map.yaml``.
 from __future__ import annotations
 
 import math
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..executive.topics import SONAR_NAMES
-from ..fileio import ConfigError, YamlDoc, read_yaml
+from ..fileio import ConfigError, YamlDoc, check_regular_file, read_yaml
+from ..geo.costmap import LETHAL
 from ..runtime.params import did_you_mean
 from .fields import Fields
 from .site import Site, load_site
@@ -39,6 +42,14 @@ CONE_HEIGHT = 0.457  # m: an 18-inch traffic cone
 CONE_BASE = 0.28  # m, side of its square base
 SENSORS = ("gps", "imu", "camera", "encoders", "bumper", *SONAR_NAMES)
 FAULT_MODES = ("ok", "off", "stuck")
+#: the longest a course can script anything (s): a day; a run's time limit, a fault's or an outage's end
+MAX_TIME = 86400.0
+#: the largest a thing in the world may be (m): a building's side, a banner's height
+MAX_SIZE = 100.0
+#: a GPS receiver worse than this (m, CEP) is no GPS; 1e300 would poison the filter with NaNs
+MAX_CEP = 50.0
+#: the variables a course gives a behaviour besides the cones' own names (``cone<k>`` too)
+COURSE_NAMES = ("final", "map", "cone_count", "time_limit")
 
 
 @dataclass(frozen=True)
@@ -215,12 +226,10 @@ def resolve_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Path:
     """The ``world.yaml`` for ``site/course``, a unique bare course name, or a path."""
     text = str(spec)
     path = Path(text)
-    if path.is_dir() and (path / "world.yaml").is_file():
-        return path / "world.yaml"
+    if path.is_dir() and os.path.lexists(path / "world.yaml"):
+        return check_regular_file(path / "world.yaml", "course file")
     if path.is_file() or text.endswith((".yaml", ".yml")):
-        if not path.is_file():
-            raise ConfigError(path, "course file not found")
-        return path
+        return check_regular_file(path, "course file")
     known = list_courses(maps_root)
     if "/" in text:
         site, _, course = text.partition("/")
@@ -246,11 +255,11 @@ def find_map(world_yaml: Path, doc: YamlDoc) -> Path:
     if doc.get("map") is not None:
         p = Path(doc.text("map"))
         p = p if p.is_absolute() else world_yaml.parent / p
-        if not p.is_file():
+        if not os.path.lexists(p):
             raise doc.error("map", f"map file {str(p)!r} does not exist")
-        return p
+        return p  # a map.yaml that is not a regular file is the map reader's to refuse
     for d in [world_yaml.parent, *list(world_yaml.parents)[1:4]]:
-        if (d / "map.yaml").is_file():
+        if os.path.lexists(d / "map.yaml"):
             return d / "map.yaml"
     raise ConfigError(world_yaml, "no map: key and no map.yaml in this directory or the three above it",
                       field_name="map")
@@ -301,8 +310,25 @@ class _Reader:
         return x, y
 
     def theta(self, f: Fields, key: str = "heading") -> tuple[float, float]:
-        heading = f.number(key, 0.0)
+        heading = f.number(key, 0.0, minimum=-360.0, maximum=360.0)
         return self.site.heading_to_world(heading), heading
+
+    def free_path(self, f: Fields, key: str, points: tuple[tuple[float, float], ...], what: str) -> None:
+        """Every leg of ``points`` has a length and crosses no impassable cell of the map."""
+        cm = self.site.costmap
+        for k, (a, b) in enumerate(zip(points, points[1:]), start=1):
+            length = math.dist(a, b)
+            if length < 1e-6:
+                raise f.error(key, f"{what}: leg {k} has no length ({a[0]:.1f}, {a[1]:.1f}) to itself; "
+                                   "remove the repeated point")
+            steps = max(2, math.ceil(length / (cm.resolution / 2)) + 1)
+            xs = [a[0] + (b[0] - a[0]) * t / (steps - 1) for t in range(steps)]
+            ys = [a[1] + (b[1] - a[1]) * t / (steps - 1) for t in range(steps)]
+            blocked = cm.value_at(xs, ys) == LETHAL
+            if blocked.any():
+                at = int(blocked.argmax())
+                raise f.error(key, f"{what} walks through an obstacle of the map on leg {k}, at ({xs[at]:.1f}, "
+                                   f"{ys[at]:.1f}) m in the map frame: people walk round buildings")
 
 
 LIGHT_KEYS = ("brightness", "color_temperature", "sun_azimuth", "sun_elevation", "shadows")
@@ -312,9 +338,34 @@ def _lighting(f: Fields, base: Lighting) -> Lighting:
     """Lighting from ``f``'s keys, the others from ``base``."""
     return Lighting(f.number("brightness", base.brightness, minimum=0.05, maximum=3.0),
                     f.number("color_temperature", base.color_temperature, minimum=1500.0, maximum=15000.0),
-                    f.number("sun_azimuth", base.sun_azimuth),
+                    f.number("sun_azimuth", base.sun_azimuth, minimum=-360.0, maximum=360.0),
                     f.number("sun_elevation", base.sun_elevation, minimum=1.0, maximum=90.0),
                     f.boolean("shadows", base.shadows))
+
+
+def _inside(obstacle: ObstacleSpec, x: float, y: float, margin: float) -> bool:
+    """Whether (x, y) is within ``margin`` of the obstacle's footprint."""
+    dx, dy = x - obstacle.place.x, y - obstacle.place.y
+    if obstacle.shape == "cylinder":
+        return math.hypot(dx, dy) <= obstacle.length / 2 + margin
+    c, s = math.cos(obstacle.theta), math.sin(obstacle.theta)
+    u, v = c * dx + s * dy, -s * dx + c * dy
+    return abs(u) <= obstacle.length / 2 + margin and abs(v) <= obstacle.width / 2 + margin
+
+
+def _check_cone_names(cones: list[tuple[str, Fields, ConeSpec]]) -> None:
+    """A cone's name becomes variables (``<name>.latitude``): none may be one the course gives itself."""
+    for name, f, cone in cones:
+        if re.fullmatch(r"cone[0-9]+", name):
+            raise f.error("name", f"'{name}' is a name the course gives a cone by its number (cone1 is the first "
+                                  "in the file); give this one a name of its own")
+        if name == "final" and not cone.final:
+            raise f.error("name", "'final' names the final cone among the course's variables; give this bonus "
+                                  "cone another name")
+        head = name.split(".", 1)[0]
+        if head in COURSE_NAMES[1:] or (head == "final" and name != "final"):
+            raise f.error("name", f"'{name}' would hide the course's own variables {head}.* (the course gives "
+                                  "final.*, map.*, cone_count and time_limit): give the cone another name")
 
 
 def _unique(names: list[tuple[str, Fields]], kind: str) -> None:
@@ -359,6 +410,7 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
     if len(finals) != 1:
         raise top.error("cones", f"exactly one cone must be final (final: true); found {len(finals)}")
     _unique([(n, f) for n, f, _ in cones], "cones")
+    _check_cone_names(cones)
 
     obstacles = []
     for f in top.nodes("obstacles"):
@@ -367,24 +419,33 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         shape = f.text("shape", choices=("box", "cylinder"))
         if shape == "box":
             length, width = f.numbers("size", 2)
-            if not (length > 0 and width > 0):
-                raise f.error("size", f"must be positive [length, width] in metres, got {[length, width]}")
+            if not (0 < length <= MAX_SIZE and 0 < width <= MAX_SIZE):
+                raise f.error("size", f"must be [length, width] in metres, each > 0 and <= {MAX_SIZE:g}, "
+                                      f"got {[length, width]}")
         else:
-            length = width = 2 * f.number("radius", positive=True)
+            length = width = 2 * f.number("radius", positive=True, maximum=MAX_SIZE / 2)
         theta_o, _ = r.theta(f)
         obstacles.append((name, f, ObstacleSpec(name, shape, r.place(f, f"obstacle {name!r}"), theta_o, length,
-                                                width, f.number("height", 1.0, positive=True),
+                                                width, f.number("height", 1.0, positive=True, maximum=MAX_SIZE),
                                                 f.color("color", (150, 110, 70)))))
     _unique([(n, f) for n, f, _ in obstacles], "obstacles")
+    # (the start is checked against the robot's whole footprint when the world is built: sim/backend.py)
+    for cone_name, f, cone in cones:
+        for name, _, o in obstacles:
+            if _inside(o, cone.place.x, cone.place.y, CONE_BASE / 2):
+                raise f.error(coord_keys[0], f"cone {cone_name!r} is inside obstacle {name!r} of the course "
+                                             f"({cone.place.x:.1f}, {cone.place.y:.1f} m in the map frame)")
 
     movers = []
     for f in top.nodes("movers"):
         f.only("name", "path", "speed", "radius", "height", "shirt", "trousers")
         name = f.text("name")
-        movers.append((name, f, MoverSpec(name, r.points(f, "path", f"mover {name!r}"),
+        path_m = r.points(f, "path", f"mover {name!r}")
+        r.free_path(f, "path", path_m, f"mover {name!r}")
+        movers.append((name, f, MoverSpec(name, path_m,
                                           f.number("speed", 1.2, positive=True, maximum=10.0),
-                                          f.number("radius", 0.25, positive=True),
-                                          f.number("height", 1.75, positive=True),
+                                          f.number("radius", 0.25, positive=True, maximum=2.0),
+                                          f.number("height", 1.75, positive=True, maximum=3.0),
                                           f.color("shirt", (60, 90, 150)), f.color("trousers", (40, 40, 60)))))
     _unique([(n, f) for n, f, _ in movers], "movers")
 
@@ -393,11 +454,14 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         f.only("name", "from", "to", "bottom", "top", "color")
         name = f.text("name")
         ends = r.pair(f, "from", f"banner {name!r}"), r.pair(f, "to", f"banner {name!r}")
-        bottom = f.number("bottom", 0.0, minimum=0.0)
-        top_h = f.number("top", positive=True)
+        if math.dist(*ends) < 1e-6:
+            raise f.error("", f"banner {name!r} has no length: from and to are the same point")
+        bottom = f.number("bottom", 0.0, minimum=0.0, maximum=MAX_SIZE)
+        top_h = f.number("top", positive=True, maximum=MAX_SIZE)
         if not top_h > bottom:
             raise f.error("top", f"must be above bottom ({bottom} m)")
-        banners.append(BannerSpec(name, ends[0], ends[1], bottom, top_h, f.color("color", (240, 110, 20))))
+        banners.append((name, f, BannerSpec(name, ends[0], ends[1], bottom, top_h, f.color("color", (240, 110, 20)))))
+    _unique([(n, f) for n, f, _ in banners], "banners")
 
     light_f = top.node("lighting", {})
     light_f.only(*LIGHT_KEYS, "changes")
@@ -405,19 +469,19 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
     light_changes = []
     for f in light_f.nodes("changes"):
         f.only("at", *LIGHT_KEYS)
-        light_changes.append((f.number("at", minimum=0.0), _lighting(f, lighting)))
+        light_changes.append((f.number("at", minimum=0.0, maximum=MAX_TIME), _lighting(f, lighting)))
 
     gps_f = top.node("gps", {})
     gps_f.only("cep", "bias_fraction", "bias_time", "outages")
     outages = []
     for k, (a, b) in enumerate(gps_f.points("outages", minimum=1) if gps_f.has("outages") else []):
-        if not 0 <= a < b:
-            raise doc.error(f"{gps_f.path('outages')}[{k}]", f"must be [from, until] seconds with 0 <= from < until, "
-                                                               f"got {[a, b]}")
+        if not 0 <= a < b <= MAX_TIME:
+            raise doc.error(f"{gps_f.path('outages')}[{k}]", f"must be [from, until] seconds with 0 <= from < until "
+                                                               f"<= {MAX_TIME:g}, got {[a, b]}")
         outages.append((a, b))
-    gps = GpsConditions(gps_f.number("cep", positive=True) if gps_f.has("cep") else None,
+    gps = GpsConditions(gps_f.number("cep", positive=True, maximum=MAX_CEP) if gps_f.has("cep") else None,
                         gps_f.number("bias_fraction", 0.8, minimum=0.0, maximum=1.0),
-                        gps_f.number("bias_time", 60.0, positive=True), tuple(outages))
+                        gps_f.number("bias_time", 60.0, positive=True, maximum=MAX_TIME), tuple(outages))
 
     faults = []
     sensors_f = top.node("sensors", {})
@@ -427,16 +491,19 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         f.only("mode", "dropout", "from", "until")
         if isinstance(f.data.get("mode"), bool):  # YAML 1.1 reads a bare off / on as a boolean
             f.data["mode"] = "ok" if f.data["mode"] else "off"
+        start_s = f.number("from", 0.0, minimum=0.0, maximum=MAX_TIME)
+        until = f.number("until", minimum=0.0, maximum=MAX_TIME) if f.has("until") else math.inf
+        if until < start_s:
+            raise f.error("until", f"must be at least from ({start_s:g} s): a fault ends after it begins")
         faults.append(SensorFault(name, f.text("mode", "ok", choices=FAULT_MODES),
-                                  f.number("dropout", 0.0, minimum=0.0, maximum=1.0),
-                                  f.number("from", 0.0, minimum=0.0),
-                                  f.number("until", minimum=0.0) if f.has("until") else math.inf))
+                                  f.number("dropout", 0.0, minimum=0.0, maximum=1.0), start_s, until))
 
     buttons = []
     for f in top.nodes("buttons"):
         f.only("at", "press", "duration")
-        buttons.append(ButtonPress(f.number("at", minimum=0.0), f.text("press", choices=("green", "black")),
-                                   f.number("duration", 0.5, positive=True)))
+        buttons.append(ButtonPress(f.number("at", minimum=0.0, maximum=MAX_TIME),
+                                   f.text("press", choices=("green", "black")),
+                                   f.number("duration", 0.5, positive=True, maximum=60.0)))
     rf = []
     for f in top.nodes("rf"):
         f.only("at", "trigger", "mode")
@@ -444,14 +511,15 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
         trigger = f.boolean("trigger") if f.has("trigger") else None
         if mode is None and trigger is None:
             raise f.error("at", "an RF event changes the trigger (trigger: true/false) or the mode (mode: manual)")
-        rf.append(RfEvent(f.number("at", minimum=0.0), trigger, None if mode is None else mode == "manual"))
+        rf.append(RfEvent(f.number("at", minimum=0.0, maximum=MAX_TIME), trigger,
+                          None if mode is None else mode == "manual"))
 
     name = top.text("name", f"{site.name}/{path.parent.name}")
     return Course(
         name=name, path=path, site=site, description=top.text("description", ""),
-        time_limit=top.number("time_limit", 600.0, positive=True), start=start,
+        time_limit=top.number("time_limit", 600.0, positive=True, maximum=MAX_TIME), start=start,
         cones=tuple(c for _, _, c in cones), obstacles=tuple(o for _, _, o in obstacles),
-        movers=tuple(m for _, _, m in movers), banners=tuple(banners), lighting=lighting,
+        movers=tuple(m for _, _, m in movers), banners=tuple(b for _, _, b in banners), lighting=lighting,
         lighting_changes=tuple(sorted(light_changes, key=lambda c: c[0])), gps=gps,
         faults=tuple(faults), buttons=tuple(buttons), rf_events=tuple(rf), doc=doc,
     )

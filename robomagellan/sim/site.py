@@ -24,7 +24,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
+from ..fileio import ConfigError
+from ..geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map, read_map_image
 from ..geo.geodesy import LocalFrame
 
 DEFAULT_HEIGHT = 2.5  # m, for impassable cells without a height layer
@@ -114,9 +115,10 @@ class Site:
 def _layer(path: Path, shape: tuple[int, int], colour: bool, map_path: Path) -> np.ndarray | None:
     if not path.exists():
         return None
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise MapError(path, "cannot be read as an image")
+    try:
+        img = read_map_image(path, "layer image", colour)
+    except ConfigError as exc:
+        raise MapError(path, exc.detail) from None
     if img.shape[:2] != shape:
         raise MapError(path, f"is {img.shape[1]} x {img.shape[0]} px but the map image of {map_path} is "
                              f"{shape[1]} x {shape[0]}; the simulator's layers must match the map")

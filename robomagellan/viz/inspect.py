@@ -15,7 +15,6 @@ of a robomagellan run).
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import warnings
@@ -24,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..fileio import ConfigError, check_regular_file, parse_json
 from ..mission.report import format_summary
 from .rerun_viewer import (
     APPLICATION_ID,
@@ -100,10 +100,10 @@ def read_recording(path: str | Path) -> Recording:
     from rerun.chunk import RrdReader
 
     path = str(path)
-    if not Path(path).exists():
-        raise RecordingError(f"{path}: no such file")
-    if Path(path).is_dir():
-        raise RecordingError(f"{path}: is a directory, not a recording (.rrd)")
+    try:
+        check_regular_file(path, "recording")
+    except ConfigError as exc:
+        raise RecordingError(str(exc)) from None
     report: dict[str, Any] | None = None
     timed: list[tuple[float, str]] = []
     rec = Recording(path, {})
@@ -152,9 +152,9 @@ def read_recording(path: str | Path) -> Recording:
 
 def _parse_report(path: str, text: str) -> dict[str, Any]:
     try:
-        report = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise RecordingError(f"{path}: {SUMMARY_ENTITY} is not the JSON of a run report ({exc})") from None
+        report = parse_json(text, f"{path} ({SUMMARY_ENTITY})").data
+    except ConfigError as exc:
+        raise RecordingError(f"{exc}: not the JSON of a run report") from None
     needed = ("result", "transitions", "routes", "replans", "cones_touched", "collisions", "sim_time_s")
     if not isinstance(report, dict) or any(key not in report for key in needed):
         raise RecordingError(f"{path}: {SUMMARY_ENTITY} is not a robomagellan run report")

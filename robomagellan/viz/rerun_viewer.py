@@ -35,13 +35,13 @@ import socket
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
 
 from ..executive import topics
+from ..fileio import ConfigError, check_output_file
 from ..geo.costmap import CostMap, Transform2D
 from ..geo.geodesy import GeodesyError, LocalFrame
 from ..mission.report import RouteCounter
@@ -138,8 +138,13 @@ class ViewerTarget:
                                         "e.g. save:run.rrd")
             return cls("save", where)
         if sep and kind == "connect":
-            scheme = urlsplit(where).scheme
-            if scheme not in _URL_SCHEMES or not urlsplit(where).hostname:
+            try:
+                url = urlsplit(where)
+                url.port  # noqa: B018 - raises ValueError for a port out of 0..65535 or not a number
+            except ValueError as exc:
+                raise ViewerTargetError(f"--rerun connect:{where}: {exc} (expected a viewer's URL such as "
+                                        f"{DEFAULT_CONNECT_URL})") from None
+            if url.scheme not in _URL_SCHEMES or not url.hostname:
                 raise ViewerTargetError(f"--rerun connect:{where}: expected a viewer's URL such as "
                                         f"{DEFAULT_CONNECT_URL}")
             return cls("connect", where)
@@ -153,14 +158,10 @@ class ViewerTarget:
     def check(self) -> None:
         """Raise :class:`ViewerTargetError` now if the recording cannot go where asked."""
         if self.kind == "save":
-            path = Path(self.where)
-            if path.is_dir():
-                raise ViewerTargetError(f"--rerun save:{self.where}: is a directory; give a file such as run.rrd")
-            folder = path.absolute().parent
-            if not folder.is_dir():
-                raise ViewerTargetError(f"--rerun save:{self.where}: folder {folder} does not exist")
-            if not _writable(path):
-                raise ViewerTargetError(f"--rerun save:{self.where}: not writable")
+            try:
+                check_output_file(self.where, "--rerun save:")
+            except ConfigError as exc:
+                raise ViewerTargetError(str(exc)) from None
         elif self.kind == "spawn":
             if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or
                                                          os.environ.get("WAYLAND_DISPLAY")):
@@ -174,12 +175,6 @@ class ViewerTarget:
             except OSError as exc:
                 raise ViewerTargetError(f"--rerun connect:{self.where}: no rerun viewer answers there "
                                         f"({exc.strerror or exc}); start one with: rerun") from None
-
-
-def _writable(path: Path) -> bool:
-    if path.exists():
-        return os.access(path, os.W_OK)
-    return os.access(path.absolute().parent, os.W_OK)
 
 
 def open_recording(target: ViewerTarget, name: str, default_blueprint: Any = None):

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import re
+import struct
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from robomagellan.hardware import protocol as p
+from robomagellan.hardware.protocol import (
+    Datum, DatumId, Frame, FrameDecoder, ProtocolError, cobs_encode, crc16, encode_frame,
+)
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
 
@@ -156,3 +161,36 @@ def test_the_documented_identifier_table_matches_the_code() -> None:
     rows = re.findall(r"^\| (0x[0-9A-F]{2}) \| (\w+) \| [^|]+ \| (\S+) \| (-?\d+) \.\. (-?\d+) \|", doc, re.M)
     documented = {int(i, 16): (name, unit, int(lo), int(hi)) for i, name, unit, lo, hi in rows}
     assert documented == {s.id: (s.name, s.unit, s.minimum, s.maximum) for s in p.DATUMS.values()}
+
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["crc-high-byte", "crc-low-byte"])
+@pytest.mark.parametrize("flip", [0x01, 0x80, 0xFF])
+def test_a_frame_with_either_crc_byte_damaged_is_rejected(which, flip):
+    """Each of the two CRC bytes counts on its own: damage to one alone is a CRC error, no frame."""
+    body = bytearray([7]) + struct.pack("<Bq", DatumId.SONAR_3, 1234)
+    crc = crc16(bytes(body))
+    good = body + bytes((crc >> 8, crc & 0xFF))
+    assert FrameDecoder().feed(cobs_encode(bytes(good)) + b"\x00")[0].datums == (Datum(DatumId.SONAR_3, 1234),)
+    bad = bytearray(good)
+    bad[len(body) + which] ^= flip
+    decoder = FrameDecoder()
+    assert decoder.feed(cobs_encode(bytes(bad)) + b"\x00") == []
+    assert decoder.counters.crc_errors == 1 and decoder.counters.frames == 0
+
+
+@pytest.mark.parametrize("seq, datums", [
+    (1.5, [Datum(1, 2)]), ("3", [Datum(1, 2)]), (True, [Datum(1, 2)]), (1, [Datum(1, 2.0)]), (1, [Datum(1, "2")]),
+    (1, [Datum(1.0, 2)]), (1, [Datum(None, 2)]), (1, [(1, 2)]), (1, "ab"), (1, None), (1, [Datum(True, 1)])])
+def test_encode_frame_refuses_wrong_types_with_a_protocol_error(seq, datums):
+    with pytest.raises(ProtocolError):
+        encode_frame(seq, datums)
+
+
+def test_the_decoder_takes_any_bytes_like_object():
+    import array
+
+    wire = encode_frame(3, [Datum(DatumId.BUMPER, 1)])
+    for data in (wire, bytearray(wire), memoryview(wire), memoryview(bytearray(wire))[0:], array.array("B", wire)):
+        assert FrameDecoder().feed(data) == [Frame(3, (Datum(DatumId.BUMPER, 1),))]
+    assert encode_frame(np.int64(3), [Datum(np.int32(DatumId.BUMPER), np.int64(1))]) == wire  # numpy integers

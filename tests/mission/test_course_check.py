@@ -156,8 +156,12 @@ cones:
 
 
 def test_a_picture_that_cannot_be_written_is_one_line_and_exit_2(tmp_path, capsys):
-    assert main(["course", "fine_approach", "--png", str(tmp_path / "no" / "such" / "x.png")]) == 2
+    picture = tmp_path / "no" / "such" / "x.png"
+    assert main(["course", "fine_approach", "--png", str(picture)]) == 2  # refused before the course is loaded
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert "cannot write the image" in line
+    assert line == f"--png {picture}: folder {picture.parent} does not exist"
+    assert main(["course", "fine_approach", "--png", str(tmp_path / "x.svg")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "OpenCV writes no image with this suffix" in line
     assert main(["course", "--png", str(tmp_path / "x.png")]) == 2
     assert "give the course too" in capsys.readouterr().err

@@ -73,7 +73,7 @@ def test_summary_counts_success_only_with_the_final_cone_and_no_collision():
 
 
 @pytest.mark.parametrize("args, says", [
-    (["nothere.fsm"], "no such file"),
+    (["nothere.fsm"], "behaviour file not found"),
     ([SINGLE, "--course", "nowhere"], "is not a known course"),
     ([SINGLE, "--robot", "r2d2"], "is not a known robot"),
     ([SINGLE, "--report", "/no/such/folder/x.json"], "does not exist"),

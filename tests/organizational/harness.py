@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from robomagellan.executive.topics import DIAGNOSTICS
 from robomagellan.organizational import builtins
 from robomagellan.organizational.checker import check_source
@@ -70,6 +72,14 @@ def recording_library(trace: Trace) -> Library:
     def boom(ctx):
         raise ZeroDivisionError("plugin maths")
 
+    answers = {"array": lambda: np.array([1, 2]), "list": lambda: [0], "none": lambda: None,
+               "numpy_true": lambda: np.bool_(True), "yes": lambda: True}
+
+    @condition("answer", params=[Param("kind", ParamType.CHOICE, choices=tuple(answers))],
+               doc="answers with a value of that kind, right or wrong")
+    def answer(ctx, kind):
+        return answers[kind]()
+
     @variable("test.value", ParamType.NUMBER, "whatever world.values['raw'] holds")
     def test_value(runtime):
         return runtime.services["world"].values.get("raw")
@@ -77,7 +87,7 @@ def recording_library(trace: Trace) -> Library:
     library = Library()
     for source in (builtins, velocity, planner_actions):
         library.add_from(source)
-    library.add_from([mark, raise_flag, flag, never, above, above_kw, boom, test_value])
+    library.add_from([mark, raise_flag, flag, never, above, above_kw, boom, answer, test_value])
     return library
 
 
@@ -135,6 +145,7 @@ HEADER = """@Actions
 + never : never
 + above : above
 + above_kw : above_kw
++ answer : answer
 + after : check_timer
 + more : check_counter_bigger
 + failed : module_failed

@@ -6,6 +6,7 @@ from robomagellan.runtime import Module
 
 from robomagellan.organizational.controller import _positional_order
 
+from . import harness
 from .harness import HEADER, PERIOD, Trace, recording_library, tick_machine
 
 
@@ -120,7 +121,11 @@ def test_a_raising_action_is_a_diagnostic_at_its_line_and_the_run_continues():
     text = machine("a", "+ a\n    boom() && mark(tag: after_boom)\n    mark(tag: next_line)\n")
     run = tick_machine(text, 4)
     assert run.trace.by_tick() == {k: ["after_boom", "next_line"] for k in range(1, 5)}
-    assert run.errors() == [f"t.fsm:{line_of(text, 'boom()')}:5: error: action boom failed: ZeroDivisionError: plugin maths"]
+    # the message names the call's line and, for an action from outside the package, where it is written
+    plugin = harness.__file__
+    defined = line_of(open(plugin, encoding="utf-8").read(), '@action("boom"')
+    assert run.errors() == [f"t.fsm:{line_of(text, 'boom()')}:5: error: action boom from {plugin}:{defined} failed: "
+                            "ZeroDivisionError: plugin maths"]
 
 
 def test_an_action_of_a_module_not_running_says_so():
@@ -216,3 +221,20 @@ def test_a_sideways_velocity_is_one_warning_and_the_command_still_goes_out():
     assert run.errors() == [f"t.fsm:{line_of(text, 'vel(x')}:5: warning: set_velocity: y = 0.2 ignored: this robot "
                             "drives differentially and cannot move sideways"]
     assert run.runtime.bus.latest_message(topics.CMD_VEL).linear == 0.5
+
+
+
+
+def test_a_condition_that_answers_anything_but_true_or_false_is_its_error_and_counts_as_false():
+    """bool() of a numpy array raises, of a list is its length: a line's truth is True or False only (a
+    numpy boolean is one), and any other answer is the condition's bug, said once at its line."""
+    body = "".join(f"    answer(kind: {k}) >> mark(tag: {k})\n" for k in ("array", "list", "none", "numpy_true", "yes"))
+    text = machine("a", "+ a\n" + body)
+    run = tick_machine(text, 2)
+    assert run.trace.by_tick() == {1: ["numpy_true", "yes"], 2: ["numpy_true", "yes"]}
+    plugin = harness.__file__
+    defined = line_of(open(plugin, encoding="utf-8").read(), '@condition("answer"')
+    wrong = (("array", "a value of type ndarray (shape (2,))"), ("list", "a value of type list"),
+             ("none", "a value of type NoneType"))
+    assert run.errors() == [f"t.fsm:{line_of(text, f'kind: {kind})')}:5: error: condition answer from {plugin}:{defined} "
+                            f"returned {what}, not true or false; counted as false" for kind, what in wrong]

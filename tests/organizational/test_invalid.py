@@ -49,6 +49,8 @@ CASES = [
     ('missing_value', 21, 14, "missing value for parameter 'name'"),
     ('misspelt_section', 9, 1, "unknown section '@Condition'; did you mean '@Conditions'? (sections: @Actions, @Conditions, @States, @FSM)"),
     ('name_with_space', 21, 14, "parameter 'name' of timer (add_timer) expects a name (letters, digits and '_', not starting with a digit), got 'my timer'"),
+    ('no_states', 4, 1, "the behaviour has no states: declare at least one under @States ('+ name') and give it its lines under @FSM"),
+    ('non_ascii_digits', 22, 23, "parameter 'time' of after (check_timer) expects a number, got '\u0662': write numbers with the digits 0-9, a '.' and an exponent (e.g. 1500 or 1.5e3), nothing else"),
     ('no_sections', 1, 1, 'the file has no sections: a behaviour needs @States and @FSM sections (see docs/behaviour-language.md)'),
     ('not_utf8', 17, 6, 'the file is not UTF-8 text (byte 0xe7 at line 17, column 6); save it as UTF-8'),
     ('nothing_after_and', 21, 19, "expected a call after '&&'"),
@@ -105,3 +107,18 @@ def test_invalid_file(name, line, column, message, monkeypatch, capsys):
     caret = lines[lines.index(errors[0]) + 2] if name not in ("empty_file",) else None
     if caret is not None:
         assert caret.index("^") == column - 1
+
+
+def test_a_change_state_to_a_state_with_a_body_but_not_declared_is_refused(monkeypatch, capsys):
+    """With an @States section, a body does not declare its state: a transition to it is an error at the
+    transition (not only at the body), so the machine is never built with a state @States does not name."""
+    from robomagellan.app import build_library
+    from robomagellan.organizational.checker import check_source
+    from robomagellan.organizational.source import decode_source
+
+    text = (DATA / "body_for_undeclared_state.fsm").read_text().replace("go(next_state: finish)",
+                                                                         "go(next_state: extra)")
+    result = check_source(decode_source(text.encode(), "t.fsm"), build_library())
+    errors = sorted((p.line, p.column, p.message) for p in result.problems if p.is_error)
+    assert result.machine is None and errors[0] == (
+        22, 44, "'extra' is not a declared state (declare it under @States, or use last_state or terminate)")

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ...fileio import ConfigError, check_image_output, printable, read_json
 from ...geo.costmap import MapError, load_map
 from .cspace import ConfigurationSpace, CSpaceError, InflationSettings
 from .rrt import PlannerSettings, PlannerSettingsError, PlanResult, RoutePlanner
@@ -76,7 +77,7 @@ def _non_negative(text: str) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare ``plan``'s arguments on ``parser`` (its own, or a ``robomagellan`` subcommand's)."""
-    from robomagellan.cli import positive_number
+    from robomagellan.cli import positive_number, seed
 
     parser.add_argument("map", metavar="MAP_YAML", type=Path, help="the map (ROS map_server YAML + image)")
     parser.add_argument("--start", type=_point, metavar="X,Y", help="start point, map-frame metres")
@@ -87,7 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="R", help="robot radius in metres: obstacles grow by it (default %(default)s)")
     parser.add_argument("--margin", type=_non_negative, default=InflationSettings.margin, metavar="M",
                         help="extra clearance in metres on top of the radius (default %(default)s)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed: same seed, same routes (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="random seed: same seed, same routes (default 0)")
     parser.add_argument("--time-limit", type=positive_number, default=PlannerSettings.time_limit_s, metavar="S",
                         help="planning time limit per query in seconds (default %(default)s)")
     parser.add_argument("--json", action="store_true", help="print one JSON list, an entry per query")
@@ -98,24 +99,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def read_queries(path: Path) -> list[Query]:
     """Parse a queries file; a file-level problem raises ``ValueError``, a bad entry becomes ``Query.error``."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ValueError(f"{path}: queries file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot be read: {exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+        doc = read_json(path, "queries file")
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
+    data = doc.data
     if not isinstance(data, list):
         raise ValueError(f'{path}: must be a JSON list of {{"start": [x, y], "goal": [x, y]}}, '
                          f"got a {type(data).__name__}")
     queries = []
     for number, item in enumerate(data, 1):
-        where = f"{path}: query {number}"
+        line = doc.line_of(f"[{number - 1}]")
+        where = f"{path}:{line}: query {number}" if line else f"{path}: query {number}"
         if not isinstance(item, dict):
-            queries.append(Query(number, None, None, f'{where}: must be {{"start": [x, y], "goal": [x, y]}}, '
-                                                      f"got {json.dumps(item)}"))
+            queries.append(Query(number, None, None, printable(f'{where}: must be {{"start": [x, y], '
+                                                                f'"goal": [x, y]}}, got {_shown(item)}')))
             continue
         points, problems = {}, []
         for key in ("start", "goal"):
@@ -125,15 +122,21 @@ def read_queries(path: Path) -> list[Query]:
             elif (not isinstance(value, list) or len(value) != 2
                   or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
                          for v in value)):
-                problems.append(f"'{key}' must be [x, y] in metres, got {json.dumps(value)}")
+                problems.append(f"'{key}' must be [x, y] in metres, got {_shown(value)}")
             else:
                 points[key] = (float(value[0]), float(value[1]))
         unknown = sorted(set(item) - {"start", "goal"})
         if unknown:
             problems.append(f"unknown key '{unknown[0]}' (expected start and goal)")
         queries.append(Query(number, points.get("start"), points.get("goal"),
-                             f"{where}: " + "; ".join(problems) if problems else ""))
+                             printable(f"{where}: " + "; ".join(problems)) if problems else ""))
     return queries
+
+
+def _shown(value: Any) -> str:
+    """A JSON value as the file would have it, cut short."""
+    text = json.dumps(value)
+    return text if len(text) <= 60 else text[:56] + " ..."
 
 
 def check_query(query: Query, cspace: ConfigurationSpace, label: str) -> str:
@@ -189,6 +192,13 @@ def main(args: argparse.Namespace) -> int:
             print(f"plan: {exc}", file=err)
             return EXIT_BAD_INPUT
         label = f"{args.queries}: query"
+
+    if args.png is not None:
+        try:
+            check_image_output(args.png, "--png")
+        except ConfigError as exc:
+            print(f"plan: {exc}", file=err)
+            return EXIT_BAD_INPUT
 
     def fail_all(message: str) -> int:
         print(f"plan: {message}", file=err)
@@ -251,7 +261,7 @@ def _summarise(number: int, result: PlanResult) -> None:
 
 
 def _write_png(path: Path, cspace: ConfigurationSpace, results: list[PlanResult]) -> int:
-    from ...fileio import ConfigError, write_image
+    from ...fileio import write_image
     from .render import draw_plans
 
     try:

@@ -107,7 +107,7 @@ def test_bad_queries_are_named_and_the_others_still_answered(tmp_path, capsys):
     assert [e["ok"] for e in entries] == [True, False, False, False, False, False, True]
     lines = err.strip().splitlines()
     assert len(lines) == 5
-    assert f"{queries}: query 2: 'goal' is missing" in lines[0]
+    assert f"{queries}:1: query 2: 'goal' is missing" in lines[0]  # the line where the query starts
     assert "query 3: goal (80, 5) is outside the map" in lines[1] and "x 0..60" in lines[1]
     assert "query 4: start (30, 10) is inside an obstacle" in lines[2]
     assert "query 5: 'start' must be [x, y]" in lines[3]

@@ -6,7 +6,7 @@ start: {latitude: -15.76458667, longitude: -47.87241336, heading: 90}
 cones:
   - {name: final, latitude: -15.76404445, longitude: -47.87101357, final: true}
 movers:
-  - {name: resident, path: [[-15.76521926, -47.87143350], [-15.76395408, -47.87143351]], speed: 1.1}
+  - {name: resident, path: [[-15.76521926, -47.87132152], [-15.76395408, -47.87132153]], speed: 1.1}  # east of the fenced playground
 buttons:  # at the start line: black sets the GPS origin there; green, on the judge's signal, starts the run
   - {at: 0.5, press: black}
   - {at: 3.0, press: green}
