@@ -18,6 +18,7 @@ import importlib
 import logging
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -26,7 +27,7 @@ from . import __version__
 from .organizational.diagnostics import format_report
 
 if TYPE_CHECKING:
-    from .sim.robots import RobotProfile
+    from .robot import RobotProfile
     from .sim.site import Site
 
 #: (name, one-line help, module providing add_arguments(parser) and main(args) -> int)
@@ -35,8 +36,12 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
     ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
      "robomagellan.mission.sweep"),
+    ("tune", "search the modules' parameters (Optuna) over courses and seeds; write the best as a --params file",
+     "robomagellan.mission.tune"),
     ("course", "check a course and show what it holds (without one: list the shipped courses)",
      "robomagellan.mission.course_check"),
+    ("gps", "check a GPS receiver (or a log of its NMEA): every fix as the robot would publish it, then a summary",
+     "robomagellan.hardware.gps_check"),
 ]
 
 EXIT_OK = 0
@@ -52,6 +57,19 @@ def add_params_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="FILE.yaml",
                    help="module parameters ('module: {parameter: value}', e.g. 'trajectory: {max_speed: 1.2}'); "
                         "'library' lists them")
+
+
+def add_executor_options(p: argparse.ArgumentParser) -> None:
+    """Where the runs happen: this machine's cores (``--jobs``) or a Dask cluster (``--scheduler``)."""
+    from .mission.sweep import RUN_MEMORY_MB, default_jobs
+
+    p.add_argument("--jobs", type=count, default=None, metavar="J",
+                   help=f"runs at a time on this machine, each in its own process (default: one per core, as many "
+                        f"as the free memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="send the runs to this Dask scheduler's workers ('dask scheduler' on one machine, "
+                        "'dask worker tcp://HOST:8786' on each; the runs' files travel with them) instead of "
+                        "running them on this machine")
 
 
 def _checked(args: argparse.Namespace):
@@ -109,7 +127,7 @@ def _backend(args: argparse.Namespace):
 
         check_serial_port(args.hardware)
         from .sim.course import load_course
-        from .sim.robots import load_robot
+        from .robot import load_robot
 
         # On the robot the course is still needed: its cones' coordinates and its map.
         course, robot = load_course(args.course), load_robot(args.robot)
@@ -266,7 +284,7 @@ def check_serial_port(port: str) -> None:
                                 "dialout group: sudo usermod -aG dialout $USER, then log in again)")
 
 
-def _serial_port(text: str, example: str) -> tuple[str, int | None]:
+def serial_port_argument(text: str, example: str) -> tuple[str, int | None]:
     """``PORT`` or ``PORT:BAUD`` -> (port, baud or None). A pyserial URL (``socket://host:port``) takes no baud."""
     if "://" in text:
         return text, None
@@ -279,11 +297,11 @@ def _serial_port(text: str, example: str) -> tuple[str, int | None]:
 
 
 def _gps_port(text: str) -> tuple[str, int | None]:
-    return _serial_port(text, "/dev/ttyUSB0:4800")
+    return serial_port_argument(text, "/dev/ttyUSB0:4800")
 
 
 def _imu_port(text: str) -> tuple[str, int | None]:
-    return _serial_port(text, "/dev/serial0:115200")
+    return serial_port_argument(text, "/dev/serial0:115200")
 
 
 def _port_params(port: str, baud: int | None) -> dict[str, object]:
@@ -427,9 +445,26 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: a list of numbers whose first is negative ("-13.97,-23.93"): a value, though argparse takes it for an option
+_NEGATIVE_LIST = re.compile(r"-\d[\d.eE+-]*(,\s*[+-]?[\d.eE+-]+)+")
+
+
+def attach_negative_values(words: Sequence[str]) -> list[str]:
+    """``--start -13.97,-23.93`` as ``--start=-13.97,-23.93``: argparse refuses a value that begins with '-'
+    unless it is a single number, and every ROS map with a negative origin needs such points."""
+    out: list[str] = []
+    for word in words:
+        if out and _NEGATIVE_LIST.fullmatch(word) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={word}"
+        else:
+            out.append(word)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = attach_negative_values(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
-    if not (sys.argv[1:] if argv is None else argv):  # no command at all: what there is to do, not an error
+    if not argv:  # no command at all: what there is to do, not an error
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
     args = parser.parse_args(argv)

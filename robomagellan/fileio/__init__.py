@@ -23,13 +23,24 @@ from .files import (
     write_text_whole,
     write_whole,
 )
-from .images import ImageHeader, check_image_output, image_header, quiet_codecs, read_image, write_image
+from .images import (
+    MAX_IMAGE_BYTES,
+    ImageHeader,
+    check_image_output,
+    check_image_size,
+    decode_image,
+    image_header,
+    quiet_codecs,
+    read_image,
+    read_image_file,
+    write_image,
+)
 from .json_reader import parse_json, read_json
 from .yaml_reader import MAX_DEPTH, MAX_INTEGER_DIGITS, MAX_NODES, parse_yaml, read_yaml
 
 __all__ = [
-    "MAX_DEPTH", "MAX_INTEGER_DIGITS", "MAX_NODES", "MAX_TEXT_BYTES", "ConfigError", "Document", "ImageHeader",
-    "YamlDoc", "check_image_output", "check_output_file", "check_regular_file", "image_header", "parse_json", "parse_yaml", "printable",
-    "quiet_codecs", "read_bytes", "read_image", "read_json", "read_text", "read_yaml", "shown", "write_image",
+    "MAX_DEPTH", "MAX_IMAGE_BYTES", "MAX_INTEGER_DIGITS", "MAX_NODES", "MAX_TEXT_BYTES", "ConfigError", "Document", "ImageHeader",
+    "YamlDoc", "check_image_output", "check_image_size", "check_output_file", "decode_image", "check_regular_file", "image_header", "parse_json", "parse_yaml", "printable",
+    "quiet_codecs", "read_bytes", "read_image", "read_image_file", "read_json", "read_text", "read_yaml", "shown", "write_image",
     "write_text_whole", "write_whole",
 ]

@@ -175,20 +175,25 @@ def quiet_codecs() -> Iterator[None]:
         cv2.utils.logging.setLogLevel(level)
 
 
-def read_image(path: str | os.PathLike[str], what: str, *, colour: bool | None = None, max_side: int,
-               max_pixels: int, why: str) -> Any:
-    """Decode the image file ``path`` (OpenCV's array; ``colour`` None: as stored, True: BGR, False: grey).
+def read_image_file(path: str | os.PathLike[str], what: str, *, max_side: int, max_pixels: int,
+                    why: str) -> tuple[bytes, ImageHeader]:
+    """The bytes of the image file ``path`` and its header, not decoded.
 
-    Refused with a :class:`ConfigError` before decoding: a file that is not
-    a regular file, not one of :data:`FORMATS`, or whose header declares
-    more than ``max_side`` pixels on a side or ``max_pixels`` in all -
-    ``why`` says why that is the limit.
+    Refused with a :class:`ConfigError`: a file that is not a regular file,
+    not one of :data:`FORMATS`, or whose header declares more than
+    ``max_side`` pixels on a side or ``max_pixels`` in all - ``why`` says
+    why that is the limit.
     """
-    import cv2
-    import numpy as np
-
     data = read_bytes(path, what, MAX_IMAGE_BYTES)
     header = image_header(data)
+    check_image_size(header, path, what, max_side=max_side, max_pixels=max_pixels, why=why)
+    assert header is not None
+    return data, header
+
+
+def check_image_size(header: ImageHeader | None, path: str | os.PathLike[str], what: str, *, max_side: int,
+                     max_pixels: int, why: str) -> None:
+    """Refuse (a :class:`ConfigError`) an image that is none of :data:`FORMATS`, or larger than the limits."""
     if header is None:
         raise ConfigError(path, f"{what} cannot be read as an image (it is none of {FORMATS})")
     w, h = header.width, header.height
@@ -197,6 +202,15 @@ def read_image(path: str | os.PathLike[str], what: str, *, colour: bool | None =
     if w > max_side or h > max_side or w * h > max_pixels:
         raise ConfigError(path, f"{what} is {w} x {h} pixels ({header.format}); the limit is {max_side} pixels "
                                 f"on a side and {max_pixels / 1e6:g} million in all: {why}")
+
+
+def decode_image(data: bytes, header: ImageHeader, path: str | os.PathLike[str], what: str,
+                 colour: bool | None = None) -> Any:
+    """OpenCV's array of an image :func:`read_image_file` read (``colour`` None: as stored, True: BGR,
+    False: grey); a damaged one is a :class:`ConfigError`."""
+    import cv2
+    import numpy as np
+
     flags = cv2.IMREAD_UNCHANGED if colour is None else (cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE)
     with quiet_codecs():
         try:
@@ -206,10 +220,18 @@ def read_image(path: str | os.PathLike[str], what: str, *, colour: bool | None =
             raise ConfigError(path, f"{what} cannot be decoded ({header.format}): {reason}") from None
     if image is None or image.size == 0:
         raise ConfigError(path, f"{what} cannot be decoded: the {header.format} data is damaged or cut short")
+    h, w = header.height, header.width
     if image.shape[:2] not in ((h, w), (w, h)):  # (w, h): a JPEG turned by its EXIF orientation
         raise ConfigError(path, f"{what} decodes to {image.shape[1]} x {image.shape[0]} pixels, not the {w} x {h} "
                                 "its header declares")
     return image
+
+
+def read_image(path: str | os.PathLike[str], what: str, *, colour: bool | None = None, max_side: int,
+               max_pixels: int, why: str) -> Any:
+    """Read and decode the image file ``path``: :func:`read_image_file` then :func:`decode_image`."""
+    data, header = read_image_file(path, what, max_side=max_side, max_pixels=max_pixels, why=why)
+    return decode_image(data, header, path, what, colour)
 
 
 def check_image_output(path: str | os.PathLike[str], option: str) -> None:

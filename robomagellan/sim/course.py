@@ -33,7 +33,7 @@ from ..executive.topics import SONAR_NAMES
 from ..fileio import ConfigError, YamlDoc, check_regular_file, read_yaml
 from ..geo.costmap import LETHAL
 from ..runtime.params import did_you_mean
-from .fields import Fields
+from ..fields import Fields
 from .site import Site, load_site
 
 MAPS_ROOT = Path(__file__).resolve().parents[2] / "maps"

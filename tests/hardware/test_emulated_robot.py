@@ -33,7 +33,7 @@ async def _until(rt: Runtime, condition: Callable[[], bool], timeout: float, wha
 
 def _link_is(rt: Runtime, up: bool) -> Callable[[], bool]:
     def check() -> bool:
-        link = rt.bus.latest_message(topics.LINK)
+        link = rt.bus.latest(topics.LINK).message
         return link is not None and link.data == up
 
     return check
@@ -55,18 +55,18 @@ def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_bu
             while True:
                 rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
                 await rt.clock.sleep(0.05)
-                odom = rt.bus.latest_message(topics.ODOM)
-                if rt.clock.now() - start >= 1.5 and odom is not None and odom.pose.x >= 0.3:
+                odom = rt.bus.latest(topics.ODOM)
+                if rt.clock.now() - start >= 1.5 and odom is not None and odom.message.pose.x >= 0.3:
                     break
                 assert rt.clock.now() - start < 20.0, "the emulated robot did not drive 0.3 m in 20 s"
-            driving = (rt.bus.latest_message(topics.WHEELS_MEASURED), rt.bus.latest_message(topics.ODOM),
-                       rt.bus.latest_message("/sonar/us3"), rt.bus.latest_message(topics.RF))
+            driving = (rt.bus.latest(topics.WHEELS_MEASURED).message, rt.bus.latest(topics.ODOM).message,
+                       rt.bus.latest("/sonar/us3").message, rt.bus.latest(topics.RF).message)
             released = emu.rf(1000, 1500, 1500)
             let_go = rt.clock.now()
             while rt.clock.now() - let_go < 1.0:
                 rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
                 await rt.clock.sleep(0.05)
-            return driving, released, rt.bus.latest_message(topics.RF)
+            return driving, released, rt.bus.latest(topics.RF).message
 
         (measured, odom, us3, rf), released, rf_after = runtime.run(main, until=30.0)
 
@@ -102,7 +102,7 @@ def test_the_link_survives_the_board_vanishing_and_coming_back(firmware_built: N
         first.kill()  # the USB cable pulled: the board's device and the udev name pointing at it go
         port.unlink()  # (the dead pty's number is free for any process on the machine to take meanwhile)
         await _until(rt, _link_is(rt, False), 2.0, "the link to drop")
-        setpoint_down = rt.bus.latest_message(topics.WHEELS_SETPOINT)
+        setpoint_down = rt.bus.latest(topics.WHEELS_SETPOINT).message
         ticks_before = rt.bus.topics()[topics.WHEELS_SETPOINT]["published"]
         await rt.clock.sleep(1.0)
         alive = rt.bus.topics()[topics.WHEELS_SETPOINT]["published"] > ticks_before  # the runtime kept going
@@ -137,7 +137,7 @@ def test_a_port_that_does_not_exist_is_a_diagnostic_not_a_crash() -> None:
         await rt.clock.sleep(0.5)
         rt.bus.publish(topics.CMD_VEL, Twist(linear=1.0, stamp=rt.clock.now()))
         await rt.clock.sleep(0.1)
-        return rt.bus.latest_message(topics.LINK), rt.bus.latest_message(topics.WHEELS_SETPOINT)
+        return rt.bus.latest(topics.LINK).message, rt.bus.latest(topics.WHEELS_SETPOINT).message
 
     link, setpoint = runtime.run(main, until=5.0)
     assert not link.data

@@ -233,7 +233,7 @@ IMAGES: list[tuple[str, object, str]] = [
     ("png-truncated", png_header(50, 50), "cannot be decoded"),
     ("png-damaged", png(4, 4, b"\0" * 20)[:-20] + b"\x12" * 20, "cannot be decoded"),
     ("pgm-huge", PGM_HUGE, "is 30000 x 30000 pixels (PNM)"),
-    ("pgm-truncated", b"P5\n100 100\n255\n" + b"\0" * 10, "cannot be decoded"),
+    ("pgm-truncated", b"P5\n100 100\n255\n" + b"\0" * 10, "is not a valid PGM: 10 bytes of pixels for 100 x 100"),
     ("jpeg-huge", _jpeg_header(60000, 60000), "is 60000 x 60000 pixels (JPEG)"),
     ("bmp-huge", _bmp_header(40000, -40000), "is 40000 x 40000 pixels (BMP)"),
     ("tiff-huge", _tiff_header(50000, 50000), "is 50000 x 50000 pixels (TIFF)"),
@@ -263,7 +263,8 @@ def _image_cases() -> list[Case]:
                       {**SITE, "site/colors.png": png(4, 4, b"\0" * 20)},
                       says=("site/colors.png: ", "is 4 x 4 px but the map image")))
     cases.append(Case("image-missing", ("plan", MAP, "--start", "1,1", "--goal", "3,3"),
-                      {**SITE, "site/map.yaml": "image: nothere.png\nresolution: 0.2\norigin: [0, 0, 0]\n"},
+                      {**SITE, "site/map.yaml": "image: nothere.png\nresolution: 0.2\norigin: [0, 0, 0]\nnegate: 0\n"
+                                                "occupied_thresh: 0.65\nfree_thresh: 0.196\n"},
                       says=(f"{MAP}:1: field 'image'", "does not exist")))
     return cases
 
