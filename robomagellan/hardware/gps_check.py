@@ -28,13 +28,16 @@ import stat
 import sys
 from collections import Counter
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
+from ..fileio import ConfigError, read_bytes
 from ..runtime import Runtime
 from ..runtime.messages import Diagnostic, FixStatus, NavSatFix
 from .gps import Epoch, GpsReceiverModule
 from .nmea import RejectKind, Rejected
+
+#: the largest log read whole (bytes): a receiver at 115200 baud for an hour writes ~40 MB
+MAX_LOG_BYTES = 256 * 1024 * 1024
 
 EXIT_FIXES, EXIT_NO_FIX, EXIT_BAD_INPUT = 0, 1, 2
 #: a file is played at this rate unless PORT:BAUD says otherwise (most receivers ship at 9600)
@@ -228,6 +231,8 @@ def _source(text: str) -> tuple[str, int | None, bool]:
         raise ValueError(f"{path}: no such file (give an NMEA log, or the receiver's serial port)") from None
     if stat.S_ISDIR(mode):
         raise ValueError(f"{path}: is a folder, not an NMEA log or a serial port")
+    if not stat.S_ISCHR(mode):  # a FIFO, a socket: reading it as a log or opening it as a port would block
+        raise ValueError(f"{path}: is neither an NMEA log (a regular file) nor a serial port (a character device)")
     return path, baud, False
 
 
@@ -236,7 +241,7 @@ def check(source: str, baud: int | None, is_file: bool, *, seconds: float | None
     """Run the receiver (or the log) through the GPS module and print to ``out`` (stdout); the exit status,
     the summary record and every epoch as published."""
     out = sys.stdout if out is None else out
-    data = Path(source).read_bytes() if is_file else b""
+    data = read_bytes(source, "NMEA log", MAX_LOG_BYTES) if is_file else b""
     replay = LogReplay(data) if is_file else None
     tap = CheckTap(stream=None if is_file else out, as_json=as_json)
     runtime = Runtime(seed=0, simulated=is_file)
@@ -301,5 +306,8 @@ def main(args: argparse.Namespace) -> int:
         status, _, _ = check(source, baud, is_file, seconds=args.seconds, as_json=args.json)
     except OSError as exc:
         print(f"{source}: cannot be read: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
     return status

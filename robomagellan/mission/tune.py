@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -46,6 +47,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from ..fileio import ConfigError, check_regular_file
 from .sweep import (EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, SweepJob, check_version,
                     checked_courses, execute, first_of_each_site, is_success, jobs_of)
 
@@ -111,7 +113,11 @@ def open_study(path: str | None, identity: dict[str, Any], trials: int) -> optun
             raise TuneError(f"--study {path}: is a folder; give a file name such as study.db")
         if not file.parent.resolve().is_dir():
             raise TuneError(f"--study {path}: folder {file.parent.resolve()} does not exist")
-        if file.exists():
+        if os.path.lexists(file):
+            try:
+                check_regular_file(file, "study file")  # a FIFO would block the open below for ever
+            except ConfigError as exc:
+                raise TuneError(f"--study {exc}") from None
             with open(file, "rb") as f:
                 if f.read(16) != b"SQLite format 3\x00":
                     raise TuneError(f"--study {path}: is not a study file (not SQLite); give a new file name")
@@ -286,7 +292,7 @@ def counted(study: optuna.Study) -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import add_executor_options, add_params_option, add_plugin_option, count, positive_number
+    from robomagellan.cli import add_executor_options, add_params_option, add_plugin_option, count, duration_s, seed
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
     p.add_argument("file", metavar="FILE.fsm")
@@ -296,7 +302,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the courses every trial runs on (as for run; default competition_field/default)")
     p.add_argument("--robot", default="bruce", metavar="NAME|PATH", help="robot profile (default bruce)")
     p.add_argument("--seeds", type=count, default=5, metavar="N", help="seeds per course and trial (default 5)")
-    p.add_argument("--first-seed", type=int, default=0, metavar="S",
+    p.add_argument("--first-seed", type=seed, default=0, metavar="S",
                    help="the trials' seeds are S..S+N-1 (default 0); the check's come after them")
     p.add_argument("--trials", type=count, default=20, metavar="T",
                    help="trials in the study, those of a resumed one included (default 20)")
@@ -308,7 +314,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--study", metavar="FILE.db", help="keep the study in this SQLite file, to stop and resume it")
     p.add_argument("--write", default="tuned.yaml", metavar="FILE.yaml",
                    help="where the best parameters go, as a --params file (default tuned.yaml)")
-    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
+    p.add_argument("--time-limit", type=duration_s, default=None, metavar="S",
                    help="simulated seconds per run (default: each course's time limit)")
     add_plugin_option(p)
     add_params_option(p)
@@ -332,13 +338,13 @@ def _identity(args: argparse.Namespace, space: SearchSpace, courses: list[str], 
             "params_sha256": _digest([args.params])}
 
 
-def _check_writable(path: str) -> None:
-    from robomagellan.app import SetupError, check_report_path
+def _check_writable(path: str, inputs: tuple[str | None, ...]) -> None:
+    from robomagellan.fileio import ConfigError, check_output_file
 
     try:
-        check_report_path(path)
-    except SetupError as exc:
-        raise TuneError(str(exc).replace("--report", "--write", 1)) from None
+        check_output_file(path, "--write", inputs)
+    except ConfigError as exc:
+        raise TuneError(str(exc)) from None
 
 
 def main(args: argparse.Namespace) -> int:
@@ -355,7 +361,7 @@ def main(args: argparse.Namespace) -> int:
         courses = checked_courses(args.course, args.robot)
         space = read_search_space(args.space, run_modules(plugins))
         base = module_parameters(args.params, plugins)
-        _check_writable(args.write)
+        _check_writable(args.write, (args.file, args.space, args.params, args.study, *args.plugin))
         prune_after = min(args.seeds, args.prune_after or max(1, args.seeds // 3))
         try:
             import optuna  # noqa: F401

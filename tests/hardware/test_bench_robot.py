@@ -104,14 +104,22 @@ def _printed(stderr: str, variable: str) -> float:
 _LATE_IMU_ANSWERS = re.compile(r"the BNO055 on \S+: \d+ (no answer|unexpected)(, \d+ (no answer|unexpected))? in ")
 
 
-def _harmless(diagnostic: dict) -> bool:
-    """The warning a loaded machine may give a healthy run: a late answer from the IMU.
+def _harmless(diagnostic: dict, loaded: bool) -> bool:
+    """The warnings a loaded machine may give a healthy run: a late answer from the IMU, and - when the
+    machine is overloaded - a lapse of the emulated sensor board's heartbeat.
 
     A loaded machine can miss the module's 50 ms response timeout; the retry
     is the designed recovery (a request given up is counted as unanswered,
-    and asserted on).
+    and asserted on). With more runnable processes than cores (load average
+    above the core count: seen at 15 on 2 cores), simavr itself is
+    descheduled for more than the link's 0.3 s: the Pi then rightly stops
+    the motors until the board speaks again, and the drive's distance,
+    asserted below, still holds.
     """
-    return diagnostic["source"] == "imu" and _LATE_IMU_ANSWERS.match(diagnostic["message"]) is not None
+    if diagnostic["source"] == "imu":
+        return _LATE_IMU_ANSWERS.match(diagnostic["message"]) is not None
+    return loaded and diagnostic["source"] == "boards" and \
+        diagnostic["message"] == "no heartbeat from the sensor board for 0.3 s"
 
 
 def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metre_on_every_device(
@@ -182,7 +190,8 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
 
     # Nothing went stale or wrong: no input stale or GPS dead reckoning (localization), no link lost, no
     # motors stopped by the boards, no error from any device.
-    problems = [d for d in diagnostics if d["level"] != "ok" and not _harmless(d)]
+    loaded = os.getloadavg()[0] > (os.cpu_count() or 1)
+    problems = [d for d in diagnostics if d["level"] != "ok" and not _harmless(d, loaded)]
     assert problems == [], problems
     assert "compass: heading initialised from the compass" in [
         d["message"] for d in diagnostics if d["source"] == "localization"]

@@ -527,6 +527,26 @@ SWEEP = ("sweep", "ok.fsm", "--course", COURSE)
 
 ARGUMENTS: list[tuple[str, tuple[str, ...], str]] = [
     ("run-seed-text", (*RUN, "--seed", "abc"), "argument --seed"),
+    ("run-seed-negative", (*RUN, "--seed", "-1"), "argument --seed: a seed is a whole number from 0 to 2^63 - 1"),
+    ("run-seed-huge", (*RUN, "--seed", str(2**64)), "argument --seed: a seed is a whole number from 0 to 2^63 - 1"),
+    ("run-rate-huge", (*RUN, "--rate", "1e9"), "argument --rate: must be at most 200 Hz"),
+    ("run-time-limit-huge", (*RUN, "--time-limit", "1e300"), "argument --time-limit: must be at most 86400 s"),
+    ("run-rerun-connect-bad-port", (*RUN, "--rerun", "connect:rerun+http://127.0.0.1:99999/proxy"),
+     "--rerun connect:rerun+http://127.0.0.1:99999/proxy: Port out of range"),
+    ("run-rerun-connect-not-a-port", (*RUN, "--rerun", "connect:rerun+http://127.0.0.1:port/proxy"),
+     "--rerun connect:rerun+http://127.0.0.1:port/proxy: Port could not be cast"),
+    ("run-rerun-save-fifo", (*RUN, "--rerun", "save:pipe.rrd"), "--rerun save:pipe.rrd: is a named pipe (FIFO)"),
+    ("run-rerun-save-no-folder", (*RUN, "--rerun", "save:nowhere/r.rrd"), "--rerun save:nowhere/r.rrd: folder"),
+    ("run-hardware-a-file", ("run", "ok.fsm", "--hardware", "ok.fsm", "--quiet"), "ok.fsm: is not a serial port"),
+    ("run-hardware-fifo", ("run", "ok.fsm", "--hardware", "pipe.rrd", "--quiet"), "pipe.rrd: is not a serial port"),
+    ("run-report-the-params", (*RUN, "--params", "p.yaml", "--report", "p.yaml"),
+     "--report p.yaml: is one of the run's inputs"),
+    ("plan-seed-negative", (*PLAN, "--seed", "-3"), "argument --seed: a seed is a whole number"),
+    ("sweep-first-seed-negative", (*SWEEP, "--first-seed", "-5"), "argument --first-seed: a seed is a whole number"),
+    ("sweep-last-seed-too-far", (*SWEEP, "--first-seed", str(2**63 - 2), "--seeds", "3"),
+     "the last seed would pass 2^63 - 1"),
+    ("sweep-course-all-and-nope", ("sweep", "ok.fsm", "--course", "all", "--course", "nope"),
+     "course 'nope': is not a known course"),
     ("run-seed-fraction", (*RUN, "--seed", "1.5"), "argument --seed"),
     ("run-rate-zero", (*RUN, "--rate", "0"), "argument --rate: must be a positive number"),
     ("run-rate-nan", (*RUN, "--rate", "nan"), "argument --rate: must be a positive number"),
@@ -572,7 +592,7 @@ ARGUMENTS: list[tuple[str, tuple[str, ...], str]] = [
 
 
 def _argument_cases() -> list[Case]:
-    files = {"ok.fsm": BEHAVIOUR, **SITE}
+    files = {"ok.fsm": BEHAVIOUR, **SITE, "pipe.rrd": Fifo(), "p.yaml": "trajectory: {max_speed: 1.0}\n"}
     return [Case(f"args-{aid}", argv, files, says=(says,)) for aid, argv, says in ARGUMENTS]
 
 
@@ -621,6 +641,56 @@ def _recording_cases() -> list[Case]:
                  says=("r.rrd:", says)) for rid, content, says in RECORDINGS]
 
 
+# gps: a receiver's port or a log of its NMEA ----------------------------------------------------------
+
+GPS_SOURCES: list[tuple[str, object, tuple[str, ...], int, str]] = [
+    # (id, the file 'log' is, extra arguments, exit status, what the message says)
+    ("fifo", Fifo(), (), 2, "log: is neither an NMEA log (a regular file) nor a serial port"),
+    ("directory", Directory(), (), 2, "log: is a folder, not an NMEA log or a serial port"),
+    ("missing", None, (), 2, "log: no such file"),
+    ("bad-baud", "$GPGGA\r\n", ("--seconds", "1"), 2, "expected PORT or PORT:BAUD"),
+]
+
+
+def _gps_cases() -> list[Case]:
+    cases = [Case(f"gps-{gid}", ("gps", "log" + (":fast" if gid == "bad-baud" else ""), *extra),
+                  {} if content is None else {"log": content}, status=status, says=(says,))
+             for gid, content, extra, status, says in GPS_SOURCES]
+    cases += [Case("gps-port-missing", ("gps", "/dev/ttyNOPE:4800"), says=("/dev/ttyNOPE: serial port does not exist",)),
+              Case("gps-seconds-zero", ("gps", "log", "--seconds", "0"), {"log": "x"},
+                   says=("argument --seconds: must be a positive number",)),
+              # a log of garbage is a log without a fix (exit 1, its summary), not bad input
+              Case("gps-garbage-log", ("gps", "log"), {"log": bytes(range(256)) * 8 + b"$GPGGA,,*00\r\n" * 5},
+                   status=1, form="any")]
+    return cases
+
+
+# tune: its search space, its study file and where it writes -------------------------------------------
+
+SPACE = "trajectory: {max_speed: [0.8, 1.6]}\n"
+TUNE = ("tune", "ok.fsm", "--space", "s.yaml", "--course", COURSE, "--trials", "1", "--seeds", "1")
+
+
+def _tune_cases() -> list[Case]:
+    files = {"ok.fsm": BEHAVIOUR, **SITE, "s.yaml": SPACE}
+    rows: list[tuple[str, dict, tuple[str, ...], tuple[str, ...]]] = [
+        ("space-alias-bomb", {"s.yaml": _BOMB}, (), ("s.yaml:6:", "once its aliases")),
+        ("space-duplicate", {"s.yaml": SPACE + "trajectory: {max_speed: [1, 2]}\n"}, (),
+         ("s.yaml:2:", "key 'trajectory' is given twice")),
+        ("space-fifo", {"s.yaml": Fifo()}, (), ("s.yaml:", "is not a regular file (a named pipe (FIFO))")),
+        ("space-unknown-parameter", {"s.yaml": "trajectory: {max_sped: [1, 2]}\n"}, (),
+         ("s.yaml:1:", "field 'trajectory.max_sped'", "has no parameter 'max_sped'")),
+        ("space-empty-range", {"s.yaml": "trajectory: {max_speed: [1.6, 0.8]}\n"}, (),
+         ("s.yaml:1:", "the range is empty")),
+        ("study-fifo", {"st.db": Fifo()}, ("--study", "st.db"), ("--study st.db:", "is not a regular file")),
+        ("study-not-sqlite", {"st.db": "not a database\n"}, ("--study", "st.db"), ("--study st.db:", "not SQLite")),
+        ("write-the-behaviour", {}, ("--write", "ok.fsm"), ("--write ok.fsm:", "is one of the run's inputs")),
+        ("write-fifo", {"out.yaml": Fifo()}, ("--write", "out.yaml"), ("--write out.yaml:", "named pipe")),
+        ("first-seed-negative", {}, ("--first-seed", "-1"), ("argument --first-seed",)),
+    ]
+    return [Case(f"tune-{tid}", (*TUNE, *extra), {**files, **more}, says=says) for tid, more, extra, says in rows]
+
+
 CASES: list[Case] = [*_yaml_cases(), *_json_cases(), *_image_cases(), *_course_cases(), *_map_cases(),
                      *_behaviour_cases(), *_plugin_cases(), *_argument_cases(), *_output_cases(),
-                     *_recording_cases()]
+                     *_recording_cases(), *_gps_cases(), *_tune_cases()]
