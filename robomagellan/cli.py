@@ -7,7 +7,7 @@ message - or the diagnostics - and exit status 2 before anything starts.
 Other parts of the project add subcommands through :data:`SUBCOMMANDS`: a
 module path whose module offers ``add_arguments(parser)`` and
 ``main(args) -> int`` (the route planner's ``plan``, for instance, lives in
-``robomagellan.functional.planner.cli``). A listed module that is not
+``robomagellan.mission.plan``). A listed module that is not
 installed is simply not offered.
 """
 
@@ -20,10 +20,11 @@ import math
 import os
 import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from . import __version__
+from .arguments import MAX_RATE, count, duration_s, rate_hz, seed, serial_port_argument
 from .organizational.diagnostics import format_report
 
 if TYPE_CHECKING:
@@ -32,8 +33,8 @@ if TYPE_CHECKING:
 
 #: (name, one-line help, module providing add_arguments(parser) and main(args) -> int)
 SUBCOMMANDS: list[tuple[str, str, str]] = [
-    ("plan", "plan a route on a map (the route planner)", "robomagellan.functional.planner.cli"),
-    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
+    ("plan", "plan a route on a map (the route planner)", "robomagellan.mission.plan"),
+    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.mission.inspect"),
     ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
      "robomagellan.mission.sweep"),
     ("tune", "search the modules' parameters (Optuna) over courses and seeds; write the best as a --params file",
@@ -202,63 +203,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def positive_number(text: str) -> float:
-    """An argparse type: a finite number > 0 (other subcommands use it too)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
-
-
-#: the controller's fastest tick (Hz): 20 is the thesis's; no sensor it reads is faster than 200
-MAX_RATE = 200.0
-#: the longest run (s): a day, simulated or on the robot
-MAX_DURATION = 86400.0
-#: seeds are 0 .. 2^63 - 1: numpy's generators take any, the run's JSON report a 64-bit integer
-MAX_SEED = 2**63 - 1
-
-
-def at_most(limit: float, unit: str, why: str) -> Callable[[str], float]:
-    """An argparse type: a finite number > 0 and <= ``limit`` (``why`` says why that is the limit)."""
-
-    def parse(text: str) -> float:
-        value = positive_number(text)
-        if value > limit:
-            raise argparse.ArgumentTypeError(f"must be at most {limit:g} {unit} ({why}), got {text!r}")
-        return value
-
-    return parse
-
-
-rate_hz = at_most(MAX_RATE, "Hz", "a behaviour's lines need no faster tick than the sensors they read")
-duration_s = at_most(MAX_DURATION, "s", "a day")
-
-
-def seed(text: str) -> int:
-    """An argparse type: a seed, a whole number from 0 to :data:`MAX_SEED`."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if not 0 <= value <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"a seed is a whole number from 0 to 2^63 - 1, got {text!r}")
-    return value
-
-
-def count(text: str) -> int:
-    """An argparse type: a whole number >= 1 (seeds, runs at a time)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
-    return value
-
-
 def check_serial_port(port: str) -> None:
     """Refuse, before the run, a board's port that cannot be opened (raises ConfigError); a pyserial URL
     (``socket://host:port``) is the link's to try. The port is not opened here: opening a serial port
@@ -282,18 +226,6 @@ def check_serial_port(port: str) -> None:
     if not os.access(port, os.R_OK | os.W_OK):
         raise ConfigError(port, "serial port cannot be opened: permission denied (add yourself to the "
                                 "dialout group: sudo usermod -aG dialout $USER, then log in again)")
-
-
-def serial_port_argument(text: str, example: str) -> tuple[str, int | None]:
-    """``PORT`` or ``PORT:BAUD`` -> (port, baud or None). A pyserial URL (``socket://host:port``) takes no baud."""
-    if "://" in text:
-        return text, None
-    port, colon, baud = text.rpartition(":")
-    if not colon:
-        return text, None
-    if not port or not baud.isdigit() or not 300 <= int(baud) <= 921600:
-        raise argparse.ArgumentTypeError(f"expected PORT or PORT:BAUD (e.g. {example}), got {text!r}")
-    return port, int(baud)
 
 
 def _gps_port(text: str) -> tuple[str, int | None]:

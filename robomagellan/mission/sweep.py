@@ -9,7 +9,7 @@ Each run is exactly ``run BEHAVIOUR --course C --seed N`` (the same report,
 to the last digit), in a process of its own - its peak memory is its own and
 nothing of one run leaks into the next - spread over the machine's cores.
 Each site's planner tables are built first, once, in a short run of their
-own (``functional/planner/cache.py``), so that runs starting together do not
+own (``storage/planner_sites.py``), so that runs starting together do not
 all build them.
 
 Per course it prints: runs, success (the final cone touched with no
@@ -286,7 +286,8 @@ def _in_job_order(rows: Iterable[dict[str, Any]], jobs: Sequence[SweepJob]) -> l
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import add_executor_options, add_params_option, add_plugin_option, count, duration_s, seed
+    from robomagellan.arguments import count, duration_s, seed
+    from robomagellan.cli import add_executor_options, add_params_option, add_plugin_option
     from robomagellan.sim.course import DEFAULT_COURSE
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
@@ -356,7 +357,7 @@ def _same_file(a: str | None, b: str | None) -> bool:
 def _checked_setup(args: argparse.Namespace) -> list[str]:
     """The courses to run; raises SetupError/ConfigError for anything wrong, before any run."""
     from robomagellan.app import SetupError, check_report_path
-    from robomagellan.cli import MAX_SEED
+    from robomagellan.arguments import MAX_SEED
 
     check_report_path(args.report, (args.file, args.baseline, args.params, args.baseline_params, *args.plugin))
     swept = versions(args)

@@ -292,7 +292,8 @@ def counted(study: optuna.Study) -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from robomagellan.cli import add_executor_options, add_params_option, add_plugin_option, count, duration_s, seed
+    from robomagellan.arguments import count, duration_s, seed
+    from robomagellan.cli import add_executor_options, add_params_option, add_plugin_option
 
     p.description = __doc__.split("\n\n")[0].split(": ", 1)[1]
     p.add_argument("file", metavar="FILE.fsm")

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from ..fileio import ConfigError, check_regular_file, printable
 from ..runtime.failures import describe
 from ..runtime.module import Module
-from .library import Library, LibraryError
+from ..declarations import LibraryError
+from .library import Library
 
 
 class PluginError(Exception):

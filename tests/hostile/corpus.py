@@ -478,7 +478,7 @@ PLUGINS: list[tuple[str, object, int | None, str]] = [
     ("str-raises", "class Bad(Exception):\n    def __str__(self):\n        raise RuntimeError('no')\n"
      "raise Bad()\n", 4, "str() raised"),
     ("message-with-escapes", "raise ValueError('\\x1b[2Jgone\\nsecond line')\n", 1, "\\x1b[2Jgone second line"),
-    ("duplicate-action", "from robomagellan.organizational.library import action\n"
+    ("duplicate-action", "from robomagellan.declarations import action\n"
      "@action('change_state')\ndef mine(ctx, next):\n    pass\n", None, "'change_state' from"),
     ("null-byte", b"x = 1\x00\n", None, "cannot load plugin"),
     ("not-utf8", b"x = '\xff'\n", None, "cannot load plugin: SyntaxError"),

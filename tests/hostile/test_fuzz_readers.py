@@ -123,7 +123,7 @@ def test_a_near_valid_behaviour_is_checked_and_its_messages_are_printable(text):
 @FUZZ
 @given(st.lists(_JSON_PIECES, max_size=60).map("".join))
 def test_a_queries_file_is_read_or_refused_in_one_line(tmp_path_factory, text):
-    from robomagellan.functional.planner.cli import read_queries
+    from robomagellan.mission.plan import read_queries
 
     path = tmp_path_factory.mktemp("q") / "q.json"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
@@ -169,7 +169,7 @@ def test_the_frame_decoder_takes_any_bytes_like_object_and_never_raises(data, ki
 @FUZZ
 @given(st.one_of(st.text(max_size=200), st.lists(_JSON_PIECES, max_size=40).map("".join)))
 def test_a_recording_s_stored_report_is_read_or_refused(text):
-    from robomagellan.viz.inspect import RecordingError, _parse_report
+    from robomagellan.mission.inspect import RecordingError, _parse_report
 
     try:
         report = _parse_report("r.rrd", text)
