@@ -204,5 +204,7 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
     # wheels (0.67 m seen with the emulator at ~60 % of real time; on the robot both clocks are the same).
     assert imu["heading"] == pytest.approx(chip.chip.truth.heading, abs=1 / 16)  # the chip's resolution
     assert abs(_printed(done.stderr, "pose.theta")) < math.radians(1.0)
-    assert 0.2 < _printed(done.stderr, "pose.x") < 1.0
+    # the ceiling scales with how far simavr fell behind the wall clock (its emulated seconds per second)
+    pace = min(1.0, seconds(samples[-1].cycle - samples[0].cycle) / run_time)
+    assert 0.2 < _printed(done.stderr, "pose.x") < 1.0 / pace, pace
     assert abs(_printed(done.stderr, "pose.y")) < 0.02

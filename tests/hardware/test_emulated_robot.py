@@ -39,6 +39,23 @@ def _link_is(rt: Runtime, up: bool) -> Callable[[], bool]:
     return check
 
 
+def _end_of_steady_drive(emu: BoardEmulator, before: int, hold: float) -> int | None:
+    """The cycle ending the last stretch (before cycle ``before``) of at least ``hold`` emulated seconds in
+    which the sensor board forwarded a non-zero setpoint to the motor board every forward period."""
+    frames = [f for f in emu.frames("sensor") if f.cycle < before and f.value(0) is not None]
+    found, start, last = None, None, None
+    for f in frames:
+        driving = f.value(0) != 0
+        if not driving or (last is not None and seconds(f.cycle - last) > 0.06):  # three 20 ms periods
+            start = None
+        if driving:
+            start = f.cycle if start is None else start
+            if seconds(f.cycle - start) >= hold:
+                found = f.cycle
+        last = f.cycle
+    return found
+
+
 def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_built: None) -> None:
     with BoardEmulator(sensor=True, motor=True, realtime=True) as emu:
         emu.trace(5)
@@ -49,16 +66,18 @@ def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_bu
 
         async def main(rt: Runtime):
             await _until(rt, _link_is(rt, True), 10.0, "the link")
-            # Driven for 1.5 s and until the odometry has 0.3 m: a loaded machine runs the emulated boards
-            # slower than the wall clock, so the distance is waited for, not assumed from the time.
+            # Driven for 1.5 s, until the odometry has 0.3 m and the setpoints have flowed for half a second
+            # on end: a loaded machine runs the emulated boards slower than the wall clock (and can starve
+            # this process past the boards' setpoint timeout), so both are waited for, not assumed.
             start = rt.clock.now()
             while True:
                 rt.bus.publish(topics.CMD_VEL, Twist(linear=0.3, stamp=rt.clock.now()))
                 await rt.clock.sleep(0.05)
                 odom = rt.bus.latest(topics.ODOM)
-                if rt.clock.now() - start >= 1.5 and odom is not None and odom.message.pose.x >= 0.3:
+                if (rt.clock.now() - start >= 1.5 and odom is not None and odom.message.pose.x >= 0.3
+                        and _end_of_steady_drive(emu, 2**63, hold=0.5) is not None):
                     break
-                assert rt.clock.now() - start < 20.0, "the emulated robot did not drive 0.3 m in 20 s"
+                assert rt.clock.now() - start < 60.0, "the emulated robot did not drive steadily in 60 s"
             driving = (rt.bus.latest(topics.WHEELS_MEASURED).message, rt.bus.latest(topics.ODOM).message,
                        rt.bus.latest("/sonar/us3").message, rt.bus.latest(topics.RF).message)
             released = emu.rf(1000, 1500, 1500)
@@ -71,10 +90,16 @@ def test_cmd_vel_turns_the_emulated_wheels_and_the_sensors_come_back(firmware_bu
         (measured, odom, us3, rf), released, rf_after = runtime.run(main, until=30.0)
 
         target = 0.3 / (2 * math.pi * WHEEL_RADIUS)  # rev/s
-        before = [m for m in emu.motor_samples() if m.cycle < released]
-        assert abs(before[-1].left - target) < 0.05 * target and abs(before[-1].right - target) < 0.05 * target
+        # The wheels hold the target once the drive's setpoints have reached the motor board for 0.5 s
+        # without a stop. On an idle machine that is the whole drive; on an overloaded one the Pi's own
+        # process can miss the boards' 80 ms setpoint timeout, and the firmware rightly stops the motors
+        # meanwhile: the speed is judged at the end of the last uninterrupted half second.
+        steady = _end_of_steady_drive(emu, released, hold=0.5)
+        assert steady is not None, "the drive's setpoints never reached the motor board for 0.5 s on end"
+        held = max((m for m in emu.motor_samples() if m.cycle <= steady), key=lambda m: m.cycle)
+        assert abs(held.left - target) < 0.05 * target and abs(held.right - target) < 0.05 * target
         assert abs(measured.left - 0.3) < 0.02 and abs(measured.right - 0.3) < 0.02
-        assert 0.3 <= odom.pose.x < 0.6 and abs(odom.pose.y) < 0.02  # straight
+        assert odom.pose.x >= 0.3 and abs(odom.pose.y) < 0.02  # straight
         assert abs(us3.range - 1.25) <= 0.003
         assert rf.trigger and not rf_after.trigger
 

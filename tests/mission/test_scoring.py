@@ -38,6 +38,19 @@ def test_moved_knocked_over_and_late_bonus_cones_do_not_count():
     assert score.counted == ("ok", "with_it")
 
 
+def test_a_bonus_cone_without_a_multiplier_between_0_and_1_does_not_count():
+    """A multiplier of 1 or more would not be a bonus, 0 would zero the score: both are a course's mistake."""
+    bad = [("none", None), ("zero", 0.0), ("one", 1.0), ("big", 1.5), ("nan", math.nan), ("inf", math.inf)]
+    score = robogames_score([ConeOutcome(name, False, m, 10.0) for name, m in bad] + [final(50.0)])
+    assert score.value == 50.0 and score.counted == ()
+    assert dict(score.void) == {name: f"no valid multiplier ({m!r})" for name, m in bad}
+
+
+def test_a_run_without_a_final_cone_at_all_has_no_score():
+    score = robogames_score([ConeOutcome("b1", False, 0.5, 40.0)])
+    assert (score.value, score.elapsed_s, score.counted) == (None, None, ())
+
+
 # When the run's clock starts (the simulator's ground truth) ---------------------------------------------
 
 _DRIVE_AT_ONCE = """A behaviour that ignores the start button: it drives off as soon as it runs.
