@@ -23,12 +23,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
 from rosbags.typesys.store import Typestore
 
 from ..executive import topics
+from ..fileio import ConfigError, check_regular_file, read_yaml
 from ..runtime.messages import Image, Imu, ModuleReport, Odometry, Pose2D, Twist
 from . import convert
 from .mapping import REPLAYABLE, TopicMap, TopicMapping
@@ -117,6 +117,11 @@ def open_bag(path: str | Path) -> BagFile:
         target = files[0]
     elif p.is_file() and p.suffix not in (".bag", ".mcap", ".db3"):
         raise BagError(f"{p}: not a bag (expected a ROS 2 bag folder, a .mcap, .db3 or ROS 1 .bag file)")
+    try:
+        if not target.is_dir():  # a folder bag's files are rosbags' to open; a FIFO named run.mcap would block
+            check_regular_file(target, "bag file")
+    except ConfigError as exc:
+        raise BagError(str(exc)) from None
     if target.is_file() and target.stat().st_size == 0:
         raise BagError(f"{target}: is empty (0 bytes): nothing was recorded in it")
     try:
@@ -142,9 +147,9 @@ def _metadata_yaml(folder: Path) -> dict[str, str]:
     if not meta.exists():
         return {}
     try:
-        info = yaml.safe_load(meta.read_text(encoding="utf-8")) or {}
+        info = read_yaml(meta, "bag metadata").data
         return {str(k): str(v) for k, v in (info["rosbag2_bagfile_information"].get("custom_data") or {}).items()}
-    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+    except (ConfigError, KeyError, TypeError, AttributeError):
         return {}
 
 

@@ -87,6 +87,17 @@ class MotorSample:
     right_duty: float
 
 
+def _first_on_the_cpu() -> None:
+    """The emulated boards are microcontrollers of their own on the robot: nothing on the Pi slows them. On a
+    loaded host the emulator gets the CPU before the other processes (a lower nice value, where the user
+    may set one), so a starved host starves the Pi's software - whose failures the boards must catch - and
+    not the boards themselves; where it may not, it runs as it is."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+    except OSError:
+        pass
+
+
 class BoardEmulator:
     """One ``board_emulator`` process. Use as a context manager."""
 
@@ -118,7 +129,8 @@ class BoardEmulator:
 
     def start(self, timeout: float = 10.0) -> "BoardEmulator":
         self._process = subprocess.Popen(
-            self._args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1
+            self._args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1,
+            preexec_fn=_first_on_the_cpu,
         )
         threading.Thread(target=self._read_stdout, name="board-emulator-stdout", daemon=True).start()
         threading.Thread(target=self._read_stderr, name="board-emulator-stderr", daemon=True).start()

@@ -29,6 +29,17 @@ DRIVES = ("skid_steer", "differential")
 DEFAULT_ROBOT = "bruce"
 
 
+#: the frames the cone detector takes (pixels a side): a smaller one holds no cone worth finding, a larger
+#: one costs the Pi more than a frame period (the Pi camera v2's largest is 3280 x 2464)
+CAMERA_MIN_SIDE, CAMERA_MAX_SIDE = 16, 4096
+#: a GPS receiver worse than this (m, CEP) is no GPS; 1e300 would poison the filter with NaNs
+MAX_CEP = 50.0
+#: a sensor read faster than this (Hz) is no sensor this robot has, and its events would never let a run end
+MAX_SENSOR_RATE = {"sonars": 100.0, "camera": 120.0, "gps": 50.0, "imu": 1000.0}
+#: how far from base_link a sensor may be mounted (m): a robot is a few metres at most
+MAX_MOUNT = 5.0
+
+
 @dataclass(frozen=True)
 class CameraSpec:
     mount: Mount
@@ -140,6 +151,9 @@ def load_robot(name_or_path: str | Path, directory: Path = ROBOTS_DIR) -> RobotP
 
 def _mount(f: Fields, key: str) -> Mount:
     x, y, yaw = f.numbers(key, 3)
+    if max(abs(x), abs(y)) > MAX_MOUNT or abs(yaw) > 360.0:
+        raise f.error(key, f"must be [x, y, yaw] with x and y within {MAX_MOUNT:g} m of base_link and the yaw "
+                           f"within 360 degrees, got {[x, y, yaw]}")
     return Mount(x, y, math.radians(yaw))
 
 
@@ -162,15 +176,22 @@ def _parse(path: Path) -> RobotProfile:
     gps.only("x", "y", "rate", "cep")
     imu.only("rate", "yaw_noise", "yaw_rate_noise", "yaw_rate_bias", "yaw_offset", "upside_down")
 
-    length, width = body.number("length", positive=True), body.number("width", positive=True)
-    mass = body.number("mass", positive=True)
-    inertia = body.number("inertia", mass * (length**2 + width**2) / 12.0, positive=True)
-    max_speed = wheels.number("max_speed", positive=True)
-    no_load = motors.number("no_load_speed", positive=True)
+    # Physically sensible ranges: what a RoboMagellan robot (a few kg, under a metre, a few m/s) can be,
+    # wide enough for any real one; beyond them the simulation's physics breaks (a NaN pose).
+    length = body.number("length", minimum=0.05, maximum=5.0)
+    width = body.number("width", minimum=0.05, maximum=5.0)
+    mass = body.number("mass", minimum=0.1, maximum=500.0)
+    box = mass * (length**2 + width**2) / 12.0  # a uniform box of the body's size and mass
+    inertia = body.number("inertia", box, positive=True)
+    if not box / 10.0 <= inertia <= box * 10.0:
+        raise body.error("inertia", f"must be within 10x of {box:.3g} kg m^2, a uniform box of the body's size and "
+                                    f"mass (got {inertia:g})")
+    max_speed = wheels.number("max_speed", positive=True, maximum=20.0)
+    no_load = motors.number("no_load_speed", positive=True, maximum=50.0)
     if no_load < max_speed:
         raise motors.error("no_load_speed", f"must be at least wheels.max_speed ({max_speed} m/s), "
                                             f"or the motors could never reach the commanded speed")
-    if not bumper.number("depth", positive=True) < length / 2:
+    if not bumper.number("depth", positive=True, maximum=1.0) < length / 2:
         raise bumper.error("depth", f"must be less than half the body's length ({length} m)")
     model_name = sonars.text("model", choices=tuple(SONAR_MODELS))
     mounts_node = sonars.node("mounts")
@@ -183,42 +204,48 @@ def _parse(path: Path) -> RobotProfile:
     timeout = top.number("reading_timeout", DEFAULT_TIMEOUT, minimum=0.01, maximum=STALE_LIMIT)
     fan = tuple(Sonar(n, _mount(mounts_node, n), model, timeout) for n in SONAR_NAMES)
     camera = CameraSpec(
-        Mount(cam.number("x"), cam.number("y", 0.0)),
-        cam.number("height", positive=True),
+        Mount(cam.number("x", minimum=-MAX_MOUNT, maximum=MAX_MOUNT),
+              cam.number("y", 0.0, minimum=-MAX_MOUNT, maximum=MAX_MOUNT)),
+        cam.number("height", positive=True, maximum=MAX_MOUNT),
         math.radians(cam.number("pitch", 0.0, minimum=-30.0, maximum=45.0)),
         math.radians(cam.number("hfov", minimum=10.0, maximum=170.0)),
-        cam.integer("width", minimum=16), cam.integer("height_px", minimum=16),
-        cam.number("rate", positive=True),
+        cam.integer("width", minimum=CAMERA_MIN_SIDE, maximum=CAMERA_MAX_SIDE),
+        cam.integer("height_px", minimum=CAMERA_MIN_SIDE, maximum=CAMERA_MAX_SIDE),
+        cam.number("rate", positive=True, maximum=MAX_SENSOR_RATE["camera"]),
     )
     return RobotProfile(
         name=top.text("name"),
         description=top.text("description", ""),
         drive=top.text("drive", choices=DRIVES),
         length=length, width=width, mass=mass, inertia=inertia,
-        wheel_radius=wheels.number("radius", positive=True),
-        wheels_per_side=wheels.integer("per_side", 2, minimum=1),
-        track_width=wheels.number("track_width", positive=True),
-        encoder_counts_per_rev=wheels.number("encoder_counts_per_rev", positive=True),
+        wheel_radius=wheels.number("radius", minimum=0.01, maximum=1.0),
+        wheels_per_side=wheels.integer("per_side", 2, minimum=1, maximum=10),
+        track_width=wheels.number("track_width", minimum=0.05, maximum=5.0),
+        encoder_counts_per_rev=wheels.number("encoder_counts_per_rev", positive=True, maximum=1e6),
         max_wheel_speed=max_speed,
         motor_no_load_speed=no_load,
-        motor_time_constant=motors.number("time_constant", positive=True),
+        motor_time_constant=motors.number("time_constant", minimum=0.001, maximum=10.0),
         traction=motors.number("traction", positive=True, maximum=2.0),
         controller_rate=ctl.number("rate", positive=True, maximum=1000.0),
-        kp=ctl.number("kp", minimum=0.0), ki=ctl.number("ki", minimum=0.0),
+        kp=ctl.number("kp", minimum=0.0, maximum=1000.0), ki=ctl.number("ki", minimum=0.0, maximum=1000.0),
         wheel_radius_error=odo.number("wheel_radius_error", 0.0, minimum=-0.5, maximum=0.5),
         track_width_error=odo.number("track_width_error", 0.0, minimum=-0.5, maximum=0.5),
         slip=odo.number("slip", 0.0, minimum=0.0, maximum=0.5),
         bumper_depth=bumper.number("depth", positive=True),
-        bumper_height=bumper.number("height", positive=True),
+        bumper_height=bumper.number("height", positive=True, maximum=2.0),
         sonar=model,
-        sonar_rate=sonars.number("rate", positive=True),
+        sonar_rate=sonars.number("rate", positive=True, maximum=MAX_SENSOR_RATE["sonars"]),
         sonars=fan,
         reading_timeout=timeout,
         camera=camera,
-        gps=GpsSpec(Mount(gps.number("x", 0.0), gps.number("y", 0.0)), gps.number("rate", positive=True),
-                    gps.number("cep", positive=True)),
-        imu=ImuSpec(imu.number("rate", positive=True), math.radians(imu.number("yaw_noise", minimum=0.0)),
-                    imu.number("yaw_rate_noise", minimum=0.0), imu.number("yaw_rate_bias", minimum=0.0),
+        gps=GpsSpec(Mount(gps.number("x", 0.0, minimum=-MAX_MOUNT, maximum=MAX_MOUNT),
+                          gps.number("y", 0.0, minimum=-MAX_MOUNT, maximum=MAX_MOUNT)),
+                    gps.number("rate", positive=True, maximum=MAX_SENSOR_RATE["gps"]),
+                    gps.number("cep", positive=True, maximum=MAX_CEP)),
+        imu=ImuSpec(imu.number("rate", positive=True, maximum=MAX_SENSOR_RATE["imu"]),
+                    math.radians(imu.number("yaw_noise", minimum=0.0, maximum=45.0)),
+                    imu.number("yaw_rate_noise", minimum=0.0, maximum=10.0),
+                    imu.number("yaw_rate_bias", minimum=0.0, maximum=10.0),
                     imu.number("yaw_offset", 0.0, minimum=-360.0, maximum=360.0), imu.boolean("upside_down", False)),
         source=path,
     )

@@ -32,6 +32,7 @@ from typing import Any
 from ..executive.topics import SONAR_NAMES
 from ..fileio import ConfigError, YamlDoc, check_regular_file, read_yaml
 from ..geo.costmap import LETHAL
+from ..robot.profile import MAX_CEP
 from ..runtime.params import did_you_mean
 from ..fields import Fields
 from .site import Site, load_site
@@ -46,8 +47,6 @@ FAULT_MODES = ("ok", "off", "stuck")
 MAX_TIME = 86400.0
 #: the largest a thing in the world may be (m): a building's side, a banner's height
 MAX_SIZE = 100.0
-#: a GPS receiver worse than this (m, CEP) is no GPS; 1e300 would poison the filter with NaNs
-MAX_CEP = 50.0
 #: the variables a course gives a behaviour besides the cones' own names (``cone<k>`` too)
 COURSE_NAMES = ("final", "map", "cone_count", "time_limit")
 

@@ -691,6 +691,79 @@ def _tune_cases() -> list[Case]:
     return [Case(f"tune-{tid}", (*TUNE, *extra), {**files, **more}, says=says) for tid, more, extra, says in rows]
 
 
+# Robot profiles: numbers out of their physical range ------------------------------------------------
+
+
+def _robot_with(section: str, key: str, value: str) -> tuple[str, int]:
+    """Bruce's profile with ``section.key`` set to ``value``, and the line it is on."""
+    lines = ROBOT.read_text().splitlines(keepends=True)
+    at = next(k for k, line in enumerate(lines) if line.split("#")[0].strip() == f"{section}:")
+    k = next(k for k in range(at + 1, len(lines)) if lines[k].lstrip().startswith(f"{key}:"))
+    indent = lines[k][:len(lines[k]) - len(lines[k].lstrip())]
+    lines[k] = f"{indent}{key}: {value}\n"
+    return "".join(lines), k + 1
+
+
+ROBOT_FIELDS: list[tuple[str, str, str, str, str]] = [
+    # (id, section, key, value, what the message says)
+    ("inertia-tiny", "body", "inertia", "1e-300", "must be within 10x of"),
+    ("inertia-huge", "body", "inertia", "1e3", "must be within 10x of"),
+    ("mass-huge", "body", "mass", "1e300", "must be <= 500"),
+    ("length-zero", "body", "length", "0", "must be >= 0.05"),
+    ("camera-huge", "camera", "width", "100000", "must be <= 4096"),
+    ("camera-too-large-for-the-vision", "camera", "height_px", "6000", "must be <= 4096"),
+    ("camera-fractional", "camera", "width", "16.5", "must be a whole number"),
+    ("camera-rate", "camera", "rate", "1e9", "must be <= 120"),
+    ("camera-height", "camera", "height", "1e300", "must be <= 5"),
+    ("gps-cep", "gps", "cep", "1e300", "must be <= 50"),
+    ("gps-rate", "gps", "rate", "1e9", "must be <= 50"),
+    ("imu-yaw-noise", "imu", "yaw_noise", "1e300", "must be <= 45"),
+    ("imu-rate", "imu", "rate", "1e9", "must be <= 1000"),
+    ("sonar-rate", "sonars", "rate", "1e9", "must be <= 100"),
+    ("sonar-mount", "mounts", "us6", "[1e6, 0, 0]", "within 5 m of base_link"),
+    ("wheel-radius", "wheels", "radius", "1e-300", "must be >= 0.01"),
+    ("max-speed", "wheels", "max_speed", "1e300", "must be <= 20"),
+    ("time-constant", "motors", "time_constant", "0", "must be >= 0.001"),
+    ("kp", "speed_controller", "kp", "1e300", "must be <= 1000"),
+]
+
+
+def _robot_cases() -> list[Case]:
+    cases = []
+    for rid, section, key, value, says in ROBOT_FIELDS:
+        text, line = _robot_with(section, key, value)
+        where = f"{section}.{key}" if section != "mounts" else f"sonars.mounts.{key}"
+        cases.append(Case(f"robot-{rid}", ("course", COURSE, "--robot", "r.yaml"), {**SITE, "r.yaml": text},
+                          says=(f"r.yaml:{line}:", f"field '{where}'", says)))
+    return cases
+
+
+# replay: bags and logs; run --record ----------------------------------------------------------------
+
+BAGS: list[tuple[str, str, object, str]] = [
+    # (id, the bag's name, what it is, what the message says)
+    ("fifo", "run.mcap", Fifo(), "bag file is not a regular file (a named pipe (FIFO))"),
+    ("empty", "run.mcap", b"", "is empty (0 bytes)"),
+    ("text", "run.mcap", "hello\n", "cannot be read: not an MCAP file"),
+    ("random-ros1", "run.bag", bytes(range(256)) * 12, "not a ROS 1 bag"),
+    ("folder-without-bag", "run", Directory(), "not a bag folder"),
+    ("missing", "run.mcap", None, "no such bag"),
+    ("not-a-bag", "run.txt", "nothing\n", "not a bag"),
+]
+
+
+def _replay_cases() -> list[Case]:
+    cases = [Case(f"replay-{bid}", ("replay", name, "--quiet"), {} if content is None else {name: content},
+                  says=(f"{name}: ", says)) for bid, name, content, says in BAGS]
+    cases.append(Case("record-existing-folder", (*FAST_RUN_OF_OK, "--record", "bags"),
+                      {"ok.fsm": BEHAVIOUR, "bags": Directory()}, says=("--record bags:", "already exists")))
+    return cases
+
+
+FAST_RUN_OF_OK = ("run", "ok.fsm", *FAST_RUN)
+
+
 CASES: list[Case] = [*_yaml_cases(), *_json_cases(), *_image_cases(), *_course_cases(), *_map_cases(),
                      *_behaviour_cases(), *_plugin_cases(), *_argument_cases(), *_output_cases(),
-                     *_recording_cases(), *_gps_cases(), *_tune_cases()]
+                     *_recording_cases(), *_gps_cases(), *_tune_cases(), *_robot_cases(),
+                     *_replay_cases()]

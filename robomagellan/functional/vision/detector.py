@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ...robot.profile import CAMERA_MAX_SIDE, CAMERA_MIN_SIDE
 from .camera import CameraMount, PinholeCamera
 
 
@@ -177,8 +178,7 @@ class _Estimate:
     sigma: float
 
 
-_MIN_FRAME = 16
-_MAX_FRAME = 4096
+_MIN_FRAME, _MAX_FRAME = CAMERA_MIN_SIDE, CAMERA_MAX_SIDE  # one limit for the robot's camera and the detector
 _OPEN_KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (2, 2))
 _CLOSE_KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
 #: empty pixels kept around the seeds' box beyond their growth: the closing's dilation reaches one
