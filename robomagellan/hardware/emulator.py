@@ -87,11 +87,12 @@ class MotorSample:
     right_duty: float
 
 
-def _first_on_the_cpu() -> None:
+def first_on_the_cpu() -> None:
     """The emulated boards are microcontrollers of their own on the robot: nothing on the Pi slows them. On a
     loaded host the emulator gets the CPU before the other processes (a lower nice value, where the user
     may set one), so a starved host starves the Pi's software - whose failures the boards must catch - and
-    not the boards themselves; where it may not, it runs as it is."""
+    not the boards themselves; where it may not, it runs as it is. A bench test that stands in for the
+    Pi as a whole machine of its own gives the Pi's process the same (``preexec_fn``)."""
     try:
         os.setpriority(os.PRIO_PROCESS, 0, -10)
     except OSError:
@@ -130,7 +131,7 @@ class BoardEmulator:
     def start(self, timeout: float = 10.0) -> "BoardEmulator":
         self._process = subprocess.Popen(
             self._args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1,
-            preexec_fn=_first_on_the_cpu,
+            preexec_fn=first_on_the_cpu,
         )
         threading.Thread(target=self._read_stdout, name="board-emulator-stdout", daemon=True).start()
         threading.Thread(target=self._read_stderr, name="board-emulator-stderr", daemon=True).start()

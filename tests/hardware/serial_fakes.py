@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from robomagellan.hardware.emulator import first_on_the_cpu
 from robomagellan.executive import topics
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import Diagnostic
@@ -143,6 +144,7 @@ class PtyDevice:
         return self._stop.wait(timeout)
 
     def _run(self) -> None:
+        first_on_the_cpu()  # a device of its own (Linux: a thread's nice value is its own)
         while not self._stop.is_set():
             self.serve()
 

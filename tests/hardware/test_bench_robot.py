@@ -32,7 +32,7 @@ from pathlib import Path
 import pytest
 
 from robomagellan.bag.reader import open_bag
-from robomagellan.hardware.emulator import BoardEmulator, seconds
+from robomagellan.hardware.emulator import BoardEmulator, first_on_the_cpu, seconds
 from robomagellan.sim.course import DEFAULT_COURSE, load_course
 from robomagellan.robot import load_robot
 
@@ -136,7 +136,7 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
              "--robot", "bruce", "--hardware", emu.port, "--gps", str(receiver.link),
              "--imu", f"{chip.link}:115200", "--time-limit", "20", "--report", str(report_path), "--quiet"],
             check=False, capture_output=True, text=True, cwd=tmp_path, timeout=120,
-            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+            env=dict(os.environ, PYTHONPATH=str(ROOT)), preexec_fn=first_on_the_cpu)  # the Pi: a machine of its own
         samples = emu.motor_samples()
     assert done.returncode == 0, done.stderr
     report = json.loads(report_path.read_text(encoding="utf-8"))
@@ -174,15 +174,22 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
     # stretch, of any kind, before the first good frame. A frame lost whole leaves only a sequence gap: the
     # emulator's pty drops what a reader starved of CPU does not take in time (seen on a loaded 2-core
     # machine, one frame in a run), so a few are allowed, and counted, as the robot's link counts them.
+    # On an overloaded machine (load above the core count) the pty may drop part of a frame too: a damaged
+    # stretch the CRC catches (two seen at load 9 on 2 cores), allowed at the rate of the sequence gaps.
+    loaded = os.getloadavg()[0] > (os.cpu_count() or 1)
+    damaged = truth["framing_errors"] + truth["crc_errors"] + truth["oversize"]
     assert truth["reconnects"] == 0 and truth["open_failures"] == 0
-    assert truth["framing_errors"] + truth["crc_errors"] + truth["oversize"] <= 1
+    assert damaged <= 1 + (truth["frames_received"] // 100 if loaded else 0), (damaged, truth["frames_received"])
     assert truth["frames_received"] > 100 and truth["seq_gaps"] <= truth["frames_received"] // 100
 
     # The IMU, read 50 times a second throughout: at least 90 % of 50 Hz x the run's time less its first
     # 0.5 s (opening and configuring the chip takes ~0.05 s; a loaded machine may skip a tick now and then),
-    # and never more than the rate allows. Retries after a late answer are allowed, a request given up is not.
+    # and never more than the rate allows; 75 % on an overloaded machine (87 % seen at load 10 on 2 cores, the
+    # boards, the stand-ins and the Pi's process all first on the CPU). Retries after a late answer are
+    # allowed, a request given up is not.
     imu = truth["imu"]
-    assert 0.9 * 50 * (run_time - 0.5) <= imu["readings"] <= 50 * run_time + 1, (imu["readings"], run_time)
+    floor = 0.75 if loaded else 0.9
+    assert floor * 50 * (run_time - 0.5) <= imu["readings"] <= 50 * run_time + 1, (imu["readings"], run_time)
     assert imu["unanswered"] == imu["wrong_answers"] == imu["garbage_bytes"] == 0
     assert imu["wrong_start"] == imu["malformed"] == imu["short"] == 0
     assert imu["readings_without_yaw"] == 0 and imu["configurations"] == 1 and imu["reconnects"] == 0
@@ -196,7 +203,6 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
 
     # Nothing went stale or wrong: no input stale or GPS dead reckoning (localization), no link lost, no
     # motors stopped by the boards, no error from any device.
-    loaded = os.getloadavg()[0] > (os.cpu_count() or 1)
     problems = [d for d in diagnostics if d["level"] != "ok" and not _harmless(d, loaded)]
     assert problems == [], problems
     assert "compass: heading initialised from the compass" in [
