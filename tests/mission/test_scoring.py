@@ -29,11 +29,26 @@ def test_moved_knocked_over_and_late_bonus_cones_do_not_count():
              ConeOutcome("fallen", False, 0.5, 20.0, knocked_over=True),
              ConeOutcome("untouched", False, 0.5, None),
              ConeOutcome("ok", False, 0.9, 30.0),
+             ConeOutcome("late", False, 0.5, 100.5),  # touched after the final cone, on the way out
+             ConeOutcome("with_it", False, 0.8, 100.0),  # at the final cone's very instant: still before it ends
              final(100.0)]
     score = robogames_score(cones)
-    assert score.value == pytest.approx(90.0)
-    assert dict(score.void) == {"moved": "moved", "fallen": "knocked over"}
-    assert score.counted == ("ok",)
+    assert score.value == pytest.approx(100.0 * 0.9 * 0.8)
+    assert dict(score.void) == {"moved": "moved", "fallen": "knocked over", "late": "touched after the final cone"}
+    assert score.counted == ("ok", "with_it")
+
+
+def test_a_bonus_cone_without_a_multiplier_between_0_and_1_does_not_count():
+    """A multiplier of 1 or more would not be a bonus, 0 would zero the score: both are a course's mistake."""
+    bad = [("none", None), ("zero", 0.0), ("one", 1.0), ("big", 1.5), ("nan", math.nan), ("inf", math.inf)]
+    score = robogames_score([ConeOutcome(name, False, m, 10.0) for name, m in bad] + [final(50.0)])
+    assert score.value == 50.0 and score.counted == ()
+    assert dict(score.void) == {name: f"no valid multiplier ({m!r})" for name, m in bad}
+
+
+def test_a_run_without_a_final_cone_at_all_has_no_score():
+    score = robogames_score([ConeOutcome("b1", False, 0.5, 40.0)])
+    assert (score.value, score.elapsed_s, score.counted) == (None, None, ())
 
 
 # When the run's clock starts (the simulator's ground truth) ---------------------------------------------
