@@ -206,13 +206,20 @@ class MoverDetector:
         residual = math.sqrt(sum((r - (mr + slope * (t - mt))) ** 2 for t, r in zip(ts, rs)) / n)
         dx, dy = last[2] - recent[0][2], last[3] - recent[0][3]
         moved = math.hypot(dx, dy)
-        oblique = 1.0
-        if moved > 1e-6:  # the nearest ray of the cone to the sonar's path, no farther off than an echo is heard
+        oblique = nearest = 1.0
+        if moved > 1e-6:
+            # A static surface closes in on a ray psi off the sonar's path at v cos(b) / cos(b - psi), b the angle
+            # of its normal to the path; echoing, it is at most _SPECULAR off the ray: at worst (a wall nearly
+            # along the path, heard on the cone's edge) cos(psi - _SPECULAR) / cos(_SPECULAR) times the speed -
+            # 1.6x on the front sonar's edge, 2.6x on the next one's. Faster than that, it walks.
             off_path = abs(math.remainder(math.atan2(dy, dx) - (last[4] + mount.yaw), math.tau))
-            oblique = 1.0 / math.cos(min(_SPECULAR, max(0.0, off_path - mount.field_of_view / 2)))
-        closing = -slope - oblique * moved / span  # what the sonar's own motion cannot explain
+            psi = min(off_path + mount.field_of_view / 2, _SPECULAR)
+            oblique = math.cos(psi - _SPECULAR) / math.cos(_SPECULAR)
+            # the walker's own speed: the sonar's motion along the cone's ray nearest its path taken out
+            nearest = 1.0 / math.cos(min(_SPECULAR, max(0.0, off_path - mount.field_of_view / 2)))
+        closing = -slope - oblique * moved / span  # what no static surface could do
         if closing > c.mover_speed and residual <= c.mover_fit:
-            return ApproachingEcho(mount.name, last[1], closing)
+            return ApproachingEcho(mount.name, last[1], -slope - nearest * moved / span)
         return None
 
 

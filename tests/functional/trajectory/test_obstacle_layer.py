@@ -79,6 +79,9 @@ def test_someone_walking_at_the_robot_is_told_from_a_wall_it_drives_at():
     # a wall 4 m ahead of the sonar, the robot at 1 m/s: the range falls at the robot's own speed
     _, wall = _drive(lambda t, x: 4.0 - x, speed=1.0)
     assert all(not a for _, a in wall)
+    # a wall nearly along the path, heard on the cone's edge at a grazing angle: its range falls 1.6x faster
+    _, grazing = _drive(lambda t, x: 4.0 - 1.6 * x, speed=1.0)
+    assert all(not a for _, a in grazing)
     # someone walking at 1.2 m/s at the robot standing still, and at the robot driving at 0.5 m/s
     for speed in (0.0, 0.5):
         layer, person = _drive(lambda t, x: 3.9 - (1.2 + speed) * t, speed=speed, seconds=1.5)
