@@ -6,8 +6,8 @@ the same reasons: the command went stale, the dead-man trigger was released,
 the RF remote is in manual mode, or the link to the boards dropped. And one
 reflex: while the bumper is pressed the robot does not push on. A command
 forward (or to turn, which would sweep what it touches aside) becomes a
-brake - a slow reverse, ``BUMPER_BACKOFF``, for ``BUMPER_BRAKE`` - and then
-a stop held while the bumper stays pressed; a command to back away is
+brake - a slow reverse, ``BUMPER_BACKOFF``, while the wheels still turn
+forward - and then a stop held while the bumper stays pressed; a command to back away is
 obeyed. Once it has let go, forward motion stays refused (turning
 is allowed) until a command stops asking for it - a stop or a reverse: the
 robot does not bump again and again into what it touched while nobody
@@ -60,12 +60,13 @@ class DiffDrive:
         return 0.5 * (left + right), (right - left) / self.track_width
 
 
-#: m/s and s: the bumper reflex's brake, a slow reverse for a moment after the touch; then it holds still
-#: while the bumper stays pressed, so that the behaviour sees the touch for as many readings as it wants
-#: (``check_touch_sensor(min_times: 2)``) and decides what to do - backing away at once ended the press
-#: within one 20 Hz reading
+#: m/s: the bumper reflex's brake, a slow reverse while the wheels still turn forward (faster than
+#: ``BUMPER_STOPPED``); then it holds still while the bumper stays pressed, so that the behaviour sees the
+#: touch for as many readings as it wants (``check_touch_sensor(min_times: 2)``) and decides what to do.
+#: Backing away until the bumper let go ended the press within one 20 Hz reading; a stop without the brake
+#: rolled on into the cone (5 cm), a fixed reverse pulse bounced back into it
 BUMPER_BACKOFF = 0.1
-BUMPER_BRAKE = 0.02  # one step of a 50 Hz controller (Bruce's): longer, and the robot left the cone at once
+BUMPER_STOPPED = 0.02
 
 
 class CommandGate:
@@ -89,7 +90,8 @@ class CommandGate:
         self.bumper = False
         #: the bumper was pressed and no command has yet stopped asking to go forward
         self._bumped = False
-        self._pressed_at = -math.inf
+        #: m/s: the robot's speed as the wheels measure it (the backend keeps it up to date; None: unknown)
+        self.measured_linear: float | None = None
         self.reason = "no command yet"
         self.rejected = 0
 
@@ -114,9 +116,8 @@ class CommandGate:
         elif now - self._received > self.timeout:
             self.reason = f"no velocity command for {now - self._received:.2f} s"
         elif self.bumper and self._twist.linear >= 0.0:
-            if not self._bumped:
-                self._bumped, self._pressed_at = True, now
-            if now - self._pressed_at < BUMPER_BRAKE:
+            self._bumped = True
+            if self.measured_linear is not None and self.measured_linear > BUMPER_STOPPED:
                 self.reason = "bumper pressed: braking"
                 return -BUMPER_BACKOFF, 0.0
             self.reason = "bumper pressed: holding still"

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from robomagellan.executive.drive import BUMPER_BACKOFF, BUMPER_BRAKE, CommandGate, DiffDrive
+from robomagellan.executive.drive import BUMPER_BACKOFF, CommandGate, DiffDrive
 from robomagellan.runtime.messages import RfMode, RfState, Twist
 
 
@@ -53,14 +53,18 @@ def test_the_bumper_reflex_brakes_holds_then_refuses_forward_motion_until_the_co
     gate = CommandGate(timeout=0.5)
     gate.accept(Twist(linear=0.25, angular=0.3), 0.0)
     assert gate.command(0.01) == (0.25, 0.3)
-    gate.bumper = True  # touching: forward (and turning, which sweeps the cone aside) becomes a brake
+    gate.bumper, gate.measured_linear = True, 0.25
+    # touching: forward (and turning, which sweeps the cone aside) becomes a brake while the wheels roll on
     assert gate.command(0.02) == (-BUMPER_BACKOFF, 0.0) and gate.reason == "bumper pressed: braking"
-    # then a stop held while it stays pressed: the behaviour sees the touch as long as it wants
-    assert gate.command(0.02 + BUMPER_BRAKE) == (0.0, 0.0) and gate.reason == "bumper pressed: holding still"
+    # then, stopped, a stop held while it stays pressed: the behaviour sees the touch as long as it wants
+    gate.measured_linear = 0.0
+    assert gate.command(0.03) == (0.0, 0.0) and gate.reason == "bumper pressed: holding still"
+    gate.measured_linear = None  # a backend that does not say how fast the wheels turn: held at once
+    assert gate.command(0.035) == (0.0, 0.0)
     gate.accept(Twist(linear=-0.3, angular=0.0), 0.05)  # a command to back away is obeyed, pressed or not
     assert gate.command(0.055) == (-0.3, 0.0)
-    gate.accept(Twist(linear=0.25, angular=0.3), 0.058)  # and forward again, still touching: braked again
-    assert gate.command(0.06) == (-BUMPER_BACKOFF, 0.0)
+    gate.accept(Twist(linear=0.25, angular=0.3), 0.058)
+    assert gate.command(0.06) == (0.0, 0.0)
     gate.bumper = False  # let go: no bumping into it again while the command still asks to go forward
     assert gate.command(0.07) == (0.0, 0.3) and gate.reason.startswith("bumped: no forward motion")
     gate.accept(Twist(linear=0.0, angular=0.0), 0.08)  # someone above took notice: a stop clears it
