@@ -7,7 +7,7 @@ the RF remote is in manual mode, or the link to the boards dropped. And one
 reflex: while the bumper is pressed the robot does not push on. A command
 forward (or to turn, which would sweep what it touches aside) becomes a
 brake - a slow reverse, ``BUMPER_BACKOFF``, while the wheels still turn
-forward - and then a stop held while the bumper stays pressed; a command to back away is
+forward faster than ``BUMPER_STOPPED`` - and then a stop held while the bumper stays pressed; a command to back away is
 obeyed. Once it has let go, forward motion stays refused (turning
 is allowed) until a command stops asking for it - a stop or a reverse: the
 robot does not bump again and again into what it touched while nobody
@@ -60,13 +60,15 @@ class DiffDrive:
         return 0.5 * (left + right), (right - left) / self.track_width
 
 
-#: m/s: the bumper reflex's brake, a slow reverse while the wheels still turn forward (faster than
-#: ``BUMPER_STOPPED``); then it holds still while the bumper stays pressed, so that the behaviour sees the
+#: m/s: the bumper reflex's brake, a slow reverse while the wheels still turn forward faster than
+#: ``BUMPER_STOPPED``; then it holds still (the last centimetres per second die against the cone, which
+#: keeps the bumper pressed) while the bumper stays pressed, so that the behaviour sees the
 #: touch for as many readings as it wants (``check_touch_sensor(min_times: 2)``) and decides what to do.
 #: Backing away until the bumper let go ended the press within one 20 Hz reading; a stop without the brake
-#: rolled on into the cone (5 cm), a fixed reverse pulse bounced back into it
+#: rolled on into the cone (5 cm), a fixed reverse pulse bounced back into it, a brake down to a
+#: standstill left the cone after one reading
 BUMPER_BACKOFF = 0.1
-BUMPER_STOPPED = 0.02
+BUMPER_STOPPED = 0.1
 
 
 class CommandGate:

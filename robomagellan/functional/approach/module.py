@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,8 @@ SOURCE = "approach"
 _D = ApproachConfig()  # the defaults
 #: odometry older than this is not used, s
 ODOM_TIMEOUT = 0.3
+#: s: this long after the avoidance last steered, a lost cone is driven toward rather than searched for
+AVOIDANCE_HOLD = 2.0
 
 
 class ApproachModule(Module):
@@ -104,6 +107,8 @@ class ApproachModule(Module):
         self.last_command: ApproachCommand | None = None
         #: what the avoidance did to the last command ("" when it passed unchanged)
         self.last_avoidance = ""
+        #: when the avoidance last steered round something (the search then drives on toward the cone)
+        self._avoiding_at = -math.inf
         self._cmd_pub = self.bus.advertise(topics.cmd_vel_source(SOURCE), Twist)
         self._reported: tuple[ApproachMode, str] | None = None
         self._warned_no_sonar = False
@@ -245,12 +250,31 @@ class ApproachModule(Module):
             speed=odom.message.linear if fresh else None,
         )
         self.last_command = command
-        self._publish(*self._safe(command))
+        self._publish(*self._safe(self._round_the_obstacle(command, now)))
         if self._reported != (command.mode, command.reason):
             self._reported = (command.mode, command.reason)
             self.report(mode=command.mode.value, reason=command.reason,
                         target_distance=command.target_distance, target_bearing=command.target_bearing)
         return command
+
+    def _round_the_obstacle(self, command: ApproachCommand, now: float) -> ApproachCommand:
+        """While the avoidance steers round something, the cone it put out of view is driven toward, not
+        searched for in place.
+
+        The avoider turns to the side it chose; the camera loses the cone; the
+        controller's search turns back toward it, into the obstacle; in view
+        again, the avoider turns away: the robot rocked in place by a post or
+        a gap's corner until the time ran out. Asking to drive on toward
+        where the cone is lets the avoider go round as it does on a route.
+        """
+        if self.last_avoidance in ("turning", "bending", "backing", "blocked", "dodging"):
+            self._avoiding_at = now
+        if command.mode is not ApproachMode.SEARCHING or command.target_bearing is None \
+                or now - self._avoiding_at > AVOIDANCE_HOLD:
+            return command
+        c = self.controller.config
+        angular = max(-c.max_yaw_rate, min(c.max_yaw_rate, c.yaw_gain * command.target_bearing))
+        return replace(command, linear=c.touch_speed, angular=angular)
 
     def _publish(self, linear: float, angular: float) -> None:
         self._cmd_pub.publish(Twist(linear=linear, angular=angular, stamp=self.clock.now()))
