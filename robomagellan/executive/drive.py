@@ -6,16 +6,14 @@ the same reasons: the command went stale, the dead-man trigger was released,
 the RF remote is in manual mode, or the link to the boards dropped. And one
 reflex: while the bumper is pressed the robot does not push on. A command
 forward (or to turn, which would sweep what it touches aside) becomes a
-brake - a slow reverse, ``BUMPER_BACKOFF``, while the wheels still turn
-forward faster than ``BUMPER_STOPPED`` - and then a stop held while the bumper stays pressed; a command to back away is
+stop held while the bumper stays pressed; a command to back away is
 obeyed. Once it has let go, forward motion stays refused (turning
 is allowed) until a command stops asking for it - a stop or a reverse: the
 robot does not bump again and again into what it touched while nobody
 above has taken notice. At the board's rate, not after the upper levels have heard
-of it: stopping the wheels alone lets the robot roll on for a motor's time
-constant (2.4 cm at 0.2 m/s for Bruce), and the upper levels take a tenth
-of a second more to react - a touched cone would move 3-4 cm, and
-RoboGames voids a bonus cone that was moved. Reversing brakes the motors.
+of it: the upper levels take a tenth of a second more to react, pushing on
+meanwhile - a touched bonus cone moved 3-7 cm (RoboGames voids a moved
+one); held at once it moves ~2 cm (the motors' time constant).
 """
 
 from __future__ import annotations
@@ -60,15 +58,11 @@ class DiffDrive:
         return 0.5 * (left + right), (right - left) / self.track_width
 
 
-#: m/s: the bumper reflex's brake, a slow reverse while the wheels still turn forward faster than
-#: ``BUMPER_STOPPED``; then it holds still (the last centimetres per second die against the cone, which
-#: keeps the bumper pressed) while the bumper stays pressed, so that the behaviour sees the
-#: touch for as many readings as it wants (``check_touch_sensor(min_times: 2)``) and decides what to do.
-#: Backing away until the bumper let go ended the press within one 20 Hz reading; a stop without the brake
-#: rolled on into the cone (5 cm), a fixed reverse pulse bounced back into it, a brake down to a
-#: standstill left the cone after one reading
-BUMPER_BACKOFF = 0.1
-BUMPER_STOPPED = 0.1
+# The bumper reflex holds the robot still while the bumper is pressed, so that the behaviour sees the touch
+# for as many readings as it wants (check_touch_sensor(min_times: 2)) and decides what to do. Tried and
+# dropped: backing away until the bumper let go (the press lasted under one 20 Hz reading: the touch went
+# unseen), a fixed reverse pulse (bounced back into the cone: two contacts), a brake to a standstill or to
+# 0.1 m/s (the press lasted one or two readings: seen or not on a hair).
 
 
 class CommandGate:
@@ -92,8 +86,6 @@ class CommandGate:
         self.bumper = False
         #: the bumper was pressed and no command has yet stopped asking to go forward
         self._bumped = False
-        #: m/s: the robot's speed as the wheels measure it (the backend keeps it up to date; None: unknown)
-        self.measured_linear: float | None = None
         self.reason = "no command yet"
         self.rejected = 0
 
@@ -119,9 +111,6 @@ class CommandGate:
             self.reason = f"no velocity command for {now - self._received:.2f} s"
         elif self.bumper and self._twist.linear >= 0.0:
             self._bumped = True
-            if self.measured_linear is not None and self.measured_linear > BUMPER_STOPPED:
-                self.reason = "bumper pressed: braking"
-                return -BUMPER_BACKOFF, 0.0
             self.reason = "bumper pressed: holding still"
             return 0.0, 0.0
         elif self._bumped and self._twist.linear > 0.0:

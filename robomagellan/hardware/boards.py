@@ -177,7 +177,6 @@ class BoardsModule(Module):
             # each measured pair covers one motor-board sample exactly (arrival times jitter)
             self.odometry.integrate(left * SPEED_SAMPLE_PERIOD, right * SPEED_SAMPLE_PERIOD)
             self._publish_odometry(*self.drive.twist(left, right), now)
-            self.gate.measured_linear = 0.5 * (left + right)
         if ID.BUMPER in values:
             self.gate.bumper = bool(values[ID.BUMPER])
             self._bumper_pub.publish(Bool(data=self.gate.bumper, stamp=now))

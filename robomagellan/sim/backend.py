@@ -414,7 +414,6 @@ class SimBackend:
         left, right = self._sides
         ml, tl = left.control(left_sp, dt)
         mr, tr = right.control(right_sp, dt)
-        self.gate.measured_linear = 0.5 * (ml + mr)  # the board's reflex brakes on what its encoders measure
         enc = left.encoder
         self._odometry.integrate(enc.counts_to_metres(tl), enc.counts_to_metres(tr))
         if not self._silent("encoders", now):

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from robomagellan.executive.drive import BUMPER_BACKOFF, CommandGate, DiffDrive
+from robomagellan.executive.drive import CommandGate, DiffDrive
 from robomagellan.runtime.messages import RfMode, RfState, Twist
 
 
@@ -48,19 +48,13 @@ def test_gate_stops_on_stale_commands_released_trigger_manual_mode_and_lost_link
     assert gate.command(2.1) == (0.7, 0.0)
 
 
-def test_the_bumper_reflex_brakes_holds_then_refuses_forward_motion_until_the_command_stops_asking():
+def test_the_bumper_reflex_holds_then_refuses_forward_motion_until_the_command_stops_asking():
     # (executive/drive.py: a touched cone must not be pushed on while the upper levels react)
     gate = CommandGate(timeout=0.5)
     gate.accept(Twist(linear=0.25, angular=0.3), 0.0)
     assert gate.command(0.01) == (0.25, 0.3)
-    gate.bumper, gate.measured_linear = True, 0.25
-    # touching: forward (and turning, which sweeps the cone aside) becomes a brake while the wheels roll on
-    assert gate.command(0.02) == (-BUMPER_BACKOFF, 0.0) and gate.reason == "bumper pressed: braking"
-    # then, stopped, a stop held while it stays pressed: the behaviour sees the touch as long as it wants
-    gate.measured_linear = 0.0
-    assert gate.command(0.03) == (0.0, 0.0) and gate.reason == "bumper pressed: holding still"
-    gate.measured_linear = None  # a backend that does not say how fast the wheels turn: held at once
-    assert gate.command(0.035) == (0.0, 0.0)
+    gate.bumper = True  # touching: forward (and turning, which sweeps the cone aside) becomes a stop
+    assert gate.command(0.02) == (0.0, 0.0) and gate.reason == "bumper pressed: holding still"
     gate.accept(Twist(linear=-0.3, angular=0.0), 0.05)  # a command to back away is obeyed, pressed or not
     assert gate.command(0.055) == (-0.3, 0.0)
     gate.accept(Twist(linear=0.25, angular=0.3), 0.058)

@@ -42,16 +42,16 @@ def test_a_wall_stops_the_robot_and_it_stays_stopped(tmp_path, robot):
     xs = [x for _, x in drive.samples["x"]]
     # Never through the wall: the front (bumper) stays at or before its face.
     assert max(xs) + front < 10.0 + 0.01
-    # It got there, the board's bumper reflex backed it off until the bumper let go (a few centimetres), and
-    # it stayed put for the last 10 s while still commanded forward (executive/drive.py's CommandGate).
-    assert 10.0 - 0.06 < xs[-1] + front < 10.0
+    # It got there, the board's bumper reflex held it against the wall, and it stayed put for the last 10 s
+    # while still commanded forward (executive/drive.py's CommandGate).
+    assert 10.0 - 0.03 < xs[-1] + front < 10.0 + 0.01
     last = xs[len(xs) // 2:]
     assert max(last) - min(last) < 0.01
     hits = drive.backend.truth.collisions
     assert hits and hits[0].what == "map" and hits[0].part == "bumper"
     assert 9.9 < hits[0].x < 10.1  # the contact is on the wall's face
-    assert message(drive.runtime.bus, topics.BUMPER).data is False
-    assert drive.backend.gate.reason.startswith("bumped: no forward motion")
+    assert message(drive.runtime.bus, topics.BUMPER).data is True  # still touching: the behaviour sees it
+    assert drive.backend.gate.reason == "bumper pressed: holding still"
 
 
 def test_the_watchdog_stops_the_wheels_when_cmd_vel_stops(open_field):
