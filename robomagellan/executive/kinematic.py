@@ -19,7 +19,7 @@ from typing import Any
 from ..runtime import Runtime
 from ..runtime.messages import Bool, Buttons, Odometry, Pose2D, RfMode, RfState, Twist, WheelSpeeds
 from ..runtime.module import Module
-from ..runtime.params import Param, ParamType
+from ..runtime.params import STALE_LIMIT, Param, ParamType
 from . import topics
 from .drive import CommandGate, DiffDrive
 
@@ -31,10 +31,11 @@ class KinematicRobot(Module):
     description = "unicycle stand-in for the robot (no physics)"
     enabled_at_start = True
     PARAMETERS = (
-        Param("rate", ParamType.NUMBER, 50.0, "integration and /odom rate (Hz)", minimum=1.0),
-        Param("track_width", ParamType.NUMBER, 0.5, "effective track width (m)", minimum=0.05),
-        Param("max_wheel_speed", ParamType.NUMBER, 2.5, "per-side speed limit (m/s)", minimum=0.1),
-        Param("command_timeout", ParamType.NUMBER, 0.5, "stop when /cmd_vel is older than this (s)", minimum=0.01),
+        Param("rate", ParamType.NUMBER, 50.0, "integration and /odom rate (Hz)", minimum=1.0, maximum=1000.0),
+        Param("track_width", ParamType.NUMBER, 0.5, "effective track width (m)", minimum=0.05, maximum=5.0),
+        Param("max_wheel_speed", ParamType.NUMBER, 2.5, "per-side speed limit (m/s)", minimum=0.1, maximum=20.0),
+        Param("command_timeout", ParamType.NUMBER, 0.5, "stop when /cmd_vel is older than this (s)", minimum=0.01,
+              maximum=STALE_LIMIT),
     )
 
     def __init__(self, runtime: Runtime, **params: Any) -> None:

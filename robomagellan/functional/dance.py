@@ -25,9 +25,9 @@ class Dance(Module):
     description = "the thesis example's celebration wiggle"
     enabled_at_start = True
     PARAMETERS = (
-        Param("turn_rate", ParamType.NUMBER, 1.5, "yaw rate of the wiggle (rad/s)", minimum=0.1),
-        Param("swing", ParamType.NUMBER, 0.6, "duration of the first and last swing (s)", minimum=0.05),
-        Param("rate", ParamType.NUMBER, 20.0, "command rate (Hz)", minimum=1.0),
+        Param("turn_rate", ParamType.NUMBER, 1.5, "yaw rate of the wiggle (rad/s)", minimum=0.1, maximum=10.0),
+        Param("swing", ParamType.NUMBER, 0.6, "duration of the first and last swing (s)", minimum=0.05, maximum=60.0),
+        Param("rate", ParamType.NUMBER, 20.0, "command rate (Hz)", minimum=1.0, maximum=200.0),
     )
 
     def __init__(self, runtime, **params) -> None:

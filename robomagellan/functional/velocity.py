@@ -42,7 +42,7 @@ class VelocityArbiter(Module):
     description = "arbitrates velocity requests into the one /cmd_vel"
     enabled_at_start = True
     PARAMETERS = (
-        Param("rate", ParamType.NUMBER, 20.0, "output rate (Hz)", minimum=1.0),
+        Param("rate", ParamType.NUMBER, 20.0, "output rate (Hz)", minimum=1.0, maximum=200.0),
         Param("timeout", ParamType.NUMBER, 0.25, "a request older than this is ignored (s)", minimum=0.01,
               maximum=STALE_LIMIT),
     )

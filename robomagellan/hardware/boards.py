@@ -27,7 +27,7 @@ from ..executive.odometry import WheelOdometry
 from ..robot import Sonar, default_robot
 from ..runtime.messages import Bool, Buttons, Level, Odometry, Pose2D, Range, RfMode, RfState, Twist, WheelSpeeds
 from ..runtime.module import Module
-from ..runtime.params import Param, ParamType
+from ..runtime.params import STALE_LIMIT, Param, ParamType
 from .conversion import SPEED_SAMPLE_PERIOD, WheelGeometry, sonar_range, stop_reason_text
 from .link import LinkState, SerialLink
 from .protocol import (
@@ -68,17 +68,19 @@ class BoardsModule(Module):
     enabled_at_start: ClassVar[bool] = True
     PARAMETERS: ClassVar[tuple[Param, ...]] = (
         Param("port", ParamType.TEXT, "/dev/ttyACM0", "the sensor board's serial port"),
-        Param("baudrate", ParamType.INTEGER, 115200, "must match the firmware (firmware/common/config.h)"),
-        Param("wheel_radius", ParamType.NUMBER, 0.06, "m", minimum=0.01),
-        Param("track_width", ParamType.NUMBER, 0.40, "effective track of the skid-steer robot, m", minimum=0.05),
+        Param("baudrate", ParamType.INTEGER, 115200, "must match the firmware (firmware/common/config.h)", minimum=300,
+              maximum=4_000_000),
+        Param("wheel_radius", ParamType.NUMBER, 0.06, "m", minimum=0.01, maximum=1.0),
+        Param("track_width", ParamType.NUMBER, 0.40, "effective track of the skid-steer robot, m", minimum=0.05,
+              maximum=5.0),
         Param("max_wheel_speed", ParamType.NUMBER, 1.2, "side speed limit, m/s, as the simulator's Bruce "
-              "(the firmware caps it at 5.5 rev/s)", minimum=0.0),
+              "(the firmware caps it at 5.5 rev/s)", minimum=0.0, maximum=20.0),
         Param("command_timeout", ParamType.NUMBER, 0.5, "a /cmd_vel older than this stops the wheels, s",
-              minimum=0.05),
+              minimum=0.05, maximum=STALE_LIMIT),
         Param("heartbeat_period", ParamType.NUMBER, 0.02, "heartbeat and setpoint period, s (firmware times "
               "out after 0.08 s)", minimum=0.005, maximum=0.04),
         Param("board_timeout", ParamType.NUMBER, 0.3, "the link is down after this long without the board's "
-              "heartbeat, s", minimum=0.15),
+              "heartbeat, s", minimum=0.15, maximum=STALE_LIMIT),
     )
 
     def __init__(self, runtime: Any, *, opener: Opener | None = None, sonars: Sequence[Sonar] | None = None,

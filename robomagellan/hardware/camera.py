@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from ..executive import topics
+from ..robot.profile import CAMERA_MAX_SIDE, CAMERA_MIN_SIDE
 from ..runtime.messages import Image, Level
 from ..runtime.module import Module
 from ..runtime.params import Param, ParamType
@@ -96,13 +97,15 @@ class CameraModule(Module):
     PARAMETERS: ClassVar[tuple[Param, ...]] = (
         Param("device", ParamType.TEXT, "/dev/video0",
               "V4L2 device or its index, or a video file or image sequence (frames/%04d.png)"),
-        Param("width", ParamType.INTEGER, 320, "published frame width, px (frames are resized to it)", minimum=16),
-        Param("height", ParamType.INTEGER, 240, "published frame height, px", minimum=16),
+        Param("width", ParamType.INTEGER, 320, "published frame width, px (frames are resized to it)",
+              minimum=CAMERA_MIN_SIDE, maximum=CAMERA_MAX_SIDE),
+        Param("height", ParamType.INTEGER, 240, "published frame height, px", minimum=CAMERA_MIN_SIDE,
+              maximum=CAMERA_MAX_SIDE),
         Param("rate", ParamType.NUMBER, 15.0, "frames published per second, at most", minimum=0.5, maximum=120.0),
         Param("hfov", ParamType.NUMBER, 62.2, "horizontal field of view, degrees (Pi camera v2: 62.2)",
               minimum=10.0, maximum=170.0),
         Param("reopen_after", ParamType.NUMBER, 2.0, "a device that cannot be read is opened again after this, s",
-              minimum=0.05),
+              minimum=0.05, maximum=60.0),
     )
 
     def __init__(self, runtime: Any, *, opener: Callable[[str], FrameSource] = open_capture,

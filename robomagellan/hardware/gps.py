@@ -223,9 +223,9 @@ class GpsReceiverModule(Module):
         Param("baudrate", ParamType.INTEGER, 9600, "the receiver's NMEA rate (most ship at 9600; the original "
               "robot's ran at 4800)", minimum=300, maximum=921600),
         Param("uere", ParamType.NUMBER, 2.1, "1-sigma error per horizontal axis at HDOP 1, m: a fix's covariance is "
-              "(HDOP x uere)^2 (2.1: the simulator's Bruce, 2.5 m CEP)", minimum=0.01),
+              "(HDOP x uere)^2 (2.1: the simulator's Bruce, 2.5 m CEP)", minimum=0.01, maximum=50.0),
         Param("silence_timeout", ParamType.NUMBER, 3.0, "no sentence, or no fix, for this long is reported, s",
-              minimum=0.2),
+              minimum=0.2, maximum=60.0),
     )
 
     def __init__(self, runtime: Any, *, opener: Opener | None = None, tap: GpsTap | None = None,

@@ -207,15 +207,15 @@ class Bno055Module(Module):
         Param("min_sys_calibration", ParamType.INTEGER, 1, "... and the system's calibration (0-3) at least this",
               minimum=0, maximum=3),
         Param("yaw_noise", ParamType.NUMBER, 1.0, "1-sigma of the yaw, degrees, sent as its variance (1: the "
-              "simulator's Bruce; 0: localization's default)", minimum=0.0),
+              "simulator's Bruce; 0: localization's default)", minimum=0.0, maximum=180.0),
         Param("yaw_rate_noise", ParamType.NUMBER, 0.01, "1-sigma of the yaw rate, rad/s (0.01: the simulator's "
-              "Bruce; 0: localization's default)", minimum=0.0),
+              "Bruce; 0: localization's default)", minimum=0.0, maximum=10.0),
         Param("response_timeout", ParamType.NUMBER, 0.05, "a request unanswered for this long is sent again, s",
-              minimum=0.005),
+              minimum=0.005, maximum=1.0),
         Param("retries", ParamType.INTEGER, 3, "a request is sent again at most this many times; then the chip is "
               "lost", minimum=0, maximum=20),
         Param("retry_interval", ParamType.NUMBER, 1.0, "a port without a working BNO055 is tried again after "
-              "this, s", minimum=0.05),
+              "this, s", minimum=0.05, maximum=60.0),
     )
 
     def __init__(self, runtime: Any, *, opener: Opener | None = None, **params: Any) -> None:

@@ -27,6 +27,10 @@ def _param_line(p: Param) -> tuple[str, str, str, str]:
     return names, type_, default, p.doc
 
 
+def _order(module: type[Module]) -> str:
+    return "; ".join(f"'{low}' at most '{high}'" for low, high in module.PARAMETER_ORDER)
+
+
 def to_text(library: Library, modules: Sequence[type[Module]] = ()) -> str:
     out: list[str] = []
     for title, specs in (("Actions", library.actions()), ("Conditions", library.conditions())):
@@ -44,6 +48,8 @@ def to_text(library: Library, modules: Sequence[type[Module]] = ()) -> str:
         out.append(f"  {module.name}: {module.description}")
         for names, type_, default, doc in map(_param_line, module.PARAMETERS):
             out.append(f"      {names}: {type_} = {default}" + (f" - {doc}" if doc else ""))
+        if module.PARAMETER_ORDER:
+            out.append(f"      ({_order(module)})")
     return "\n".join(out) + "\n"
 
 
@@ -86,5 +92,7 @@ def to_markdown(library: Library, modules: Sequence[type[Module]] = ()) -> str:
                 "| parameter | type | default | doc |", "|---|---|---|---|"]
         for names, type_, default, doc in map(_param_line, module.PARAMETERS):
             out.append(f"| `{names}` | {type_} | {default} | {doc} |")
+        if module.PARAMETER_ORDER:
+            out += ["", _order(module).replace("'", "`") + "."]
         out.append("")
     return "\n".join(out)

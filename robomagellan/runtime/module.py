@@ -43,6 +43,8 @@ class Module:
     name: ClassVar[str] = "module"
     description: ClassVar[str] = ""
     PARAMETERS: ClassVar[tuple[Param, ...]] = ()
+    #: ``(low, high)`` parameter names that must keep ``low <= high`` (``ParamSet.ordered``)
+    PARAMETER_ORDER: ClassVar[tuple[tuple[str, str], ...]] = ()
     enabled_at_start: ClassVar[bool] = False
 
     def __init__(self, runtime: "Runtime", **params: Any) -> None:
@@ -50,7 +52,7 @@ class Module:
         self.bus = runtime.bus
         self.clock = runtime.clock
         self.rng = runtime.rng(self.name)
-        self._paramset = ParamSet(tuple(self.PARAMETERS))
+        self._paramset = ParamSet(tuple(self.PARAMETERS), tuple(self.PARAMETER_ORDER))
         self.params: dict[str, Any] = self._paramset.bind(params, f"module {self.name}")
         self.status = ModuleStatus.ENABLED if self.enabled_at_start else ModuleStatus.DISABLED
         self.failure: str | None = None
@@ -84,6 +86,7 @@ class Module:
         """Change parameters; unknown names and wrong types raise ``ParameterError``."""
         self._check_alive()
         changed = self._paramset.bind(params, f"module {self.name}", partial=True)
+        self._paramset.check_order({**self.params, **changed}, f"module {self.name}")
         self.params.update(changed)
         self.on_configure(changed)
 

@@ -26,7 +26,7 @@ from typing import Any
 
 from ..fileio import YamlDoc, read_yaml
 from .module import Module
-from .params import ParameterError, ParamSet, did_you_mean
+from .params import ParameterError, ParameterOrderError, ParamSet, did_you_mean
 
 
 def read_parameter_file(path: str | Path, modules: Sequence[type[Module]]) -> dict[str, dict[str, Any]]:
@@ -43,7 +43,7 @@ def read_parameter_file(path: str | Path, modules: Sequence[type[Module]]) -> di
             continue
         if not isinstance(values, Mapping):
             raise doc.error(module_name, f"expected the module's parameters as 'name: value' lines, got {values!r}")
-        declared = ParamSet(tuple(module.PARAMETERS))
+        declared = ParamSet(tuple(module.PARAMETERS), tuple(module.PARAMETER_ORDER))
         owner = f"module {module_name}"
         bound: dict[str, Any] = {}
         for key, value in values.items():
@@ -51,6 +51,10 @@ def read_parameter_file(path: str | Path, modules: Sequence[type[Module]]) -> di
                 bound.update(declared.bind({str(key): value}, owner, partial=True))
             except ParameterError as exc:
                 raise doc.error(f"{module_name}.{key}", str(exc).removeprefix(f"{owner}: ")) from None
+        try:  # a pair both given here is refused at its line (one with a default or the profile's: when made)
+            declared.check_order(bound, owner)
+        except ParameterOrderError as exc:
+            raise doc.error(f"{module_name}.{exc.high}", str(exc).removeprefix(f"{owner}: ")) from None
         out[module_name] = bound
     return out
 

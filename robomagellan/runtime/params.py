@@ -45,6 +45,14 @@ class ParameterError(ValueError):
     """A parameter is unknown, missing, or of the wrong type."""
 
 
+class ParameterOrderError(ParameterError):
+    """Two parameters out of their order (``ParamSet.ordered``); ``high`` is the one that should be larger."""
+
+    def __init__(self, message: str, high: str) -> None:
+        super().__init__(message)
+        self.high = high
+
+
 @dataclass(frozen=True, slots=True)
 class Param:
     """One declared parameter."""
@@ -116,9 +124,17 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str:
 
 @dataclass(frozen=True, slots=True)
 class ParamSet:
-    """An ordered set of declarations with alias lookup."""
+    """An ordered set of declarations with alias lookup.
+
+    ``ordered`` holds the cross-field rules: each ``(low, high)`` pair of
+    parameter names must keep ``low <= high`` (``min_speed`` and
+    ``max_speed``). Each value alone may be within its range and the pair
+    still make no sense; such a pair is refused where it is given, not
+    quietly swapped or clipped by the code that reads it.
+    """
 
     params: tuple[Param, ...] = ()
+    ordered: tuple[tuple[str, str], ...] = ()
     _by_name: Mapping[str, Param] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -128,6 +144,10 @@ class ParamSet:
                 if n in table:
                     raise ValueError(f"parameter name {n!r} is declared twice")
                 table[n] = p
+        for pair in self.ordered:
+            missing = [n for n in pair if n not in table]
+            if missing:
+                raise ValueError(f"an ordered pair names undeclared parameters: {missing}")
         object.__setattr__(self, "_by_name", table)
 
     def __iter__(self):
@@ -165,4 +185,12 @@ class ParamSet:
                     if p.required:
                         raise ParameterError(f"{owner}: missing parameter '{p.name}' ({p.describe_type()})")
                     bound[p.name] = p.default
+            self.check_order(bound, owner)
         return bound
+
+    def check_order(self, values: Mapping[str, Any], owner: str) -> None:
+        """Raise ``ParameterError`` for the first ``(low, high)`` pair both in ``values`` with ``low > high``."""
+        for low, high in self.ordered:
+            if low in values and high in values and values[low] > values[high]:
+                raise ParameterOrderError(f"{owner}: parameter '{low}' ({values[low]:g}) must be at most "
+                                          f"'{high}' ({values[high]:g})", high)

@@ -186,8 +186,8 @@ class SyntheticRobot(Module):
     PARAMETERS = (
         Param("step", ParamType.NUMBER, 0.01, "integration step, s", minimum=1e-4, maximum=0.1),
         Param("command_topic", ParamType.TEXT, CMD_VEL, "the Twist topic the robot obeys"),
-        Param("length", ParamType.NUMBER, 0.43, "robot length, m"),
-        Param("width", ParamType.NUMBER, 0.30, "robot width, m"),
+        Param("length", ParamType.NUMBER, 0.43, "robot length, m", minimum=0.05, maximum=5.0),
+        Param("width", ParamType.NUMBER, 0.30, "robot width, m", minimum=0.05, maximum=5.0),
     )
 
     def __init__(self, runtime, *, truth: UnicycleTruth | None = None, noise: SensorNoise | None = None,
@@ -364,7 +364,7 @@ class PerfectLocalization(Module):
 
     name = "perfect_localization"
     enabled_at_start = True
-    PARAMETERS = (Param("rate", ParamType.NUMBER, 50.0, "Hz", minimum=1.0),)
+    PARAMETERS = (Param("rate", ParamType.NUMBER, 50.0, "Hz", minimum=1.0, maximum=1000.0),)
 
     def __init__(self, runtime, *, robot: SyntheticRobot, **params) -> None:
         super().__init__(runtime, **params)

@@ -763,7 +763,53 @@ def _replay_cases() -> list[Case]:
 FAST_RUN_OF_OK = ("run", "ok.fsm", *FAST_RUN)
 
 
+# Module parameters (--params): every number of every module out of its range, and the cross-field rules ----
+
+
+def _params_cases() -> list[Case]:
+    from robomagellan.app import FUNCTIONAL_MODULES
+    from robomagellan.runtime.params import ParamType
+
+    files = {"ok.fsm": BEHAVIOUR}
+    cases = []
+    for module in FUNCTIONAL_MODULES:  # each number above and below its range, at its line, with its field
+        for p in module.PARAMETERS:
+            if p.type in (ParamType.NUMBER, ParamType.INTEGER):
+                huge = "1e300" if p.type is ParamType.NUMBER else "1" + "0" * 18
+                for side, value, says in (("above", huge, "must be <="), ("below", f"-{huge}", "must be >=")):
+                    cases.append(Case(f"params-{module.name}-{p.name}-{side}", (*FAST_RUN_OF_OK, "--params", "p.yaml"),
+                                      {**files, "p.yaml": f"{module.name}:\n  {p.name}: {value}\n"},
+                                      says=("p.yaml:2:", f"field '{module.name}.{p.name}'", says)))
+    rows = [
+        ("nan", "localization:\n  gps_sigma: .nan\n", ("p.yaml:2:", "must be finite")),
+        ("inf", "trajectory:\n  rate: .inf\n", ("p.yaml:2:", "must be finite")),
+        ("rate-1e9", "trajectory:\n  rate: 1e9\n", ("p.yaml:2:", "field 'trajectory.rate'", "must be <= 200")),
+        ("gps-sigma-1e300", "localization: {gps_sigma: 1e300}\n", ("p.yaml:1:", "must be <= 50")),
+        ("speeds-crossed", "trajectory:\n  min_speed: 0.8\n  max_speed: 0.5\n",
+         ("p.yaml:3:", "field 'trajectory.max_speed'",
+          "parameter 'min_speed' (0.8) must be at most 'max_speed' (0.5)")),
+        ("lookahead-crossed", "trajectory:\n  max_lookahead: 0.5\n  min_lookahead: 2\n",
+         ("p.yaml:2:", "'min_lookahead' (2) must be at most 'max_lookahead' (0.5)")),
+        ("approach-distances-crossed", "approach:\n  slow_distance: 0.3\n  touch_distance: 1.0\n",
+         ("p.yaml:2:", "'touch_distance' (1) must be at most 'slow_distance' (0.3)")),
+        ("approach-speeds-crossed", "approach: {touch_speed: 0.5, max_speed: 0.3}\n",
+         ("p.yaml:1:", "'touch_speed' (0.5) must be at most 'max_speed' (0.3)")),
+        # one of the pair given, the other the robot profile's or the default: refused when the module is made
+        ("min-speed-over-the-default", "trajectory:\n  min_speed: 3\n",
+         ("p.yaml: module trajectory:", "parameter 'min_speed' (3) must be at most 'max_speed'")),
+        ("touch-distance-over-the-default", "approach:\n  touch_distance: 4\n",
+         ("p.yaml: module approach:", "parameter 'touch_distance' (4) must be at most 'slow_distance'")),
+        ("text-for-a-number", "trajectory:\n  max_speed: fast\n", ("p.yaml:2:", "expects a number, got 'fast'")),
+        ("boolean-for-a-number", "trajectory:\n  max_speed: true\n", ("p.yaml:2:", "expects a number, got True")),
+        ("list-for-a-number", "trajectory:\n  max_speed: [1, 2]\n", ("p.yaml:2:", "expects a number")),
+        ("fraction-for-an-integer", "planner:\n  iterations: 10.5\n", ("p.yaml:2:", "expects an integer")),
+    ]
+    cases += [Case(f"params-{pid}", (*FAST_RUN_OF_OK, "--params", "p.yaml"), {**files, "p.yaml": text}, says=says)
+              for pid, text, says in rows]
+    return cases
+
+
 CASES: list[Case] = [*_yaml_cases(), *_json_cases(), *_image_cases(), *_course_cases(), *_map_cases(),
                      *_behaviour_cases(), *_plugin_cases(), *_argument_cases(), *_output_cases(),
                      *_recording_cases(), *_gps_cases(), *_tune_cases(), *_robot_cases(),
-                     *_replay_cases()]
+                     *_replay_cases(), *_params_cases()]

@@ -10,7 +10,9 @@ from robomagellan.runtime.params import Param, ParamType
 
 class Mover(Module):
     name = "mover"
+    PARAMETER_ORDER = (("min_speed", "max_speed"),)
     PARAMETERS = (Param("max_speed", ParamType.NUMBER, 1.0, "m/s", minimum=0.05),
+                  Param("min_speed", ParamType.NUMBER, 0.1, "m/s", minimum=0.0),
                   Param("laps", ParamType.INTEGER, 1),
                   Param("mode", ParamType.CHOICE, "fast", choices=("fast", "slow")),
                   Param("reverse", ParamType.BOOLEAN, False))
@@ -49,6 +51,9 @@ def test_values_are_checked_and_normalised_by_their_declaration(tmp_path):
     ("mover:\n  reverse: 1\n", 2, "parameter 'reverse' expects true or false, got 1"),
     ("mover: 3\n", 1, "field 'mover': expected the module's parameters as 'name: value' lines, got 3"),
     ("mover:\n max_speed: 1\n  laps: 2\n", 3, "is not valid YAML"),
+    ("mover:\n  min_speed: 0.5\n  laps: 2\n  max_speed: 0.3\n", 4,
+     "field 'mover.max_speed': parameter 'min_speed' (0.5) must be at most 'max_speed' (0.3)"),
+    ("mover:\n  max_speed: 0.3\n  min_speed: 0.5\n", 2, "parameter 'min_speed' (0.5) must be at most 'max_speed'"),
 ])
 def test_a_mistake_names_the_file_the_line_and_the_field(tmp_path, text, line, says):
     path = write(tmp_path, text)
@@ -69,3 +74,19 @@ def test_the_users_values_win_over_the_robot_profiles():
     user = {"mover": {"max_speed": 1.5}, "other": {"x": 1}}
     assert merged(profile, user) == {"mover": {"max_speed": 1.5, "laps": 2}, "looker": {"rate": 10.0},
                                      "other": {"x": 1}}
+
+
+def test_a_pair_out_of_order_with_a_default_is_refused_when_the_module_is_made_or_reconfigured():
+    from robomagellan.runtime import Runtime
+    from robomagellan.runtime.params import ParameterError
+
+    path_values = {"min_speed": 1.5}  # alone in a file it is fine: the profile may raise max_speed
+    runtime = Runtime(seed=0)
+    with pytest.raises(ParameterError, match=r"parameter 'min_speed' \(1.5\) must be at most 'max_speed' \(1\)"):
+        Mover(runtime, **path_values)
+    mover = Mover(runtime, min_speed=0.2, max_speed=2.0)
+    with pytest.raises(ParameterError, match=r"'min_speed' \(0.2\) must be at most 'max_speed' \(0.1\)"):
+        mover.configure(max_speed=0.1)
+    assert mover.params["max_speed"] == 2.0  # refused whole: nothing changed
+    mover.configure(max_speed=0.5, min_speed=0.4)
+    assert (mover.params["min_speed"], mover.params["max_speed"]) == (0.4, 0.5)

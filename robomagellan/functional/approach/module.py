@@ -36,24 +36,29 @@ class ApproachModule(Module):
     name = "approach"
     description = "fine approach to the cone seen by the camera, on /cmd_vel/approach"
     enabled_at_start = False
+    PARAMETER_ORDER = (("touch_distance", "slow_distance"), ("touch_speed", "max_speed"))
     PARAMETERS = (
         Param("rate", ParamType.NUMBER, 20.0, "control rate, Hz", minimum=1.0, maximum=200.0),
-        Param("max_speed", ParamType.NUMBER, _D.max_speed, "forward speed far from the cone, m/s", minimum=0.05),
+        Param("max_speed", ParamType.NUMBER, _D.max_speed, "forward speed far from the cone, m/s", minimum=0.05,
+              maximum=5.0),
         Param("touch_speed", ParamType.NUMBER, _D.touch_speed, "forward speed over the last stretch, m/s",
               minimum=0.05, maximum=1.0),
         Param("slow_distance", ParamType.NUMBER, _D.slow_distance, "distance at which slowing starts, m",
-              minimum=0.2),
+              minimum=0.2, maximum=20.0),
         Param("touch_distance", ParamType.NUMBER, _D.touch_distance,
-              "distance from which it goes at touch speed, m", minimum=0.0),
-        Param("max_yaw_rate", ParamType.NUMBER, _D.max_yaw_rate, "largest yaw rate, rad/s", minimum=0.05),
+              "distance from which it goes at touch speed, m", minimum=0.0, maximum=5.0),
+        Param("max_yaw_rate", ParamType.NUMBER, _D.max_yaw_rate, "largest yaw rate, rad/s", minimum=0.05, maximum=10.0),
         Param("min_confidence", ParamType.NUMBER, _D.min_confidence, "detections below this confidence are ignored",
               minimum=0.0, maximum=1.0),
         Param("creep_distance", ParamType.NUMBER, _D.creep_distance,
-              "lost closer than this, it creeps on the last estimate instead of searching, m", minimum=0.0),
+              "lost closer than this, it creeps on the last estimate instead of searching, m", minimum=0.0,
+              maximum=10.0),
         Param("search_angle", ParamType.NUMBER, math.degrees(_D.search_angle),
               "the most it turns looking for a lost cone, degrees", minimum=0.0, maximum=360.0),
-        Param("search_time", ParamType.NUMBER, _D.search_time, "the longest it looks for a lost cone, s", minimum=0.0),
-        Param("camera_forward", ParamType.NUMBER, _D.camera_forward, "camera position ahead of the robot's centre, m"),
+        Param("search_time", ParamType.NUMBER, _D.search_time, "the longest it looks for a lost cone, s", minimum=0.0,
+              maximum=600.0),
+        Param("camera_forward", ParamType.NUMBER, _D.camera_forward, "camera position ahead of the robot's centre, m",
+              minimum=-5.0, maximum=5.0),
     )
 
     def __init__(self, runtime: Any, **params: Any) -> None:

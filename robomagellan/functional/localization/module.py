@@ -41,7 +41,7 @@ from ...executive.topics import GPS_FIX, IMU, ODOM, ODOM_FILTERED, ORIGIN, ROUTE
 from ...geo.geodesy import LocalFrame
 from ...runtime.messages import FixStatus, Imu, Level, NavSatFix, Odometry, Path, Pose2D
 from ...runtime.module import Module, Param
-from ...runtime.params import ParamType
+from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
 from .filter import CompassHeading, Estimate, FilterConfig, FusionResult, GyroRate, PoseFilter, PositionFix, WheelTwist
 from .origin import OriginAverager, OriginFix
@@ -60,23 +60,25 @@ class LocalizationModule(Module):
     enabled_at_start = True
     PARAMETERS = (
         Param("rate", N, 20.0, "publishing rate of /odom/filtered, Hz", minimum=1.0, maximum=200.0),
-        Param("origin_fixes", ParamType.INTEGER, 10, "GPS fixes averaged into the origin", minimum=1),
+        Param("origin_fixes", ParamType.INTEGER, 10, "GPS fixes averaged into the origin", minimum=1, maximum=1000),
         Param("auto_origin", ParamType.BOOLEAN, True, "set the origin from the first good fixes if none is requested"),
         Param("origin_hold_off", N, 1.0, "a new origin request this soon after one was set is ignored, s",
-              minimum=0.0),
-        Param("odom_ok_sigma", N, DEFAULT_MAX_SIGMA, "odom_ok: position 1-sigma must be below this, m", minimum=0.0),
-        Param("gps_sigma", N, 1.5, "GPS 1-sigma when a fix reports no covariance, m", minimum=0.01),
+              minimum=0.0, maximum=600.0),
+        Param("odom_ok_sigma", N, DEFAULT_MAX_SIGMA, "odom_ok: position 1-sigma must be below this, m", minimum=0.0,
+              maximum=1000.0),
+        Param("gps_sigma", N, 1.5, "GPS 1-sigma when a fix reports no covariance, m", minimum=0.01, maximum=50.0),
         Param("gps_bias_fraction", N, 0.8, "share of a fix's error variance that wanders slowly (the rest is white)",
               minimum=0.0, maximum=0.99),
-        Param("gps_bias_time", N, 60.0, "correlation time of that wandering, s", minimum=1.0),
-        Param("gps_gate", N, 13.8, "squared Mahalanobis distance above which a fix is an outlier", minimum=1.0),
+        Param("gps_bias_time", N, 60.0, "correlation time of that wandering, s", minimum=1.0, maximum=3600.0),
+        Param("gps_gate", N, 13.8, "squared Mahalanobis distance above which a fix is an outlier", minimum=1.0,
+              maximum=1000.0),
         Param("use_compass", ParamType.BOOLEAN, True, "fuse the IMU's absolute heading when it gives one"),
-        Param("history", N, 1.0, "readings up to this late are fused at their stamp, s", minimum=0.0),
-        Param("odom_timeout", N, 0.5, "wheel odometry older than this is stale, s", minimum=0.01),
-        Param("imu_timeout", N, 0.5, "IMU readings older than this are stale, s", minimum=0.01),
-        Param("gps_timeout", N, 2.0, "no accepted fix for this long = dead reckoning, s", minimum=0.01),
+        Param("history", N, 1.0, "readings up to this late are fused at their stamp, s", minimum=0.0, maximum=10.0),
+        Param("odom_timeout", N, 0.5, "wheel odometry older than this is stale, s", minimum=0.01, maximum=STALE_LIMIT),
+        Param("imu_timeout", N, 0.5, "IMU readings older than this are stale, s", minimum=0.01, maximum=STALE_LIMIT),
+        Param("gps_timeout", N, 2.0, "no accepted fix for this long = dead reckoning, s", minimum=0.01, maximum=60.0),
         Param("initial_heading", N, math.nan, "heading at start (rad CCW from east); leave out if unknown "
-              "(then the start heading is 0 until a compass or GPS motion says)"),
+              "(then the start heading is 0 until a compass or GPS motion says)", minimum=-math.tau, maximum=math.tau),
     )
 
     def __init__(self, runtime, **params: Any) -> None:

@@ -87,24 +87,27 @@ class VisionModule(Module):
     description = "orange cone detection on /camera/image, published on /cone"
     enabled_at_start = True
     PARAMETERS = (
-        Param("camera_height", ParamType.NUMBER, _MOUNT.height, "camera height above the ground, m", minimum=0.01),
+        Param("camera_height", ParamType.NUMBER, _MOUNT.height, "camera height above the ground, m", minimum=0.01,
+              maximum=5.0),
         Param("camera_pitch", ParamType.NUMBER, math.degrees(_MOUNT.pitch), "camera pitch, degrees down",
               minimum=-45.0, maximum=45.0),
-        Param("camera_forward", ParamType.NUMBER, _MOUNT.forward, "camera position ahead of the robot's centre, m"),
-        Param("cone_height", ParamType.NUMBER, _CONE.height, "height of the cone, m", minimum=0.05),
+        Param("camera_forward", ParamType.NUMBER, _MOUNT.forward, "camera position ahead of the robot's centre, m",
+              minimum=-5.0, maximum=5.0),
+        Param("cone_height", ParamType.NUMBER, _CONE.height, "height of the cone, m", minimum=0.05, maximum=5.0),
         Param("cone_base_radius", ParamType.NUMBER, _CONE.base_radius,
               "half the width of the cone's base (axis to the nearest silhouette point on the ground), m",
-              minimum=0.0),
+              minimum=0.0, maximum=5.0),
         Param("found_confidence", ParamType.NUMBER, 0.5,
               "confidence from which a frame's detection is published as found", minimum=0.0, maximum=1.0),
         Param("max_frame_age", ParamType.NUMBER, 0.5,
               "cone_found is false when the newest processed frame is older than this, s", minimum=0.01,
               maximum=STALE_LIMIT),
         Param("latency", ParamType.NUMBER, 0.05,
-              "processing time charged per frame in simulation (the camera pipeline's delay), s", minimum=0.0),
+              "processing time charged per frame in simulation (the camera pipeline's delay), s", minimum=0.0,
+              maximum=10.0),
         Param("idle_after", ParamType.NUMBER, 1.0,
               "frames are processed until this long after the last question about the cone (unless /cone has "
-              "listeners), s", minimum=0.0),
+              "listeners), s", minimum=0.0, maximum=600.0),
     )
 
     def __init__(self, runtime: Any, **params: Any) -> None:
