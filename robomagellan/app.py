@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
-from .fileio import ConfigError, check_output_file
+from .fileio import ConfigError, check_output_file, write_json
 from .functional import dance, velocity
 from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
@@ -139,6 +139,13 @@ class RunOutcome:
     """How a run ended, and its report (``mission.report.build_report``)."""
 
     report: dict[str, Any]
+    #: why the ``--report`` file could not be written (the run itself is whole: print its summary, then this)
+    report_error: str | None = None
+
+    @property
+    def failed(self) -> bool:
+        """The run ended in an error, or a module failed on the way: not a result to trust (exit status 1)."""
+        return self.report["result"] == "error" or bool(self.report.get("failed_modules"))
 
     @property
     def result(self) -> str:
@@ -490,7 +497,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         transitions=[t.as_dict() for t in controller.transitions], truth=truth,
         routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
         seed=config.seed, diagnostics=diagnostics, start_time=truth.get("start_time", 0.0),
-        parameters=user_parameters,
+        parameters=user_parameters, failed_modules=[n for n, m in runtime.modules.items() if m.failed],
     ))
     if recorder is not None:
         outcome.report["recording"] = recorder.summary()
@@ -499,8 +506,10 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         if problem:
             out.write(problem + "\n")
     if config.report is not None:
-        with open(config.report, "w", encoding="utf-8") as f:
-            json.dump(outcome.as_dict(), f, indent=2, ensure_ascii=False)
-            f.write("\n")
+        try:
+            write_json(config.report, outcome.as_dict())
+        except OSError as exc:  # a full disk, a folder gone: the run is not lost, its summary is still printed
+            outcome.report_error = f"--report {config.report}: the report could not be written " \
+                                   f"({exc.strerror or exc}); the run's summary is above"
     return outcome
 

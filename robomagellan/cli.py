@@ -49,6 +49,8 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
 ]
 
 EXIT_OK = 0
+#: the run itself went wrong (a module error, its report not written): its summary is printed all the same
+EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 
@@ -209,7 +211,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .mission.report import format_summary
 
     sys.stdout.write(format_summary(outcome.report))
-    return EXIT_OK
+    if outcome.report_error is not None:
+        print(outcome.report_error, file=sys.stderr)
+    return EXIT_RUN_FAILED if outcome.failed or outcome.report_error is not None else EXIT_OK
 
 
 def check_serial_port(port: str) -> None:

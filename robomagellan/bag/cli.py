@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cli import EXIT_BAD_INPUT, EXIT_OK, add_params_option, add_plugin_option
+from ..fileio import write_json
 from .reader import BagError, BagFile, open_bag
 
 #: the behaviour a replay runs when none is given and the bag does not carry one
@@ -311,9 +312,7 @@ def main(args: argparse.Namespace) -> int:
     if args.report is not None:
         document = new.report if old is None else {"new": new.report, "baseline": old.report}
         try:
-            with open(args.report, "w", encoding="utf-8") as f:
-                json.dump(document, f, indent=2, ensure_ascii=False, default=str)
-                f.write("\n")
+            write_json(args.report, document, default=str)
         except OSError as exc:
             print(f"--report {args.report}: cannot be written ({exc.strerror})", file=sys.stderr)
             return EXIT_BAD_INPUT

@@ -46,8 +46,9 @@ def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_t
                  transitions: Sequence[Mapping[str, Any]], truth: Mapping[str, Any], routes: int, goals: int,
                  behaviour: str, backend: str, seed: int, diagnostics: Sequence[Mapping[str, Any]] = (),
                  start_time: float = 0.0, parameters: Mapping[str, Mapping[str, Any]] | None = None,
-                 ) -> dict[str, Any]:
-    """The run's summary (see the module docstring), with the module parameters a --params file gave."""
+                 failed_modules: Sequence[str] = ()) -> dict[str, Any]:
+    """The run's summary (see the module docstring), with the module parameters a --params file gave and the
+    modules that failed on the way."""
     cones = cone_outcomes(truth)
     score = robogames_score(cones, start_time)
     touched = sorted((c for c in cones if c.touched_at is not None), key=lambda c: c.touched_at)
@@ -65,6 +66,7 @@ def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_t
         "robot": truth.get("robot"),
         "seed": seed,
         "parameters": {name: dict(values) for name, values in (parameters or {}).items()},
+        "failed_modules": list(failed_modules),
         "sim_time_s": round(sim_time_s, 6),
         "wall_time_s": round(wall_time_s, 3),
         "realtime_factor": round(sim_time_s / wall_time_s, 2) if wall_time_s > 0 else None,
@@ -110,6 +112,10 @@ def format_summary(report: Mapping[str, Any]) -> str:
     if report.get("backend") != "sim" and result != "finished":
         why = f"{report['end_reason']} (no ground truth of cones on the {report.get('backend')} backend)"
     row("result", f"{result}: {why}")
+    for name in report.get("failed_modules") or ():  # what it said when it failed: the run is not to trust
+        said = next((d["message"] for d in report.get("diagnostics", ())
+                     if d.get("source") == name and d.get("level") == "error"), f"module {name} failed")
+        row("failed", said)
     given = report.get("parameters") or {}
     if given:  # a run with the team's own module parameters (--params) is not the defaults' run
         row("parameters", ", ".join(f"{m}.{k}={v:g}" if isinstance(v, float) else f"{m}.{k}={v}"

@@ -108,6 +108,10 @@ def run_job(job: SweepJob, *, rename: Callable[[dict[str, Any]], dict[str, Any]]
         return {**row, "result": "error", "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
     finished = report["result"] == "finished"
+    if report["result"] == "error" or report.get("failed_modules"):  # the run went wrong inside: its row says how
+        said = [d["message"] for d in report["diagnostics"] if d.get("level") == "error"]
+        row = {**row, "error": "; ".join(said) or f"the run ended in an error ({report['end_reason']})",
+               "traceback": ""}
     return {**row, "result": report["result"], "end_reason": report["end_reason"],
             "final_state": report["final_state"], "score": report["score"],
             "run_time_s": report["score_detail"]["elapsed_s"] if finished else limit,
@@ -219,13 +223,14 @@ def format_comparison(comparison: dict[str, dict[str, Any]], heading: str) -> st
 
 
 def describe(row: dict[str, Any]) -> str:
-    """One run's outcome in a few words."""
-    if row["result"] == "error":
+    """One run's outcome in a few words (a run that went wrong inside: what it said)."""
+    if "score" not in row:  # lost, or raised before it had a report
         return f"error: {row['error']}"
     score = "" if row["score"] is None else f", score {row['score']:.1f}"
     touched = ", ".join(row["cones_touched"]) or "no cone"
+    error = f"; error: {row['error']}" if row.get("error") else ""
     return (f"{row['result']} ({row['end_reason']}, state {row['final_state']}){score}, touched {touched}, "
-            f"{row['collisions']} collisions")
+            f"{row['collisions']} collisions{error}")
 
 
 def sweep(jobs: Sequence[SweepJob], executor: RunExecutor | int, on_row: Callable[[dict[str, Any]], None],
@@ -488,9 +493,14 @@ def execute(args: argparse.Namespace, jobs: Sequence[SweepJob], executor: RunExe
                "baseline_courses": summaries[labels[1]] if len(labels) > 1 else None,
                "comparison": comparison, "runs": rows}
     if args.report is not None:
-        with open(args.report, "w", encoding="utf-8") as f:
-            json.dump(outcome, f, indent=2, ensure_ascii=False)
-            f.write("\n")
-    if status == EXIT_OK and any(r["result"] == "error" for r in rows):
+        from robomagellan.fileio import write_json
+
+        try:
+            write_json(args.report, outcome)
+        except OSError as exc:  # the table is printed above: say where it went wrong, lose nothing else
+            print(f"--report {args.report}: the report could not be written ({exc.strerror or exc}); the "
+                  "table is above", file=sys.stderr)
+            status = EXIT_RUN_FAILED if status == EXIT_OK else status
+    if status == EXIT_OK and any(r["result"] == "error" or r.get("error") for r in rows):
         status = EXIT_RUN_FAILED
     return status, outcome
