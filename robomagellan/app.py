@@ -15,6 +15,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from .executive import topics
@@ -95,6 +96,31 @@ def module_parameters(path: str | None, plugins: Sequence[Plugin] = ()) -> dict[
         return read_parameter_file(path, run_modules(plugins))
     except ConfigError as exc:
         raise SetupError(str(exc)) from None
+
+
+def check_planner_map(given: str, site_map: str | Path | None, parameters: str | None) -> None:
+    """The planner's ``map`` parameter, before the run (raises SetupError): a file that is not a map, or a
+    map of another site than the backend's course - the planner would plan on ground the robot is not on
+    (through the course's walls), and the run go on to its time limit saying nothing."""
+    from .geo.costmap import load_map
+
+    where = f"{parameters}: field 'planner.map'"
+    try:
+        costmap = load_map(given)
+    except ConfigError as exc:
+        raise SetupError(f"{where}: {exc}") from None
+    if site_map is None or Path(given).resolve() == Path(site_map).resolve():
+        return
+    site = load_map(site_map)  # the course's own map: checked with the course
+    step = max(costmap.resolution, site.resolution)
+    (w, h), (sw, sh) = costmap.size_m, site.size_m
+    apart = max(abs(w - sw), abs(h - sh), abs(costmap.origin[0] - site.origin[0]),
+                abs(costmap.origin[1] - site.origin[1]))
+    if apart > step:
+        raise SetupError(f"{where}: {given} is a map of another site ({w:g} x {h:g} m from "
+                         f"({costmap.origin[0]:g}, {costmap.origin[1]:g})) than the course's {site_map} ({sw:g} x "
+                         f"{sh:g} m from ({site.origin[0]:g}, {site.origin[1]:g})): leave planner.map out to plan on "
+                         "the course's map, or give a map of the same ground")
 
 
 def prepare(path: str, plugin_paths: Sequence[str] = ()) -> tuple[Library, list[Plugin], CheckResult]:
@@ -399,6 +425,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         out.write(format_report(result.path, result.problems, result.lines))
     user_parameters = module_parameters(config.parameters, plugins)
     backend = backend or KinematicBackend()
+    if user_parameters.get("planner", {}).get("map"):
+        check_planner_map(user_parameters["planner"]["map"], backend.map_path(), config.parameters)
     # The boards keep real time; every other backend runs on simulated time.
     simulated = getattr(backend, "simulated", True)
     runtime = Runtime(seed=config.seed, simulated=simulated,

@@ -49,6 +49,7 @@ SITE = {"site": Generated(_site)}
 COURSE = "site/courses/test/world.yaml"
 MAP = "site/map.yaml"
 ROBOT = Path(__file__).resolve().parents[2] / "robomagellan" / "data" / "robots" / "bruce.yaml"
+MAPS = Path(__file__).resolve().parents[2] / "maps"
 FAST_RUN = ("--backend", "kinematic", "--quiet")
 
 # Payloads every YAML reader must refuse, in one line naming the file and (where there is one) the line ---
@@ -803,9 +804,25 @@ def _params_cases() -> list[Case]:
         ("boolean-for-a-number", "trajectory:\n  max_speed: true\n", ("p.yaml:2:", "expects a number, got True")),
         ("list-for-a-number", "trajectory:\n  max_speed: [1, 2]\n", ("p.yaml:2:", "expects a number")),
         ("fraction-for-an-integer", "planner:\n  iterations: 10.5\n", ("p.yaml:2:", "expects an integer")),
+        # the planner's map: checked before the run, not reported mid-run while the run goes on to its limit
+        ("planner-map-etc-passwd", "planner:\n  map: /etc/passwd\n",
+         ("p.yaml: field 'planner.map': /etc/passwd:", "must be a YAML mapping")),
+        ("planner-map-missing", "planner:\n  map: nowhere/map.yaml\n",
+         ("p.yaml: field 'planner.map': nowhere/map.yaml: map file not found",)),
+        ("planner-map-fifo", "planner:\n  map: pipe.yaml\n", ("p.yaml: field 'planner.map': pipe.yaml:",
+                                                              "is not a regular file (a named pipe (FIFO))")),
     ]
-    cases += [Case(f"params-{pid}", (*FAST_RUN_OF_OK, "--params", "p.yaml"), {**files, "p.yaml": text}, says=says)
+    cases += [Case(f"params-{pid}", (*FAST_RUN_OF_OK, "--params", "p.yaml"),
+                   {**files, "p.yaml": text, **({"pipe.yaml": Fifo()} if "pipe.yaml" in text else {})}, says=says)
               for pid, text, says in rows]
+    cases.append(Case("params-planner-map-of-another-site",
+                      ("run", "ok.fsm", "--course", COURSE, "--quiet", "--no-camera", "--params", "p.yaml"),
+                      {**files, **SITE, "p.yaml": f"planner:\n  map: {MAPS}/competition_field/map.yaml\n"},
+                      says=("p.yaml: field 'planner.map':", "is a map of another site (300 x 300 m from (0, 0)) than "
+                            "the course's", "leave planner.map out")))
+    cases.append(Case("params-planner-map-of-the-same-site-runs", ("run", "ok.fsm", "--course", COURSE, "--quiet",
+                                                                   "--no-camera", "--params", "p.yaml"),
+                      {**files, **SITE, "p.yaml": "planner:\n  map: site/map.yaml\n"}, status=0, form="any"))
     return cases
 
 
