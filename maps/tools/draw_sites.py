@@ -385,6 +385,23 @@ lighting: {{brightness: 0.75, color_temperature: 3800, sun_azimuth: 250, sun_ele
 """)
 
 
+    w.write("real_conditions", f"""
+description: What real photos show and the other courses lack - a collared cone before an orange construction fence, a slender 28-inch cone against a red brick wall, a collapsible cone, all into a low sun with glare, motion blur when turning.
+time_limit: 300
+start: {{{w.ll(20, 130)}, heading: 90}}
+cones:
+  - {{name: bonus_1, {w.ll(45, 128)}, bonus: 0.5, collar: true}}
+  - {{name: bonus_2, {w.ll(75, 140)}, bonus: 0.7, collar: true, shape: slender}}
+  - {{name: final, {w.ll(110, 126)}, final: true, collar: true, shape: collapsible}}
+obstacles:
+  - {{name: brick_wall, shape: box, {w.ll(77.2, 140)}, size: [0.3, 5.0], heading: 90, height: 2.0, color: [160, 62, 42]}}
+  - {{name: barrier, shape: box, {w.ll(112.0, 128.2)}, size: [0.5, 2.0], heading: 90, height: 0.9, color: [225, 60, 40]}}
+banners:  # flat pictures without a body: the construction fence's mesh right behind the first cone
+  - {{name: construction_fence, from: {w.pt(45.6, 125.5)}, to: {w.pt(45.6, 131)}, bottom: 0.0, top: 1.1, color: [245, 110, 25]}}
+lighting: {{brightness: 0.85, color_temperature: 3600, sun_azimuth: 95, sun_elevation: 9, shadows: true, exposure: 0.033, glare: true}}
+""")
+
+
 def brasilia_courses(w: CourseWriter) -> None:
     w.write("odometry_route", f"""
 description: Thesis test 2 - start and goal given as GPS on a Brasilia block; the route goes around a slab.

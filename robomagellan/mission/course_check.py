@@ -145,7 +145,7 @@ def describe(course: Course, robot: RobotProfile, legs: list[Leg], variables: di
     width = max(len(c.name) for c in course.cones)
     for k, c in enumerate(course.cones, start=1):
         kind = "final" if c.final else f"bonus x{c.bonus:g}"
-        extra = ", white collar" if c.collar else ""
+        extra = (f", {c.shape} cone" if c.shape != "traffic" else "") + (", white collar" if c.collar else "")
         row("cones" if k == 1 else "", f"{k} {c.name:<{width}}  {_lat_lon(c.place.latitude, c.place.longitude)}  "
                                        f"(map {c.place.x:.1f}, {c.place.y:.1f})  {kind}{extra}")
     for k, leg in enumerate(legs):
@@ -161,6 +161,8 @@ def describe(course: Course, robot: RobotProfile, legs: list[Leg], variables: di
     li = course.lighting
     row("light", f"brightness {li.brightness:g}, {li.color_temperature:g} K, sun at azimuth {li.sun_azimuth:g} "
                  f"elevation {li.sun_elevation:g} deg" + (", shadows" if li.shadows else "")
+        + (f", exposure {li.exposure * 1000:g} ms (motion blur)" if li.exposure > 0 else "")
+        + (", glare" if li.glare else "")
         + (f"; changes at {', '.join(f'{t:g} s' for t, _ in course.lighting_changes)}"
            if course.lighting_changes else ""))
     gps = course.gps

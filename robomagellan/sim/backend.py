@@ -507,7 +507,8 @@ class SimBackend:
             return
         if self._silent("camera", now):
             return
-        img, frame_truth = self.renderer.render(self.world.pose(), self.world.cones, self.world.movers, stamp=now)
+        img, frame_truth = self.renderer.render(self.world.pose(), self.world.cones, self.world.movers, stamp=now,
+                                                yaw_rate=self.world.body_twist()[2])
         self.truth.frames.append(frame_truth)
         self._publish("camera", topics.CAMERA_IMAGE, Image(data=img, horizontal_fov=self.camera_model.hfov,
                                                            stamp=now))

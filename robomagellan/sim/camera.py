@@ -41,9 +41,10 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .course import CONE_BASE, CONE_HEIGHT, BannerSpec, Course, Lighting, ObstacleSpec
+from .course import BannerSpec, ConeShape, Course, Lighting, ObstacleSpec
 from ..robot.profile import CameraSpec
 from . import disk_cache
+from .camera_effects import glare, motion_blur
 from .wall_field import WallField
 
 NEAR = 0.05  # m: nothing closer than this to the lens is drawn
@@ -425,11 +426,13 @@ class CameraRenderer:
         haze = (1.0 - np.exp(-distance / 250.0))[:, None]
         return rgb * (1.0 - haze) + self._haze * haze
 
-    def render(self, robot_pose: tuple[float, float, float], cones, movers, stamp: float = 0.0):
+    def render(self, robot_pose: tuple[float, float, float], cones, movers, stamp: float = 0.0,
+               yaw_rate: float = 0.0):
         """One frame (H x W x 3 uint8 RGB) and the truth about the cones in it.
 
         ``cones`` are :class:`robomagellan.sim.world.ConeState`, ``movers``
-        :class:`robomagellan.sim.world.MoverState` (their current poses).
+        :class:`robomagellan.sim.world.MoverState` (their current poses);
+        ``yaw_rate`` (rad/s) smears the frame over the light's exposure time.
         """
         cam = self.camera_pose(robot_pose)
         img = self._background.copy()
@@ -446,12 +449,25 @@ class CameraRenderer:
         self._draw_walls(img, depth, np.repeat(heights, k), np.repeat(rgb, k, axis=0))
         sprites = self._sprites(cam, cones, movers)
         truths = self._draw_sprites(img, sprites, depth, cam)
+        img = self._lens(img, cam, yaw_rate)
         pos, neg = self._noise[int(self._rng.integers(len(self._noise)))]
         cv2.add(img, pos, dst=img)
         cv2.subtract(img, neg, dst=img)
         cone_truth = tuple(truths[c.name] for c in cones if c.name in truths)
         orange = tuple(t for t in truths.values() if isinstance(t, DistractorInView))
         return img, FrameTruth(stamp, cam, cone_truth, orange)
+
+    def _lens(self, img: np.ndarray, cam, yaw_rate: float) -> np.ndarray:
+        """What the lens and the shutter add: motion blur while turning, the low sun's glare."""
+        light, m = self.lighting, self.model
+        if light.exposure > 0.0:
+            img = motion_blur(img, yaw_rate, light.exposure, m.f)
+        if light.glare:
+            c, s = math.cos(cam[2]), math.sin(cam[2])
+            sun_fwd = c * self._sun[0] + s * self._sun[1]
+            sun_left = -s * self._sun[0] + c * self._sun[1]
+            img = glare(img, math.atan2(sun_left, sun_fwd), self._sun_elev, m.f, (m.cx, m.cy), self._gain)
+        return img
 
     def _draw_walls(self, img, depth: np.ndarray, heights: np.ndarray, rgb: np.ndarray) -> None:
         """Fill each column's wall, from its foot on the ground to its top, in one masked copy."""
@@ -492,7 +508,8 @@ class CameraRenderer:
             x, y = cone.position
             fwd, left = self._to_camera(cam, x, y)
             out.append(Sprite(fwd, "cone", cone.name, {"fwd": fwd, "left": left, "x": x, "y": y,
-                                                       "collar": cone.spec.collar, "down": cone.knocked_over}))
+                                                       "collar": cone.spec.collar, "down": cone.knocked_over,
+                                                       "form": cone.spec.form}))
         for mover in movers:
             x, y = mover.position
             fwd, left = self._to_camera(cam, x, y)
@@ -605,16 +622,20 @@ class CameraRenderer:
         fwd, left = sp.data["fwd"], sp.data["left"]
         bearing = math.atan2(left, fwd)
         distance = math.hypot(fwd, left)
-        if fwd < NEAR + CONE_BASE / 2:
+        form: ConeShape = sp.data["form"]
+        if fwd < NEAR + form.base / 2:
             return ConeInView(sp.name, bearing, distance, False, 0.0, None, sp.data["down"])
         f = m.f
         uc = m.cx - f * left / fwd
+        bands: tuple = ()
         if sp.data["down"]:
-            profile = [(0.0, 0.23), (0.25, 0.05)]  # lying: a long low shape
-            half_base = 0.23
+            half_base = max(0.23, 0.5 * form.height)
+            profile = ((0.0, half_base), (0.25, 0.05))  # lying: a long low shape
         else:
-            profile = [(0.0, CONE_BASE / 2), (0.03, CONE_BASE / 2), (0.03, 0.125), (CONE_HEIGHT, 0.022)]
-            half_base = CONE_BASE / 2
+            profile = form.profile
+            half_base = form.base / 2
+            if sp.data["collar"]:
+                bands = tuple((lo, form.radius_at(lo), hi, form.radius_at(hi)) for lo, hi in form.collars)
         u0, u1 = uc - f * half_base / fwd, uc + f * half_base / fwd
         a, b, a_c, b_c, visible = self._columns_visible(u0, u1, fwd, wall_depth)
         v_bottom = m.cy + f * m.cam_height / fwd
@@ -625,7 +646,7 @@ class CameraRenderer:
         if len(visible) and visible.any():
             self._shadow(img, sp.data["x"], sp.data["y"], half_base, top_h, cam, fwd, wall_depth)
             strips = 1 if u1 - u0 < 4 else (2 if u1 - u0 < 10 else 4)  # shading detail only where it shows
-            polys = self._cone_polygons(uc, fwd, profile, sp.data["collar"] and not sp.data["down"], cam, strips)
+            polys = self._cone_polygons(uc, fwd, profile, bands, cam, strips)
             self._paint(img, polys, a_c, b_c, visible)
         total = max(b - a + 1, 1)
         frac = float(visible.sum()) / total if len(visible) else 0.0
@@ -634,19 +655,17 @@ class CameraRenderer:
             bbox = (a_c, int(max(v_top, 0)), b_c, int(min(v_bottom, m.height - 1)))
         return ConeInView(sp.name, bearing, distance, frac > 0.0 and bbox is not None, frac, bbox, sp.data["down"])
 
-    def _cone_shape(self, profile: tuple, collar: bool, strips: int):
+    def _cone_shape(self, profile: tuple, bands: tuple, strips: int):
         """The corners of a cone's strips, independent of where it stands: (quadrilaterals per strip, each
-        corner's height and radius, and its side's position across the cone, per strip). Kept per shape."""
-        key = (profile, collar, strips)
+        corner's height and radius, and its side's position across the cone, per strip). Kept per shape.
+        ``bands`` are its white collars, (from, its radius, to, its radius), drawn last."""
+        key = (profile, bands, strips)
         shape = self._cone_shapes.get(key)
         if shape is None:
             # The quadrilaterals of one strip, as (height, radius, which side) per corner.
             quads = [((h0, r0, 0), (h0, r0, 1), (h1, r1, 1), (h1, r1, 0))
                      for (h0, r0), (h1, r1) in zip(profile, profile[1:])]
-            if collar:
-                lo, hi = 0.22, 0.33
-                r_lo = 0.125 + (0.022 - 0.125) * (lo - 0.03) / (CONE_HEIGHT - 0.03)
-                r_hi = 0.125 + (0.022 - 0.125) * (hi - 0.03) / (CONE_HEIGHT - 0.03)
+            for lo, r_lo, hi, r_hi in bands:
                 quads.append(((lo, r_lo, 0), (lo, r_lo, 1), (hi, r_hi, 1), (hi, r_hi, 0)))
             corners = np.array(quads, np.float64).reshape(-1, 3)
             edges = -1.0 + 2.0 * np.arange(strips + 1) / strips
@@ -654,12 +673,12 @@ class CameraRenderer:
             shape = self._cone_shapes[key] = (len(quads), corners[:, 0].copy(), corners[:, 1].copy(), a)
         return shape
 
-    def _cone_polygons(self, uc: float, fwd: float, profile, collar: bool, cam, strips: int):
+    def _cone_polygons(self, uc: float, fwd: float, profile, bands: tuple, cam, strips: int):
         """Shaded vertical strips of the cone's silhouette: lit on the sun's side, darker away from it.
 
         Every corner of every strip's quadrilaterals is computed in one numpy expression (the same
         floating-point operations, in the same order, as one corner at a time); painted strip by strip,
-        its sections from the base up and then its collar.
+        its sections from the base up and then its collars.
         """
         m = self.model
         f = m.f
@@ -668,7 +687,7 @@ class CameraRenderer:
         c, s = math.cos(yaw), math.sin(yaw)
         sun_left = -s * self._sun[0] + c * self._sun[1]
         sun_fwd = c * self._sun[0] + s * self._sun[1]
-        n_quads, heights, radii, a = self._cone_shape(tuple(profile), collar, strips)
+        n_quads, heights, radii, a = self._cone_shape(tuple(profile), bands, strips)
         v = m.cy + f * (m.cam_height - heights) / fwd
         u = uc + f * radii * a / fwd
         xy = np.empty(u.shape + (2,))
@@ -684,10 +703,10 @@ class CameraRenderer:
             lit = max(0.0, normal_left * sun_left + normal_fwd * sun_fwd)
             factor = 0.5 + 0.55 * lit
             orange = self._shade(CONE_ORANGE, factor)
-            for j in range(n_quads - collar):
+            for j in range(n_quads - len(bands)):
                 polys.append((pts[k, j], orange))
-            if collar:
-                polys.append((pts[k, -1], self._shade((235, 235, 230), factor)))
+            for j in range(n_quads - len(bands), n_quads):
+                polys.append((pts[k, j], self._shade((235, 235, 230), factor)))
         return polys
 
     def _draw_person(self, img, sp: Sprite, wall_depth, cam):

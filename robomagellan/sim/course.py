@@ -59,12 +59,48 @@ class StartPose:
 
 
 @dataclass(frozen=True)
+class ConeShape:
+    """A kind of traffic cone as the camera and the physics see it."""
+
+    height: float  # m
+    base: float  # m, side of its square base
+    #: the silhouette from the ground up: (height, radius) pairs, m
+    profile: tuple[tuple[float, float], ...]
+    #: the white reflective bands its collared version has: (from, to) heights, m
+    collars: tuple[tuple[float, float], ...]
+
+    def radius_at(self, z: float) -> float:
+        """The silhouette's half width at height ``z`` (linear between the profile's points)."""
+        for (h0, r0), (h1, r1) in zip(self.profile, self.profile[1:]):
+            if h0 <= z <= h1 and h1 > h0:
+                return r0 + (r1 - r0) * (z - h0) / (h1 - h0)
+        return self.profile[0][1] if z < self.profile[0][0] else self.profile[-1][1]
+
+
+#: the cones a course can use. The RoboMagellan cone is the squat 18-inch one; roadworks use slender 28-inch
+#: cones (two white bands when collared) and collapsible ones (stacked rings, narrower at each step)
+CONE_SHAPES = {
+    "traffic": ConeShape(CONE_HEIGHT, CONE_BASE, ((0.0, CONE_BASE / 2), (0.03, CONE_BASE / 2), (0.03, 0.125),
+                                                  (CONE_HEIGHT, 0.022)), ((0.22, 0.33),)),
+    "slender": ConeShape(0.71, 0.36, ((0.0, 0.18), (0.035, 0.18), (0.035, 0.13), (0.71, 0.02)),
+                         ((0.33, 0.43), (0.48, 0.63))),
+    "collapsible": ConeShape(0.50, 0.34, ((0.0, 0.17), (0.03, 0.17), (0.03, 0.14), (0.16, 0.115), (0.16, 0.10),
+                                          (0.30, 0.075), (0.30, 0.065), (0.50, 0.02)), ((0.20, 0.28),)),
+}
+
+
+@dataclass(frozen=True)
 class ConeSpec:
     name: str
     place: Place
     final: bool
     bonus: float | None  # score multiplier for touching it (bonus cones)
-    collar: bool = False  # a white reflective band (some 18-inch cones have one)
+    collar: bool = False  # white reflective bands (some cones have them: CONE_SHAPES says where)
+    shape: str = "traffic"  # a key of CONE_SHAPES
+
+    @property
+    def form(self) -> ConeShape:
+        return CONE_SHAPES[self.shape]
 
 
 @dataclass(frozen=True)
@@ -113,6 +149,11 @@ class Lighting:
     sun_azimuth: float = 200.0  # compass degrees
     sun_elevation: float = 45.0  # degrees
     shadows: bool = False
+    #: the camera's exposure time (s): turning while the shutter is open smears the frame sideways
+    #: (0: a frame taken in an instant; a real camera in dim light takes 1/30 s)
+    exposure: float = 0.0
+    #: the low sun in (or near) the field of view washes the frame out: veiling glare and a flare
+    glare: bool = False
 
 
 @dataclass(frozen=True)
@@ -305,7 +346,7 @@ class _Reader:
         return self.site.heading_to_world(heading), heading
 
 
-LIGHT_KEYS = ("brightness", "color_temperature", "sun_azimuth", "sun_elevation", "shadows")
+LIGHT_KEYS = ("brightness", "color_temperature", "sun_azimuth", "sun_elevation", "shadows", "exposure", "glare")
 
 
 def _lighting(f: Fields, base: Lighting) -> Lighting:
@@ -314,7 +355,9 @@ def _lighting(f: Fields, base: Lighting) -> Lighting:
                     f.number("color_temperature", base.color_temperature, minimum=1500.0, maximum=15000.0),
                     f.number("sun_azimuth", base.sun_azimuth),
                     f.number("sun_elevation", base.sun_elevation, minimum=1.0, maximum=90.0),
-                    f.boolean("shadows", base.shadows))
+                    f.boolean("shadows", base.shadows),
+                    f.number("exposure", base.exposure, minimum=0.0, maximum=0.25),
+                    f.boolean("glare", base.glare))
 
 
 def _unique(names: list[tuple[str, Fields]], kind: str) -> None:
@@ -344,7 +387,7 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
 
     cones = []
     for f in top.nodes("cones"):
-        f.only("name", *coord_keys, "final", "bonus", "collar")
+        f.only("name", *coord_keys, "final", "bonus", "collar", "shape")
         name = f.text("name")
         final = f.boolean("final", False)
         bonus = f.number("bonus", minimum=0.1, maximum=0.9) if f.has("bonus") else None
@@ -352,7 +395,8 @@ def load_course(spec: str | Path, maps_root: Path = MAPS_ROOT) -> Course:
             raise f.error("final" if final else "name", "a cone is either final (final: true) or a bonus cone "
                                                         "(bonus: <score multiplier 0.1-0.9>), not both or neither")
         cones.append((name, f, ConeSpec(name, r.place(f, f"cone {name!r}", on_free_cell=True), final, bonus,
-                                        f.boolean("collar", False))))
+                                        f.boolean("collar", False),
+                                        f.text("shape", "traffic", choices=tuple(CONE_SHAPES)))))
     if not cones:
         raise top.error("cones", "a course needs at least its final cone")
     finals = [c for _, _, c in cones if c.final]

@@ -172,7 +172,6 @@ class World:
         self.space.on_collision(ROBOT, None, begin=self._begin, data="body")
         self.space.on_collision(BUMPER, None, begin=self._begin, separate=self._bumper_separate, data="bumper")
         self.space.on_collision(CONE, None, begin=self._cone_hit)
-        self._tip_speed = tip_speed()
         #: cones recently hit (by anything), checked each step until they settle: cone -> watch until
         self._watched: dict[int, float] = {}
 
@@ -229,17 +228,18 @@ class World:
         self.space.add(pivot, gear)
 
     def _add_cone(self, spec: ConeSpec) -> None:
-        moment = pymunk.moment_for_box(CONE_MASS, (CONE_BASE, CONE_BASE))
+        base = spec.form.base
+        moment = pymunk.moment_for_box(CONE_MASS, (base, base))
         body = pymunk.Body(CONE_MASS, moment)
         body.position = (spec.place.x, spec.place.y)
-        shape = pymunk.Poly.create_box(body, (CONE_BASE, CONE_BASE), 0.005)
+        shape = pymunk.Poly.create_box(body, (base, base), 0.005)
         shape.collision_type = CONE
         shape.friction = 0.5
         shape.elasticity = 0.1
         shape.filter = pymunk.ShapeFilter(categories=CAT_WORLD)
         self._labels[shape] = f"cone:{spec.name}"
         self.space.add(body, shape)
-        self._ground_friction(body, CONE_MASS, CONE_FRICTION, CONE_BASE / 2)
+        self._ground_friction(body, CONE_MASS, CONE_FRICTION, base / 2)
         self.cones.append(ConeState(spec, body, shape))
 
     def _add_mover(self, spec: MoverSpec) -> None:
@@ -346,7 +346,8 @@ class World:
             cone = self.cones[k]
             x, y = cone.position
             cone.max_displacement = max(cone.max_displacement, math.hypot(x - cone.spec.place.x, y - cone.spec.place.y))
-            if not cone.knocked_over and cone.body.velocity.length > self._tip_speed:
+            if not cone.knocked_over and cone.body.velocity.length > tip_speed(cone.spec.form.base,
+                                                                               cone.spec.form.height):
                 cone.knocked_over, cone.knocked_at = True, self.time
             if self.time > until:
                 del self._watched[k]
