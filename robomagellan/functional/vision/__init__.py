@@ -6,7 +6,8 @@ and answers the controller's ``cone_found`` and ``insert_camera_readings_in_map`
 """
 
 from .camera import CameraMount, PinholeCamera
-from .detector import ConeDetector, ConeDetectorConfig, ConeModel, Detection, DetectionResult, FrameError
+from .detector import ConeDetector, ConeDetectorConfig, Detection, DetectionResult, FrameError
+from .geometry import ConeModel
 from .module import ConeSighting, VisionModule
 
 __all__ = [

@@ -36,7 +36,8 @@ from ...runtime.module import Module
 from ...runtime.params import STALE_LIMIT, Param, ParamType
 from ..pose_history import PoseHistory
 from .camera import CameraMount
-from .detector import ConeDetector, ConeDetectorConfig, ConeModel, DetectionResult, FrameError
+from .detector import ConeDetector, ConeDetectorConfig, DetectionResult, FrameError
+from .geometry import ConeModel
 
 _CONE = ConeModel()  # the defaults
 #: Bruce's camera (robot profile bruce.yaml: 0.2 m high and ahead of the centre, 5 degrees down);

@@ -6,9 +6,10 @@ not silently mirrored by the other. What it draws:
 
 - a sky (a gradient) above the horizon and a perspective-correct textured
   ground below it (grass, dirt or asphalt, fading with distance);
-- 18-inch traffic cones as solids: a frustum on a square base slab, its
-  silhouette the convex hull of the projected vertices, drawn 4x supersampled
-  (anti-aliased edges) and shaded by the sun's side;
+- traffic cones as solids: a frustum on a square base slab (18-inch by
+  default; any height and radii), optionally with white reflective collars,
+  each silhouette the convex hull of the projected vertices, drawn 4x
+  supersampled (anti-aliased edges) and shaded by the sun's side;
 - orange distractors of the wrong shape: boxes, balls, an inverted cone, a
   pole, a horizontal bar, a patch painted on the ground, and a cone-shaped
   sign on a pole (right silhouette, wrong place: it stands on nothing);
@@ -31,6 +32,8 @@ TRAFFIC_ORANGE = (226, 83, 3)
 #: a red-orange whose hue (about 356 degrees) sits across OpenCV's 179/0 wrap
 RED_ORANGE = (230, 10, 25)
 CONE_COLOURS = ((226, 83, 3), (238, 100, 25), (214, 62, 12), (245, 120, 40))
+#: a reflective collar in daylight
+COLLAR_WHITE = (235, 235, 228)
 _SUPERSAMPLE = 4
 
 
@@ -104,6 +107,8 @@ class Cone:
     base_thickness: float = 0.03
     #: rotation of the square base about the axis, radians
     base_yaw: float = 0.0
+    #: white reflective bands around the body: (from, to) heights, m
+    collars: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -183,6 +188,18 @@ def cone_solids(cone: Cone) -> list[np.ndarray]:
     hw = cone.base_half_width
     base = _box(x, y, 0.0, cone.base_thickness, hw, hw, cone.base_yaw)
     return [body, base]
+
+
+def _body_radius(cone: Cone, z: float) -> float:
+    t = (z - cone.base_thickness) / (cone.height - cone.base_thickness)
+    return cone.bottom_radius + (cone.top_radius - cone.bottom_radius) * t
+
+
+def collar_solids(cone: Cone) -> list[np.ndarray]:
+    """The cone's white bands, each a slightly proud frustum over the body."""
+    x, y = _place(cone.bearing, cone.distance)
+    return [np.vstack([_ring(x, y, z0, _body_radius(cone, z0) + 0.002), _ring(x, y, z1, _body_radius(cone, z1) + 0.002)])
+            for z0, z1 in cone.collars]
 
 
 def distractor_solids(d: Distractor) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -272,6 +289,8 @@ class SceneRenderer:
         for cone in scene.cones:
             for piece in cone_solids(cone):
                 items.append((cone.distance, piece, cone.colour, "round"))
+            for piece in collar_solids(cone):
+                items.append((cone.distance - 0.005, piece, COLLAR_WHITE, "round"))
         for d in scene.distractors:
             orange, grey = distractor_solids(d)
             for piece in grey:

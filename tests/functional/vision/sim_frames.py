@@ -78,8 +78,9 @@ class SimFrames:
         return dataclasses.replace(self.course.lighting, **LIGHTS[name])
 
     def view(self, target: tuple[float, float], distance: float, bearing: float, heading: float,
-             lighting: Lighting) -> SimFrame:
-        """The frame of a camera that sees ``target`` at (distance, bearing), the robot facing ``heading``."""
+             lighting: Lighting, cone: str | None = None) -> SimFrame:
+        """The frame of a camera that sees ``target`` at (distance, bearing), the robot facing ``heading``;
+        its truth is about the cone named ``cone`` (the course's first by default)."""
         m = self.renderer.model
         cam_x = target[0] - distance * math.cos(heading + bearing)
         cam_y = target[1] - distance * math.sin(heading + bearing)
@@ -89,7 +90,8 @@ class SimFrames:
             self.renderer.set_lighting(lighting)
         img, truth = self.renderer.render(robot, self.world.cones, self.world.movers)
         cones = {c.name: c for c in truth.cones}
-        return SimFrame(img, m.hfov, cones.get(self.world.cones[0].name), truth.orange_things, lighting, self.name)
+        return SimFrame(img, m.hfov, cones.get(cone or self.world.cones[0].name), truth.orange_things, lighting,
+                        self.name)
 
     def cone_views(self, n: int, rng: np.random.Generator, distances: tuple[float, float],
                    light: str = "noon") -> list[SimFrame]:

@@ -1,136 +1,156 @@
-"""The detector's hand-written reductions give numpy's floats exactly.
+"""The detector's fast paths give what the plain computations give.
 
-Per blob the detector takes medians, means and a least-squares line of a
-few dozen numbers; written out without numpy's per-call overhead they must
-still give the very floats ``np.median``, ``np.mean`` and ``np.var`` give, or
-a detection's confidence would change in its last digits. And the masks
-worked only in the box of the seeds (and a margin) equal those worked over the
-whole frame.
+Per frame the detector reads each pixel's colour probability from a table
+indexed by packed RGB bits, each box's features from integral images, and
+each cone's width from runs computed for all its rows at once. Written
+plainly - a pixel converted to CIELAB, a box cropped and averaged, a row
+walked pixel by pixel - they must give the same numbers.
 """
+
+import math
 
 import cv2
 import numpy as np
 import pytest
 
-from robomagellan.functional.vision.detector import (
-    _CLOSE_KERNEL,
-    _OPEN_KERNEL,
-    ConeDetector,
-    ConeDetectorConfig,
-    _body_rows,
-    _channel_medians,
-    _median,
+from robomagellan.functional.vision.colour import LUT_BITS, ColourMap, ColourModel, even_out, light_gains
+from robomagellan.functional.vision.features import (
+    CONTEXT,
+    GRID_COLUMNS,
+    GRID_ROWS,
+    SIZE,
+    FrameMaps,
+    box_features,
+    mirrored,
 )
+from robomagellan.functional.vision.proposals import _runs
 
 
-def body_rows_with_numpy(extent: np.ndarray) -> int:
-    """``_body_rows`` as first written, with numpy's mean and variance."""
-    h = extent.shape[0]
-    fit = max(2, int(0.6 * h))
-    if h < 5:
-        return h
-    rows = np.arange(fit, dtype=np.float64)
-    y = extent[:fit]
-    slope = float(np.mean((rows - rows.mean()) * (y - y.mean())) / np.var(rows))
-    intercept = float(y.mean()) - slope * float(rows.mean())
-    below = np.arange(fit, h, dtype=np.float64)
-    jumps = np.flatnonzero(extent[fit:] > 1.15 * (intercept + slope * below) + 1.5)
-    return fit + int(jumps[0]) if jumps.size else h
-
-
-@pytest.mark.parametrize("seed", range(40))
-def test_median_is_numpys(seed):
+def random_model(seed: int) -> ColourModel:
     rng = np.random.default_rng(seed)
-    for n in range(1, 60):
-        values = rng.integers(0, 200, n).astype(np.float64)  # widths: whole numbers
-        assert _median(values) == float(np.median(values))
-        noisy = rng.normal(30.0, 10.0, n)
-        assert _median(noisy) == float(np.median(noisy))
+    return ColourModel(rng.random((8, 64, 64)).astype(np.float32))
 
 
-@pytest.mark.parametrize("seed", range(20))
-def test_channel_medians_are_numpys(seed):
+@pytest.mark.parametrize("seed", range(3))
+def test_the_colour_map_is_the_model_at_each_pixels_bin_centre(seed):
     rng = np.random.default_rng(seed)
-    for n in (1, 2, 3, 8, 99, 100, 600, 601):
-        pixels = rng.integers(0, 256, (n, 3)).astype(np.uint8)
-        np.testing.assert_array_equal(_channel_medians(pixels), np.median(pixels, axis=0))
+    model = random_model(seed)
+    frame = rng.integers(0, 256, (30, 40, 3), dtype=np.uint8)
+    prob = ColourMap(model)(frame)
+    # by hand: the centre of the pixel's 5-bit bin, converted to Lab, looked up in the model
+    step = 256 >> LUT_BITS
+    centres = (frame // step) * step + step // 2
+    lab = cv2.cvtColor(centres.astype(np.uint8), cv2.COLOR_RGB2LAB).reshape(-1, 3)
+    expected = np.round(model.of_lab(lab) * 255.0).astype(np.uint8).reshape(30, 40)
+    np.testing.assert_array_equal(prob, expected)
 
 
-@pytest.mark.parametrize("seed", range(40))
-def test_body_rows_are_the_numpy_versions(seed):
+def features_by_hand(prob, lum, sat, box, picture):
+    """The grid, context and scalar features of one box, by cropping and averaging (no integral image)."""
+    p = prob.astype(np.float64) / 255.0
+    weighted = np.floor(prob.astype(np.float64) * lum / 255.0 + 0.5)  # kept as 8-bit
+    x0, y0, x1, y1 = box
+    w, h = x1 - x0, y1 - y0
+    inside = p[y0:y1, x0:x1]
+    orange_lum = weighted[y0:y1, x0:x1].sum() / inside.sum() if inside.sum() > 0.5 else lum[y0:y1, x0:x1].mean()
+    orange_lum = max(orange_lum, 8.0)
+
+    def means(a, b, c, d):
+        a, b, c, d = max(a, 0), max(b, 0), min(c, prob.shape[1]), min(d, prob.shape[0])
+        if c <= a or d <= b:
+            return [0.0, 0.0, 0.0]
+        m_lum = lum[b:d, a:c].mean()
+        return [p[b:d, a:c].mean(), m_lum / orange_lum, sat[b:d, a:c].mean() / (m_lum + 8.0)]
+
+    xs = [int(round(x0 + w * k / GRID_COLUMNS)) for k in range(GRID_COLUMNS + 1)]
+    ys = [int(round(y0 + h * k / GRID_ROWS)) for k in range(GRID_ROWS + 1)]
+    cells = [[means(xs[i], ys[j], max(xs[i + 1], xs[i] + 1), max(ys[j + 1], ys[j] + 1))
+              for i in range(GRID_COLUMNS)] for j in range(GRID_ROWS)]
+    grid = np.array(cells).transpose(2, 0, 1).ravel()
+    context = []
+    for side, depth in CONTEXT:
+        d = max(1, int(round(depth * (h if side in ("top", "bottom") else w))))
+        region = {"top": (x0, y0 - d, x1, y0), "bottom": (x0, y1, x1, y1 + d), "left": (x0 - d, y0, x0, y1),
+                  "right": (x1, y0, x1 + d, y1)}[side]
+        context += means(*region)
+    px0, py0, px1, py1 = picture
+    scalars = [math.log2(h), math.log2(h / w), inside.mean(), x0 <= px0, x1 >= px1, y0 <= py0, y1 >= py1]
+    return grid, np.array(context), np.array(scalars, np.float64)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_box_features_from_integral_images_equal_the_crops_averaged(seed):
     rng = np.random.default_rng(seed)
-    for h in range(1, 120):
-        # cone-like width profiles (growing, then a base slab), and noise
-        grow = np.round(np.linspace(rng.uniform(1, 4), rng.uniform(4, 60), h) + rng.normal(0.0, 1.0, h))
-        base = int(rng.integers(0, max(1, h // 4)))
-        if base:
-            grow[-base:] += rng.integers(2, 15)
-        for extent in (np.maximum(grow, 1.0), rng.integers(1, 80, h).astype(np.float64)):
-            assert _body_rows(extent) == body_rows_with_numpy(extent)
-
-
-def closed_mask_over_the_whole_frame(det: ConeDetector) -> np.ndarray:
-    """The closed mask as first computed: every step over the whole frame (from the detector's HSV)."""
-    c = det.config
-    strong = cv2.inRange(det._hsv, *det._strong_range)
-    seeds = cv2.dilate(cv2.erode(strong, _OPEN_KERNEL, anchor=(0, 0)), _OPEN_KERNEL, anchor=(1, 1))
-    if c.grow_steps:
-        weak = cv2.inRange(det._hsv, *det._weak_range)
-        for _ in range(c.grow_steps):
-            seeds = cv2.bitwise_and(cv2.dilate(seeds, _CLOSE_KERNEL), weak)
-    return cv2.morphologyEx(seeds, cv2.MORPH_CLOSE, _CLOSE_KERNEL)
-
-
-def orange_frame(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
-    """Grass and sky with orange and pale-orange shapes anywhere, edges and corners included, and noise."""
-    frame = np.empty((h, w, 3), np.uint8)
-    frame[: h // 2] = (150, 190, 230)
-    frame[h // 2:] = (90, 125, 60)
-    for _ in range(rng.integers(0, 8)):
-        colour = tuple(int(v) for v in rng.choice([(250, 90, 10), (240, 150, 90), (230, 60, 30), (255, 120, 60)]))
-        x, y = int(rng.integers(-10, w + 10)), int(rng.integers(-10, h + 10))
-        if rng.random() < 0.5:
-            cv2.rectangle(frame, (x, y), (x + int(rng.integers(1, 40)), y + int(rng.integers(1, 60))), colour, -1)
-        else:
-            pts = np.array([(x, y), (x - int(rng.integers(1, 20)), y + int(rng.integers(2, 50))),
-                            (x + int(rng.integers(1, 20)), y + int(rng.integers(2, 50)))], np.int32)
-            cv2.fillConvexPoly(frame, pts, colour)
-    noise = rng.normal(0.0, rng.uniform(0.0, 25.0), frame.shape)
-    return np.clip(frame + noise, 0, 255).astype(np.uint8)
-
-
-@pytest.mark.parametrize("grow_steps", [0, 1, 2])
-def test_the_masks_worked_in_the_seeds_box_equal_the_whole_frames(grow_steps):
-    rng = np.random.default_rng(grow_steps)
-    det = ConeDetector(config=ConeDetectorConfig(grow_steps=grow_steps))
-    for _ in range(150):
-        h, w = int(rng.integers(40, 240)), int(rng.integers(40, 320))
-        result = det.detect(orange_frame(rng, h, w), 1.0, trace=True)
-        closed = closed_mask_over_the_whole_frame(det)
-        np.testing.assert_array_equal(det._closed, closed)
-        np.testing.assert_array_equal(result.trace.mask, closed)
-
-
-def lighting_gains_with_numpy(det: ConeDetector, frame: np.ndarray, camera) -> tuple[float, float, float]:
-    """``_lighting_gains`` as first written, with np.median and np.mean."""
-    c = det.config
-    step = max(1, min(frame.shape[0], frame.shape[1]) // 30)
-    first_ground_row = int(np.ceil(camera.horizon_row())) + 2
-    if first_ground_row < 0.75 * frame.shape[0]:
-        frame = frame[max(0, first_ground_row):]
-    medians = np.maximum(np.median(frame[::step, ::step].reshape(-1, 3), axis=0), 1.0)
-    grey = float(medians.mean())
-    exposure = min(c.max_exposure_gain, max(1.0 / c.max_exposure_gain, c.target_grey / grey))
-    limit = c.max_white_balance_gain
-    return tuple(min(limit, max(1.0 / limit, grey / float(m))) * exposure for m in medians)
-
-
-@pytest.mark.parametrize("seed", range(10))
-def test_lighting_gains_are_the_numpy_versions(seed):
-    rng = np.random.default_rng(seed)
-    det = ConeDetector()
+    h, w = 90, 120
+    prob = rng.integers(0, 256, (h, w), dtype=np.uint8)
+    lum = rng.integers(0, 256, (h, w), dtype=np.uint8)
+    sat = rng.integers(0, 256, (h, w), dtype=np.uint8)
+    picture = (0, 10, w, h - 5)
+    boxes = []
     for _ in range(40):
-        h, w = int(rng.integers(16, 260)), int(rng.integers(16, 340))
-        frame = (rng.integers(0, 256, (h, w, 3)) * rng.uniform(0.0, 1.0, 3)).astype(np.uint8)
-        camera = det.camera_for(w, h, float(rng.uniform(0.5, 1.8)))
-        assert det._lighting_gains(frame, camera) == lighting_gains_with_numpy(det, frame, camera)
+        bw, bh = int(rng.integers(2, 60)), int(rng.integers(4, 80))
+        x0, y0 = int(rng.integers(0, w - bw + 1)), int(rng.integers(0, h - bh + 1))
+        boxes.append((x0, y0, x0 + bw, y0 + bh))
+    features = box_features(FrameMaps.of(prob, lum, sat, picture), np.array(boxes, np.int32))
+    assert features.shape == (40, SIZE)
+    grid_size = 3 * GRID_COLUMNS * GRID_ROWS
+    for row, box in zip(features, boxes):
+        grid, context, scalars = features_by_hand(prob, lum, sat, box, picture)
+        np.testing.assert_allclose(row[:grid_size], grid, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(row[-7 - len(context):-7], context, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(row[-7:], scalars, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_mirrored_features_are_the_features_of_the_mirrored_frame(seed):
+    """Training on mirrored features is training on mirrored frames: the edge directions swap too."""
+    rng = np.random.default_rng(seed)
+    h, w = 60, 80
+    prob = cv2.GaussianBlur(rng.integers(0, 256, (h, w), dtype=np.uint8), (5, 5), 0)
+    lum = cv2.GaussianBlur(rng.integers(0, 256, (h, w), dtype=np.uint8), (3, 3), 0)
+    sat = rng.integers(0, 256, (h, w), dtype=np.uint8)
+    boxes = np.array([(5, 5, 30, 50), (40, 0, 79, 60), (0, 20, 12, 38), (60, 30, 80, 44)], np.int32)
+    flipped = boxes.copy()
+    flipped[:, 0], flipped[:, 2] = w - boxes[:, 2], w - boxes[:, 0]
+    original = box_features(FrameMaps.of(prob, lum, sat, (0, 0, w, h)), boxes)
+    of_mirror = box_features(FrameMaps.of(prob[:, ::-1].copy(), lum[:, ::-1].copy(), sat[:, ::-1].copy(), (0, 0, w, h)),
+                             flipped)
+    np.testing.assert_allclose(mirrored(original), of_mirror, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_runs_beside_a_column_are_the_pixels_counted_one_by_one(seed):
+    rng = np.random.default_rng(seed)
+    rows = rng.random((50, 70)) < rng.uniform(0.3, 0.95)
+    at = rng.integers(0, 70, 50)
+    left, right = _runs(rows, at)
+    for r, c, a, b in zip(rows, at, left, right):
+        if not r[c]:
+            continue
+        k = 0
+        while c - k - 1 >= 0 and r[c - k - 1]:
+            k += 1
+        assert a == k
+        k = 0
+        while c + k + 1 < len(r) and r[c + k + 1]:
+            k += 1
+        assert b == k
+
+
+def test_evening_out_brings_a_dark_cast_frame_to_mid_grey_and_most_of_the_way_to_neutral():
+    rng = np.random.default_rng(0)
+    grey = rng.integers(90, 140, (120, 160, 1)).astype(np.float64)
+    cast = np.clip(grey * np.array([0.45, 0.35, 0.28]), 0, 255).astype(np.uint8)  # dim and warm
+    picture = (0, 0, 160, 120)
+    r, g, b = light_gains(cast, picture)
+    assert r < g < b  # the blue channel is lifted most
+    before = cast.reshape(-1, 3).astype(np.float64).mean(axis=0)
+    after = even_out(cast, picture).reshape(-1, 3).astype(np.float64).mean(axis=0)
+    assert abs(after.mean() - 110.0) < 12.0
+    assert after[0] / after[2] < 0.5 * (1.0 + before[0] / before[2])  # the cast at least halved
+
+
+def test_a_frame_full_of_cone_keeps_its_orange():
+    frame = np.full((100, 100, 3), (230, 80, 20), np.uint8)
+    h, s, v = cv2.cvtColor(even_out(frame, (0, 0, 100, 100)), cv2.COLOR_RGB2HSV)[50, 50]
+    assert 5 <= 2 * int(h) <= 40 and s > 0.6 * 255  # still a saturated orange, not "corrected" to grey

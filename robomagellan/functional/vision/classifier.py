@@ -1,0 +1,100 @@
+"""The learned judge of candidate boxes: a small neural network, in numpy.
+
+One hidden layer of rectified units over the standardised box features
+(:mod:`.features`), a logistic output: the probability that the box holds
+one whole cone. Small on purpose - a few thousand weights learned from a
+few hundred photographed cones must generalise to cameras and places it
+never saw, so the capacity is low and the weight decay high; and at run
+time it is two matrix products for all the candidates of a frame.
+
+:func:`fit_classifier` trains it (Adam on the weighted log loss, a seeded
+generator: the same data gives the same weights).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ConeClassifier:
+    """Weights of the network: input standardisation, hidden layer, output unit."""
+
+    mean: np.ndarray  # (features,)
+    scale: np.ndarray  # (features,)
+    hidden_weights: np.ndarray  # (features, hidden)
+    hidden_bias: np.ndarray  # (hidden,)
+    output_weights: np.ndarray  # (hidden,)
+    output_bias: float
+
+    def __post_init__(self) -> None:
+        n, k = self.hidden_weights.shape
+        if self.mean.shape != (n,) or self.scale.shape != (n,) or self.hidden_bias.shape != (k,) \
+                or self.output_weights.shape != (k,):
+            raise ValueError("classifier weights have inconsistent shapes")
+
+    @property
+    def inputs(self) -> int:
+        return self.hidden_weights.shape[0]
+
+    def __call__(self, features: np.ndarray) -> np.ndarray:
+        """The probability (float32, 0..1) that each row of ``features`` is a whole cone."""
+        if len(features) == 0:
+            return np.zeros(0, np.float32)
+        z = (np.asarray(features, np.float32) - self.mean) / self.scale
+        # OpenCV's product, not numpy's: a BLAS that spreads a product this small over threads is slower, and
+        # the robot's one core for vision is what cv2.setNumThreads says
+        hidden = np.maximum(cv2.gemm(z, self._hidden, 1.0, None, 0.0) + self.hidden_bias, 0.0)
+        logit = (hidden * self.output_weights).sum(axis=1) + self.output_bias
+        return (1.0 / (1.0 + np.exp(-np.clip(logit, -30.0, 30.0)))).astype(np.float32)
+
+    @property
+    def _hidden(self) -> np.ndarray:
+        return np.ascontiguousarray(self.hidden_weights, np.float32)
+
+
+def fit_classifier(features: np.ndarray, labels: np.ndarray, rng: np.random.Generator, *, hidden: int = 16,
+                   epochs: int = 40, learning_rate: float = 3e-3, weight_decay: float = 1e-2,
+                   batch: int = 256) -> ConeClassifier:
+    """Train on ``features`` (N x F) with ``labels`` (N, 0 or 1)."""
+    x = np.asarray(features, np.float32)
+    y = np.asarray(labels, np.float32)
+    if x.ndim != 2 or len(x) != len(y) or len(x) == 0:
+        raise ValueError("fit_classifier needs N x F features and N labels, N > 0")
+    if not (0.0 < float(y.mean()) < 1.0):
+        raise ValueError("fit_classifier needs both cones and non-cones among its samples")
+    mean = x.mean(axis=0)
+    scale = x.std(axis=0) + 1e-3
+    z = (x - mean) / scale
+    n, f = z.shape
+    w1 = rng.normal(0.0, 1.0 / np.sqrt(f), (f, hidden)).astype(np.float32)
+    b1 = np.zeros(hidden, np.float32)
+    w2 = rng.normal(0.0, 1.0 / np.sqrt(hidden), hidden).astype(np.float32)
+    b2 = np.zeros(1, np.float32)
+    params = [w1, b1, w2, b2]
+    first = [np.zeros_like(p) for p in params]
+    second = [np.zeros_like(p) for p in params]
+    step = 0
+    for _ in range(epochs):
+        order = rng.permutation(n)
+        for start in range(0, n, batch):
+            idx = order[start:start + batch]
+            zb, yb = z[idx], y[idx]
+            pre = zb @ w1 + b1
+            act = np.maximum(pre, 0.0)
+            p = 1.0 / (1.0 + np.exp(-np.clip(act @ w2 + b2[0], -30.0, 30.0)))
+            g = (p - yb) / len(idx)
+            grads = [None, None, act.T @ g + weight_decay * w2, np.array([g.sum()], np.float32)]
+            back = np.outer(g, w2) * (pre > 0.0)
+            grads[0] = zb.T @ back + weight_decay * w1
+            grads[1] = back.sum(axis=0)
+            step += 1
+            for k, (param, grad) in enumerate(zip(params, grads)):
+                first[k] = 0.9 * first[k] + 0.1 * grad
+                second[k] = 0.999 * second[k] + 0.001 * grad * grad
+                param -= (learning_rate * (first[k] / (1 - 0.9 ** step))
+                          / (np.sqrt(second[k] / (1 - 0.999 ** step)) + 1e-8)).astype(np.float32)
+    return ConeClassifier(mean.astype(np.float32), scale.astype(np.float32), w1, b1, w2, float(b2[0]))

@@ -1,0 +1,220 @@
+"""What the classifier sees of a candidate box: numbers that say "a whole cone, and only one".
+
+For every box, from integral images of per-pixel maps (the cone-colour
+probability, luminance, saturation, probability x luminance, and their
+edges by direction), so the cost is a few array look-ups per box whatever
+its size:
+
+- a ``GRID_COLUMNS x GRID_ROWS`` grid over the box of the mean colour
+  probability (the silhouette: a cone is a trapezoid), of the luminance
+  relative to the box's own orange (white collars are brighter, a dark base
+  darker) and of the saturation relative to the luminance;
+- the edges: on a coarser ``EDGE_COLUMNS x EDGE_ROWS`` grid, how much of the
+  box's edge strength (of the probability, and of the luminance) runs
+  vertically, horizontally and along either diagonal - a cone's sides
+  slant both ways and its collars are horizontal, a pole is vertical, a
+  painted line one slant;
+- the same three means in eight regions around it: thin strips just outside
+  each edge and wider bands beyond (is the orange cut off at the edge - a
+  piece of a cone, or of an orange wall - or does the cone end there?);
+- its size (log2 of the rows), its proportions, its mean probability, and
+  whether it touches the edge of the picture.
+
+The features do not depend on the camera's mount: the geometry is judged
+apart, when it is known.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+GRID_COLUMNS = 6
+GRID_ROWS = 8
+#: regions around the box: (side, depth as a share of the box's size)
+CONTEXT = (("top", 0.10), ("bottom", 0.10), ("left", 0.15), ("right", 0.15),
+           ("top", 0.5), ("bottom", 0.5), ("left", 0.5), ("right", 0.5))
+EDGE_COLUMNS = 3
+EDGE_ROWS = 4
+#: edge directions: vertical, horizontal, rising (/), falling (\\) - as a mirror sees them: v, h, \\, /
+EDGE_BINS = 4
+_CELLS = GRID_COLUMNS * GRID_ROWS
+_EDGE_CELLS = EDGE_COLUMNS * EDGE_ROWS
+_EDGES = 2 * EDGE_BINS * _EDGE_CELLS
+SIZE = 3 * _CELLS + _EDGES + 3 * len(CONTEXT) + 7
+
+
+class FrameMaps:
+    """The integral images of one frame, from which any box's features are read.
+
+    Every map is 8-bit, so every integral is exact in 32-bit integers. Made
+    once per detector and loaded with each frame (its buffers are reused).
+    """
+
+    def __init__(self) -> None:
+        self.shape = (0, 0)
+        self.picture = (0, 0, 0, 0)
+        self._integrals = np.zeros((4, 1, 1), np.int32)
+        self._edges = np.zeros((2 * EDGE_BINS, 1, 1), np.int32)
+
+    @classmethod
+    def of(cls, prob: np.ndarray, lum: np.ndarray, sat: np.ndarray,
+           picture: tuple[int, int, int, int] | None = None) -> "FrameMaps":
+        maps = cls()
+        maps.load(prob, lum, sat, picture)
+        return maps
+
+    def load(self, prob: np.ndarray, lum: np.ndarray, sat: np.ndarray,
+             picture: tuple[int, int, int, int] | None = None) -> None:
+        """``prob`` (0..255 = probability of cone orange), ``lum`` and ``sat``: H x W uint8; ``picture`` is the
+        part of the frame that holds the image (x0, y0, x1, y1: the rest is letterbox padding), the whole
+        frame by default."""
+        height, width = prob.shape
+        if self.shape != (height, width):
+            self.shape = (height, width)
+            self._integrals = np.empty((4, height + 1, width + 1), np.int32)
+            self._edges = np.empty((2 * EDGE_BINS, height + 1, width + 1), np.int32)
+        self.picture = picture or (0, 0, width, height)
+        weighted = cv2.multiply(prob, lum, scale=1.0 / 255.0)  # probability x luminance, rounded to 8 bits
+        for k, m in enumerate((prob, lum, sat, weighted)):
+            cv2.integral(m, sum=self._integrals[k], sdepth=cv2.CV_32S)
+        for k, m in enumerate((*_edge_bins(prob), *_edge_bins(lum))):
+            cv2.integral(m, sum=self._edges[k], sdepth=cv2.CV_32S)
+
+    def sums(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, edges: bool = False) -> np.ndarray:
+        """Sums of the four maps - the probability scaled to 0..1 - (or of the eight edge maps) over boxes
+        (index arrays that broadcast, clipped to the frame): maps x shape, float64."""
+        height, width = self.shape
+        x0, x1 = _within(x0, width), _within(x1, width)
+        y0, y1 = _within(y0, height), _within(y1, height)
+        s = self._edges if edges else self._integrals
+        out = (s[:, y1, x1] - s[:, y0, x1] - s[:, y1, x0] + s[:, y0, x0]).astype(np.float64)
+        if not edges:
+            out[0] *= 1.0 / 255.0
+        return out
+
+
+def _within(index: np.ndarray, size: int) -> np.ndarray:
+    """``np.clip(index, 0, size)`` without its per-call overhead (it is called for every grid, every frame)."""
+    return np.minimum(np.maximum(index, 0), size)
+
+
+def _edge_bins(image: np.ndarray) -> tuple[np.ndarray, ...]:
+    """An image's edge strength (|dx| + |dy| of a Sobel, 8-bit) split by direction: vertical edges (the
+    change is across, x), horizontal, rising (/) and falling (\\) diagonals."""
+    gx = cv2.Sobel(image, cv2.CV_16S, 1, 0, ksize=3)
+    gy = cv2.Sobel(image, cv2.CV_16S, 0, 1, ksize=3)
+    ax = cv2.convertScaleAbs(gx, alpha=0.25)
+    ay = cv2.convertScaleAbs(gy, alpha=0.25)
+    strength = cv2.add(ax, ay)
+    vertical = cv2.compare(ax, cv2.add(ay, ay), cv2.CMP_GT)
+    horizontal = cv2.compare(ay, cv2.add(ax, ax), cv2.CMP_GT)
+    diagonal = cv2.bitwise_not(cv2.bitwise_or(vertical, horizontal))
+    # the two changes of opposite signs (brighter up and right, or down and left): an edge like /
+    opposite = cv2.compare(cv2.bitwise_xor(gx, gy), 0, cv2.CMP_LT)
+    rising = cv2.bitwise_and(diagonal, opposite)
+    falling = cv2.bitwise_and(diagonal, cv2.bitwise_not(opposite))
+    return tuple(cv2.bitwise_and(strength, m) for m in (vertical, horizontal, rising, falling))
+
+
+def _grid(n: int, x0, y0, w, h, columns: int, rows: int):
+    """Cell edges of a columns x rows grid over each box (at least one pixel each): (x0, y0, x1, y1), each
+    broadcasting to n x rows x columns."""
+    gx = np.round(x0[:, None] + w[:, None] * np.arange(columns + 1) / columns).astype(np.int64)
+    gy = np.round(y0[:, None] + h[:, None] * np.arange(rows + 1) / rows).astype(np.int64)
+    gx1 = np.maximum(gx[:, 1:], gx[:, :-1] + 1)
+    gy1 = np.maximum(gy[:, 1:], gy[:, :-1] + 1)
+    return gx[:, None, :-1], gy[:, :-1, None], gx1[:, None, :], gy1[:, :, None]
+
+
+#: a box whose mean colour probability is below this holds too little orange to be a cone (a cone fills about
+#: half its box): it is not worth its features
+MIN_ORANGE = 0.12
+
+
+def mostly_orange(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
+    """Indices of the boxes with enough orange in them to be judged."""
+    if len(boxes) == 0:
+        return np.zeros(0, np.intp)
+    x0, y0, x1, y1 = (boxes[:, k].astype(np.int64) for k in range(4))
+    prob = maps.sums(x0, y0, x1, y1)[0] / ((x1 - x0) * (y1 - y0))
+    return np.flatnonzero(prob >= MIN_ORANGE)
+
+
+def box_features(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
+    """N x SIZE float32 features of N half-open boxes (x0, y0, x1, y1)."""
+    n = len(boxes)
+    if n == 0:
+        return np.zeros((0, SIZE), np.float32)
+    x0, y0, x1, y1 = (boxes[:, k].astype(np.int64) for k in range(4))
+    w, h = x1 - x0, y1 - y0
+    whole = maps.sums(x0, y0, x1, y1)
+    area = (w * h).astype(np.float64)
+    # the box's orange: its mean luminance weighted by the colour probability (or its plain mean)
+    orange_lum = np.where(whole[0] > 0.5, whole[3] / np.maximum(whole[0], 1e-9), whole[1] / area)
+    orange_lum = np.maximum(orange_lum, 8.0)
+
+    cx0, cy0, cx1, cy1 = _grid(n, x0, y0, w, h, GRID_COLUMNS, GRID_ROWS)
+    cell_area = ((cx1 - cx0) * (cy1 - cy0)).astype(np.float64)
+    grid = _means(maps.sums(cx0, cy0, cx1, cy1), cell_area, orange_lum[:, None, None])
+
+    # edges by direction, each cell's share of the box's whole edge strength (of that map)
+    edges = maps.sums(*_grid(n, x0, y0, w, h, EDGE_COLUMNS, EDGE_ROWS), edges=True)  # 8 x n x rows x columns
+    edges = edges.reshape(2, EDGE_BINS, n, EDGE_ROWS, EDGE_COLUMNS)
+    edges = edges / (edges.sum(axis=(1, 3, 4), keepdims=True) + 1.0)
+
+    regions = []
+    for side, depth in CONTEXT:
+        d = np.maximum(1, np.round(depth * (h if side in ("top", "bottom") else w))).astype(np.int64)
+        if side == "top":
+            r = (x0, y0 - d, x1, y0)
+        elif side == "bottom":
+            r = (x0, y1, x1, y1 + d)
+        elif side == "left":
+            r = (x0 - d, y0, x0, y1)
+        else:
+            r = (x1, y0, x1 + d, y1)
+        height, width = maps.shape
+        rx0, ry0 = _within(r[0], width), _within(r[1], height)
+        rx1, ry1 = _within(r[2], width), _within(r[3], height)
+        region_area = ((rx1 - rx0) * (ry1 - ry0)).astype(np.float64)
+        regions.append(_means(maps.sums(rx0, ry0, rx1, ry1), region_area, orange_lum))
+    context = np.stack(regions).transpose(2, 0, 1)  # n x regions x 3
+
+    px0, py0, px1, py1 = maps.picture
+    scalars = np.stack([np.log2(h), np.log2(h / w), whole[0] / area,
+                        x0 <= px0, x1 >= px1, y0 <= py0, y1 >= py1], axis=1)
+    return np.concatenate([grid.transpose(1, 0, 2, 3).reshape(n, -1), edges.transpose(2, 0, 1, 3, 4).reshape(n, -1),
+                           context.reshape(n, -1), scalars], axis=1).astype(np.float32)
+
+
+def _means(sums: np.ndarray, area: np.ndarray, orange_lum: np.ndarray) -> np.ndarray:
+    """(probability, luminance / the box's orange, saturation / luminance) means, 3 x shape; 0 where empty."""
+    safe = np.maximum(area, 1.0)
+    empty = area <= 0
+    prob = sums[0] / safe
+    lum = sums[1] / safe
+    out = np.stack([prob, lum / orange_lum, (sums[2] / safe) / (lum + 8.0)])
+    out[:, empty] = 0.0
+    return out
+
+
+def mirrored(features: np.ndarray) -> np.ndarray:
+    """The features of the same boxes in the left-right mirrored frame (for training on both)."""
+    n = len(features)
+    out = features.copy()
+    grid = features[:, :3 * _CELLS].reshape(n, 3, GRID_ROWS, GRID_COLUMNS)
+    out[:, :3 * _CELLS] = grid[:, :, :, ::-1].reshape(n, -1)
+    base = 3 * _CELLS
+    edges = features[:, base:base + _EDGES].reshape(n, 2, EDGE_BINS, EDGE_ROWS, EDGE_COLUMNS)[:, :, [0, 1, 3, 2]]
+    out[:, base:base + _EDGES] = edges[:, :, :, :, ::-1].reshape(n, -1)
+    base += _EDGES
+    order = []
+    for side, depth in CONTEXT:
+        swapped = {"left": "right", "right": "left"}.get(side, side)
+        order.append(CONTEXT.index((swapped, depth)))
+    context = features[:, base:base + 3 * len(CONTEXT)].reshape(n, len(CONTEXT), 3)
+    out[:, base:base + 3 * len(CONTEXT)] = context[:, order].reshape(n, -1)
+    s = base + 3 * len(CONTEXT)
+    out[:, s + 3], out[:, s + 4] = features[:, s + 4], features[:, s + 3]
+    return out
