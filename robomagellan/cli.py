@@ -42,6 +42,10 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
      "robomagellan.mission.course_check"),
     ("gps", "check a GPS receiver (or a log of its NMEA): every fix as the robot would publish it, then a summary",
      "robomagellan.hardware.gps_check"),
+    ("detect", "find cones in photos, a video or a camera: what the robot's vision sees, as pictures or JSON",
+     "robomagellan.mission.detect"),
+    ("train-detector", "learn the cone detector's weights from a folder of labelled photos",
+     "robomagellan.mission.train_detector"),
 ]
 
 EXIT_OK = 0

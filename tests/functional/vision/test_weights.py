@@ -1,0 +1,104 @@
+"""The detector's learned weights: the shipped file, a file it cannot use, and ``train-detector`` making one.
+
+Training runs here on a dozen frames of the synthetic renderer written as a
+labelled folder (the format of ``/work/shared/vision-real``), without the
+simulator's frames: small, but a real run of the same code.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from robomagellan.cli import main
+from robomagellan.functional.vision.camera import CameraMount
+from robomagellan.functional.vision.detector import ConeDetector
+from robomagellan.functional.vision.weights import DEFAULT_WEIGHTS, WeightsError, default_weights, load_weights
+from tests.functional.vision.cone_scenes import Cone, Distractor, Lighting, Scene, SceneCamera, SceneRenderer
+
+CAM = SceneCamera(width=320, height=240, horizontal_fov=math.radians(62.2), mount_height=0.2, pitch=math.radians(5.0))
+
+
+def test_the_shipped_weights_are_small_and_shared_read_only():
+    assert DEFAULT_WEIGHTS.stat().st_size < 1024 * 1024  # the issue's bound: under 1 MB
+    weights = default_weights()
+    assert weights.about["photos"] > 0 and weights.about["cones"] > 0
+    with pytest.raises(ValueError):
+        weights.classifier.hidden_weights[0, 0] = 1.0  # one copy for every detector: nobody may change it
+
+
+def test_a_file_that_is_not_weights_says_what_to_do(tmp_path):
+    junk = tmp_path / "w.npz"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(WeightsError, match="cannot read"):
+        load_weights(junk)
+    np.savez(tmp_path / "other.npz", format=np.array(99))
+    with pytest.raises(WeightsError, match="retrain it"):
+        load_weights(tmp_path / "other.npz")
+
+
+def labelled_folder(path, frames: int, seed: int) -> None:
+    """Synthetic frames with one or two cones and a distractor, and their labels.json."""
+    rng = np.random.default_rng(seed)
+    renderer = SceneRenderer(seed=seed)
+    (path / "images").mkdir(parents=True)
+    entries = []
+    for k in range(frames):
+        cones = [Cone(float(rng.uniform(-0.4, 0.4)), float(rng.uniform(1.5, 7.0)))
+                 for _ in range(int(rng.integers(1, 3)))]
+        distractors = (Distractor(("box", "ball", "pole")[k % 3], float(rng.uniform(-0.4, 0.4)), 5.0, size=0.4),)
+        frame, truth = renderer.render(Scene(CAM, Lighting(), ("grass", "asphalt")[k % 2], tuple(cones),
+                                             distractors), rng)
+        name = f"{k}.png"
+        cv2.imwrite(str(path / "images" / name), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        entries.append({"file": name, "source": f"synthetic:{k % 2}", "tags": ["synthetic"],
+                        "boxes": [list(t.box) for t in truth if t.fully_visible]})
+    (path / "labels.json").write_text(json.dumps(entries))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("labelled")
+    labelled_folder(folder, 12, seed=1)
+    out = folder / "weights.npz"
+    assert main(["train-detector", str(folder), "--out", str(out), "--simulated", "0", "--seed", "3"]) == 0
+    return folder, out
+
+
+def test_train_detector_writes_weights_the_detector_loads_and_finds_cones_with(trained, capsys):
+    _, out = trained
+    weights = load_weights(out)
+    assert weights.about["photos"] == 12 and weights.about["simulated"] == 0
+    frame, truth = SceneRenderer(seed=9).render(Scene(CAM, Lighting(), "grass", (Cone(0.1, 4.0),), ()),
+                                                np.random.default_rng(9))
+    best = ConeDetector(CameraMount(height=0.2, pitch=math.radians(5.0)), weights=weights).detect(
+        frame, CAM.horizontal_fov).best
+    assert best is not None and best.confidence >= 0.5
+    assert best.bearing == pytest.approx(0.1, abs=math.radians(1.0))
+
+
+def test_the_same_photos_and_seed_give_the_same_weights(trained, tmp_path):
+    folder, first = trained
+    again = tmp_path / "again.npz"
+    assert main(["train-detector", str(folder), "--out", str(again), "--simulated", "0", "--seed", "3"]) == 0
+    a, b = load_weights(first), load_weights(again)
+    np.testing.assert_array_equal(a.colour.table, b.colour.table)
+    np.testing.assert_array_equal(a.classifier.hidden_weights, b.classifier.hidden_weights)
+    np.testing.assert_array_equal(a.classifier.output_weights, b.classifier.output_weights)
+
+
+@pytest.mark.parametrize(("setup", "message"), [
+    (lambda p: None, "no labels.json"),
+    (lambda p: (p / "labels.json").write_text("{not json"), "cannot read it"),
+    (lambda p: (p / "labels.json").write_text('[{"file": "a.png", "boxes": [[5, 5, 1, 1]]}]'), "is not [x0, y0, x1, y1]"),
+    (lambda p: (p / "labels.json").write_text('[{"file": "a.png", "boxes": []}]'), "cannot read the image"),
+])
+def test_a_bad_labelled_folder_is_one_line_and_exit_2(tmp_path, capsys, setup, message):
+    setup(tmp_path)
+    assert main(["train-detector", str(tmp_path), "--out", str(tmp_path / "w.npz"), "--simulated", "0"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
