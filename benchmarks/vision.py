@@ -20,6 +20,11 @@ no false positive on distractors.
 
 from __future__ import annotations
 
+import os
+
+# one core, honestly: numpy's BLAS would otherwise spread its products over every core (set before numpy loads)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import math
 import sys
