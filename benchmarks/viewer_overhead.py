@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from robomagellan.app import RunConfig, run
 from robomagellan.mission.report import comparable
 from robomagellan.sim import SimBackend
-from robomagellan.viz.rerun_viewer import ViewerTarget
+from robomagellan.viz.target import ViewerTarget
 
 ROOT = Path(__file__).resolve().parents[1]
 #: two minutes of driving in circles: the viewer's cost per simulated second, its fixed cost spread thin
@@ -58,7 +58,7 @@ def one_run(behaviour: str, course: str, camera: bool, limit: float | None,
     seen = {}
 
     def keep_viewer(rt, _controller):
-        seen["viewer"] = rt.module("viewer") if rt.has_module("viewer") else None
+        seen["viewer"] = rt.module_named("viewer") if rt.has_module("viewer") else None
 
     cpu = time.process_time()
     config = RunConfig(behaviour=behaviour, rerun=target, **({} if limit is None else {"time_limit": limit}))

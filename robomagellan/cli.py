@@ -7,7 +7,7 @@ message - or the diagnostics - and exit status 2 before anything starts.
 Other parts of the project add subcommands through :data:`SUBCOMMANDS`: a
 module path whose module offers ``add_arguments(parser)`` and
 ``main(args) -> int`` (the route planner's ``plan``, for instance, lives in
-``robomagellan.functional.planner.cli``). A listed module that is not
+``robomagellan.mission.plan``). A listed module that is not
 installed is simply not offered.
 """
 
@@ -21,9 +21,11 @@ import os
 import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import __version__
+from .arguments import count, positive_number, serial_port_argument
 from .organizational.diagnostics import format_report
 
 if TYPE_CHECKING:
@@ -32,8 +34,8 @@ if TYPE_CHECKING:
 
 #: (name, one-line help, module providing add_arguments(parser) and main(args) -> int)
 SUBCOMMANDS: list[tuple[str, str, str]] = [
-    ("plan", "plan a route on a map (the route planner)", "robomagellan.functional.planner.cli"),
-    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.viz.inspect"),
+    ("plan", "plan a route on a map (the route planner)", "robomagellan.mission.plan"),
+    ("inspect", "print the summary of a run recorded with --rerun save:FILE.rrd", "robomagellan.mission.inspect"),
     ("sweep", "run a behaviour over many seeds (and courses) and summarise: success, score, collisions",
      "robomagellan.mission.sweep"),
     ("tune", "search the modules' parameters (Optuna) over courses and seeds; write the best as a --params file",
@@ -42,6 +44,8 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
      "robomagellan.mission.course_check"),
     ("gps", "check a GPS receiver (or a log of its NMEA): every fix as the robot would publish it, then a summary",
      "robomagellan.hardware.gps_check"),
+    ("replay", "replay a recorded bag (this robot's or a ROS 1/ROS 2 bag) through the modules and the behaviour",
+     "robomagellan.bag.cli"),
     ("detect", "find cones in photos, a video or a camera: what the robot's vision sees, as pictures or JSON",
      "robomagellan.mission.detect"),
     ("train-detector", "learn the cone detector's weights from a folder of labelled photos",
@@ -163,7 +167,7 @@ def _backend(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .app import RunConfig, SetupError, run
     from .fileio import ConfigError
-    from .viz.rerun_viewer import ViewerTarget, ViewerTargetError
+    from .viz.target import ViewerTarget, ViewerTargetError
 
     logging.getLogger("robomagellan").setLevel(logging.CRITICAL)  # diagnostics are printed by the run
     try:
@@ -192,13 +196,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
+    record = args.record
+    if args.hardware and record is None and not args.no_record:
+        record = str(default_record_path())  # a field day is never lost
+    if record is not None and args.no_record:
+        print("--record and --no-record: give one of them", file=sys.stderr)
+        return EXIT_BAD_INPUT
     time_limit = args.time_limit
     if time_limit is None:
         time_limit = backend.course_variables().get("time_limit", 600.0)
     config = RunConfig(behaviour=args.file, seed=args.seed, time_limit=time_limit, rate=args.rate,
                        realtime=args.realtime, watch=args.watch, plugins=args.plugin, report=args.report,
                        rerun=viewer, rerun_trees=args.rerun_trees, progress=not args.quiet,
-                       parameters=args.params)
+                       parameters=args.params, record=record, record_flush=RECORD_FLUSH if args.hardware else 0.0)
     try:
         outcome = run(config, backend=backend)
     except SetupError as exc:
@@ -210,38 +220,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def positive_number(text: str) -> float:
-    """An argparse type: a finite number > 0 (other subcommands use it too)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
+#: on the robot, the bag is written to the disk every this many seconds: a power cut loses at most that
+RECORD_FLUSH = 1.0
 
 
-def count(text: str) -> int:
-    """An argparse type: a whole number >= 1 (seeds, runs at a time)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
-    return value
+def default_record_path() -> Path:
+    """Where a hardware run records without ``--record``: ``bags/run-YYYYmmdd-HHMMSS`` (the folder made)."""
+    from datetime import datetime
 
-
-def serial_port_argument(text: str, example: str) -> tuple[str, int | None]:
-    """``PORT`` or ``PORT:BAUD`` -> (port, baud or None). A pyserial URL (``socket://host:port``) takes no baud."""
-    if "://" in text:
-        return text, None
-    port, colon, baud = text.rpartition(":")
-    if not colon:
-        return text, None
-    if not port or not baud.isdigit() or not 300 <= int(baud) <= 921600:
-        raise argparse.ArgumentTypeError(f"expected PORT or PORT:BAUD (e.g. {example}), got {text!r}")
-    return port, int(baud)
+    folder = Path("bags")
+    folder.mkdir(exist_ok=True)
+    stamp = datetime.now().strftime("run-%Y%m%d-%H%M%S")
+    path, k = folder / stamp, 1
+    while path.exists():
+        k += 1
+        path = folder / f"{stamp}-{k}"
+    return path
 
 
 def _gps_port(text: str) -> tuple[str, int | None]:
@@ -360,6 +354,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                         "recording; read it back with 'inspect'), connect[:URL] (a running viewer, default "
                         "rerun+http://127.0.0.1:9876/proxy)")
     p.add_argument("--rerun-trees", action="store_true", help="also draw the planner's search trees in rerun")
+    p.add_argument("--record", metavar="FOLDER",
+                   help="record every topic (sensors, commands, the modules' outputs) into a ROS 2 bag in MCAP "
+                        "storage: the folder FOLDER, as 'ros2 bag record -o FOLDER' makes it; replay it with "
+                        "'replay FOLDER'. With --hardware a run records by default, to bags/run-DATE-TIME, "
+                        "written to the disk every second")
+    p.add_argument("--no-record", action="store_true", help="with --hardware: do not record the run")
     p.add_argument("--quiet", action="store_true",
                    help="no progress line (by default: a self-updating line on a terminal, a line every 10 "
                         "simulated seconds elsewhere, on stderr)")
