@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import gaussian_filter
 
 #: histogram bins along OpenCV's 8-bit L, a and b (L* is coarse: a cone in the shade is the same cone)
 L_BINS = 8
@@ -81,6 +80,8 @@ def fit_colour_model(cone: np.ndarray, background: np.ndarray, prior: float = 0.
 
 
 def _smoothed_histogram(lab: np.ndarray) -> np.ndarray:
+    from scipy.ndimage import gaussian_filter  # training only: the robot's run needs numpy and OpenCV alone
+
     lab = lab.astype(np.intp)
     index = (lab[:, 0] * L_BINS // 256) * AB_BINS * AB_BINS + (lab[:, 1] * AB_BINS // 256) * AB_BINS \
         + lab[:, 2] * AB_BINS // 256
