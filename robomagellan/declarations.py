@@ -26,6 +26,8 @@ module by its class (``ctx.module(PlannerModule)``), typed.
 
 from __future__ import annotations
 
+import inspect
+import unicodedata
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol, TypeVar
@@ -188,7 +190,8 @@ def _declare(kind: Kind, name: str | None, params: Sequence[Param], doc: str | N
         text = doc if doc is not None else (func.__doc__ or "").strip().splitlines()[0:1]
         if isinstance(text, list):
             text = text[0] if text else ""
-        spec = CallSpec(name or func.__name__, kind, ParamSet(tuple(params)), text, func, _module_name(module),
+        spec = CallSpec(unicodedata.normalize("NFC", name or func.__name__), kind, ParamSet(tuple(params)), text,
+                        func, _module_name(module),
                         func.__module__ or "robomagellan", refine)
         setattr(func, _ATTR, spec)
         return func
@@ -217,19 +220,30 @@ def variable(name: str, type_: ParamType, doc: str, module: type[Module] | str |
             # one reader per variable: a second name on the same function would replace the first
             raise LibraryError(f"{func.__qualname__} already reads variable '{existing.name}'; "
                                f"give '{name}' its own function")
-        setattr(func, _VAR_ATTR, VariableSpec(name, type_, doc, func, _module_name(module)))
+        setattr(func, _VAR_ATTR, VariableSpec(unicodedata.normalize("NFC", name), type_, doc, func,
+                                              _module_name(module)))
         return func
 
     return decorate
 
 
+def _declared(obj: object, attr: str) -> Any:
+    """What a decorator attached to ``obj`` as ``attr``, read without running the object's own code: a
+    plugin's object may have a ``__getattr__`` that raises or answers anything (a mock), or a metaclass
+    that does; the decorators set a plain attribute, and nothing else counts."""
+    try:
+        return inspect.getattr_static(obj, attr, None)
+    except Exception:  # noqa: BLE001 - an object that cannot even be looked at statically is no declaration
+        return None
+
+
 def declared_call(obj: object) -> CallSpec | None:
     """The action or condition ``obj`` was declared as, if any."""
-    spec = getattr(obj, _ATTR, None)
+    spec = _declared(obj, _ATTR)
     return spec if isinstance(spec, CallSpec) else None
 
 
 def declared_variable(obj: object) -> VariableSpec | None:
     """The world-model variable ``obj`` reads, if it was declared as one."""
-    spec = getattr(obj, _VAR_ATTR, None)
+    spec = _declared(obj, _VAR_ATTR)
     return spec if isinstance(spec, VariableSpec) else None

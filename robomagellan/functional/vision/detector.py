@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ...robot.profile import CAMERA_MAX_SIDE, CAMERA_MIN_SIDE
 from .camera import CameraMount, PinholeCamera
 from .colour import ColourMap
 from .features import FrameMaps, box_features, mostly_orange
@@ -124,8 +125,7 @@ class DetectionResult:
         return self.detections[0] if self.detections else None
 
 
-_MIN_FRAME = 16
-_MAX_FRAME = 4096
+_MIN_FRAME, _MAX_FRAME = CAMERA_MIN_SIDE, CAMERA_MAX_SIDE  # one limit for the robot's camera and the detector
 #: the classifier is "sure" of a box from here (for the misplaced count), and the ground test "fails" below
 _SURE = 0.8
 _FAILS = 0.2
