@@ -44,6 +44,7 @@ import cv2
 import numpy as np
 
 from ..fileio import ConfigError
+from ..fileio.images import read_image as read_image_checked
 from ..functional.vision.camera import CameraMount
 from ..functional.vision.detector import ConeDetector, Detection
 from ..functional.vision.letterbox import Letterbox
@@ -100,11 +101,17 @@ def is_device(source: str) -> bool:
     return source.isdigit() or source.startswith("/dev/video")
 
 
-def read_image(path: Path) -> np.ndarray | None:
-    """The picture as RGB, or None when OpenCV cannot decode it."""
-    data = np.fromfile(str(path), np.uint8) if path.is_file() else None
-    image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data is not None and data.size else None
-    return None if image is None else cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+#: the largest picture decoded: its header is read first, so a small file declaring a huge image is refused
+#: before it takes gigabytes (a 48-megapixel camera's photo is within)
+MAX_SIDE = 16384
+MAX_PIXELS = 64_000_000
+
+
+def read_image(path: Path) -> np.ndarray:
+    """The picture as RGB; ``ConfigError`` says what is wrong with a file that is not one, or too big."""
+    bgr = read_image_checked(path, "picture", colour=True, max_side=MAX_SIDE, max_pixels=MAX_PIXELS,
+                             why="scale it down first (detect fits every picture to the camera's resolution)")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 def pictures(source: str, frames: int | None, warn) -> Iterator[Picture]:
@@ -120,19 +127,22 @@ def pictures(source: str, frames: int | None, warn) -> Iterator[Picture]:
         if not files:
             raise InputError(f"{source}: no pictures in this folder ({', '.join(sorted(IMAGE_SUFFIXES))})")
         for file in files:
-            rgb = read_image(file)
-            if rgb is None:
-                warn(f"{file}: not a picture OpenCV can read, skipped")
+            try:
+                rgb = read_image(file)
+            except ConfigError as exc:
+                warn(f"{exc}; skipped")
                 continue
             yield Picture(str(file), rgb)
         return
     if path.suffix.lower() in VIDEO_SUFFIXES:
         yield from _capture(source, frames, live=False)
         return
-    rgb = read_image(path)
-    if rgb is None:
-        raise InputError(f"{source}: not a picture or video OpenCV can read (is it an image file? a video needs "
-                         f"one of {', '.join(sorted(VIDEO_SUFFIXES))})")
+    try:
+        rgb = read_image(path)
+    except ConfigError as exc:
+        hint = (f" (a video needs one of {', '.join(sorted(VIDEO_SUFFIXES))})"
+                if exc.detail.startswith("picture cannot be read as an image") else "")
+        raise InputError(f"{exc}{hint}") from None
     yield Picture(str(path), rgb)
 
 

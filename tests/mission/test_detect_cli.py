@@ -132,6 +132,16 @@ def junk(path) -> str:
     return str(path)
 
 
+def huge_png(path) -> str:
+    """A few bytes whose header declares a 100000 x 100000 picture (40 GB decoded)."""
+    import struct
+    import zlib
+    ihdr = struct.pack(">IIBBBBB", 100_000, 100_000, 8, 2, 0, 0, 0)
+    chunk = struct.pack(">I", len(ihdr)) + b"IHDR" + ihdr + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk)
+    return str(path)
+
+
 def empty_folder(path) -> str:
     path.mkdir()
     return str(path)
@@ -139,7 +149,8 @@ def empty_folder(path) -> str:
 
 @pytest.mark.parametrize(("make", "message"), [
     (lambda tmp: str(tmp / "missing.png"), "no such file, folder or camera"),
-    (lambda tmp: junk(tmp / "bad.png"), "not a picture or video"),
+    (lambda tmp: junk(tmp / "bad.png"), "cannot be read as an image"),
+    (lambda tmp: huge_png(tmp / "huge.png"), "100000 x 100000 pixels"),
     (lambda tmp: empty_folder(tmp / "empty"), "no pictures in this folder"),
     (lambda tmp: junk(tmp / "clip.mp4"), "cannot open the video"),
 ])
