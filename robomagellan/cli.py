@@ -46,6 +46,10 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
      "robomagellan.hardware.gps_check"),
     ("replay", "replay a recorded bag (this robot's or a ROS 1/ROS 2 bag) through the modules and the behaviour",
      "robomagellan.bag.cli"),
+    ("detect", "find cones in photos, a video or a camera: what the robot's vision sees, as pictures or JSON",
+     "robomagellan.mission.detect"),
+    ("train-detector", "learn the cone detector's weights from a folder of labelled photos",
+     "robomagellan.mission.train_detector"),
 ]
 
 EXIT_OK = 0
