@@ -3,6 +3,7 @@
     python tools/mutation_report.py            # both parts (tens of minutes on a 2-core machine)
     python tools/mutation_report.py python     # mutmut over the Python modules only
     python tools/mutation_report.py firmware   # the firmware's logic through its host tests only
+    python tools/mutation_report.py results    # the Python part's figures so far (mutmut resumes a run)
 
 Python: mutmut (configured in pyproject.toml's [tool.mutmut]: the modules and the tests that pin them)
 mutates the functions below one at a time and runs the tests that reach each; the firmware: this
@@ -14,6 +15,9 @@ survivor's change, for the report's "why it is equivalent"). Not part of the sui
 
 from __future__ import annotations
 
+import ast
+import difflib
+import functools
 import os
 import re
 import subprocess
@@ -22,6 +26,8 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: where mutmut keeps its copy ([tool.mutmut] mutants_dir)
+MUTANTS_DIR = "build/mutants"
 
 #: (area, mutmut name patterns): the functions that hold each rule
 PYTHON_TARGETS: list[tuple[str, list[str]]] = [
@@ -53,26 +59,50 @@ def _area_of(name: str) -> str:
     return next((area for area, patterns in PYTHON_TARGETS if any(fnmatch(name, p) for p in patterns)), "")
 
 
-def python_part() -> list[tuple[str, int, int, int, list[str]]]:
+def python_part(run: bool = True) -> list[tuple[str, int, int, int, list[str]]]:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutants' copy, not the worktree's
     patterns = [p for _, ps in PYTHON_TARGETS for p in ps]
-    subprocess.run(["mutmut", "run", *patterns], cwd=ROOT, env=env, check=False, stdout=subprocess.DEVNULL)
+    if run:
+        subprocess.run(["mutmut", "run", *patterns], cwd=ROOT, env=env, check=False, stdout=subprocess.DEVNULL)
     listing = subprocess.run(["mutmut", "results", "--all", "true"], cwd=ROOT, env=env, capture_output=True,
                              text=True, check=True).stdout
     by_area: dict[str, Counter] = defaultdict(Counter)
     survivors: dict[str, list[str]] = defaultdict(list)
+    pending: Counter = Counter()
     for line in listing.splitlines():
         name, _, status = line.strip().rpartition(": ")
         area = _area_of(name)
+        if status == "not checked" and area:
+            pending[area] += 1
         if not area or status in ("not checked", ""):
             continue
         by_area[area][status] += 1
         if status == "survived":
-            diff = subprocess.run(["mutmut", "show", name], cwd=ROOT, env=env, capture_output=True, text=True).stdout
-            changed = [d for d in diff.splitlines() if d[:1] in "+-" and not d.startswith(("+++", "---"))]
-            survivors[area].append(f"{name.rsplit('.', 1)[-1]}: " + " | ".join(changed))
+            survivors[area].append(f"{name.rsplit('.', 1)[-1]}: " + " | ".join(_changed_lines(name)))
+    for area, n in pending.items():
+        print(f"{area}: {n} mutants not run yet", file=sys.stderr)
     return [(area, sum(c.values()), c["killed"] + c["timeout"], c["survived"], survivors[area])
             for area, c in by_area.items()]
+
+
+@functools.cache
+def _mutated_functions(module: str) -> dict[str, list[str]]:
+    """Every function of mutmut's copy of ``module`` (its original and each mutant), by name: its lines."""
+    path = ROOT / MUTANTS_DIR / (module.replace(".", "/") + ".py")
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines()
+    return {node.name: lines[node.lineno:node.end_lineno] for node in ast.walk(ast.parse(text))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
+
+
+def _changed_lines(name: str) -> list[str]:
+    """What a mutant changed: its body against the original's (``mutmut show`` does the same, one process
+    for each mutant - minutes for a hundred survivors on a loaded machine)."""
+    module, function = name.rsplit(".", 1)
+    functions = _mutated_functions(module)
+    original = functions.get(function.rsplit("__mutmut_", 1)[0] + "__mutmut_orig", [])
+    diff = difflib.unified_diff(original, functions.get(function, []), lineterm="", n=0)
+    return [d.strip() for d in diff if d[:1] in "+-" and not d.startswith(("+++", "---"))]
 
 
 def _functions(text: str, names: tuple[str, ...]) -> list[tuple[int, int]]:
@@ -142,8 +172,8 @@ def firmware_part() -> list[tuple[str, int, int, int, list[str]]]:
 def main(argv: list[str]) -> None:
     parts = argv or ["python", "firmware"]
     rows = []
-    if "python" in parts:
-        rows += python_part()
+    if "python" in parts or "results" in parts:
+        rows += python_part(run="python" in parts)
     if "firmware" in parts:
         rows += firmware_part()
     print(f"{'module':<34}{'mutants':>8}{'killed':>8}{'survived':>9}")

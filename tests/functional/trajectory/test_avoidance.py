@@ -8,8 +8,8 @@ import pytest
 from robomagellan.functional.sonar import StuckSonarDetector, echo_points
 from robomagellan.robot import SONAR_MODELS, Mount, Sonar, default_robot
 from robomagellan.functional.trajectory.avoidance import (
-    AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, arc_poses, free_distance,
-    free_distance_along, free_rotation, stopping_speed,
+    AvoidanceConfig, CollisionMonitor, Footprint, MonitorResult, ObstacleMemory, ReactiveAvoider, arc_poses,
+    free_distance, free_distance_along, free_rotation, stopping_speed,
 )
 
 BRUCE = Footprint.rectangle(0.43, 0.30)
@@ -138,6 +138,37 @@ def test_the_collision_monitor_stops_forward_motion_and_unsafe_turns():
     assert monitor.check(0.0, 1.0, corner_post).angular == 0.0
     assert monitor.check(-0.5, 0.0, np.zeros((0, 2))).linear == 0.0  # fast reverse refused
     assert monitor.check(-0.1, 0.0, np.array([[-0.35, 0.0]])).linear == 0.0  # remembered post behind
+
+
+def test_the_collision_monitor_passes_a_free_command_through_and_a_stop_is_a_whole_stop():
+    """What the monitor answers, whole: a free command unchanged (forward, reverse, turning in place, still);
+    a stop is zero on both wheels' terms (linear and angular) with its reason - not a speed left over."""
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    nothing = np.zeros((0, 2))
+    for linear, angular in ((0.5, 0.3), (0.5, 0.0), (-0.1, -0.2), (-0.1, 0.0), (0.0, 1.0), (0.0, -1.0), (0.0, 0.0)):
+        assert monitor.check(linear, angular, nothing) == MonitorResult(linear, angular)
+    corner_post = np.array([[0.16, 0.17]])  # beside the front-left corner: turning left in place sweeps it
+    assert monitor.check(0.0, 1.0, corner_post) == MonitorResult(0.0, 0.0, "turning in place would hit an "
+                                                                           "obstacle: stopped")
+    assert monitor.check(-0.1, 0.0, np.array([[-0.35, 0.0]])) == MonitorResult(
+        0.0, 0.0, "obstacle within 0.15 m behind: stopped")
+    ahead = np.array([[0.215 + 0.05 + 0.1, 0.0]])
+    # stopped ahead, the turn is kept while the robot has room to turn in place (it is how it gets out) ...
+    assert monitor.check(0.5, 0.4, ahead) == MonitorResult(0.0, 0.4, "obstacle within 0.15 m ahead: stopped")
+    # ... and dropped when turning would sweep an obstacle too
+    assert monitor.check(0.5, 1.0, np.vstack([ahead, corner_post])) == MonitorResult(
+        0.0, 0.0, "obstacle within 0.15 m ahead: stopped")
+
+
+def test_the_collision_monitor_follows_the_reversing_arc():
+    """Reversing with a positive yaw rate the robot goes back and to the right (its path's centre is on its
+    right): a post behind-right, clear of the straight reverse path, stops that arc and no other."""
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    post = np.array([[-0.275, -0.25]])
+    assert monitor.check(-0.1, 0.5, post).linear == 0.0
+    assert monitor.check(-0.1, 0.0, post) == MonitorResult(-0.1, 0.0)
+    assert monitor.check(-0.1, -0.5, post) == MonitorResult(-0.1, -0.5)
+    assert monitor.check(-0.1, -0.5, post * [1.0, -1.0]).linear == 0.0  # the mirror image, the mirror arc
 
 
 @pytest.mark.parametrize("turn", [1.0, -1.0], ids=["left", "right"])
