@@ -134,6 +134,30 @@ def test_a_segment_through_the_corner_between_two_blocked_cells_is_not_free(corn
     assert cs.grid_segment_free(x0, y0, x0 + 0.4, y0 - 0.4)  # stopping short of the corner is free
 
 
+@pytest.mark.parametrize("blocked", [(6, 6), (5, 5)], ids=["above-right", "below-left"])
+def test_through_a_corner_one_blocked_cell_beside_it_is_enough_to_stop_the_segment(blocked):
+    """docs/planner.md: *both* cells beside the corner must be free - one blocked cell, on either side, and
+    either way along the segment, stops it at the corner (the trace says how far it got: to the corner)."""
+    cs = _two_cells(blocked)
+    x0, y0, x1, y1 = 5.5, 6.5, 6.5, 5.5  # free cell (5, 6) to free cell (6, 5) through the corner (6, 6)
+    assert not cs.grid_segment_free(x0, y0, x1, y1) and not cs.grid_segment_free(x1, y1, x0, y0)
+    assert cs.trace(x0, y0, x1, y1) == pytest.approx(math.sqrt(0.5), abs=1e-6)
+    assert cs.trace(x1, y1, x0, y0) == pytest.approx(math.sqrt(0.5), abs=1e-6)
+    free = _two_cells((9, 9))
+    assert free.grid_segment_free(x0, y0, x1, y1) and free.trace(x0, y0, x1, y1) == pytest.approx(math.sqrt(2))
+    # a segment of one cell exactly: traced whole when free, not free when it ends in the blocked cell
+    assert free.trace(2.5, 2.5, 3.5, 2.5) == 1.0 and free.grid_segment_free(2.5, 2.5, 3.5, 2.5)
+    assert not _two_cells((6, 6)).grid_segment_free(5.5, 6.5, 6.5, 6.5)
+
+
+@pytest.mark.parametrize("point", [(-5.0, 2.5), (2.5, -5.0), (500.0, 2.5), (2.5, 500.0), (-0.5, -0.5)])
+def test_a_point_off_the_map_is_never_free_and_a_trace_from_it_goes_nowhere(point):
+    cs = _two_cells((6, 6))
+    assert not cs.grid_point_free(*point)
+    assert cs.trace(*point, 2.5, 2.5) == 0.0 and not cs.grid_segment_free(*point, 2.5, 2.5)
+    assert not cs.grid_segment_free(*point, *point)  # of no length: the point itself
+
+
 def test_a_segment_ending_on_the_edge_of_a_blocked_cell_ends_in_it():
     """docs/planner.md: a point on a cell's edge belongs to the cell above or right of it, as floor says."""
     cs = _two_cells((6, 5))
