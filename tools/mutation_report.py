@@ -176,9 +176,10 @@ def main(argv: list[str]) -> None:
         rows += python_part(run="python" in parts)
     if "firmware" in parts:
         rows += firmware_part()
-    print(f"{'module':<34}{'mutants':>8}{'killed':>8}{'survived':>9}")
+    # "no test": mutmut found no test of the selection ([tool.mutmut]) that reaches the mutated function
+    print(f"{'module':<34}{'mutants':>8}{'killed':>8}{'survived':>9}{'no test':>9}")
     for area, total, killed, survived, _ in rows:
-        print(f"{area:<34}{total:>8}{killed:>8}{survived:>9}")
+        print(f"{area:<34}{total:>8}{killed:>8}{survived:>9}{total - killed - survived:>9}")
     for area, _, _, _, survivors in rows:
         for s in survivors:
             print(f"survived in {area}: {s}")
