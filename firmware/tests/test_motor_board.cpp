@@ -145,6 +145,22 @@ TEST(motor_board_stops_when_one_sides_setpoints_go_stale_while_the_others_keep_c
   }
 }
 
+TEST(motor_board_does_not_drive_on_one_sides_setpoint_before_the_other_has_ever_come) {
+  // Until both sides have been commanded once the board has no command: one side's setpoint alone (the
+  // other lost in a damaged frame) must not drive that wheel, whichever side it is.
+  for (const uint8_t only_id : {uint8_t(rm::SETPOINT_LEFT), uint8_t(rm::SETPOINT_RIGHT)}) {
+    RecordingSink link;
+    rm::MotorBoard board(link);
+    board.begin(0);
+    for (uint8_t b : frame_of({{only_id, 2000}})) board.on_byte(b, 10);
+    board.tick(20);
+    CHECK_EQ(board.reason(), rm::kNoCommandYet);
+    const rm::MotorDuties d = board.sample(0, 0, 20);
+    CHECK_EQ(d.left, int16_t(0));
+    CHECK_EQ(d.right, int16_t(0));
+  }
+}
+
 TEST(motor_board_reports_measured_speed_and_clamps_wild_setpoints) {
   RecordingSink link;
   rm::MotorBoard board(link);

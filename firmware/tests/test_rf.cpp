@@ -123,3 +123,17 @@ TEST(freshness_survives_the_millis_wrap) {
   CHECK(rm::fresh(5u, 0xFFFFFFF0u, 80));
   CHECK(!rm::fresh(100u, 0xFFFFFFF0u, 80));
 }
+
+TEST(gate_does_not_drive_on_one_sides_setpoint_before_the_other_has_ever_come) {
+  // The heartbeat flows and one side has been commanded, the other never (its setpoint lost): no command.
+  Remote r;
+  r.pulses(1000, 1900, 1500, 1000);
+  for (int side = 0; side < 2; ++side) {
+    rm::PiCommand pi = fresh_pi(1000, 1000, 1000);
+    (side == 0 ? pi.left_seen : pi.right_seen) = false;
+    const rm::GateDecision d = rm::drive_gate(rm::rf_state(r.ch, 1000), r.ch, pi, 1000);
+    CHECK_EQ(d.reason, rm::kNoCommandYet);
+    CHECK_EQ(d.wheels.left, 0);
+    CHECK_EQ(d.wheels.right, 0);
+  }
+}
