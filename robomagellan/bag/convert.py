@@ -3,7 +3,7 @@
 A recording must open in the ecosystem's tools (``ros2 bag``, Foxglove, any
 MCAP reader), so every message is written as the ROS message a robotics user
 expects: ``nav_msgs/Odometry``, ``sensor_msgs/Imu``, ``Range``, ``NavSatFix``,
-``Image``, ``geometry_msgs/TwistStamped``, ``std_msgs`` for the panel and the
+``Image``, ``geometry_msgs/Twist``, ``std_msgs`` for the panel and the
 remote, ``diagnostic_msgs`` for diagnostics. What has no standard shape (a
 cone detection, a transition, a module's report) is a ``std_msgs/String``
 holding JSON, readable as it is.
@@ -20,9 +20,17 @@ to the bit, wherever the standard type can carry it:
   (``runtime/clock.py``), and is otherwise rounded to the nanosecond;
 * ``sensor_msgs/Range`` is float32: the readings are float32 values where they
   are taken (:func:`robomagellan.runtime.messages.float32`), so nothing is lost;
-* the types without a header (``std_msgs/Bool``, the panel's and the remote's
-  arrays) take their stamp from the time they were logged, which is when
-  they were published - and their publishers stamp them with that time.
+* the types without a header (``geometry_msgs/Twist``, ``std_msgs/Bool``, the
+  panel's and the remote's arrays) take their stamp from the time they were
+  logged, which is when they were published - and their publishers stamp
+  them with that time.
+
+Time: a robot's bag carries the day's Unix time (header stamps and log times
+are the runtime's seconds plus the wall time at the run's start, in integer
+nanoseconds, so nothing is rounded); a simulated run's bag its simulated time
+from zero, as ROS's ``use_sim_time`` bags do. The JSON payloads (cone
+detections, transitions, reports) keep the runtime's seconds, as on the bus;
+the origin is in the bag's metadata (``clock_origin_ns``).
 
 The functions here are pure: they take a message (and the typestore that
 builds ROS messages), give a message. :mod:`.recorder` writes them,
@@ -87,14 +95,14 @@ def from_nanoseconds(ns: int) -> float:
     return ns / 1e9
 
 
-def _stamp(ts: Typestore, seconds: float) -> Any:
-    ns = to_nanoseconds(seconds)
+def _stamp(ts: Typestore, seconds: float, origin_ns: int = 0) -> Any:
+    ns = origin_ns + to_nanoseconds(seconds)
     sec, nanosec = divmod(ns, 1_000_000_000)
     return ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
 
-def _header(ts: Typestore, seconds: float, frame_id: str) -> Any:
-    return ts.types["std_msgs/msg/Header"](stamp=_stamp(ts, seconds), frame_id=frame_id)
+def _header(ts: Typestore, seconds: float, frame_id: str, origin_ns: int = 0) -> Any:
+    return ts.types["std_msgs/msg/Header"](stamp=_stamp(ts, seconds, origin_ns), frame_id=frame_id)
 
 
 def header_seconds(header: Any) -> float:
@@ -195,21 +203,25 @@ def _covariance3(c6: np.ndarray) -> tuple[float, ...]:
 class Conversion:
     """How one bus message type is written as a ROS message and read back.
 
-    ``encode(ts, msg)`` gives the ROS message; ``decode(ros, logged)`` the bus
-    message (``logged`` is the time it was logged, for types without a header).
+    ``encode(ts, msg, origin_ns)`` gives the ROS message, its header stamps
+    ``origin_ns`` + the message's runtime stamp (the runtime clock's zero as a
+    Unix time: :attr:`~robomagellan.runtime.clock.Clock.epoch_origin_ns`);
+    ``decode(ros, logged)`` the bus message (``logged`` is the time it was
+    logged, for types without a header), its stamps as written (the reader
+    takes the origin off again).
     """
 
     type: type
     ros_type: str
-    encode: Callable[[Typestore, Any], Any]
+    encode: Callable[..., Any]
     decode: Callable[[Any, float], Any]
 
 
-def _encode_odometry(ts: Typestore, m: Odometry) -> Any:
+def _encode_odometry(ts: Typestore, m: Odometry, origin_ns: int = 0) -> Any:
     t = ts.types
     twist = t["geometry_msgs/msg/Twist"](linear=_vector(ts, m.linear), angular=_vector(ts, z=m.angular))
     return t["nav_msgs/msg/Odometry"](
-        header=_header(ts, m.stamp, m.frame_id), child_frame_id=m.child_frame_id,
+        header=_header(ts, m.stamp, m.frame_id, origin_ns), child_frame_id=m.child_frame_id,
         pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(ts, m.pose), covariance=_covariance6(m.covariance)),
         twist=t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)))
 
@@ -220,21 +232,29 @@ def _decode_odometry(r: Any, logged: float) -> Odometry:
                     child_frame_id=r.child_frame_id, stamp=header_seconds(r.header))
 
 
-def _encode_twist(ts: Typestore, m: Twist) -> Any:
-    t = ts.types
-    return t["geometry_msgs/msg/TwistStamped"](
-        header=_header(ts, m.stamp, "base_link"),
-        twist=t["geometry_msgs/msg/Twist"](linear=_vector(ts, m.linear, m.lateral), angular=_vector(ts, z=m.angular)))
+def _encode_twist(ts: Typestore, m: Twist, origin_ns: int = 0) -> Any:
+    # Unstamped, as the issue and ROS 2's convention for /cmd_vel have it (Nav2 through Jazzy publishes
+    # geometry_msgs/Twist unless enable_stamped_cmd_vel, teleop_twist_keyboard too, Foxglove's teleop
+    # panel): every publisher here stamps a command when it publishes it, so the log time carries the stamp.
+    return _plain_twist(ts, m)
+
+
+def _plain_twist(ts: Typestore, m: Twist) -> Any:
+    return ts.types["geometry_msgs/msg/Twist"](linear=_vector(ts, m.linear, m.lateral), angular=_vector(ts, z=m.angular))
 
 
 def _decode_twist(r: Any, logged: float) -> Twist:
-    tw = r.twist
-    return Twist(linear=tw.linear.x, angular=tw.angular.z, lateral=tw.linear.y, stamp=header_seconds(r.header))
+    """A ``geometry_msgs/Twist`` stamped when it was logged, or a ``TwistStamped`` (earlier bags, Kilted's Nav2,
+    ros2_control) with its own stamp."""
+    if hasattr(r, "header"):
+        tw = r.twist
+        return Twist(linear=tw.linear.x, angular=tw.angular.z, lateral=tw.linear.y, stamp=header_seconds(r.header))
+    return Twist(linear=r.linear.x, angular=r.angular.z, lateral=r.linear.y, stamp=logged)
 
 
-def _encode_range(ts: Typestore, m: Range) -> Any:
+def _encode_range(ts: Typestore, m: Range, origin_ns: int = 0) -> Any:
     return ts.types["sensor_msgs/msg/Range"](
-        header=_header(ts, m.stamp, m.frame_id), radiation_type=int(m.radiation_type), field_of_view=m.field_of_view,
+        header=_header(ts, m.stamp, m.frame_id, origin_ns), radiation_type=int(m.radiation_type), field_of_view=m.field_of_view,
         min_range=m.min_range, max_range=m.max_range, range=m.range, variance=m.variance)
 
 
@@ -245,10 +265,10 @@ def _decode_range(r: Any, logged: float) -> Range:
                  frame_id=r.header.frame_id, stamp=header_seconds(r.header))
 
 
-def _encode_fix(ts: Typestore, m: NavSatFix) -> Any:
+def _encode_fix(ts: Typestore, m: NavSatFix, origin_ns: int = 0) -> Any:
     t = ts.types
     return t["sensor_msgs/msg/NavSatFix"](
-        header=_header(ts, m.stamp, m.frame_id),
+        header=_header(ts, m.stamp, m.frame_id, origin_ns),
         status=t["sensor_msgs/msg/NavSatStatus"](status=int(m.status), service=1),
         latitude=m.latitude, longitude=m.longitude, altitude=m.altitude,
         position_covariance=np.array(m.position_covariance, dtype=float),
@@ -266,7 +286,7 @@ def _decode_fix(r: Any, logged: float) -> NavSatFix:
                      frame_id=r.header.frame_id, stamp=header_seconds(r.header))
 
 
-def _encode_imu(ts: Typestore, m: Imu) -> Any:
+def _encode_imu(ts: Typestore, m: Imu, origin_ns: int = 0) -> Any:
     t = ts.types
     orientation_cov = np.zeros(9)
     orientation_cov[8] = m.yaw_variance
@@ -278,7 +298,7 @@ def _encode_imu(ts: Typestore, m: Imu) -> Any:
     rate_cov = np.zeros(9)
     rate_cov[8] = m.yaw_rate_variance
     return t["sensor_msgs/msg/Imu"](
-        header=_header(ts, m.stamp, m.frame_id), orientation=orientation, orientation_covariance=orientation_cov,
+        header=_header(ts, m.stamp, m.frame_id, origin_ns), orientation=orientation, orientation_covariance=orientation_cov,
         angular_velocity=_vector(ts, z=m.yaw_rate), angular_velocity_covariance=rate_cov,
         linear_acceleration=_vector(ts, m.linear_acceleration), linear_acceleration_covariance=np.zeros(9))
 
@@ -291,10 +311,10 @@ def _decode_imu(r: Any, logged: float) -> Imu:
                frame_id=r.header.frame_id, stamp=header_seconds(r.header))
 
 
-def _encode_image(ts: Typestore, m: Image) -> Any:
+def _encode_image(ts: Typestore, m: Image, origin_ns: int = 0) -> Any:
     data = np.ascontiguousarray(m.data, dtype=np.uint8)
     return ts.types["sensor_msgs/msg/Image"](
-        header=_header(ts, m.stamp, m.frame_id), height=m.height, width=m.width, encoding=m.encoding,
+        header=_header(ts, m.stamp, m.frame_id, origin_ns), height=m.height, width=m.width, encoding=m.encoding,
         is_bigendian=0, step=m.width * 3, data=data.reshape(-1))
 
 
@@ -309,7 +329,7 @@ def _decode_image(r: Any, logged: float) -> Image:
     return Image(data=data, frame_id=r.header.frame_id, stamp=header_seconds(r.header))
 
 
-def camera_info(ts: Typestore, m: Image) -> Any:
+def camera_info(ts: Typestore, m: Image, origin_ns: int = 0) -> Any:
     """The ``sensor_msgs/CameraInfo`` beside a frame: a pinhole whose focal length gives the frame's field of view.
 
     Written so that :func:`horizontal_fov` reads back the very ``horizontal_fov`` the frame had.
@@ -322,7 +342,7 @@ def camera_info(ts: Typestore, m: Image) -> Any:
     p = np.array([fx, 0.0, cx, 0.0, 0.0, fx, cy, 0.0, 0.0, 0.0, 1.0, 0.0])
     t = ts.types
     return t["sensor_msgs/msg/CameraInfo"](
-        header=_header(ts, m.stamp, m.frame_id), height=m.height, width=m.width, distortion_model="plumb_bob",
+        header=_header(ts, m.stamp, m.frame_id, origin_ns), height=m.height, width=m.width, distortion_model="plumb_bob",
         d=np.zeros(5), k=k, r=np.eye(3).reshape(-1), p=p, binning_x=0, binning_y=0,
         roi=t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
 
@@ -332,11 +352,11 @@ def horizontal_fov(info: Any) -> float:
     return 2.0 * math.atan(0.5 * info.width / info.k[0])
 
 
-def _encode_path(ts: Typestore, m: Path) -> Any:
+def _encode_path(ts: Typestore, m: Path, origin_ns: int = 0) -> Any:
     t = ts.types
-    poses = [t["geometry_msgs/msg/PoseStamped"](header=_header(ts, m.stamp, m.frame_id), pose=_pose(ts, p))
+    poses = [t["geometry_msgs/msg/PoseStamped"](header=_header(ts, m.stamp, m.frame_id, origin_ns), pose=_pose(ts, p))
              for p in m.poses]
-    return t["nav_msgs/msg/Path"](header=_header(ts, m.stamp, m.frame_id), poses=poses)
+    return t["nav_msgs/msg/Path"](header=_header(ts, m.stamp, m.frame_id, origin_ns), poses=poses)
 
 
 def _decode_path(r: Any, logged: float) -> Path:
@@ -344,7 +364,7 @@ def _decode_path(r: Any, logged: float) -> Path:
                 stamp=header_seconds(r.header))
 
 
-def _encode_bool(ts: Typestore, m: Bool) -> Any:
+def _encode_bool(ts: Typestore, m: Bool, origin_ns: int = 0) -> Any:
     return ts.types["std_msgs/msg/Bool"](data=bool(m.data))
 
 
@@ -364,7 +384,7 @@ BUTTONS_LABEL = "green,black"
 RF_LABEL = "mode(0 manual 1 autonomous),trigger"
 
 
-def _encode_buttons(ts: Typestore, m: Buttons) -> Any:
+def _encode_buttons(ts: Typestore, m: Buttons, origin_ns: int = 0) -> Any:
     return _flags(ts, BUTTONS_LABEL, (int(m.green), int(m.black)))
 
 
@@ -373,7 +393,7 @@ def _decode_buttons(r: Any, logged: float) -> Buttons:
     return Buttons(green=green, black=black, stamp=logged)
 
 
-def _encode_rf(ts: Typestore, m: RfState) -> Any:
+def _encode_rf(ts: Typestore, m: RfState, origin_ns: int = 0) -> Any:
     return _flags(ts, RF_LABEL, (int(m.mode), int(m.trigger)))
 
 
@@ -382,7 +402,7 @@ def _decode_rf(r: Any, logged: float) -> RfState:
     return RfState(mode=RfMode(mode), trigger=bool(trigger), stamp=logged)
 
 
-def _encode_wheels(ts: Typestore, m: WheelSpeeds) -> Any:
+def _encode_wheels(ts: Typestore, m: WheelSpeeds, origin_ns: int = 0) -> Any:
     t = ts.types
     dim = t["std_msgs/msg/MultiArrayDimension"](label="left,right (m/s)", size=2, stride=2)
     return t["std_msgs/msg/Float64MultiArray"](
@@ -394,12 +414,12 @@ def _decode_wheels(r: Any, logged: float) -> WheelSpeeds:
     return WheelSpeeds(left=left, right=right, stamp=logged)
 
 
-def _encode_diagnostic(ts: Typestore, m: Diagnostic) -> Any:
+def _encode_diagnostic(ts: Typestore, m: Diagnostic, origin_ns: int = 0) -> Any:
     t = ts.types
     values = [t["diagnostic_msgs/msg/KeyValue"](key="detail", value=m.detail)] if m.detail else []
     status = t["diagnostic_msgs/msg/DiagnosticStatus"](level=int(m.level), name=m.name, message=m.message,
                                                        hardware_id="", values=values)
-    return t["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ts, m.stamp, ""), status=[status])
+    return t["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ts, m.stamp, "", origin_ns), status=[status])
 
 
 def _decode_diagnostic(r: Any, logged: float) -> Diagnostic:
@@ -414,7 +434,7 @@ def _json_conversion(cls: type, to_fields: Callable[[Any], dict[str, Any]],
                      from_fields: Callable[[dict[str, Any]], Any]) -> Conversion:
     """A message with no standard shape, as a ``std_msgs/String`` of JSON (floats exact: JSON writes repr)."""
 
-    def encode(ts: Typestore, m: Any) -> Any:
+    def encode(ts: Typestore, m: Any, origin_ns: int = 0) -> Any:
         return ts.types["std_msgs/msg/String"](data=json.dumps(to_fields(m), allow_nan=True))
 
     def decode(r: Any, logged: float) -> Any:
@@ -465,7 +485,7 @@ def _report(d: dict[str, Any]) -> ModuleReport:
 
 CONVERSIONS: dict[type, Conversion] = {c.type: c for c in (
     Conversion(Odometry, "nav_msgs/msg/Odometry", _encode_odometry, _decode_odometry),
-    Conversion(Twist, "geometry_msgs/msg/TwistStamped", _encode_twist, _decode_twist),
+    Conversion(Twist, "geometry_msgs/msg/Twist", _encode_twist, _decode_twist),
     Conversion(Range, "sensor_msgs/msg/Range", _encode_range, _decode_range),
     Conversion(NavSatFix, "sensor_msgs/msg/NavSatFix", _encode_fix, _decode_fix),
     Conversion(Imu, "sensor_msgs/msg/Imu", _encode_imu, _decode_imu),
@@ -489,10 +509,10 @@ FOREIGN: dict[str, type] = {
     "sensor_msgs/msg/NavSatFix": NavSatFix,
     "sensor_msgs/msg/Range": Range,
     "sensor_msgs/msg/Image": Image,
+    "geometry_msgs/msg/Twist": Twist,
     "geometry_msgs/msg/TwistStamped": Twist,
 }
 
 
-def decode_plain_twist(r: Any, logged: float) -> Twist:
-    """An unstamped ``geometry_msgs/Twist`` (a foreign /cmd_vel), stamped when it was logged."""
-    return Twist(linear=r.linear.x, angular=r.angular.z, lateral=r.linear.y, stamp=logged)
+#: a stamped twist (a foreign /cmd_vel, or this project's bags before 2026-12-24) reads as a command too
+TWIST_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")

@@ -95,6 +95,14 @@ class BagFile:
         return bool(self.metadata.get("robomagellan"))
 
     @property
+    def clock_origin_ns(self) -> int:
+        """The recording run's time zero as a Unix time, ns (0: a simulated run, or a bag from before it was kept)."""
+        try:
+            return int(self.metadata.get("clock_origin_ns", 0))
+        except ValueError:
+            return 0
+
+    @property
     def duration(self) -> float:
         return max(0.0, (self.end_ns - self.start_ns) / 1e9)
 
@@ -394,7 +402,7 @@ class _Converter:
     def __init__(self, target: str, decode: Any) -> None:
         self.target = target
         self._decode = decode
-        #: the bag's start (ns) that a foreign bag's stamps are made relative to; 0 for this robot's bags
+        #: the time zero (ns) stamps are made relative to: a foreign bag's start, this robot's run's start
         self.origin_ns = 0
 
     def __call__(self, ros: Any, logged: float, tilts: _Tilts) -> Any:
@@ -423,7 +431,9 @@ def readings(bag: BagFile, mapping: TopicMap | None = None, *, wanted: set[str] 
     if CAMERA_INFO_TOPIC in bag.topics:
         names.add(CAMERA_INFO_TOPIC)
     own = bag.own
-    origin = 0 if own else bag.start_ns
+    # the runtime's time zero: this robot's bags say what it was (a robot's is the day's Unix time at its
+    # start, a simulation's 0); a foreign bag starts at its first message
+    origin = bag.clock_origin_ns if own else bag.start_ns
     fov: float | None = None
     tilts = _Tilts()
     for conv in plan.values():
@@ -469,7 +479,7 @@ def _own_plan(bag: BagFile) -> dict[str, Any]:
         if kind is None:
             continue
         conversion = convert.CONVERSIONS[kind]
-        if t.ros_type != conversion.ros_type:
+        if t.ros_type != conversion.ros_type and not (kind is Twist and t.ros_type in convert.TWIST_TYPES):
             if name in topics.TYPES and not bag.own:
                 plan[name] = _foreign_converter(t, TopicMapping(source=name, target=name), None)
             continue
@@ -488,8 +498,8 @@ def _foreign_converter(t: BagTopic, m: TopicMapping, mapping: TopicMap | None) -
         return _ForeignOdometry(m)
     if want is Imu and t.ros_type == "sensor_msgs/msg/Imu":
         return _ForeignImu(m)
-    if want is Twist and t.ros_type == "geometry_msgs/msg/Twist":
-        return _Converter(m.target, convert.decode_plain_twist)
+    if want is Twist and t.ros_type in convert.TWIST_TYPES:
+        return _Converter(m.target, convert.CONVERSIONS[Twist].decode)
     conversion = convert.CONVERSIONS[want]
     if t.ros_type == conversion.ros_type:
         return _Converter(m.target, conversion.decode)

@@ -93,9 +93,27 @@ class BagRecorder:
         #: messages written per topic
         self.counts: dict[str, int] = {}
         self.problem = ""
-        run = self._connection(RUN_TOPIC, "std_msgs/msg/String")
+        self._connection(RUN_TOPIC, "std_msgs/msg/String")  # the first connection, so the first topic listed
+        #: the runtime clock's zero as a Unix time (ns), known once the run's loop runs (:meth:`_begin`)
+        self.origin_ns: int | None = None
+
+    def _begin(self) -> int:
+        """At the first message: the clock's origin (stamps and log times are shifted by it), and the run's
+        description written first, at the run's start.
+
+        A robot's bag thus carries the day's dates (Foxglove, ``ros2 bag info``
+        show when the field day was); a simulation's starts at 0, as
+        ``use_sim_time`` bags do (see ``Clock.epoch_origin_ns``).
+        """
+        origin = self.runtime.clock.epoch_origin_ns
+        self.origin_ns = origin = 0 if origin is None else origin
+        self.metadata["clock_origin_ns"] = str(origin)
+        if self._writer is not None:
+            self._writer.set_custom_data("clock_origin_ns", str(origin))
         text = json.dumps(self.metadata, ensure_ascii=False)
-        self._write_raw(run, 0, self._ts.types["std_msgs/msg/String"](data=text), "std_msgs/msg/String")
+        self._write_raw(self._connections[RUN_TOPIC], origin, self._ts.types["std_msgs/msg/String"](data=text),
+                        "std_msgs/msg/String")
+        return origin
 
     # What is recorded ---------------------------------------------------------------------
 
@@ -128,11 +146,12 @@ class BagRecorder:
         def write(message: Any) -> None:
             if self._writer is None:
                 return
-            now = convert.to_nanoseconds(clock.now())
+            origin = self._begin() if self.origin_ns is None else self.origin_ns
+            now = origin + convert.to_nanoseconds(clock.now())
             if camera:  # first, so that a reader knows the frame's field of view when the frame comes
                 info = self._connection(CAMERA_INFO_TOPIC, "sensor_msgs/msg/CameraInfo")
-                self._write_raw(info, now, convert.camera_info(self._ts, message), "sensor_msgs/msg/CameraInfo")
-            self._write_raw(conn, now, conversion.encode(self._ts, message), conversion.ros_type)
+                self._write_raw(info, now, convert.camera_info(self._ts, message, origin), "sensor_msgs/msg/CameraInfo")
+            self._write_raw(conn, now, conversion.encode(self._ts, message, origin), conversion.ros_type)
             self.counts[topic] = self.counts.get(topic, 0) + 1
 
         return write
@@ -198,6 +217,8 @@ class BagRecorder:
         for unlisten in self._unlisten:
             unlisten()
         self._unlisten.clear()
+        if self.origin_ns is None and self._writer is not None:
+            self._begin()  # nothing was published: the bag still says what the run was
         writer, self._writer = self._writer, None
         if writer is not None:
             try:

@@ -298,6 +298,7 @@ class Clock:
 
     def __init__(self) -> None:
         self._origin: float | None = None
+        self._epoch_origin_ns: int | None = None
         self._executor: concurrent.futures.ThreadPoolExecutor | None = None
         # The virtual loop the runtime started on, remembered so that ``now()``
         # (called thousands of times per simulated second) is an attribute read
@@ -307,14 +308,32 @@ class Clock:
     def _loop(self) -> asyncio.AbstractEventLoop:
         loop = asyncio.get_running_loop()
         if self._origin is None:
-            self._origin = loop.time()
+            self._set_origin(loop)
         return loop
+
+    def _set_origin(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._origin = loop.time()
+        self._epoch_origin_ns = 0 if isinstance(loop, VirtualTimeLoop) else _walltime.time_ns()
 
     def start(self) -> None:
         """Set time zero to now; called by the runtime when its loop starts."""
         loop = asyncio.get_running_loop()
-        self._origin = loop.time()
+        self._set_origin(loop)
         self._virtual_loop = loop if isinstance(loop, VirtualTimeLoop) else None
+
+    @property
+    def epoch_origin_ns(self) -> int | None:
+        """What runtime time zero is as a Unix time, in nanoseconds (None before the clock starts).
+
+        On the wall clock (the robot) it is the wall time when the run started,
+        so that what leaves the run - a bag's stamps, a recording's timeline -
+        carries the day's real dates. On virtual time it is 0: a simulated run
+        keeps its own time from zero, as ROS's simulated clock (``/clock``,
+        ``use_sim_time``) does, so that the same seed gives the same stamps.
+        The runtime's own time stays the monotonic seconds since the start
+        (an NTP step on the robot cannot move a timer).
+        """
+        return self._epoch_origin_ns
 
     @property
     def simulated(self) -> bool:

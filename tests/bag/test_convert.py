@@ -50,7 +50,7 @@ def same(a, b) -> bool:
 MESSAGES = [
     Odometry(pose=Pose2D(x=1.1, y=-2.3, theta=0.30000000000000004), linear=0.5, angular=-0.1,
              covariance=(0.01, 1e-9, 0.0, 1e-9, 0.02, 0.0, 0.0, 0.0, 0.003), frame_id="map", stamp=0.15),
-    Twist(linear=1.0, angular=-0.0, lateral=0.25, stamp=3.05),
+    Twist(linear=1.0, angular=-0.0, lateral=0.25, stamp=5.0),  # geometry_msgs/Twist: stamped when logged
     Range(range=float32(1.234), min_range=float32(0.02), max_range=4.0, field_of_view=float32(math.radians(20)),
           variance=float32(4e-4), frame_id="us3", stamp=1.0),
     Range(range=math.inf, min_range=float32(0.15), max_range=float32(6.45), field_of_view=float32(math.radians(30)),
@@ -82,6 +82,29 @@ def test_every_bus_message_reads_back_as_it_was_written() -> None:
     for message in MESSAGES:
         assert same(round_trip(message, logged=5.0), message), type(message).__name__
     assert {type(m) for m in MESSAGES} | {Image} == set(convert.CONVERSIONS)  # frames: the next test
+
+
+def test_a_robots_stamps_are_the_days_unix_time_to_the_nanosecond() -> None:
+    origin = 1_766_599_200_123_456_789  # 2025-12-24 18:00:00.123456789 UTC: the wall time at the run's start
+    odom = MESSAGES[0]
+    ros = convert.CONVERSIONS[Odometry].encode(TS, odom, origin)
+    assert (ros.header.stamp.sec, ros.header.stamp.nanosec) == divmod(origin + 150_000_000, 1_000_000_000)
+    path = convert.CONVERSIONS[Path].encode(TS, MESSAGES[8], origin)
+    assert {p.header.stamp.sec for p in path.poses} == {path.header.stamp.sec} == {(origin + 4 * 10**9) // 10**9}
+    # and back: the header's stamp less the origin is the runtime's stamp, exactly
+    assert convert.header_seconds(ros.header) != odom.stamp
+    back = (ros.header.stamp.sec * 10**9 + ros.header.stamp.nanosec - origin) / 1e9
+    assert back == odom.stamp
+
+
+def test_cmd_vel_is_an_unstamped_twist_and_a_stamped_one_still_reads() -> None:
+    assert convert.CONVERSIONS[Twist].ros_type == "geometry_msgs/msg/Twist"
+    stamped = TS.types["geometry_msgs/msg/TwistStamped"](
+        header=TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=3, nanosec=50_000_000),
+                                               frame_id="base_link"),
+        twist=TS.types["geometry_msgs/msg/Twist"](linear=TS.types["geometry_msgs/msg/Vector3"](x=0.5, y=0.0, z=0.0),
+                                                  angular=TS.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=-0.2)))
+    assert convert.CONVERSIONS[Twist].decode(stamped, 9.0) == Twist(linear=0.5, angular=-0.2, stamp=3.05)
 
 
 def test_a_camera_frame_and_its_field_of_view() -> None:

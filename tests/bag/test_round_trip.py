@@ -76,7 +76,7 @@ def test_rosbags_and_the_mcap_library_read_it(recorded) -> None:
                          if c.topic == "/imu")
     assert types["/odom"] == "nav_msgs/msg/Odometry" and types["/imu"] == "sensor_msgs/msg/Imu"
     assert types["/gps/fix"] == "sensor_msgs/msg/NavSatFix" and types["/sonar/us1"] == "sensor_msgs/msg/Range"
-    assert types["/camera/image"] == "sensor_msgs/msg/Image" and types["/cmd_vel"] == "geometry_msgs/msg/TwistStamped"
+    assert types["/camera/image"] == "sensor_msgs/msg/Image" and types["/cmd_vel"] == "geometry_msgs/msg/Twist"
     assert types["/bumper"] == "std_msgs/msg/Bool" and types["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
     assert counts["/imu"] >= len([m for t, m in published["/imu"]]) > 0
     assert first_imu.angular_velocity_covariance[8] >= 0.0

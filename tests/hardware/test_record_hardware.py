@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
 from robomagellan import app
@@ -85,6 +86,7 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
 
         rt.spawn(look(), "look")
 
+    started_ns = time.time_ns()
     with BoardEmulator(sensor=True, motor=True, realtime=True) as emu:
         emu.rf(1000, 1900, 1500)  # autonomous, trigger held
         emu.sonar(3, 1.25)
@@ -99,9 +101,16 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
     # at the end: the whole run, as the boards reported it
     bag = open_bag(folder)
     assert bag.broken is None and bag.metadata["backend"] == "hardware"
+    # a field day's bag carries the day's dates (not 1970): log times and header stamps are Unix times
+    origin = int(bag.metadata["clock_origin_ns"])
+    assert started_ns <= origin <= bag.start_ns <= bag.end_ns <= time.time_ns()
+    _, _, logged_ns, first_odom = next(bag.raw({"/odom"}))
+    stamp_ns = first_odom.header.stamp.sec * 1_000_000_000 + first_odom.header.stamp.nanosec
+    assert origin <= stamp_ns <= logged_ns
     by_topic: dict[str, list] = {}
     for r in readings(bag):
         by_topic.setdefault(r.topic, []).append(r.message)
+        assert 0 <= r.time <= 30.0 and 0 <= getattr(r.message, "stamp", 0.0) <= 30.0  # read back: the run's seconds
     assert {"/odom", "/link", "/rf", "/bumper", "/buttons", "/cmd_vel", "/wheels/setpoint", "/sonar/us3"} <= set(by_topic)
     assert any(abs(m.range - 1.25) <= 0.003 for m in by_topic["/sonar/us3"])
     assert 0.45 < by_topic["/odom"][-1].pose.x < 0.7  # the half metre it drove
