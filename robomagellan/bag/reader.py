@@ -22,7 +22,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
@@ -516,14 +515,46 @@ class _Tilts:
     """The latest body orientation of each IMU topic (for levelling an odometry's speed), by source topic."""
 
     def __init__(self) -> None:
-        self.body: dict[str, np.ndarray] = {}
+        #: rows of the rotation body -> world (3 tuples of 3 floats)
+        self.body: dict[str, tuple[tuple[float, float, float], ...]] = {}
 
 
-def _matrix(q: Any) -> np.ndarray:
+# The foreign readings are converted on Python floats, not numpy: on 3x3 matrices a numpy call costs more
+# than its arithmetic, and a bag holds tens of thousands of readings (the replay's speed is the goal).
+
+Rows = tuple[tuple[float, float, float], ...]
+
+
+def _rotation_rows(q: Any) -> Rows:
+    """The rotation matrix of the quaternion ``q``, as rows."""
     x, y, z, w = q.x, q.y, q.z, q.w
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+            (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+            (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+
+
+def _times(a: Rows, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``a @ v``."""
+    return (a[0][0] * v[0] + a[0][1] * v[1] + a[0][2] * v[2],
+            a[1][0] * v[0] + a[1][1] * v[1] + a[1][2] * v[2],
+            a[2][0] * v[0] + a[2][1] * v[1] + a[2][2] * v[2])
+
+
+def _times_transposed(a: Rows, m: Rows) -> Rows:
+    """``a @ m.T``."""
+    return tuple(tuple(r[0] * n[0] + r[1] * n[1] + r[2] * n[2] for n in m) for r in a)  # type: ignore[return-value]
+
+
+def _variance_along(row: tuple[float, float, float], covariance: Any) -> float:
+    """``row' C row`` for a 3x3 covariance given flat (ROS's 9 values): the variance about ``row``'s axis."""
+    c = covariance
+    return (row[0] * (c[0] * row[0] + c[1] * row[1] + c[2] * row[2])
+            + row[1] * (c[3] * row[0] + c[4] * row[1] + c[5] * row[2])
+            + row[2] * (c[6] * row[0] + c[7] * row[1] + c[8] * row[2]))
+
+
+def _vector3(v: Any) -> tuple[float, float, float]:
+    return (v.x, v.y, v.z)
 
 
 class _ForeignImu:
@@ -533,26 +564,30 @@ class _ForeignImu:
         self.target = m.target
         self.m = m
         self.origin_ns = 0
+        self._mount: Rows = tuple(tuple(float(v) for v in row) for row in m.mount)  # type: ignore[assignment]
 
     def __call__(self, ros: Any, logged: float, tilts: _Tilts) -> Imu:
-        M = self.m.mount
-        rate_imu = np.array([ros.angular_velocity.x, ros.angular_velocity.y, ros.angular_velocity.z])
-        rate_body = M @ rate_imu
-        rate_cov = M @ np.asarray(ros.angular_velocity_covariance, float).reshape(3, 3) @ M.T
-        has_orientation = ros.orientation_covariance[0] != -1.0
+        M = self._mount
+        rate_body = _times(M, _vector3(ros.angular_velocity))
+        # the yaw rate's variance: the body z row of M C M'
+        rate_var = _variance_along(M[2], ros.angular_velocity_covariance.tolist())
+        orientation_cov = ros.orientation_covariance
         yaw, yaw_var = math.nan, 0.0
-        if has_orientation:
-            body = _matrix(ros.orientation) @ M.T
+        if orientation_cov[0] != -1.0:
+            body = _times_transposed(_rotation_rows(ros.orientation), M)
             tilts.body[self.m.source] = body
-            yaw_rate = float((body @ rate_body)[2])  # about the vertical: the rate of the planar heading
+            z = body[2]
+            yaw_rate = z[0] * rate_body[0] + z[1] * rate_body[1] + z[2] * rate_body[2]  # about the vertical
             if self.m.compass:
-                yaw = math.atan2(body[1, 0], body[0, 0])
-                yaw_var = float((M @ np.asarray(ros.orientation_covariance, float).reshape(3, 3) @ M.T)[2, 2])
+                yaw = math.atan2(body[1][0], body[0][0])
+                yaw_var = _variance_along(M[2], orientation_cov.tolist())
         else:
-            yaw_rate = float(rate_body[2])
-        accel = M @ np.array([ros.linear_acceleration.x, ros.linear_acceleration.y, ros.linear_acceleration.z])
-        return Imu(yaw=yaw, yaw_rate=yaw_rate, linear_acceleration=float(accel[0]), yaw_variance=max(0.0, yaw_var),
-                   yaw_rate_variance=max(0.0, float(rate_cov[2, 2])), frame_id=ros.header.frame_id,
+            yaw_rate = rate_body[2]
+        a = ros.linear_acceleration
+        M0 = M[0]
+        accel_x = M0[0] * a.x + M0[1] * a.y + M0[2] * a.z
+        return Imu(yaw=yaw, yaw_rate=yaw_rate, linear_acceleration=accel_x, yaw_variance=max(0.0, yaw_var),
+                   yaw_rate_variance=max(0.0, rate_var), frame_id=ros.header.frame_id,
                    stamp=_stamp(ros.header, self.origin_ns))
 
 
@@ -572,9 +607,9 @@ class _ForeignOdometry:
         body = tilts.body.get(self.m.level_with) if self.m.level_with else None
         if body is not None:
             # the body's velocity in the world, on the level ground along the heading
-            v = body @ np.array([tw.linear.x, tw.linear.y, tw.linear.z])
-            heading = math.atan2(body[1, 0], body[0, 0])
-            linear = float(v[0] * math.cos(heading) + v[1] * math.sin(heading))
+            v = _times(body, _vector3(tw.linear))
+            heading = math.atan2(body[1][0], body[0][0])
+            linear = v[0] * math.cos(heading) + v[1] * math.sin(heading)
         stamp = _stamp(ros.header, self.origin_ns)
         if self.m.twist_only:
             if self._last is not None and stamp > self._last:
@@ -588,7 +623,8 @@ class _ForeignOdometry:
         else:
             pose = Pose2D(x=ros.pose.pose.position.x, y=ros.pose.pose.position.y,
                           theta=convert.quaternion_yaw(ros.pose.pose.orientation))
-            covariance = tuple(float(ros.pose.covariance[6 * r + c]) for r in (0, 1, 5) for c in (0, 1, 5))
+            c6 = ros.pose.covariance.tolist()
+            covariance = tuple(c6[6 * r + c] for r in (0, 1, 5) for c in (0, 1, 5))
         return Odometry(pose=pose, linear=linear, angular=angular, covariance=covariance,
                         frame_id=ros.header.frame_id or "odom", child_frame_id=ros.child_frame_id or "base_link",
                         stamp=stamp)
