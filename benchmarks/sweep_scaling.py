@@ -1,17 +1,19 @@
 """A sweep on a Dask cluster against this machine's pool: runs per minute, and what the cluster costs a run.
 
 The same jobs (one shipped course, seeds 0..N-1, ``robomagellan.fsm``)
-four times, side by side in one go so that the shared machine's load falls
-on all alike: this machine's pool with 1 and 2 runs at a time, and a real
-Dask cluster on loopback - ``dask scheduler`` and ``dask worker`` processes,
-reached over TCP as a lab's machines would be - with 1 and 2 workers of one
-thread; the pool and the cluster take turns, round after round. Each
+six times, side by side in one go so that the shared machine's load falls
+on all alike: this machine's pool with 1 and 2 runs at a time, the Dask
+local cluster ``sweep`` uses without ``--scheduler`` (threads in this
+process, 1 and 2), and a real Dask cluster on loopback - ``dask scheduler``
+and ``dask worker`` processes, reached over TCP as a lab's machines would
+be, the runs' files sent to them - with 1 and 2 workers of one thread; the
+three take turns, round after round. Each
 site's planner tables are built first (not timed), in a cache directory of
 the benchmark's own. Per setting it prints the wall time, the runs per
 minute, the time a run holds a core for (its slot), the run's own wall time
 and the rest (starting its process; on the cluster also sending the job and
 its files, scheduling, writing them on the worker, the row back); then the
-cluster's overhead per run against the pool at the same parallelism: the
+clusters' overhead per run against the pool at the same parallelism: the
 extra rest as a share of a run's slot. The runs' own speed swings with the
 shared machine's load; the rest is what the cluster adds, so that is what
 is compared (the wall-time difference, swings included, is printed too).
@@ -103,13 +105,16 @@ def main(argv: list[str] | None = None) -> None:
             try:
                 wait_for_workers(address, at_a_time)
                 cluster = DaskCluster(address)
+                local = DaskCluster.local(at_a_time)
                 pool = LocalPool(at_a_time)
                 try:
-                    for _ in range(args.rounds):  # side by side: the machine's load falls on both alike
+                    for _ in range(args.rounds):  # side by side: the machine's load falls on all alike
                         measure(("pool", at_a_time), pool)
+                        measure(("local", at_a_time), local)
                         measure(("cluster", at_a_time), cluster)
                 finally:
                     cluster.close()
+                    local.close()
                     pool.close()
             finally:
                 for p in processes[::-1]:
@@ -127,9 +132,10 @@ def main(argv: list[str] | None = None) -> None:
     print("-" * len(head))
     rest: dict[tuple[str, int], float] = {}
     slot: dict[tuple[str, int], float] = {}
-    for key in [("pool", 1), ("cluster", 1), ("pool", 2), ("cluster", 2)]:
+    names = {"pool": "this machine's pool", "local": "Dask local cluster"}
+    for key in [(where, n) for n in (1, 2) for where in ("pool", "local", "cluster")]:
         where, n = key
-        name = "this machine's pool" if where == "pool" else f"Dask cluster, {n} worker{'s' * (n > 1)}"
+        name = names.get(where) or f"Dask cluster, {n} worker{'s' * (n > 1)}"
         ran = [r for r in rows[key] if r["result"] != "error"]
         slot[key] = walls[key] * n / runs  # wall time a run holds a core for
         run_s = statistics.fmean(r["wall_time_s"] for r in ran)  # the run itself, in its process
@@ -141,15 +147,17 @@ def main(argv: list[str] | None = None) -> None:
     reference = [r["fingerprint"] for r in rows[("pool", 1)]]
     same = all([r["fingerprint"] for r in got] == reference for got in rows.values())
     print(f"\nthe same runs everywhere (fingerprints): {'yes' if same else 'NO'}")
-    for n in (1, 2):
-        extra = rest[("cluster", n)] - rest[("pool", n)]
-        share = extra / slot[("pool", n)]
-        whole = (walls[("cluster", n)] - walls[("pool", n)]) / walls[("pool", n)]
-        print(f"cluster overhead per run, {n} at a time: {extra:+.2f} s of a {slot[('pool', n)]:.2f} s run = "
-              f"{share:+.1%} (goal <= {GOAL:.0%}: {'met' if share <= GOAL else 'NOT met'}); in wall time, run "
-              f"speeds included: {whole:+.1%}")
-    speedup = walls[("pool", 1)] / walls[("pool", 2)], walls[("cluster", 1)] / walls[("cluster", 2)]
-    print(f"2 against 1 at a time: pool x{speedup[0]:.2f}, cluster x{speedup[1]:.2f} (2 cores, shared)")
+    for where, name in (("local", "local cluster"), ("cluster", "TCP cluster")):
+        for n in (1, 2):
+            extra = rest[(where, n)] - rest[("pool", n)]
+            share = extra / slot[("pool", n)]
+            whole = walls[(where, n)] / walls[("pool", n)]
+            print(f"{name} overhead per run, {n} at a time: {extra:+.2f} s of a {slot[('pool', n)]:.2f} s run = "
+                  f"{share:+.1%} (goal <= {GOAL:.0%}: {'met' if share <= GOAL else 'NOT met'}); wall time against "
+                  f"the pool's, run speeds included: x{whole:.3f}")
+    speedup = [walls[(where, 1)] / walls[(where, 2)] for where in ("pool", "local", "cluster")]
+    print(f"2 against 1 at a time: pool x{speedup[0]:.2f}, local cluster x{speedup[1]:.2f}, TCP cluster "
+          f"x{speedup[2]:.2f} (2 cores, shared)")
 
 
 if __name__ == "__main__":

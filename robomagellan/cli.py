@@ -64,16 +64,18 @@ def add_params_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_executor_options(p: argparse.ArgumentParser) -> None:
-    """Where the runs happen: this machine's cores (``--jobs``) or a Dask cluster (``--scheduler``)."""
+    """Where the runs happen: a Dask local cluster of this machine's cores (``--jobs``) or a lab's Dask cluster
+    (``--scheduler``)."""
     from .mission.sweep import RUN_MEMORY_MB, default_jobs
 
     p.add_argument("--jobs", type=count, default=None, metavar="J",
-                   help=f"runs at a time on this machine, each in its own process (default: one per core, as many "
+                   help=f"runs at a time on this machine (a Dask local cluster; this machine's processes without the "
+                        f"'cluster' extra), each in its own process (default: one per core, as many "
                         f"as the free memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                    help="send the runs to this Dask scheduler's workers ('dask scheduler' on one machine, "
                         "'dask worker tcp://HOST:8786' on each; the runs' files travel with them) instead of "
-                        "running them on this machine")
+                        "this machine's local cluster")
 
 
 def _checked(args: argparse.Namespace):

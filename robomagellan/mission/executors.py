@@ -7,13 +7,27 @@ run leaks into the next. A sweep and a tune's trials only submit runs and
 take the rows back as they finish (:class:`RunExecutor`); which one does the
 work is chosen once, on the command line (``--scheduler``).
 
-- :class:`LocalPool`: processes on this machine, as many at a time as asked.
-  It needs nothing beyond the project: the robot's own computer can sweep.
 - :class:`DaskCluster`: a Dask scheduler (``dask scheduler`` on one machine,
   ``dask worker tcp://HOST:8786`` on each of the others). The runs' files
   travel with them (``sent_files.py``): the workers need the project
   installed, not the team's files. ``distributed`` is imported here only:
-  the robot's run never loads it.
+  the robot's run never loads it. Without ``--scheduler`` a sweep runs on a
+  Dask *local* cluster of this machine's cores (:meth:`DaskCluster.local`:
+  a scheduler and one worker of ``--jobs`` threads in the sweep's own
+  process, each run still in a fresh process of its own, its files read
+  where they are): the same scheduling, progress and retries as on a lab's
+  cluster, with the same rows.
+- :class:`LocalPool`: processes on this machine, as many at a time as asked,
+  with nothing beyond the project: where ``distributed`` is not installed
+  (the robot's own computer, a base install), the sweep runs on it.
+
+What the cluster costs a run is kept small by construction: a site's files
+are sent to each worker once (``Client.scatter``) and written there once
+(``sent_files.FileSet``), not with every run: they are a task's result
+(``_files``) that runs depend on, so a worker lost with them makes the
+scheduler compute them again rather than lose the runs. A run's task is then its job
+and a few names, and its row the one message back; the jobs go to the
+scheduler together (the client batches them).
 
 A process that dies under a run - the kernel's out-of-memory killer, a
 worker machine switched off - costs that run a retry (Dask's scheduler
@@ -152,10 +166,21 @@ def source_digest() -> str:
     return h.hexdigest()[:16]
 
 
-def _run_sent(job: SweepJob, sent: Any) -> dict[str, Any]:
+def _run_sent(job: SweepJob, sent: Any, files: Any) -> dict[str, Any]:
     from .sent_files import run_sent
 
-    return run_sent(job, sent)
+    return run_sent(job, sent, files)
+
+
+def _files(files: Any) -> Any:
+    """A site's files as a task's result: fetched once by each worker that needs them, computed again (not
+    lost) if the worker holding them dies."""
+    return files
+
+
+def _run_here(job: SweepJob) -> dict[str, Any]:
+    """A run of the local cluster: this machine's files, a fresh process (as the pool does it)."""
+    return RunProcess(job).wait()
 
 
 class DaskCluster:
@@ -163,13 +188,11 @@ class DaskCluster:
 
     def __init__(self, address: str, *, connect_timeout: float = 5.0, join_timeout: float = 60.0,
                  say: Callable[[str], None] = lambda line: None) -> None:
-        try:
-            from distributed import Client, as_completed
-        except ImportError:
-            raise ClusterError("--scheduler needs Dask's distributed, which is not installed: "
-                               "pip install 'robomagellan[cluster]'") from None
-        logging.getLogger("distributed").setLevel(logging.ERROR)  # a lost worker is our row, not its warning
+        Client = _distributed().Client
         self.address = address
+        #: the files travel with the runs (a lab's cluster); not on a local cluster, which has this disk
+        self.sends_files = True
+        self._local_cluster: Any = None
         try:
             self._client = Client(address, timeout=connect_timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -188,9 +211,35 @@ class DaskCluster:
         except BaseException:
             self._client.close()
             raise
+        self._start()
+
+    @classmethod
+    def local(cls, workers: int) -> DaskCluster:
+        """A Dask local cluster of this machine: a scheduler and one worker of ``workers`` threads, in this process.
+
+        Threads, not worker processes: a thread only waits for its run's own
+        process (``run_process.py``), so no process stands between the two,
+        and the cluster starts in a fraction of a second.
+        """
+        distributed = _distributed()
+        self = cls.__new__(cls)
+        self._local_cluster = distributed.LocalCluster(
+            n_workers=1, threads_per_worker=max(1, workers), processes=False, dashboard_address=":0",
+            silence_logs=logging.ERROR)
+        self.address = self._local_cluster.scheduler_address
+        self.sends_files = False
+        self._client = distributed.Client(self._local_cluster, set_as_default=False)
+        self._start()
+        return self
+
+    def _start(self) -> None:
+        from distributed import as_completed
+
         self._as_completed = as_completed(loop=self._client.loop)
         self._pending: dict[Any, tuple[SweepJob, Hashable]] = {}
         self._packed: dict[SweepJob, Any] = {}
+        #: each site's files on the cluster, sent once (by the files' digest): their task's future
+        self._scattered: dict[str, Any] = {}
         self._warm: set[tuple[str, str]] = set()
 
     def _check_versions(self) -> None:
@@ -212,6 +261,8 @@ class DaskCluster:
         return max(1, sum(w["nthreads"] for w in self._client.scheduler_info()["workers"].values()))
 
     def describe(self) -> str:
+        if self._local_cluster is not None:
+            return f"a Dask local cluster of this machine, {self.capacity} runs at a time"
         workers = self._client.scheduler_info()["workers"]
         hosts = len({w["host"] for w in workers.values()})
         return (f"Dask cluster {self.address}: {len(workers)} workers on {hosts} machine{'s' * (hosts != 1)}, "
@@ -236,6 +287,18 @@ class DaskCluster:
         return replace(self._packed[key], job=replace(self._packed[key].job, seed=job.seed,
                                                         time_limit=job.time_limit))
 
+    def _task(self, job: SweepJob) -> tuple[Callable[..., dict[str, Any]], tuple[Any, ...]]:
+        """What a worker is sent for ``job``: on a local cluster the job; else the job, its names, and its
+        files as a future (scattered once per site: each worker fetches them once and keeps them)."""
+        if not self.sends_files:
+            return _run_here, (job,)
+        sent = self._sent(job)
+        files = self._scattered.get(sent.files.digest)
+        if files is None:
+            files = self._scattered[sent.files.digest] = self._client.submit(
+                _files, sent.files, pure=False, key=f"files-{sent.files.digest[:12]}-{uuid.uuid4().hex[:8]}")
+        return _run_sent, (job, replace(sent, files=None), files)
+
     def warm_up(self, jobs: Sequence[SweepJob]) -> list[dict[str, Any]]:
         """Once per site and machine: the workers of one machine share its planner cache."""
         workers = self._client.scheduler_info()["workers"]
@@ -250,8 +313,8 @@ class DaskCluster:
                 if (site_of(job), host) in self._warm:
                     continue
                 self._warm.add((site_of(job), host))
-                future = self._client.submit(_run_sent, short, self._sent(short), workers=[worker],
-                                             allow_other_workers=True, pure=False)
+                task, args = self._task(short)
+                future = self._client.submit(task, *args, workers=[worker], allow_other_workers=True, pure=False)
                 futures[future] = (short, site_of(job), host)
         rows = []
         for future in as_completed(list(futures), loop=self._client.loop):
@@ -261,7 +324,8 @@ class DaskCluster:
         return rows
 
     def submit(self, job: SweepJob, tag: Hashable = None) -> None:
-        future = self._client.submit(_run_sent, job, self._sent(job), pure=False, retries=ATTEMPTS - 1,
+        task, args = self._task(job)
+        future = self._client.submit(task, *args, pure=False, retries=ATTEMPTS - 1,
                                      key=f"run-{Path(job.course).name}-seed{job.seed}-{uuid.uuid4().hex[:8]}")
         self._pending[future] = (job, tag)
         self._as_completed.add(future)
@@ -290,17 +354,39 @@ class DaskCluster:
         if self._pending:
             self._client.cancel(list(self._pending))
             self._pending.clear()
+        self._scattered.clear()
         self._client.close()
+        if self._local_cluster is not None:
+            self._local_cluster.close()
+
+
+def _distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise ClusterError("--scheduler needs Dask's distributed, which is not installed: "
+                           "pip install 'robomagellan[cluster]'") from None
+    logging.getLogger("distributed").setLevel(logging.ERROR)  # a lost worker is our row, not its warning
+    return distributed
+
+
+def has_dask() -> bool:
+    """Whether Dask's distributed is installed (the ``cluster`` extra)."""
+    import importlib.util
+
+    return importlib.util.find_spec("distributed") is not None
 
 
 def open_executor(scheduler: str | None, at_a_time: int | None, jobs: Sequence[SweepJob],
                   say: Callable[[str], None] = lambda line: None) -> RunExecutor:
-    """This machine's pool (``at_a_time`` runs, default :func:`~.sweep.default_jobs`), or the Dask cluster at
-    ``scheduler``, checked for ``jobs`` (raises ClusterError before any run)."""
+    """A Dask local cluster of this machine (``at_a_time`` runs, default :func:`~.sweep.default_jobs`; this
+    machine's pool where Dask is not installed), or the Dask cluster at ``scheduler``, checked for ``jobs``
+    (raises ClusterError before any run)."""
     if scheduler is None:
         from .sweep import default_jobs
 
-        return LocalPool(at_a_time or default_jobs())
+        runs = at_a_time or default_jobs()
+        return DaskCluster.local(runs) if has_dask() else LocalPool(runs)
     if at_a_time is not None:
         raise ClusterError("--jobs sets the runs at a time on this machine; on a cluster each worker's threads do "
                            "(dask worker --nthreads N): give --jobs or --scheduler, not both")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import shutil
 import signal
 import socket
@@ -17,9 +18,9 @@ from pathlib import Path
 import pytest
 
 from robomagellan.cli import main
-from robomagellan.mission.executors import DaskCluster
+from robomagellan.mission.executors import DaskCluster, LocalPool
 from robomagellan.mission.report import MACHINE_DEPENDENT
-from robomagellan.mission.sent_files import pack, run_sent
+from robomagellan.mission.sent_files import FileSet, pack, run_sent
 from robomagellan.mission.sweep import SweepJob, run_job, sweep
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -41,17 +42,48 @@ def cluster():
         yield local
 
 
-def test_the_same_sweep_gives_the_same_runs_on_this_machine_and_on_the_cluster(cluster, tmp_path):
+def test_the_same_sweep_gives_the_same_runs_on_this_machine_and_on_the_cluster(cluster, tmp_path, capsys):
     params = tmp_path / "fast.yaml"
     params.write_text("trajectory:\n  max_speed: 1.2\napproach:\n  touch_speed: 0.4\n", encoding="utf-8")
     args = ["sweep", SINGLE, "--course", "fine_approach", "--seeds", "2", "--params", str(params)]
     here, there = tmp_path / "here.json", tmp_path / "there.json"
     assert main([*args, "--jobs", "2", "--report", str(here)]) == 0
+    assert "runs on a Dask local cluster of this machine, 2 runs at a time" in capsys.readouterr().err
     assert main([*args, "--scheduler", cluster.scheduler_address, "--report", str(there)]) == 0
     local, remote = (json.loads(p.read_text())["runs"] for p in (here, there))
     assert [same_run(r) for r in remote] == [same_run(r) for r in local]
+    # and this machine's plain processes (a base install without Dask) make them too
+    jobs = [SweepJob(SINGLE, COURSE, "bruce", seed, parameters=str(params)) for seed in range(2)]
+    pooled = sweep(jobs, LocalPool(2), lambda row: None)
+    assert [r["fingerprint"] for r in pooled] == [r["fingerprint"] for r in local]
     assert [r["seed"] for r in remote] == [0, 1] and all(r["result"] == "finished" for r in remote)
     assert len({r["fingerprint"] for r in remote}) == 2  # two seeds, two runs: the digest tells them apart
+
+
+def test_a_sites_files_go_to_the_cluster_once_and_a_run_is_sent_as_its_job(cluster):
+    from distributed import Future
+
+    executor = DaskCluster(cluster.scheduler_address)
+    try:
+        tasks = [executor._task(SweepJob(SINGLE, COURSE, "bruce", seed)) for seed in range(3)]
+    finally:
+        executor.close()
+    files = [args[2] for _, args in tasks]
+    assert all(isinstance(f, Future) for f in files) and len({f.key for f in files}) == 1  # one per site
+    sent = executor._sent(SweepJob(SINGLE, COURSE, "bruce", 0)).files
+    assert sum(len(content) for _, content in sent.files) > 20_000  # what no longer goes with every run
+    assert all(len(pickle.dumps(args[:2])) < 2_000 for _, args in tasks)  # what does: the job, a few names
+
+
+def test_sent_files_are_written_once_per_machine_in_a_folder_named_by_their_content(tmp_path):
+    one = FileSet.of({"behaviour/a.fsm": b"@States\n", "course/x/world.yaml": b"map: ../map.yaml\n"})
+    folder = one.folder(tmp_path)
+    assert (folder / "behaviour" / "a.fsm").read_bytes() == b"@States\n"
+    written = (folder / "course" / "x" / "world.yaml").stat().st_mtime_ns
+    assert one.folder(tmp_path) == folder and (folder / "course" / "x" / "world.yaml").stat().st_mtime_ns == written
+    other = FileSet.of({"behaviour/a.fsm": b"@States\n+ s\n", "course/x/world.yaml": b"map: ../map.yaml\n"})
+    assert other.folder(tmp_path) != folder and sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [one.digest, other.digest])  # no half-written drafts left
 
 
 def test_a_run_needs_only_the_files_sent_with_it(tmp_path):
