@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import __version__
-from .arguments import count, positive_number, serial_port_argument
+from .arguments import MAX_RATE, count, duration_s, rate_hz, seed, serial_port_argument
 from .organizational.diagnostics import format_report
 
 if TYPE_CHECKING:
@@ -128,14 +128,10 @@ def _cmd_library(args: argparse.Namespace) -> int:
 
 def _backend(args: argparse.Namespace):
     """The executive level chosen on the command line (raises ConfigError on a bad course/robot)."""
-    from .fileio import ConfigError
-
     if args.hardware:
         from .hardware import HardwareBackend
 
-        if args.hardware.startswith("/dev/") and not os.path.exists(args.hardware):
-            raise ConfigError(args.hardware, "serial port does not exist (is the board plugged in? "
-                                             "look for it with: ls /dev/ttyACM* /dev/ttyUSB*)")
+        check_serial_port(args.hardware)
         from .sim.course import load_course
         from .robot import load_robot
 
@@ -218,6 +214,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def check_serial_port(port: str) -> None:
+    """Refuse, before the run, a board's port that cannot be opened (raises ConfigError); a pyserial URL
+    (``socket://host:port``) is the link's to try. The port is not opened here: opening a serial port
+    resets an Arduino, and the run opens it a moment later."""
+    import stat
+
+    from .fileio import ConfigError
+
+    if "://" in port:
+        return
+    try:
+        mode = os.stat(port).st_mode
+    except FileNotFoundError:
+        raise ConfigError(port, "serial port does not exist (is the board plugged in? look for it with: "
+                                "ls /dev/ttyACM* /dev/ttyUSB*)") from None
+    except OSError as exc:
+        raise ConfigError(port, f"serial port cannot be opened: {exc.strerror or exc}") from None
+    if not stat.S_ISCHR(mode):
+        raise ConfigError(port, "is not a serial port (not a character device): give the board's device, "
+                                "e.g. /dev/ttyACM0")
+    if not os.access(port, os.R_OK | os.W_OK):
+        raise ConfigError(port, "serial port cannot be opened: permission denied (add yourself to the "
+                                "dialout group: sudo usermod -aG dialout $USER, then log in again)")
+
+
 #: on the robot, the bag is written to the disk every this many seconds: a power cut loses at most that
 RECORD_FLUSH = 1.0
 
@@ -278,9 +299,18 @@ def _command_in(argv: Sequence[str] | None) -> str | None:
     return next((w for w in words if not w.startswith("-")), None)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a mistake on the command line said in one line (and where to read more)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        from .fileio import printable
+
+        self.exit(EXIT_BAD_INPUT, printable(f"{self.prog}: {message} (--help lists the options)") + "\n")
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser for ``argv`` (default ``sys.argv``): only its subcommand's module is imported."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m robomagellan",
         description="Check, draw and run robomagellan behaviour files (@Actions/@Conditions/@States/@FSM).")
     parser.add_argument("--version", action="version", version=f"robomagellan {__version__}")
@@ -336,11 +366,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                    help="with --hardware: read the camera on this V4L2 device (e.g. /dev/video0, or its index 0), "
                         "or play a recording (video file, frames/%%04d.png), and publish /camera/image")
     p.add_argument("--no-camera", action="store_true", help="do not render camera images (faster)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run; default 0)")
-    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S",
+    p.add_argument("--seed", type=seed, default=0, help="random seed (same seed, same run; default 0)")
+    p.add_argument("--time-limit", type=duration_s, default=None, metavar="S",
                    help="seconds (simulated, or wall-clock with --hardware) before the run is stopped "
                         "(default: the course's time limit, 600 s without a course)")
-    p.add_argument("--rate", type=positive_number, default=20.0, metavar="HZ", help="controller tick rate (default 20)")
+    p.add_argument("--rate", type=rate_hz, default=20.0, metavar="HZ",
+                   help=f"controller tick rate (default 20, at most {MAX_RATE:g})")
     p.add_argument("--report", metavar="FILE.json", help="write the run's summary as JSON")
     add_params_option(p)
     p.add_argument("--watch", action="store_true",
