@@ -18,6 +18,13 @@ extra rest as a share of a run's slot. The runs' own speed swings with the
 shared machine's load; the rest is what the cluster adds, so that is what
 is compared (the wall-time difference, swings included, is printed too).
 
+Then what each executor adds to a run by itself, with the run's own speed
+taken out: the same executors, side by side, each doing ``--dispatch-runs``
+runs of 0.5 simulated seconds one at a time (a run that is mostly its
+process's start, the same on all three); the extra per run of a cluster over
+the pool is its dispatch (scheduling, sending, the files, the row back), and
+it is given as a share of the full run's slot measured above.
+
     python benchmarks/sweep_scaling.py [--seeds 4] [--rounds 2] [--course competition_field/default]
 
 Goal (issue 21): the cluster's per-run overhead <= 5 % of a run's time.
@@ -86,6 +93,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=2,
                         help="rounds, the pool and the cluster taking turns (default 2)")
     parser.add_argument("--course", default="competition_field/default", help="the course (default %(default)s)")
+    parser.add_argument("--dispatch-runs", type=int, default=8,
+                        help="0.5 s runs per executor and round for the dispatch figure (default 8)")
     args = parser.parse_args(argv)
     cache = tempfile.mkdtemp(prefix="robomagellan-bench-cache-")
     os.environ["ROBOMAGELLAN_CACHE"] = cache
@@ -93,6 +102,8 @@ def main(argv: list[str] | None = None) -> None:
     jobs = [SweepJob(BEHAVIOUR, args.course, "bruce", s) for s in range(args.seeds)]
     walls: dict[tuple[str, int], float] = {}
     rows: dict[tuple[str, int], list[dict]] = {}
+    short = [SweepJob(BEHAVIOUR, args.course, "bruce", s, time_limit=0.5) for s in range(args.dispatch_runs)]
+    dispatch: dict[str, list[float]] = {}
 
     def measure(key: tuple[str, int], executor) -> None:
         wall, got = timed(executor, jobs)
@@ -112,6 +123,10 @@ def main(argv: list[str] | None = None) -> None:
                         measure(("pool", at_a_time), pool)
                         measure(("local", at_a_time), local)
                         measure(("cluster", at_a_time), cluster)
+                        if at_a_time == 1:
+                            for where, executor in (("pool", pool), ("local", local), ("cluster", cluster)):
+                                wall, _ = timed(executor, short)
+                                dispatch.setdefault(where, []).append(wall / len(short))
                 finally:
                     cluster.close()
                     local.close()
@@ -155,6 +170,18 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{name} overhead per run, {n} at a time: {extra:+.2f} s of a {slot[('pool', n)]:.2f} s run = "
                   f"{share:+.1%} (goal <= {GOAL:.0%}: {'met' if share <= GOAL else 'NOT met'}); wall time against "
                   f"the pool's, run speeds included: x{whole:.3f}")
+    print(f"\nwhat an executor adds to a run, its speed taken out: {args.dispatch_runs} runs of 0.5 simulated s "
+          f"each, one at a time, x {args.rounds} rounds (the process start is the same everywhere)")
+    base = statistics.median(dispatch["pool"])
+    for where, name in (("pool", "this machine's pool"), ("local", "Dask local cluster"), ("cluster", "TCP cluster")):
+        per = statistics.median(dispatch[where])
+        extra = per - base
+        line = f"  {name:<22} {per:6.2f} s a run"
+        if where != "pool":
+            share = extra / slot[("pool", 1)]
+            line += (f"  {extra:+.2f} s over the pool = {share:+.1%} of a {slot[('pool', 1)]:.2f} s run "
+                     f"(goal <= {GOAL:.0%}: {'met' if share <= GOAL else 'NOT met'}); x{per / base:.3f} the pool's")
+        print(line)
     speedup = [walls[(where, 1)] / walls[(where, 2)] for where in ("pool", "local", "cluster")]
     print(f"2 against 1 at a time: pool x{speedup[0]:.2f}, local cluster x{speedup[1]:.2f}, TCP cluster "
           f"x{speedup[2]:.2f} (2 cores, shared)")
