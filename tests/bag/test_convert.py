@@ -118,8 +118,10 @@ def test_a_camera_frame_and_its_field_of_view() -> None:
     assert info.k[2] == 16.0 and info.k[5] == 12.0  # the principal point in the middle
 
 
+# Subnormal headings excepted: their half angle underflows (0.5 * 5e-324 is 0), so no quaternion gives them
+# back - a heading of 5e-324 rad reads back as 0 (hypothesis found it).
 @settings(max_examples=300, deadline=None)
-@given(st.floats(-math.pi, math.pi), st.floats(-1e4, 1e4))
+@given(st.floats(-math.pi, math.pi, allow_subnormal=False), st.floats(-1e4, 1e4))
 def test_any_heading_survives_its_quaternion(theta: float, x: float) -> None:
     odom = Odometry(pose=Pose2D(x=x, y=0.0, theta=theta), stamp=0.0)
     assert round_trip(odom).pose.theta == theta
