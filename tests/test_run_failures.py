@@ -19,6 +19,8 @@ from robomagellan.cli import main
 from robomagellan.fileio import to_json
 from robomagellan.mission.sweep import SweepJob, describe, run_job
 
+from .hostile.corpus import BEHAVIOUR
+
 ROOT = Path(__file__).resolve().parents[1]
 
 BREAKER = '''
@@ -35,18 +37,7 @@ class Breaker(Module):
         raise ZeroDivisionError("the breaker's own bug")
 '''
 
-WAIT = """@Actions
-+ go : change_state
-+ wait : add_timer
-@Conditions
-+ waited : check_timer
-@States
-+ start
-@FSM
-+ start
-wait(name: t)
-waited(name: t, time: 2) >> go(next: terminate)
-"""
+WAIT = BEHAVIOUR.replace("time: 1", "time: 2")  # a behaviour that waits 2 s, then ends
 
 
 def _files(tmp_path: Path) -> tuple[Path, Path]:
