@@ -47,12 +47,18 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
      "robomagellan.hardware.gps_check"),
     ("replay", "replay a recorded bag (this robot's or a ROS 1/ROS 2 bag) through the modules and the behaviour",
      "robomagellan.bag.cli"),
+    ("detect", "find cones in photos, a video or a camera: what the robot's vision sees, as pictures or JSON",
+     "robomagellan.mission.detect"),
+    ("train-detector", "learn the cone detector's weights from a folder of labelled photos",
+     "robomagellan.mission.train_detector"),
 ]
 
 #: (subcommand, its verb) -> the module that provides that verb instead of the subcommand's own
 VERBS: dict[tuple[str, str], str] = {("course", "generate"): "robomagellan.mission.generate_cli"}
 
 EXIT_OK = 0
+#: the run itself went wrong (a module error, its report not written): its summary is printed all the same
+EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 
@@ -68,16 +74,18 @@ def add_params_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_executor_options(p: argparse.ArgumentParser) -> None:
-    """Where the runs happen: this machine's cores (``--jobs``) or a Dask cluster (``--scheduler``)."""
+    """Where the runs happen: a Dask local cluster of this machine's cores (``--jobs``) or a lab's Dask cluster
+    (``--scheduler``)."""
     from .mission.sweep import RUN_MEMORY_MB, default_jobs
 
     p.add_argument("--jobs", type=count, default=None, metavar="J",
-                   help=f"runs at a time on this machine, each in its own process (default: one per core, as many "
+                   help=f"runs at a time on this machine (a Dask local cluster; this machine's processes without the "
+                        f"'cluster' extra), each in its own process (default: one per core, as many "
                         f"as the free memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                    help="send the runs to this Dask scheduler's workers ('dask scheduler' on one machine, "
                         "'dask worker tcp://HOST:8786' on each; the runs' files travel with them) instead of "
-                        "running them on this machine")
+                        "this machine's local cluster")
 
 
 def _checked(args: argparse.Namespace):
@@ -213,7 +221,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .mission.report import format_summary
 
     sys.stdout.write(format_summary(outcome.report))
-    return EXIT_OK
+    if outcome.report_error is not None:
+        print(outcome.report_error, file=sys.stderr)
+    return EXIT_RUN_FAILED if outcome.failed or outcome.report_error is not None else EXIT_OK
 
 
 def check_serial_port(port: str) -> None:

@@ -59,31 +59,34 @@ class TrajectoryModule(Module):
     name = "trajectory"
     description = "follows /route (pure pursuit), avoiding what the sonars see"
     enabled_at_start = True
+    PARAMETER_ORDER = (("min_speed", "max_speed"), ("min_lookahead", "max_lookahead"))
     PARAMETERS = (
         Param("rate", N, 20.0, "control rate, Hz", minimum=1.0, maximum=200.0),
-        Param("max_speed", N, 1.0, "cruise speed, m/s", minimum=0.05),
-        Param("min_speed", N, 0.15, "slowest useful driving speed, m/s", minimum=0.0),
-        Param("max_angular", N, 1.2, "yaw rate limit, rad/s", minimum=0.05),
-        Param("max_accel", N, 0.8, "speed-up limit, m/s^2 (slowing down is never limited)", minimum=0.05),
-        Param("max_angular_accel", N, 4.0, "yaw acceleration limit, rad/s^2", minimum=0.1),
-        Param("lookahead_time", N, 1.5, "pursuit lookahead = speed x this, s", minimum=0.1),
-        Param("min_lookahead", N, 0.6, "m", minimum=0.1),
-        Param("max_lookahead", N, 2.5, "m", minimum=0.1),
+        Param("max_speed", N, 1.0, "cruise speed, m/s", minimum=0.05, maximum=5.0),
+        Param("min_speed", N, 0.15, "slowest useful driving speed, m/s", minimum=0.0, maximum=5.0),
+        Param("max_angular", N, 1.2, "yaw rate limit, rad/s", minimum=0.05, maximum=10.0),
+        Param("max_accel", N, 0.8, "speed-up limit, m/s^2 (slowing down is never limited)", minimum=0.05, maximum=20.0),
+        Param("max_angular_accel", N, 4.0, "yaw acceleration limit, rad/s^2", minimum=0.1, maximum=50.0),
+        Param("lookahead_time", N, 1.5, "pursuit lookahead = speed x this, s", minimum=0.1, maximum=10.0),
+        Param("min_lookahead", N, 0.6, "m", minimum=0.1, maximum=20.0),
+        Param("max_lookahead", N, 2.5, "m", minimum=0.1, maximum=20.0),
         Param("rotate_threshold_deg", N, 60.0, "heading error that turns the robot in place, degrees",
               minimum=5.0, maximum=180.0),
-        Param("goal_tolerance", N, 0.4, "the goal is reached within this distance, m", minimum=0.05),
-        Param("robot_length", N, 0.43, "footprint length, m", minimum=0.05),
-        Param("robot_width", N, 0.30, "footprint width, m", minimum=0.05),
-        Param("reference_offset", N, 0.0, "the pose's reference point ahead of the footprint's centre, m"),
-        Param("margin", N, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0),
-        Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0),
+        Param("goal_tolerance", N, 0.4, "the goal is reached within this distance, m", minimum=0.05, maximum=10.0),
+        Param("robot_length", N, 0.43, "footprint length, m", minimum=0.05, maximum=5.0),
+        Param("robot_width", N, 0.30, "footprint width, m", minimum=0.05, maximum=5.0),
+        Param("reference_offset", N, 0.0, "the pose's reference point ahead of the footprint's centre, m", minimum=-5.0,
+              maximum=5.0),
+        Param("margin", N, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0, maximum=5.0),
+        Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0,
+              maximum=5.0),
         Param("blind_object", N, 0.2, "blind sonars: the speed lets the robot stop short of a thing this wide "
-              "that they hide, m", minimum=0.05),
-        Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0),
+              "that they hide, m", minimum=0.05, maximum=5.0),
+        Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0, maximum=600.0),
         Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01,
               maximum=STALE_LIMIT),
         Param("odom_timeout", N, 0.5, "/odom older than this: remember echoes in the estimate's frame, s",
-              minimum=0.01),
+              minimum=0.01, maximum=STALE_LIMIT),
     )
 
     def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
