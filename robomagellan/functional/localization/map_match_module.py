@@ -57,15 +57,17 @@ class MapMatchModule(Module):
     enabled_at_start = True
     PARAMETERS = (
         Param("map", ParamType.TEXT, "", "the site's map.yaml (empty: the backend's map)"),
-        Param("period", N, 1.0, "a match every this many seconds, s", minimum=0.05),
-        Param("window", N, 2.0, "echoes of the last this many seconds are matched, s", minimum=0.1),
+        Param("period", N, 1.0, "a match every this many seconds, s", minimum=0.05, maximum=60.0),
+        Param("window", N, 2.0, "echoes of the last this many seconds are matched, s", minimum=0.1,
+              maximum=60.0),
         Param("max_range", N, 3.0, "echoes farther than this are not used (the cone is wide there), m",
-              minimum=0.1),
+              minimum=0.1, maximum=10.0),
         Param("max_echoes", ParamType.INTEGER, 60, "at most this many echoes are matched (spread over the window)",
-              minimum=1),
+              minimum=1, maximum=1000),
         Param("agreement", N, 0.5, "a match is published when the next one agrees with it this well, m",
-              minimum=0.0),
-        Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01),
+              minimum=0.0, maximum=10.0),
+        Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01,
+              maximum=2.0),
     )
 
     def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
