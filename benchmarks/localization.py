@@ -155,7 +155,7 @@ def sim_drive(scenario: Scenario, seconds: float, seed: int) -> Run:
     backend.install(rt)
     rt.add_module(VelocityArbiter)
     loc = rt.add_module(LocalizationModule, use_compass=scenario.compass)
-    traj = rt.add_module(TrajectoryModule, max_speed=1.0, **TrajectoryModule.parameters_for(backend.profile))
+    traj = rt.add_module(TrajectoryModule, max_speed=1.0, **TrajectoryModule.parameters_for(backend.robot))
 
     def truth() -> tuple[float, float, float]:
         lat, lon = backend.truth.lat_lon()

@@ -111,7 +111,7 @@ def run_one(course: str, seed: int) -> dict:
     ConeDetector.detect = lambda self, *a, **k: ledger.call("vision:detector", detect, self, *a, **k)
     backend = SimBackend(course, "bruce")
     report = run(RunConfig(behaviour=str(BEHAVIOUR), seed=seed, time_limit=backend.course.time_limit),
-                 backend=backend, out=io.StringIO()).report
+                 backend=backend, out=io.StringIO()).as_dict()
     accounted = sum(ledger.seconds.values())
     parts = dict(ledger.seconds)
     parts["loop"] = parts.get("loop", 0.0) + max(0.0, report["wall_time_s"] - accounted)

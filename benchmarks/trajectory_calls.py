@@ -65,7 +65,7 @@ def record(course: str) -> list[Call]:
     try:
         backend = SimBackend(course, "bruce")
         report = run(RunConfig(behaviour="behaviours/robomagellan_multi.fsm", seed=1,
-                               time_limit=backend.course.time_limit), backend=backend, out=io.StringIO()).report
+                               time_limit=backend.course.time_limit), backend=backend, out=io.StringIO()).as_dict()
     finally:
         for cls, name, original in originals:
             setattr(cls, name, original)

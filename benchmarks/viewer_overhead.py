@@ -65,7 +65,7 @@ def one_run(behaviour: str, course: str, camera: bool, limit: float | None,
     outcome = run(config, backend=backend, out=io.StringIO(), on_start=keep_viewer)
     cpu = time.process_time() - cpu
     viewer = seen.get("viewer")
-    return outcome.report, cpu, (viewer.calls if viewer is not None else 0)
+    return outcome.as_dict(), cpu, (viewer.calls if viewer is not None else 0)
 
 
 def main() -> None:

@@ -145,8 +145,9 @@ def _backend(args: argparse.Namespace):
             spec = robot.camera
             camera = {"device": args.camera, "width": spec.width, "height": spec.height_px, "rate": spec.rate,
                       "hfov": math.degrees(spec.hfov)}
-        return HardwareBackend(args.hardware, course=course.announced_variables(), map_path=course.site.map_path,
-                               gps=gps, imu=imu, camera=camera, profile=robot, wheel_radius=robot.wheel_radius,
+        return HardwareBackend(args.hardware, course=course.announced_variables(), course_name=course.name,
+                               map_path=course.site.map_path, gps=gps, imu=imu, camera=camera, robot=robot,
+                               wheel_radius=robot.wheel_radius,
                                track_width=robot.track_width, max_wheel_speed=robot.max_wheel_speed)
     if args.backend == "kinematic":
         from .executive.kinematic import KinematicBackend
@@ -203,7 +204,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from .mission.report import format_summary
 
-    sys.stdout.write(format_summary(outcome.report))
+    sys.stdout.write(format_summary(outcome.as_dict()))
     return EXIT_OK
 
 

@@ -260,12 +260,12 @@ def test_a_parameter_file_tunes_the_modules_and_the_report_says_so(tmp_path):
                     camera_height=rt.module_named("vision").params["camera_height"])
 
     default_backend = SimBackend("fine_approach", "bruce")
-    default = run(RunConfig(behaviour=behaviour, time_limit=60), backend=default_backend).report
+    default = run(RunConfig(behaviour=behaviour, time_limit=60), backend=default_backend).as_dict()
     backend = SimBackend("fine_approach", "bruce")
     tuned = run(RunConfig(behaviour=behaviour, time_limit=60, parameters=str(params)), backend=backend,
-                on_start=look).report
+                on_start=look).as_dict()
     # the file's values over the robot profile's (the approach's top speed) and beside them (the camera's mount)
-    assert seen == {"trajectory": 0.5, "approach": 0.4, "camera_height": backend.profile.camera.height}
+    assert seen == {"trajectory": 0.5, "approach": 0.4, "camera_height": backend.robot.camera.height}
     assert tuned["parameters"] == {"trajectory": {"max_speed": 0.5}, "approach": {"max_speed": 0.4}}
     assert "parameters     trajectory.max_speed=0.5, approach.max_speed=0.4" in format_summary(tuned)
     assert default["parameters"] == {} and "parameters" not in format_summary(default)
@@ -294,7 +294,7 @@ def test_a_parameter_file_cannot_switch_off_a_stop_on_stale_inputs(tmp_path, mod
         run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params)))
     params.write_text(f"{module}:\n  {parameter}: {STALE_LIMIT}\n")  # as lax as it may be: accepted
     outcome = run(RunConfig(behaviour=str(SQUARE_DANCE), parameters=str(params), time_limit=5))
-    assert outcome.report["parameters"] == {module: {parameter: STALE_LIMIT}}
+    assert outcome.parameters == {module: {parameter: STALE_LIMIT}}
 
 
 def test_a_module_the_backend_brings_itself_still_takes_the_files_parameters(tmp_path):

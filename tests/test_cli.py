@@ -254,8 +254,8 @@ def test_the_camera_option_adds_the_camera_with_the_robots_camera_and_the_robots
                                       "--robot", "pioneer3at"])
     backend = _backend(args)
     spec = load_robot("pioneer3at").camera
-    assert backend.camera == {"device": "0", "width": spec.width, "height": spec.height_px, "rate": spec.rate,
-                              "hfov": math.degrees(spec.hfov)}
-    assert backend.profile == load_robot("pioneer3at")
+    assert backend.camera_params == {"device": "0", "width": spec.width, "height": spec.height_px,
+                                     "rate": spec.rate, "hfov": math.degrees(spec.hfov)}
+    assert backend.camera and backend.robot == load_robot("pioneer3at")
     without = _backend(build_parser().parse_args(["run", str(SQUARE_DANCE), "--hardware", str(board)]))
-    assert without.camera is None and without.gps is None and without.imu is None
+    assert not without.camera and without.camera_params is None and without.gps is None and without.imu is None

@@ -1,39 +1,97 @@
-"""What an executive level offers to a run: the one choice made at start-up.
+"""What an executive level offers to a run: the one choice made at start-up, as a typed protocol.
 
 ``run`` without ``--hardware`` installs a simulated executive level, with it
-the serial boards; the upper levels cannot tell them apart because both
-publish the topics of :mod:`robomagellan.executive.topics`. A backend also
-tells the run what it knows that the robot's modules must not (ground truth,
-for the report and the viewer) and what the course announces to the teams
-(cone coordinates, as world-model variables).
+the serial boards (a replay of a recording is a third); the upper levels
+cannot tell them apart because all publish the topics of
+:mod:`robomagellan.executive.topics`. A backend also tells the run, typed
+and without probing, everything the run needs from it: whether it keeps
+simulated time, which robot it drives (the upper levels take its footprint
+and sensors from it), whether it gives camera frames, the course's name and
+what it announces to the teams (cone coordinates, as world-model
+variables), the site's map, and what only a simulator knows - the ground
+truth, for the report, the viewer and the progress line, never for a module.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 from ..geo.costmap import CostMap
+from ..robot import RobotProfile
 from ..runtime import Runtime
-
-#: the service under which a backend may offer the map it already read from ``map_path()`` (a CostMap):
-#: the planner and the viewer use it rather than reading and decoding the file again (~15 ms each)
-LOADED_MAP_SERVICE = "loaded_map"
+from ..runtime.messages import Pose2D
 
 
-def loaded_map(runtime: Runtime, path: Path) -> CostMap | None:
-    """The map the backend already read from ``path``, if it offers it (shared: copy it to change it)."""
-    known = runtime.services.get(LOADED_MAP_SERVICE)
-    if known is not None and known.source is not None and Path(known.source).resolve() == Path(path).resolve():
-        return known
-    return None
+@dataclass(frozen=True)
+class SiteMap:
+    """The site's map: its ``map.yaml`` (None: no map), and the map itself if the backend has read it already.
+
+    The planner and the viewer use ``costmap`` rather than reading and
+    decoding the file again (~15 ms each); it is shared: copy it to change it.
+    """
+
+    path: Path | None = None
+    costmap: CostMap | None = None
+
+
+class Contact(Protocol):
+    """A touch of the true robot: a cone's or a collision, when and where (ground truth)."""
+
+    @property
+    def time(self) -> float: ...
+
+    @property
+    def x(self) -> float: ...
+
+    @property
+    def y(self) -> float: ...
+
+    @property
+    def what(self) -> str: ...  # "cone:<name>", "building", "person:<name>" ...
+
+    @property
+    def part(self) -> str: ...  # the robot's part that touched (bumper, side ...)
+
+    @property
+    def speed(self) -> float: ...
+
+    @property
+    def is_collision(self) -> bool: ...  # anything but a cone
+
+
+class GroundTruth(Protocol):
+    """What really happens in a simulated world: for tests, the report, the viewer and the progress line only."""
+
+    def pose(self) -> Pose2D:
+        """The robot's true pose in the map's own frame."""
+
+    def lat_lon(self) -> tuple[float, float]:
+        """The robot's true position, WGS84 degrees."""
+
+    @property
+    def contacts(self) -> Sequence[Contact]: ...
+
+    def cone_states(self) -> list[dict[str, Any]]:
+        """Each cone: name, final, bonus, x, y, touched_at, touched_by, moved, was_moved, knocked_over."""
 
 
 class Backend(Protocol):
-    """An executive level: simulator, kinematic stand-in, or the real boards."""
+    """An executive level: the simulator, the kinematic stand-in, the real boards (or a replay)."""
 
     #: short name for logs and reports ("sim", "kinematic", "hardware")
     name: str
+    #: True: the run keeps simulated time (a virtual-time loop); False: the wall clock (the boards keep real time)
+    simulated: bool
+    #: the robot driven: the upper levels take its footprint, sensor mounts and readings' timeouts from it;
+    #: None for a bare stand-in that describes no robot (the modules keep their own defaults, Bruce's)
+    robot: RobotProfile | None
+    #: whether ``/camera/image`` is published (the viewer lays out a camera view)
+    camera: bool
+    #: the course's name (``site/course``), None without a course
+    course_name: str | None
 
     def install(self, runtime: Runtime) -> None:
         """Add the executive modules and tasks to ``runtime`` (before it runs)."""
@@ -41,8 +99,11 @@ class Backend(Protocol):
     def course_variables(self) -> dict[str, Any]:
         """World-model variables the course announces (e.g. ``final.latitude``)."""
 
-    def map_path(self) -> Path | None:
-        """The site's ``map.yaml`` for the planner, if there is one."""
+    def site(self) -> SiteMap:
+        """The site's map for the planner and the viewer."""
+
+    def ground_truth(self) -> GroundTruth | None:
+        """What only a simulator knows (None on the robot)."""
 
     def summary(self) -> dict[str, Any]:
-        """Ground-truth figures for the run report (true distance, collisions, ...)."""
+        """Figures for the run report: ground truth where there is any (true distance, collisions, ...)."""

@@ -13,7 +13,6 @@ the RF remote in autonomous mode with the trigger held. Its ground truth
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 from ..runtime import Runtime
@@ -21,6 +20,7 @@ from ..runtime.messages import Bool, Buttons, Odometry, Pose2D, RfMode, RfState,
 from ..runtime.module import Module
 from ..runtime.params import Param, ParamType
 from . import topics
+from .backend import GroundTruth, SiteMap
 from .drive import CommandGate, DiffDrive
 
 
@@ -100,30 +100,41 @@ class KinematicRobot(Module):
 
 
 class KinematicBackend:
-    """The :class:`~.backend.Backend` that installs :class:`KinematicRobot` (no course, no map)."""
+    """The :class:`~.backend.Backend` that installs :class:`KinematicRobot` (no course, no map, no ground truth).
+
+    A bare unicycle describes no robot (``robot`` is None): the modules keep
+    their own defaults.
+    """
 
     name = "kinematic"
+    simulated = True
+    camera = False
+    course_name = None
+    robot = None
 
-    def __init__(self, **robot_params: Any) -> None:
-        self._params = robot_params
-        self.robot: KinematicRobot | None = None
+    def __init__(self, **unicycle_params: Any) -> None:
+        self._params = unicycle_params
+        self.unicycle: KinematicRobot | None = None
 
     def install(self, runtime: Runtime) -> None:
-        self.robot = runtime.add_module(KinematicRobot, **self._params)
+        self.unicycle = runtime.add_module(KinematicRobot, **self._params)
 
     def course_variables(self) -> dict[str, Any]:
         return {}
 
-    def map_path(self) -> Path | None:
+    def site(self) -> SiteMap:
+        return SiteMap()
+
+    def ground_truth(self) -> GroundTruth | None:
         return None
 
     def summary(self) -> dict[str, Any]:
-        robot = self.robot
-        if robot is None:
+        unicycle = self.unicycle
+        if unicycle is None:
             return {}
-        p = robot.pose
+        p = unicycle.pose
         return {
             "pose": {"x": p.x, "y": p.y, "theta_deg": math.degrees(p.theta)},
-            "distance_m": robot.distance,
-            "turned_deg": math.degrees(robot.turned),
+            "distance_m": unicycle.distance,
+            "turned_deg": math.degrees(unicycle.turned),
         }

@@ -290,7 +290,7 @@ def main(args: argparse.Namespace) -> int:
         from ..sim import SimBackend
 
         backend = SimBackend(args.course, args.robot, camera=False)  # every check of a run's world
-        course, robot = backend.course, backend.profile
+        course, robot = backend.course, backend.robot
         cspace = course_cspace(course, robot)
         legs = course_route(course, robot, cspace)
         if args.png:

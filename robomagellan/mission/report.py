@@ -1,17 +1,19 @@
 """The run report: what happened, as JSON (``--report``) and as the summary table.
 
-One dictionary carries the whole summary, so the table printed at the end of
-``run``, the JSON file and the copy stored in a rerun recording (read back
-by ``inspect``) are the same thing. Ground truth (cones, collisions,
+One :class:`RunReport` carries the whole summary, so the table printed at
+the end of ``run``, the JSON file and the copy stored in a rerun recording
+(read back by ``inspect``) are the same thing. Ground truth (cones, collisions,
 distance) comes from the backend when it has any - the simulator does, the
 real robot does not.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import resource
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from .scoring import ConeOutcome, robogames_score
@@ -42,11 +44,49 @@ def cone_outcomes(truth: Mapping[str, Any]) -> list[ConeOutcome]:
                         bool(c.get("knocked_over"))) for c in truth.get("cones", [])]
 
 
+@dataclass(frozen=True)
+class RunReport:
+    """What happened in one run: the typed report (``as_dict()`` is the JSON of ``--report``)."""
+
+    #: finished (touched the final cone), timeout, stopped or error
+    result: str
+    #: why the run stopped: terminated, settled, time_limit, interrupted or error
+    end_reason: str
+    final_state: str
+    behaviour: str
+    backend: str
+    course: str | None
+    robot: str | None
+    seed: int
+    #: the module parameters a --params file gave, by module
+    parameters: dict[str, dict[str, Any]]
+    sim_time_s: float
+    wall_time_s: float
+    realtime_factor: float | None
+    score: float | None
+    score_detail: dict[str, Any]
+    cones_touched: list[str]
+    collisions: list[dict[str, Any]]
+    distance_m: float | None
+    routes: int
+    replans: int
+    peak_rss_mb: float
+    time_per_state: dict[str, float]
+    transitions: list[dict[str, Any]]
+    diagnostics: list[dict[str, Any]]
+    #: the backend's own figures: its ground truth where it has any
+    ground_truth: dict[str, Any]
+
+    def as_dict(self) -> dict[str, Any]:
+        """The report as the JSON of ``--report`` holds it (and a recording, and ``inspect`` reads back)."""
+        return dataclasses.asdict(self)
+
+
 def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_time_s: float, wall_time_s: float,
                  transitions: Sequence[Mapping[str, Any]], truth: Mapping[str, Any], routes: int, goals: int,
                  behaviour: str, backend: str, seed: int, diagnostics: Sequence[Mapping[str, Any]] = (),
                  start_time: float = 0.0, parameters: Mapping[str, Mapping[str, Any]] | None = None,
-                 ) -> dict[str, Any]:
+                 ) -> RunReport:
     """The run's summary (see the module docstring), with the module parameters a --params file gave."""
     cones = cone_outcomes(truth)
     score = robogames_score(cones, start_time)
@@ -55,34 +95,34 @@ def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_t
     result = "finished" if final_touched else _RESULT_OF_END.get(end_reason, "stopped")
     collisions = [{"t": c["time"], "x": c["x"], "y": c["y"], "what": c["what"]} for c in truth.get("collisions", [])]
     distance = truth.get("distance_driven", truth.get("distance_m"))
-    return {
-        "result": result,
-        "end_reason": end_reason,
-        "final_state": final_state,
-        "behaviour": behaviour,
-        "backend": backend,
-        "course": truth.get("course"),
-        "robot": truth.get("robot"),
-        "seed": seed,
-        "parameters": {name: dict(values) for name, values in (parameters or {}).items()},
-        "sim_time_s": round(sim_time_s, 6),
-        "wall_time_s": round(wall_time_s, 3),
-        "realtime_factor": round(sim_time_s / wall_time_s, 2) if wall_time_s > 0 else None,
-        "score": None if score.value is None else round(score.value, 3),
-        "score_detail": {"elapsed_s": None if score.elapsed_s is None else round(score.elapsed_s, 3),
-                         "started_at_s": round(start_time, 3), "bonus_counted": list(score.counted),
-                         "bonus_void": [{"cone": n, "why": w} for n, w in score.void]},
-        "cones_touched": [c.name for c in touched],
-        "collisions": collisions,
-        "distance_m": None if distance is None else round(float(distance), 3),
-        "routes": routes,
-        "replans": max(0, routes - goals),
-        "peak_rss_mb": round(peak_rss_mb(), 1),
-        "time_per_state": time_per_state(transitions, initial_state, sim_time_s),
-        "transitions": [dict(t) for t in transitions],
-        "diagnostics": [dict(d) for d in diagnostics],
-        "ground_truth": dict(truth),
-    }
+    return RunReport(
+        result=result,
+        end_reason=end_reason,
+        final_state=final_state,
+        behaviour=behaviour,
+        backend=backend,
+        course=truth.get("course"),
+        robot=truth.get("robot"),
+        seed=seed,
+        parameters={name: dict(values) for name, values in (parameters or {}).items()},
+        sim_time_s=round(sim_time_s, 6),
+        wall_time_s=round(wall_time_s, 3),
+        realtime_factor=round(sim_time_s / wall_time_s, 2) if wall_time_s > 0 else None,
+        score=None if score.value is None else round(score.value, 3),
+        score_detail={"elapsed_s": None if score.elapsed_s is None else round(score.elapsed_s, 3),
+                      "started_at_s": round(start_time, 3), "bonus_counted": list(score.counted),
+                      "bonus_void": [{"cone": n, "why": w} for n, w in score.void]},
+        cones_touched=[c.name for c in touched],
+        collisions=collisions,
+        distance_m=None if distance is None else round(float(distance), 3),
+        routes=routes,
+        replans=max(0, routes - goals),
+        peak_rss_mb=round(peak_rss_mb(), 1),
+        time_per_state=time_per_state(transitions, initial_state, sim_time_s),
+        transitions=[dict(t) for t in transitions],
+        diagnostics=[dict(d) for d in diagnostics],
+        ground_truth=dict(truth),
+    )
 
 
 #: values that differ between two runs of the same seed (the machine's speed), left out of comparisons

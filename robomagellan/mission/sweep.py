@@ -100,7 +100,7 @@ def run_job(job: SweepJob, *, rename: Callable[[dict[str, Any]], dict[str, Any]]
         backend = SimBackend(job.course, job.robot)
         limit = job.time_limit or backend.course.time_limit
         report = rename(run(RunConfig(behaviour=job.behaviour, seed=job.seed, time_limit=limit, plugins=job.plugins,
-                                      parameters=job.parameters), backend=backend, out=io.StringIO()).report)
+                                      parameters=job.parameters), backend=backend, out=io.StringIO()).as_dict())
     except Exception as exc:  # a bug, not the user's input (checked before the sweep): a row, not a lost sweep
         return {**row, "result": "error", "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}

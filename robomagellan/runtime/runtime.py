@@ -54,8 +54,6 @@ class Runtime:
         self._stop: asyncio.Future | None = None
         self.stop_reason: str | None = None
         self.fatal_error: BaseException | None = None
-        #: services shared by name between the levels (the course, the map ...)
-        self.services: dict[str, Any] = {}
 
     # Randomness --------------------------------------------------------------
 

@@ -19,9 +19,9 @@ so a headless run goes as fast as the CPU allows and the same seed gives the
 same run. Noise comes from ``runtime.rng("sim/<sensor>")``.
 
 Ground truth (true pose, trajectory, contacts, cones, distance) stays on this
-object (:attr:`SimBackend.truth`); the runtime also offers it as
-``runtime.services["ground_truth"]`` for the run report and the viewer. No
-module of the robot may read it.
+object (:attr:`SimBackend.truth`, :meth:`SimBackend.ground_truth`): the run
+report, the viewer and the progress line get it from the run, never a
+module of the robot.
 
 Frames on the bus: ``/odom`` starts at (0, 0, 0) where the robot starts, x
 forward (the ROS odom convention); ``/imu`` yaw is the heading in the local
@@ -39,7 +39,7 @@ from typing import Any
 
 
 from ..executive import topics
-from ..executive.backend import LOADED_MAP_SERVICE
+from ..executive.backend import SiteMap
 from ..executive.drive import CommandGate, DiffDrive
 from ..executive.odometry import WheelOdometry
 from ..geo.planar import body_to_world
@@ -66,7 +66,6 @@ from .dynamics import Encoder, SideDrive, WheelSpeedController
 from .sensors import GpsModel, ImuModel, SensorSwitch, sonar_ray_offsets, sonar_reading
 from .world import Contact, World
 
-GROUND_TRUTH_SERVICE = "ground_truth"
 PANEL_RATE = 20.0  # Hz: bumper, buttons, RF and link, as the sensor board reports them
 TRAJECTORY_RATE = 10.0  # Hz: ground-truth samples kept for the report
 _MOVED, _TURNED = 0.05, math.radians(5.0)  # from the start pose: the robot has started its run
@@ -174,6 +173,7 @@ class SimBackend:
     """
 
     name = "sim"
+    simulated = True
 
     def __init__(self, course: str | Path = DEFAULT_COURSE, robot: str | Path = DEFAULT_ROBOT, *,
                  physics_rate: float = 100.0, command_timeout: float = 0.5, camera: bool = True,
@@ -181,16 +181,16 @@ class SimBackend:
         if not 10.0 <= physics_rate <= 2000.0:
             raise ValueError(f"physics_rate must be within 10..2000 Hz, got {physics_rate!r}")
         self.course: Course = load_course(course, maps_root)
-        self.profile: RobotProfile = load_robot(robot)
+        self.robot: RobotProfile = load_robot(robot)
         self.physics_rate = physics_rate
         self.command_timeout = command_timeout
-        self.camera_enabled = camera
-        self.world = World(self.course, self.profile)
+        self.camera = camera
+        self.world = World(self.course, self.robot)
         self._check_start()
-        self.drive = DiffDrive(self.profile.track_width, self.profile.max_wheel_speed)
+        self.drive = DiffDrive(self.robot.track_width, self.robot.max_wheel_speed)
         self.gate = CommandGate(command_timeout)
         self.truth = GroundTruth(self)
-        self.camera_model = CameraModel.from_spec(self.profile.camera)
+        self.camera_model = CameraModel.from_spec(self.robot.camera)
         self._renderer: CameraRenderer | None = None
         self.rf = RfState(mode=RfMode.AUTONOMOUS, trigger=True)
         self.buttons = Buttons()
@@ -201,7 +201,7 @@ class SimBackend:
         self.runtime: Runtime | None = None
         self.switches: dict[str, SensorSwitch] = {}
         self._imu_last: tuple[float, float] | None = None
-        p = self.profile
+        p = self.robot
         self._sides = [self._side(), self._side()]  # left, right
         self._slip = [p.slip, p.slip]
         self._radius_scale = p.true_wheel_radius / p.wheel_radius
@@ -213,7 +213,7 @@ class SimBackend:
 
     def _check_start(self) -> None:
         """The robot must fit where it starts: not in an obstacle, on a cone or off the map."""
-        c, p = self.course, self.profile
+        c, p = self.course, self.robot
         s = c.start
         if c.site.footprint_blocked(s.place.x, s.place.y, s.theta, p.length, p.width):
             raise c.error("start", f"the {p.name} ({p.length} x {p.width} m) does not fit at the start pose: it "
@@ -238,23 +238,29 @@ class SimBackend:
             self.switches[name] = SensorSwitch(name, runtime.rng(f"sim/{name}/faults"))
         for fault in self.course.faults:
             self.switches[fault.sensor].set(fault.mode, fault.dropout, fault.start, fault.until)
-        p = self.profile
+        p = self.robot
         self._sonar_rng = {s.name: runtime.rng(f"sim/{s.name}") for s in p.sonars}
         gps = self.course.gps
         self._gps = GpsModel(gps.cep or p.gps.cep, gps.bias_fraction, gps.bias_time, runtime.rng("sim/gps"))
         self._imu = ImuModel(p.imu.yaw_noise, p.imu.yaw_rate_noise, p.imu.yaw_rate_bias, runtime.rng("sim/imu"))
         self._wheel_rng = runtime.rng("sim/wheels")
         self._camera_rng = runtime.rng("sim/camera")
-        runtime.services[GROUND_TRUTH_SERVICE] = self.truth
-        runtime.services[LOADED_MAP_SERVICE] = self.course.site.costmap
         runtime.add_module(SimulatorModule).attach(self)
 
     def course_variables(self) -> dict[str, Any]:
         """What the course announces to the team (see ``Course.announced_variables``)."""
         return self.course.announced_variables()
 
-    def map_path(self) -> Path:
-        return self.course.site.map_path
+    @property
+    def course_name(self) -> str:
+        return self.course.name
+
+    def site(self) -> SiteMap:
+        """The course's site: its map.yaml and the map, already read (the planner and the viewer share it)."""
+        return SiteMap(self.course.site.map_path, self.course.site.costmap)
+
+    def ground_truth(self) -> GroundTruth:
+        return self.truth
 
     def summary(self) -> dict[str, Any]:
         """Ground-truth figures for the run report."""
@@ -265,7 +271,7 @@ class SimBackend:
         return {
             "backend": self.name,
             "course": self.course.name,
-            "robot": self.profile.name,
+            "robot": self.robot.name,
             "sim_time": round(self.world.time, 3),
             "distance_driven": round(self.world.distance, 3),
             "final_pose": {"x": round(x, 3), "y": round(y, 3), "theta": round(th, 4),
@@ -331,7 +337,7 @@ class SimBackend:
         if self._renderer is None:
             if self.runtime is None:
                 raise RuntimeError("install() the backend on a runtime first: the camera's noise is seeded by it")
-            self._renderer = CameraRenderer(self.course, self.profile.camera, rng=self._camera_rng)
+            self._renderer = CameraRenderer(self.course, self.robot.camera, rng=self._camera_rng)
         return self._renderer
 
     # Internals ---------------------------------------------------------------
@@ -343,7 +349,7 @@ class SimBackend:
             return 0.0
 
     def _side(self) -> SideDrive:
-        p = self.profile
+        p = self.robot
         return SideDrive(WheelSpeedController(p.kp, p.ki, p.motor_no_load_speed),
                          Encoder(p.encoder_counts_per_rev, p.wheel_radius), p.motor_time_constant,
                          p.motor_no_load_speed)
@@ -357,7 +363,7 @@ class SimBackend:
             side.controller.integral = 0.0
 
     def _start_tasks(self, runtime: Runtime) -> None:
-        p = self.profile
+        p = self.robot
         self.gate.rf = self.rf
         for press in self.course.buttons:
             runtime.spawn(self._scripted(press.at, lambda b=press: self.press(b.button, b.duration)), "sim/script")
@@ -402,8 +408,8 @@ class SimBackend:
 
     def _control(self, now: float) -> None:
         """The motor board's period: read encoders, publish odometry, obey the gate, update duties."""
-        dt = 1.0 / self.profile.controller_rate
-        p = self.profile
+        dt = 1.0 / self.robot.controller_rate
+        p = self.robot
         # Longitudinal slip of each side wanders slowly around the profile's mean (never negative).
         noise = self._wheel_rng.standard_normal(2).tolist()
         slip = self._slip
@@ -446,7 +452,7 @@ class SimBackend:
     # Sensors -------------------------------------------------------------------
 
     def _sonars(self, now: float) -> None:
-        p = self.profile
+        p = self.robot
         model = p.sonar
         x, y, th = self.world.pose()
         c, s = math.cos(th), math.sin(th)
@@ -470,7 +476,7 @@ class SimBackend:
         if self._silent("gps", now):
             return
         site = self.course.site
-        mount = self.profile.gps.mount
+        mount = self.robot.gps.mount
         ax, ay = self.world.to_world(mount.x, mount.y)
         east, north = (float(v) for v in site.enu_of(ax, ay))
         e, n = self._gps.measure(now, east, north)  # the receiver's error runs on during outages
@@ -495,7 +501,7 @@ class SimBackend:
             return
         yaw, rate, acc = self._imu.measure(self.course.site.world_to_enu_yaw(self.world.heading()), yaw_rate, accel)
         yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
-        p = self.profile.imu
+        p = self.robot.imu
         self._publish("imu", topics.IMU, Imu(yaw=yaw, yaw_rate=rate, linear_acceleration=acc,
                                              yaw_variance=p.yaw_noise**2, yaw_rate_variance=p.yaw_rate_noise**2,
                                              stamp=now))
@@ -503,7 +509,7 @@ class SimBackend:
     def _camera_frame(self, now: float) -> None:
         # A frame nobody receives is not rendered (a camera driver without subscribers
         # grabs nothing either): the vision module subscribes while it is asked for the cone.
-        if not self.camera_enabled or not self.runtime.bus.has_subscribers(topics.CAMERA_IMAGE):  # type: ignore[union-attr]
+        if not self.camera or not self.runtime.bus.has_subscribers(topics.CAMERA_IMAGE):  # type: ignore[union-attr]
             return
         if self._silent("camera", now):
             return
@@ -559,4 +565,4 @@ def _contact_dict(c: Contact) -> dict[str, Any]:
             "speed": round(c.speed, 3)}
 
 
-__all__ = ["GROUND_TRUTH_SERVICE", "GroundTruth", "SimBackend", "SimulatorModule"]
+__all__ = ["GroundTruth", "SimBackend", "SimulatorModule"]

@@ -23,26 +23,27 @@ import shutil
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any, TextIO
+from typing import TextIO
 
 from ..executive import topics
+from ..executive.backend import GroundTruth
 from ..functional.planner.module import PlannerModule
 from ..geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
+from ..runtime import Runtime
 from ..runtime.messages import NavSatFix, Odometry, Twist
 
 #: ANSI: erase from the cursor to the end of the line
 _ERASE = "\x1b[K"
 
 
-def goal_distance(runtime: Any) -> float | None:
+def goal_distance(runtime: Runtime, truth: GroundTruth | None = None) -> float | None:
     """Metres from the robot to its current goal, or None when that is not known.
 
     The goal is the planner's (a GPS point) if there is a planner with a
     goal, else, on the simulator, the nearest cone not touched yet. The
-    robot is where the ground truth puts it if there is any, else where it
-    believes it is (the real robot).
+    robot is where the ground ``truth`` puts it if there is any, else where
+    it believes it is (the real robot).
     """
-    truth = runtime.services.get("ground_truth")
     goal = runtime.module(PlannerModule).goal if runtime.has_module(PlannerModule) else None
     if goal is not None:
         here = _robot_lat_lon(runtime, truth)
@@ -54,7 +55,7 @@ def goal_distance(runtime: Any) -> float | None:
     return min((math.hypot(c["x"] - pose.x, c["y"] - pose.y) for c in cones), default=None)
 
 
-def _robot_lat_lon(runtime: Any, truth: Any) -> tuple[float, float] | None:
+def _robot_lat_lon(runtime: Runtime, truth: GroundTruth | None) -> tuple[float, float] | None:
     if truth is not None:
         return truth.lat_lon()
     latest_estimate, latest_origin = runtime.bus.latest(topics.ODOM_FILTERED), runtime.bus.latest(topics.ORIGIN)
@@ -77,11 +78,13 @@ class ProgressLine(io.TextIOBase):
     Write the run's other output through this object.
     """
 
-    def __init__(self, runtime: Any, state: Callable[[], str], out: TextIO, *, terminal: bool,
-                 refresh: float = 0.25, every: float = 10.0,
+    def __init__(self, runtime: Runtime, state: Callable[[], str], out: TextIO, *, terminal: bool,
+                 truth: GroundTruth | None = None, refresh: float = 0.25, every: float = 10.0,
                  wall_clock: Callable[[], float] = time.perf_counter) -> None:
+        """``truth``: the backend's ground truth, if it has any (the goal's distance is then the true one)."""
         super().__init__()
         self.runtime = runtime
+        self.truth = truth
         self.state = state
         self.out = out
         self.terminal = terminal
@@ -110,7 +113,7 @@ class ProgressLine(io.TextIOBase):
             rtf = (sim1 - sim0) / (wall1 - wall0)
             parts.append(f"{rtf:.0f}x real time" if rtf >= 10 else f"{rtf:.1f}x real time")
         parts.append(f"state {self.state()}")
-        distance = goal_distance(self.runtime)
+        distance = goal_distance(self.runtime, self.truth)
         if distance is not None:
             parts.append(f"goal {distance:.1f} m")
         return " | ".join(parts)

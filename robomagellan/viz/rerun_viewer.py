@@ -42,6 +42,7 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from ..executive import topics
+from ..executive.backend import GroundTruth
 from ..functional.planner.module import PlannerModule
 from ..geo.costmap import CostMap, Transform2D
 from ..geo.geodesy import GeodesyError, LocalFrame
@@ -484,7 +485,8 @@ class RerunViewer(Module):
     CAMERA_RATE = 2.0
 
     def __init__(self, runtime, *, recording, costmap: CostMap | None = None, robot: RobotProfile | None = None,
-                 trees: bool = False, batch: float = 2.0) -> None:
+                 truth: GroundTruth | None = None, trees: bool = False, batch: float = 2.0) -> None:
+        """``robot``: the robot drawn (default the default robot); ``truth``: the backend's ground truth, if any."""
         super().__init__(runtime)
         self.rec = recording
         self.projection = MapProjection(costmap) if costmap is not None else None
@@ -492,7 +494,7 @@ class RerunViewer(Module):
         self.robot = default_robot() if robot is None else robot
         self.trees = trees
         self.batch = batch
-        self.truth = runtime.services.get("ground_truth")
+        self.truth = truth
         self._rows = {name: _Rows(f"world/robot/{name}") for name in ("truth", "estimate", "uncertainty", "sonar")}
         self._trails = {"truth": _Pieces("world/trail/truth", self.TRAIL_PIECE),
                         "estimate": _Pieces("world/trail/estimate", self.TRAIL_PIECE)}

@@ -60,4 +60,4 @@ def test_it_stops_when_the_dead_man_is_released():
     odom = rt.bus.latest(topics.ODOM).message
     assert isinstance(odom, Odometry)
     assert 0.95 <= backend.summary()["pose"]["x"] <= 1.05  # moved for 1 s, then held still
-    assert backend.robot.gate.reason == "dead-man trigger released"
+    assert backend.unicycle.gate.reason == "dead-man trigger released"

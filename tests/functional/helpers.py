@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robomagellan.executive.backend import SiteMap
 from robomagellan.executive.topics import CMD_VEL, DIAGNOSTICS, GPS_FIX
 from robomagellan.functional.localization import LocalizationModule
 from robomagellan.sim.synthetic import SITE, SensorNoise, SyntheticRobot, UnicycleTruth
@@ -175,26 +176,37 @@ class FakeContext:
 
 
 class SyntheticBackend:
-    """A Backend (the executive level) made of the synthetic robot: for behaviour runs without the simulator."""
+    """A Backend (the executive level) made of the synthetic robot: for behaviour runs without the simulator.
+
+    It describes no robot of its own (the modules keep their defaults, the synthetic robot's geometry too),
+    has no map and keeps its ground truth to itself (the test reads it from ``synthetic``).
+    """
 
     name = "synthetic"
+    simulated = True
+    robot = None
+    camera = False
+    course_name = None
 
     def __init__(self, *, boxes=(), truth: UnicycleTruth | None = None, noise: SensorNoise | None = None) -> None:
         self._kwargs = {"boxes": tuple(boxes), "truth": truth or UnicycleTruth(), "noise": noise}
-        self.robot: SyntheticRobot | None = None
+        self.synthetic: SyntheticRobot | None = None
 
     def install(self, runtime: Runtime) -> None:
-        self.robot = runtime.add_module(SyntheticRobot, **self._kwargs)
+        self.synthetic = runtime.add_module(SyntheticRobot, **self._kwargs)
 
     def course_variables(self) -> dict:
         return {}
 
-    def map_path(self):
+    def site(self) -> SiteMap:
+        return SiteMap()
+
+    def ground_truth(self) -> None:
         return None
 
     def summary(self) -> dict:
-        t = self.robot.truth
-        return {"pose": {"x": t.x, "y": t.y}, "min_clearance_m": self.robot.min_clearance}
+        t = self.synthetic.truth
+        return {"pose": {"x": t.x, "y": t.y}, "min_clearance_m": self.synthetic.min_clearance}
 
 
 @dataclass
@@ -210,7 +222,7 @@ class SimFollowResult:
         from robomagellan.sim.synthetic import Box, polygon_distance
 
         box = Box(obstacle.place.x, obstacle.place.y, obstacle.length / 2, obstacle.width / 2, obstacle.theta)
-        p = self.backend.profile
+        p = self.backend.robot
         best = math.inf
         for _, x, y, th in self.backend.truth.trajectory:
             body = UnicycleTruth(x=x, y=y, theta=th).footprint(p.length, p.width)
@@ -236,7 +248,7 @@ def follow_in_simulator(course, seed: int, *, robot: str = "bruce", route_length
     backend.install(rt)
     rt.add_module(VelocityArbiter)
     loc = rt.add_module(LocalizationModule)
-    traj = rt.add_module(TrajectoryModule, **TrajectoryModule.parameters_for(backend.profile))
+    traj = rt.add_module(TrajectoryModule, **TrajectoryModule.parameters_for(backend.robot))
 
     async def main(rt):
         diags = rt.bus.subscribe(DIAGNOSTICS, Diagnostic, maxlen=10_000)

@@ -143,7 +143,7 @@ def test_a_behaviour_waiting_for_the_gps_origin_gets_it_on_the_hardware_backend(
     backend = HardwareBackend("/dev/ttyNO_BOARD", gps={"port": str(receiver.link)})
     outcome = app.run(app.RunConfig(behaviour=str(behaviour), time_limit=10.0), backend=backend)
     assert outcome.end_reason == "terminated" and outcome.sim_time_s < 5.0
-    origin = next(d for d in outcome.report["diagnostics"] if d["message"].startswith("origin set automatically"))
+    origin = next(d for d in outcome.diagnostics if d["message"].startswith("origin set automatically"))
     latitude, longitude = (float(v) for v in origin["message"].removeprefix("origin set automatically at ").split(", "))
     assert latitude == pytest.approx(37.6596071, abs=1e-6) and longitude == pytest.approx(-121.8862376, abs=1e-6)
     gps = outcome.ground_truth["gps"]

@@ -69,7 +69,7 @@ def test_multi_touches_the_bonus_cones_in_course_order_then_the_final_one():
     backend = SimBackend("competition_field/three_cones", "bruce")
     outcome = run(RunConfig(behaviour=str(BEHAVIOURS / "robomagellan_multi.fsm"), time_limit=1200.0),
                   backend=backend, out=io.StringIO())
-    r = outcome.report
+    r = outcome.as_dict()
     cones = {c["name"]: c for c in r["ground_truth"]["cones"]}
     assert r["result"] == "finished" and r["final_state"] == "fim"
     assert r["cones_touched"] == ["bonus_1", "bonus_2", "final"]  # in order of touch (ground truth)
@@ -104,7 +104,7 @@ def test_thesis_test_2_a_push_off_the_route_replans_and_the_robot_reaches_the_go
 
     outcome = run(RunConfig(behaviour=str(BEHAVIOURS / "thesis_odometry_route.fsm"), time_limit=600.0),
                   backend=backend, out=io.StringIO(), on_start=on_start)
-    r = outcome.report
+    r = outcome.as_dict()
     states = [(t["from"], t["to"]) for t in r["transitions"]]
     assert states == [("configuracao", "calcular_rota_ao_alvo"), ("calcular_rota_ao_alvo", "aproximar_cruzeiro"),
                       ("aproximar_cruzeiro", "recalcular_rota"), ("recalcular_rota", "aproximar_cruzeiro"),

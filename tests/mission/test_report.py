@@ -18,7 +18,7 @@ def report(**overrides):
     args = dict(end_reason="settled", final_state="c", initial_state="a", sim_time_s=210.0, wall_time_s=4.2,
                 transitions=TRANSITIONS, truth=TRUTH, routes=5, goals=2, behaviour="b.fsm", backend="sim", seed=3)
     args.update(overrides)
-    return build_report(**args)
+    return build_report(**args).as_dict()
 
 
 def test_time_per_state_adds_every_visit():

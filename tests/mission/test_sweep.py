@@ -28,7 +28,7 @@ def test_each_row_is_the_run_that_run_makes_with_that_seed(tmp_path, capsys):
     for row in data["runs"]:
         backend = SimBackend("fine_approach", "bruce")
         alone = run(RunConfig(behaviour=SINGLE, seed=row["seed"], time_limit=backend.course.time_limit),
-                    backend=backend, out=io.StringIO()).report
+                    backend=backend, out=io.StringIO()).as_dict()
         assert (row["result"], row["score"], row["cones_touched"], row["sim_time_s"], row["collisions"]) == (
             alone["result"], alone["score"], alone["cones_touched"], alone["sim_time_s"], len(alone["collisions"]))
     summary = data["courses"]["competition_field/fine_approach"]

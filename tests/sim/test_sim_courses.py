@@ -36,7 +36,7 @@ def test_every_shipped_course_builds_for_both_robots(course, robot):
     assert math.hypot(float(x) - cone.x, float(y) - cone.y) < 0.01
     v = backend.course_variables()
     assert v["final.latitude"] == cone.latitude and v["cone_count"] == len(c.cones)
-    assert backend.map_path() == MAPS_ROOT / course.split("/")[0] / "map.yaml"
+    assert backend.site().path == MAPS_ROOT / course.split("/")[0] / "map.yaml"
 
 
 def test_course_distances_are_what_the_courses_promise():

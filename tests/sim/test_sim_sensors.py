@@ -103,7 +103,7 @@ def test_gps_fixes_on_the_bus_scatter_with_the_course_cep(tmp_path):
                           "gps: {cep: 4.0, bias_time: 1.0}\n")
     drive = start(course, camera=False)
     site = drive.backend.course.site
-    mount = drive.backend.profile.gps.mount
+    mount = drive.backend.robot.gps.mount
 
     def truth(d, t):
         return tuple(float(v) for v in site.enu_of(*d.backend.world.to_world(mount.x, mount.y)))

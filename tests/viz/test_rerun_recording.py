@@ -161,8 +161,8 @@ def test_a_recorded_run_is_the_same_run_as_an_unrecorded_one(recorded):
     """The viewer and the progress line only read: the recorded run (through the command line, with its
     progress lines) and a run with neither give the same report, to the last digit."""
     plain = run(RunConfig(behaviour=str(ROOT / BEHAVIOUR)), backend=SimBackend(COURSE), out=io.StringIO())
-    recorded_report = dict(recorded["report"], behaviour=plain.report["behaviour"])
-    assert comparable(plain.report) == comparable(recorded_report)
+    recorded_report = dict(recorded["report"], behaviour=plain.behaviour)
+    assert comparable(plain.as_dict()) == comparable(recorded_report)
 
 
 def test_rerun_off_installs_nothing_and_does_not_even_import_rerun():

@@ -122,7 +122,7 @@ def test_with_rerun_trees_the_real_planners_trees_and_route_are_drawn_on_its_map
     outcome = run(RunConfig(behaviour=str(DATA / "plan_to_cone.fsm"), time_limit=20.0,
                             rerun=ViewerTarget("save", str(rrd)), rerun_trees=True), backend=FieldBackend(),
                   on_start=lambda rt, _c: keep.update(planner=rt.module_named("planner")))
-    assert outcome.report["routes"] >= 1
+    assert outcome.routes >= 1
     trace = keep["planner"].last_trace
     entities = read_back(rrd)
     costmap = field_costmap()

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ...executive import topics
+from ...robot import RobotProfile
 from ...runtime.messages import Twist
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
@@ -55,6 +56,11 @@ class ApproachModule(Module):
         Param("search_time", ParamType.NUMBER, _D.search_time, "the longest it looks for a lost cone, s", minimum=0.0),
         Param("camera_forward", ParamType.NUMBER, _D.camera_forward, "camera position ahead of the robot's centre, m"),
     )
+
+    @staticmethod
+    def parameters_for(robot: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: where its camera sits, and its top speed as the approach's at most."""
+        return {"max_speed": min(_D.max_speed, robot.max_wheel_speed), "camera_forward": robot.camera.mount.x}
 
     def __init__(self, runtime: Any, **params: Any) -> None:
         super().__init__(runtime, **params)

@@ -55,7 +55,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from ...executive.backend import loaded_map
+from ...executive.backend import SiteMap
 from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, sonar_topic
 from ...geo.costmap import CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
@@ -72,8 +72,6 @@ N = ParamType.NUMBER
 T = TypeVar("T")
 #: the parameters the C-space and planner are built with
 _SITE_PARAMETERS = {"robot_radius", "margin", "unknown_is_free", "cost_weight", "iterations", "time_limit"}
-#: the service under which a run publishes its backend's ``map_path()`` (None: no map)
-MAP_PATH_SERVICE = "map_path"
 
 
 class SiteStore(Protocol):
@@ -161,11 +159,13 @@ class PlannerModule(Module):
               "after a plan with sonar obstacles, new insertions are refused for this long (s)", minimum=0.0),
     )
 
-    def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, sites: SiteStore | None = None,
-                 **params: Any) -> None:
-        """``sonars``: the robot's (default the default robot's); ``sites``: where the site's tables are kept
-        between runs (None: built in every run)."""
+    def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, site: SiteMap = SiteMap(),
+                 sites: SiteStore | None = None, **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's); ``site``: the backend's map (its ``map``
+        parameter, when given, wins); ``sites``: where the site's tables are kept between runs (None: built in
+        every run)."""
         super().__init__(runtime, **params)
+        self._site_map = site
         self._sites = sites
         import_graph_kernels()  # now, before the clock starts, not at the first route
         self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
@@ -379,14 +379,12 @@ class PlannerModule(Module):
 
     def _map_path(self) -> FilePath | None:
         given = self.params["map"]
-        if given:
-            return FilePath(given)
-        path = self.runtime.services.get(MAP_PATH_SERVICE)
-        return None if path is None else FilePath(path)
+        return FilePath(given) if given else self._site_map.path
 
     def _read_map(self, path: FilePath) -> CostMap:
-        known = loaded_map(self.runtime, path)
-        if known is not None:
+        """The map at ``path``: the backend's, already read, when it is that one (copied: the planner's own)."""
+        known = self._site_map.costmap
+        if known is not None and known.source is not None and FilePath(known.source).resolve() == path.resolve():
             return dataclasses.replace(known, cost=known.cost.copy(), extra=dict(known.extra))
         return load_map(path)
 

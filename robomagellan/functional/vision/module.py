@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...executive import topics
+from ...robot import RobotProfile
 from ...runtime.messages import ConeDetection, Image, Level, Odometry, Pose2D
 from ...runtime.module import Module
 from ...runtime.params import STALE_LIMIT, Param, ParamType
@@ -106,6 +107,13 @@ class VisionModule(Module):
               "frames are processed until this long after the last question about the cone (unless /cone has "
               "listeners), s", minimum=0.0),
     )
+
+    @staticmethod
+    def parameters_for(robot: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: its camera's mount (height, pitch, position ahead of the centre)."""
+        camera = robot.camera
+        return {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch),
+                "camera_forward": camera.mount.x}
 
     def __init__(self, runtime: Any, **params: Any) -> None:
         super().__init__(runtime, **params)

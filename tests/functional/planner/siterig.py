@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robomagellan.executive.backend import SiteMap
 from robomagellan.executive.kinematic import KinematicBackend
 from robomagellan.executive.topics import ODOM, ODOM_FILTERED, ORIGIN
 from robomagellan.functional.localization import LocalizationModule
@@ -102,8 +103,8 @@ class FieldBackend(KinematicBackend):
     def course_variables(self):
         return {"final.latitude": self.goal[0], "final.longitude": self.goal[1]}
 
-    def map_path(self) -> Path:
-        return self.map_yaml
+    def site(self) -> SiteMap:
+        return SiteMap(self.map_yaml)
 
 
 def field_costmap():

@@ -332,7 +332,7 @@ def test_route_failed_holds_from_a_request_without_route_until_the_next_request(
 
 
 def test_the_map_the_backend_already_read_is_copied_not_read_again_and_any_other_map_is_read(monkeypatch):
-    from robomagellan.executive.backend import LOADED_MAP_SERVICE
+    from robomagellan.executive.backend import SiteMap
     from robomagellan.functional.planner import module
 
     known = field_costmap()
@@ -342,8 +342,7 @@ def test_the_map_the_backend_already_read_is_copied_not_read_again_and_any_other
 
     def planners_map(path):
         runtime = Runtime(seed=0)
-        runtime.services[LOADED_MAP_SERVICE] = known
-        planner = runtime.add_module(PlannerModule, map=str(path))
+        planner = runtime.add_module(PlannerModule, map=str(path), site=SiteMap(SITE, known))
 
         async def main(rt):
             await rt.clock.sleep(0.1)

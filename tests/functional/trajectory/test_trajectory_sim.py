@@ -43,7 +43,7 @@ def in_the_way(obstacle, robot_width: float, y: float = 10.0) -> bool:
 def test_a_box_on_the_route_is_never_touched_in_the_simulator(tmp_path, robot, seed):
     result = follow_in_simulator(box_course(tmp_path, seed), seed, robot=robot)
     crate = result.backend.course.obstacles[0]
-    assert in_the_way(crate, result.backend.profile.width), "the test's box must block the straight route"
+    assert in_the_way(crate, result.backend.robot.width), "the test's box must block the straight route"
     assert result.backend.truth.collisions == []
     assert result.min_clearance(crate) > 0.05
     assert result.trajectory.goal_reached, f"did not get past the box in {result.ended:.0f} s"

@@ -248,11 +248,11 @@ def test_a_run_gives_vision_and_approach_the_camera_mount_of_its_robot_profile(r
     from robomagellan.executive.kinematic import KinematicBackend
     from robomagellan.sim import SimBackend
 
-    params = robot_parameters(SimBackend("fine_approach", robot))
+    params = robot_parameters(SimBackend("fine_approach", robot).robot)
     assert params["vision"] == pytest.approx({"camera_height": height, "camera_pitch": pitch, "camera_forward": forward})
     # and the approach no faster than the robot's top speed (the profiles' wheels.max_speed)
     assert params["approach"] == pytest.approx({"camera_forward": forward, "max_speed": top_speed})
-    assert robot_parameters(KinematicBackend()) == {}  # no robot profile: the defaults (Bruce's) hold
+    assert robot_parameters(KinematicBackend().robot) == {}  # no robot profile: the defaults (Bruce's) hold
 
 
 def test_on_demand_it_looks_only_while_asked_about_the_cone_or_listened_to(frames):

@@ -1,0 +1,155 @@
+"""What a run is made of, checked before anything starts: its configuration, library, plugins and files.
+
+Bad input - a behaviour that does not check, a plugin that does not load, a
+parameter file with a mistake, a report path that cannot be written, a
+viewer target that cannot be reached - is a :class:`SetupError` here, one
+clear message, before any module is created.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from ..fileio import ConfigError
+from ..functional import dance, velocity
+from ..functional.approach import actions as approach_actions
+from ..functional.approach.module import ApproachModule
+from ..functional.localization import LocalizationModule
+from ..functional.localization import actions as localization_actions
+from ..functional.planner import actions as planner_actions
+from ..functional.planner.module import PlannerModule
+from ..functional.trajectory import TrajectoryModule
+from ..functional.trajectory import actions as trajectory_actions
+from ..functional.vision import actions as vision_actions
+from ..functional.vision.module import VisionModule
+from ..hardware import actions as hardware_actions
+from ..mission import actions as mission_actions
+from ..organizational import builtins
+from ..organizational.checker import CheckResult, check_file
+from ..organizational.library import Library
+from ..organizational.plugins import Plugin, PluginError, add_plugin, load_plugin
+from ..runtime.module import Module
+from ..runtime.param_file import read_parameter_file
+
+if TYPE_CHECKING:
+    from ..viz.rerun_viewer import ViewerTarget
+
+#: the library every behaviour can use, module by module
+LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
+                   vision_actions, approach_actions, hardware_actions, mission_actions)
+#: functional modules every run hosts
+FUNCTIONAL_MODULES: tuple[type[Module], ...] = (velocity.VelocityArbiter, dance.Dance, LocalizationModule,
+                                                 PlannerModule, TrajectoryModule, VisionModule, ApproachModule)
+
+
+class SetupError(Exception):
+    """Bad input found before the run starts; ``str()`` is what to print."""
+
+
+@dataclass
+class RunConfig:
+    """What the command line (or a test, a sweep) asks of one run."""
+
+    behaviour: str
+    seed: int = 0
+    #: simulated seconds before the run is stopped
+    time_limit: float = 600.0
+    rate: float = 20.0
+    realtime: bool = False
+    watch: bool = False
+    plugins: Sequence[str] = ()
+    report: str | None = None
+    #: seconds at rest in a state the machine cannot leave before the run is over
+    settle: float = 1.0
+    #: where to stream the run to rerun (``--rerun``); None or off: no viewer at all
+    rerun: ViewerTarget | None = None
+    #: also draw the planner's search trees in rerun (``--rerun-trees``)
+    rerun_trees: bool = False
+    #: show the run's progress on ``out`` (a line on a terminal, a log line every 10 s elsewhere)
+    progress: bool = False
+    #: a YAML file of module parameters (``--params``; ``runtime/param_file.py``)
+    parameters: str | None = None
+
+    @property
+    def viewing(self) -> bool:
+        """Whether the run streams to rerun."""
+        return self.rerun is not None and self.rerun.enabled
+
+    def check(self) -> None:
+        """Refuse, before anything starts, what the run could not honour (raises SetupError)."""
+        check_report_path(self.report)
+        if self.viewing:
+            from ..viz.rerun_viewer import ViewerTargetError
+
+            try:
+                self.rerun.check()  # type: ignore[union-attr]
+            except ViewerTargetError as exc:
+                raise SetupError(str(exc)) from None
+        if not (self.rate > 0 and math.isfinite(self.rate)):
+            raise SetupError(f"--rate must be a positive number of Hz, got {self.rate}")
+        if not self.time_limit > 0:
+            raise SetupError(f"--time-limit must be > 0 s, got {self.time_limit}")
+
+
+def load_plugins(paths: Sequence[str]) -> list[Plugin]:
+    return [load_plugin(p) for p in paths]
+
+
+def build_library(plugins: Sequence[Plugin] = ()) -> Library:
+    library = Library()
+    for source in LIBRARY_SOURCES:
+        library.add_from(source)
+    for plugin in plugins:
+        add_plugin(library, plugin)
+    return library
+
+
+def run_modules(plugins: Sequence[Plugin] = ()) -> tuple[type[Module], ...]:
+    """The modules a run hosts besides the backend's: the functional ones, then the plugins'."""
+    return FUNCTIONAL_MODULES + tuple(m for plugin in plugins for m in plugin.modules)
+
+
+def module_parameters(path: str | None, plugins: Sequence[Plugin] = ()) -> dict[str, dict[str, Any]]:
+    """The user's parameter file, checked against the run's modules (raises SetupError); {} without one."""
+    if path is None:
+        return {}
+    try:
+        return read_parameter_file(path, run_modules(plugins))
+    except ConfigError as exc:
+        raise SetupError(str(exc)) from None
+
+
+def prepare(path: str, plugin_paths: Sequence[str] = ()) -> tuple[Library, list[Plugin], CheckResult]:
+    """Load plugins, build the library and check ``path`` (raises SetupError for plugins)."""
+    try:
+        plugins = load_plugins(plugin_paths)
+        library = build_library(plugins)
+    except PluginError as exc:
+        raise SetupError(str(exc)) from None
+    return library, plugins, check_file(path, library)
+
+
+def check_report_path(path: str | None) -> None:
+    """Refuse a ``--report`` path that could not be written at the run's end (raises SetupError)."""
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise SetupError(f"--report {path}: is a directory; give a file name such as report.json")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise SetupError(f"--report {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise SetupError(f"--report {path}: not writable")
+    # Permissions do not tell everything (root, read-only file systems): try, so no run is lost at its end.
+    existed = os.path.exists(path)
+    try:
+        with open(path, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise SetupError(f"--report {path}: not writable ({exc.strerror})") from None
+    if not existed:
+        os.remove(path)
