@@ -8,8 +8,10 @@ arguments, never by a name looked up at run time.
 
 from __future__ import annotations
 
+import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any, TextIO
 
 from ..executive import topics
@@ -35,6 +37,7 @@ from ..storage.planner_sites import PlannerSites
 from .setup import FUNCTIONAL_MODULES, RunConfig, SetupError, module_parameters, prepare
 
 if TYPE_CHECKING:
+    from ..bag.recorder import BagRecorder
     from ..viz.progress import ProgressLine
     from ..viz.rerun_viewer import RerunViewer
 
@@ -66,6 +69,8 @@ class RunContext:
     out: TextIO
     viewer: RerunViewer | None = None
     progress: ProgressLine | None = None
+    #: the bag every topic is recorded into (``--record``)
+    recorder: BagRecorder | None = None
     #: the run's diagnostics, for the report (``print`` output aside)
     diagnostics: list[dict[str, Any]] = field(default_factory=list)
     routes: RouteCounter = field(default_factory=RouteCounter)
@@ -120,7 +125,51 @@ def assemble(config: RunConfig, backend: Backend, out: TextIO) -> RunContext:
     if config.viewing:
         run.viewer = _install_viewer(run)
     _watch(run)
+    if config.record is not None:
+        run.recorder = _start_recorder(run)
     return run
+
+
+def run_metadata(run: RunContext) -> dict[str, str]:
+    """What a recording says about its run: the behaviour, its parameters, the robot, the course (all text)."""
+    from .. import __version__
+
+    def text(path: str | os.PathLike[str] | None) -> str:
+        try:
+            return "" if path is None else open(path, encoding="utf-8").read()
+        except OSError:
+            return ""
+
+    config, backend = run.config, run.backend
+    meta = {"robomagellan": __version__, "behaviour": config.behaviour, "behaviour_text": text(config.behaviour),
+            "parameters_file": config.parameters or "", "parameters": json.dumps(run.parameters),
+            "seed": str(config.seed), "backend": backend.name, "time_limit": str(config.time_limit),
+            "start_time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "course_variables": json.dumps(backend.course_variables(), default=str)}
+    if backend.robot is not None:
+        meta["robot_name"] = backend.robot.name
+        meta["robot"] = json.dumps(asdict(backend.robot), default=str)
+    if backend.course_name is not None:
+        meta["course"] = backend.course_name
+    if backend.course_file is not None:
+        meta["course_file"] = str(backend.course_file)
+        meta["course_text"] = text(backend.course_file)
+    if run.site.path is not None:
+        meta["map"] = str(run.site.path)
+    return meta
+
+
+def _start_recorder(run: RunContext) -> BagRecorder:
+    """Record every topic into the bag ``--record`` names (raises SetupError)."""
+    from ..bag.recorder import BagRecorder, RecordError
+
+    try:
+        recorder = BagRecorder(run.runtime, run.config.record, metadata=run_metadata(run),
+                               flush_period=run.config.record_flush)
+    except RecordError as exc:
+        raise SetupError(str(exc)) from None
+    recorder.start()
+    return recorder
 
 
 def _add_modules(runtime: Runtime, config: RunConfig, robot: RobotProfile | None, site: SiteMap,
@@ -151,7 +200,10 @@ def _add_modules(runtime: Runtime, config: RunConfig, robot: RobotProfile | None
 def _install_viewer(run: RunContext) -> RerunViewer:
     """Open the recording the configuration asks for and add the viewer module (raises SetupError)."""
     from ..geo.costmap import MapError, load_map
-    from ..viz.rerun_viewer import RerunViewer, ViewerTargetError, blueprint, open_recording
+    from ..viz.blueprint import blueprint
+    from ..viz.recording import Timeline, open_recording
+    from ..viz.rerun_viewer import RerunViewer
+    from ..viz.target import ViewerTargetError
 
     config, site, backend = run.config, run.site, run.backend
     try:
@@ -161,7 +213,8 @@ def _install_viewer(run: RunContext) -> RerunViewer:
     course = backend.course_name
     name = f"{os.path.basename(config.behaviour)}{f' on {course}' if course else ''}, seed {config.seed}"
     try:
-        recording = open_recording(config.rerun, name, blueprint(camera=backend.camera))
+        layout = blueprint(Timeline.name_for(run.runtime.simulated), costmap, camera=backend.camera)
+        recording = open_recording(config.rerun, name, layout)
     except ViewerTargetError as exc:
         raise SetupError(str(exc)) from None
     # Paced to the wall clock, someone is watching: send every sample at once rather than every 2 s.

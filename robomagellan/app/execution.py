@@ -111,6 +111,8 @@ def execute(run: RunContext, on_start: Callable[[Runtime, Controller], None] | N
 
     async def main(rt: Runtime) -> str:
         rt.spawn(controller.run(), "controller", critical=True)
+        if run.recorder is not None:
+            rt.spawn(run.recorder.keep_flushing(), "recorder")
         if watcher is not None:
             rt.spawn(watcher.run(), "watch")
         else:
@@ -129,6 +131,9 @@ def execute(run: RunContext, on_start: Callable[[Runtime, Controller], None] | N
             reason = runtime.run(main, until=config.time_limit)
     except KeyboardInterrupt:
         reason = "interrupted"
+    finally:
+        if run.recorder is not None:
+            run.recorder.close()
     wall = time.perf_counter() - started
     if run.progress is not None:
         run.progress.close()

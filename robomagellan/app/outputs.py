@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 from ..mission.report import RunReport, build_report, format_summary
@@ -26,6 +27,8 @@ def report_of(run: RunContext, execution: Execution) -> RunReport:
 def write_outputs(run: RunContext, execution: Execution) -> RunReport:
     """Build the report, store it in the recording (if any) and write ``--report`` (if asked)."""
     report = report_of(run, execution)
+    if run.recorder is not None:
+        report = dataclasses.replace(report, recording=run.recorder.summary())
     as_json = report.as_dict()
     if run.viewer is not None:
         problem = run.viewer.finish(as_json, format_summary(as_json))

@@ -36,7 +36,7 @@ from ..runtime.module import Module
 from ..runtime.param_file import read_parameter_file
 
 if TYPE_CHECKING:
-    from ..viz.rerun_viewer import ViewerTarget
+    from ..viz.target import ViewerTarget
 
 #: the library every behaviour can use, module by module
 LIBRARY_SOURCES = (builtins, velocity, dance, localization_actions, planner_actions, trajectory_actions,
@@ -73,6 +73,10 @@ class RunConfig:
     progress: bool = False
     #: a YAML file of module parameters (``--params``; ``runtime/param_file.py``)
     parameters: str | None = None
+    #: record every topic into this ROS 2 bag (a folder, ``--record``; ``bag/recorder.py``); None: no bag
+    record: str | None = None
+    #: write the bag to the disk every this many seconds (0: as its chunks fill, and at the end)
+    record_flush: float = 0.0
 
     @property
     def viewing(self) -> bool:
@@ -82,8 +86,15 @@ class RunConfig:
     def check(self) -> None:
         """Refuse, before anything starts, what the run could not honour (raises SetupError)."""
         check_report_path(self.report)
+        if self.record is not None:
+            from ..bag.recorder import RecordError, check_record_path
+
+            try:
+                check_record_path(self.record)
+            except RecordError as exc:
+                raise SetupError(str(exc)) from None
         if self.viewing:
-            from ..viz.rerun_viewer import ViewerTargetError
+            from ..viz.target import ViewerTargetError
 
             try:
                 self.rerun.check()  # type: ignore[union-attr]

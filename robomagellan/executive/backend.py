@@ -92,6 +92,8 @@ class Backend(Protocol):
     camera: bool
     #: the course's name (``site/course``), None without a course
     course_name: str | None
+    #: the course's ``world.yaml`` (a recording keeps it), None without a course file
+    course_file: Path | None
 
     def install(self, runtime: Runtime) -> None:
         """Add the executive modules and tasks to ``runtime`` (before it runs)."""

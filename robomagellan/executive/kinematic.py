@@ -110,6 +110,7 @@ class KinematicBackend:
     simulated = True
     camera = False
     course_name = None
+    course_file = None
     robot = None
 
     def __init__(self, **unicycle_params: Any) -> None:

@@ -43,13 +43,14 @@ class HardwareBackend:
     simulated = False
 
     def __init__(self, port: str, *, map_path: Path | None = None, course: Mapping[str, Any] | None = None,
-                 course_name: str | None = None, gps: Mapping[str, Any] | None = None,
+                 course_name: str | None = None, course_file: Path | None = None, gps: Mapping[str, Any] | None = None,
                  imu: Mapping[str, Any] | None = None, camera: Mapping[str, Any] | None = None,
                  robot: RobotProfile | None = None, **board_params: Any) -> None:
         self.port = port
         self._map_path = map_path
         self._course = dict(course or {})
         self.course_name = course_name
+        self.course_file = course_file
         self._board_params = board_params
         #: the GPS receiver's parameters, or None for no receiver
         self.gps = None if gps is None else dict(gps)

@@ -76,10 +76,15 @@ class RunReport:
     diagnostics: list[dict[str, Any]]
     #: the backend's own figures: its ground truth where it has any
     ground_truth: dict[str, Any]
+    #: the bag the run was recorded into (``--record``): its folder, topics and messages; None: not recorded
+    recording: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The report as the JSON of ``--report`` holds it (and a recording, and ``inspect`` reads back)."""
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        if self.recording is None:
+            del out["recording"]  # a run without --record says nothing of a recording
+        return out
 
 
 def build_report(*, end_reason: str, final_state: str, initial_state: str, sim_time_s: float, wall_time_s: float,

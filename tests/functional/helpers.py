@@ -187,6 +187,7 @@ class SyntheticBackend:
     robot = None
     camera = False
     course_name = None
+    course_file = None
 
     def __init__(self, *, boxes=(), truth: UnicycleTruth | None = None, noise: SensorNoise | None = None) -> None:
         self._kwargs = {"boxes": tuple(boxes), "truth": truth or UnicycleTruth(), "noise": noise}
