@@ -152,8 +152,8 @@ class World:
     cones: list[ConeState] = field(default_factory=list)
     movers: list[MoverState] = field(default_factory=list)
     contacts: list[Contact] = field(default_factory=list)
-    steps: int = 0
-    time: float = 0.0  # steps x dt, not a running sum: no drift over long runs
+    #: the runtime clock's time the world has been stepped to (it keeps no clock of its own: see ``step``)
+    time: float = 0.0
     distance: float = 0.0
     bumper_touching: int = 0
 
@@ -313,14 +313,17 @@ class World:
 
     # Stepping ----------------------------------------------------------------
 
-    def step(self, dt: float, left: float, right: float, drift: tuple[float, float] = (0.0, 0.0)) -> None:
-        """Advance ``dt`` with the wheels wanting ground speeds ``left`` / ``right`` (m/s).
+    def step(self, now: float, dt: float, left: float, right: float, drift: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Advance from ``now`` by ``dt`` with the wheels wanting ground speeds ``left`` / ``right`` (m/s).
 
-        ``drift`` (m/s, world frame) moves the ground under the tyres: a push
-        the wheels do not see (``SimBackend.push``).
+        ``now`` is the runtime clock's (the one clock of a run): people walk,
+        contacts and touches are stamped, on it. ``drift`` (m/s, world frame)
+        moves the ground under the tyres: a push the wheels do not see
+        (``SimBackend.push``).
         """
+        self.time = now
         for mover in self.movers:
-            mover.steer(self.time)
+            mover.steer(now)
         body, drive = self.robot.body, self.robot.drive
         v = 0.5 * (left + right)
         w = (right - left) / (2.0 * self.robot.half_track)
@@ -333,8 +336,7 @@ class World:
         _SET_VELOCITY(drive, (v * math.cos(angle) + drift[0], v * math.sin(angle) + drift[1]))
         _SET_ANGULAR_VELOCITY(drive, w)
         self.space.step(dt)
-        self.steps += 1
-        self.time = self.steps * dt
+        self.time = now + dt
         after = body.position
         self.distance += math.hypot(after.x - before.x, after.y - before.y)
         if self._watched:

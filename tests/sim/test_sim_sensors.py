@@ -271,8 +271,9 @@ def test_the_sensor_switch_shortcuts_agree_with_the_full_rules(mode, dropout):
     assert fast.dropped == full.dropped
 
 
-def _reference_step(world, dt, left, right):
+def _reference_step(world, now, dt, left, right):
     """World.step as first written: the drive body set through pymunk's attributes."""
+    world.time = now
     body, drive = world.robot.body, world.robot.drive
     v = 0.5 * (left + right)
     w = (right - left) / (2.0 * world.robot.half_track)
@@ -282,8 +283,7 @@ def _reference_step(world, dt, left, right):
     drive.velocity = (v * math.cos(angle), v * math.sin(angle))
     drive.angular_velocity = w
     world.space.step(dt)
-    world.steps += 1
-    world.time = world.steps * dt
+    world.time = now + dt
     after = body.position
     world.distance += math.hypot(after.x - before.x, after.y - before.y)
 
@@ -295,10 +295,10 @@ def test_the_worlds_shortcut_readings_and_step_agree_with_pymunks_own():
     course, robot = load_course("default", MAPS_ROOT), load_robot("bruce")
     fast, reference = World(course, robot), World(course, robot)
     rng = np.random.default_rng(4)
-    for _ in range(400):
+    for k in range(400):
         left, right = rng.uniform(-1.0, 1.5, 2)
-        fast.step(0.01, left, right)
-        _reference_step(reference, 0.01, left, right)
+        fast.step(k * 0.01, 0.01, left, right)
+        _reference_step(reference, k * 0.01, 0.01, left, right)
         assert fast.pose() == reference.pose() and fast.distance == reference.distance
         b = fast.robot.body
         local = b.velocity.rotated(-b.angle)
