@@ -142,6 +142,10 @@ class SimBackend:
     def course_name(self) -> str:
         return self.course.name
 
+    @property
+    def course_file(self) -> Path:
+        return self.course.path
+
     def site(self) -> SiteMap:
         """The course's site: its map.yaml and the map, already read (the planner and the viewer share it)."""
         return SiteMap(self.course.site.map_path, self.course.site.costmap)

@@ -25,6 +25,7 @@ from ..runtime import Runtime
 from ..runtime.messages import (
     Bool,
     Buttons,
+    CovarianceType,
     FixStatus,
     Image,
     Imu,
@@ -202,7 +203,8 @@ class GpsReceiver:
         else:
             lat, lon = site.frame.to_lat_lon(e, n)
             fix = NavSatFix(latitude=float(lat), longitude=float(lon), altitude=0.0, status=FixStatus.FIX,
-                            position_covariance=(var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4.0 * var), stamp=now)
+                            position_covariance=(var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4.0 * var),
+                            position_covariance_type=CovarianceType.DIAGONAL_KNOWN, stamp=now)
         self.outputs.publish("gps", topics.GPS_FIX, fix)
 
 
