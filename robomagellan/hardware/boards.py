@@ -58,6 +58,8 @@ _WATCHED_COUNTERS = {
 _HARMLESS_STOPS = (StopReason.DRIVING, StopReason.MANUAL_MODE, StopReason.NO_COMMAND_YET)
 #: the two boards boot together: the motor board's silence only counts after this long (board uptime)
 MOTOR_BOOT_GRACE_MS = 1000
+#: the robot whose geometry the parameters default to (the cli gives the --robot profile's)
+_ROBOT = default_robot()
 
 
 class BoardsModule(Module):
@@ -69,10 +71,11 @@ class BoardsModule(Module):
     PARAMETERS: ClassVar[tuple[Param, ...]] = (
         Param("port", ParamType.TEXT, "/dev/ttyACM0", "the sensor board's serial port"),
         Param("baudrate", ParamType.INTEGER, 115200, "must match the firmware (firmware/common/config.h)"),
-        Param("wheel_radius", ParamType.NUMBER, 0.06, "m", minimum=0.01),
-        Param("track_width", ParamType.NUMBER, 0.40, "effective track of the skid-steer robot, m", minimum=0.05),
-        Param("max_wheel_speed", ParamType.NUMBER, 1.2, "side speed limit, m/s, as the simulator's Bruce "
-              "(the firmware caps it at 5.5 rev/s)", minimum=0.0),
+        Param("wheel_radius", ParamType.NUMBER, _ROBOT.wheel_radius, "m (the robot profile's)", minimum=0.01),
+        Param("track_width", ParamType.NUMBER, _ROBOT.track_width,
+              "effective track of the skid-steer robot, m (the robot profile's)", minimum=0.05),
+        Param("max_wheel_speed", ParamType.NUMBER, _ROBOT.max_wheel_speed,
+              "side speed limit, m/s, the robot profile's (the firmware caps it at 5.5 rev/s)", minimum=0.0),
         Param("command_timeout", ParamType.NUMBER, 0.5, "a /cmd_vel older than this stops the wheels, s",
               minimum=0.05),
         Param("heartbeat_period", ParamType.NUMBER, 0.02, "heartbeat and setpoint period, s (firmware times "

@@ -22,15 +22,15 @@ SPEED_SAMPLE_PERIOD = 0.02
 
 @dataclass(frozen=True)
 class WheelGeometry:
-    """Wheel radius and the effective track of a skid-steer robot (m).
+    """Wheel radius and the effective track of a skid-steer robot (m), as its robot profile gives them.
 
-    Defaults: the Wild Thumper's 120 mm wheels; the effective track is wider
-    than the geometric one because the middle wheels scrub when turning
-    (calibrate by spinning on the spot, docs/hardware.md).
+    The effective track is wider than the geometric one because the middle
+    wheels scrub when turning (calibrate by spinning on the spot,
+    docs/hardware.md).
     """
 
-    wheel_radius: float = 0.06
-    track_width: float = 0.40
+    wheel_radius: float
+    track_width: float
 
     def __post_init__(self) -> None:
         if not (self.wheel_radius > 0 and self.track_width > 0):

@@ -137,8 +137,9 @@ class FilterConfig:
     #: time (s); the rest is white
     gps_bias_fraction: float = 0.8
     gps_bias_time: float = 60.0
-    #: gates: squared Mahalanobis distances above these are rejected
-    gps_gate: float = CHI2_999[2]
+    #: gates: squared Mahalanobis distances above these are rejected (the fixes' the 99.9 % chi-square of 2
+    #: degrees of freedom, 13.82, as the localization module has always rounded it)
+    gps_gate: float = 13.8
     heading_gate: float = CHI2_999[1]
     #: this many consecutive rejected fixes (headings) reset the position (heading)
     reset_after: int = 10

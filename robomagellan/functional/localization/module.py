@@ -47,6 +47,10 @@ from .filter import CompassHeading, Estimate, FilterConfig, FusionResult, GyroRa
 from .origin import OriginAverager, OriginFix
 
 N = ParamType.NUMBER
+#: the filter's defaults, declared once in its configuration
+_FILTER = FilterConfig()
+#: the module's parameters that are the filter's configuration, under the same names
+FILTER_PARAMETERS = ("gps_sigma", "gps_bias_fraction", "gps_bias_time", "gps_gate", "history")
 #: odom_ok's default: a hobby GPS's circular error probable. A 1-sigma below
 #: 1 m needs a better receiver (RTK, SBAS) than the robot carries.
 DEFAULT_MAX_SIGMA = 2.5
@@ -65,13 +69,14 @@ class LocalizationModule(Module):
         Param("origin_hold_off", N, 1.0, "a new origin request this soon after one was set is ignored, s",
               minimum=0.0),
         Param("odom_ok_sigma", N, DEFAULT_MAX_SIGMA, "odom_ok: position 1-sigma must be below this, m", minimum=0.0),
-        Param("gps_sigma", N, 1.5, "GPS 1-sigma when a fix reports no covariance, m", minimum=0.01),
-        Param("gps_bias_fraction", N, 0.8, "share of a fix's error variance that wanders slowly (the rest is white)",
-              minimum=0.0, maximum=0.99),
-        Param("gps_bias_time", N, 60.0, "correlation time of that wandering, s", minimum=1.0),
-        Param("gps_gate", N, 13.8, "squared Mahalanobis distance above which a fix is an outlier", minimum=1.0),
+        Param("gps_sigma", N, _FILTER.gps_sigma, "GPS 1-sigma when a fix reports no covariance, m", minimum=0.01),
+        Param("gps_bias_fraction", N, _FILTER.gps_bias_fraction,
+              "share of a fix's error variance that wanders slowly (the rest is white)", minimum=0.0, maximum=0.99),
+        Param("gps_bias_time", N, _FILTER.gps_bias_time, "correlation time of that wandering, s", minimum=1.0),
+        Param("gps_gate", N, _FILTER.gps_gate, "squared Mahalanobis distance above which a fix is an outlier",
+              minimum=1.0),
         Param("use_compass", ParamType.BOOLEAN, True, "fuse the IMU's absolute heading when it gives one"),
-        Param("history", N, 1.0, "readings up to this late are fused at their stamp, s", minimum=0.0),
+        Param("history", N, _FILTER.history, "readings up to this late are fused at their stamp, s", minimum=0.0),
         Param("odom_timeout", N, 0.5, "wheel odometry older than this is stale, s", minimum=0.01),
         Param("imu_timeout", N, 0.5, "IMU readings older than this are stale, s", minimum=0.01),
         Param("gps_timeout", N, 2.0, "no accepted fix for this long = dead reckoning, s", minimum=0.01),
@@ -107,9 +112,7 @@ class LocalizationModule(Module):
             self._averager = OriginAverager(self.params["origin_fixes"])
 
     def _filter_config(self) -> FilterConfig:
-        p = self.params
-        return FilterConfig(gps_sigma=p["gps_sigma"], gps_gate=p["gps_gate"], history=p["history"],
-                            gps_bias_fraction=p["gps_bias_fraction"], gps_bias_time=p["gps_bias_time"])
+        return FilterConfig(**{name: self.params[name] for name in FILTER_PARAMETERS})
 
     def _new_filter(self) -> PoseFilter:
         heading = self.params["initial_heading"]
@@ -118,7 +121,7 @@ class LocalizationModule(Module):
         return PoseFilter(self._filter_config(), time=0.0, heading=heading if self._heading_absolute else 0.0)
 
     def on_configure(self, changed: Mapping[str, Any]) -> None:
-        if set(changed) & {"gps_sigma", "gps_gate", "history", "gps_bias_fraction", "gps_bias_time"}:
+        if changed.keys() & set(FILTER_PARAMETERS):
             self.filter.config = self._filter_config()
 
     # The upper level's interface -------------------------------------------------

@@ -70,6 +70,8 @@ from .rrt import PlannerSettings, PlanResult, RoutePlanner
 
 N = ParamType.NUMBER
 T = TypeVar("T")
+#: the defaults the planner's parameters take (declared once, in the settings they configure)
+_INFLATION, _SEARCH = InflationSettings(), PlannerSettings()
 #: the parameters the C-space and planner are built with
 _SITE_PARAMETERS = {"robot_radius", "margin", "unknown_is_free", "cost_weight", "iterations", "time_limit"}
 
@@ -143,14 +145,16 @@ class PlannerModule(Module):
     enabled_at_start = True
     PARAMETERS = (
         Param("map", ParamType.TEXT, "", "the site's map.yaml (empty: the backend's map)"),
-        Param("robot_radius", N, 0.35, "obstacles grow by this (m)", minimum=0.0),
-        Param("margin", N, 0.1, "extra clearance on top of the radius (m)", minimum=0.0),
-        Param("unknown_is_free", ParamType.BOOLEAN, False, "plan through unknown map cells"),
-        Param("cost_weight", N, 1.0, "extra cost per metre through a cell of cost 100", minimum=0.0),
+        Param("robot_radius", N, _INFLATION.robot_radius, "obstacles grow by this (m)", minimum=0.0),
+        Param("margin", N, _INFLATION.margin, "extra clearance on top of the radius (m)", minimum=0.0),
+        Param("unknown_is_free", ParamType.BOOLEAN, _INFLATION.unknown_is_free, "plan through unknown map cells"),
+        Param("cost_weight", N, _INFLATION.cost_weight, "extra cost per metre through a cell of cost 100",
+              minimum=0.0),
         Param("latency", N, 0.2, "modelled planning time in simulation (s): the route comes this much later",
               minimum=0.0),
-        Param("iterations", ParamType.INTEGER, 20000, "search budget per plan (iterations)", minimum=1),
-        Param("time_limit", N, 1.0, "wall-clock limit per plan on the real robot (s)", minimum=0.01),
+        Param("iterations", ParamType.INTEGER, _SEARCH.max_iterations, "search budget per plan (iterations)",
+              minimum=1),
+        Param("time_limit", N, _SEARCH.time_limit_s, "wall-clock limit per plan on the real robot (s)", minimum=0.01),
         Param("pose_timeout", N, 1.0, "a pose older than this is not planned from (s)", minimum=0.01),
         Param("corner_tolerance", N, 5.0,
               "a bottom-left corner farther than this from the map's geo block is reported (m)", minimum=0.0),

@@ -46,6 +46,8 @@ from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMem
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
 N = ParamType.NUMBER
+#: the defaults the module's parameters take, declared once in what they configure (and the default robot's size)
+_TRACKER, _AVOIDANCE, _MEMORY, _ROBOT = TrackerConfig(), AvoidanceConfig(), ObstacleMemory(), default_robot()
 PATH_SOURCE = "path"
 MODES = {0: "stop", 1: "follow", 2: "follow_to_camera_goal", 3: "camera_approach", 4: "free_velocity"}
 FOLLOWING = (1, 2)
@@ -59,26 +61,28 @@ class TrajectoryModule(Module):
     enabled_at_start = True
     PARAMETERS = (
         Param("rate", N, 20.0, "control rate, Hz", minimum=1.0, maximum=200.0),
-        Param("max_speed", N, 1.0, "cruise speed, m/s", minimum=0.05),
-        Param("min_speed", N, 0.15, "slowest useful driving speed, m/s", minimum=0.0),
-        Param("max_angular", N, 1.2, "yaw rate limit, rad/s", minimum=0.05),
+        Param("max_speed", N, _TRACKER.max_speed, "cruise speed, m/s", minimum=0.05),
+        Param("min_speed", N, _TRACKER.min_speed, "slowest useful driving speed, m/s", minimum=0.0),
+        Param("max_angular", N, _TRACKER.max_angular, "yaw rate limit, rad/s", minimum=0.05),
         Param("max_accel", N, 0.8, "speed-up limit, m/s^2 (slowing down is never limited)", minimum=0.05),
         Param("max_angular_accel", N, 4.0, "yaw acceleration limit, rad/s^2", minimum=0.1),
-        Param("lookahead_time", N, 1.5, "pursuit lookahead = speed x this, s", minimum=0.1),
-        Param("min_lookahead", N, 0.6, "m", minimum=0.1),
-        Param("max_lookahead", N, 2.5, "m", minimum=0.1),
-        Param("rotate_threshold_deg", N, 60.0, "heading error that turns the robot in place, degrees",
-              minimum=5.0, maximum=180.0),
-        Param("goal_tolerance", N, 0.4, "the goal is reached within this distance, m", minimum=0.05),
-        Param("robot_length", N, 0.43, "footprint length, m", minimum=0.05),
-        Param("robot_width", N, 0.30, "footprint width, m", minimum=0.05),
+        Param("lookahead_time", N, _TRACKER.lookahead_time, "pursuit lookahead = speed x this, s", minimum=0.1),
+        Param("min_lookahead", N, _TRACKER.min_lookahead, "m", minimum=0.1),
+        Param("max_lookahead", N, _TRACKER.max_lookahead, "m", minimum=0.1),
+        Param("rotate_threshold_deg", N, round(math.degrees(_TRACKER.rotate_threshold), 6),
+              "heading error that turns the robot in place, degrees", minimum=5.0, maximum=180.0),
+        Param("goal_tolerance", N, _TRACKER.goal_tolerance, "the goal is reached within this distance, m",
+              minimum=0.05),
+        Param("robot_length", N, _ROBOT.length, "footprint length, m (the robot's)", minimum=0.05),
+        Param("robot_width", N, _ROBOT.width, "footprint width, m (the robot's)", minimum=0.05),
         Param("reference_offset", N, 0.0, "the pose's reference point ahead of the footprint's centre, m"),
-        Param("margin", N, 0.12, "clearance the avoider keeps around the footprint, m", minimum=0.0),
-        Param("stop_distance", N, 0.15, "collision monitor: stop when this close along the motion, m", minimum=0.0),
+        Param("margin", N, _AVOIDANCE.margin, "clearance the avoider keeps around the footprint, m", minimum=0.0),
+        Param("stop_distance", N, _AVOIDANCE.stop_distance,
+              "collision monitor: stop when this close along the motion, m", minimum=0.0),
         Param("blind_speed", N, 0.25, "speed limit while a side sonar is blind, m/s", minimum=0.0),
         Param("blind_sector_deg", N, 45.0, "sonars within this of straight ahead are 'ahead', degrees",
               minimum=0.0, maximum=90.0),
-        Param("memory_time", N, 5.0, "echoes are remembered this long, s", minimum=0.0),
+        Param("memory_time", N, _MEMORY.lifetime, "echoes are remembered this long, s", minimum=0.0),
         Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01,
               maximum=STALE_LIMIT),
         Param("odom_timeout", N, 0.5, "/odom older than this: remember echoes in the estimate's frame, s",
@@ -136,9 +140,7 @@ class TrajectoryModule(Module):
             max_speed=p["max_speed"], min_speed=min(p["min_speed"], p["max_speed"]), max_angular=p["max_angular"],
             lookahead_time=p["lookahead_time"], min_lookahead=p["min_lookahead"],
             max_lookahead=max(p["max_lookahead"], p["min_lookahead"]),
-            rotate_threshold=math.radians(p["rotate_threshold_deg"]),
-            rotate_exit=min(math.radians(25.0), 0.5 * math.radians(p["rotate_threshold_deg"])),
-            goal_tolerance=p["goal_tolerance"])
+            rotate_threshold=math.radians(p["rotate_threshold_deg"]), goal_tolerance=p["goal_tolerance"])
         self.avoider = ReactiveAvoider(self.footprint, AvoidanceConfig(margin=p["margin"],
                                                                        stop_distance=p["stop_distance"]))
         self.monitor = CollisionMonitor(self.footprint, stop_distance=p["stop_distance"],

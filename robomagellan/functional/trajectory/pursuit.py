@@ -31,6 +31,10 @@ from dataclasses import dataclass
 from ..polyline import Polyline
 
 
+#: the heading error under which a robot turning in place drives again, at most (rad)
+ROTATE_EXIT = math.radians(25.0)
+
+
 @dataclass(frozen=True, slots=True)
 class TrackerConfig:
     """Speeds in m/s, rates in rad/s, distances in m."""
@@ -43,7 +47,6 @@ class TrackerConfig:
     max_lookahead: float = 2.5
     #: a heading error above this turns the robot in place; below ``rotate_exit`` it drives again
     rotate_threshold: float = math.radians(60.0)
-    rotate_exit: float = math.radians(25.0)
     rotate_gain: float = 1.5
     min_rotate_speed: float = 0.3
     #: arcs tighter than this radius are driven proportionally slower
@@ -53,6 +56,12 @@ class TrackerConfig:
     goal_tolerance: float = 0.4
     #: how far ahead of the progress the nearest route point is searched
     search_window: float = 4.0
+
+    @property
+    def rotate_exit(self) -> float:
+        """The heading error under which a robot turning in place drives again: half the threshold, at most
+        ``ROTATE_EXIT`` (the hysteresis that keeps it from toggling)."""
+        return min(ROTATE_EXIT, 0.5 * self.rotate_threshold)
 
 
 @dataclass(frozen=True, slots=True)
