@@ -50,10 +50,8 @@ class KinematicRobot(Module):
         self._buttons = self.bus.advertise(topics.BUTTONS, Buttons)
         self._rf = self.bus.advertise(topics.RF, RfState)
         self._link = self.bus.advertise(topics.LINK, Bool)
-        self._unsubscribe = [
-            self.bus.listen(topics.CMD_VEL, Twist, lambda t: self.gate.accept(t, self.clock.now())),
-            self.bus.listen(topics.RF, RfState, self._rf_changed),
-        ]
+        self.listen(topics.CMD_VEL, Twist, lambda t: self.gate.accept(t, self.clock.now()))
+        self.listen(topics.RF, RfState, self._rf_changed)
 
     def _rf_changed(self, rf: RfState) -> None:
         self.gate.rf = rf
@@ -93,10 +91,6 @@ class KinematicRobot(Module):
         self.pose = Pose2D(x=x, y=y, theta=theta)
         self.distance += abs(v) * dt
         self.turned += dtheta
-
-    def on_stop(self) -> None:
-        for unsubscribe in self._unsubscribe:
-            unsubscribe()
 
 
 class KinematicBackend:

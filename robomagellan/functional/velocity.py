@@ -54,9 +54,8 @@ class VelocityArbiter(Module):
         self._latest: dict[str, tuple[Twist, float]] = {}
         self.active_source: str | None = None
         self._forward_pending = False
-        self._unsubscribe = [
-            self.bus.listen(topics.cmd_vel_source(s), Twist, self._receiver(s)) for s in SOURCES
-        ]
+        for s in SOURCES:
+            self.listen(topics.cmd_vel_source(s), Twist, self._receiver(s))
 
     def request(self, source: str, linear: float, angular: float) -> None:
         """Publish a request from ``source`` (what ``set_velocity`` does for ``manual``)."""
@@ -98,10 +97,6 @@ class VelocityArbiter(Module):
         async for _ in self.clock.rate(self.params["rate"]):
             if self.enabled:
                 self._forward()
-
-    def on_stop(self) -> None:
-        for unsubscribe in self._unsubscribe:
-            unsubscribe()
 
 
 @action("set_velocity", params=[

@@ -170,13 +170,6 @@ class CostMap:
                            field_name="geo")
         return fit_corners(self.image_corners_map(), self.geo, frame)
 
-    def with_cost(self, cost: np.ndarray) -> "CostMap":
-        """The same map with another grid of the same shape (an inflated copy, say)."""
-        if cost.shape != self.cost.shape:
-            raise ValueError(f"cost grid shape {cost.shape} differs from the map's {self.cost.shape}")
-        return CostMap(cost, self.resolution, self.origin, self.geo, self.source, self.mode, self.negate,
-                       self.occupied_thresh, self.free_thresh, self.extra)
-
 
 def fit_corners(map_corners: dict[str, tuple[float, float]], geo: GeoCorners, frame: LocalFrame) -> Transform2D:
     """Least-squares rigid transform (rotation + translation) from map corners to ENU."""

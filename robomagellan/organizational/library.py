@@ -14,7 +14,6 @@ from collections.abc import Iterable
 from typing import Any
 
 from ..declarations import CallSpec, Kind, LibraryError, VariableSpec, declared_call, declared_variable
-from ..runtime.params import did_you_mean
 
 
 class Library:
@@ -70,6 +69,3 @@ class Library:
 
     def names(self, kind: Kind | None = None) -> list[str]:
         return [s.name for s in self._calls.values() if kind is None or s.kind == kind]
-
-    def suggest(self, name: str, kind: Kind | None = None) -> str:
-        return did_you_mean(name, self.names(kind))

@@ -14,7 +14,7 @@ from lark import Lark, Token, Tree, UnexpectedCharacters, UnexpectedInput, Unexp
 
 from ..runtime.params import closest
 from .diagnostics import Problem, error
-from .source import LogicalLine, SourceError, SourceFile, logical_lines, read_source
+from .source import LogicalLine, SourceFile, logical_lines
 from .syntax import (SECTIONS, Alias, Argument, Behaviour, BodyLine, Call, Pos, SectionHeader, StateBody, StateDecl,
                      Value)
 
@@ -332,13 +332,3 @@ def parse_source(source: SourceFile) -> tuple[Behaviour, list[Problem]]:
         except _LineError as exc:
             problems.append(exc.problem)
     return behaviour, problems
-
-
-def parse_file(path: str) -> tuple[Behaviour | None, list[Problem], tuple[str, ...]]:
-    """Read and parse ``path``: (behaviour or None if unreadable, problems, source lines)."""
-    try:
-        source = read_source(path)
-    except SourceError as exc:
-        return None, [exc.problem], exc.lines
-    behaviour, problems = parse_source(source)
-    return behaviour, problems, source.lines

@@ -8,10 +8,8 @@ beam from it: one description, read by all.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from ..geo.planar import body_to_world
 
 
 @dataclass(frozen=True, slots=True)
@@ -21,8 +19,3 @@ class Mount:
     x: float
     y: float
     yaw: float = 0.0
-
-    def in_world(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
-        """The sensor's own pose (x, y, axis heading) for the body at ``(x, y, theta)``."""
-        wx, wy = body_to_world(x, y, math.cos(theta), math.sin(theta), self.x, self.y)
-        return wx, wy, theta + self.yaw

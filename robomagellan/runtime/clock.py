@@ -18,10 +18,22 @@ import contextvars
 import heapq
 import itertools
 import selectors
+import sys
 import time as _walltime
 import types
 from collections.abc import AsyncIterator, Callable
 from typing import Any
+
+
+#: the Python versions whose asyncio internals the virtual loop was written against and is tested on. There,
+#: and only if asyncio's handles still have exactly the fields :func:`_fill_handle` sets (checked once, at
+#: import: :func:`_handles_as_known`), the loop builds its timer and ready handles itself (a handle is made for
+#: every sleep and every wake-up); anywhere else it uses asyncio's own constructors - the same runs, a little
+#: slower. ``requires-python`` (pyproject.toml) says where the package runs at all.
+KNOWN_ASYNCIO = ((3, 11), (3, 12), (3, 13))
+#: the event-loop attributes the virtual loop reads and sets (every CPython asyncio since 3.8 has them)
+_LOOP_INTERNALS = ("_ready", "_scheduled", "_stopping", "_clock_resolution", "_selector", "_closed", "_debug",
+                   "_check_closed")
 
 
 @types.coroutine
@@ -131,6 +143,11 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         self._wall_anchor: tuple[float, float] | None = None  # (virtual, wall)
         self._sequence = itertools.count()
         super().__init__(selector=_VirtualSelector(self))
+        missing = [name for name in _LOOP_INTERNALS if not hasattr(self, name)]
+        if missing:
+            raise RuntimeError(f"the virtual-time loop does not support this Python's asyncio (Python "
+                               f"{sys.version.split()[0]} lacks {', '.join(missing)}): use Python "
+                               f"{' to '.join('.'.join(map(str, v)) for v in (KNOWN_ASYNCIO[0], KNOWN_ASYNCIO[-1]))}")
 
     def time(self) -> float:
         return self._now
@@ -155,7 +172,7 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
 
     def call_soon(self, callback, *args, context=None):
         """asyncio's ``call_soon``, with the handle built in one call (every task wake-up makes one)."""
-        if self._debug:
+        if self._debug or not _FAST_HANDLES:
             return super().call_soon(callback, *args, context=context)
         if self._closed:
             self._check_closed()
@@ -225,7 +242,7 @@ class _OrderedTimerHandle(asyncio.TimerHandle):
     __slots__ = ("_seq",)
 
     def __init__(self, when, callback, args, loop, context, seq):
-        if loop._debug:
+        if loop._debug or not _FAST_HANDLES:
             super().__init__(when, callback, args, loop, context=context)
         else:
             # TimerHandle.__init__'s fields, set here (a timer is made for every sleep);
@@ -269,6 +286,35 @@ def _fill_handle(handle: asyncio.Handle, callback, args, loop, context) -> None:
     handle._cancelled = False
     handle._repr = None
     handle._source_traceback = None
+
+
+def _handles_as_known() -> bool:
+    """Whether this Python is one of ``KNOWN_ASYNCIO`` and its handles hold exactly what ``_fill_handle`` sets."""
+    if sys.version_info[:2] not in KNOWN_ASYNCIO:
+        return False
+
+    class _QuietLoop:  # what Handle.__init__ asks of its loop
+        @staticmethod
+        def get_debug() -> bool:
+            return False
+
+    def fields(handle: asyncio.Handle) -> dict[str, object]:
+        slots = (name for cls in type(handle).__mro__ for name in getattr(cls, "__slots__", ()))
+        return {name: getattr(handle, name, _MISSING) for name in slots if name != "__weakref__"}
+
+    loop, context = _QuietLoop(), contextvars.copy_context()
+    try:
+        theirs = asyncio.Handle(print, ("a",), loop, context)  # type: ignore[arg-type]
+        ours = asyncio.Handle.__new__(asyncio.Handle)
+        _fill_handle(ours, print, ("a",), loop, context)
+    except Exception:  # a constructor asking for more than these fields
+        return False
+    return fields(ours) == fields(theirs)
+
+
+_MISSING = object()
+#: build handles by hand (see ``KNOWN_ASYNCIO``)
+_FAST_HANDLES = _handles_as_known()
 
 
 class _OffloadedJob:

@@ -6,19 +6,26 @@ enabled, failed) and reports results. Its long-running work is ``run()``, a
 coroutine the runtime starts and supervises: if it raises, the module is
 marked failed, the traceback is logged and published on ``/diagnostics``, and
 every other module keeps running.
+
+Teardown is the runtime's: a module registers what undoes its set-up
+(``on_cleanup``; ``listen`` does it for a bus listener) and the runtime runs
+those, newest first, right after the module's ``on_stop`` - no module keeps
+its own list of unsubscribe callables.
 """
 
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 from .messages import ModuleReport
 from .params import Param, ParameterError, ParamSet
 
 if TYPE_CHECKING:
     from .runtime import Runtime
+
+T = TypeVar("T")
 
 
 class ModuleStatus(enum.Enum):
@@ -56,6 +63,8 @@ class Module:
         self.failure: str | None = None
         self.last_report: dict[str, Any] = {}
         self._report_pub = runtime.bus.advertise(f"/modules/{self.name}/report", ModuleReport)
+        #: what undoes the module's set-up, in the order registered (the runtime runs them in reverse)
+        self._cleanups: list[Callable[[], object]] = []
 
     # The thesis's interface ---------------------------------------------------
 
@@ -94,6 +103,20 @@ class Module:
             ModuleReport(module=self.name, values=tuple(values.items()), stamp=self.clock.now())
         )
 
+    # Teardown ----------------------------------------------------------------
+
+    def on_cleanup(self, cleanup: Callable[[], object]) -> Callable[[], object]:
+        """Have the runtime call ``cleanup()`` when the module is torn down (after ``on_stop``, newest first).
+
+        Returns ``cleanup``. A cleanup that raises is logged; the others still run.
+        """
+        self._cleanups.append(cleanup)
+        return cleanup
+
+    def listen(self, topic: str, type_: type[T], callback: Callable[[T], None], *, passive: bool = False) -> None:
+        """``Bus.listen`` for as long as the module runs: the runtime unsubscribes it at teardown."""
+        self.on_cleanup(self.bus.listen(topic, type_, callback, passive=passive))
+
     # Hooks -------------------------------------------------------------------
 
     async def run(self) -> None:
@@ -109,7 +132,7 @@ class Module:
         """Called after ``configure`` with the parameters that were given."""
 
     def on_stop(self) -> None:
-        """Called once at shutdown (leave actuators safe here)."""
+        """Called once at shutdown, before the module's cleanups (leave actuators safe here)."""
 
     # Supervision -------------------------------------------------------------
 

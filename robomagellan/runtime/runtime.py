@@ -1,6 +1,11 @@
 """The runtime: one event loop, one clock, one bus, the modules and their tasks.
 
-The runtime owns every task it starts and tears them down in reverse order.
+The runtime owns every task it starts and tears them down in reverse order:
+at the end of a run each module (newest first) is stopped and its registered
+cleanups run (``Module.on_cleanup``, newest first), every task the runtime
+spawned is cancelled and awaited, then the runtime's own cleanups run and the
+bus closes; a task left on the loop by anyone else is cancelled and awaited
+too (and named in the log), so nothing outlives the run.
 It supervises modules: a module whose ``run()`` raises is marked failed, its
 traceback is logged and published on ``/diagnostics``, and the rest of the
 system keeps running. Randomness comes from one seed, split per name
@@ -50,6 +55,7 @@ class Runtime:
         self._diagnostics = self.bus.advertise("/diagnostics", Diagnostic)
         self._modules: dict[str, Module] = {}
         self._tasks: list[asyncio.Task] = []
+        self._cleanups: list[Callable[[], object]] = []
         self._started = False
         self._stop: asyncio.Future | None = None
         self.stop_reason: str | None = None
@@ -101,6 +107,14 @@ class Runtime:
     @property
     def modules(self) -> dict[str, Module]:
         return dict(self._modules)
+
+    def on_cleanup(self, cleanup: Callable[[], object]) -> Callable[[], object]:
+        """Call ``cleanup()`` at shutdown, after the modules' teardown and the tasks (newest first); returns it.
+
+        For what is set up outside a module (a backend's bus listener, say).
+        """
+        self._cleanups.append(cleanup)
+        return cleanup
 
     # Tasks -------------------------------------------------------------------
 
@@ -205,6 +219,7 @@ class Runtime:
             raise
         finally:
             try:
+                _cancel_leftover_tasks(loop)
                 loop.run_until_complete(loop.shutdown_asyncgens())
             finally:
                 self.clock.close()
@@ -225,13 +240,14 @@ class Runtime:
                 return await self.wait_stopped()
             main_task = asyncio.ensure_future(main(self))
             stop_task = asyncio.ensure_future(self.wait_stopped())
+            self._tasks.append(stop_task)
             try:
                 done, _ = await asyncio.wait({main_task, stop_task}, return_when=asyncio.FIRST_COMPLETED)
             except asyncio.CancelledError:
                 main_task.cancel()
                 raise
             finally:
-                stop_task.cancel()
+                stop_task.cancel()  # awaited with the runtime's tasks in shutdown()
             if main_task in done:
                 return main_task.result()
             main_task.cancel()
@@ -246,12 +262,14 @@ class Runtime:
             await self.shutdown()
 
     async def shutdown(self) -> None:
-        """Leave actuators safe, cancel every task (newest first), close the bus."""
+        """Tear the modules down (newest first: ``on_stop``, then their cleanups), cancel every task (newest
+        first), run the runtime's own cleanups, close the bus."""
         for module in reversed(list(self._modules.values())):
             try:
                 module.on_stop()
             except Exception:
                 log.error("module %s failed while stopping:\n%s", module.name, traceback.format_exc())
+            _drain(module._cleanups, f"module {module.name}")
         for task in reversed(self._tasks):
             task.cancel()
         for task in reversed(self._tasks):
@@ -262,5 +280,32 @@ class Runtime:
             except Exception:
                 log.error("task %s failed during shutdown:\n%s", task.get_name(), traceback.format_exc())
         self._tasks.clear()
+        _drain(self._cleanups, "runtime")
         self.bus.close()
         self._started = False
+
+
+def _drain(cleanups: list[Callable[[], object]], owner: str) -> None:
+    """Run ``cleanups`` newest first, emptying the list; one that raises is logged and the rest still run."""
+    while cleanups:
+        cleanup = cleanups.pop()
+        try:
+            cleanup()
+        except Exception:
+            log.error("%s: cleanup %s failed:\n%s", owner, getattr(cleanup, "__qualname__", repr(cleanup)),
+                      traceback.format_exc())
+
+
+def _cancel_leftover_tasks(loop: asyncio.AbstractEventLoop) -> None:
+    """Cancel and await what is still pending on ``loop`` once the run is over (tasks nobody owned)."""
+    leftover = [task for task in asyncio.all_tasks(loop) if not task.done()]
+    if not leftover:
+        return
+    log.warning("tasks left running at the end of the run, cancelled: %s",
+                ", ".join(sorted(task.get_name() for task in leftover)))
+    for task in leftover:
+        task.cancel()
+    try:
+        loop.run_until_complete(asyncio.gather(*leftover, return_exceptions=True))
+    except Exception:  # one that will not end (a stalled simulation): the run is over all the same
+        log.error("tasks left running did not end when cancelled:\n%s", traceback.format_exc())

@@ -122,7 +122,7 @@ class SimBackend:
         self.runtime = runtime
         course, robot, world = self.course, self.robot, self.world
         outputs = self.outputs = DeviceOutputs(runtime, course)
-        runtime.bus.listen(topics.CMD_VEL, Twist, self._on_cmd_vel)
+        runtime.on_cleanup(runtime.bus.listen(topics.CMD_VEL, Twist, self._on_cmd_vel))
         self.panel.outputs = outputs
         self.motors = MotorBoard(robot, self.gate, outputs, runtime.rng("sim/wheels"))
         self.camera_device = Camera(course, robot, world, outputs, runtime, self.truth, self.camera)

@@ -42,6 +42,7 @@ import cv2
 import numpy as np
 
 from .course import CONE_BASE, CONE_HEIGHT, BannerSpec, Course, Lighting, ObstacleSpec
+from ..geo.planar import body_to_world
 from ..robot.profile import CameraSpec
 from ..storage import arrays as stored_arrays
 from .wall_field import WallField
@@ -180,16 +181,22 @@ def noise_patterns(shape: tuple[int, int, int], sigma: float, count: int) -> np.
     return out
 
 
-@functools.lru_cache(maxsize=256)  # asked for the same few colours every frame
+@functools.lru_cache(maxsize=256)  # every renderer of a course (and the course check) asks for the same outlines
 def obstacle_outline(o: ObstacleSpec) -> np.ndarray:
-    """An obstacle's footprint as a polygon in the world (N x 2, metres): a box's corners, a cylinder's 24-gon."""
+    """An obstacle's footprint as a polygon in the world (N x 2, metres): a box's corners, a cylinder's 24-gon.
+
+    Read-only: the cache hands the same array to every caller, so none may change it (copy it to).
+    """
     c, s = math.cos(o.theta), math.sin(o.theta)
     if o.shape == "cylinder":
         a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
-        return np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
-    hl, hw = o.length / 2, o.width / 2
-    return np.array([(o.place.x + c * u - s * v, o.place.y + s * u + c * v)
-                     for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+        outline = np.stack([o.place.x + o.length / 2 * np.cos(a), o.place.y + o.length / 2 * np.sin(a)], axis=1)
+    else:
+        hl, hw = o.length / 2, o.width / 2
+        outline = np.array([body_to_world(o.place.x, o.place.y, c, s, u, v)
+                            for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))])
+    outline.flags.writeable = False
+    return outline
 
 
 def _background(m: CameraModel, gain: np.ndarray) -> np.ndarray:

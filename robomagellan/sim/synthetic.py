@@ -211,7 +211,7 @@ class SyntheticRobot(Module):
         self._pub_gps = self.bus.advertise(GPS_FIX, NavSatFix)
         self._pub_sonar = [self.bus.advertise(sonar_topic(n), Range) for n in SONAR_NAMES[: len(self.sonars)]]
         self._odom_pose = [self.truth.x, self.truth.y, self.truth.theta]
-        self._unlisten = self.bus.listen(self.params["command_topic"], Twist, self._on_command)
+        self.listen(self.params["command_topic"], Twist, self._on_command)
         self._push: tuple[float, float, float] | None = None
         #: sensors that stay silent ("odom", "imu", "gps", "sonar"): a test's stale input
         self.muted: set[str] = set(muted)
@@ -353,9 +353,6 @@ class SyntheticRobot(Module):
         ranges = self.sonar_ranges()
         for pub, mount, r in zip(self._pub_sonar, self.sonars, ranges):
             pub.publish(mount.reading(r, now))
-
-    def on_stop(self) -> None:
-        self._unlisten()
 
 
 class PerfectLocalization(Module):

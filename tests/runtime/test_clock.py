@@ -440,3 +440,44 @@ def test_an_instant_is_a_nanosecond_and_who_set_their_timer_first_wakes_first():
     woke, ticks = Runtime().run(main)
     assert woke == [("product", 0.6), ("literal", 0.6)]
     assert ticks[12] == 0.6 and all(t == round(t * 1e9) / 1e9 for t in ticks)
+
+
+def test_handles_are_built_by_hand_only_on_the_pythons_whose_asyncio_is_known(monkeypatch):
+    import sys
+
+    from robomagellan.runtime import clock
+
+    assert clock._FAST_HANDLES == (sys.version_info[:2] in clock.KNOWN_ASYNCIO)
+    monkeypatch.setattr(clock, "KNOWN_ASYNCIO", ())
+    assert not clock._handles_as_known()  # a Python not in the list: asyncio's own constructors
+
+
+def test_with_asyncios_own_handles_the_virtual_loop_runs_the_same_run(monkeypatch):
+    from robomagellan.runtime import clock
+
+    async def main(rt):
+        loop = asyncio.get_running_loop()
+        fired = []
+        for k in range(30):
+            loop.call_at(0.5 + (k % 4) * 0.25, fired.append, k)
+            loop.call_soon(fired.append, -k)
+        ticks = [now async for now in _first(rt.clock.rate(20.0), 7)]
+        await rt.clock.sleep(2.0)
+        return fired, ticks
+
+    fast = Runtime().run(main)
+    monkeypatch.setattr(clock, "_FAST_HANDLES", False)
+    loop = clock.VirtualTimeLoop()
+    try:
+        assert type(loop.call_soon(print)) is asyncio.Handle  # the fallback really runs
+    finally:
+        loop.close()
+    assert Runtime().run(main) == fast
+
+
+async def _first(ticks, n):
+    async for now in ticks:
+        yield now
+        n -= 1
+        if n == 0:
+            return

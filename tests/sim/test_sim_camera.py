@@ -236,3 +236,14 @@ def test_obstacles_filled_in_a_window_match_the_whole_grid_fill():
         _rasterise_on_the_whole_grid(renderer, spec, *grids[1])
         for ours, reference in zip(*grids):
             np.testing.assert_array_equal(ours, reference)
+
+
+def test_an_obstacles_cached_outline_cannot_be_changed_by_one_of_its_callers():
+    from robomagellan.sim.camera import obstacle_outline
+
+    course = next(c for c in ("default", "distractors", "three_cones") if load_course(c).obstacles)
+    o = load_course(course).obstacles[0]
+    first = obstacle_outline(o)
+    with pytest.raises(ValueError):
+        first[0, 0] += 1.0  # the cache hands this very array to the next caller
+    assert obstacle_outline(o) is first

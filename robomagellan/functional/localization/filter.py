@@ -35,17 +35,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ...geo.planar import wrap_angle
+
 X, Y, THETA, V, OMEGA, BIAS, GPS_E, GPS_N = range(8)
 STATE_SIZE = 8
 
 #: chi-square thresholds (99.9 % and 99 %), by dimension
 CHI2_999 = {1: 10.83, 2: 13.82}
 CHI2_99 = {1: 6.63, 2: 9.21}
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped into [-pi, pi]."""
-    return math.remainder(a, 2.0 * math.pi)
 
 
 # Measurements -----------------------------------------------------------------
@@ -314,50 +311,15 @@ class _Snapshot:
                          self.last_gyro, self.gps_rejections, self.heading_rejections, self.drift, self.track)
 
 
-def propagate(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
-    """The motion model: constant speed and yaw rate over ``dt`` (midpoint heading)."""
-    out = x.copy()
-    if heading_known:
-        mid = x[THETA] + 0.5 * x[OMEGA] * dt
-        out[X] += x[V] * dt * math.cos(mid)
-        out[Y] += x[V] * dt * math.sin(mid)
-    out[THETA] = wrap_angle(x[THETA] + x[OMEGA] * dt)
-    out[GPS_E:GPS_N + 1] *= gps_decay
-    return out
-
-
-def motion_jacobian(x: np.ndarray, dt: float, heading_known: bool = True, gps_decay: float = 1.0) -> np.ndarray:
-    """d propagate / d x."""
-    F = np.eye(STATE_SIZE)
-    F[GPS_E, GPS_E] = F[GPS_N, GPS_N] = gps_decay
-    F[THETA, OMEGA] = dt
-    if heading_known:
-        mid = x[THETA] + 0.5 * x[OMEGA] * dt
-        c, s = math.cos(mid), math.sin(mid)
-        vdt = x[V] * dt
-        F[X, THETA] = -vdt * s
-        F[X, V] = dt * c
-        F[X, OMEGA] = -vdt * s * 0.5 * dt
-        F[Y, THETA] = vdt * c
-        F[Y, V] = dt * s
-        F[Y, OMEGA] = vdt * c * 0.5 * dt
-    return F
-
-
 _IDENTITY = np.eye(STATE_SIZE)
 _H_TWIST = np.zeros((2, STATE_SIZE))
 _H_TWIST[0, V] = 1.0
 _H_TWIST[1, OMEGA] = 1.0
-_H_GYRO = np.zeros((1, STATE_SIZE))
-_H_GYRO[0, OMEGA] = 1.0
-_H_GYRO[0, BIAS] = 1.0
-_H_HEADING = np.zeros((1, STATE_SIZE))
-_H_HEADING[0, THETA] = 1.0
 _H_POSITION = np.zeros((2, STATE_SIZE))
 _H_POSITION[0, X] = _H_POSITION[0, GPS_E] = 1.0
 _H_POSITION[1, Y] = _H_POSITION[1, GPS_N] = 1.0
 
-#: where ``motion_jacobian`` puts its entries that are not the identity's, in
+#: where the motion model's Jacobian has entries that are not the identity's, in
 #: the order ``_predicted`` lists their values (flat indices of the 8x8)
 _JACOBIAN_ENTRIES = np.array([
     X * STATE_SIZE + THETA, X * STATE_SIZE + V, X * STATE_SIZE + OMEGA,
@@ -383,10 +345,6 @@ class _Instant:
 
 #: the state elements a scalar reading measures (``h`` is ones there): see ``_update_unit``
 _SPEED_READS, _GYRO_READS, _HEADING_READS = (V,), (OMEGA, BIAS), (THETA,)
-
-
-def _angle_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array([wrap_angle(float(a[0] - b[0]))])
 
 
 def _inverse_2x2(S: np.ndarray) -> np.ndarray:
@@ -620,9 +578,12 @@ class PoseFilter:
     def _predicted(self, x: np.ndarray, P: np.ndarray, dt: float, heading_known: bool, gps_bias_var: float):
         """The EKF's prediction over ``dt`` (sub-stepped): the unicycle moves the mean, its Jacobian the covariance.
 
-        ``propagate``, ``motion_jacobian`` and ``_process_noise`` written out
+        The motion model (constant speed and yaw rate over each sub-step, at
+        the midpoint heading), its Jacobian and ``_process_noise`` written out
         on Python floats (a numpy call per element costs more than the
-        arithmetic): the same numbers, in the same order. Returns new arrays.
+        arithmetic): the same numbers, in the same order, as their general
+        forms (``propagate``, ``motion_jacobian`` in
+        tests/functional/localization/reference_ekf.py). Returns new arrays.
         """
         c = self._config
         remaining = dt
@@ -698,19 +659,19 @@ class PoseFilter:
             return self._fuse_heading(s, m)
         return self._fuse_position(s, m)
 
-    def _update(self, s: _Snapshot, z: np.ndarray, H: np.ndarray, R: np.ndarray, *, gate: float | None = None,
-                angular: bool = False) -> FusionResult:
-        if H.shape[0] == 1:
-            return self._update_scalar(s, float(z[0]), H[0], float(R[0, 0]), gate, angular)
-        hx = H @ s.x
-        y = _angle_residual(z, hx) if angular else z - hx
+    def _update(self, s: _Snapshot, z: np.ndarray, H: np.ndarray, R: np.ndarray, *,
+                gate: float | None = None) -> FusionResult:
+        """A two-element reading (the wheels' speed and yaw rate, a GPS fix): the Kalman update, Joseph form.
+
+        One-element readings take ``_update_unit``.
+        """
+        y = z - H @ s.x
         PHt = s.P @ H.T
-        S = H @ PHt + R
-        S_inv = _inverse_2x2(S) if S.shape == (2, 2) else np.linalg.inv(S)
+        S_inv = _inverse_2x2(H @ PHt + R)
         d2 = float(y @ S_inv @ y)
         if gate is not None and d2 > gate:
             return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
-        # The Kalman update with the Joseph form of the covariance (stays positive semi-definite).
+        # The Joseph form of the covariance stays positive semi-definite.
         K = PHt @ S_inv
         I_KH = _IDENTITY - K @ H
         s.x = s.x + K @ y
@@ -719,33 +680,12 @@ class PoseFilter:
         s.P = 0.5 * (P + P.T)
         return FusionResult(True, "", math.sqrt(d2))
 
-    def _update_scalar(self, s: _Snapshot, z: float, h: np.ndarray, r: float, gate: float | None,
-                       angular: bool) -> FusionResult:
-        """One scalar reading (any ``h``): vectors, no matrix products.
-
-        The same update as the matrix form: with ``K = P h / S`` the Joseph
-        form ``(I - K h') P (I - K h')' + K r K'`` equals ``P - S K K'``,
-        and that is exactly symmetric as computed (no symmetrising needed).
-        """
-        y = z - float(h @ s.x)
-        if angular:
-            y = wrap_angle(y)
-        Ph = s.P @ h
-        S = float(h @ Ph) + r
-        d2 = y * y / S
-        if gate is not None and d2 > gate:
-            return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
-        K = Ph / S
-        s.x = s.x + K * y
-        s.x[THETA] = wrap_angle(s.x[THETA])
-        s.P = s.P - S * np.outer(K, K)
-        return FusionResult(True, "", math.sqrt(d2))
-
     def _update_unit(self, s: _Snapshot, z: float, reads: tuple[int, ...], r: float, gate: float | None = None,
                      angular: bool = False) -> FusionResult:
-        """``_update_scalar`` for a reading of one state element or the sum of two (every reading but GPS).
+        """The Kalman update of a reading of one state element or the sum of two (the gyro, the compass, the
+        wheels' speed alone).
 
-        ``h`` is ones at ``reads``: ``P h`` is a column of P (or the sum of
+        Its ``h`` is ones at ``reads``: ``P h`` is a column of P (or the sum of
         two) and ``h' x`` an element, no products with ``h``. Updates the
         state's arrays in place (they are the state's own: snapshots copy).
         """
@@ -765,8 +705,8 @@ class PoseFilter:
         d2 = y * y / S
         if gate is not None and d2 > gate:
             return FusionResult(False, f"outlier: innovation {math.sqrt(d2):.1f} sigma", math.sqrt(d2))
-        # the same operations as _update_scalar's (the same numbers to the
-        # last digit: a closed loop amplifies any difference), in place
+        # the same operations as the scalar update's general form (tests/functional/localization/
+        # reference_ekf.py: the same numbers to the last digit, as a closed loop amplifies any difference)
         K = Ph / S
         x += K * y
         theta = x.item(THETA)

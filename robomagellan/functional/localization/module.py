@@ -102,12 +102,10 @@ class LocalizationModule(Module):
         self._pub = self.bus.advertise(ODOM_FILTERED, Odometry)
         self._pub_origin = self.bus.advertise(ORIGIN, NavSatFix)
         self._warned: set[str] = set()
-        self._unlisten = [
-            self.bus.listen(ODOM, Odometry, self._on_odom),
-            self.bus.listen(IMU, Imu, self._on_imu),
-            self.bus.listen(GPS_FIX, NavSatFix, self._on_fix),
-            self.bus.listen(ROUTE, Path, self._on_route),
-        ]
+        self.listen(ODOM, Odometry, self._on_odom)
+        self.listen(IMU, Imu, self._on_imu)
+        self.listen(GPS_FIX, NavSatFix, self._on_fix)
+        self.listen(ROUTE, Path, self._on_route)
         if self.params["auto_origin"]:
             self._averager = OriginAverager(self.params["origin_fixes"])
 
@@ -353,7 +351,3 @@ class LocalizationModule(Module):
                     gyro_bias=est.gyro_bias, stale=tuple(s for s, v in self._stale.items() if v),
                     inputs_seen=tuple(s for s, t in self._last_input.items() if t > -math.inf),
                     **{k: v for k, v in self.counts.items()})
-
-    def on_stop(self) -> None:
-        for unlisten in self._unlisten:
-            unlisten()

@@ -456,14 +456,6 @@ class ConfigurationSpace:
             return False
         return self._safe[int(y) * self._stride + int(x)] >= 0.0
 
-    def grid_clearance(self, gx: float, gy: float) -> float:
-        """Clearance (cells) at a grid point's cell, 0 when blocked or off the map."""
-        x = gx + 1.0
-        y = gy + 1.0
-        if not (0.0 <= x < self._stride and 0.0 <= y < self.height + 2):
-            return 0.0
-        return max(self._safe[int(y) * self._stride + int(x)] + _SQRT2, 0.0)
-
     def grid_segment_cost(self, gx0: float, gy0: float, gx1: float, gy1: float) -> float:
         """A free segment's cost (cells): its length, weighted by the cells' penalties."""
         length = math.hypot(gx1 - gx0, gy1 - gy0)

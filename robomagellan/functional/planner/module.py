@@ -174,7 +174,7 @@ class PlannerModule(Module):
         import_graph_kernels()  # now, before the clock starts, not at the first route
         self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         self._route_pub = self.bus.advertise(ROUTE, Path)
-        self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
+        self.listen(ORIGIN, NavSatFix, self._on_origin)
         self._costmap: CostMap | None = None
         self._site: _Site | None = None
         self._site_problem = ""
@@ -505,10 +505,6 @@ class PlannerModule(Module):
     def on_configure(self, changed) -> None:
         if _SITE_PARAMETERS & set(changed):
             self._site = None  # built again, with the new settings, when next needed
-
-    def on_stop(self) -> None:
-        for unlisten in self._unlisten:
-            unlisten()
 
 
 def route_message(result: PlanResult, robot: tuple[float, float], to_local: Transform2D, stamp: float) -> Path:

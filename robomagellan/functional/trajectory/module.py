@@ -120,8 +120,8 @@ class TrajectoryModule(Module):
         self._echo_key: tuple[float, ...] | None = None
         self._echo_points = np.zeros((0, 2))
         self._origin: tuple[float, float] | None = None
-        self._unlisten = [self.bus.listen(ROUTE, Path, self._on_route), self.bus.listen(ORIGIN, NavSatFix,
-                                                                                        self._on_origin)]
+        self.listen(ROUTE, Path, self._on_route)
+        self.listen(ORIGIN, NavSatFix, self._on_origin)
         # Fix the types of the topics read through ``latest``: a publisher of
         # anything else then fails at its end, not here mid-control.
         for topic, type_ in [*((t, Range) for t in self._sonar_topics), (ODOM_FILTERED, Odometry), (ODOM, Odometry)]:
@@ -408,7 +408,3 @@ class TrajectoryModule(Module):
                     heading_error=cmd.heading_error, goal_reached=cmd.goal_reached, rotating=cmd.rotating,
                     avoidance=action, clearance=clearance, blind=tuple(blind), stopped_by=stop, holding="",
                     remembered=len(self.memory))
-
-    def on_stop(self) -> None:
-        for unlisten in self._unlisten:
-            unlisten()

@@ -131,7 +131,7 @@ class VisionModule(Module):
         self._last_diagnostic: dict[str, float] = {}
         self._misplaced: deque[bool] = deque(maxlen=MISPLACED_WINDOW)
         self._cone_pub = self.bus.advertise(topics.CONE, ConeDetection)
-        self._unlisten = self.bus.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
+        self.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
         self._asked_until = -math.inf
         self._asked = asyncio.Event()
 
@@ -145,9 +145,6 @@ class VisionModule(Module):
     def on_configure(self, changed: Mapping[str, Any]) -> None:
         if changed.keys() & {"camera_height", "camera_pitch", "camera_forward", "cone_height", "cone_base_radius"}:
             self.detector = self._make_detector()
-
-    def on_stop(self) -> None:
-        self._unlisten()
 
     # The frame loop ------------------------------------------------------------
 

@@ -16,8 +16,10 @@ import pytest
 from robomagellan.functional.localization import filter as ekf
 from robomagellan.functional.localization.filter import (
     BIAS, OMEGA, STATE_SIZE, THETA, V, CompassHeading, FilterConfig, GyroRate, PoseFilter, PositionFix, WheelTwist,
-    motion_jacobian, propagate, wrap_angle,
+    wrap_angle,
 )
+
+from .reference_ekf import H_GYRO, H_HEADING, motion_jacobian, propagate, update_scalar
 
 
 def random_belief(rng) -> tuple[np.ndarray, np.ndarray]:
@@ -67,8 +69,8 @@ def test_a_zero_step_prediction_returns_copies():
 @pytest.mark.parametrize("seed", range(5))
 @pytest.mark.parametrize("reads, h, angular", [
     (ekf._SPEED_READS, ekf._H_TWIST[0], False),
-    (ekf._GYRO_READS, ekf._H_GYRO[0], False),
-    (ekf._HEADING_READS, ekf._H_HEADING[0], True),
+    (ekf._GYRO_READS, H_GYRO[0], False),
+    (ekf._HEADING_READS, H_HEADING[0], True),
 ])
 def test_a_one_element_reading_updates_exactly_as_the_general_scalar_update(seed, reads, h, angular):
     rng = np.random.default_rng(200 + seed)
@@ -80,7 +82,7 @@ def test_a_one_element_reading_updates_exactly_as_the_general_scalar_update(seed
     filt = PoseFilter()
     general = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
     fast = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
-    expected = filt._update_scalar(general, z, h, r, None, angular)
+    expected = update_scalar(general, z, h, r, None, angular)
     got = filt._update_unit(fast, z, reads, r, None, angular)
     assert got == expected
     assert np.array_equal(fast.x, general.x)
@@ -93,7 +95,7 @@ def test_a_one_element_reading_is_gated_like_the_general_one():
     z = x[THETA] + 20 * math.sqrt(P[THETA, THETA])
     general = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
     fast = ekf._Snapshot(time=0.0, x=x.copy(), P=P.copy(), heading_known=True)
-    expected = filt._update_scalar(general, z, ekf._H_HEADING[0], 0.01, 10.83, True)
+    expected = update_scalar(general, z, H_HEADING[0], 0.01, 10.83, True)
     got = filt._update_unit(fast, z, ekf._HEADING_READS, 0.01, 10.83, True)
     assert not got.accepted and got == expected
     assert np.array_equal(fast.x, x) and np.array_equal(fast.P, P)
@@ -101,8 +103,8 @@ def test_a_one_element_reading_is_gated_like_the_general_one():
 
 def test_the_reading_sets_name_the_elements_their_readings_measure():
     assert ekf._SPEED_READS == (V,) and ekf._GYRO_READS == (OMEGA, BIAS) and ekf._HEADING_READS == (THETA,)
-    for reads, H in [(ekf._SPEED_READS, ekf._H_TWIST[:1]), (ekf._GYRO_READS, ekf._H_GYRO),
-                     (ekf._HEADING_READS, ekf._H_HEADING)]:
+    for reads, H in [(ekf._SPEED_READS, ekf._H_TWIST[:1]), (ekf._GYRO_READS, H_GYRO),
+                     (ekf._HEADING_READS, H_HEADING)]:
         assert set(np.flatnonzero(H[0])) == set(reads) and np.all(H[0][list(reads)] == 1.0)
 
 

@@ -14,8 +14,10 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from robomagellan.functional.localization import filter as ekf
 from robomagellan.functional.localization.filter import (
-    BIAS, GPS_E, GPS_N, OMEGA, STATE_SIZE, THETA, V, X, Y, FilterConfig, PoseFilter, motion_jacobian, propagate,
+    BIAS, GPS_E, GPS_N, OMEGA, STATE_SIZE, THETA, V, X, Y, FilterConfig, PoseFilter,
 )
+
+from .reference_ekf import H_GYRO, motion_jacobian, propagate, update_scalar
 
 
 def random_belief(rng) -> tuple[np.ndarray, np.ndarray]:
@@ -57,7 +59,7 @@ def test_prediction_equals_filterpys_with_the_same_jacobian_and_process_noise(se
 def test_update_equals_filterpys(seed, reading):
     rng = np.random.default_rng(100 + seed)
     x, P = random_belief(rng)
-    H = {"gyro": ekf._H_GYRO, "wheels": ekf._H_TWIST, "gps": ekf._H_POSITION}[reading]
+    H = {"gyro": H_GYRO, "wheels": ekf._H_TWIST, "gps": ekf._H_POSITION}[reading]
     m = H.shape[0]
     z = H @ x + rng.normal(0, 0.3, m)
     B = rng.normal(0, 0.2, (m, m))
@@ -66,7 +68,10 @@ def test_update_equals_filterpys(seed, reading):
     ref.dim_z = m
     ref.update(z, HJacobian=lambda _x: H, Hx=lambda s: H @ s, R=R)
     s = snapshot(x, P)
-    result = PoseFilter(FilterConfig())._update(s, z, H, R)
+    if m == 1:  # the general scalar update the filter's one-element fast path equals (test_filter_fast_paths)
+        result = update_scalar(s, float(z[0]), H[0], float(R[0, 0]), None, False)
+    else:
+        result = PoseFilter(FilterConfig())._update(s, z, H, R)
     assert result.accepted
     expected_x = ref.x.copy()
     expected_x[THETA] = math.remainder(expected_x[THETA], 2 * math.pi)

@@ -64,7 +64,7 @@ class StandInLocalization(LocalizationModule):
         self._filtered = self.bus.advertise(ODOM_FILTERED, Odometry)
         self._origin = self.bus.advertise(ORIGIN, NavSatFix)
         self._odom: Pose2D | None = None
-        self._unlisten = self.bus.listen(ODOM, Odometry, lambda m: setattr(self, "_odom", m.pose))
+        self.listen(ODOM, Odometry, lambda m: setattr(self, "_odom", m.pose))
 
     @property
     def origin_received(self) -> bool:
@@ -82,9 +82,6 @@ class StandInLocalization(LocalizationModule):
                                        frame_id="map", stamp=self.clock.now()))
         async for now in self.clock.rate(self.params["rate"]):
             self._filtered.publish(Odometry(pose=self.current(), frame_id="map", stamp=now))
-
-    def on_stop(self) -> None:
-        self._unlisten()
 
 
 class FieldBackend(KinematicBackend):
