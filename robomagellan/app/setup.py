@@ -9,12 +9,11 @@ clear message, before any module is created.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from ..fileio import ConfigError
+from ..fileio import ConfigError, check_output_file
 from ..functional import dance, velocity
 from ..functional.approach import actions as approach_actions
 from ..functional.approach.module import ApproachModule
@@ -85,7 +84,7 @@ class RunConfig:
 
     def check(self) -> None:
         """Refuse, before anything starts, what the run could not honour (raises SetupError)."""
-        check_report_path(self.report)
+        check_report_path(self.report, (self.behaviour, self.parameters, *self.plugins))
         if self.record is not None:
             from ..bag.recorder import RecordError, check_record_path
 
@@ -144,23 +143,11 @@ def prepare(path: str, plugin_paths: Sequence[str] = ()) -> tuple[Library, list[
     return library, plugins, check_file(path, library)
 
 
-def check_report_path(path: str | None) -> None:
-    """Refuse a ``--report`` path that could not be written at the run's end (raises SetupError)."""
+def check_report_path(path: str | None, inputs: Sequence[str | None] = ()) -> None:
+    """Refuse a ``--report`` path that cannot take the report, or that is one of the run's ``inputs``."""
     if path is None:
         return
-    if os.path.isdir(path):
-        raise SetupError(f"--report {path}: is a directory; give a file name such as report.json")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise SetupError(f"--report {path}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise SetupError(f"--report {path}: not writable")
-    # Permissions do not tell everything (root, read-only file systems): try, so no run is lost at its end.
-    existed = os.path.exists(path)
     try:
-        with open(path, "a", encoding="utf-8"):
-            pass
-    except OSError as exc:
-        raise SetupError(f"--report {path}: not writable ({exc.strerror})") from None
-    if not existed:
-        os.remove(path)
+        check_output_file(path, "--report", tuple(inputs))
+    except ConfigError as exc:
+        raise SetupError(str(exc)) from None

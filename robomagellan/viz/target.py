@@ -10,8 +10,9 @@ import os
 import socket
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 from urllib.parse import urlsplit
+
+from ..fileio import ConfigError, check_output_file
 
 DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
 _URL_SCHEMES = ("rerun", "rerun+http", "rerun+https")
@@ -45,8 +46,13 @@ class ViewerTarget:
                                         "e.g. save:run.rrd")
             return cls("save", where)
         if sep and kind == "connect":
-            scheme = urlsplit(where).scheme
-            if scheme not in _URL_SCHEMES or not urlsplit(where).hostname:
+            try:
+                url = urlsplit(where)
+                url.port  # noqa: B018 - raises ValueError for a port out of 0..65535 or not a number
+            except ValueError as exc:
+                raise ViewerTargetError(f"--rerun connect:{where}: {exc} (expected a viewer's URL such as "
+                                        f"{DEFAULT_CONNECT_URL})") from None
+            if url.scheme not in _URL_SCHEMES or not url.hostname:
                 raise ViewerTargetError(f"--rerun connect:{where}: expected a viewer's URL such as "
                                         f"{DEFAULT_CONNECT_URL}")
             return cls("connect", where)
@@ -60,14 +66,10 @@ class ViewerTarget:
     def check(self) -> None:
         """Raise :class:`ViewerTargetError` now if the recording cannot go where asked."""
         if self.kind == "save":
-            path = Path(self.where)
-            if path.is_dir():
-                raise ViewerTargetError(f"--rerun save:{self.where}: is a directory; give a file such as run.rrd")
-            folder = path.absolute().parent
-            if not folder.is_dir():
-                raise ViewerTargetError(f"--rerun save:{self.where}: folder {folder} does not exist")
-            if not _writable(path):
-                raise ViewerTargetError(f"--rerun save:{self.where}: not writable")
+            try:
+                check_output_file(self.where, "--rerun save:")
+            except ConfigError as exc:
+                raise ViewerTargetError(str(exc)) from None
         elif self.kind == "spawn":
             if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or
                                                          os.environ.get("WAYLAND_DISPLAY")):
@@ -81,9 +83,3 @@ class ViewerTarget:
             except OSError as exc:
                 raise ViewerTargetError(f"--rerun connect:{self.where}: no rerun viewer answers there "
                                         f"({exc.strerror or exc}); start one with: rerun") from None
-
-
-def _writable(path: Path) -> bool:
-    if path.exists():
-        return os.access(path, os.W_OK)
-    return os.access(path.absolute().parent, os.W_OK)
