@@ -263,7 +263,8 @@ class Camera:
         if self.outputs.silent("camera", now):
             return
         world = self.world
-        img, frame_truth = self.renderer.render(world.pose(), world.cones, world.movers, stamp=now)
+        img, frame_truth = self.renderer.render(world.pose(), world.cones, world.movers, stamp=now,
+                                                yaw_rate=world.body_twist()[2])
         self.truth.frames.append(frame_truth)
         self.outputs.publish("camera", topics.CAMERA_IMAGE, Image(data=img, horizontal_fov=self.model.hfov, stamp=now))
 
