@@ -34,7 +34,7 @@ from ..runtime.messages import Path as PathMsg
 from ..runtime.param_file import merged
 from ..runtime.params import ParameterError
 from ..storage.planner_sites import PlannerSites
-from .setup import FUNCTIONAL_MODULES, RunConfig, SetupError, module_parameters, prepare
+from .setup import FUNCTIONAL_MODULES, RunConfig, SetupError, check_planner_map, module_parameters, prepare
 
 if TYPE_CHECKING:
     from ..bag.recorder import BagRecorder
@@ -110,6 +110,8 @@ def assemble(config: RunConfig, backend: Backend, out: TextIO) -> RunContext:
     if any(p.severity == "warning" for p in result.problems):
         out.write(format_report(result.path, result.problems, result.lines))
     user_parameters = module_parameters(config.parameters, plugins)
+    if user_parameters.get("planner", {}).get("map"):
+        check_planner_map(user_parameters["planner"]["map"], backend.site().path, config.parameters)
     simulated = backend.simulated
     runtime = Runtime(seed=config.seed, simulated=simulated,
                       realtime_factor=1.0 if config.realtime and simulated else None)

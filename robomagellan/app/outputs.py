@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 
+from ..fileio import write_json
 from ..mission.report import RunReport, build_report, format_summary
 from .assembly import RunContext
 from .execution import Execution
@@ -20,7 +20,7 @@ def report_of(run: RunContext, execution: Execution) -> RunReport:
         transitions=[t.as_dict() for t in controller.transitions], truth=truth,
         routes=run.routes.routes, goals=run.routes.goals, behaviour=run.config.behaviour, backend=run.backend.name,
         seed=run.config.seed, diagnostics=run.diagnostics, start_time=truth.get("start_time", 0.0),
-        parameters=run.parameters,
+        parameters=run.parameters, failed_modules=[n for n, m in run.runtime.modules.items() if m.failed],
     )
 
 
@@ -35,7 +35,10 @@ def write_outputs(run: RunContext, execution: Execution) -> RunReport:
         if problem:
             run.out.write(problem + "\n")
     if run.config.report is not None:
-        with open(run.config.report, "w", encoding="utf-8") as f:
-            json.dump(as_json, f, indent=2, ensure_ascii=False)
-            f.write("\n")
+        try:
+            write_json(run.config.report, as_json)
+        except OSError as exc:  # a full disk, a folder gone: the run is not lost, its summary is still printed
+            report = dataclasses.replace(report, report_error=f"--report {run.config.report}: the report could not "
+                                                              f"be written ({exc.strerror or exc}); the run's summary "
+                                                              "is above")
     return report
