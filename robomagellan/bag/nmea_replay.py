@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..executive import topics
+from ..executive.backend import SiteMap
 from ..hardware.gps import GpsReceiverModule
 from ..hardware.gps_check import DEFAULT_BAUD, DRAIN, LogReplay
 from ..runtime import Runtime
@@ -73,7 +74,11 @@ class NmeaReplayBackend:
 
     name = "replay"
     simulated = True
-    profile = None
+    #: a receiver's log describes no robot, no course, no camera
+    robot = None
+    camera = False
+    course_name = None
+    course_file = None
 
     def __init__(self, path: str | Path, baudrate: int = DEFAULT_BAUD) -> None:
         self.path = Path(path)
@@ -101,7 +106,10 @@ class NmeaReplayBackend:
     def course_variables(self) -> dict[str, Any]:
         return {}
 
-    def map_path(self) -> Path | None:
+    def site(self) -> SiteMap:
+        return SiteMap()
+
+    def ground_truth(self) -> None:
         return None
 
     def summary(self) -> dict[str, Any]:

@@ -96,11 +96,11 @@ def main(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise ConfigError(out, f"cannot be written ({exc.strerror})") from None
         backend = SimBackend(out, args.robot, camera=False)  # every check of a run's world
-        legs = course_route(backend.course, backend.profile, cspace)
+        legs = course_route(backend.course, backend.robot, cspace)
         if args.png:
             write_image(args.png, draw_course(backend.course, cspace, legs))
     except (ConfigError, GenerationError) as exc:
         print(exc if isinstance(exc, ConfigError) else f"{args.site}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    sys.stdout.write(describe(backend.course, backend.profile, legs, backend.course_variables()))
+    sys.stdout.write(describe(backend.course, backend.robot, legs, backend.course_variables()))
     return EXIT_OK

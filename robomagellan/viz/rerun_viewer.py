@@ -34,6 +34,7 @@ import numpy as np
 import rerun as rr
 
 from ..executive import topics
+from ..executive.backend import GroundTruth
 from ..functional.planner.module import PlannerModule
 from ..functional.planner.routes import RouteCounter
 from ..geo.costmap import CostMap, Transform2D
@@ -84,7 +85,9 @@ class RerunViewer(Module):
     CAMERA_STALE = 1.5
 
     def __init__(self, runtime, *, recording: Any, costmap: CostMap | None = None,
-                 robot: RobotProfile | None = None, trees: bool = False, batch: float = 2.0) -> None:
+                 robot: RobotProfile | None = None, truth: GroundTruth | None = None, trees: bool = False,
+                 batch: float = 2.0) -> None:
+        """``robot``: the robot drawn (default the default robot); ``truth``: the backend's ground truth, if any."""
         super().__init__(runtime)
         self.rec = recording
         self.costmap = costmap
@@ -94,7 +97,7 @@ class RerunViewer(Module):
         self.trees = trees
         self.batch = batch
         self._timeline: Timeline | None = None
-        self.truth = runtime.services.get("ground_truth")
+        self.truth = truth
         self._local: Transform2D | None = None  # map -> the robot's local frame, once its origin is set
         self._origin: tuple[float, float, float] | None = None
         self._poses = {name: Poses(name) for name in (rrd.ROBOT, rrd.ESTIMATE)}

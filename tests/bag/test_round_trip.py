@@ -46,7 +46,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory):
 
 def test_the_bag_holds_every_message_exactly_as_published(recorded) -> None:
     folder, published, outcome = recorded
-    assert outcome.report["recording"]["path"] == str(folder)
+    assert outcome.as_dict()["recording"]["path"] == str(folder)
     back: dict[str, list] = {}
     for r in readings(open_bag(folder)):
         back.setdefault(r.topic, []).append((r.time, r.message))
@@ -109,7 +109,7 @@ def test_the_metadata_says_what_the_run_was(recorded) -> None:
     assert custom["robot_name"] == "bruce" and json.loads(custom["robot"])["name"] == "bruce"
     assert custom["course"] and Path(custom["course_file"]).read_text(encoding="utf-8") == custom["course_text"]
     assert custom["seed"] == "0" and custom["backend"] == "sim"
-    assert json.loads(custom["course_variables"])["final.latitude"] == outcome.report["ground_truth"].get(
+    assert json.loads(custom["course_variables"])["final.latitude"] == outcome.as_dict()["ground_truth"].get(
         "final_latitude", json.loads(custom["course_variables"])["final.latitude"])
 
 
@@ -121,14 +121,14 @@ def test_a_replay_gives_the_same_outputs_and_decisions_tick_for_tick(recorded, t
     rep = replayed["replay"]
     # the trace, as recorded and as replayed (the same tick after tick):
     #   0.00 esperar_botao -> ... the transitions of the original run, at the same instants
-    assert replayed["transitions"] == outcome.report["transitions"] and len(outcome.report["transitions"]) >= 4
+    assert replayed["transitions"] == outcome.as_dict()["transitions"] and len(outcome.as_dict()["transitions"]) >= 4
     assert rep["decisions"]["same"]
     # every /cmd_vel the arbiter published, at every tick (and again when a request came)
     assert rep["commands"]["compared"] == rep["commands"]["recorded"] >= len(published["/cmd_vel"]) > 150
     assert rep["commands"]["differing"] == 0
     # every estimate of the localization, to the bit
     assert rep["track"]["compared"] == rep["track"]["identical"] >= 20 * (SECONDS - 1)
-    assert replayed["routes"] == outcome.report["routes"] >= 1
+    assert replayed["routes"] == outcome.as_dict()["routes"] >= 1
     assert rep["replayed"]["/camera/image"] > 50
     # the cone detector saw, frame for frame, what it saw in the run
     assert rep["vision"]["detections"] == sum(m.found for _, m in published["/cone"]) > 10

@@ -115,7 +115,7 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
     assert any(abs(m.range - 1.25) <= 0.003 for m in by_topic["/sonar/us3"])
     assert 0.45 < by_topic["/odom"][-1].pose.x < 0.7  # the half metre it drove
     assert any(m.linear == 0.5 for m in by_topic["/cmd_vel"])
-    assert math.isclose(outcome.report["recording"]["messages"], sum(map(len, by_topic.values())), rel_tol=0.01)
+    assert math.isclose(outcome.as_dict()["recording"]["messages"], sum(map(len, by_topic.values())), rel_tol=0.01)
     # the field day's bag replays: the recorded behaviour on the boards' readings, on the virtual clock
     report = tmp_path / "replay.json"
     assert main(["replay", str(folder), "--quiet", "--report", str(report)]) == 0
@@ -123,7 +123,7 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
     # the replay ends as the run did, at rest in its final state: on its own ticks, within one 0.25 s
     # look at the rest (the run's were on the wall clock), so a few of the last readings may go unreplayed
     assert 0 <= len(by_topic["/odom"]) - replayed["replay"]["replayed"]["/odom"] <= 20
-    assert [t["to"] for t in replayed["transitions"]] == [t["to"] for t in outcome.report["transitions"]]
+    assert [t["to"] for t in replayed["transitions"]] == [t["to"] for t in outcome.as_dict()["transitions"]]
 
 
 def test_a_hardware_run_records_by_default_to_a_new_timestamped_folder(tmp_path: Path, monkeypatch) -> None:

@@ -32,7 +32,7 @@ def test_a_generated_course_is_one_a_run_accepts_and_a_robot_can_drive(tmp_path,
     # the start and the cones in open ground: the robot fits all round them
     assert clear(course.start.place.x, course.start.place.y) >= 2.4
     assert all(clear(c.place.x, c.place.y) >= 0.85 for c in course.cones)
-    legs = course_route(course, backend.profile)
+    legs = course_route(course, backend.robot)
     assert all(leg.reachable for leg in legs) and all(leg.length_m >= 10.0 for leg in legs)
     # what the map does not show leaves room to pass: nothing within a robot's width of the map's obstacles
     # (1 m by a cone), nothing on the start or a cone
@@ -47,7 +47,7 @@ def test_a_generated_course_is_one_a_run_accepts_and_a_robot_can_drive(tmp_path,
                 x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
                 assert clear(x, y) >= 0.55
                 assert all(math.dist((x, y), (c.place.x, c.place.y)) > 3.5 for c in course.cones)
-    assert course.time_limit >= 2.5 * sum(leg.length_m for leg in legs) / backend.profile.max_wheel_speed
+    assert course.time_limit >= 2.5 * sum(leg.length_m for leg in legs) / backend.robot.max_wheel_speed
 
 
 def _clearance(site):

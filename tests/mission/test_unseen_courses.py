@@ -44,8 +44,8 @@ def drive(tmp_path: Path, body: str, *, walls=(), width: float = 40.0, height: f
     course = write_course(tmp_path / "site", body + BUTTONS, walls=walls, width_m=width, height_m=height)
     backend = SimBackend(course, "bruce")
     report = run(RunConfig(behaviour=str(BEHAVIOUR), seed=seed, time_limit=backend.course.time_limit),
-                 backend=backend, out=io.StringIO(), on_start=on_start).report
-    return report, backend, fastest_possible(backend.course, backend.profile)[1]
+                 backend=backend, out=io.StringIO(), on_start=on_start).as_dict()
+    return report, backend, fastest_possible(backend.course, backend.robot)[1]
 
 
 def finished_cleanly(report: dict) -> bool:
@@ -123,7 +123,7 @@ movers:
 """ + BUTTONS)
     backend_of.append(SimBackend(course, "bruce"))
     report = run(RunConfig(behaviour=str(BEHAVIOUR), time_limit=90.0), backend=backend_of[0], out=io.StringIO(),
-                 on_start=watch).report
+                 on_start=watch).as_dict()
     assert finished_cleanly(report)  # no contact with the walker, nor with anything else
     assert closest[0] < 1.5  # they did meet, head on
 

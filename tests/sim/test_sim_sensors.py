@@ -7,6 +7,7 @@ import pytest
 from .simkit import age, at, message, start, write_course
 
 from robomagellan.executive import topics
+from robomagellan.functional.approach.controller import ApproachConfig
 from robomagellan.runtime.messages import FixStatus, Range
 from robomagellan.robot import SONAR_MODELS, load_robot
 from robomagellan.sim.sensors import CEP_PER_SIGMA, GpsModel, SensorSwitch
@@ -50,17 +51,18 @@ def test_the_bumper_fires_on_touching_a_cone(tmp_path):
     course = write_course(tmp_path / "cone", "start: {x: 5.0, y: 10.0, heading: 90}\n"
                           "cones:\n  - {name: final, x: 8.0, y: 10.0, final: true}\n")
     drive = start(course)
-    drive.run(13.0, lambda t: (0.3, 0.0) if t < 12.0 else None,
+    touch = ApproachConfig().touch_speed  # the camera approach's speed at the touch (0.25 m/s)
+    drive.run(13.5, lambda t: (touch, 0.0) if t < 13.0 else None,
               probes={"bumper": lambda d, t: message(d.runtime.bus, topics.BUMPER)})
     pressed = [t for t, b in drive.samples["bumper"] if b is not None and b.data]
     assert pressed, "the bumper never fired"
     cone = drive.backend.world.cones[0]
-    # The robot's front reaches the cone's base (8 - 0.14 m) after driving ~2.6 m at 0.3 m/s.
+    # The robot's front reaches the cone's base (8 - 0.14 m) after driving ~2.6 m at the touch speed.
     front = load_robot("pioneer3at").length / 2
     assert cone.touched_at is not None and cone.touched_by == "bumper"
-    assert abs(cone.touched_at - (8.0 - 0.14 - front - 5.0) / 0.3) < 0.3  # plus ~0.1 s of start-up lag
+    assert abs(cone.touched_at - (8.0 - 0.14 - front - 5.0) / touch) < 0.3  # plus ~0.1 s of start-up lag
     assert pressed[0] >= cone.touched_at
-    # It was commanded on until t = 12 s, but the board's bumper reflex backed it off the cone and held it
+    # It was commanded on until t = 13 s, but the board's bumper reflex held it still while pressed
     # (executive/drive.py): the light cone moved less than RoboGames allows, upright.
     assert not cone.moved and 0.0 < cone.max_displacement < 0.05 and not cone.knocked_over
     assert drive.backend.summary()["final_cone_touched"] is True
@@ -104,7 +106,7 @@ def test_gps_fixes_on_the_bus_scatter_with_the_course_cep(tmp_path):
                           "gps: {cep: 4.0, bias_time: 1.0}\n")
     drive = start(course, camera=False)
     site = drive.backend.course.site
-    mount = drive.backend.profile.gps.mount
+    mount = drive.backend.robot.gps.mount
 
     def truth(d, t):
         return tuple(float(v) for v in site.enu_of(*d.backend.world.to_world(mount.x, mount.y)))
@@ -272,8 +274,9 @@ def test_the_sensor_switch_shortcuts_agree_with_the_full_rules(mode, dropout):
     assert fast.dropped == full.dropped
 
 
-def _reference_step(world, dt, left, right):
+def _reference_step(world, now, dt, left, right):
     """World.step as first written: the drive body set through pymunk's attributes."""
+    world.time = now
     body, drive = world.robot.body, world.robot.drive
     v = 0.5 * (left + right)
     w = (right - left) / (2.0 * world.robot.half_track)
@@ -283,8 +286,7 @@ def _reference_step(world, dt, left, right):
     drive.velocity = (v * math.cos(angle), v * math.sin(angle))
     drive.angular_velocity = w
     world.space.step(dt)
-    world.steps += 1
-    world.time = world.steps * dt
+    world.time = now + dt
     after = body.position
     world.distance += math.hypot(after.x - before.x, after.y - before.y)
 
@@ -296,10 +298,10 @@ def test_the_worlds_shortcut_readings_and_step_agree_with_pymunks_own():
     course, robot = load_course("default", MAPS_ROOT), load_robot("bruce")
     fast, reference = World(course, robot), World(course, robot)
     rng = np.random.default_rng(4)
-    for _ in range(400):
+    for k in range(400):
         left, right = rng.uniform(-1.0, 1.5, 2)
-        fast.step(0.01, left, right)
-        _reference_step(reference, 0.01, left, right)
+        fast.step(k * 0.01, 0.01, left, right)
+        _reference_step(reference, k * 0.01, 0.01, left, right)
         assert fast.pose() == reference.pose() and fast.distance == reference.distance
         b = fast.robot.body
         local = b.velocity.rotated(-b.angle)

@@ -122,9 +122,11 @@ class ApproachModule(Module):
         self._sonars_heard = False
 
     @staticmethod
-    def parameters_for(profile: RobotProfile) -> dict[str, Any]:
-        """Module parameters for a robot: its footprint and its sonars."""
-        return {"robot_length": profile.length, "robot_width": profile.width, "sonars": profile.sonars}
+    def parameters_for(robot: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: where its camera sits, its top speed as the approach's at most,
+        its footprint and its sonars."""
+        return {"max_speed": min(_D.max_speed, robot.max_wheel_speed), "camera_forward": robot.camera.mount.x,
+                "robot_length": robot.length, "robot_width": robot.width, "sonars": robot.sonars}
 
     def _build_avoidance(self) -> None:
         p = self.params

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ...executive.backend import loaded_map
+from ...executive.backend import SiteMap
 from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HEALTH, sonar_topic
 from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame
@@ -40,7 +40,6 @@ from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
 from ...runtime.messages import MapMatch, NavSatFix, Odometry, Pose2D
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
-from ..planner.module import MAP_PATH_SERVICE
 from ..pose_history import PoseHistory
 from .map_match import MatchConfig, ObstacleDistance, match
 
@@ -70,13 +69,16 @@ class MapMatchModule(Module):
               maximum=2.0),
     )
 
-    def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
-        """``sonars``: the robot's (default the default robot's)."""
+    def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, site: SiteMap = SiteMap(),
+                 **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's); ``site``: the backend's map (its ``map``
+        parameter, when given, wins)."""
         super().__init__(runtime, **params)
+        self._site_map = site
         self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         self._topics = [sonar_topic(m.name) for m in self.sonars]
         self._pub = self.bus.advertise(MAP_MATCH, MapMatch)
-        self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
+        self.listen(ORIGIN, NavSatFix, self._on_origin)
         self._costmap: CostMap | None = None
         self._field: ObstacleDistance | None = None
         self._building = False
@@ -124,13 +126,16 @@ class MapMatchModule(Module):
 
     async def _read_map(self) -> None:
         given = self.params["map"]
-        path = FilePath(given) if given else self.runtime.services.get(MAP_PATH_SERVICE)
+        path = FilePath(given) if given else self._site_map.path
         if path is None:
             self._problem = "no map: nothing to match the echoes to"
             return
         try:
-            known = loaded_map(self.runtime, FilePath(path))
-            self._costmap = known if known is not None else await self.clock.offload(load_map, FilePath(path))
+            known = self._site_map.costmap
+            if known is not None and known.source is not None and FilePath(known.source).resolve() == path.resolve():
+                self._costmap = known  # the backend's, already read (shared: this module only reads it)
+            else:
+                self._costmap = await self.clock.offload(load_map, path)
         except MapError as exc:
             self._problem = f"no map: {exc}"
         if self._costmap is not None and self._costmap.geo is None:
@@ -225,7 +230,3 @@ class MapMatchModule(Module):
                                    echoes=result.points, inliers=result.inliers, stamp=estimate.stamp))
         self.report(matches=self.matches, attempts=self.attempts, shift=(round(float(shift[0]), 3),
                                                                         round(float(shift[1]), 3)))
-
-    def on_stop(self) -> None:
-        for unlisten in self._unlisten:
-            unlisten()

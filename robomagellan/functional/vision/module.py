@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...executive import topics
+from ...robot import RobotProfile
 from ...runtime.messages import ConeDetection, Image, Level, Odometry, Pose2D
 from ...runtime.module import Module
 from ...runtime.params import STALE_LIMIT, Param, ParamType
@@ -111,6 +112,13 @@ class VisionModule(Module):
               "listeners), s", minimum=0.0, maximum=600.0),
     )
 
+    @staticmethod
+    def parameters_for(robot: RobotProfile) -> dict[str, Any]:
+        """Module parameters for a robot: its camera's mount (height, pitch, position ahead of the centre)."""
+        camera = robot.camera
+        return {"camera_height": camera.height, "camera_pitch": math.degrees(camera.pitch),
+                "camera_forward": camera.mount.x}
+
     def __init__(self, runtime: Any, **params: Any) -> None:
         super().__init__(runtime, **params)
         self.detector = self._make_detector()
@@ -127,7 +135,7 @@ class VisionModule(Module):
         self._last_diagnostic: dict[str, float] = {}
         self._misplaced: deque[bool] = deque(maxlen=MISPLACED_WINDOW)
         self._cone_pub = self.bus.advertise(topics.CONE, ConeDetection)
-        self._unlisten = self.bus.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
+        self.listen(topics.ODOM_FILTERED, Odometry, self._on_pose)
         self._asked_until = -math.inf
         self._asked = asyncio.Event()
 
@@ -141,9 +149,6 @@ class VisionModule(Module):
     def on_configure(self, changed: Mapping[str, Any]) -> None:
         if changed.keys() & {"camera_height", "camera_pitch", "camera_forward", "cone_height", "cone_base_radius"}:
             self.detector = self._make_detector()
-
-    def on_stop(self) -> None:
-        self._unlisten()
 
     # The frame loop ------------------------------------------------------------
 
