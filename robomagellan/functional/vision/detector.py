@@ -182,10 +182,13 @@ class ConeDetector:
 
         prob, lum, sat = self._colour.maps(frame, picture)
         proposals = self._proposals(prob, lum, sat)
-        self._maps.load(prob, lum, sat, picture)
-        keep = mostly_orange(self._maps, proposals.boxes)
+        if len(proposals.boxes):
+            self._maps.load(prob, lum, sat, picture)
+            keep = mostly_orange(self._maps, proposals.boxes)
+        else:
+            keep = np.zeros(0, np.intp)  # no cone colour anywhere (most frames on the way): no maps, no judge
         boxes, kinds = proposals.boxes[keep], [proposals.kinds[k] for k in keep]
-        scores = self.weights.classifier(box_features(self._maps, boxes))
+        scores = self.weights.classifier(box_features(self._maps, boxes)) if len(boxes) else np.zeros(0, np.float32)
 
         candidates: list[CandidateTrace] | None = [] if trace else None
         kept: list[tuple[float, int, Detection]] = []
@@ -224,11 +227,11 @@ class ConeDetector:
         px0, py0, px1, py1 = picture
         truncated_top, truncated_bottom = y0 <= py0, y1 >= py1
         truncated = truncated_top or truncated_bottom or x0 <= px0 or x1 >= px1
+        if widens_upward(prob, x0, y0, x1, y1):
+            return None, 1.0, "wider at the top than at the bottom: not a cone standing", None
         axis_x, axis_y = cone_axis(prob, x0, y0, x1, y1), 0.5 * (y0 + y1)
         bearing = camera.azimuth(axis_x, axis_y)
         box = (x0, y0, x1 - x0, y1 - y0)
-        if widens_upward(prob, x0, y0, x1, y1):
-            return None, 1.0, "wider at the top than at the bottom: not a cone standing", None
         if self.mount is None:
             return Detection(bearing, None, None, score, box, truncated), 1.0, "cone", None
         placement = place(camera, c.cone, c.ground, axis_x, float(y0), float(y1), truncated_top, truncated_bottom)
@@ -265,9 +268,10 @@ def cone_axis(prob: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> float:
     rows = rows[rows.any(axis=1)]
     if not len(rows):
         return 0.5 * (x0 + x1)
-    first = rows.argmax(axis=1)
-    last = rows.shape[1] - rows[:, ::-1].argmax(axis=1)
-    return x0 + float(np.median(0.5 * (first + last)))
+    # twice each row's middle, sorted: the median by hand (np.median's overhead was a tenth of a frame's time)
+    doubled = np.sort(rows.argmax(axis=1) + (rows.shape[1] - rows[:, ::-1].argmax(axis=1)))
+    n = len(doubled)
+    return x0 + 0.25 * float(doubled[(n - 1) // 2] + doubled[n // 2])
 
 
 def _one_per_cone(scored: list[tuple[float, np.ndarray]], overlap: float, containment: float) -> list[int]:

@@ -98,16 +98,29 @@ class ProposalMaker:
                 kinds.append(kind)
 
         edges = None
+        brightest = int(prob.max()) if prob.size else 0
         for level, cut in [(t, False) for t in c.levels] + [(c.cut_level, True)]:
-            mask = cv2.morphologyEx((prob >= level).view(np.uint8), cv2.MORPH_CLOSE, _CLOSE)
+            if brightest < level:
+                continue  # no pixel of cone colour at this level: no blob (a frame without a cone, mostly)
+            # the closing and the labelling only where the level has pixels (a margin of 2 keeps the closing
+            # exact): on most frames the cone's colour covers a small part of the picture
+            above = (prob >= level).view(np.uint8)
+            bx, by, bw, bh = cv2.boundingRect(above)
+            ox, oy = max(0, bx - 2), max(0, by - 2)
+            window = (slice(oy, min(height, by + bh + 2)), slice(ox, min(width, bx + bw + 2)))
+            crop = cv2.morphologyEx(above[window], cv2.MORPH_CLOSE, _CLOSE)
             if cut:
                 # a cone in front of orange of its own colour: its outline, where the shading changes,
                 # cuts it out of the wall behind
                 if edges is None:
                     edges = cv2.morphologyEx(lum, cv2.MORPH_GRADIENT, _CROSS) >= c.cut_edge
-                mask[edges] = 0
+                crop[edges[window]] = 0
+            mask = np.zeros((height, width), np.uint8)
+            mask[window] = crop
             # (Wu's block-based algorithm: the fastest of OpenCV's here, three times its default)
-            n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
+            n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(crop, 8, cv2.CV_32S, cv2.CCL_BBDT)
+            stats[:, cv2.CC_STAT_LEFT] += ox
+            stats[:, cv2.CC_STAT_TOP] += oy
             keep = np.flatnonzero((stats[1:, cv2.CC_STAT_AREA] >= c.min_area)
                                   & (stats[1:, cv2.CC_STAT_HEIGHT] >= c.min_height)) + 1
             keep = keep[np.argsort(-stats[keep, cv2.CC_STAT_AREA], kind="stable")][:c.max_blobs]
@@ -121,8 +134,8 @@ class ProposalMaker:
             for x0, y0, x1, y1, i in blobs:
                 if y1 - y0 < c.min_tip_height:
                     continue  # too few rows to walk: its box is the cone's
-                piece = labels[y0:y1, x0:x1] == i
-                orange_lum = float(lum[y0:y1, x0:x1][piece].sum()) / max(1, int(np.count_nonzero(piece)))
+                piece = labels[y0 - oy:y1 - oy, x0 - ox:x1 - ox] == i
+                orange_lum = float(lum[y0:y1, x0:x1][piece].sum()) / max(1, int(stats[i, cv2.CC_STAT_AREA]))
                 columns, top = _tip_columns(piece)
                 tips += [(x0 + int(k), y0 + int(top[k]), orange_lum) for k in columns]
             add(_tip_boxes(tips, orange, lum, sat, c.max_width_ratio), "tip")
@@ -137,7 +150,11 @@ class ProposalMaker:
         boxes, labels_of = boxes[ok].astype(np.int32), labels_of[ok]
         if not len(boxes):
             return Proposals(np.zeros((0, 4), np.int32), ())
-        _, first = np.unique(boxes, axis=0, return_index=True)
+        # the first of each repeated box; one 64-bit key per box (13 bits a side: a frame is at most 4096 pixels
+        # wide), five times faster than np.unique over rows
+        key = ((boxes[:, 0].astype(np.int64) << 39) | (boxes[:, 1].astype(np.int64) << 26)
+               | (boxes[:, 2].astype(np.int64) << 13) | boxes[:, 3])
+        _, first = np.unique(key, return_index=True)
         first = np.sort(first)[:c.max_proposals]
         return Proposals(boxes[first], tuple(kinds[labels_of[k]] for k in first))
 
@@ -286,7 +303,12 @@ def _runs(rows: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each row of ``rows`` (a mask, N x W) and its column ``at``: how many pixels of the mask follow one
     another just left of it, and just right of it."""
     n, width = rows.shape
-    columns = np.arange(width)
-    last_off = np.maximum.accumulate(np.where(rows, -1, columns), axis=1)[np.arange(n), at]
-    next_off = np.minimum.accumulate(np.where(rows, width, columns)[:, ::-1], axis=1)[:, ::-1][np.arange(n), at]
-    return at - last_off - 1, next_off - at - 1
+    # one running max (min) over the rows laid end to end, each clamped to its own row: a 1-d accumulate is
+    # several times faster than one along the rows of a 2-d array
+    index = np.arange(n * width)
+    start = np.arange(n) * width
+    at_flat = start + at
+    last_off = np.maximum(np.maximum.accumulate(np.where(rows.ravel(), -1, index))[at_flat], start - 1)
+    next_off = np.minimum(np.minimum.accumulate(np.where(rows.ravel(), n * width, index)[::-1])[::-1][at_flat],
+                          start + width)
+    return at_flat - last_off - 1, next_off - at_flat - 1
