@@ -228,7 +228,9 @@ def _tip_columns(piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     peak = (top == lowest) & (top < h)
     columns = []
     # the middle of each run of peak columns (a flat top is one peak), then at least k apart
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], peak.view(np.int8), [0]])))
+    padded = np.zeros(w + 2, bool)
+    padded[1:-1] = peak
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
     for start, stop in zip(edges[::2], edges[1::2]):
         middle = (start + stop - 1) // 2
         if not columns or middle - columns[-1] > k:
