@@ -15,12 +15,13 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from .executive import topics
 from .executive.backend import Backend
 from .executive.kinematic import KinematicBackend
-from .fileio import ConfigError, check_output_file
+from .fileio import ConfigError, check_output_file, write_json
 from .functional import dance, velocity
 from .functional.approach import actions as approach_actions
 from .functional.approach.module import ApproachModule
@@ -97,6 +98,31 @@ def module_parameters(path: str | None, plugins: Sequence[Plugin] = ()) -> dict[
         raise SetupError(str(exc)) from None
 
 
+def check_planner_map(given: str, site_map: str | Path | None, parameters: str | None) -> None:
+    """The planner's ``map`` parameter, before the run (raises SetupError): a file that is not a map, or a
+    map of another site than the backend's course - the planner would plan on ground the robot is not on
+    (through the course's walls), and the run go on to its time limit saying nothing."""
+    from .geo.costmap import load_map
+
+    where = f"{parameters}: field 'planner.map'"
+    try:
+        costmap = load_map(given)
+    except ConfigError as exc:
+        raise SetupError(f"{where}: {exc}") from None
+    if site_map is None or Path(given).resolve() == Path(site_map).resolve():
+        return
+    site = load_map(site_map)  # the course's own map: checked with the course
+    step = max(costmap.resolution, site.resolution)
+    (w, h), (sw, sh) = costmap.size_m, site.size_m
+    apart = max(abs(w - sw), abs(h - sh), abs(costmap.origin[0] - site.origin[0]),
+                abs(costmap.origin[1] - site.origin[1]))
+    if apart > step:
+        raise SetupError(f"{where}: {given} is a map of another site ({w:g} x {h:g} m from "
+                         f"({costmap.origin[0]:g}, {costmap.origin[1]:g})) than the course's {site_map} ({sw:g} x "
+                         f"{sh:g} m from ({site.origin[0]:g}, {site.origin[1]:g})): leave planner.map out to plan on "
+                         "the course's map, or give a map of the same ground")
+
+
 def prepare(path: str, plugin_paths: Sequence[str] = ()) -> tuple[Library, list[Plugin], CheckResult]:
     """Load plugins, build the library and check ``path`` (raises SetupError for plugins)."""
     try:
@@ -139,6 +165,13 @@ class RunOutcome:
     """How a run ended, and its report (``mission.report.build_report``)."""
 
     report: dict[str, Any]
+    #: why the ``--report`` file could not be written (the run itself is whole: print its summary, then this)
+    report_error: str | None = None
+
+    @property
+    def failed(self) -> bool:
+        """The run ended in an error, or a module failed on the way: not a result to trust (exit status 1)."""
+        return self.report["result"] == "error" or bool(self.report.get("failed_modules"))
 
     @property
     def result(self) -> str:
@@ -392,6 +425,8 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         out.write(format_report(result.path, result.problems, result.lines))
     user_parameters = module_parameters(config.parameters, plugins)
     backend = backend or KinematicBackend()
+    if user_parameters.get("planner", {}).get("map"):
+        check_planner_map(user_parameters["planner"]["map"], backend.map_path(), config.parameters)
     # The boards keep real time; every other backend runs on simulated time.
     simulated = getattr(backend, "simulated", True)
     runtime = Runtime(seed=config.seed, simulated=simulated,
@@ -490,7 +525,7 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         transitions=[t.as_dict() for t in controller.transitions], truth=truth,
         routes=routes.routes, goals=routes.goals, behaviour=config.behaviour, backend=backend.name,
         seed=config.seed, diagnostics=diagnostics, start_time=truth.get("start_time", 0.0),
-        parameters=user_parameters,
+        parameters=user_parameters, failed_modules=[n for n, m in runtime.modules.items() if m.failed],
     ))
     if recorder is not None:
         outcome.report["recording"] = recorder.summary()
@@ -499,8 +534,10 @@ def run(config: RunConfig, *, backend: Backend | None = None, out: TextIO | None
         if problem:
             out.write(problem + "\n")
     if config.report is not None:
-        with open(config.report, "w", encoding="utf-8") as f:
-            json.dump(outcome.as_dict(), f, indent=2, ensure_ascii=False)
-            f.write("\n")
+        try:
+            write_json(config.report, outcome.as_dict())
+        except OSError as exc:  # a full disk, a folder gone: the run is not lost, its summary is still printed
+            outcome.report_error = f"--report {config.report}: the report could not be written " \
+                                   f"({exc.strerror or exc}); the run's summary is above"
     return outcome
 
