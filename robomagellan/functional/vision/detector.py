@@ -183,7 +183,7 @@ class ConeDetector:
         prob, lum, sat = self._colour.maps(frame, picture)
         proposals = self._proposals(prob, lum, sat)
         if len(proposals.boxes):
-            self._maps.load(prob, lum, sat, picture)
+            self._maps.load(prob, lum, sat, picture, proposals.boxes)
             keep = mostly_orange(self._maps, proposals.boxes)
         else:
             keep = np.zeros(0, np.intp)  # no cone colour anywhere (most frames on the way): no maps, no judge

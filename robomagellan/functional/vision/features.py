@@ -54,6 +54,9 @@ class FrameMaps:
     def __init__(self) -> None:
         self.shape = (0, 0)
         self.picture = (0, 0, 0, 0)
+        #: the part of the frame the maps cover (its corner, its width and height)
+        self.origin = (0, 0)
+        self.window = (0, 0)
         self._integrals = np.zeros((4, 1, 1), np.int32)
         self._edges = np.zeros((2 * EDGE_BINS, 1, 1), np.int32)
 
@@ -65,37 +68,60 @@ class FrameMaps:
         return maps
 
     def load(self, prob: np.ndarray, lum: np.ndarray, sat: np.ndarray,
-             picture: tuple[int, int, int, int] | None = None) -> None:
+             picture: tuple[int, int, int, int] | None = None, boxes: np.ndarray | None = None) -> None:
         """``prob`` (0..255 = probability of cone orange), ``lum`` and ``sat``: H x W uint8; ``picture`` is the
         part of the frame that holds the image (x0, y0, x1, y1: the rest is letterbox padding), the whole
-        frame by default."""
+        frame by default. With ``boxes`` the maps are made only over the part of the frame the features of
+        those boxes read (the boxes, their grids and the regions around them): the same sums, and on the
+        robot, where a cone is a small part of the frame, a fraction of the work."""
         height, width = prob.shape
-        if self.shape != (height, width):
-            self.shape = (height, width)
-            self._integrals = np.empty((4, height + 1, width + 1), np.int32)
-            self._edges = np.empty((2 * EDGE_BINS, height + 1, width + 1), np.int32)
+        self.shape = (height, width)
         self.picture = picture or (0, 0, width, height)
-        weighted = cv2.multiply(prob, lum, scale=1.0 / 255.0)  # probability x luminance, rounded to 8 bits
-        for k, m in enumerate((prob, lum, sat, weighted)):
+        x0, y0, x1, y1 = _reach(boxes, width, height) if boxes is not None and len(boxes) else (0, 0, width, height)
+        self.origin = (x0, y0)
+        self.window = (x1 - x0, y1 - y0)
+        self._integrals = np.empty((4, y1 - y0 + 1, x1 - x0 + 1), np.int32)
+        self._edges = np.empty((2 * EDGE_BINS, y1 - y0 + 1, x1 - x0 + 1), np.int32)
+        inside = (slice(y0, y1), slice(x0, x1))
+        prob_in, lum_in, sat_in = prob[inside], lum[inside], sat[inside]
+        weighted = cv2.multiply(prob_in, lum_in, scale=1.0 / 255.0)  # probability x luminance, rounded to 8 bits
+        for k, m in enumerate((prob_in, lum_in, sat_in, weighted)):
             cv2.integral(m, sum=self._integrals[k], sdepth=cv2.CV_32S)
-        for k, m in enumerate((*_edge_bins(prob), *_edge_bins(lum))):
-            cv2.integral(m, sum=self._edges[k], sdepth=cv2.CV_32S)
+        # the edges from a pixel more around the window (a Sobel reads its neighbours), then cut to it
+        ex0, ey0 = max(0, x0 - 1), max(0, y0 - 1)
+        ex1, ey1 = min(width, x1 + 1), min(height, y1 + 1)
+        cut = (slice(y0 - ey0, y1 - ey0), slice(x0 - ex0, x1 - ex0))
+        around = (slice(ey0, ey1), slice(ex0, ex1))
+        for k, m in enumerate((*_edge_bins(prob[around]), *_edge_bins(lum[around]))):
+            cv2.integral(m[cut], sum=self._edges[k], sdepth=cv2.CV_32S)
 
     def sums(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, edges: bool = False) -> np.ndarray:
         """Sums of the four maps - the probability scaled to 0..1 - (or of the eight edge maps) over boxes
         (index arrays that broadcast, clipped to the frame): maps x shape, float64."""
         height, width = self.shape
-        x0, x1 = _within(x0, width), _within(x1, width)
-        y0, y1 = _within(y0, height), _within(y1, height)
-        s = (self._edges if edges else self._integrals).reshape(-1 if edges else 4, (height + 1) * (width + 1))
+        (ox, oy), (ww, wh) = self.origin, self.window
+        # clipped to the frame, then moved into the window (which holds every box read: the clip to it is a guard)
+        x0, x1 = _within(_within(x0, width) - ox, ww), _within(_within(x1, width) - ox, ww)
+        y0, y1 = _within(_within(y0, height) - oy, wh), _within(_within(y1, height) - oy, wh)
+        s = (self._edges if edges else self._integrals).reshape(-1 if edges else 4, (wh + 1) * (ww + 1))
         # flat indices and take: a quarter of the time of four 2-d fancy indexings of every map
-        stride = width + 1
+        stride = ww + 1
         r0, r1 = y0 * stride, y1 * stride
         out = (s.take(r1 + x1, axis=1) - s.take(r0 + x1, axis=1) - s.take(r1 + x0, axis=1)
                + s.take(r0 + x0, axis=1)).astype(np.float64)
         if not edges:
             out[0] *= 1.0 / 255.0
         return out
+
+
+def _reach(boxes: np.ndarray, width: int, height: int) -> tuple[int, int, int, int]:
+    """The part of the frame that :func:`box_features` reads for ``boxes``: each box, a cell's pixel past it
+    (tiny boxes' grids), the widest regions around it (half its size) and a pixel of rounding more."""
+    x0, y0, x1, y1 = (boxes[:, k].astype(np.int64) for k in range(4))
+    dx = (x1 - x0 + 1) // 2 + 2
+    dy = (y1 - y0 + 1) // 2 + 2
+    return (max(0, int((x0 - dx).min())), max(0, int((y0 - dy).min())),
+            min(width, int((x1 + dx).max())), min(height, int((y1 + dy).max())))
 
 
 def _within(index: np.ndarray, size: int) -> np.ndarray:

@@ -118,6 +118,29 @@ def test_mirrored_features_are_the_features_of_the_mirrored_frame(seed):
     np.testing.assert_allclose(mirrored(original), of_mirror, rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_maps_made_only_where_the_boxes_read_give_the_whole_frames_features(seed):
+    """Maps cut to the part of the frame a frame's boxes read: their features are the ones the whole
+    frame's maps give, for boxes anywhere - tiny ones, at the frame's edges and corners, wide and tall."""
+    rng = np.random.default_rng(seed)
+    h, w = 60, 80
+    prob, lum, sat = (rng.integers(0, 256, (h, w), dtype=np.uint8) for _ in range(3))
+    picture = (0, 5, w, h - 5)
+    x0 = rng.integers(0, w - 2, 12)
+    y0 = rng.integers(0, h - 4, 12)
+    boxes = np.stack([x0, y0, np.minimum(w, x0 + rng.integers(2, 30, 12)),
+                      np.minimum(h, y0 + rng.integers(4, 40, 12))], axis=1).astype(np.int32)
+    edge_boxes = np.array([[0, 0, 2, 4], [w - 2, h - 4, w, h], [0, h - 10, 6, h], [30, 0, 33, 7]], np.int32)
+    whole = FrameMaps.of(prob, lum, sat, picture)
+    for chosen in (boxes[:1], boxes[:3], edge_boxes[:1], edge_boxes, np.concatenate([boxes, edge_boxes])):
+        cut = FrameMaps()
+        cut.load(prob, lum, sat, picture, chosen)
+        np.testing.assert_array_equal(box_features(cut, chosen), box_features(whole, chosen))
+    one = FrameMaps()
+    one.load(prob, lum, sat, picture, edge_boxes[3:])
+    assert one.window[0] < w and one.window[1] < h  # a small box near the top: a small part of the frame
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_the_runs_beside_a_column_are_the_pixels_counted_one_by_one(seed):
     rng = np.random.default_rng(seed)
