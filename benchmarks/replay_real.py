@@ -77,7 +77,7 @@ def replay(bag_path: Path, mapping_path: Path, without: set[str] = frozenset()) 
     outcome = run(config, backend=backend, on_start=listen, out=io.StringIO())  # its diagnostics: not the figures
     wall, cpu = time.perf_counter() - started, time.process_time() - seen["loop_cpu"]
     replayed = backend.module.last_time
-    seen["speed"] = replayed / outcome.report["wall_time_s"]  # the replay itself: read, decode, every module
+    seen["speed"] = replayed / outcome.as_dict()["wall_time_s"]  # the replay itself: read, decode, every module
     seen["cpu_speed"] = replayed / cpu
     seen["whole_speed"] = replayed / wall  # with the run's assembly (the modules' construction)
     seen["duration"] = backend.module.last_time

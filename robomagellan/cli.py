@@ -70,16 +70,18 @@ def add_params_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_executor_options(p: argparse.ArgumentParser) -> None:
-    """Where the runs happen: this machine's cores (``--jobs``) or a Dask cluster (``--scheduler``)."""
+    """Where the runs happen: a Dask local cluster of this machine's cores (``--jobs``) or a lab's Dask cluster
+    (``--scheduler``)."""
     from .mission.sweep import RUN_MEMORY_MB, default_jobs
 
     p.add_argument("--jobs", type=count, default=None, metavar="J",
-                   help=f"runs at a time on this machine, each in its own process (default: one per core, as many "
+                   help=f"runs at a time on this machine (a Dask local cluster; this machine's processes without the "
+                        f"'cluster' extra), each in its own process (default: one per core, as many "
                         f"as the free memory holds at {RUN_MEMORY_MB} MB a run; here {default_jobs()})")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                    help="send the runs to this Dask scheduler's workers ('dask scheduler' on one machine, "
                         "'dask worker tcp://HOST:8786' on each; the runs' files travel with them) instead of "
-                        "running them on this machine")
+                        "this machine's local cluster")
 
 
 def _checked(args: argparse.Namespace):
@@ -150,8 +152,10 @@ def _backend(args: argparse.Namespace):
             spec = robot.camera
             camera = {"device": args.camera, "width": spec.width, "height": spec.height_px, "rate": spec.rate,
                       "hfov": math.degrees(spec.hfov)}
-        return HardwareBackend(args.hardware, course=course.announced_variables(), map_path=course.site.map_path,
-                               gps=gps, imu=imu, camera=camera, profile=robot, wheel_radius=robot.wheel_radius,
+        return HardwareBackend(args.hardware, course=course.announced_variables(), course_name=course.name,
+                               course_file=course.path, map_path=course.site.map_path, gps=gps, imu=imu,
+                               camera=camera, robot=robot,
+                               wheel_radius=robot.wheel_radius,
                                track_width=robot.track_width, max_wheel_speed=robot.max_wheel_speed)
     if args.backend == "kinematic":
         from .executive.kinematic import KinematicBackend
@@ -214,7 +218,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from .mission.report import format_summary
 
-    sys.stdout.write(format_summary(outcome.report))
+    sys.stdout.write(format_summary(outcome.as_dict()))
     if outcome.report_error is not None:
         print(outcome.report_error, file=sys.stderr)
     return EXIT_RUN_FAILED if outcome.failed or outcome.report_error is not None else EXIT_OK

@@ -14,6 +14,7 @@ state machine's decisions when the bag holds them (the project's own bags).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Iterator
@@ -22,6 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from ..executive import topics
+from ..executive.backend import GroundTruth, SiteMap
+from ..fileio import ConfigError
+from ..robot import RobotProfile, load_robot
 from ..runtime import Runtime
 from ..runtime.messages import ConeDetection, Odometry, Transition, Twist
 from ..runtime.messages import Path as PathMsg
@@ -207,6 +211,8 @@ class ReplayBackend:
 
     name = "replay"
     simulated = True
+    #: a recording has no ground truth, and no course file of its own
+    course_file = None
 
     def __init__(self, bag: BagFile, mapping: TopicMap | None = None) -> None:
         self.bag = bag
@@ -217,19 +223,25 @@ class ReplayBackend:
         self.comparison: ReplayComparison | None = None
         self._run = bag.metadata
 
-    @property
-    def profile(self) -> Any:
+    @functools.cached_property
+    def robot(self) -> RobotProfile | None:
         """The recorded robot's profile when the bag says which (the modules take its size and mounts)."""
         name = self._run.get("robot_name")
         if not name:
             return None
-        from ..fileio import ConfigError
-        from ..robot import load_robot
-
         try:
             return load_robot(name)
         except ConfigError:
             return None
+
+    @property
+    def camera(self) -> bool:
+        """Whether the bag holds camera frames to publish."""
+        return any(converter.target == topics.CAMERA_IMAGE for converter in self.plan.values())
+
+    @property
+    def course_name(self) -> str | None:
+        return self._run.get("course") or None
 
     def install(self, runtime: Runtime) -> None:
         if not runtime.simulated:
@@ -244,9 +256,12 @@ class ReplayBackend:
         except ValueError:
             return {}
 
-    def map_path(self) -> Path | None:
+    def site(self) -> SiteMap:
         path = self._run.get("map")
-        return Path(path) if path and Path(path).exists() else None
+        return SiteMap(Path(path) if path and Path(path).exists() else None)
+
+    def ground_truth(self) -> GroundTruth | None:
+        return None  # a recording has no ground truth
 
     def summary(self) -> dict[str, Any]:
         """What was replayed and how the replayed outputs compare with the recorded ones (no ground truth)."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
 from robomagellan import app
@@ -85,6 +86,7 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
 
         rt.spawn(look(), "look")
 
+    started_ns = time.time_ns()
     with BoardEmulator(sensor=True, motor=True, realtime=True) as emu:
         emu.rf(1000, 1900, 1500)  # autonomous, trigger held
         emu.sonar(3, 1.25)
@@ -99,14 +101,21 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
     # at the end: the whole run, as the boards reported it
     bag = open_bag(folder)
     assert bag.broken is None and bag.metadata["backend"] == "hardware"
+    # a field day's bag carries the day's dates (not 1970): log times and header stamps are Unix times
+    origin = int(bag.metadata["clock_origin_ns"])
+    assert started_ns <= origin <= bag.start_ns <= bag.end_ns <= time.time_ns()
+    _, _, logged_ns, first_odom = next(bag.raw({"/odom"}))
+    stamp_ns = first_odom.header.stamp.sec * 1_000_000_000 + first_odom.header.stamp.nanosec
+    assert origin <= stamp_ns <= logged_ns
     by_topic: dict[str, list] = {}
     for r in readings(bag):
         by_topic.setdefault(r.topic, []).append(r.message)
+        assert 0 <= r.time <= 30.0 and 0 <= getattr(r.message, "stamp", 0.0) <= 30.0  # read back: the run's seconds
     assert {"/odom", "/link", "/rf", "/bumper", "/buttons", "/cmd_vel", "/wheels/setpoint", "/sonar/us3"} <= set(by_topic)
     assert any(abs(m.range - 1.25) <= 0.003 for m in by_topic["/sonar/us3"])
     assert 0.45 < by_topic["/odom"][-1].pose.x < 0.7  # the half metre it drove
     assert any(m.linear == 0.5 for m in by_topic["/cmd_vel"])
-    assert math.isclose(outcome.report["recording"]["messages"], sum(map(len, by_topic.values())), rel_tol=0.01)
+    assert math.isclose(outcome.as_dict()["recording"]["messages"], sum(map(len, by_topic.values())), rel_tol=0.01)
     # the field day's bag replays: the recorded behaviour on the boards' readings, on the virtual clock
     report = tmp_path / "replay.json"
     assert main(["replay", str(folder), "--quiet", "--report", str(report)]) == 0
@@ -114,7 +123,7 @@ def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, t
     # the replay ends as the run did, at rest in its final state: on its own ticks, within one 0.25 s
     # look at the rest (the run's were on the wall clock), so a few of the last readings may go unreplayed
     assert 0 <= len(by_topic["/odom"]) - replayed["replay"]["replayed"]["/odom"] <= 20
-    assert [t["to"] for t in replayed["transitions"]] == [t["to"] for t in outcome.report["transitions"]]
+    assert [t["to"] for t in replayed["transitions"]] == [t["to"] for t in outcome.as_dict()["transitions"]]
 
 
 def test_a_hardware_run_records_by_default_to_a_new_timestamped_folder(tmp_path: Path, monkeypatch) -> None:

@@ -55,7 +55,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from ...executive.backend import loaded_map
+from ...executive.backend import SiteMap
 from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, sonar_topic
 from ...geo.costmap import CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
@@ -70,10 +70,10 @@ from .rrt import PlannerSettings, PlanResult, RoutePlanner
 
 N = ParamType.NUMBER
 T = TypeVar("T")
+#: the defaults the planner's parameters take (declared once, in the settings they configure)
+_INFLATION, _SEARCH = InflationSettings(), PlannerSettings()
 #: the parameters the C-space and planner are built with
 _SITE_PARAMETERS = {"robot_radius", "margin", "unknown_is_free", "cost_weight", "iterations", "time_limit"}
-#: the service under which a run publishes its backend's ``map_path()`` (None: no map)
-MAP_PATH_SERVICE = "map_path"
 
 
 class SiteStore(Protocol):
@@ -145,15 +145,15 @@ class PlannerModule(Module):
     enabled_at_start = True
     PARAMETERS = (
         Param("map", ParamType.TEXT, "", "the site's map.yaml (empty: the backend's map)"),
-        Param("robot_radius", N, 0.35, "obstacles grow by this (m)", minimum=0.0, maximum=5.0),
-        Param("margin", N, 0.1, "extra clearance on top of the radius (m)", minimum=0.0, maximum=5.0),
-        Param("unknown_is_free", ParamType.BOOLEAN, False, "plan through unknown map cells"),
-        Param("cost_weight", N, 1.0, "extra cost per metre through a cell of cost 100", minimum=0.0, maximum=1000.0),
+        Param("robot_radius", N, _INFLATION.robot_radius, "obstacles grow by this (m)", minimum=0.0, maximum=5.0),
+        Param("margin", N, _INFLATION.margin, "extra clearance on top of the radius (m)", minimum=0.0, maximum=5.0),
+        Param("unknown_is_free", ParamType.BOOLEAN, _INFLATION.unknown_is_free, "plan through unknown map cells"),
+        Param("cost_weight", N, _INFLATION.cost_weight, "extra cost per metre through a cell of cost 100", minimum=0.0, maximum=1000.0),
         Param("latency", N, 0.2, "modelled planning time in simulation (s): the route comes this much later",
               minimum=0.0, maximum=10.0),
-        Param("iterations", ParamType.INTEGER, 20000, "search budget per plan (iterations)", minimum=1,
+        Param("iterations", ParamType.INTEGER, _SEARCH.max_iterations, "search budget per plan (iterations)", minimum=1,
               maximum=1_000_000),
-        Param("time_limit", N, 1.0, "wall-clock limit per plan on the real robot (s)", minimum=0.01, maximum=60.0),
+        Param("time_limit", N, _SEARCH.time_limit_s, "wall-clock limit per plan on the real robot (s)", minimum=0.01, maximum=60.0),
         Param("pose_timeout", N, 1.0, "a pose older than this is not planned from (s)", minimum=0.01, maximum=10.0),
         Param("corner_tolerance", N, 5.0,
               "a bottom-left corner farther than this from the map's geo block is reported (m)", minimum=0.0,
@@ -165,16 +165,18 @@ class PlannerModule(Module):
               maximum=600.0),
     )
 
-    def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, sites: SiteStore | None = None,
-                 **params: Any) -> None:
-        """``sonars``: the robot's (default the default robot's); ``sites``: where the site's tables are kept
-        between runs (None: built in every run)."""
+    def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, site: SiteMap = SiteMap(),
+                 sites: SiteStore | None = None, **params: Any) -> None:
+        """``sonars``: the robot's (default the default robot's); ``site``: the backend's map (its ``map``
+        parameter, when given, wins); ``sites``: where the site's tables are kept between runs (None: built in
+        every run)."""
         super().__init__(runtime, **params)
+        self._site_map = site
         self._sites = sites
         import_graph_kernels()  # now, before the clock starts, not at the first route
         self.sonars: tuple[Sonar, ...] = tuple(sonars) if sonars is not None else default_robot().sonars
         self._route_pub = self.bus.advertise(ROUTE, Path)
-        self._unlisten = [self.bus.listen(ORIGIN, NavSatFix, self._on_origin)]
+        self.listen(ORIGIN, NavSatFix, self._on_origin)
         self._costmap: CostMap | None = None
         self._site: _Site | None = None
         self._site_problem = ""
@@ -383,14 +385,12 @@ class PlannerModule(Module):
 
     def _map_path(self) -> FilePath | None:
         given = self.params["map"]
-        if given:
-            return FilePath(given)
-        path = self.runtime.services.get(MAP_PATH_SERVICE)
-        return None if path is None else FilePath(path)
+        return FilePath(given) if given else self._site_map.path
 
     def _read_map(self, path: FilePath) -> CostMap:
-        known = loaded_map(self.runtime, path)
-        if known is not None:
+        """The map at ``path``: the backend's, already read, when it is that one (copied: the planner's own)."""
+        known = self._site_map.costmap
+        if known is not None and known.source is not None and FilePath(known.source).resolve() == path.resolve():
             return dataclasses.replace(known, cost=known.cost.copy(), extra=dict(known.extra))
         return load_map(path)
 
@@ -507,10 +507,6 @@ class PlannerModule(Module):
     def on_configure(self, changed) -> None:
         if _SITE_PARAMETERS & set(changed):
             self._site = None  # built again, with the new settings, when next needed
-
-    def on_stop(self) -> None:
-        for unlisten in self._unlisten:
-            unlisten()
 
 
 def route_message(result: PlanResult, robot: tuple[float, float], to_local: Transform2D, stamp: float) -> Path:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robomagellan.executive.backend import SiteMap
 from robomagellan.executive.kinematic import KinematicBackend
 from robomagellan.executive.topics import ODOM, ODOM_FILTERED, ORIGIN
 from robomagellan.functional.localization import LocalizationModule
@@ -63,7 +64,7 @@ class StandInLocalization(LocalizationModule):
         self._filtered = self.bus.advertise(ODOM_FILTERED, Odometry)
         self._origin = self.bus.advertise(ORIGIN, NavSatFix)
         self._odom: Pose2D | None = None
-        self._unlisten = self.bus.listen(ODOM, Odometry, lambda m: setattr(self, "_odom", m.pose))
+        self.listen(ODOM, Odometry, lambda m: setattr(self, "_odom", m.pose))
 
     @property
     def origin_received(self) -> bool:
@@ -82,9 +83,6 @@ class StandInLocalization(LocalizationModule):
         async for now in self.clock.rate(self.params["rate"]):
             self._filtered.publish(Odometry(pose=self.current(), frame_id="map", stamp=now))
 
-    def on_stop(self) -> None:
-        self._unlisten()
-
 
 class FieldBackend(KinematicBackend):
     """The kinematic stand-in robot on the walled field, with the stand-in localization."""
@@ -102,8 +100,8 @@ class FieldBackend(KinematicBackend):
     def course_variables(self):
         return {"final.latitude": self.goal[0], "final.longitude": self.goal[1]}
 
-    def map_path(self) -> Path:
-        return self.map_yaml
+    def site(self) -> SiteMap:
+        return SiteMap(self.map_yaml)
 
 
 def field_costmap():
