@@ -82,6 +82,7 @@ class MapMatchModule(Module):
         self._costmap: CostMap | None = None
         self._field: ObstacleDistance | None = None
         self._building = False
+        self._map_read = False
         self._problem = ""
         self._frame: LocalFrame | None = None
         self._transform: Transform2D | None = None
@@ -113,7 +114,10 @@ class MapMatchModule(Module):
         self._transform = None
 
     async def run(self) -> None:
-        await self._read_map()
+        # The map is read when there is something to match (an origin): not at start-up, where its reading
+        # (a thread, but the GIL's) would compete with the devices' own start-up on the robot's wall clock.
+        if not self.params["map"] and self._site_map.path is None:
+            self._problem = "no map: nothing to match the echoes to"
         period = self.params["period"]
         last = -math.inf
         async for now in self.clock.rate(10.0):
@@ -175,6 +179,13 @@ class MapMatchModule(Module):
                 self.report(matching="off", reason=self._problem)
             self.attempts += 1
             return
+        if self._costmap is None:
+            if self._frame is None or self._map_read:
+                return
+            self._map_read = True
+            await self._read_map()
+            if self._costmap is None:
+                return
         latest = self.bus.latest(ODOM_FILTERED)
         estimate: Odometry | None = None if latest is None else latest.message
         odom = self._odom.latest
