@@ -42,10 +42,10 @@ import logging  # noqa: E402
 
 import pynmea2  # noqa: E402  (the bench extra)
 
-from robomagellan.hardware.gps import Epoch, GpsReceiverModule  # noqa: E402
+from robomagellan.hardware.gps import GpsReceiverModule  # noqa: E402
 from robomagellan.hardware.gps_check import CheckTap, check  # noqa: E402
 from robomagellan.runtime import Runtime  # noqa: E402
-from robomagellan.runtime.messages import Diagnostic, FixStatus, Level, NavSatFix  # noqa: E402
+from robomagellan.runtime.messages import Diagnostic, FixStatus, Level  # noqa: E402
 
 #: the shared folder beside the project (a worktree sits one level deeper)
 LOGS = next((p / "shared" / "real-logs" / "nmea" for p in (ROOT.parent, ROOT.parents[1])

@@ -12,7 +12,7 @@ from robomagellan.functional.planner.module import PlannerModule
 from robomagellan.robot import default_robot
 from robomagellan.geo.geodesy import LocalFrame
 from robomagellan.runtime import Runtime
-from robomagellan.runtime.messages import Diagnostic, Path, Pose2D, Range
+from robomagellan.runtime.messages import Diagnostic, Path, Pose2D
 
 from .plannertools import route_is_free
 from .siterig import (DATA, ORIGIN_GPS, SITE, SITE_NO_GEO, FieldBackend, StandInLocalization,
