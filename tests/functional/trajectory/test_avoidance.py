@@ -185,6 +185,47 @@ def test_the_collision_monitor_follows_the_commanded_arc_turning_either_way(turn
     assert monitor.check(0.5, 0.0, post).linear == 0.5  # straight: 0.22 m is beyond the 0.20 m half-width + margin
 
 
+def _post_beyond_the_corner(gap: float, ahead_deg: float, turn: float) -> np.ndarray:
+    """A post ``gap`` outside the circle Bruce's front corner sweeps turning in place, ``ahead_deg`` ahead of
+    that corner in the direction of the turn (``turn`` = +1 left, -1 right): the corner passes it at ``gap``."""
+    corner = math.atan2(0.15, 0.215)  # the front-left corner's direction
+    radius = math.hypot(0.215, 0.15) + gap
+    bearing = corner + math.radians(ahead_deg)
+    return np.array([[radius * math.cos(bearing), turn * radius * math.sin(bearing)]])
+
+
+@pytest.mark.parametrize("turn", [1.0, -1.0], ids=["left", "right"])
+def test_the_collision_monitor_lets_a_turn_in_place_pass_a_post_by_half_its_margin(turn):
+    """A turn in place only swings the corners: it is refused when one would pass within half the monitor's
+    margin (2.5 cm of the 5 cm) of an echo in its next 5 degrees, and allowed otherwise - it is how a robot
+    stopped in front of something gets out. Stopped ahead, the turn is kept only with 10 degrees of room."""
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    refused = MonitorResult(0.0, 0.0, "turning in place would hit an obstacle: stopped")
+    # the corner passes 2 cm from a post just ahead of it: within 2.5 cm, refused either way of computing it
+    assert monitor.check(0.0, turn, _post_beyond_the_corner(0.02, 4.5, turn)) == refused
+    # 4 cm: more than half the margin (though less than the margin itself): allowed
+    assert monitor.check(0.0, turn, _post_beyond_the_corner(0.04, 4.5, turn)) == MonitorResult(0.0, turn)
+    # turning away from either post sweeps nothing
+    assert monitor.check(0.0, -turn, _post_beyond_the_corner(0.02, 4.5, turn)) == MonitorResult(0.0, -turn)
+    # 2 cm, 11 degrees ahead: the corner turns 6 degrees before it is within 2.5 cm - enough for the next
+    # control ticks (refused below 5 degrees) ...
+    six_degrees = _post_beyond_the_corner(0.02, 11.0, turn)
+    assert monitor.check(0.0, turn, six_degrees) == MonitorResult(0.0, turn)
+    assert monitor.check(0.0, turn, _post_beyond_the_corner(0.02, 8.0, turn)) == refused  # 3 degrees: not
+    # ... but stopped in front of a wall the turn is kept only with at least 10 degrees of room
+    wall = np.array([[0.215 + 0.05 + 0.1, 0.0]])
+    stopped = "obstacle within 0.15 m ahead: stopped"
+    for room in (six_degrees, _post_beyond_the_corner(0.02, 13.0, turn)):  # 6 and 9 degrees: not enough
+        assert monitor.check(0.5, turn, np.vstack([wall, room])) == MonitorResult(0.0, 0.0, stopped)
+    assert monitor.check(0.5, turn, np.vstack([wall, _post_beyond_the_corner(0.02, 17.0, turn)])) == (
+        MonitorResult(0.0, turn, stopped))
+    # and the room is judged by the same half margin
+    assert monitor.check(0.5, turn, np.vstack([wall, _post_beyond_the_corner(0.04, 4.5, turn)])) == (
+        MonitorResult(0.0, turn, stopped))
+    assert monitor.check(0.5, turn, np.vstack([wall, _post_beyond_the_corner(0.02, 4.5, turn)])) == (
+        MonitorResult(0.0, 0.0, stopped))
+
+
 def test_echo_points_start_at_each_sonars_mount():
     model = SONAR_MODELS["hc_sr04"]
     mounts = (Sonar("us6", Mount(0.25, 0.0, 0.0), model), Sonar("us11", Mount(0.15, 0.245, math.pi / 2), model))
