@@ -90,9 +90,13 @@ _LINK_NAMES = {
 
 def test_identifier_table_is_the_same_in_cpp_and_python() -> None:
     header = _header_table()
-    assert len(header) == len(p.DATUMS) > 40
+    # the table as the code builds it (DATUMS is built once, at import; built again here, so that a mutation
+    # test's changed table is the one compared)
+    table = p._specs()
+    assert table == p.DATUMS
+    assert len(header) == len(table) > 40
     for ident, (name, unit, lo, hi, links) in header.items():
-        spec = p.DATUMS[ident]
+        spec = table[ident]
         assert (spec.name, spec.unit, spec.minimum, spec.maximum) == (name, unit, lo, hi), name
         expected = p.Links(0)
         for link in links:
@@ -160,7 +164,17 @@ def test_the_documented_identifier_table_matches_the_code() -> None:
     doc = (FIRMWARE_DIR.parent / "docs" / "hardware.md").read_text()
     rows = re.findall(r"^\| (0x[0-9A-F]{2}) \| (\w+) \| [^|]+ \| (\S+) \| (-?\d+) \.\. (-?\d+) \|", doc, re.M)
     documented = {int(i, 16): (name, unit, int(lo), int(hi)) for i, name, unit, lo, hi in rows}
-    assert documented == {s.id: (s.name, s.unit, s.minimum, s.maximum) for s in p.DATUMS.values()}
+    assert documented == {s.id: (s.name, s.unit, s.minimum, s.maximum) for s in p._specs().values()}
+
+
+def test_a_datums_range_includes_both_its_ends_as_the_firmwares_check_does() -> None:
+    """firmware/common/link.h accepts ``minimum <= value <= maximum``: the Pi's link counts the same values out
+    of range (a setpoint of exactly MAX_SETPOINT_MREV is obeyed, one more is clamped)."""
+    for spec in p.DATUMS.values():
+        assert spec.in_range(spec.minimum) and spec.in_range(spec.maximum), spec.name
+        assert not spec.in_range(spec.minimum - 1) and not spec.in_range(spec.maximum + 1), spec.name
+    setpoint = p.DATUMS[p.DatumId.SETPOINT_LEFT]
+    assert setpoint.in_range(p.MAX_SETPOINT_MREV) and not setpoint.in_range(p.MAX_SETPOINT_MREV + 1)
 
 
 
