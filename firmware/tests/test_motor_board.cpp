@@ -172,3 +172,26 @@ TEST(motor_board_reports_measured_speed_and_clamps_wild_setpoints) {
   CHECK(last_value(link.bytes, rm::DUTY_LEFT) > 0);
   CHECK(last_value(link.bytes, rm::DUTY_LEFT) <= 1000);
 }
+
+TEST(motor_board_reports_its_status_every_status_period_and_its_counters_every_counters_period) {
+  // config.h: the status (heartbeat, stop reason) every kStatusPeriodMs, the counters every
+  // kCountersPeriodMs - the sensor board judges the motor link by that heartbeat; more often only when
+  // the reason changes. Ticked every millisecond for three seconds with nothing changing.
+  RecordingSink link;
+  rm::MotorBoard board(link);
+  board.begin(0);
+  std::vector<uint32_t> status_at, counters_at;
+  for (uint32_t now = 1; now <= 3000; ++now) {
+    const size_t before = link.bytes.size();
+    board.tick(now);
+    const std::vector<uint8_t> sent(link.bytes.begin() + long(before), link.bytes.end());
+    for (const auto& d : decode_datums(sent)) {
+      if (d.id == rm::HEARTBEAT_MOTOR) status_at.push_back(now);
+      if (d.id == rm::MOTOR_RX_FRAMES) counters_at.push_back(now);
+    }
+  }
+  CHECK(status_at.size() >= 29);
+  for (size_t k = 1; k < status_at.size(); ++k) CHECK_EQ(status_at[k] - status_at[k - 1], uint32_t(rm::kStatusPeriodMs));
+  CHECK_EQ(counters_at.size(), size_t(3));
+  for (size_t k = 0; k < counters_at.size(); ++k) CHECK_EQ(counters_at[k], uint32_t((k + 1) * rm::kCountersPeriodMs));
+}

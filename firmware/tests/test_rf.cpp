@@ -41,6 +41,26 @@ TEST(mode_and_trigger_thresholds_follow_the_original) {
   CHECK(rf.manual && !rf.trigger);
 }
 
+TEST(rc_pulse_limits_and_mode_and_trigger_thresholds_hold_at_their_exact_values) {
+  // config.h: a pulse from kRcMinValidUs to kRcMaxValidUs is valid (both included); channel 1 above
+  // kRcManualAboveUs is manual (at it: autonomous); channel 2 at or above kRcTriggerHeldUs holds the dead-man.
+  rm::RcChannel ch;
+  CHECK(rm::accept_rc_pulse(ch, rm::kRcMinValidUs, 10));
+  CHECK(ch.seen && ch.width_us == rm::kRcMinValidUs && ch.stamp_ms == 10);
+  CHECK(rm::accept_rc_pulse(ch, rm::kRcMaxValidUs, 20));
+  CHECK_EQ(ch.width_us, rm::kRcMaxValidUs);
+  CHECK(!rm::accept_rc_pulse(ch, rm::kRcMinValidUs - 1, 30));
+  CHECK(!rm::accept_rc_pulse(ch, rm::kRcMaxValidUs + 1, 30));
+  CHECK(ch.width_us == rm::kRcMaxValidUs && ch.stamp_ms == 20);  // refused pulses change nothing
+  Remote r;
+  r.pulses(rm::kRcManualAboveUs, rm::kRcTriggerHeldUs, 1500, 100);
+  rm::RfState rf = rm::rf_state(r.ch, 110);
+  CHECK(rf.signal && !rf.manual && rf.trigger);
+  r.pulses(rm::kRcManualAboveUs + 1, rm::kRcTriggerHeldUs - 1, 1500, 120);
+  rf = rm::rf_state(r.ch, 130);
+  CHECK(rf.signal && rf.manual && !rf.trigger);
+}
+
 TEST(glitch_pulses_are_refused_and_the_signal_times_out) {
   Remote r;
   r.pulses(1000, 1900, 1500, 0);
