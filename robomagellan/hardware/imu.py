@@ -37,7 +37,12 @@ Start-up: CHIP_ID (0xA0; anything else is another device, a diagnostic),
 CONFIG mode, the default units, the axis map, then NDOF mode (IMU mode
 without the compass). A request unanswered within ``response_timeout``, or answered
 with an error status - the chip drops one now and then with
-BUS_OVER_RUN_ERROR - is sent again, ``retries`` times at most. A chip that
+BUS_OVER_RUN_ERROR - is sent again, ``retries`` times at most, each try
+waiting twice as long as the one before (at most ``MAX_BACKOFF`` times
+``response_timeout``): 50, 100, 200 and 400 ms by default, 0.75 s in all. A
+late answer is still an answer: a chip powered up with the Pi is silent for
+its 650 ms power-on, and a Pi busy starting its other modules may read the
+first answers late; neither is a missing chip. A chip that
 stops answering is lost: nothing is published meanwhile (localization
 reports ``/imu`` stale), the port is reopened by
 :class:`~.serial_port.KeptPort` and the chip configured again once it
@@ -99,6 +104,9 @@ WATCH_RATE = 4
 DIAGNOSTIC_INTERVAL = 10.0
 #: after an error status the chip gets this long before the request is sent again, s
 RETRY_PAUSE = 0.005
+#: each try of a request waits twice as long for its answer as the one before, at most this many times
+#: ``response_timeout``: 50 + 100 + 200 + 400 ms by default, longer than the chip's 650 ms power-on silence
+MAX_BACKOFF = 8
 #: a chip still starting its fusion after this long (it takes under a second) is reported, s
 STARTING_PATIENCE = 3.0
 #: SYS_STATUS values of a chip still starting its fusion (initializing, self-test): wait for it
@@ -210,7 +218,8 @@ class Bno055Module(Module):
               "simulator's Bruce; 0: localization's default)", minimum=0.0, maximum=180.0),
         Param("yaw_rate_noise", ParamType.NUMBER, 0.01, "1-sigma of the yaw rate, rad/s (0.01: the simulator's "
               "Bruce; 0: localization's default)", minimum=0.0, maximum=10.0),
-        Param("response_timeout", ParamType.NUMBER, 0.05, "a request unanswered for this long is sent again, s",
+        Param("response_timeout", ParamType.NUMBER, 0.05, "a request unanswered for this long is sent again "
+              "(each try after the first waits twice as long as the one before, up to 8 times this), s",
               minimum=0.005, maximum=1.0),
         Param("retries", ParamType.INTEGER, 3, "a request is sent again at most this many times; then the chip is "
               "lost", minimum=0, maximum=20),
@@ -390,7 +399,8 @@ class Bno055Module(Module):
     # Requests and answers ------------------------------------------------
 
     async def _ask(self, request: Request) -> tuple[bytes, float]:
-        """The data answering ``request`` and when it arrived; sent again up to ``retries`` times.
+        """The data answering ``request`` and when it arrived; sent again up to ``retries`` times, each try
+        waiting twice as long as the one before (up to ``MAX_BACKOFF`` times ``response_timeout``).
 
         Raises ``_Unanswered`` when every try failed, ``_PortLost`` when the port closed.
         """
@@ -410,13 +420,14 @@ class Bno055Module(Module):
                     await lost
                     raise _PortLost
                 self.counters.requests += 1
-                await self._answer(waiter, lost, p["response_timeout"])
+                wait = p["response_timeout"] * min(2 ** attempt, MAX_BACKOFF)
+                await self._answer(waiter, lost, wait)
             finally:
                 self._waiter = None
             if not waiter.done():
                 self.counters.timeouts += 1
                 timeouts += 1
-                why = f"no answer within {p['response_timeout'] * 1000:g} ms"
+                why = f"no answer within {wait * 1000:g} ms"
                 self.latest_problem = f"{why} to the {request}"
                 continue
             response, stamp = waiter.result()

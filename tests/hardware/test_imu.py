@@ -16,6 +16,7 @@ heading.
 
 from __future__ import annotations
 
+import asyncio
 import itertools
 import math
 
@@ -200,6 +201,39 @@ def test_dropped_requests_are_sent_again_and_the_readings_keep_coming() -> None:
                                 "read of 39 bytes at 0x14 (GYR_DATA) (byte 300 of the stream)"))]
 
 
+class _LateAtFirst(FakeBno055Port):
+    """No answer reaches the module before ``until`` (s, loop time): what the Pi reads when the chip, or on a
+    loaded bench the stand-in's thread, answers late at first; from then on the usual latency."""
+
+    def __init__(self, chip: Bno055StandIn, until: float) -> None:
+        super().__init__(chip)
+        self.until = until
+
+    def written(self, data: bytes) -> None:
+        loop = asyncio.get_running_loop()
+        answer = self.chip.handle(data, loop.time())
+        if answer:
+            loop.call_later(max(self.latency, self.until - loop.time()), self.send, answer)
+
+
+@pytest.mark.parametrize("until", [0.3, 0.7])
+def test_late_first_answers_are_taken_each_try_waiting_twice_as_long_as_the_one_before(until: float) -> None:
+    """Tries at 0, 50, 150 and 350 ms, waiting until 50, 150, 350 and 750 ms: answers 0.3 or 0.7 s late still
+    start the chip, with no error and nothing given up (with a fixed 50 ms wait, all four tries were over at
+    200 ms: the chip was reported missing and tried again a second later)."""
+    port = _LateAtFirst(Bno055StandIn(truth=Truth(heading=90.0)), until)
+    state, module, readings, diagnostics = _run(port, _sleep(2.0))
+    assert state is ChipState.RUNNING and module.counters.configurations == 1
+    assert module.counters.unanswered == 0 and not [m for level, m in _imu(diagnostics) if level is Level.ERROR]
+    assert module.counters.retries == {0.3: 2, 0.7: 3}[until]  # sent again until the first answer came
+    assert _imu(diagnostics)[:2] == [(Level.OK, OPEN), (Level.OK, ANSWERS_NDOF)]
+    assert len(readings) >= 50 * (2.0 - until) - 5  # read at the rate from then on
+    # but 0.75 s is the patience: a chip that answers nothing for longer is not answering
+    port = _LateAtFirst(Bno055StandIn(truth=Truth(heading=90.0)), 0.8)
+    _, module, _, diagnostics = _run(port, _sleep(0.9))
+    assert module.counters.unanswered == 1 and module.counters.configurations == 0
+
+
 def test_garbage_and_a_cut_answer_are_refused_and_the_readings_go_on() -> None:
     chip = Bno055StandIn(truth=Truth(heading=0.0))
     port = FakeBno055Port(chip)
@@ -234,7 +268,9 @@ def test_a_chip_that_stops_answering_is_an_error_publishes_nothing_and_is_read_a
     async def script(rt: Runtime, module: Bno055Module):
         await rt.clock.sleep(1.0)
         chip.answering = False  # its TX wire off
-        await rt.clock.sleep(3.0)
+        # found silent (0.75 s of tries), the port reopened, silent again at its CHIP_ID (0.75 s): SILENT from
+        # 2.6 s to 3.6 s, when it is tried again (retry_interval)
+        await rt.clock.sleep(2.5)
         silent = module.state
         chip.answering = True
         await rt.clock.sleep(2.0)
@@ -242,14 +278,14 @@ def test_a_chip_that_stops_answering_is_an_error_publishes_nothing_and_is_read_a
 
     silent, module, readings, diagnostics = _run(port, script, with_localization=True)
     assert silent is ChipState.SILENT and not module.failed
-    assert not [r for r in readings if 1.0 + 0.02 < r.stamp < 4.0]
-    assert [r for r in readings if r.stamp > 4.0] and module.state is ChipState.CLOSED
+    assert not [r for r in readings if 1.0 + 0.02 < r.stamp < 3.5]
+    assert [r for r in readings if r.stamp > 3.5] and module.state is ChipState.CLOSED
     assert _imu(diagnostics)[2:] == [
         (Level.ERROR, (f"{PORT} lost: the BNO055 stopped answering (4 tries at the read of 39 bytes at 0x14 (GYR_DATA), "
-                      "the last: no answer within 50 ms); reconnecting")),
+                      "the last: no answer within 400 ms); reconnecting")),
         (Level.OK, OPEN),
         (Level.ERROR, (f"no answer from a BNO055 on {PORT} (4 tries at the read of 1 byte at 0x00 (CHIP_ID), the "
-                      "last: no answer within 50 ms): is it powered, in UART mode (PS1 high), its TX on the Pi's RX "
+                      "last: no answer within 400 ms): is it powered, in UART mode (PS1 high), its TX on the Pi's RX "
                       "and its RX on the Pi's TX?")),
         (Level.OK, ANSWERS_NDOF)]
     assert module.counters.reconnects == 1 and module.counters.configurations == 2
@@ -271,7 +307,7 @@ def test_bytes_from_something_that_is_not_a_bno055_are_told_apart_from_silence()
     assert readings == []
     errors = [m for level, m in _imu(diagnostics) if level is Level.ERROR]
     assert errors[0] == (f"bytes arrive on {PORT} but no valid answer from a BNO055 (4 tries at the read of 1 byte "
-                         "at 0x00 (CHIP_ID), the last: no answer within 50 ms): is it in UART mode (PS1 high) and "
+                         "at 0x00 (CHIP_ID), the last: no answer within 400 ms): is it in UART mode (PS1 high) and "
                          "at 115200 baud? the Pi's serial console off?")
     assert len(errors) == 1  # not repeated at each try
 
