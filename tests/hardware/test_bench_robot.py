@@ -105,9 +105,12 @@ def _printed(stderr: str, variable: str) -> float:
 _LATE_IMU_ANSWERS = re.compile(r"the BNO055 on \S+: \d+ (no answer|unexpected)(, \d+ (no answer|unexpected))? in ")
 
 
-def _harmless(diagnostic: dict, loaded: bool) -> bool:
+_BOARD_SILENT = "no heartbeat from the sensor board for 0.3 s"
+
+
+def _harmless(diagnostic: dict, diagnostics: list[dict], loaded: bool) -> bool:
     """The warnings a loaded machine may give a healthy run: a late answer from the IMU, and - when the
-    machine is overloaded - a lapse of the emulated sensor board's heartbeat.
+    machine is overloaded - a lapse of the emulated sensor board's heartbeat, with what follows from it.
 
     A loaded machine can miss the module's 50 ms response timeout; the retry
     is the designed recovery (a request given up is counted as unanswered,
@@ -115,12 +118,24 @@ def _harmless(diagnostic: dict, loaded: bool) -> bool:
     above the core count: seen at 15 on 2 cores), simavr itself is
     descheduled for more than the link's 0.3 s: the Pi then rightly stops
     the motors until the board speaks again, and the drive's distance,
-    asserted below, still holds.
+    asserted below, still holds. Descheduled for more than 0.5 s (seen at
+    load 15-23), the board's odometry goes stale in localization too: that
+    is harmless only after such a lapse, and only if the odometry came back.
     """
-    if diagnostic["source"] == "imu":
-        return _LATE_IMU_ANSWERS.match(diagnostic["message"]) is not None
-    return loaded and diagnostic["source"] == "boards" and \
-        diagnostic["message"] == "no heartbeat from the sensor board for 0.3 s"
+    source, message, t = diagnostic["source"], diagnostic["message"], diagnostic["t"]
+    if source == "imu":
+        return _LATE_IMU_ANSWERS.match(message) is not None
+    if not loaded:
+        return False
+    if source == "boards":
+        return message == _BOARD_SILENT
+    if source == "localization" and message.startswith("odom input stale"):
+        board_silent = any(d["source"] == "boards" and d["message"] == _BOARD_SILENT and d["t"] <= t
+                           for d in diagnostics)
+        back = any(d["source"] == "localization" and d["message"] == "odom input back" and d["t"] > t
+                   for d in diagnostics)
+        return board_silent and back
+    return False
 
 
 def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metre_on_every_device(
@@ -203,8 +218,8 @@ def test_the_robot_on_the_bench_waits_for_the_gps_origin_then_drives_half_a_metr
 
     # Nothing went stale or wrong: no input stale or GPS dead reckoning (localization), no link lost, no
     # motors stopped by the boards, no error from any device.
-    problems = [d for d in diagnostics if d["level"] != "ok" and not _harmless(d, loaded)]
-    assert problems == [], problems
+    problems = [d for d in diagnostics if d["level"] != "ok" and not _harmless(d, diagnostics, loaded)]
+    assert problems == [], (problems, diagnostics)
     assert "compass: heading initialised from the compass" in [
         d["message"] for d in diagnostics if d["source"] == "localization"]
 

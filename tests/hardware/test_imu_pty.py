@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from robomagellan.executive import topics
+from robomagellan.hardware.emulator import first_on_the_cpu
 from robomagellan.hardware.imu import Bno055Module, ChipState
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import Imu, Level
@@ -44,7 +45,7 @@ def device_run(port: Path, **params) -> DeviceRun:
 
 
 def test_readings_arrive_at_the_rate_and_a_chip_missing_then_unplugged_is_read_again_when_back(
-        chip: PtyBno055) -> None:
+        chip: PtyBno055, pi_first_on_the_cpu: None) -> None:
     port = chip.link
     run = device_run(port, declination=90.0)  # heading 90 magnetic + 90 east = 180 true (south): yaw -90
 
@@ -97,7 +98,7 @@ def test_run_hardware_with_imu_reports_the_imus_counters_and_readings(chip: PtyB
              "--hardware", os.ttyname(slave), "--imu", f"{chip.link}:115200", "--time-limit", "3",
              "--report", str(report), "--quiet"],
             check=False, capture_output=True, text=True, cwd=tmp_path, timeout=120,
-            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+            env=dict(os.environ, PYTHONPATH=str(ROOT)), preexec_fn=first_on_the_cpu)  # the Pi: a machine of its own
     finally:
         os.close(master)
         os.close(slave)
