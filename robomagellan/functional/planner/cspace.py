@@ -441,7 +441,9 @@ class ConfigurationSpace:
                     # too, so no segment slips between two blocked cells that touch at a corner.
                     k = j * stride + i
                     if safe[k + di] < 0.0 or safe[k + dj] < 0.0:
-                        return s + r if s + r < length else length
+                        # a corner within a hair of the end is where the segment ends, not one it passes
+                        # through (summed in floats, s + r may fall a rounding error short of the length)
+                        return s + r if s + r < length - _BOUNDARY_NUDGE else length
                 r += _BOUNDARY_NUDGE
             s += r
             if s >= length:

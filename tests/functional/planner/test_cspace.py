@@ -1,6 +1,7 @@
 """The C-space: inflation by a distance transform, unknown and intermediate cells, exact segment checks."""
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -184,3 +185,81 @@ def test_temporary_obstacles_are_inflated_like_the_maps_own_and_leave_the_base_a
     assert twice.blocked[50, 50] and twice.blocked[50, 70]
     assert base.with_obstacles(np.zeros(cost.shape, bool)) is base
     assert more.component_count == base.component_count
+
+
+def test_through_a_corner_free_cells_beside_it_let_the_segment_pass_even_next_to_an_obstacle():
+    """The corner rule looks at whether the two cells beside the corner are blocked, not at how near they are
+    to an obstacle: here (6, 5), beside the corner (6, 6), is free though the blocked (7, 5) touches it, and
+    the segment from (5, 5) to (6, 6) is free. And a diagonal segment that leaves a cell through its top edge
+    (no corner) is not stopped by a blocked cell to the right of that cell."""
+    cs = _two_cells((7, 5))
+    assert cs.grid_segment_free(5.5, 5.5, 6.5, 6.5) and cs.grid_segment_free(6.5, 6.5, 5.5, 5.5)
+    assert cs.trace(5.5, 5.5, 6.5, 6.5) == math.sqrt(2.0)
+    beside = _two_cells((8, 5))
+    assert beside.grid_segment_free(7.2, 5.2, 7.6, 6.5)  # (7, 5) up into (7, 6), (8, 5) blocked on the right
+    assert beside.grid_segment_free(7.6, 6.5, 7.2, 5.2)
+
+
+def test_a_trace_is_the_segments_length_when_free_and_no_more():
+    """trace says how far the segment stays free, at most its length: a segment stopping short of a corner
+    beside a blocked cell is traced whole (not up to the corner beyond its end), a point is traced 0."""
+    cs = _two_cells((6, 6))
+    assert cs.trace(5.5, 6.5, 5.9, 6.1) == pytest.approx(math.hypot(0.4, 0.4), rel=1e-12)  # towards the corner (6, 6), short of it
+    assert cs.trace(5.9, 6.1, 5.5, 6.5) == pytest.approx(math.hypot(0.4, 0.4), rel=1e-12)
+    assert cs.trace(2.5, 2.5, 2.5, 2.5) == 0.0
+
+
+def test_the_maps_outermost_cells_are_free_and_just_beyond_them_nothing_is_or_fails():
+    """Every cell of the map, the outermost rows and columns included, is as free as the map says; a point
+    beyond them, up to the padding's far side and past it, is not free, and saying so is no error."""
+    cs = _two_cells((6, 6))  # 12 x 12
+    for x, y in ((0.0, 0.0), (11.99, 0.0), (0.0, 11.99), (11.99, 11.99), (5.5, 11.5), (11.5, 5.5)):
+        assert cs.grid_point_free(x, y), (x, y)
+    assert cs.grid_segment_free(0.5, 11.5, 11.5, 11.5) and cs.grid_segment_free(11.5, 0.5, 11.5, 11.5)
+    for x, y in ((12.0, 11.5), (13.0, 11.5), (12.0, 12.0), (13.0, 13.0), (11.5, 12.0), (11.5, 13.0),
+                 (-1.0, 5.5), (5.5, -1.0), (13.5, 13.5), (11.5, 13.999), (13.0, 12.5)):
+        assert not cs.grid_point_free(x, y), (x, y)
+        assert cs.trace(x, y, 5.5, 5.5) == 0.0, (x, y)
+
+
+def _cells_crossed(x0: Fraction, y0: Fraction, x1: Fraction, y1: Fraction) -> set[tuple[int, int]]:
+    """Exactly (rational arithmetic), the cells docs/planner.md says a segment crosses: each cell it passes
+    through (a point on an edge belongs to the cell above or right of it, as floor says), its end's cell, and
+    through a corner the two cells beside it."""
+    dx, dy = x1 - x0, y1 - y0
+    ts = {Fraction(0), Fraction(1)}
+    for start, delta in ((x0, dx), (y0, dy)):
+        if delta:
+            lo, hi = sorted((start, start + delta))
+            ts |= {(k - start) / delta for k in range(math.ceil(lo), math.floor(hi) + 1)}
+    ts = sorted(t for t in ts if 0 <= t <= 1)
+    at = lambda t: (x0 + t * dx, y0 + t * dy)  # noqa: E731
+    cells = {tuple(math.floor(v) for v in at(t)) for t in ts}  # the cells of the crossings and the ends
+    cells |= {tuple(math.floor(v) for v in at((a + b) / 2)) for a, b in zip(ts, ts[1:])}  # between crossings
+    hair = Fraction(1, 10**9)
+    for t in ts[:-1]:  # the start too: leaving a corner it starts on is passing through it
+        x, y = at(t)
+        if x.denominator == 1 and y.denominator == 1 and dx and dy:  # through a corner: the two cells beside it
+            before = tuple(math.floor(v) for v in at(t - hair if t else t))
+            after = tuple(math.floor(v) for v in at(t + hair))
+            cells |= {(after[0], before[1]), (before[0], after[1])}
+    return cells
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_segment_check_is_free_exactly_when_every_cell_it_crosses_is_free(seed):
+    """Against the cells worked out exactly (``_cells_crossed``), for segments between cell corners, centres
+    and edge midpoints - where the float walk has to decide on boundaries - on random maps. (A segment
+    arriving diagonally exactly at a corner with a blocked cell beside it was traced a rounding error short of
+    its length and refused.)"""
+    rng = np.random.default_rng(seed)
+    n = 20
+    cost = np.zeros((n, n), np.int8)
+    cost[rng.random((n, n)) < 0.2] = 100
+    cs = cspace_of(cost, resolution=1.0, robot_radius=0.0, margin=0.0)
+    for _ in range(600):
+        p = [Fraction(int(v), 2) for v in rng.integers(0, 2 * n, 4)]
+        if p[:2] == p[2:]:
+            continue
+        want = all(0 <= i < n and 0 <= j < n and not cs.blocked[j, i] for i, j in _cells_crossed(*p))
+        assert cs.grid_segment_free(*map(float, p)) == want, p
