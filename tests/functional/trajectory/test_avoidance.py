@@ -226,6 +226,56 @@ def test_the_collision_monitor_lets_a_turn_in_place_pass_a_post_by_half_its_marg
         MonitorResult(0.0, 0.0, stopped))
 
 
+@pytest.mark.parametrize("turn", [1.0, -1.0], ids=["left", "right"])
+def test_the_turn_in_place_check_follows_the_corner_to_the_degree_at_any_turn_rate(turn):
+    """Where the swinging corner comes within half the margin decides, not the turn rate: a post the corner
+    passes 2.35 cm off at 3 degrees of the turn refuses it, one it passes 2.35 cm off at 8 degrees leaves the
+    6 degrees a turn needs - at 0.5 rad/s as at 1 rad/s."""
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    for rate in (0.5, 1.0):
+        assert monitor.check(0.0, rate * turn, _post_beyond_the_corner(0.0235, 3.0, turn)).reason == (
+            "turning in place would hit an obstacle: stopped")
+        assert monitor.check(0.0, rate * turn, _post_beyond_the_corner(0.0235, 8.0, turn)) == (
+            MonitorResult(0.0, rate * turn))
+        assert monitor.check(0.0, rate * turn, _post_beyond_the_corner(0.02, 4.5, turn)).linear == 0.0
+        assert monitor.check(0.0, rate * turn, _post_beyond_the_corner(0.02, 4.5, turn)).angular == 0.0
+
+
+def test_the_collision_monitor_refuses_a_fast_reverse_whole_and_takes_a_millimetre_a_second_for_standing_still():
+    """A reverse faster than max_reverse is a whole stop with its reason; |linear| up to 1 mm/s and |angular|
+    up to 1e-6 rad/s are standing still (no sweep: nothing moves), whatever is around."""
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05, max_reverse=0.1)
+    nothing = np.zeros((0, 2))
+    assert monitor.check(-0.2, 0.3, nothing) == MonitorResult(0.0, 0.0, "reverse faster than 0.10 m/s refused")
+    touching_ahead = np.array([[0.215 + 0.01, 0.0]])
+    touching_behind = np.array([[-0.215 - 0.01, 0.0]])
+    corner_post = np.array([[0.16, 0.17]])
+    assert monitor.check(1e-3, 0.0, touching_ahead) == MonitorResult(1e-3, 0.0)
+    assert monitor.check(-1e-3, 0.0, touching_behind) == MonitorResult(-1e-3, 0.0)
+    assert monitor.check(0.0, 1e-6, corner_post) == MonitorResult(0.0, 1e-6)
+    # and just beyond: moving
+    assert monitor.check(2e-3, 0.0, touching_ahead).linear == 0.0
+    assert monitor.check(-2e-3, 0.0, touching_behind).linear == 0.0
+    assert monitor.check(0.0, 2e-6, corner_post).angular == 0.0
+    # stopped ahead, a 1e-6 rad/s turn is no turn to keep
+    wall = np.array([[0.215 + 0.05 + 0.1, 0.0]])
+    assert monitor.check(0.5, 1e-6, wall) == MonitorResult(0.0, 0.0, "obstacle within 0.15 m ahead: stopped")
+
+
+def test_an_echo_on_the_footprints_outline_is_no_error_for_the_turn_check():
+    """An echo exactly on the outline (distance 0: the bumper's business) is left out of the turn check, as one
+    inside is, without an error."""
+    on_the_front_edge = np.array([[0.215, 0.05]])
+    assert free_rotation(on_the_front_edge, BRUCE, 0.025, 1.0) == pytest.approx(math.pi / 2)
+    # with an echo the turn does reach (the left side's middle swings into it after ~30 degrees) ...
+    beside = np.array([[0.0, 0.2]])
+    alone = free_rotation(beside, BRUCE, 0.025, 1.0)
+    assert math.radians(20.0) < alone < math.radians(35.0)
+    assert free_rotation(np.vstack([on_the_front_edge, beside]), BRUCE, 0.025, 1.0) == alone
+    monitor = CollisionMonitor(BRUCE, stop_distance=0.15, margin=0.05)
+    assert monitor.check(0.0, 1.0, np.vstack([on_the_front_edge, beside])) == MonitorResult(0.0, 1.0)
+
+
 def test_echo_points_start_at_each_sonars_mount():
     model = SONAR_MODELS["hc_sr04"]
     mounts = (Sonar("us6", Mount(0.25, 0.0, 0.0), model), Sonar("us11", Mount(0.15, 0.245, math.pi / 2), model))
