@@ -161,6 +161,115 @@ def test_heading_initialised_from_the_compass():
     assert filt.estimate().theta == pytest.approx(2.0)
 
 
+def test_the_first_compass_reading_sets_the_heading_alone_at_its_own_variance():
+    """The heading takes the reading and its variance, uncorrelated with the rest; nothing else moves. A reading
+    without a variance (0) takes the configured heading_sigma."""
+    filt = PoseFilter(position=(3.0, -2.0), position_sigma=0.2)
+    before = filt.estimate()
+    result = filt.fuse(CompassHeading(0.0, 2.0, 0.01))
+    est = filt.estimate()
+    assert (result.accepted, result.reason, result.reset) == (True, "heading initialised from the compass", True)
+    assert est.theta == 2.0 and est.heading_sigma == pytest.approx(0.1)
+    assert (est.x, est.y, est.linear, est.angular, est.gyro_bias) == (
+        before.x, before.y, before.linear, before.angular, before.gyro_bias)
+    cov, was = est.pose_covariance, before.pose_covariance
+    assert (cov[2, :2] == 0.0).all() and (cov[:2, 2] == 0.0).all() and (cov[:2, :2] == was[:2, :2]).all()
+    filt.translate(1.0, -1.0)  # the local frame moved (a new origin): the pose with it
+    assert (filt.estimate().x, filt.estimate().y, filt.estimate().theta) == (4.0, -3.0, 2.0)
+    filt = PoseFilter()
+    filt.fuse(CompassHeading(0.0, -1.0, 0.0))
+    assert filt.estimate().heading_sigma == pytest.approx(FilterConfig().heading_sigma)
+
+
+def _compass_filter(reading_sigma: float = math.radians(2.0)):
+    """A filter facing east (yaw 0) within 2 degrees; the innovation at the compass gate for readings of
+    ``reading_sigma`` (its variance: the heading's plus the reading's)."""
+    filt = PoseFilter(heading=0.0, heading_sigma=math.radians(2.0))
+    return filt, math.sqrt(filt.config.heading_gate * (math.radians(2.0) ** 2 + reading_sigma**2))
+
+
+def test_the_compass_gate_is_its_chi_square_threshold_and_wraps_round_the_circle():
+    """A reading 3 % inside the 99.9 % gate is fused (halfway, at equal variances), 3 % outside refused as an
+    outlier with its distance in sigmas; across +-pi the innovation is the short way round."""
+    var = math.radians(2.0) ** 2
+    filt, gate = _compass_filter()
+    result = filt.fuse(CompassHeading(0.0, 1.03 * gate, var))
+    assert not result.accepted and result.reason.startswith("outlier") and not result.reset
+    assert result.mahalanobis == pytest.approx(1.03 * math.sqrt(filt.config.heading_gate))
+    assert filt.estimate().theta == 0.0
+    result = filt.fuse(CompassHeading(0.0, 0.97 * gate, var))
+    assert result.accepted and filt.estimate().theta == pytest.approx(0.97 * gate / 2)
+    across = PoseFilter(heading=3.1, heading_sigma=math.radians(2.0))
+    assert across.fuse(CompassHeading(0.0, -3.1, var)).accepted  # 4.8 degrees apart, not 355
+    assert abs(wrap_angle(across.estimate().theta - math.pi)) < 1e-3
+
+
+def test_ten_disagreeing_compass_readings_in_a_row_reset_the_heading_and_an_agreeing_one_clears_the_count():
+    var = math.radians(2.0) ** 2
+    filt, gate = _compass_filter()
+    off = 1.5 * gate
+    for _ in range(filt.config.reset_after - 1):
+        assert not filt.fuse(CompassHeading(0.0, off, var)).accepted
+    before = filt.estimate()
+    assert before.theta == 0.0
+    result = filt.fuse(CompassHeading(0.0, off, var))
+    assert (result.accepted, result.reason, result.reset) == (
+        True, f"heading reset to the compass after {filt.config.reset_after} disagreeing readings", True)
+    assert result.mahalanobis == pytest.approx(1.5 * math.sqrt(filt.config.heading_gate))
+    est = filt.estimate()
+    assert est.theta == off and est.heading_sigma == pytest.approx(math.radians(2.0))
+    # the heading alone: the rest as it was, the heading uncorrelated with the position
+    assert (est.x, est.y, est.linear, est.angular, est.gyro_bias) == (
+        before.x, before.y, before.linear, before.angular, before.gyro_bias)
+    cov, was = est.pose_covariance, before.pose_covariance
+    assert (cov[2, :2] == 0.0).all() and (cov[:2, :2] == was[:2, :2]).all()
+    assert (est.covariance[3:, 3:] == before.covariance[3:, 3:]).all()
+    # counted afresh after the reset: nine back at 0 are refused, the tenth resets again
+    for _ in range(filt.config.reset_after - 1):
+        assert not filt.fuse(CompassHeading(0.0, 0.0, var)).accepted
+    assert filt.fuse(CompassHeading(0.0, 0.0, var)).reset and filt.estimate().theta == 0.0
+    # in a row: an agreeing reading between them starts the count again
+    filt, gate = _compass_filter()
+    for _ in range(5):
+        filt.fuse(CompassHeading(0.0, 1.5 * gate, var))
+    assert filt.fuse(CompassHeading(0.0, 0.0, var)).accepted
+    results = [filt.fuse(CompassHeading(0.0, 1.5 * gate, var)) for _ in range(filt.config.reset_after)]
+    assert [r.reset for r in results] == [False] * (filt.config.reset_after - 1) + [True]
+
+
+def test_ten_disagreeing_fixes_in_a_row_reset_the_position_and_an_agreeing_one_clears_the_count():
+    """A fix 36 m off is an outlier; the tenth in a row is the robot having been carried (or the estimate
+    lost): the position resets to the fixes, said so with the fix's distance in sigmas. Counted afresh after
+    a reset, and an agreeing fix between disagreeing ones starts the count again."""
+    filt = PoseFilter(heading=0.0)
+    n = filt.config.reset_after
+    first = [filt.fuse(PositionFix(0.0, 30.0, -20.0)) for _ in range(n - 1)]
+    assert not any(r.accepted for r in first) and (filt.estimate().x, filt.estimate().y) == (0.0, 0.0)
+    result = filt.fuse(PositionFix(0.0, 30.0, -20.0))
+    assert (result.accepted, result.reason, result.reset) == (
+        True, f"position reset to GPS after {n} disagreeing fixes", True)
+    assert result.mahalanobis == first[-1].mahalanobis > 10
+    assert (filt.estimate().x, filt.estimate().y) == (30.0, -20.0)
+    filt.translate(1.0, 1.0)  # a new origin after the reset: the pose moves with it
+    assert (filt.estimate().x, filt.estimate().y) == (31.0, -19.0)
+    back = [filt.fuse(PositionFix(0.0, 1.0, 1.0)) for _ in range(n)]
+    assert [r.reset for r in back] == [False] * (n - 1) + [True]
+    filt = PoseFilter(heading=0.0)
+    for _ in range(5):
+        filt.fuse(PositionFix(0.0, 30.0, -20.0))
+    assert filt.fuse(PositionFix(0.0, 0.1, 0.0)).accepted
+    again = [filt.fuse(PositionFix(0.0, 30.0, -20.0)) for _ in range(n)]
+    assert [r.reset for r in again] == [False] * (n - 1) + [True]
+
+
+def test_a_yaw_rate_is_no_angle():
+    """Only the heading's innovation is wrapped round the circle: a gyro reading 4 rad/s (a fast spin in place,
+    past pi) from standstill pulls the yaw rate up toward it, not backwards."""
+    filt = PoseFilter(heading=0.0)
+    filt.fuse(GyroRate(0.0, 4.0, 1e-4))
+    assert filt.estimate().angular > 3.0
+
+
 @pytest.mark.parametrize("start_heading", [-2.5, 0.4, 2.0])
 def test_without_a_compass_the_heading_is_found_from_gps_motion(start_heading):
     rng = np.random.default_rng(6)
