@@ -208,3 +208,52 @@ def test_the_decoder_takes_any_bytes_like_object():
     for data in (wire, bytearray(wire), memoryview(wire), memoryview(bytearray(wire))[0:], array.array("B", wire)):
         assert FrameDecoder().feed(data) == [Frame(3, (Datum(DatumId.BUMPER, 1),))]
     assert encode_frame(np.int64(3), [Datum(np.int32(DatumId.BUMPER), np.int64(1))]) == wire  # numpy integers
+
+
+def test_the_decoders_counters_add_up_over_a_stream_of_every_kind_of_damage() -> None:
+    """Each counter is a running total (the link's report sums them over a run): two of each damage, and the
+    sequence gaps of several skips, the skip across 255 -> 0 included."""
+    good = [encode_frame(seq, [Datum(DatumId.BUMPER, 1)]) for seq in (0, 3, 7, 255, 1)]
+    crc_damaged = bytearray(good[1])
+    crc_damaged[-2] ^= 0x01  # the CRC's low byte, in the COBS-encoded body
+    truncated = b"\x09\x01\x02\x00"  # a COBS code pointing past the end: a framing error
+    oversize = b"\x01" * (p.MAX_ENCODED + 1) + b"\x00"
+    stream = (good[0] + bytes(crc_damaged) + truncated + good[1] + bytes(crc_damaged) + truncated + oversize
+              + good[2] + oversize + good[3] + good[4])
+    decoder = FrameDecoder()
+    frames = decoder.feed(stream)
+    c = decoder.counters
+    assert [f.seq for f in frames] == [0, 3, 7, 255, 1]
+    assert (c.frames, c.crc_errors, c.framing_errors, c.oversize) == (5, 2, 2, 2)
+    assert c.seq_gaps == 2 + 3 + 247 + 1  # 0 -> 3, 3 -> 7, 7 -> 255, 255 -> 1
+    assert c.discarded_bytes == 2 * (len(crc_damaged) - 1) + 2 * 3 + 2 * (p.MAX_ENCODED + 1)
+    # a frame that never ends: discarded as it grows past the largest frame, counted once when it does end
+    decoder.feed(b"\x01" * (p.MAX_ENCODED + 5))
+    decoder.feed(b"\x01" * 10)
+    assert decoder.feed(b"\x01\x01\x00" + good[0]) and c.oversize == 3
+    assert c.discarded_bytes == 2 * (len(crc_damaged) - 1) + 2 * 3 + 2 * (p.MAX_ENCODED + 1) + p.MAX_ENCODED + 17
+
+
+def test_cobs_round_trips_runs_longer_than_one_block_and_refuses_a_code_past_the_end() -> None:
+    for data in (b"\x01" * 254, b"\x01" * 255, b"\x01" * 600 + b"\x00" + b"\x02" * 509, b"\x00" * 3, b""):
+        assert p.cobs_decode(p.cobs_encode(data)) == data
+    assert p.cobs_decode(b"\x05\x01\x02") is None  # the code says 4 bytes follow, 2 do
+    assert p.cobs_decode(b"\x02\x01\x00\x01") is None  # a zero is never in COBS data
+    assert p.cobs_decode(b"\xff" + b"\x01" * 10) is None  # a full block's code, 10 of its 254 bytes
+    assert p.cobs_decode(b"\xff" + b"\x01" * 254 + b"\x00\x01") is None
+
+
+def test_a_frame_that_cannot_be_built_says_what_was_given() -> None:
+    ok = [Datum(DatumId.BUMPER, 1)]
+    with pytest.raises(ProtocolError, match=r"^a frame's sequence number is an integer, not 'x'$"):
+        encode_frame("x", ok)
+    with pytest.raises(ProtocolError, match=rf"^a frame carries a list of 1 to {p.MAX_DATUMS} datums, not 0$"):
+        encode_frame(0, [])
+    with pytest.raises(ProtocolError, match=rf"^a frame carries a list of 1 to {p.MAX_DATUMS} datums, not 'ab'$"):
+        encode_frame(0, "ab")
+    with pytest.raises(ProtocolError, match=r"^a frame carries Datum\(id, value\) with integer id and value, not 1.5$"):
+        encode_frame(0, [1.5])
+
+
+def test_a_firmware_version_of_an_unknown_board_names_its_number() -> None:
+    assert str(p.FirmwareVersion(9, 3, 1, 2)) == "board 9 firmware 1.2 (protocol 3)"
