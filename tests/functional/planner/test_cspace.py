@@ -263,3 +263,25 @@ def test_the_segment_check_is_free_exactly_when_every_cell_it_crosses_is_free(se
             continue
         want = all(0 <= i < n and 0 <= j < n and not cs.blocked[j, i] for i, j in _cells_crossed(*p))
         assert cs.grid_segment_free(*map(float, p)) == want, p
+
+
+def test_a_segment_in_map_metres_is_checked_on_the_cells_it_crosses_wherever_the_map_is_placed():
+    """segment_free takes map-frame metres: through the map's origin and rotation to cells. A 12 x 12 map of
+    0.5 m cells, blocked at (6, 2), placed at (100, 50) and turned a quarter left: its columns run north."""
+    from robomagellan.functional.planner.cspace import ConfigurationSpace
+    from .plannertools import grid_map
+
+    cost = np.zeros((12, 12), np.int8)
+    cost[2, 6] = 100  # row 2, column 6
+    cs = ConfigurationSpace(grid_map(cost, 0.5, (100.0, 50.0, math.pi / 2)),
+                            InflationSettings(robot_radius=0.0, margin=0.0))
+    # cell (i, j)'s centre: 0.5 (i + 0.5) north and 0.5 (j + 0.5) west of the origin (not inflated)
+
+    def centre(i, j):
+        return 100.0 - 0.5 * (j + 0.5), 50.0 + 0.5 * (i + 0.5)
+    assert not cs.segment_free(*centre(6, 0), *centre(6, 5))  # along column 6, through the blocked cell
+    assert cs.segment_free(*centre(5, 0), *centre(5, 5)) and cs.segment_free(*centre(7, 0), *centre(7, 5))
+    assert not cs.segment_free(*centre(0, 2), *centre(11, 2))  # along row 2
+    assert cs.segment_free(*centre(0, 3), *centre(11, 3))
+    assert not cs.segment_free(*centre(6, 2), *centre(6, 2))  # a point in it
+    assert not cs.segment_free(100.5, 50.5, 99.0, 51.0)  # starting off the map (east of it)
