@@ -60,7 +60,8 @@ WAIT_THEN_DRIVE_HALF_A_METRE = """\
 """
 
 
-def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, tmp_path: Path) -> None:
+def test_a_hardware_run_records_a_bag_flushed_as_it_goes(firmware_built: None, tmp_path: Path,
+                                                         pi_first_on_the_cpu: None) -> None:
     behaviour = tmp_path / "drive.fsm"
     behaviour.write_text(WAIT_THEN_DRIVE_HALF_A_METRE, encoding="utf-8")
     folder = tmp_path / "field-day"
