@@ -55,6 +55,26 @@ MODES = {0: "stop", 1: "follow", 2: "follow_to_camera_goal", 3: "camera_approach
 FOLLOWING = (1, 2)
 
 
+def limit_rates(wanted: tuple[float, float], last: tuple[float, float], max_accel: float,
+                max_angular_accel: float, dt: float) -> tuple[float, float]:
+    """``wanted`` (linear, angular) sped up gently from ``last``, keeping the arc's curvature.
+
+    Slowing down is never delayed, and that includes coming out of a reverse: a forward request after
+    backing away (the avoider's reversing arc) speeds up from a standstill, not from the reverse speed -
+    ramping from a negative speed would scale the arc by a negative factor (the turn reversed) or, for a
+    request to stop, divide by its zero speed.
+    """
+    linear, angular = wanted
+    last_v, last_w = last
+    scale = 1.0
+    base = abs(last_v) if last_v * linear > 0.0 else 0.0
+    if abs(linear) > base + max_accel * dt:
+        scale = (base + max_accel * dt) / abs(linear)
+    if abs(angular) > abs(last_w) + max_angular_accel * dt:
+        scale = min(scale, (abs(last_w) + max_angular_accel * dt) / abs(angular))
+    return linear * scale, angular * scale
+
+
 class TrajectoryModule(Module):
     """Route following (regulated pure pursuit) with sonar avoidance and a collision monitor."""
 
@@ -362,16 +382,8 @@ class TrajectoryModule(Module):
         return min(linear, limit), angular, f"at most {limit:.2f} m/s"
 
     def _limit_rates(self, linear: float, angular: float, dt: float) -> tuple[float, float]:
-        """Speed up gently, keeping the arc's curvature; slowing down is never delayed."""
-        last_v, last_w = self._last_cmd
         p = self.params
-        scale = 1.0
-        if linear > last_v + p["max_accel"] * dt:
-            scale = (last_v + p["max_accel"] * dt) / linear
-        dw = p["max_angular_accel"] * dt
-        if abs(angular) > abs(last_w) + dw:
-            scale = min(scale, (abs(last_w) + dw) / abs(angular))
-        return linear * scale, angular * scale
+        return limit_rates((linear, angular), self._last_cmd, p["max_accel"], p["max_angular_accel"], dt)
 
     def _publish(self, linear: float, angular: float) -> None:
         self._last_cmd = (linear, angular)

@@ -9,6 +9,7 @@ from robomagellan.executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, cmd_vel_
 from robomagellan.robot import Mount, Sonar, default_robot
 from robomagellan.sim.synthetic import Box, SensorNoise, UnicycleTruth
 from robomagellan.functional.trajectory import TrajectoryModule
+from robomagellan.functional.trajectory.module import limit_rates
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import NavSatFix, Odometry, Path, Pose2D, Twist
 
@@ -243,3 +244,23 @@ def test_what_the_sonars_saw_is_forgotten_after_its_lifetime_when_they_fall_sile
     follow_route(4, STRAIGHT, boxes=[wall], seconds=11.0, stop_at_goal=False, during=during, memory_time=3.0)
     assert counts[5.0] > 0  # the wall, seen
     assert counts[7.5] > 0 and counts[8.5] == 0  # the last reading (4.9-5.0 s) lives 3 s, then goes
+
+
+def test_speed_up_is_gentle_and_slowing_down_immediate():
+    accel, dt = 0.8, 0.05
+    assert limit_rates((1.2, 0.0), (0.5, 0.0), accel, 4.0, dt) == pytest.approx((0.5 + accel * dt, 0.0))
+    assert limit_rates((0.2, 0.1), (1.0, 0.1), accel, 4.0, dt) == (0.2, 0.1)
+    v, w = limit_rates((1.2, 0.6), (0.0, 0.0), accel, 4.0, dt)
+    assert v == pytest.approx(accel * dt) and w / v == pytest.approx(0.6 / 1.2)
+
+
+@pytest.mark.parametrize("wanted", [(0.0, 0.0), (0.0, 0.5), (0.0, -0.5), (0.6, 0.4), (0.6, -0.4), (0.01, 0.3)])
+def test_coming_out_of_a_reverse_speeds_up_from_a_standstill(wanted):
+    """After the avoider backed away (a negative last speed): a turn in place, a stop, a forward arc
+    (parking_plaza generated-hard-7 stopped the trajectory module on 'float division by zero')."""
+    accel, dt = 0.8, 0.05
+    v, w = limit_rates(wanted, (-0.3, 0.2), accel, 4.0, dt)
+    assert 0.0 <= v <= min(wanted[0], accel * dt) + 1e-12
+    assert w * wanted[1] >= 0.0 and abs(w) <= abs(wanted[1]) + 1e-12  # the turn keeps its sense
+    if wanted[0] > 0.0:
+        assert w / v == pytest.approx(wanted[1] / wanted[0])  # and the arc its curvature
