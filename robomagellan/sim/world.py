@@ -56,9 +56,13 @@ def tip_speed(base: float = CONE_BASE, height: float = CONE_HEIGHT) -> float:
     return math.sqrt(2.0 * G * (math.hypot(r, zc) - zc))
 
 
+#: s clear of a thing after which touching it again is a new contact (shorter: the same push going on)
+REJOIN_S = 0.5
+
+
 @dataclass
 class Contact:
-    """The robot started touching something (ground truth, for tests and the report)."""
+    """The robot started touching something (ground truth, for tests and the report): one per contact event."""
 
     time: float
     x: float
@@ -169,8 +173,11 @@ class World:
         for spec in self.course.movers:
             self._add_mover(spec)
         self._add_robot()
-        self.space.on_collision(ROBOT, None, begin=self._begin, data="body")
-        self.space.on_collision(BUMPER, None, begin=self._begin, separate=self._bumper_separate, data="bumper")
+        self.space.on_collision(ROBOT, None, begin=self._begin, separate=self._separate, data="body")
+        self.space.on_collision(BUMPER, None, begin=self._begin, separate=self._separate, data="bumper")
+        #: what the robot touches now (label -> shape pairs in contact), and since when each thing is clear
+        self._touching: dict[str, int] = {}
+        self._clear_since: dict[str, float] = {}
         self.space.on_collision(CONE, None, begin=self._cone_hit)
         #: cones recently hit (by anything), checked each step until they settle: cone -> watch until
         self._watched: dict[int, float] = {}
@@ -283,12 +290,20 @@ class World:
     # Collisions --------------------------------------------------------------
 
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, part: str) -> None:
+        """One contact EVENT per thing touched: a push lasting many steps is one contact, however often its
+        shape pairs part and touch again (a walker leaning on the robot, a side grinding along a wall: the
+        contact points jitter apart for a step). Touching the same thing again after ``REJOIN_S`` clear of
+        it is a new contact."""
         ours, other = arbiter.shapes
         if ours.body is not self.robot.body:
             ours, other = other, ours
         label = self._labels.get(other, "unknown")
         if part == "bumper":
             self.bumper_touching += 1
+        ongoing = self._touching.get(label, 0) > 0 or self.time - self._clear_since.get(label, -math.inf) < REJOIN_S
+        self._touching[label] = self._touching.get(label, 0) + 1
+        if ongoing:
+            return
         points = arbiter.contact_point_set.points
         x, y = (points[0].point_a.x, points[0].point_a.y) if points else tuple(self.robot.body.position)
         speed = float(self.robot.body.velocity.length)
@@ -304,8 +319,16 @@ class World:
                 if cone.shape is shape:
                     self._watched[k] = self.time + 2.0
 
-    def _bumper_separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, part: str) -> None:
-        self.bumper_touching = max(0, self.bumper_touching - 1)
+    def _separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, part: str) -> None:
+        if part == "bumper":
+            self.bumper_touching = max(0, self.bumper_touching - 1)
+        ours, other = arbiter.shapes
+        if ours.body is not self.robot.body:
+            ours, other = other, ours
+        label = self._labels.get(other, "unknown")
+        self._touching[label] = max(0, self._touching.get(label, 0) - 1)
+        if self._touching[label] == 0:
+            self._clear_since[label] = self.time
 
     @property
     def bumper_pressed(self) -> bool:

@@ -173,3 +173,28 @@ def test_a_push_carries_the_robot_sideways_and_the_wheels_do_not_see_it(open_fie
     assert drive.backend.summary()["pushes"] == [{"t": 2.0, "vx": 0.0, "vy": 0.5, "seconds": 2.0}]
     with pytest.raises(ValueError, match="positive duration"):
         drive.backend.push(1.0, 0.0, 0.0)
+
+
+
+def test_a_push_lasting_many_steps_is_one_collision(tmp_path):
+    """Collisions are contact events, not physics steps: a person walking into the robot from behind and
+    pushing it along is ONE collision, however often the shapes' contact flickers meanwhile."""
+    course = write_course(tmp_path / "walker", "start: {x: 20.0, y: 10.0, heading: 90}\n"
+                          "cones:\n  - {name: final, x: 38.0, y: 18.0, final: true}\n"
+                          "movers:\n  - {name: walker, path: [[10.0, 10.0], [30.0, 10.0]], speed: 1.3}\n")
+    drive = start(course, "bruce")
+    drive.run(12.0, lambda t: (0.2, 0.0))
+    assert drive.backend.world.pose()[0] > 20.0 + 0.2 * 12.0 + 1.0  # pushed along: the contact lasted
+    hits = drive.backend.truth.collisions
+    assert len(hits) == 1 and hits[0].what == "mover:walker" and 8.0 < hits[0].time < 9.5
+
+
+def test_two_hits_of_the_same_wall_are_two_collisions(tmp_path):
+    course = write_course(tmp_path / "wall", "start: {x: 5.0, y: 10.0, heading: 90}\n"
+                          "cones:\n  - {name: final, x: 30.0, y: 18.0, final: true}\n",
+                          walls=((10.0, 0.0, 11.0, 20.0),))
+    drive = start(course, "bruce")
+    drive.run(24.0, lambda t: (0.5, 0.0) if t < 13.0 or t > 16.0 else (-0.4, 0.0))
+    hits = drive.backend.truth.collisions
+    assert [h.what for h in hits] == ["map", "map"]
+    assert hits[0].time < 13.0 < 16.0 < hits[1].time
