@@ -127,6 +127,11 @@ class _Site:
     planner: RoutePlanner
 
 
+#: a start boxed in by inserted obstacles is looked for a free place within this many position sigmas of it;
+#: one inside the map's obstacles (or a start anywhere) at most this far (m)
+START_SIGMAS, MAX_START_TOLERANCE = 3.0, 8.0
+
+
 @dataclass(frozen=True)
 class _Job:
     """Everything one plan needs, handed to the worker thread."""
@@ -140,6 +145,8 @@ class _Job:
     seed: int
     #: the route the robot follows now (map's own frame), kept unless the new one is clearly better
     current: np.ndarray | None = None
+    #: how far from a start that is not free the robot may really be (m): its position's uncertainty
+    start_tolerance: float | None = None
 
 
 class PlannerModule(Module):
@@ -529,8 +536,17 @@ class PlannerModule(Module):
         sx, sy = transform.inverse(pose.x, pose.y)
         gx, gy = transform.inverse(*goal_local)
         seed = int(self.rng.integers(2**63))
+        # The robot cannot be where it could not have driven: an estimate there is off, and the nearest free
+        # place is where it most likely is - not a reason to refuse every plan while it stands still (its
+        # estimate does not move while it waits: parking_plaza generated-hard-5 stood 740 s in sem_rota, its
+        # estimate 5 m off, inside a row of parked cars, after a map match aliased by the rows). Inside the
+        # map's own obstacles, the nearest free place up to MAX_START_TOLERANCE; boxed in by echoes inserted
+        # round it, within its uncertainty (those echoes may be right).
+        in_map_obstacle = not self._site.cspace.is_free(float(sx), float(sy))
+        reach = MAX_START_TOLERANCE if in_map_obstacle else \
+            min(START_SIGMAS * self._position_sigma(), MAX_START_TOLERANCE)
         return _Job(self._site.planner, (pose.x, pose.y), (float(sx), float(sy)), (float(gx), float(gy)),
-                    tuple(self._obstacles), seed, self._current_path)
+                    tuple(self._obstacles), seed, self._current_path, reach)
 
     def _deliver(self, request: _Request, result: PlanResult | None, problem: str, job: _Job | None = None) -> None:
         now = self.clock.now()
@@ -596,7 +612,8 @@ def _plan(job: _Job) -> PlanResult:
         for centres, radius in job.obstacles:
             cells |= disc_cells(costmap, centres, radius)
         planner = planner.with_cspace(planner.cspace.with_obstacles(cells))
-    result = planner.plan(job.start, job.goal, np.random.default_rng(job.seed), keep_trees=True)
+    result = planner.plan(job.start, job.goal, np.random.default_rng(job.seed), keep_trees=True,
+                          start_tolerance=job.start_tolerance)
     if not result.ok:
         return result
     path, note = choose(job.current, result.path, job.start, planner.cspace)

@@ -257,15 +257,20 @@ class RoutePlanner:
         return out
 
     def plan(self, start: tuple[float, float], goal: tuple[float, float], rng: np.random.Generator, *,
-             keep_trees: bool = False, clock: Callable[[], float] = time.perf_counter) -> PlanResult:
+             keep_trees: bool = False, clock: Callable[[], float] = time.perf_counter,
+             start_tolerance: float | None = None) -> PlanResult:
         """Plan a collision-free route from ``start`` to ``goal`` (map-frame metres).
 
         ``rng`` drives every random choice; ``clock`` (seconds) enforces the
         time limit and measures ``time_s``. ``keep_trees`` returns both
-        search trees for viewing.
+        search trees for viewing. ``start_tolerance`` (m) widens the
+        settings' for this query: how far from an estimated start not free
+        the robot may really be (its position's uncertainty).
         """
         began = clock()
-        return _Planner(self, rng, clock, began).run(start, goal, keep_trees)
+        tolerance = self.settings.start_tolerance if start_tolerance is None else \
+            max(self.settings.start_tolerance, start_tolerance)
+        return _Planner(self, rng, clock, began, tolerance).run(start, goal, keep_trees)
 
 
 def plan_route(cspace: ConfigurationSpace, start: tuple[float, float], goal: tuple[float, float],
@@ -279,8 +284,9 @@ class _Planner:
     """One query's search state."""
 
     def __init__(self, planner: RoutePlanner, rng: np.random.Generator, clock: Callable[[], float],
-                 began: float) -> None:
+                 began: float, start_tolerance: float) -> None:
         self.planner = planner
+        self.start_tolerance = start_tolerance
         self.cs = planner.cspace
         self.s = planner.settings
         self.rng = rng
@@ -336,7 +342,7 @@ class _Planner:
         regions = {"start": cs.region_of(*start), "goal": cs.region_of(*goal)}
         if regions["start"] == regions["goal"]:
             return start, goal
-        ends = {"start": (start, s.start_tolerance, "goal"), "goal": (goal, s.goal_tolerance, "start")}
+        ends = {"start": (start, self.start_tolerance, "goal"), "goal": (goal, s.goal_tolerance, "start")}
         for name in sorted(ends, key=lambda n: cs.region_sizes[regions[n]]):
             point, tolerance, other = ends[name]
             moved = cs.nearest_free(*point, tolerance, region=regions[other])
@@ -349,7 +355,7 @@ class _Planner:
 
     def run(self, start, goal, keep_trees: bool) -> PlanResult:
         cs, s = self.cs, self.s
-        placed_start = self.place("start", start, s.start_tolerance)
+        placed_start = self.place("start", start, self.start_tolerance)
         if isinstance(placed_start, str):
             return self.fail(placed_start)
         placed_goal = self.place("goal", goal, s.goal_tolerance)

@@ -61,6 +61,8 @@ class StandInLocalization(LocalizationModule):
     def __init__(self, runtime, **params) -> None:
         Module.__init__(self, runtime, **params)  # not the real localization's set-up
         self.pose = Pose2D()
+        #: the position's 1-sigma (m) published with it
+        self.sigma = 0.0
         self._filtered = self.bus.advertise(ODOM_FILTERED, Odometry)
         self._origin = self.bus.advertise(ORIGIN, NavSatFix)
         self._odom: Pose2D | None = None
@@ -81,7 +83,9 @@ class StandInLocalization(LocalizationModule):
         self._origin.publish(NavSatFix(latitude=self.params["latitude"], longitude=self.params["longitude"],
                                        frame_id="map", stamp=self.clock.now()))
         async for now in self.clock.rate(self.params["rate"]):
-            self._filtered.publish(Odometry(pose=self.current(), frame_id="map", stamp=now))
+            v = self.sigma ** 2
+            self._filtered.publish(Odometry(pose=self.current(), frame_id="map", stamp=now,
+                                            covariance=(v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0)))
 
 
 class FieldBackend(KinematicBackend):

@@ -288,6 +288,33 @@ def test_a_start_brushing_a_wall_is_planned_from_the_nearest_free_cell_and_the_r
     assert math.dist(points[0], points[1]) < 0.5
 
 
+@pytest.mark.parametrize("sigma", [0.1, 1.5])
+def test_a_start_where_the_robot_cannot_be_is_planned_from_the_nearest_free_place_within_its_uncertainty(sigma):
+    """An estimate inside the closed pen (the robot cannot have got in: its estimate is off) more than the
+    settings' 2 m from the way out: refused for a robot that knows where it is, planned from outside the pen
+    for one whose position is 1.5 m uncertain (3 sigma reach it) - not refused at every try while it stands."""
+    async def script(rt, planner):
+        localization = rt.module_named("localization")
+        x, y = local_of((31.0, 6.0))
+        localization.pose, localization.sigma = Pose2D(x=x, y=y), sigma
+        await rt.clock.sleep(0.1)
+        planner.set_goal_gps(*gps_of((10.0, 10.0)))
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated or planner.route_failed)
+        return planner.last_trace
+
+    planner, routes, _, trace = rig(script)
+    if sigma < 0.5:
+        assert planner.route_failed and not trace.result.ok and "not reachable" in trace.result.reason
+        return
+    assert planner.route_calculated and trace.result.ok
+    points = to_map(routes[0].points)
+    assert points[0] == pytest.approx((31.0, 6.0), abs=1e-6)  # the route starts at the robot, as ever
+    outside = points[1]
+    assert not (28.0 < outside[0] < 34.0 and 3.0 < outside[1] < 9.0)  # then leaves from outside the pen
+    assert math.dist((31.0, 6.0), outside) <= 3 * sigma + 1e-6 and route_is_free(field_cspace(), points[1:])
+
+
 def test_a_no_route_repeated_every_tick_is_reported_once():
     async def script(rt, planner):
         planner.set_goal_gps(*gps_of((31.0, 6.0)))  # inside the closed pen
