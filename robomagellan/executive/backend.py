@@ -36,6 +36,14 @@ class SiteMap:
     path: Path | None = None
     costmap: CostMap | None = None
 
+    def already_read(self, path: str | Path) -> CostMap | None:
+        """The map the backend has read when ``path`` is its file (shared: copy it to change it), else None:
+        a module given another map reads that one itself."""
+        known = self.costmap
+        if known is not None and known.source is not None and Path(known.source).resolve() == Path(path).resolve():
+            return known
+        return None
+
 
 class Contact(Protocol):
     """A touch of the true robot: a cone's or a collision, when and where (ground truth)."""

@@ -135,11 +135,8 @@ class MapMatchModule(Module):
             self._problem = "no map: nothing to match the echoes to"
             return
         try:
-            known = self._site_map.costmap
-            if known is not None and known.source is not None and FilePath(known.source).resolve() == path.resolve():
-                self._costmap = known  # the backend's, already read (shared: this module only reads it)
-            else:
-                self._costmap = await self.clock.offload(load_map, path)
+            # the backend's, already read (shared: this module only reads it), or the file given
+            self._costmap = self._site_map.already_read(path) or await self.clock.offload(load_map, path)
         except MapError as exc:
             self._problem = f"no map: {exc}"
         if self._costmap is not None and self._costmap.geo is None:

@@ -451,8 +451,8 @@ class PlannerModule(Module):
 
     def _read_map(self, path: FilePath) -> CostMap:
         """The map at ``path``: the backend's, already read, when it is that one (copied: the planner's own)."""
-        known = self._site_map.costmap
-        if known is not None and known.source is not None and FilePath(known.source).resolve() == path.resolve():
+        known = self._site_map.already_read(path)
+        if known is not None:
             return dataclasses.replace(known, cost=known.cost.copy(), extra=dict(known.extra))
         return load_map(path)
 
