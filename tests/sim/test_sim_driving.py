@@ -197,4 +197,4 @@ def test_two_hits_of_the_same_wall_are_two_collisions(tmp_path):
     drive.run(24.0, lambda t: (0.5, 0.0) if t < 13.0 or t > 16.0 else (-0.4, 0.0))
     hits = drive.backend.truth.collisions
     assert [h.what for h in hits] == ["map", "map"]
-    assert hits[0].time < 13.0 < 16.0 < hits[1].time
+    assert hits[0].time < 13.0 and hits[1].time > 16.0  # one hit before the back-off, one after

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from robomagellan.executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, cmd_vel_source, sonar_topic
-from robomagellan.robot import Mount, Sonar, default_robot
-from robomagellan.sim.synthetic import Box, SensorNoise, UnicycleTruth
 from robomagellan.functional.trajectory import TrajectoryModule
 from robomagellan.functional.trajectory.module import limit_rates
+from robomagellan.robot import Mount, Sonar, default_robot
+from robomagellan.sim.synthetic import Box, SensorNoise, UnicycleTruth
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import NavSatFix, Odometry, Path, Pose2D, Twist
 
