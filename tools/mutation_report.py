@@ -6,11 +6,12 @@
     python tools/mutation_report.py results    # the Python part's figures so far (mutmut resumes a run)
 
 Python: mutmut (configured in pyproject.toml's [tool.mutmut]: the modules and the tests that pin them)
-mutates the functions below one at a time and runs the tests that reach each; the firmware: this
+mutates the functions below one at a time and runs the tests that reach each; the survivors judged
+equivalent (tools/mutation_equivalents.py: each with why) are counted apart; the firmware: this
 script applies operator mutations (``<`` for ``<=``, ``||`` for ``&&``, a ``!`` dropped, ``true`` for
 ``false`` ...) to the gate, RF and setpoint logic of ``firmware/common/``, one at a time, and rebuilds
-and runs ``firmware/build/host_tests``. Prints, per module: mutants, killed, survived (and each
-survivor's change, for the report's "why it is equivalent"). Not part of the suite.
+and runs ``firmware/build/host_tests``. Prints, per module: mutants, killed, survived, equivalent, and
+each survivor's change (and each equivalent one's, with why). Not part of the suite.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ import subprocess
 import sys
 from collections import Counter, defaultdict
 from pathlib import Path
+
+from mutation_equivalents import why_equivalent
 
 ROOT = Path(__file__).resolve().parents[1]
 #: where mutmut keeps its copy ([tool.mutmut] mutants_dir)
@@ -59,7 +62,7 @@ def _area_of(name: str) -> str:
     return next((area for area, patterns in PYTHON_TARGETS if any(fnmatch(name, p) for p in patterns)), "")
 
 
-def python_part(run: bool = True) -> list[tuple[str, int, int, int, list[str]]]:
+def python_part(run: bool = True) -> list[tuple[str, int, int, int, list[str], list[str]]]:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutants' copy, not the worktree's
     patterns = [p for _, ps in PYTHON_TARGETS for p in ps]
     if run:
@@ -68,6 +71,7 @@ def python_part(run: bool = True) -> list[tuple[str, int, int, int, list[str]]]:
                              text=True, check=True).stdout
     by_area: dict[str, Counter] = defaultdict(Counter)
     survivors: dict[str, list[str]] = defaultdict(list)
+    equivalent: dict[str, list[str]] = defaultdict(list)
     pending: Counter = Counter()
     for line in listing.splitlines():
         name, _, status = line.strip().rpartition(": ")
@@ -78,11 +82,16 @@ def python_part(run: bool = True) -> list[tuple[str, int, int, int, list[str]]]:
             continue
         by_area[area][status] += 1
         if status == "survived":
-            survivors[area].append(f"{name.rsplit('.', 1)[-1]}: " + " | ".join(_changed_lines(name)))
+            short, changed = name.rsplit(".", 1)[-1], _changed_lines(name)
+            why = why_equivalent(area, short, changed)
+            if why is None:
+                survivors[area].append(f"{short}: " + " | ".join(changed))
+            else:
+                equivalent[area].append(f"{short}: " + " | ".join(changed) + f" -- {why}")
     for area, n in pending.items():
         print(f"{area}: {n} mutants not run yet", file=sys.stderr)
-    return [(area, sum(c.values()), c["killed"] + c["timeout"], c["survived"], survivors[area])
-            for area, c in by_area.items()]
+    return [(area, sum(c.values()), c["killed"] + c["timeout"], len(survivors[area]), survivors[area],
+             equivalent[area]) for area, c in by_area.items()]
 
 
 @functools.cache
@@ -123,7 +132,7 @@ def _functions(text: str, names: tuple[str, ...]) -> list[tuple[int, int]]:
     return spans
 
 
-def firmware_part() -> list[tuple[str, int, int, int, list[str]]]:
+def firmware_part() -> list[tuple[str, int, int, int, list[str], list[str]]]:
     runner = ROOT / "firmware" / "build" / "host_tests"
     vectors = ROOT / "firmware" / "tests" / "protocol_vectors.txt"
 
@@ -165,7 +174,7 @@ def firmware_part() -> list[tuple[str, int, int, int, list[str]]]:
             path.write_text(original)
             os.utime(path)
             tests_pass()
-        rows.append((relative, mutants, killed, mutants - killed, survivors))
+        rows.append((relative, mutants, killed, mutants - killed, survivors, []))
     return rows
 
 
@@ -177,12 +186,16 @@ def main(argv: list[str]) -> None:
     if "firmware" in parts:
         rows += firmware_part()
     # "no test": mutmut found no test of the selection ([tool.mutmut]) that reaches the mutated function
-    print(f"{'module':<34}{'mutants':>8}{'killed':>8}{'survived':>9}{'no test':>9}")
-    for area, total, killed, survived, _ in rows:
-        print(f"{area:<34}{total:>8}{killed:>8}{survived:>9}{total - killed - survived:>9}")
-    for area, _, _, _, survivors in rows:
+    print(f"{'module':<34}{'mutants':>8}{'killed':>8}{'survived':>9}{'equivalent':>11}{'no test':>9}")
+    for area, total, killed, survived, _, equivalent in rows:
+        rest = total - killed - survived - len(equivalent)
+        print(f"{area:<34}{total:>8}{killed:>8}{survived:>9}{len(equivalent):>11}{rest:>9}")
+    for area, _, _, _, survivors, _ in rows:
         for s in survivors:
             print(f"survived in {area}: {s}")
+    for area, _, _, _, _, equivalent in rows:
+        for s in equivalent:
+            print(f"equivalent in {area}: {s}")
 
 
 if __name__ == "__main__":
