@@ -168,6 +168,9 @@ def test_a_segment_ending_on_the_edge_of_a_blocked_cell_ends_in_it():
     assert cs.grid_segment_free(6.5, 1.5, 6.5, 5.0 - 1e-9)
     assert cs.grid_segment_free(10.5, 5.5, 7.0, 5.5)  # its right edge belongs to the free cell (7, 5)
     assert cs.grid_segment_free(6.5, 9.5, 6.5, 6.0)  # its top edge belongs to the free cell (6, 6)
+    # ending exactly on a corner, arriving diagonally: the cells beside that corner are not crossed
+    beside = _two_cells((8, 8))
+    assert beside.grid_segment_free(10.0, 10.0, 9.0, 8.0) and beside.grid_segment_free(10.5, 9.5, 9.0, 8.0)
 
 
 def test_temporary_obstacles_are_inflated_like_the_maps_own_and_leave_the_base_alone():
