@@ -74,7 +74,7 @@ def test_the_bumper_reflex_holds_then_refuses_forward_motion_until_the_command_s
 def test_a_side_exactly_at_its_limit_is_not_saturated():
     """Scaled only when a side would exceed the limit: at it, the command is obeyed as it is."""
     assert DiffDrive(track_width=0.4, max_wheel_speed=1.2).wheel_speeds(1.0, 1.0) == (0.8, 1.2, False)
-    left, right, saturated = DiffDrive(track_width=0.4, max_wheel_speed=1.2).wheel_speeds(1.0, 1.5)
+    _, right, saturated = DiffDrive(track_width=0.4, max_wheel_speed=1.2).wheel_speeds(1.0, 1.5)
     assert saturated and right == pytest.approx(1.2)
 
 

@@ -1,5 +1,6 @@
 """The C-space: inflation by a distance transform, unknown and intermediate cells, exact segment checks."""
 
+import itertools
 import math
 from fractions import Fraction
 
@@ -8,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from .plannertools import cspace_of
+from .plannertools import cspace_of, grid_map
 
-from robomagellan.functional.planner.cspace import CSpaceError, InflationSettings
+from robomagellan.functional.planner.cspace import ConfigurationSpace, CSpaceError, InflationSettings
 
 
 def test_one_obstacle_cell_grows_into_a_disc_of_the_radius_plus_half_a_cell():
@@ -236,9 +237,12 @@ def _cells_crossed(x0: Fraction, y0: Fraction, x1: Fraction, y1: Fraction) -> se
             lo, hi = sorted((start, start + delta))
             ts |= {(k - start) / delta for k in range(math.ceil(lo), math.floor(hi) + 1)}
     ts = sorted(t for t in ts if 0 <= t <= 1)
-    at = lambda t: (x0 + t * dx, y0 + t * dy)  # noqa: E731
+
+    def at(t: Fraction) -> tuple[Fraction, Fraction]:
+        return x0 + t * dx, y0 + t * dy
+
     cells = {tuple(math.floor(v) for v in at(t)) for t in ts}  # the cells of the crossings and the ends
-    cells |= {tuple(math.floor(v) for v in at((a + b) / 2)) for a, b in zip(ts, ts[1:])}  # between crossings
+    cells |= {tuple(math.floor(v) for v in at((a + b) / 2)) for a, b in itertools.pairwise(ts)}  # between crossings
     hair = Fraction(1, 10**9)
     for t in ts[:-1]:  # the start too: leaving a corner it starts on is passing through it
         x, y = at(t)
@@ -271,9 +275,6 @@ def test_the_segment_check_is_free_exactly_when_every_cell_it_crosses_is_free(se
 def test_a_segment_in_map_metres_is_checked_on_the_cells_it_crosses_wherever_the_map_is_placed():
     """segment_free takes map-frame metres: through the map's origin and rotation to cells. A 12 x 12 map of
     0.5 m cells, blocked at (6, 2), placed at (100, 50) and turned a quarter left: its columns run north."""
-    from robomagellan.functional.planner.cspace import ConfigurationSpace
-    from .plannertools import grid_map
-
     cost = np.zeros((12, 12), np.int8)
     cost[2, 6] = 100  # row 2, column 6
     cs = ConfigurationSpace(grid_map(cost, 0.5, (100.0, 50.0, math.pi / 2)),
