@@ -90,9 +90,13 @@ _LINK_NAMES = {
 
 def test_identifier_table_is_the_same_in_cpp_and_python() -> None:
     header = _header_table()
-    assert len(header) == len(p.DATUMS) > 40
+    # the table as the code builds it (DATUMS is built once, at import; built again here, so that a mutation
+    # test's changed table is the one compared)
+    table = p._specs()
+    assert table == p.DATUMS
+    assert len(header) == len(table) > 40
     for ident, (name, unit, lo, hi, links) in header.items():
-        spec = p.DATUMS[ident]
+        spec = table[ident]
         assert (spec.name, spec.unit, spec.minimum, spec.maximum) == (name, unit, lo, hi), name
         expected = p.Links(0)
         for link in links:
@@ -160,7 +164,17 @@ def test_the_documented_identifier_table_matches_the_code() -> None:
     doc = (FIRMWARE_DIR.parent / "docs" / "hardware.md").read_text()
     rows = re.findall(r"^\| (0x[0-9A-F]{2}) \| (\w+) \| [^|]+ \| (\S+) \| (-?\d+) \.\. (-?\d+) \|", doc, re.M)
     documented = {int(i, 16): (name, unit, int(lo), int(hi)) for i, name, unit, lo, hi in rows}
-    assert documented == {s.id: (s.name, s.unit, s.minimum, s.maximum) for s in p.DATUMS.values()}
+    assert documented == {s.id: (s.name, s.unit, s.minimum, s.maximum) for s in p._specs().values()}
+
+
+def test_a_datums_range_includes_both_its_ends_as_the_firmwares_check_does() -> None:
+    """firmware/common/link.h accepts ``minimum <= value <= maximum``: the Pi's link counts the same values out
+    of range (a setpoint of exactly MAX_SETPOINT_MREV is obeyed, one more is clamped)."""
+    for spec in p.DATUMS.values():
+        assert spec.in_range(spec.minimum) and spec.in_range(spec.maximum), spec.name
+        assert not spec.in_range(spec.minimum - 1) and not spec.in_range(spec.maximum + 1), spec.name
+    setpoint = p.DATUMS[p.DatumId.SETPOINT_LEFT]
+    assert setpoint.in_range(p.MAX_SETPOINT_MREV) and not setpoint.in_range(p.MAX_SETPOINT_MREV + 1)
 
 
 
@@ -194,3 +208,52 @@ def test_the_decoder_takes_any_bytes_like_object():
     for data in (wire, bytearray(wire), memoryview(wire), memoryview(bytearray(wire))[0:], array.array("B", wire)):
         assert FrameDecoder().feed(data) == [Frame(3, (Datum(DatumId.BUMPER, 1),))]
     assert encode_frame(np.int64(3), [Datum(np.int32(DatumId.BUMPER), np.int64(1))]) == wire  # numpy integers
+
+
+def test_the_decoders_counters_add_up_over_a_stream_of_every_kind_of_damage() -> None:
+    """Each counter is a running total (the link's report sums them over a run): two of each damage, and the
+    sequence gaps of several skips, the skip across 255 -> 0 included."""
+    good = [encode_frame(seq, [Datum(DatumId.BUMPER, 1)]) for seq in (0, 3, 7, 255, 1)]
+    crc_damaged = bytearray(good[1])
+    crc_damaged[-2] ^= 0x01  # the CRC's low byte, in the COBS-encoded body
+    truncated = b"\x09\x01\x02\x00"  # a COBS code pointing past the end: a framing error
+    oversize = b"\x01" * (p.MAX_ENCODED + 1) + b"\x00"
+    stream = (good[0] + bytes(crc_damaged) + truncated + good[1] + bytes(crc_damaged) + truncated + oversize
+              + good[2] + oversize + good[3] + good[4])
+    decoder = FrameDecoder()
+    frames = decoder.feed(stream)
+    c = decoder.counters
+    assert [f.seq for f in frames] == [0, 3, 7, 255, 1]
+    assert (c.frames, c.crc_errors, c.framing_errors, c.oversize) == (5, 2, 2, 2)
+    assert c.seq_gaps == 2 + 3 + 247 + 1  # 0 -> 3, 3 -> 7, 7 -> 255, 255 -> 1
+    assert c.discarded_bytes == 2 * (len(crc_damaged) - 1) + 2 * 3 + 2 * (p.MAX_ENCODED + 1)
+    # a frame that never ends: discarded as it grows past the largest frame, counted once when it does end
+    decoder.feed(b"\x01" * (p.MAX_ENCODED + 5))
+    decoder.feed(b"\x01" * 10)
+    assert decoder.feed(b"\x01\x01\x00" + good[0]) and c.oversize == 3
+    assert c.discarded_bytes == 2 * (len(crc_damaged) - 1) + 2 * 3 + 2 * (p.MAX_ENCODED + 1) + p.MAX_ENCODED + 17
+
+
+def test_cobs_round_trips_runs_longer_than_one_block_and_refuses_a_code_past_the_end() -> None:
+    for data in (b"\x01" * 254, b"\x01" * 255, b"\x01" * 600 + b"\x00" + b"\x02" * 509, b"\x00" * 3, b""):
+        assert p.cobs_decode(p.cobs_encode(data)) == data
+    assert p.cobs_decode(b"\x05\x01\x02") is None  # the code says 4 bytes follow, 2 do
+    assert p.cobs_decode(b"\x02\x01\x00\x01") is None  # a zero is never in COBS data
+    assert p.cobs_decode(b"\xff" + b"\x01" * 10) is None  # a full block's code, 10 of its 254 bytes
+    assert p.cobs_decode(b"\xff" + b"\x01" * 254 + b"\x00\x01") is None
+
+
+def test_a_frame_that_cannot_be_built_says_what_was_given() -> None:
+    ok = [Datum(DatumId.BUMPER, 1)]
+    with pytest.raises(ProtocolError, match=r"^a frame's sequence number is an integer, not 'x'$"):
+        encode_frame("x", ok)
+    with pytest.raises(ProtocolError, match=rf"^a frame carries a list of 1 to {p.MAX_DATUMS} datums, not 0$"):
+        encode_frame(0, [])
+    with pytest.raises(ProtocolError, match=rf"^a frame carries a list of 1 to {p.MAX_DATUMS} datums, not 'ab'$"):
+        encode_frame(0, "ab")
+    with pytest.raises(ProtocolError, match=r"^a frame carries Datum\(id, value\) with integer id and value, not 1.5$"):
+        encode_frame(0, [1.5])
+
+
+def test_a_firmware_version_of_an_unknown_board_names_its_number() -> None:
+    assert str(p.FirmwareVersion(9, 3, 1, 2)) == "board 9 firmware 1.2 (protocol 3)"
