@@ -60,7 +60,7 @@ from ...executive.topics import ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, sona
 from ...geo.costmap import CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame, geodesic_distance
 from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
-from ...runtime.messages import Level, NavSatFix, Path, Pose2D, SonarHealth
+from ...runtime.messages import Level, NavSatFix, Path, Pose2D
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from .cspace import ConfigurationSpace, InflationSettings

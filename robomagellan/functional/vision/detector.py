@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from ...robot.profile import CAMERA_MAX_SIDE, CAMERA_MIN_SIDE
