@@ -31,9 +31,10 @@ EQUIVALENT: dict[str, list[tuple[str, str, str]]] = {
          "passing exactly 2e-7 cells from a corner"),
         ("xǁConfigurationSpaceǁtrace__mutmut_97", "abs(tx - ty) <= 3.0 * _BOUNDARY_NUDGE",
          "the same hair, 3e-7 cells wide instead of 2e-7"),
-        ("xǁConfigurationSpaceǁtrace__mutmut_112", "s + r <= length",
-         "at s + r == length both return the length"),
-        ("xǁConfigurationSpaceǁtrace__mutmut_117", "if s > length:",
+        ("xǁConfigurationSpaceǁtrace__mutmut_112", "s + r <= length - _BOUNDARY_NUDGE",
+         "only at s + r == length - nudge exactly: the mutant returns the length a nudge (1e-7 cells) short, "
+         "which is the hair the corner rule already treats as the end"),
+        ("xǁConfigurationSpaceǁtrace__mutmut_118", "if s > length:",
          "at s == length the walk goes on from the end point: it returns s (the length) if the end cell is "
          "blocked and the length if not - the same value either way"),
     ],
