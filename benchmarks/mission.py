@@ -39,6 +39,13 @@ runs measured are the ones a team repeats.
 
     python benchmarks/mission.py [--seeds 20] [--generated 8] [--generated-seeds 5] [--jobs 2]
                                  [--course NAME ...] [--site NAME ...]
+                                 [--run SITE/generated-DIFFICULTY-K:SEED ...]
+
+``--run`` measures chosen runs only (repeatable), named as the table and
+its failure lines name them - ``parking_plaza/generated-normal-4:1`` is
+seed 1 of the fifth generated course on parking_plaza - so that a change is
+measured before and after on the same runs (the ones that failed, and a
+sample of ones that did not) without the other 200.
 
 Goals: the shipped courses (issue 6): success >= 95 %, zero collisions, run
 time <= 1.5x the fastest possible, >= 50x real time headless, peak memory
@@ -94,6 +101,23 @@ def generate(site: str, seed: int, difficulty: str, folder: Path) -> str:
     out.parent.mkdir(parents=True)
     out.write_text(world_yaml(course, load_site(map_path), str(map_path.resolve())))
     return str(out)
+
+
+def chosen_runs(names: list[str]) -> list[tuple[str, int, int]]:
+    """``--run``'s names as (site, course index, seed); a name that is not one: what it should be, exit 2."""
+    out = []
+    for name in names:
+        course, _, seed = name.partition(":")
+        site, _, generated = course.partition("/")
+        parts = generated.split("-")
+        if (not seed.isdigit() or len(parts) != 3 or parts[0] != "generated" or not parts[2].isdigit()
+                or parts[1] != DIFFICULTIES[int(parts[2]) % len(DIFFICULTIES)]):
+            print(f"mission.py: --run {name!r}: expected SITE/generated-DIFFICULTY-K:SEED as the table "
+                             f"names runs, e.g. parking_plaza/generated-normal-4:1 (course K is "
+                             f"{' for even K, '.join(DIFFICULTIES)} for odd K)", file=sys.stderr)
+            raise SystemExit(2)
+        out.append((site, int(parts[2]), int(seed)))
+    return out
 
 
 def table(title: str, rows: list[dict], fastest: dict[str, tuple[float, float]], names: dict[str, str],
@@ -157,14 +181,26 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--course", action="append",
                         help="only these shipped courses (repeatable; default: all; 'none': no shipped course)")
     parser.add_argument("--site", action="append", help="generate on these sites only (repeatable; default: all)")
+    parser.add_argument("--run", action="append", default=[],
+                        help="only this generated run, e.g. parking_plaza/generated-normal-4:1 (repeatable; "
+                             "no shipped course unless --course names one)")
     args = parser.parse_args(argv)
-    shipped = [] if args.course == ["none"] else (args.course or list_courses())
-    sites = args.site or sorted(p.parent.name for p in MAPS_ROOT.glob("*/map.yaml"))
+    runs = chosen_runs(args.run)
+    shipped = [] if args.course == ["none"] or (runs and not args.course) else (args.course or list_courses())
     folder = Path(tempfile.mkdtemp(prefix="robomagellan-bench-courses-"))
-    generated = [generate(site, k, DIFFICULTIES[k % len(DIFFICULTIES)], folder)
-                 for site in sites for k in range(args.generated)]
+    if runs:
+        sites = list(dict.fromkeys(site for site, _, _ in runs))
+        courses = {(site, k): generate(site, k, DIFFICULTIES[k % len(DIFFICULTIES)], folder)
+                   for site, k in dict.fromkeys((site, k) for site, k, _ in runs)}
+        generated = list(courses.values())
+        chosen = [(courses[site, k], seed) for site, k, seed in runs]
+    else:
+        sites = args.site or sorted(p.parent.name for p in MAPS_ROOT.glob("*/map.yaml"))
+        generated = [generate(site, k, DIFFICULTIES[k % len(DIFFICULTIES)], folder)
+                     for site in sites for k in range(args.generated)]
+        chosen = [(c, s) for c in generated for s in range(args.generated_seeds)]
     jobs = [SweepJob(str(BEHAVIOUR), c, ROBOT, s) for c in shipped for s in range(args.seeds)]
-    jobs += [SweepJob(str(BEHAVIOUR), c, ROBOT, s) for c in generated for s in range(args.generated_seeds)]
+    jobs += [SweepJob(str(BEHAVIOUR), c, ROBOT, s) for c, s in chosen]
     # The planner's site cache in a directory of the benchmark's own: each site is built once, in a first
     # short run reported on its own line (a robot's first run on a new map), and loaded by the runs measured.
     os.environ["ROBOMAGELLAN_CACHE"] = tempfile.mkdtemp(prefix="robomagellan-bench-cache-")
@@ -192,7 +228,8 @@ def main(argv: list[str] | None = None) -> None:
         print(text)
     if generated:
         text, _ = table(f"\ngenerated courses ({len(generated)} on {len(sites)} sites: {', '.join(sites)}; "
-                        f"{'/'.join(DIFFICULTIES)} alternately), seeds 0..{args.generated_seeds - 1}",
+                        f"{'/'.join(DIFFICULTIES)} alternately), "
+                        + (f"{len(chosen)} chosen runs" if runs else f"seeds 0..{args.generated_seeds - 1}"),
                         [r for r in rows if r["course"] in generated], fastest, names, GENERATED_GOALS)
         print(text)
     shutil.rmtree(os.environ["ROBOMAGELLAN_CACHE"], ignore_errors=True)
