@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from robomagellan.app import RunConfig, run  # noqa: E402
 from robomagellan.functional import polyline  # noqa: E402
-from robomagellan.functional.trajectory import avoidance, pursuit  # noqa: E402
+from robomagellan.functional.trajectory import avoidance, people, pursuit  # noqa: E402
 from robomagellan.sim import SimBackend  # noqa: E402
 
 #: (class, its methods to record); __init__ is recorded too, so a replay builds the same objects
@@ -40,6 +40,7 @@ RECORDED = (
     (avoidance.ObstacleMemory, ("__init__", "remember", "body_points", "clear")),
     (avoidance.ReactiveAvoider, ("__init__", "adjust", "reset")),
     (avoidance.CollisionMonitor, ("__init__", "check")),
+    (people.PersonTracker, ("__init__", "add", "people", "reset")),
     (polyline.Polyline, ("__init__", "project")),
 )
 

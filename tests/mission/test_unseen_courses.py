@@ -10,6 +10,10 @@ camera, sonars - and everything asserted on the simulator's ground truth:
 - an unmapped crate beside the cone and a post on the way in: touched, the
   cone alone;
 - someone walking down the route at the robot: never touched;
+- someone crossing the route from the side at a brisk walk while the robot
+  cruises, and someone walking slowly at it while it turns on the spot at the
+  start: never touched either (the sonars saw neither as a person before the
+  echo tracker: the robot stopped in their way and was walked into);
 - a bonus cone touched on the way: not moved (RoboGames voids a moved one),
   and not taken for an obstacle once touched;
 - a 5 m CEP receiver: the robot sets off at once, not after minutes;
@@ -98,6 +102,61 @@ obstacles:
     (cone,) = report["ground_truth"]["cones"]
     assert cone["touched_by"] == "bumper" and cone["moved"] <= 0.05
     assert backend.truth.contacts[0].what == "cone:final"  # the first thing touched was the cone
+
+
+def drive_among_walkers(tmp_path: Path, body: str):
+    """``robomagellan_multi.fsm`` on a course with walkers; (report, the closest the robot's centre came to a
+    walker's, in m)."""
+    closest = [math.inf]
+    backend = SimBackend(write_course(tmp_path / "site", body + BUTTONS), "bruce")
+
+    def watch(rt, controller):
+        async def measure():
+            async for _ in rt.clock.rate(20):
+                x, y, _ = backend.world.pose()
+                for walker in backend.world.movers:
+                    wx, wy = walker.position
+                    closest[0] = min(closest[0], math.hypot(wx - x, wy - y))
+
+        rt.spawn(measure(), "measure")
+
+    report = run(RunConfig(behaviour=str(BEHAVIOUR), time_limit=backend.course.time_limit), backend=backend,
+                 out=io.StringIO(), on_start=watch).as_dict()
+    return report, closest[0]
+
+
+@pytest.mark.parametrize("across", [24.7, 24.9])
+def test_someone_crossing_the_route_from_the_side_is_never_touched(tmp_path, across):
+    # walking across the route ~20 m ahead, up and down a 12 m path at 1.4 m/s: they reach the route from the
+    # robot's right just as the robot, at cruise speed, gets there (before the tracker: walked into its side,
+    # or stopped in their way)
+    report, closest = drive_among_walkers(tmp_path, f"""
+time_limit: 90
+start: {{x: 5.0, y: 10.0, heading: 90}}
+cones:
+  - {{name: final, x: 35.0, y: 10.0, final: true}}
+movers:
+  - {{name: walker, path: [[{across}, 3.0], [{across}, 15.0]], speed: 1.4}}
+""")
+    assert finished_cleanly(report)
+    assert closest < 1.5  # they did meet
+
+
+@pytest.mark.parametrize("setting_out", [10.5, 11.0])
+def test_someone_walking_slowly_at_the_robot_while_it_turns_on_the_spot_is_never_touched(tmp_path, setting_out):
+    # the robot starts facing north, the cone east of it: it turns on the spot as someone walks slowly at it
+    # from the east, along the robot's route and on past where it stands (before the tracker: walked into
+    # while it turned - a turning robot's sonars saw no one coming)
+    report, closest = drive_among_walkers(tmp_path, f"""
+time_limit: 90
+start: {{x: 5.0, y: 10.0, heading: 0}}
+cones:
+  - {{name: final, x: 35.0, y: 10.0, final: true}}
+movers:
+  - {{name: walker, path: [[{setting_out}, 10.0], [1.0, 10.0]], speed: 0.7}}
+""")
+    assert finished_cleanly(report)
+    assert closest < 1.5
 
 
 def test_someone_walking_down_the_route_at_the_robot_is_never_touched(tmp_path):

@@ -393,4 +393,5 @@ class TrajectoryModule(Module):
         self.report(mode=MODES[self.mode], along=cmd.along, remaining=cmd.remaining, cross_track=cmd.cross_track,
                     heading_error=cmd.heading_error, goal_reached=cmd.goal_reached, rotating=cmd.rotating,
                     avoidance=action, clearance=clearance, blind=tuple(blind), stopped_by=stop, holding="",
-                    remembered=len(self.layer.memory), people_coming=len(self.layer.approaching))
+                    remembered=len(self.layer.memory), people_coming=len(self.layer.approaching),
+                    people=len(self.layer.people))

@@ -18,11 +18,14 @@ at a time:
   nothing - again and again, at different places, and never an echo of its
   own for seconds (:class:`SilentSonarDetector`). A faulty sonar is blind
   until it reads plausibly again.
-* **People coming**: an echo that closes in faster than the sonar itself
-  moves - which no static surface can do (:class:`MoverDetector`) - is
-  something walking toward the robot (:meth:`SonarObstacleLayer.movers`),
-  for the avoider to step out of its way (:func:`~.avoidance.dodge`)
-  instead of waiting to be walked into.
+* **People**: an echo that appears where the sonars saw nothing a moment
+  ago, and keeps moving over the ground at a walking speed, is someone
+  (:class:`~.people.PersonTracker`, whichever sonar sees them, the robot
+  driving, turning or standing); and, as before, an echo that closes in
+  faster than any static surface could (:class:`MoverDetector`) is someone
+  walking at the robot. Both are the avoider's movers
+  (:meth:`SonarObstacleLayer.movers`), to step out of the way of
+  (:func:`~.avoidance.dodge`) instead of waiting to be walked into.
 
 Pure: readings, poses and stamps in; body-frame points, the blind sonars
 and the movers out. No bus, no clock.
@@ -41,6 +44,7 @@ from ...runtime.messages import Pose2D
 from ..pose_history import PoseHistory
 from ..sonar import StuckSonarDetector, echo_points
 from .avoidance import Mover, ObstacleMemory, stopping_speed
+from .people import PeopleConfig, Person, PersonTracker
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,8 @@ class LayerConfig:
     #: someone seen coming is kept in mind this long (s) after the last sighting, walking on as they did: the
     #: robot stepping out of their way turns, and while it turns its sonars cannot tell them from the walls
     mover_memory: float = 2.0
+    #: the tracker of echoes over the ground that finds people (see people.py)
+    people: PeopleConfig = field(default_factory=PeopleConfig)
 
 
 @dataclass(frozen=True)
@@ -235,6 +241,9 @@ class SonarObstacleLayer:
         self.stuck = StuckSonarDetector(self.config.stuck_distance, self.config.stuck_turn)
         self.silent = SilentSonarDetector(self.config)
         self._movers = MoverDetector(self.config)
+        self._people = PersonTracker(self.mounts, self.config.people)
+        #: the people the tracker sees, as of the latest update (ground frame)
+        self.people: tuple[Person, ...] = ()
         #: the poses the memory's frame had, by their stamps: where the robot was at a reading's stamp
         self._poses = PoseHistory(horizon=1.0, tolerance=0.25)
         #: the poses of the updates (the time they came): how much the robot turned lately
@@ -265,6 +274,7 @@ class SonarObstacleLayer:
         self.memory.lifetime = config.memory_time
         self.stuck.distance, self.stuck.turn = config.stuck_distance, config.stuck_turn
         self.silent.config = self._movers.config = config
+        self._people.config = config.people
 
     # Updating --------------------------------------------------------------------
 
@@ -276,6 +286,7 @@ class SonarObstacleLayer:
             self._poses.clear()
             self._kept_stamp = -math.inf
             self._movers.reset()
+            self._people.reset()
             self._tracks.clear()
             self._headings.clear()
             self._frame = frame
@@ -322,6 +333,7 @@ class SonarObstacleLayer:
                     by_sonar[mount.name] = found
         self.approaching = tuple(by_sonar[m.name] for m in self.mounts if m.name in by_sonar)
         self._keep_track(now, here)
+        self.people = tuple(self._people.people(now))
 
     def _contradicted(self, k: int, mount: Sonar, now: float, pose: tuple[float, float, float]) -> bool:
         """Turning, a neighbour's echo of the last ``evidence_age`` seconds has come to stand well inside this
@@ -373,6 +385,7 @@ class SonarObstacleLayer:
         for mount, r, f in zip(self.mounts, new, fresh):
             if f and not math.isnan(r):
                 self._movers.add(mount, r, stamp, at)
+        self._people.add(new, stamp, at)
 
     # Reading ---------------------------------------------------------------------
 
@@ -413,14 +426,20 @@ class SonarObstacleLayer:
         self._tracks = tracks
 
     def movers(self) -> list[Mover]:
-        """The people coming at the robot, in the body frame: seen walking along a sonar's axis toward the robot
-        at the speed the echo closed in by itself, kept in mind (walking on) for ``mover_memory`` seconds."""
+        """The people about, in the body frame: the tracker's (where they are and how they walk), and the ones
+        an echo closing in by itself showed walking along a sonar's axis toward the robot that the tracker does
+        not have (within a metre), kept in mind (walking on) for ``mover_memory`` seconds."""
         x, y, th = self.pose
         c, s = math.cos(th), math.sin(th)
         now = self._now
+        seen = [(p.x, p.y, p.vx, p.vy) for p in self.people]
+        for t, wx, wy, vx, vy in self._tracks:
+            wx, wy = wx + vx * (now - t), wy + vy * (now - t)
+            if all(math.hypot(wx - px, wy - py) > 1.0 for px, py, _, _ in seen[:len(self.people)]):
+                seen.append((wx, wy, vx, vy))
         out = []
-        for seen, wx, wy, vx, vy in self._tracks:
-            px, py = wx + vx * (now - seen) - x, wy + vy * (now - seen) - y
+        for wx, wy, vx, vy in seen:
+            px, py = wx - x, wy - y
             out.append(Mover(c * px + s * py, -s * px + c * py, c * vx + s * vy, -s * vx + c * vy))
         return out
 

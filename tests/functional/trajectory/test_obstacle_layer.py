@@ -89,10 +89,12 @@ def test_someone_walking_at_the_robot_is_told_from_a_wall_it_drives_at():
         assert coming, f"not seen coming at robot speed {speed}"
         (echo,) = coming[-1]
         assert echo.sonar == "us6" and echo.speed == pytest.approx(1.2, abs=0.1)
-        # coming along the sonar's axis, at the robot
+        # coming along the sonar's axis, at the robot: one mover (the tracker's, which has them too - an echo
+        # where the sonars saw nothing before - with their centre a person's radius behind the echo)
         (mover,) = layer.movers()
-        assert mover.x == pytest.approx(FAN[US6].x + echo.range) and mover.y == pytest.approx(0.0)
-        assert mover.vx == pytest.approx(-echo.speed) and mover.vy == pytest.approx(0.0)
+        radius = LayerConfig().people.radius
+        assert mover.x == pytest.approx(FAN[US6].x + echo.range + radius, abs=0.05) and mover.y == pytest.approx(0.0)
+        assert mover.vx == pytest.approx(-echo.speed, abs=0.1) and mover.vy == pytest.approx(0.0)
 
 
 def test_a_turning_cone_sweeping_along_a_wall_is_not_someone_coming():
