@@ -108,6 +108,8 @@ class ApproachModule(Module):
         #: its own layer, kept up to date by it, until a route follower lends its own (use_layer)
         self.layer = SonarObstacleLayer(self.sonars)
         self._own_layer = True
+        #: the dodge's motion at the last tick (None when not dodging)
+        self._dodging: tuple[float, ...] | None = None
         self._sonar_topics = [topics.sonar_topic(m.name) for m in self.sonars]
         self._build_avoidance()
         self.last_command: ApproachCommand | None = None
@@ -232,8 +234,9 @@ class ApproachModule(Module):
         if blind:
             top = blind_speed_limit(self.sonars, blind, top, stop_distance=self.params["stop_distance"])
         avoided = dodge((command.linear, command.angular), self.layer.movers(), points, self.footprint,
-                        self.params["margin"]) \
+                        self.params["margin"], previous=self._dodging) \
             or self.avoider.adjust(command.linear, command.angular, points, top, 1.0 / self.params["rate"])
+        self._dodging = avoided.motion or None  # stepping out of someone's way: keep to it while it works
         linear, angular = min(avoided.linear, top), avoided.angular
         checked = self.monitor.check(linear, angular, points)
         changed = (checked.linear, checked.angular) != (command.linear, command.angular)

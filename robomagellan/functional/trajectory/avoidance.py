@@ -408,6 +408,8 @@ class AvoidanceResult:
     #: "clear", "slowed", "bending", "turning", "blocked"
     action: str
     curvature: float = 0.0
+    #: a dodge's whole motion (see :func:`dodge`), to be kept at the next call; empty otherwise
+    motion: tuple[float, ...] = ()
 
 
 class ReactiveAvoider:
@@ -556,20 +558,37 @@ class DodgeConfig:
     safe_gap: float = 0.4
     speeds: tuple[float, ...] = (-0.25, 0.0, 0.35, 0.7)
     turn_rates: tuple[float, ...] = (-1.2, -0.6, 0.0, 0.6, 1.2)
+    #: and the motions that turn first, at these speeds and rates for ``turn_time``, then drive straight on at
+    #: ``then_speed``: out of the path of someone walking straight at the robot (an arc that keeps turning comes
+    #: back into it within the horizon)
+    turn_speeds: tuple[float, ...] = (0.0, 0.5)
+    turn_first_rates: tuple[float, ...] = (-1.2, -0.6, 0.6, 1.2)
+    turn_time: float = 0.75
+    then_speed: float = 1.0
     #: what is left behind the robot is known only from what the sonars saw: it backs off no farther than this
     backoff_distance: float = 0.6
+    #: the motion chosen at the last call is kept while it keeps them within this much (m) of the best one's
+    #: gap: a choice that flips from tick to tick between two nearly as good (ahead left, back right) is none
+    keep_margin: float = 0.1
+
+
+#: a dodge's motion: (speed, turn rate) for ``turn time`` seconds, then straight on at the last speed
+Motion = tuple[float, float, float, float]
 
 
 def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray, footprint: Footprint,
-          margin: float, config: DodgeConfig = DodgeConfig()) -> AvoidanceResult | None:
+          margin: float, config: DodgeConfig = DodgeConfig(), previous: Motion | None = None
+          ) -> AvoidanceResult | None:
     """The motion that keeps the robot farthest from the ``movers`` over the next seconds, or None when the
     wished-for (linear, angular) already keeps it far enough (``safe_gap``) from every one of them.
 
-    Each mover is taken to keep walking as it does; each motion is followed
-    for ``horizon`` seconds, and only if the robot's footprint stays clear
-    of the static ``points`` (body frame) along it: a forward arc clear for
-    what it drives, a turn in place that sweeps nothing, a back-off no
-    longer than ``backoff_distance`` into what the sonars saw behind.
+    Each mover is taken to keep walking as it does; each motion - a constant
+    arc, or a turn then straight on - is followed for ``horizon`` seconds,
+    and only if the robot's footprint stays clear of the static ``points``
+    (body frame) along it: a forward arc clear for what it drives, a turn in
+    place that sweeps nothing, a back-off no longer than ``backoff_distance``
+    into what the sonars saw behind. ``previous``: the last call's :attr:`AvoidanceResult.motion`, kept while
+    it is nearly as good as the best.
     """
     c = config
     if not movers:
@@ -580,41 +599,71 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
     radii = np.array([m.radius for m in movers])[:, None]
     reach = footprint.radius
 
-    def gap(v: float, w: float) -> float:
-        """The smallest gap between the robot's body (a disc round it) and a mover along the motion."""
-        heading = w * times
+    def path(v: float, w: float, turn: float, then: float) -> tuple[np.ndarray, np.ndarray]:
+        t = np.minimum(times, turn)
         if abs(w) < 1e-6:
-            px, py = v * times, np.zeros_like(times)
+            px, py = v * t, np.zeros_like(t)
         else:
-            px, py = v / w * np.sin(heading), v / w * (1.0 - np.cos(heading))
+            px, py = v / w * np.sin(w * t), v / w * (1.0 - np.cos(w * t))
+        if turn < c.horizon:
+            after = np.maximum(times - turn, 0.0)
+            px, py = px + then * after * math.cos(w * turn), py + then * after * math.sin(w * turn)
+        return px, py
+
+    def gap(motion: Motion) -> float:
+        """The smallest gap between the robot's body (a disc round it) and a mover along the motion."""
+        px, py = path(*motion)
         return float(np.min(np.hypot(mx - px[None, :], my - py[None, :]) - radii - reach))
 
-    def clear(v: float, w: float) -> bool:
-        travel = abs(v) * c.horizon
+    def clear_arc(v: float, w: float, duration: float, pts: np.ndarray) -> bool:
+        travel = abs(v) * duration
         if v > 1e-3:  # clear as far as it drives, or as far as the sweep looks (a quarter turn)
             need = min(travel, 3.0, math.pi / 2 / max(abs(w / v), 1e-9))
-            return free_distance_along(points, w / v, footprint, margin, need) >= need - 1e-6
+            return free_distance_along(pts, w / v, footprint, margin, need) >= need - 1e-6
         if v < -1e-3:
-            behind = points * [-1.0, 1.0] if len(points) else points
+            behind = pts * [-1.0, 1.0] if len(pts) else pts
             back = min(travel, c.backoff_distance)
             return free_distance_along(behind, -w / v, footprint.reversed(), margin / 2, back) >= back - 1e-6
-        return abs(w) < 1e-6 or free_rotation(points, footprint, margin / 2, w) >= math.radians(30.0)
+        sweep = min(math.radians(30.0), abs(w) * duration)
+        return abs(w) < 1e-6 or free_rotation(points, footprint, margin / 2, w, max_angle=sweep) >= sweep - 1e-6
 
-    if gap(*wish) >= c.safe_gap:
+    def clear(motion: Motion) -> bool:
+        v, w, turn, then = motion
+        if not clear_arc(v, w, min(turn, c.horizon), points):
+            return False
+        if turn >= c.horizon:
+            return True
+        # straight on from where the turn leaves it: the points seen from there
+        px, py = path(v, w, turn, 0.0)
+        h = w * turn
+        x0, y0 = float(px[-1]), float(py[-1])
+        if len(points):
+            dx, dy = points[:, 0] - x0, points[:, 1] - y0
+            local = np.stack((math.cos(h) * dx + math.sin(h) * dy, -math.sin(h) * dx + math.cos(h) * dy), axis=1)
+        else:
+            local = points
+        return clear_arc(then, 0.0, c.horizon - turn, local)
+
+    motions: list[Motion] = [(v, w, c.horizon, v) for v in c.speeds for w in c.turn_rates]
+    motions += [(v, w, c.turn_time, c.then_speed) for v in c.turn_speeds for w in c.turn_first_rates]
+    if gap((wish[0], wish[1], c.horizon, wish[0])) >= c.safe_gap:
         return None
-    best: tuple[float, float, float, float] | None = None  # (score, closeness to the wish, v, w)
-    for v in c.speeds:
-        for w in c.turn_rates:
-            if not clear(v, w):
-                continue
-            score = min(gap(v, w), c.safe_gap)
-            closeness = -abs(v - wish[0]) - 0.3 * abs(w - wish[1])
-            if best is None or (score, closeness) > best[:2]:
-                best = (score, closeness, v, w)
+    best: tuple[float, float, Motion] | None = None  # (score, closeness to the wish, motion)
+    kept: float | None = None
+    for motion in motions:
+        if not clear(motion):
+            continue
+        score = min(gap(motion), c.safe_gap)
+        if motion == previous:
+            kept = score
+        closeness = -abs(motion[0] - wish[0]) - 0.3 * abs(motion[1] - wish[1])
+        if best is None or (score, closeness) > best[:2]:
+            best = (score, closeness, motion)
     if best is None:
         return AvoidanceResult(0.0, 0.0, 0.0, "blocked")
-    _, _, v, w = best
-    return AvoidanceResult(v, w, 0.0, "dodging", w / v if abs(v) > 1e-3 else 0.0)
+    motion = previous if kept is not None and kept >= best[0] - c.keep_margin else best[2]
+    v, w = motion[0], motion[1]
+    return AvoidanceResult(v, w, 0.0, "dodging", w / v if abs(v) > 1e-3 else 0.0, motion)
 
 
 @dataclass(frozen=True, slots=True)

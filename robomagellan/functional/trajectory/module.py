@@ -4,7 +4,9 @@ Modes, as the original's ``send_enable_path_follow`` values:
 
 ====  =====================================================================
 0     stop: one zero request on ``/cmd_vel/path`` (the robot stops now, not
-      when the arbiter's timeout lapses), then silent
+      when the arbiter's timeout lapses), then silent - unless someone is
+      about to walk into the standing robot: then it steps out of their way
+      (the dodge) and stops again once they have passed
 1     follow ``/route``
 2     follow ``/route`` to the camera goal (the same tracking)
 3     camera approach: silent, the approach module drives
@@ -130,6 +132,8 @@ class TrajectoryModule(Module):
         self._health: tuple[tuple[str, str], ...] | None = None
         self._build()
         self._last_cmd = (0.0, 0.0)
+        #: the dodge's motion at the last tick (None when not dodging)
+        self._dodging: tuple[float, ...] | None = None
         #: the tracker's last command (None before the first tick on a route)
         self._last_tracking: TrackerCommand | None = None
         #: (along the route, when it got there): the last 0.3 m of progress
@@ -300,7 +304,9 @@ class TrajectoryModule(Module):
             if not self.following:
                 # The sonars are watched all the same: what they saw, and which of them lie, is known when
                 # following starts (and on /sonar/health for everyone else).
-                self._sense(now, self._fresh_estimate(now))
+                sensed = self._sense(now, self._fresh_estimate(now))
+                if self.enabled and self.mode == 0:
+                    self._stand_clear(sensed)
                 self._last_cmd = (0.0, 0.0)
                 continue
             self._step(now, period, report=k % max(1, round(0.2 / period)) == 0)
@@ -368,9 +374,38 @@ class TrajectoryModule(Module):
                points: np.ndarray) -> tuple[float, float, str, float]:
         if cmd.goal_reached:
             return 0.0, 0.0, "goal", math.inf
-        result = dodge((linear, angular), self.layer.movers(), points, self.footprint, self.params["margin"]) \
+        result = dodge((linear, angular), self.layer.movers(), points, self.footprint, self.params["margin"],
+                       previous=self._dodging) \
             or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
+        self._dodging = result.motion or None  # stepping out of someone's way: keep to it while it works
         return result.linear, result.angular, result.action, result.clearance
+
+    def _stand_clear(self, sensed: bool) -> None:
+        """Stopped (mode 0), out of the way of someone about to walk into the robot, and still again once they
+        have passed.
+
+        A stop is "do not follow", not "stand in a walker's way": the
+        behaviour stops the robot to replan, to wait, to give up a goal, and
+        people do not know that. The dodge moves it only while someone would
+        otherwise come within its safe gap, checked by the collision monitor
+        and the blind sonars' limit as any command; without a pose the layer
+        can trust (stale odometry and estimate) it stays still. A behaviour's
+        own ``set_velocity`` and the camera approach outrank this request.
+        """
+        points = self.layer.points() if sensed else None
+        result = dodge((0.0, 0.0), self.layer.movers(), points, self.footprint, self.params["margin"],
+                       previous=self._dodging) if points is not None else None
+        if result is None:
+            if self._dodging is not None:
+                self._dodging = None
+                self._publish(0.0, 0.0)  # they have passed: still again, now
+            return
+        self._dodging = result.motion or None
+        linear, angular, _ = self._blind_limits(result.linear, result.angular, list(self.layer.blind))
+        checked = self.monitor.check(linear, angular, points)
+        self._publish(checked.linear, checked.angular)
+        self.report(mode=MODES[self.mode], avoidance=result.action, stopped_by=checked.reason,
+                    people=len(self.layer.people))
 
     def _blind_limits(self, linear: float, angular: float, blind: list[str]) -> tuple[float, float, str]:
         if not blind:

@@ -21,11 +21,13 @@ at a time:
 * **People**: an echo that appears where the sonars saw nothing a moment
   ago, and keeps moving over the ground at a walking speed, is someone
   (:class:`~.people.PersonTracker`, whichever sonar sees them, the robot
-  driving, turning or standing); and, as before, an echo that closes in
-  faster than any static surface could (:class:`MoverDetector`) is someone
-  walking at the robot. Both are the avoider's movers
+  driving, turning or standing): the avoider's movers
   (:meth:`SonarObstacleLayer.movers`), to step out of the way of
-  (:func:`~.avoidance.dodge`) instead of waiting to be walked into.
+  (:func:`~.avoidance.dodge`) instead of waiting to be walked into. An
+  echo closing in faster than any static surface could
+  (:class:`MoverDetector`, the first rule, seen only ahead of a robot
+  nearly still and straight) is still told (:attr:`approaching`, the
+  module's ``people_coming``).
 
 Pure: readings, poses and stamps in; body-frame points, the blind sonars
 and the movers out. No bus, no clock.
@@ -86,9 +88,6 @@ class LayerConfig:
     mover_readings: int = 4
     mover_fit: float = 0.05
     mover_turn: float = math.radians(5.0)
-    #: someone seen coming is kept in mind this long (s) after the last sighting, walking on as they did: the
-    #: robot stepping out of their way turns, and while it turns its sonars cannot tell them from the walls
-    mover_memory: float = 2.0
     #: the tracker of echoes over the ground that finds people (see people.py)
     people: PeopleConfig = field(default_factory=PeopleConfig)
 
@@ -260,8 +259,6 @@ class SonarObstacleLayer:
         self.ranges: list[float] = [math.nan] * len(self.mounts)
         self.blind: dict[str, str] = {}
         self.approaching: tuple[ApproachingEcho, ...] = ()
-        #: people coming, in the memory's frame: (last seen, x, y, vx, vy) - see movers()
-        self._tracks: list[tuple[float, float, float, float, float]] = []
         #: when the layer was last brought up to date
         self._now = -math.inf
         self.pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -274,7 +271,8 @@ class SonarObstacleLayer:
         self.memory.lifetime = config.memory_time
         self.stuck.distance, self.stuck.turn = config.stuck_distance, config.stuck_turn
         self.silent.config = self._movers.config = config
-        self._people.config = config.people
+        if config.people != self._people.config:  # its arrays are sized and spread by its config: a new one
+            self._people = PersonTracker(self.mounts, config.people)
 
     # Updating --------------------------------------------------------------------
 
@@ -287,7 +285,6 @@ class SonarObstacleLayer:
             self._kept_stamp = -math.inf
             self._movers.reset()
             self._people.reset()
-            self._tracks.clear()
             self._headings.clear()
             self._frame = frame
         if stamp > self._kept_stamp:  # the same message is read again at the next tick
@@ -332,7 +329,6 @@ class SonarObstacleLayer:
                 else:
                     by_sonar[mount.name] = found
         self.approaching = tuple(by_sonar[m.name] for m in self.mounts if m.name in by_sonar)
-        self._keep_track(now, here)
         self.people = tuple(self._people.people(now))
 
     def _contradicted(self, k: int, mount: Sonar, now: float, pose: tuple[float, float, float]) -> bool:
@@ -407,40 +403,18 @@ class SonarObstacleLayer:
             return points
         return echoes if not len(points) else np.vstack((points, echoes))
 
-    def _keep_track(self, now: float, pose: tuple[float, float, float]) -> None:
-        """Put each echo seen coming into the memory's frame (where it is, how it walks), replacing what was kept
-        of the same person (within a metre); forget the ones not seen for ``mover_memory``."""
-        by_name = {m.name: m for m in self.mounts}
-        x, y, th = pose
-        c, s = math.cos(th), math.sin(th)
-        tracks = [t for t in self._tracks if now - t[0] <= self.config.mover_memory]
-        for a in self.approaching:
-            m = by_name[a.sonar]
-            ax, ay = math.cos(m.yaw), math.sin(m.yaw)
-            bx, by = m.x + a.range * ax, m.y + a.range * ay
-            wx, wy = x + c * bx - s * by, y + s * bx + c * by
-            vx, vy = -a.speed * (c * ax - s * ay), -a.speed * (s * ax + c * ay)
-            tracks = [t for t in tracks if math.hypot(t[1] + t[3] * (now - t[0]) - wx,
-                                                      t[2] + t[4] * (now - t[0]) - wy) > 1.0]
-            tracks.append((now, wx, wy, vx, vy))
-        self._tracks = tracks
-
     def movers(self) -> list[Mover]:
-        """The people about, in the body frame: the tracker's (where they are and how they walk), and the ones
-        an echo closing in by itself showed walking along a sonar's axis toward the robot that the tracker does
-        not have (within a metre), kept in mind (walking on) for ``mover_memory`` seconds."""
+        """The people about, in the body frame: where the tracker has them and how they walk.
+
+        (The echoes closing in faster than any static surface could - :attr:`approaching` - are not among
+        them: every one of those is an echo that moved in, which the tracker sees too, and the rule also
+        takes a box seen at a grazing angle for someone; the dodge it set off drove into the box's end.)"""
         x, y, th = self.pose
         c, s = math.cos(th), math.sin(th)
-        now = self._now
-        seen = [(p.x, p.y, p.vx, p.vy) for p in self.people]
-        for t, wx, wy, vx, vy in self._tracks:
-            wx, wy = wx + vx * (now - t), wy + vy * (now - t)
-            if all(math.hypot(wx - px, wy - py) > 1.0 for px, py, _, _ in seen[:len(self.people)]):
-                seen.append((wx, wy, vx, vy))
         out = []
-        for wx, wy, vx, vy in seen:
-            px, py = wx - x, wy - y
-            out.append(Mover(c * px + s * py, -s * px + c * py, c * vx + s * vy, -s * vx + c * vy))
+        for p in self.people:
+            px, py = p.x - x, p.y - y
+            out.append(Mover(c * px + s * py, -s * px + c * py, c * p.vx + s * p.vy, -s * p.vx + c * p.vy))
         return out
 
 

@@ -264,3 +264,34 @@ def test_coming_out_of_a_reverse_speeds_up_from_a_standstill(wanted):
     assert w * wanted[1] >= 0.0 and abs(w) <= abs(wanted[1]) + 1e-12  # the turn keeps its sense
     if wanted[0] > 0.0:
         assert w / v == pytest.approx(wanted[1] / wanted[0])  # and the arc its curvature
+
+
+def test_stopped_the_robot_steps_out_of_the_way_of_someone_walking_into_it_and_stands_still_once_they_passed():
+    # stopped (mode 0) after a second; someone (a 0.5 m box) walks straight at it from 4 m at 0.8 m/s and on past
+    # where it stood
+    seen = {"clearance": math.inf, "moved_while_coming": 0.0}
+
+    def person(t):
+        return Box(x=4.5 - 0.8 * max(0.0, t - 1.0), y=0.05, half_length=0.25, half_width=0.25)
+
+    def during(rt, t):
+        robot = rt.module_named("synthetic_robot")
+        if 1.0 <= t < 1.05:
+            rt.module_named("trajectory").set_mode(0)
+            seen["start"] = (robot.truth.x, robot.truth.y)
+        if t >= 1.0:
+            box = person(t)
+            robot.boxes = (box,)
+            if box.x > -3.0:  # still coming, or passing
+                seen["clearance"] = min(seen["clearance"], robot.min_clearance)
+                seen["moved_while_coming"] = max(seen["moved_while_coming"], math.dist(seen["start"], (
+                    robot.truth.x, robot.truth.y)))
+            seen["last"] = (t, robot.truth.linear, robot.truth.angular)
+
+    result = follow_route(3, [(0, 0), (0.2, 0)], seconds=14.0, during=during, stop_at_goal=False)
+    assert seen["moved_while_coming"] > 0.3  # it did not wait to be walked into ...
+    assert seen["clearance"] > 0.05  # ... and was not
+    t, linear, angular = seen["last"]
+    assert linear == pytest.approx(0.0, abs=0.02) and angular == pytest.approx(0.0, abs=0.05)  # still again
+    late = [c for c in result.commands if c[0] > 12.0]
+    assert late == []  # and silent, as a stop is
