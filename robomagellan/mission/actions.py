@@ -107,9 +107,14 @@ def position_good_for_route(ctx, distance: float) -> bool:
     localization = ctx.module(LocalizationModule)
     if not localization.origin_received:
         return False
-    leeway = ctx.module(PlannerModule).route_leeway(distance)
+    planner = ctx.module(PlannerModule)
+    leeway = planner.route_leeway(distance)
     if math.isnan(leeway):
-        ctx.warn("position_good_for_route: no route (or no pose) yet: false")
+        # While the route asked for is being planned, false is the expected answer (a line with
+        # route_calculated() & position_good_for_route() asks both every tick): only a route never asked
+        # for, or one there with no pose to measure from, is the user's to know.
+        if not planner.route_pending:
+            ctx.warn("position_good_for_route: no route (or no pose) yet: false")
         return False
     return localization.position_sigma <= leeway or localization.settled()
 

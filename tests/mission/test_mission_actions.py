@@ -1,5 +1,6 @@
 """The mission library: the course's cones as waypoints in order, and near_gps."""
 
+import math
 from types import SimpleNamespace
 
 import pytest
@@ -7,7 +8,10 @@ import pytest
 from robomagellan.app import build_library
 from robomagellan.executive import topics
 from robomagellan.geo.geodesy import LocalFrame
-from robomagellan.mission.actions import near_gps, next_waypoint, waypoint_is_final, waypoint_order
+from robomagellan.functional.localization.module import LocalizationModule
+from robomagellan.functional.planner.module import PlannerModule
+from robomagellan.mission.actions import (near_gps, next_waypoint, position_good_for_route, waypoint_is_final,
+                                          waypoint_order)
 from robomagellan.organizational.world import VariableError, WorldModel
 from robomagellan.runtime import Runtime
 from robomagellan.runtime.messages import NavSatFix, Odometry, Pose2D
@@ -85,3 +89,32 @@ def test_near_gps_measures_from_the_localization_estimate():
 
     assert runtime.run(main) == [False, False, True, False, True]
     assert len(warnings) == 1 and "no localization estimate" in warnings[0]
+
+
+def start_line(leeway: float, pending: bool, sigma: float = 3.0, settled: bool = False):
+    """position_good_for_route's inputs: a localization and a planner standing in for the modules."""
+    localization = SimpleNamespace(origin_received=True, position_sigma=sigma, settled=lambda: settled)
+    planner = SimpleNamespace(route_leeway=lambda distance: leeway, route_pending=pending)
+    warnings = []
+    modules = {LocalizationModule: localization, PlannerModule: planner}
+    return SimpleNamespace(module=modules.__getitem__, warn=warnings.append), warnings
+
+
+def test_the_start_waits_quietly_while_its_route_is_planned_and_says_so_when_none_was_asked_for():
+    ctx, warnings = start_line(math.nan, pending=True)
+    assert position_good_for_route(ctx, distance=30.0) is False
+    assert warnings == []  # the expected answer on every tick until the route is there
+    ctx, warnings = start_line(math.nan, pending=False)
+    assert position_good_for_route(ctx, distance=30.0) is False
+    assert len(warnings) == 1 and "no route" in warnings[0]
+
+
+@pytest.mark.parametrize("leeway, sigma, settled, good", [
+    (3.5, 3.0, False, True),   # within the route's leeway
+    (2.0, 3.0, False, False),  # too uncertain for the walls on both sides
+    (2.0, 3.0, True, True),    # as good as waiting will make it
+    (math.inf, 9.0, False, True),  # open ground: any position will do
+])
+def test_the_start_sets_off_when_the_position_is_good_for_the_route(leeway, sigma, settled, good):
+    ctx, warnings = start_line(leeway, pending=False, sigma=sigma, settled=settled)
+    assert position_good_for_route(ctx, distance=30.0) is good and warnings == []

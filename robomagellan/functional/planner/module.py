@@ -239,6 +239,11 @@ class PlannerModule(Module):
         """The latest request ended without a route (``problem`` says why); false again at the next request."""
         return self._failed != 0 and self._failed == self._requested
 
+    @property
+    def route_pending(self) -> bool:
+        """A route was asked for and is still being planned (neither on /route nor failed yet)."""
+        return self._requested != 0 and not self.route_calculated and not self.route_failed
+
     def set_calculating(self, value: bool) -> None:
         self.calculating = bool(value)
 

@@ -346,19 +346,20 @@ def test_route_failed_holds_from_a_request_without_route_until_the_next_request(
     seen = []
 
     async def script(rt, planner):
+        seen.append(planner.route_pending)  # nothing asked yet
         planner.set_goal_gps(*gps_of((31.0, 6.0)))  # inside the closed pen
         planner.request_route()
-        seen.append(planner.route_failed)  # asked, not answered yet
+        seen.append((planner.route_failed, planner.route_pending))  # asked, not answered yet
         await until(rt, lambda: planner.route_failed)
-        seen.append(planner.route_calculated)
+        seen.append((planner.route_calculated, planner.route_pending))
         planner.set_goal_gps(*gps_of((5.0, 15.0)))  # in the open
         planner.request_route()
-        seen.append(planner.route_failed)  # a new request: not failed (yet)
+        seen.append((planner.route_failed, planner.route_pending))  # a new request: not failed (yet)
         await until(rt, lambda: planner.route_calculated)
-        seen.append(planner.route_failed)
+        seen.append((planner.route_failed, planner.route_pending))
 
     rig(script)
-    assert seen == [False, False, False, False]
+    assert seen == [False, (False, True), (False, False), (False, True), (False, False)]
 
 
 def test_the_map_the_backend_already_read_is_copied_not_read_again_and_any_other_map_is_read(monkeypatch):
