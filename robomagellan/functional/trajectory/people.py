@@ -56,16 +56,6 @@ class PeopleConfig:
     #: a place counts as seen empty only if it was this much nearer than the reading (the range noise, and the
     #: pose's drift over a second, with room to spare)
     free_tolerance: float = 0.15
-    #: ... and it is not where echoes came from between ``static_after`` and ``static_for`` seconds ago (within
-    #: ``static_cell``): a surface is heard again and again where it stands, so something echoed there a while ago
-    #: and echoing there still is static - a wall that a sonar at a grazing angle heard nothing from, a thin post
-    #: that fell between another reading's rays; someone walking is a metre on a second later
-    static_after: float = 1.0
-    static_for: float = 4.0
-    static_cell: float = 0.2
-    #: ... looked at for the middle ``static_samples`` places of its arc, and ``static_reach`` cells round each
-    static_samples: int = 5
-    static_reach: int = 1
     #: places sampled across a new echo's cone at its range (all must have been seen empty)
     arc_samples: int = 5
     #: the share of the beam's half-width sampled (the outermost samples just inside the cone's edge)
@@ -147,16 +137,12 @@ class PersonTracker:
         self._stamp[:] = -math.inf
         self._next = 0
         self._tracks: list[_Track] = []
-        #: per cell (static_cell square, ground frame) an echo's arc passed through: (first, last) time it did
-        self._echoed: dict[tuple[int, int], tuple[float, float]] = {}
-        self._pruned = -math.inf
         #: the robot's recent positions (stamp, x, y): its own velocity, to tell an echo that rides along
         self._robot: deque[tuple[float, float, float]] = deque(maxlen=16)
 
     def reset(self) -> None:
         self._stamp[:] = -math.inf
         self._tracks.clear()
-        self._echoed.clear()
         self._robot.clear()
 
     # Taking readings in --------------------------------------------------------------
@@ -197,11 +183,6 @@ class PersonTracker:
         px = sx[which][:, None] + r[:, None] * ux
         py = sy[which][:, None] + r[:, None] * uy
         moved_in = self._seen_empty(px, py, stamp)
-        cells = np.floor(np.stack((px, py), axis=-1) / c.static_cell).astype(int).tolist()  # (echoes, samples, 2)
-        first = (c.arc_samples - min(c.static_samples, c.arc_samples)) // 2
-        for e in np.flatnonzero(moved_in):
-            moved_in[e] = not self._echoed_before(cells[e][first:c.arc_samples - first], stamp)
-        self._remember_echoed(cells, stamp)
         # a person's centre, behind each place along its ray
         cx, cy = px + c.radius * ux, py + c.radius * uy
         middle = c.arc_samples // 2
@@ -228,29 +209,6 @@ class PersonTracker:
         along = dx * self._ax[use] + dy * self._ay[use]
         empty = (d < self._reach[use]) & (along >= d * self._cos[use])
         return empty.any(axis=2).all(axis=1)
-
-    def _echoed_before(self, cells: list[list[int]], stamp: float) -> bool:
-        """Some place across an echo's arc (or next to it) echoed already ``static_after`` seconds ago or more."""
-        c = self.config
-        near = range(-c.static_reach, c.static_reach + 1)
-        for i, j in cells:
-            for di in near:
-                for dj in near:
-                    seen = self._echoed.get((i + di, j + dj))
-                    if seen is not None and seen[0] <= stamp - c.static_after and seen[1] >= stamp - c.static_for:
-                        return True
-        return False
-
-    def _remember_echoed(self, cells: list[list[list[int]]], stamp: float) -> None:
-        c = self.config
-        for arc in cells:
-            for i, j in arc:
-                first, last = self._echoed.get((i, j), (stamp, stamp))
-                # a place not echoed for static_for seconds starts afresh
-                self._echoed[i, j] = (first if stamp - last <= c.static_for else stamp, stamp)
-        if stamp - self._pruned >= 1.0:  # once a second: the places not echoed lately
-            self._pruned = stamp
-            self._echoed = {k: v for k, v in self._echoed.items() if stamp - v[1] <= c.static_for}
 
     def _nearest_track(self, cx: np.ndarray, cy: np.ndarray, stamp: float) -> tuple[_Track | None, int]:
         """The track whose predicted centre lies nearest a place of the arc (within its gate), and which place."""
