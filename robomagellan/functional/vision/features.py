@@ -98,11 +98,11 @@ class FrameMaps:
     def sums(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, edges: bool = False) -> np.ndarray:
         """Sums of the four maps - the probability scaled to 0..1 - (or of the eight edge maps) over boxes
         (index arrays that broadcast, clipped to the frame): maps x shape, float64."""
-        height, width = self.shape
         (ox, oy), (ww, wh) = self.origin, self.window
-        # clipped to the frame, then moved into the window (which holds every box read: the clip to it is a guard)
-        x0, x1 = _within(_within(x0, width) - ox, ww), _within(_within(x1, width) - ox, ww)
-        y0, y1 = _within(_within(y0, height) - oy, wh), _within(_within(y1, height) - oy, wh)
+        # moved into the window and clipped to it: the same as clipped to the frame first, as the window lies
+        # inside the frame (and holds every box read: the clip to it is a guard)
+        x0, x1 = _within(x0 - ox, ww), _within(x1 - ox, ww)
+        y0, y1 = _within(y0 - oy, wh), _within(y1 - oy, wh)
         s = (self._edges if edges else self._integrals).reshape(-1 if edges else 4, (wh + 1) * (ww + 1))
         # flat indices and take: a quarter of the time of four 2-d fancy indexings of every map
         stride = ww + 1
@@ -193,8 +193,10 @@ def box_features(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
     edges = edges.reshape(2, EDGE_BINS, n, EDGE_ROWS, EDGE_COLUMNS)
     edges = edges / (edges.sum(axis=(1, 3, 4), keepdims=True) + 1.0)
 
-    regions = []
-    for side, depth in CONTEXT:
+    # every region around every box in one read of the maps (a read per region cost more than the sums)
+    height, width = maps.shape
+    rx0, ry0, rx1, ry1 = (np.empty((len(CONTEXT), n), np.int64) for _ in range(4))
+    for k, (side, depth) in enumerate(CONTEXT):
         d = np.maximum(1, np.round(depth * (h if side in ("top", "bottom") else w))).astype(np.int64)
         if side == "top":
             r = (x0, y0 - d, x1, y0)
@@ -204,12 +206,11 @@ def box_features(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
             r = (x0 - d, y0, x0, y1)
         else:
             r = (x1, y0, x1 + d, y1)
-        height, width = maps.shape
-        rx0, ry0 = _within(r[0], width), _within(r[1], height)
-        rx1, ry1 = _within(r[2], width), _within(r[3], height)
-        region_area = ((rx1 - rx0) * (ry1 - ry0)).astype(np.float64)
-        regions.append(_means(maps.sums(rx0, ry0, rx1, ry1), region_area, orange_lum))
-    context = np.stack(regions).transpose(2, 0, 1)  # n x regions x 3
+        rx0[k], ry0[k], rx1[k], ry1[k] = r
+    rx0, rx1 = _within(rx0, width), _within(rx1, width)
+    ry0, ry1 = _within(ry0, height), _within(ry1, height)
+    region_area = ((rx1 - rx0) * (ry1 - ry0)).astype(np.float64)
+    context = _means(maps.sums(rx0, ry0, rx1, ry1), region_area, orange_lum).transpose(2, 1, 0)  # n x regions x 3
 
     px0, py0, px1, py1 = maps.picture
     scalars = np.stack([np.log2(h), np.log2(h / w), whole[0] / area,
