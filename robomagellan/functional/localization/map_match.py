@@ -20,16 +20,28 @@ along it the robot is), large where a row of trees repeats. The fix is
 then fused like a GPS fix, but without the receiver's bias
 (:class:`~.filter.MapFix`), gated by the filter.
 
+Repeated structure - a row of parked cars, a fence's posts, a line of
+trees - fits at more than one place. A match whose echoes fit almost as well
+somewhere apart from the best (worse shifts between the two) is refused: the
+best of two equal fits is chance, and one Gaussian over both is a lie the
+filter would believe. So is a match whose echoes on the map could all have
+come from one small thing (a post, a bin, a person the map does not have:
+it fits any post or corner within reach). And one match is believed only
+once another, made from other echoes, agrees with it (:class:`Confirmation`):
+two matches that share echoes agree whatever the truth.
+
 Pure: the map's distance field, points and a prior in; a fix or a reason out.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from ...geo.costmap import CostMap
 
@@ -60,6 +72,14 @@ class MatchConfig:
     #: a shift one sigma of the prior away costs as much as this share of one echo off the map: between two
     #: fits almost as good (a row of trees, a fence seen at two places) the nearer one wins
     prior_weight: float = 0.5
+    #: a second fit almost as good (within ``near_best``) but apart from the best one - shifts between them fit
+    #: worse - farther than this from it: the echoes fit two places, and the match says which of them by chance
+    mode_separation: float = 0.6
+    #: echoes that one thing this small (a radius, m: a post, a bin, a person, plus the spacing of an arc's
+    #: points) could all have come from say where that thing is, not where the robot is: when this share of the
+    #: inliers could, the match is refused
+    small_thing: float = 0.6
+    small_thing_share: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -167,7 +187,17 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
     if inliers < c.min_inliers or inliers < c.min_inlier_share * n:
         return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                            reason=f"{inliers} of {n} echoes on the map's obstacles: no match")
-    plausible = shifts[score <= score[best] + c.near_best * inliers * c.echo_noise**2]
+    on_map = residual <= c.inlier
+    if _one_small_thing(echoes[on_map], c.small_thing) >= c.small_thing_share * inliers:
+        return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
+                           reason="the echoes on the map could all come from one small thing: no match")
+    near = score <= score[best] + c.near_best * inliers * c.echo_noise**2
+    other = _other_mode(shifts, near, score, best, c.coarse_step)
+    if other is not None and math.dist(other, shifts[best]) > c.mode_separation:
+        return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
+                           reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
+                                  f"(repeated structure): no match")
+    plausible = shifts[near]
     spread = np.cov(plausible.T) if len(plausible) > 2 else np.zeros((2, 2))
     # a uniform spread over a grid of coarse cells: add the cell's own variance, and the floor
     covariance = spread + np.eye(2) * (c.coarse_step**2 / 12 + c.floor**2)
@@ -182,9 +212,95 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
     return MatchResult(True, (float(shift[0]), float(shift[1])), covariance, inliers, n)
 
 
+def _one_small_thing(echoes: np.ndarray, radius: float) -> int:
+    """How many of ``echoes`` (N x K x 2 arcs) one thing of ``radius`` could have given, at most.
+
+    A post, a bin or a person seen by several sonars as the robot passes gives a fan of arcs that all pass
+    by it; matched to the map, they fit whatever post or corner lies within reach as well as the truth
+    (parking_plaza generated-hard-5: 20 echoes of one unmapped cylinder, nothing of the map within 4 m, matched
+    to a car 6 m away; the estimate jumped there). Each arc point is tried as the thing's place.
+    """
+    if len(echoes) == 0:
+        return 0
+    points = echoes.reshape(-1, 2)
+    near = np.hypot(points[:, None, 0] - points[None, :, 0], points[:, None, 1] - points[None, :, 1]) <= radius
+    return int(near.reshape(len(points), len(echoes), -1).any(axis=2).sum(axis=1).max())
+
+
+def _other_mode(shifts: np.ndarray, near: np.ndarray, score: np.ndarray, best: int,
+                step: float) -> np.ndarray | None:
+    """The best shift of the fits almost as good as the best that are not joined to it, or None.
+
+    ``near`` marks the shifts (on the coarse grid, ``step`` apart) that fit almost as well as the best. A
+    straight wall or a corridor gives one connected run of them (the match is long along it: its covariance
+    says so). Two runs with worse shifts between them are two places the echoes fit - a row of parked cars
+    one car or one row off, a fence one post off - and a Gaussian summary of the two is a lie: the filter
+    would take it as one position with a tight spread.
+    """
+    cells = np.round((shifts - shifts.min(axis=0)) / step).astype(np.int64)
+    grid = np.zeros(tuple(cells.max(axis=0)[::-1] + 1), bool)
+    grid[cells[near, 1], cells[near, 0]] = True
+    labels, count = ndimage.label(grid, structure=np.ones((3, 3), bool))
+    if count < 2:
+        return None
+    label = labels[cells[:, 1], cells[:, 0]]
+    others = near & (label != label[best])
+    return shifts[int(np.argmin(np.where(others, score, np.inf)))]
+
+
 def _scores(field: ObstacleDistance, echoes: np.ndarray, shifts: np.ndarray, truncation: float) -> np.ndarray:
     """Sum over the echoes of their squared distance to the map's obstacles (truncated), for each shift."""
     x = echoes[None, :, :, 0] + shifts[:, 0, None, None]
     y = echoes[None, :, :, 1] + shifts[:, 1, None, None]
     d = np.minimum(field.at(x, y).min(axis=-1), truncation)
     return np.sum(d * d, axis=1)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A match waiting to be believed: the robot's position it gave, and what it was made from."""
+
+    #: the position the match gave (the estimate's frame), and the wheel odometry's position then (its own frame)
+    position: tuple[float, float]
+    odometry: tuple[float, float]
+    #: stamps (s) of the oldest and the newest echo it matched
+    oldest: float
+    newest: float
+
+
+class Confirmation:
+    """A match is believed once an earlier one, made from none of its echoes, agrees with it.
+
+    Two matches 1 s apart on a 2 s window share half their echoes: while the
+    robot stands or turns in place they agree whatever the truth (parking_plaza
+    generated-hard-5: two such matches put the robot a row of cars off, 4.8 m,
+    and it searched for a gap where there was none until the time ran out). A
+    fence one post off, a row of trees one tree off, fit once; the right place
+    fits again - from other echoes. The earlier match is carried to now by the
+    wheel odometry (``turn``: the estimate's heading minus the odometry's) and
+    must be within ``agreement`` of the new one. Matches older than ``keep``
+    seconds are forgotten (the odometry's drift grows; the world has moved on).
+    A refused match is no evidence either way: it forgets nothing.
+    """
+
+    def __init__(self, agreement: float, keep: float) -> None:
+        self.agreement = agreement
+        self.keep = keep
+        self._kept: deque[Candidate] = deque()
+
+    def offer(self, match: Candidate, turn: float) -> tuple[bool, str]:
+        """Whether ``match`` is confirmed (and if not, why); it is kept to confirm later ones."""
+        while self._kept and self._kept[0].newest < match.newest - self.keep:
+            self._kept.popleft()
+        earlier = [c for c in self._kept if c.newest < match.oldest]
+        self._kept.append(match)
+        if not earlier:
+            return False, "waiting for a match from other echoes to agree"
+        before = earlier[-1]
+        dx, dy = match.odometry[0] - before.odometry[0], match.odometry[1] - before.odometry[1]
+        c, s = math.cos(turn), math.sin(turn)
+        expected = (before.position[0] + c * dx - s * dy, before.position[1] + s * dx + c * dy)
+        off = math.dist(expected, match.position)
+        if off > self.agreement:
+            return False, f"the match disagrees with the one from the echoes before by {off:.1f} m"
+        return True, ""

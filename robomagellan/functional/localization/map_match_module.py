@@ -9,12 +9,14 @@ current estimate (``/odom/filtered``) says they are on the map and matched
 to the map's obstacles within the estimate's uncertainty
 (:func:`.map_match.match`). A match is published - as a
 :class:`~robomagellan.runtime.messages.MapMatch` with its covariance, which
-the localization fuses (without the GPS receiver's bias) - once the next
-one agrees with it: carried on by the wheel odometry, the position the
-first gave is within ``agreement`` of the second's (a fence seen where
-another fence is, a row of trees one tree off, fits once; the right place
-fits again). Far from anything the map shows - an open field - there is
-nothing to match, and nothing is published.
+the localization fuses (without the GPS receiver's bias) - once an earlier
+one made from none of its echoes agrees with it: carried on by the wheel
+odometry, the position the earlier gave is within ``agreement`` of the
+new one's (a fence seen where another fence is, a row of trees one tree off,
+fits once; the right place fits again; two matches sharing echoes agree
+whatever the truth: :class:`.map_match.Confirmation`). Far from anything the
+map shows - an open field - there is nothing to match, and nothing is
+published.
 
 The map is the run's (the backend's ``map_path``, or the ``map`` parameter);
 its distance field is built once, off the loop, when the origin is first
@@ -37,11 +39,11 @@ from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HE
 from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame
 from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
-from ...runtime.messages import MapMatch, NavSatFix, Odometry, Pose2D
+from ...runtime.messages import MapMatch, NavSatFix, Odometry
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..pose_history import PoseHistory
-from .map_match import MatchConfig, ObstacleDistance, match
+from .map_match import Candidate, Confirmation, MatchConfig, ObstacleDistance, match
 
 N = ParamType.NUMBER
 #: points across a cone an echo is kept as
@@ -63,8 +65,8 @@ class MapMatchModule(Module):
               minimum=0.1, maximum=10.0),
         Param("max_echoes", ParamType.INTEGER, 60, "at most this many echoes are matched (spread over the window)",
               minimum=1, maximum=1000),
-        Param("agreement", N, 0.5, "a match is published when the next one agrees with it this well, m",
-              minimum=0.0, maximum=10.0),
+        Param("agreement", N, 0.5, "a match is published when an earlier one from other echoes agrees with it "
+              "this well, m", minimum=0.0, maximum=10.0),
         Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01,
               maximum=2.0),
     )
@@ -94,9 +96,8 @@ class MapMatchModule(Module):
         self.config = MatchConfig()
         self.matches = 0
         self.attempts = 0
-        #: the last match not yet confirmed: (the robot's position it gave, in the local frame; the odometry pose
-        #: then)
-        self._unconfirmed: tuple[tuple[float, float], Pose2D] | None = None
+        #: the matches that may confirm later ones (from other echoes): those of the last two windows and a period
+        self._confirmation = Confirmation(self.params["agreement"], 2 * self.params["window"] + self.params["period"])
         self.last_reason = ""
         offsets = np.linspace(-0.5, 0.5, ARC_POINTS)
         self._arc = [(m, m.yaw + offsets * m.field_of_view) for m in self.sonars]
@@ -203,6 +204,7 @@ class MapMatchModule(Module):
         turn = est.theta - odom.theta
         c, s = math.cos(turn), math.sin(turn)
         arcs = np.stack([points for _, points in self._echoes])
+        oldest, newest = self._echoes[0][0], self._echoes[-1][0]
         if len(arcs) > self.params["max_echoes"]:  # evenly over the window: the match costs echoes x shifts
             arcs = arcs[np.linspace(0, len(arcs) - 1, self.params["max_echoes"]).round().astype(int)]
         dx, dy = arcs[..., 0] - odom.x, arcs[..., 1] - odom.y
@@ -216,21 +218,13 @@ class MapMatchModule(Module):
         result = match(self._field, np.stack([mx, my], axis=-1), prior, self.config, robot=(float(rx), float(ry)))
         self.last_reason = result.reason
         if not result.ok:
-            self._unconfirmed = None
             return
         shift = rotation @ np.array(result.shift)
         covariance = rotation @ result.covariance @ rotation.T
         found = (est.x + float(shift[0]), est.y + float(shift[1]))
-        before, self._unconfirmed = self._unconfirmed, (found, odom)
-        if before is None:
-            return
-        (bx, by), then = before
-        # the earlier match carried on by the wheels (their motion turned into the local frame)
-        dx, dy = odom.x - then.x, odom.y - then.y
-        c, s = math.cos(turn), math.sin(turn)
-        expected = (bx + c * dx - s * dy, by + s * dx + c * dy)
-        if math.dist(expected, found) > self.params["agreement"]:
-            self.last_reason = f"the match disagrees with the last one by {math.dist(expected, found):.1f} m"
+        confirmed, self.last_reason = self._confirmation.offer(Candidate(found, (odom.x, odom.y), oldest, newest),
+                                                               turn)
+        if not confirmed:
             return
         self.matches += 1
         self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from robomagellan.functional.localization.map_match import MatchConfig, ObstacleDistance, match
+from robomagellan.functional.localization.map_match import (Candidate, Confirmation, MatchConfig, ObstacleDistance,
+                                                             match)
 from robomagellan.geo.costmap import CostMap
 
 RES = 0.2
@@ -59,3 +60,117 @@ def test_nothing_to_match_in_the_open_and_too_few_echoes_on_the_map():
     assert not result.ok and "no match" in result.reason
     assert not match(field, scattered[:3], np.eye(2)).ok  # too few to try
     assert MatchConfig().min_inliers > 3
+
+
+def parking_lot() -> tuple[ObstacleDistance, np.ndarray]:
+    """Rows of parked cars (2 m wide, 0.6 m apart, 2 m deep) every 5 m, and posts down the aisle at 12-15 m.
+
+    Returns the map's distance field and the cars' left edges.
+    """
+    cars = np.arange(5.0, 44.0, 2.6)
+    blocks = [(x, 5.0 * k, x + 2.0, 5.0 * k + 2.0) for k in range(6) for x in cars]
+    blocks += [(x + 0.8, 13.0, x + 1.2, 13.4) for x in cars]
+    costmap, obstacle = site(blocks)
+    return ObstacleDistance(costmap, obstacle), cars
+
+
+def across(points: list[tuple[float, float]], width: float = 0.3) -> np.ndarray:
+    """An echo per point of a surface facing north or south: three points across a cone."""
+    return np.array([[(x - width, y), (x, y), (x + width, y)] for x, y in points], float)
+
+
+def test_parked_cars_that_fit_a_car_or_a_row_off_as_well_are_no_match():
+    """The robot in the aisle between the rows at 5-7 m and 10-12 m (at y 8.5), where the estimate puts it.
+
+    It sees the cars' fronts on both sides and a line of things the map does not have down its aisle
+    (parking_plaza generated-hard-5: unmapped obstacles by the route). One row north, the posts down
+    that aisle are where those things are: shifted 5 m north, every echo is on the map. But so it is one
+    car farther along: the echoes cannot say which car, and a match that picked one by chance put the
+    robot 4.8 m off (the filter took the covariance of the best fit's neighbours for the truth).
+    """
+    field, cars = parking_lot()
+    rng = np.random.default_rng(5)
+    seen = cars[5:9]  # the four cars abreast of the robot, each side
+    fronts = [(x + rng.uniform(0.2, 1.8), y) for x in seen for y in (7.0, 10.0) for _ in range(3)]
+    unmapped = [(x + 1.0, 8.4) for x in seen for _ in range(3)]
+    echoes = across(fronts + unmapped) + rng.normal(0.0, 0.03, (len(fronts) + len(unmapped), 3, 2))
+    result = match(field, echoes, np.eye(2) * 2.2**2, robot=(21.0, 8.5))
+    assert not result.ok and "almost as well" in result.reason
+    result = match(field, echoes, np.eye(2) * 1.0**2, robot=(21.0, 8.5))
+    assert not result.ok and "almost as well" in result.reason  # one car along is still in reach
+    # Sure of the position to half a metre, the other cars and rows are out of reach: the match stands,
+    # across the rows (its along-the-row spread is the cars' own ambiguity: unbounded)
+    result = match(field, echoes, np.eye(2) * 0.5**2, robot=(21.0, 8.5))
+    assert result.ok and abs(result.shift[1]) < 0.2 and math.sqrt(result.covariance[1, 1]) < 0.3
+
+
+def test_a_fence_one_post_off_is_no_match_and_its_end_pins_it():
+    """A fence of posts 2 m apart along y = 15 m, seen from the south; where it ends at a wall, it is pinned."""
+    posts = [(x, 15.0, x + 0.2, 15.2) for x in np.arange(10.0, 30.0, 2.0)]
+    costmap, obstacle = site(posts + [(30.0, 15.0, 31.0, 25.0)])  # the fence ends at a building at x 30
+    field = ObstacleDistance(costmap, obstacle)
+    rng = np.random.default_rng(7)
+    error = np.array([0.4, -0.3])
+    along = across([(x + 0.1 + rng.normal(0.0, 0.05), 15.0) for x in np.arange(16.0, 24.0, 2.0) for _ in range(4)],
+                   width=0.05)
+    result = match(field, along + error, np.eye(2) * 1.5**2, robot=(20.0 + error[0], 13.5 + error[1]))
+    assert not result.ok and "almost as well" in result.reason
+    end = [(x + 0.1, 15.0) for x in (24.0, 26.0, 28.0) for _ in range(4)]
+    wall = arcs_on([(30.0, y) for y in rng.uniform(15.5, 17.0, 12)], width=0.05)
+    echoes = np.concatenate([across(end, width=0.05), wall]) + rng.normal(0.0, 0.03, (24, 3, 2))
+    result = match(field, echoes + error, np.eye(2) * 1.5**2, robot=(27.0 + error[0], 13.5 + error[1]))
+    assert result.ok and result.shift == pytest.approx(tuple(-error), abs=0.15)
+
+
+def candidate(position, odometry, oldest, newest) -> Candidate:
+    return Candidate(position, odometry, oldest, newest)
+
+
+def test_a_match_is_confirmed_by_an_earlier_one_from_other_echoes_only():
+    """Matches every second of a 2 s window: the one a second before shares half the echoes."""
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0) == (False, "waiting for a match from "
+                                                                                       "other echoes to agree")
+    ok, why = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
+    assert not ok and "other echoes" in why  # shares the echoes of 1-2 s: no confirmation
+    assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0) == (True, "")
+
+
+def test_a_confirming_match_is_carried_by_the_wheels_and_must_agree():
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(candidate((5.0, 0.0), (10.0, 10.0), 0.0, 2.0), math.pi / 2)
+    # the wheels went 2 m along their own x: the estimate's frame is turned 90 degrees from theirs
+    assert confirm.offer(candidate((5.1, 2.0), (12.0, 10.0), 2.5, 4.5), math.pi / 2) == (True, "")
+    ok, why = confirm.offer(candidate((5.1, 6.0), (14.0, 10.0), 4.6, 6.6), math.pi / 2)
+    assert not ok and "disagrees" in why and "2.0 m" in why  # expected (5.1, 4.0)
+    # too old to confirm: forgotten
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0)
+    assert not confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 7.5, 9.5), 0.0)[0]
+
+
+def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
+    """The robot drives past an unmapped bin (r 0.3 m); the map's only thing within reach is a post 5 m on.
+
+    Every sonar that sees the bin gives an arc (20 degrees wide) at its range; shifted 5 m, the arcs fan round
+    the post just as well (parking_plaza generated-hard-5: 20 echoes of one cylinder matched to a car 6 m off).
+    """
+    costmap, obstacle = site([(24.8, 14.8, 25.2, 15.2), (40.0, 0.0, 46.0, 30.0)])  # the post; a building far east
+    field = ObstacleDistance(costmap, obstacle)
+    bin_x, bin_y, radius = 20.0, 15.0, 0.3
+    echoes = []
+    for x in np.arange(17.0, 20.0, 0.25):  # the robot at (x, 13.5), heading east; sonars every 18 degrees
+        for yaw in np.radians(np.arange(-90.0, 91.0, 18.0)):
+            bearing = math.atan2(bin_y - 13.5, bin_x - x)
+            reach = math.hypot(bin_x - x, bin_y - 13.5) - radius
+            if abs(bearing - yaw) <= math.radians(10.0 + 8.0) and reach < 3.0:  # the cone's half-width + the bin's
+                across_cone = yaw + np.radians([-10.0, 0.0, 10.0])
+                echoes.append(np.column_stack([x + reach * np.cos(across_cone), 13.5 + reach * np.sin(across_cone)]))
+    echoes = np.array(echoes)
+    assert len(echoes) >= 20
+    result = match(field, echoes, np.eye(2) * 2.0**2, robot=(19.0, 13.5))
+    assert not result.ok and "one small thing" in result.reason
+    # a surface seen along 6 m is no small thing: the building's face pins the robot across it
+    wall = arcs_on([(40.0, y) for y in np.linspace(12.0, 18.0, 14)], width=0.3) + np.array([0.5, 0.0])
+    result = match(field, wall, np.eye(2) * 2.0**2, robot=(38.5, 15.0))
+    assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.1)
