@@ -14,7 +14,9 @@ one made from none of its echoes agrees with it: carried on by the wheel
 odometry, the position the earlier gave is within ``agreement`` of the
 new one's (a fence seen where another fence is, a row of trees one tree off,
 fits once; the right place fits again; two matches sharing echoes agree
-whatever the truth: :class:`.map_match.Confirmation`). Far from anything the
+whatever the truth: :class:`.map_match.Confirmation`), and once the robot
+has moved ``travel`` since the last one published (from the same place, the
+same error: one fix). Far from anything the
 map shows - an open field - there is nothing to match, and nothing is
 published.
 
@@ -69,6 +71,8 @@ class MapMatchModule(Module):
               "this well, m", minimum=0.0, maximum=10.0),
         Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01,
               maximum=2.0),
+        Param("travel", N, 0.5, "a match is published only once the robot has moved this far since the last one "
+              "(from the same place it sees the same things the same way), m", minimum=0.0, maximum=10.0),
     )
 
     def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, site: SiteMap = SiteMap(),
@@ -98,6 +102,8 @@ class MapMatchModule(Module):
         self.attempts = 0
         #: the matches that may confirm later ones (from other echoes): those of the last two windows and a period
         self._confirmation = Confirmation(self.params["agreement"], 2 * self.params["window"] + self.params["period"])
+        #: the wheel odometry's position at the last match published
+        self._published_from: tuple[float, float] | None = None
         self.last_reason = ""
         offsets = np.linspace(-0.5, 0.5, ARC_POINTS)
         self._arc = [(m, m.yaw + offsets * m.field_of_view) for m in self.sonars]
@@ -226,6 +232,16 @@ class MapMatchModule(Module):
                                                                turn)
         if not confirmed:
             return
+        here = (odom.x, odom.y)
+        if self._published_from is not None and math.dist(here, self._published_from) < self.params["travel"]:
+            # Standing (or turning in place) it sees the same surfaces, and whatever the map lacks among them
+            # (the cone it is looking for, a bin, a person), the same way: the match's error is the same every
+            # time. Fused again and again as if new, it drove the filter's sigma to 0.03 m with the estimate
+            # 1 m off (parking_plaza generated-hard-5, searching for a cone): a fix from the same place is not
+            # news, so it is fused once.
+            self.last_reason = "the robot has not moved since the last match: nothing new to fuse"
+            return
+        self._published_from = here
         self.matches += 1
         self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),
                                    covariance=tuple(float(v) for v in covariance.ravel()),
