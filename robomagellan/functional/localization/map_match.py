@@ -192,8 +192,8 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
         return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                            reason="the echoes on the map could all come from one small thing: no match")
     near = score <= score[best] + c.near_best * inliers * c.echo_noise**2
-    other = _other_mode(shifts, near, score, best, c.coarse_step)
-    if other is not None and math.dist(other, shifts[best]) > c.mode_separation:
+    near, other = _modes(field, echoes[on_map], robot, shifts, near, score, best, c)
+    if other is not None:
         return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                            reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
                                   f"(repeated structure): no match")
@@ -212,6 +212,16 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
     return MatchResult(True, (float(shift[0]), float(shift[1])), covariance, inliers, n)
 
 
+def away_from(echoes: np.ndarray, point: tuple[float, float], clearance: float) -> np.ndarray:
+    """Which of ``echoes`` (N x K x 2 arcs) lie wholly farther than ``clearance`` from ``point``.
+
+    For the cone the robot is going to: a thing the map does not have, that the robot ends up beside. Its
+    echoes fit a planter 0.9 m behind it as well as anything - and moved the estimate 0.9 m, so the robot
+    stopped beside the cone instead of touching it (parking_plaza generated-hard-5).
+    """
+    return np.hypot(echoes[..., 0] - point[0], echoes[..., 1] - point[1]).min(axis=-1) > clearance
+
+
 def _one_small_thing(echoes: np.ndarray, radius: float) -> int:
     """How many of ``echoes`` (N x K x 2 arcs) one thing of ``radius`` could have given, at most.
 
@@ -227,25 +237,56 @@ def _one_small_thing(echoes: np.ndarray, radius: float) -> int:
     return int(near.reshape(len(points), len(echoes), -1).any(axis=2).sum(axis=1).max())
 
 
-def _other_mode(shifts: np.ndarray, near: np.ndarray, score: np.ndarray, best: int,
-                step: float) -> np.ndarray | None:
-    """The best shift of the fits almost as good as the best that are not joined to it, or None.
+def _modes(field: ObstacleDistance, inliers: np.ndarray, robot: tuple[float, float] | None, shifts: np.ndarray,
+           near: np.ndarray, score: np.ndarray, best: int,
+           config: MatchConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """The fits almost as good as the best that are possible, and the best of those apart from it (or None).
 
-    ``near`` marks the shifts (on the coarse grid, ``step`` apart) that fit almost as well as the best. A
-    straight wall or a corridor gives one connected run of them (the match is long along it: its covariance
-    says so). Two runs with worse shifts between them are two places the echoes fit - a row of parked cars
-    one car or one row off, a fence one post off - and a Gaussian summary of the two is a lie: the filter
-    would take it as one position with a tight spread.
+    ``near`` marks the shifts (on the coarse grid) that fit almost as well as the best. A straight wall or a
+    corridor gives one connected run of them (the match is long along it: its covariance says so). Two runs
+    with worse shifts between them are two places the echoes fit - a row of parked cars one car or one row
+    off, a fence one post off - and a Gaussian summary of the two is a lie: the filter would take it as one
+    position with a tight spread. A run that puts most of the echoes behind the map's obstacles, seen from
+    where it puts the robot, is no place at all (the far face of a hedge or a planter fits the echoes as well
+    as the near one, but no sonar sees through it): it is dropped. A run whose best is within
+    ``mode_separation`` of the best one is kept as part of the spread.
     """
-    cells = np.round((shifts - shifts.min(axis=0)) / step).astype(np.int64)
+    cells = np.round((shifts - shifts.min(axis=0)) / config.coarse_step).astype(np.int64)
     grid = np.zeros(tuple(cells.max(axis=0)[::-1] + 1), bool)
     grid[cells[near, 1], cells[near, 0]] = True
     labels, count = ndimage.label(grid, structure=np.ones((3, 3), bool))
     if count < 2:
-        return None
+        return near, None
     label = labels[cells[:, 1], cells[:, 0]]
-    others = near & (label != label[best])
-    return shifts[int(np.argmin(np.where(others, score, np.inf)))]
+    near = near.copy()
+    others = np.flatnonzero(near & (label != label[best]))
+    for run in np.unique(label[others]):
+        members = others[label[others] == run]
+        k = members[np.argmin(score[members])]
+        if robot is not None and _seen_share(field, robot, inliers, shifts[k]) < 0.2:
+            near[members] = False
+        elif math.dist(shifts[k], shifts[best]) > config.mode_separation:
+            return near, shifts[k]
+    return near, None
+
+
+def _seen_share(field: ObstacleDistance, robot: tuple[float, float], echoes: np.ndarray, shift: np.ndarray,
+                step: float = 0.1, margin: float = 0.3) -> float:
+    """The share of ``echoes`` (arcs) a sonar could see from the robot, both shifted: none behind an obstacle.
+
+    Each arc's middle point is looked at along a straight line from the robot, up to ``margin`` short of it
+    (the sonars sit on the hull, the echo on a face).
+    """
+    if len(echoes) == 0:
+        return 1.0
+    ox, oy = robot[0] + shift[0], robot[1] + shift[1]
+    tx, ty = echoes[:, echoes.shape[1] // 2, 0] + shift[0], echoes[:, echoes.shape[1] // 2, 1] + shift[1]
+    length = np.hypot(tx - ox, ty - oy)
+    fractions = np.arange(0.0, 1.0, step / max(float(length.max()), step))
+    reach = np.clip((length - margin) / np.maximum(length, 1e-9), 0.0, 1.0)
+    f = fractions[None, :] * reach[:, None]
+    px, py = ox + f * (tx - ox)[:, None], oy + f * (ty - oy)[:, None]
+    return float(np.mean(~field.blocked(px, py).any(axis=1)))
 
 
 def _scores(field: ObstacleDistance, echoes: np.ndarray, shifts: np.ndarray, truncation: float) -> np.ndarray:

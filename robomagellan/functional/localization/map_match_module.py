@@ -16,7 +16,8 @@ new one's (a fence seen where another fence is, a row of trees one tree off,
 fits once; the right place fits again; two matches sharing echoes agree
 whatever the truth: :class:`.map_match.Confirmation`), and once the robot
 has moved ``travel`` since the last one published (from the same place, the
-same error: one fix). Far from anything the
+same error: one fix). Echoes near the end of the route (``/route``: the cone
+it leads to, which the map does not have) are not matched. Far from anything the
 map shows - an open field - there is nothing to match, and nothing is
 published.
 
@@ -37,15 +38,15 @@ from typing import Any
 import numpy as np
 
 from ...executive.backend import SiteMap
-from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HEALTH, sonar_topic
+from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, sonar_topic
 from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame
 from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
-from ...runtime.messages import MapMatch, NavSatFix, Odometry
+from ...runtime.messages import MapMatch, NavSatFix, Odometry, Path
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..pose_history import PoseHistory
-from .map_match import Candidate, Confirmation, MatchConfig, ObstacleDistance, match
+from .map_match import Candidate, Confirmation, MatchConfig, ObstacleDistance, away_from, match
 
 N = ParamType.NUMBER
 #: points across a cone an echo is kept as
@@ -71,6 +72,8 @@ class MapMatchModule(Module):
               "this well, m", minimum=0.0, maximum=10.0),
         Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01,
               maximum=2.0),
+        Param("cone_clearance", N, 1.0, "echoes this near the route's end (the cone: not on the map), plus twice "
+              "the position's sigma, are not matched, m", minimum=0.0, maximum=10.0),
         Param("travel", N, 0.5, "a match is published only once the robot has moved this far since the last one "
               "(from the same place it sees the same things the same way), m", minimum=0.0, maximum=10.0),
     )
@@ -85,6 +88,9 @@ class MapMatchModule(Module):
         self._topics = [sonar_topic(m.name) for m in self.sonars]
         self._pub = self.bus.advertise(MAP_MATCH, MapMatch)
         self.listen(ORIGIN, NavSatFix, self._on_origin)
+        self.listen(ROUTE, Path, self._on_route)
+        #: where the route ends (the local frame): the cone it leads to
+        self._goal: tuple[float, float] | None = None
         self._costmap: CostMap | None = None
         self._field: ObstacleDistance | None = None
         self._building = False
@@ -119,6 +125,10 @@ class MapMatchModule(Module):
         except GeodesyError:
             self._frame = None
         self._transform = None
+
+    def _on_route(self, msg: Path) -> None:
+        if msg.frame_id == "map" and msg.poses:
+            self._goal = (msg.poses[-1].x, msg.poses[-1].y)
 
     async def run(self) -> None:
         # The map is read when there is something to match (an origin): not at start-up, where its reading
@@ -211,13 +221,22 @@ class MapMatchModule(Module):
         c, s = math.cos(turn), math.sin(turn)
         arcs = np.stack([points for _, points in self._echoes])
         oldest, newest = self._echoes[0][0], self._echoes[-1][0]
-        if len(arcs) > self.params["max_echoes"]:  # evenly over the window: the match costs echoes x shifts
-            arcs = arcs[np.linspace(0, len(arcs) - 1, self.params["max_echoes"]).round().astype(int)]
         dx, dy = arcs[..., 0] - odom.x, arcs[..., 1] - odom.y
         lx, ly = est.x + c * dx - s * dy, est.y + s * dx + c * dy
+        cov = np.array(estimate.covariance, float).reshape(3, 3)[:2, :2]
+        if self._goal is not None:  # the cone's echoes are not the map's (where the estimate puts them, the
+            # cone is as far off as the estimate is)
+            clear = self.params["cone_clearance"] + 2.0 * math.sqrt(max(cov[0, 0], cov[1, 1], 0.0))
+            away = away_from(np.stack([lx, ly], axis=-1), self._goal, clear)
+            lx, ly = lx[away], ly[away]
+            if len(lx) < self.config.min_inliers:
+                self.last_reason = "too few echoes away from the cone to match"
+                return
+        if len(lx) > self.params["max_echoes"]:  # evenly over the window: the match costs echoes x shifts
+            pick = np.linspace(0, len(lx) - 1, self.params["max_echoes"]).round().astype(int)
+            lx, ly = lx[pick], ly[pick]
         t = self._transform
         mx, my = t.inverse(lx, ly)
-        cov = np.array(estimate.covariance, float).reshape(3, 3)[:2, :2]
         rotation = np.array([[math.cos(t.theta), -math.sin(t.theta)], [math.sin(t.theta), math.cos(t.theta)]])
         prior = rotation.T @ cov @ rotation  # local -> the map's own frame
         rx, ry = t.inverse(est.x, est.y)

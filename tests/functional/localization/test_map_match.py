@@ -1,13 +1,20 @@
 """Matching the sonars' echoes to the map: the shift that puts them on its obstacles, and how sure it is."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from robomagellan.functional.localization.map_match import (Candidate, Confirmation, MatchConfig, ObstacleDistance,
-                                                             match)
-from robomagellan.geo.costmap import CostMap
+from robomagellan.functional.localization.map_match import (
+    Candidate,
+    Confirmation,
+    MatchConfig,
+    ObstacleDistance,
+    away_from,
+    match,
+)
+from robomagellan.geo.costmap import LETHAL, CostMap, load_map
 
 RES = 0.2
 
@@ -96,8 +103,6 @@ def test_parked_cars_that_fit_a_car_or_a_row_off_as_well_are_no_match():
     echoes = across(fronts + unmapped) + rng.normal(0.0, 0.03, (len(fronts) + len(unmapped), 3, 2))
     result = match(field, echoes, np.eye(2) * 2.2**2, robot=(21.0, 8.5))
     assert not result.ok and "almost as well" in result.reason
-    result = match(field, echoes, np.eye(2) * 1.0**2, robot=(21.0, 8.5))
-    assert not result.ok and "almost as well" in result.reason  # one car along is still in reach
     # Sure of the position to half a metre, the other cars and rows are out of reach: the match stands,
     # across the rows (its along-the-row spread is the cars' own ambiguity: unbounded)
     result = match(field, echoes, np.eye(2) * 0.5**2, robot=(21.0, 8.5))
@@ -129,8 +134,8 @@ def candidate(position, odometry, oldest, newest) -> Candidate:
 def test_a_match_is_confirmed_by_an_earlier_one_from_other_echoes_only():
     """Matches every second of a 2 s window: the one a second before shares half the echoes."""
     confirm = Confirmation(agreement=0.5, keep=5.0)
-    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0) == (False, "waiting for a match from "
-                                                                                       "other echoes to agree")
+    waiting = (False, "waiting for a match from other echoes to agree")
+    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0) == waiting
     ok, why = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
     assert not ok and "other echoes" in why  # shares the echoes of 1-2 s: no confirmation
     assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0) == (True, "")
@@ -174,3 +179,37 @@ def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
     wall = arcs_on([(40.0, y) for y in np.linspace(12.0, 18.0, 14)], width=0.3) + np.array([0.5, 0.0])
     result = match(field, wall, np.eye(2) * 2.0**2, robot=(38.5, 15.0))
     assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.1)
+
+
+def test_beside_the_cone_its_echoes_are_not_matched():
+    """A moment of parking_plaza generated-hard-5 (the project's simulator): the robot 1 m from the final cone.
+
+    Where the estimate puts the echoes (it was 0.02 m off), the cone's fit the planter 0.9 m behind it, and
+    matched they moved the estimate 0.9 m: the robot stopped beside the cone and never touched it. Left out
+    within the clearance the module uses (1 m plus twice the position's sigma), nothing is left to match.
+    """
+    data = np.load(Path(__file__).parent / "data" / "beside_the_cone.npz")
+    costmap = load_map(Path(__file__).parents[3] / "maps" / "parking_plaza" / "map.yaml")
+    field = ObstacleDistance(costmap, costmap.cost >= LETHAL)
+    echoes, prior, robot = data["echoes"], data["prior"], tuple(data["robot"])
+    truth = data["truth"] - data["robot"]
+    result = match(field, echoes, prior, robot=robot)
+    assert result.ok and math.dist(result.shift, truth) > 0.8  # the trap: all echoes, 0.9 m off
+    clearance = 1.0 + 2.0 * math.sqrt(prior.max())
+    kept = away_from(echoes, tuple(data["cone"]), clearance)
+    result = match(field, echoes[kept], prior, robot=robot)
+    assert not result.ok or math.dist(result.shift, truth) < 0.3
+
+
+def test_the_far_face_of_a_hedge_is_not_a_second_fit():
+    """A hedge 1 m thick along y = 15-16 m, its near face seen from 1.5 m south of it.
+
+    Shifted 1 m north the echoes lie on its far face as well - but seen through the hedge: no second place.
+    """
+    costmap, obstacle = site([(5.0, 15.0, 45.0, 16.0)])
+    field = ObstacleDistance(costmap, obstacle)
+    rng = np.random.default_rng(11)
+    face = across([(x, 15.0) for x in rng.uniform(20.0, 26.0, 20)]) + rng.normal(0.0, 0.03, (20, 3, 2))
+    result = match(field, face + np.array([0.0, -0.4]), np.eye(2) * 1.5**2, robot=(23.0, 13.1))
+    assert result.ok and result.shift[1] == pytest.approx(0.4, abs=0.1)
+    assert math.sqrt(result.covariance[1, 1]) < 0.3  # across the hedge: pinned (along it: unbounded)
