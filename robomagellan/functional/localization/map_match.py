@@ -24,7 +24,8 @@ Repeated structure - a row of parked cars, a fence's posts, a line of
 trees - fits at more than one place. A match whose echoes fit almost as well
 somewhere apart from the best (worse shifts between the two) is refused: the
 best of two equal fits is chance, and one Gaussian over both is a lie the
-filter would believe. So is a match whose echoes on the map could all have
+filter would believe - unless it only refines the position where the
+estimate already is, the other places clearly farther. So is a match whose echoes on the map could all have
 come from one small thing (a post, a bin, a person the map does not have:
 it fits any post or corner within reach). And one match is believed only
 once another, made from other echoes, agrees with it (:class:`Confirmation`):
@@ -75,11 +76,14 @@ class MatchConfig:
     #: a second fit almost as good (within ``near_best``) but apart from the best one - shifts between them fit
     #: worse - farther than this from it: the echoes fit two places, and the match says which of them by chance
     mode_separation: float = 0.6
+    #: ... unless the best fit is within this of the estimate and the others at least twice as far: then it
+    #: refines the position where the estimate is
+    refine_reach: float = 1.0
     #: echoes that one thing this small (a radius, m: a post, a bin, a person, plus the spacing of an arc's
     #: points) could all have come from say where that thing is, not where the robot is: when this share of the
     #: inliers could, the match is refused
-    small_thing: float = 0.6
-    small_thing_share: float = 0.8
+    small_thing: float = 0.4
+    small_thing_share: float = 0.85
 
 
 @dataclass(frozen=True)
@@ -192,11 +196,18 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
         return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                            reason="the echoes on the map could all come from one small thing: no match")
     near = score <= score[best] + c.near_best * inliers * c.echo_noise**2
-    near, other = _modes(field, echoes[on_map], robot, shifts, near, score, best, c)
-    if other is not None:
-        return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
-                           reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
-                                  f"(repeated structure): no match")
+    near, mine, others = _modes(field, echoes[on_map], robot, shifts, near, score, best, c)
+    if others:
+        # The echoes fit several places. Where the estimate already is one of them, and clearly the nearest,
+        # the match refines the position there (the prior already chose among them: a fence post or a
+        # parked car on either side, the right one under the GPS); otherwise which one is chance.
+        nearest = min(math.hypot(*o) for o in others)
+        if math.hypot(*shifts[best]) > c.refine_reach or nearest < 2.0 * math.hypot(*shifts[best]):
+            other = min(others, key=lambda o: math.dist(o, shifts[best]))
+            return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
+                               reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
+                                      f"(repeated structure): no match")
+        near = mine
     plausible = shifts[near]
     spread = np.cov(plausible.T) if len(plausible) > 2 else np.zeros((2, 2))
     # a uniform spread over a grid of coarse cells: add the cell's own variance, and the floor
@@ -239,8 +250,8 @@ def _one_small_thing(echoes: np.ndarray, radius: float) -> int:
 
 def _modes(field: ObstacleDistance, inliers: np.ndarray, robot: tuple[float, float] | None, shifts: np.ndarray,
            near: np.ndarray, score: np.ndarray, best: int,
-           config: MatchConfig) -> tuple[np.ndarray, np.ndarray | None]:
-    """The fits almost as good as the best that are possible, and the best of those apart from it (or None).
+           config: MatchConfig) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The fits almost as good as the best that are possible; those joined to the best; the others' bests.
 
     ``near`` marks the shifts (on the coarse grid) that fit almost as well as the best. A straight wall or a
     corridor gives one connected run of them (the match is long along it: its covariance says so). Two runs
@@ -249,25 +260,28 @@ def _modes(field: ObstacleDistance, inliers: np.ndarray, robot: tuple[float, flo
     position with a tight spread. A run that puts most of the echoes behind the map's obstacles, seen from
     where it puts the robot, is no place at all (the far face of a hedge or a planter fits the echoes as well
     as the near one, but no sonar sees through it): it is dropped. A run whose best is within
-    ``mode_separation`` of the best one is kept as part of the spread.
+    ``mode_separation`` of the best one counts as part of it.
     """
     cells = np.round((shifts - shifts.min(axis=0)) / config.coarse_step).astype(np.int64)
     grid = np.zeros(tuple(cells.max(axis=0)[::-1] + 1), bool)
     grid[cells[near, 1], cells[near, 0]] = True
     labels, count = ndimage.label(grid, structure=np.ones((3, 3), bool))
-    if count < 2:
-        return near, None
     label = labels[cells[:, 1], cells[:, 0]]
-    near = near.copy()
-    others = np.flatnonzero(near & (label != label[best]))
-    for run in np.unique(label[others]):
-        members = others[label[others] == run]
+    near, mine = near.copy(), near & (label == label[best])
+    others: list[np.ndarray] = []
+    if count < 2:
+        return near, mine, others
+    rest = np.flatnonzero(near & (label != label[best]))
+    for run in np.unique(label[rest]):
+        members = rest[label[rest] == run]
         k = members[np.argmin(score[members])]
         if robot is not None and _seen_share(field, robot, inliers, shifts[k]) < 0.2:
             near[members] = False
         elif math.dist(shifts[k], shifts[best]) > config.mode_separation:
-            return near, shifts[k]
-    return near, None
+            others.append(shifts[k])
+        else:
+            mine[members] = True
+    return near, mine, others
 
 
 def _seen_share(field: ObstacleDistance, robot: tuple[float, float], echoes: np.ndarray, shift: np.ndarray,

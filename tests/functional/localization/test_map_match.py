@@ -109,17 +109,28 @@ def test_parked_cars_that_fit_a_car_or_a_row_off_as_well_are_no_match():
     assert result.ok and abs(result.shift[1]) < 0.2 and math.sqrt(result.covariance[1, 1]) < 0.3
 
 
-def test_a_fence_one_post_off_is_no_match_and_its_end_pins_it():
-    """A fence of posts 2 m apart along y = 15 m, seen from the south; where it ends at a wall, it is pinned."""
+def test_a_fence_is_matched_to_the_nearest_post_only_when_it_is_clearly_the_nearest_and_its_end_pins_it():
+    """A fence of posts 2 m apart along y = 15 m, seen from the south; where it ends at a wall, it is pinned.
+
+    With the estimate 0.4 m off, the right post is the nearest fit and the next post 1.6 m beyond: the match
+    refines the position. With it 1.2 m off, the right post and the wrong one are about as near: no match
+    (fenced_campus generated-hard-1: matched a post off).
+    """
     posts = [(x, 15.0, x + 0.2, 15.2) for x in np.arange(10.0, 30.0, 2.0)]
     costmap, obstacle = site(posts + [(30.0, 15.0, 31.0, 25.0)])  # the fence ends at a building at x 30
     field = ObstacleDistance(costmap, obstacle)
     rng = np.random.default_rng(7)
-    error = np.array([0.4, -0.3])
     along = across([(x + 0.1 + rng.normal(0.0, 0.05), 15.0) for x in np.arange(16.0, 24.0, 2.0) for _ in range(4)],
                    width=0.05)
-    result = match(field, along + error, np.eye(2) * 1.5**2, robot=(20.0 + error[0], 13.5 + error[1]))
-    assert not result.ok and "almost as well" in result.reason
+    for error, matched in (((0.4, -0.3), True), ((1.2, -0.3), False)):
+        error = np.array(error)
+        result = match(field, along + error, np.eye(2) * 1.5**2, robot=(20.0 + error[0], 13.5 + error[1]))
+        assert result.ok == matched, (error, result.reason)
+        if matched:
+            assert result.shift[0] == pytest.approx(-error[0], abs=0.15)
+        else:
+            assert "almost as well" in result.reason
+    error = np.array([1.2, -0.3])
     end = [(x + 0.1, 15.0) for x in (24.0, 26.0, 28.0) for _ in range(4)]
     wall = arcs_on([(30.0, y) for y in rng.uniform(15.5, 17.0, 12)], width=0.05)
     echoes = np.concatenate([across(end, width=0.05), wall]) + rng.normal(0.0, 0.03, (24, 3, 2))
