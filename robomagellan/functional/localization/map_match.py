@@ -27,7 +27,8 @@ best of two equal fits is chance, and one Gaussian over both is a lie the
 filter would believe - unless it only refines the position where the
 estimate already is, the other places clearly farther. So is a match whose echoes on the map could all have
 come from one small thing (a post, a bin, a person the map does not have:
-it fits any post or corner within reach). And one match is believed only
+it fits any post or corner within reach) and that moves the estimate farther
+than a refinement would. And one match is believed only
 once another, made from other echoes, agrees with it (:class:`Confirmation`):
 two matches that share echoes agree whatever the truth.
 
@@ -192,7 +193,11 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
         return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                            reason=f"{inliers} of {n} echoes on the map's obstacles: no match")
     on_map = residual <= c.inlier
-    if _one_small_thing(echoes[on_map], c.small_thing) >= c.small_thing_share * inliers:
+    if _one_small_thing(echoes[on_map], c.small_thing) >= c.small_thing_share * inliers \
+            and math.hypot(*shift) > c.refine_reach:
+        # One thing's echoes fit any post or corner within reach: a jump to one is chance. Where the thing
+        # is where the estimate already puts a mapped one, the match only refines the position (the default
+        # course's trees and posts, passed one at a time: refusing those left 2 matches of 55).
         return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                            reason="the echoes on the map could all come from one small thing: no match")
     near = score <= score[best] + c.near_best * inliers * c.echo_noise**2

@@ -165,15 +165,8 @@ def test_a_confirming_match_is_carried_by_the_wheels_and_must_agree():
     assert not confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 7.5, 9.5), 0.0)[0]
 
 
-def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
-    """The robot drives past an unmapped bin (r 0.3 m); the map's only thing within reach is a post 5 m on.
-
-    Every sonar that sees the bin gives an arc (20 degrees wide) at its range; shifted 5 m, the arcs fan round
-    the post just as well (parking_plaza generated-hard-5: 20 echoes of one cylinder matched to a car 6 m off).
-    """
-    costmap, obstacle = site([(24.8, 14.8, 25.2, 15.2), (40.0, 0.0, 46.0, 30.0)])  # the post; a building far east
-    field = ObstacleDistance(costmap, obstacle)
-    bin_x, bin_y, radius = 20.0, 15.0, 0.3
+def echoes_of_a_bin(bin_x: float = 20.0, bin_y: float = 15.0, radius: float = 0.3) -> np.ndarray:
+    """The arcs the sonars (every 18 degrees, 20 degrees wide) give of a bin as the robot drives past it."""
     echoes = []
     for x in np.arange(17.0, 20.0, 0.25):  # the robot at (x, 13.5), heading east; sonars every 18 degrees
         for yaw in np.radians(np.arange(-90.0, 91.0, 18.0)):
@@ -182,7 +175,18 @@ def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
             if abs(bearing - yaw) <= math.radians(10.0 + 8.0) and reach < 3.0:  # the cone's half-width + the bin's
                 across_cone = yaw + np.radians([-10.0, 0.0, 10.0])
                 echoes.append(np.column_stack([x + reach * np.cos(across_cone), 13.5 + reach * np.sin(across_cone)]))
-    echoes = np.array(echoes)
+    return np.array(echoes)
+
+
+def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
+    """The robot drives past an unmapped bin (r 0.3 m); the map's only thing within reach is a post 5 m on.
+
+    Every sonar that sees the bin gives an arc (20 degrees wide) at its range; shifted 5 m, the arcs fan round
+    the post just as well (parking_plaza generated-hard-5: 20 echoes of one cylinder matched to a car 6 m off).
+    """
+    costmap, obstacle = site([(24.8, 14.8, 25.2, 15.2), (40.0, 0.0, 46.0, 30.0)])  # the post; a building far east
+    field = ObstacleDistance(costmap, obstacle)
+    echoes = echoes_of_a_bin()
     assert len(echoes) >= 20
     result = match(field, echoes, np.eye(2) * 2.0**2, robot=(19.0, 13.5))
     assert not result.ok and "one small thing" in result.reason
@@ -190,6 +194,20 @@ def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
     wall = arcs_on([(40.0, y) for y in np.linspace(12.0, 18.0, 14)], width=0.3) + np.array([0.5, 0.0])
     result = match(field, wall, np.eye(2) * 2.0**2, robot=(38.5, 15.0))
     assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.1)
+
+
+def test_one_mapped_thing_where_the_estimate_puts_it_refines_the_position():
+    """The same fan of echoes from a post the map has, the estimate 0.5 m off: the match moves it back.
+
+    Passing trees and posts one at a time is most of what a course gives the sonars (competition_field's
+    default run: refusing every such match left 2 fixes in 55 tries, and the run took 9 % longer); only a jump
+    to some other post is chance.
+    """
+    costmap, obstacle = site([(19.7, 14.7, 20.3, 15.3)])  # the post, on the map
+    field = ObstacleDistance(costmap, obstacle)
+    echoes = echoes_of_a_bin() + np.array([0.5, 0.0])  # where an estimate 0.5 m east of the truth puts them
+    result = match(field, echoes, np.eye(2) * 2.0**2, robot=(19.5, 13.5))
+    assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.2) and abs(result.shift[1]) < 0.2
 
 
 def test_beside_the_cone_its_echoes_are_not_matched():
