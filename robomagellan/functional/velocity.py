@@ -16,14 +16,19 @@ Priorities, highest first:
 5. ``dance``    - the thesis example's celebration
 
 A behaviour's explicit command beats the automatic controllers, and a stop
-beats everything. The executive level's ``CommandGate`` still applies after
-this (dead-man, manual RF mode, link loss, stale ``/cmd_vel``).
+beats everything. The automatic controllers check their own commands for
+collisions; a ``manual`` (or ``dance``) request, which nobody else looked at,
+goes out through the check a module gave for its source (:meth:`VelocityArbiter.guard`:
+the route follower's collision monitor, with the map behind the robot).
+The executive level's ``CommandGate`` still applies after this (dead-man,
+manual RF mode, link loss, stale ``/cmd_vel``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 
 from ..declarations import action
 from ..executive import topics
@@ -54,12 +59,20 @@ class VelocityArbiter(Module):
         self._latest: dict[str, tuple[Twist, float]] = {}
         self.active_source: str | None = None
         self._forward_pending = False
+        #: per source, the check its requests go out through: (linear, angular) -> (linear, angular)
+        self._guards: dict[str, Callable[[float, float], tuple[float, float]]] = {}
         for s in SOURCES:
             self.listen(topics.cmd_vel_source(s), Twist, self._receiver(s))
 
     def request(self, source: str, linear: float, angular: float) -> None:
         """Publish a request from ``source`` (what ``set_velocity`` does for ``manual``)."""
         self._requests[source].publish(Twist(linear=linear, angular=angular, stamp=self.clock.now()))
+
+    def guard(self, source: str, check: Callable[[float, float], tuple[float, float]]) -> None:
+        """Send ``source``'s requests out through ``check`` from now on (what it returns goes out)."""
+        if source not in SOURCES:
+            raise ValueError(f"no velocity source {source!r}; the sources are {', '.join(SOURCES)}")
+        self._guards[source] = check
 
     def _receiver(self, source: str):
         def receive(twist: Twist) -> None:
@@ -84,6 +97,9 @@ class VelocityArbiter(Module):
                 twist = entry[0]
                 if source == "stop":
                     return source, 0.0, 0.0
+                check = self._guards.get(source)
+                if check is not None:
+                    return (source, *check(twist.linear, twist.angular))
                 return source, twist.linear, twist.angular
         return None, 0.0, 0.0
 

@@ -1,4 +1,6 @@
-"""The velocity arbiter: priorities, staleness, and the stop request."""
+"""The velocity arbiter: priorities, staleness, the stop request, and the checks given for a source."""
+
+import pytest
 
 from robomagellan.executive import topics
 from robomagellan.functional.velocity import SOURCES, VelocityArbiter
@@ -66,3 +68,34 @@ def test_non_finite_requests_are_never_forwarded():
         await rt.clock.sleep(0.1)
 
     assert all(v == 0.0 for _, v, _ in record(script))
+
+
+def test_a_guarded_source_goes_out_through_its_check_and_the_others_do_not():
+    checked = []
+
+    def halve(linear, angular):
+        checked.append((linear, angular))
+        return linear / 2, 0.0
+
+    async def script(rt, arbiter):
+        arbiter.guard("manual", halve)
+        for _ in range(3):
+            arbiter.request("manual", 0.8, 0.4)
+            await rt.clock.sleep(0.05)
+        await rt.clock.sleep(0.3)  # manual lapses
+        for _ in range(3):
+            arbiter.request("path", 0.8, 0.4)
+            await rt.clock.sleep(0.05)
+
+    out = record(script)
+    by_time = dict((t, (v, w)) for t, v, w in out)
+    assert by_time[0.0] == (0.4, 0.0)  # manual's request, as its check returned it
+    assert checked and set(checked) == {(0.8, 0.4)}
+    assert by_time[0.5] == (0.8, 0.4)  # path's: no check of its own given, out as asked
+
+
+def test_a_guard_for_a_source_that_does_not_exist_is_refused():
+    rt = Runtime()
+    arbiter = rt.add_module(VelocityArbiter)
+    with pytest.raises(ValueError, match="no velocity source 'manuel'"):
+        arbiter.guard("manuel", lambda v, w: (v, w))

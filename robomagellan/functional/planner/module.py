@@ -362,6 +362,34 @@ class PlannerModule(Module):
         widths = widths_across(cs.obstacle, cs.to_grid, cs.resolution, points[stretch], directions[stretch], 5.0)
         return max(0.0, float(widths.min()) / 2 - self.params["robot_radius"]) if len(widths) else math.inf
 
+    def mapped_obstacles_near(self, x: float, y: float, radius: float) -> np.ndarray | None:
+        """The map's obstacle cells within ``radius`` (m) of ``(x, y)`` in the robot's ``map`` frame, each as
+        its point nearest ``(x, y)`` (N x 2, that frame); None until the map is read and placed (its C-space
+        built, an origin).
+
+        What no sonar shows: the sonars look ahead, and what stands behind
+        the robot or beside its rear corners is known only from the map
+        (:meth:`TrajectoryModule.check_command`).
+        """
+        site, transform = self._site, self._transform
+        if site is None or transform is None:
+            return None
+        cs = site.cspace
+        mx, my = transform.inverse(x, y)
+        gx, gy = (float(v) for v in cs.to_grid(mx, my))
+        span = radius / cs.resolution + 1.0
+        i0, i1 = max(int(math.floor(gx - span)), 0), min(int(math.floor(gx + span)) + 1, cs.width)
+        j0, j1 = max(int(math.floor(gy - span)), 0), min(int(math.floor(gy + span)) + 1, cs.height)
+        if i0 >= i1 or j0 >= j1:
+            return np.zeros((0, 2))
+        rows, cols = np.nonzero(cs.obstacle[j0:j1, i0:i1])
+        cols, rows = cols + i0, rows + j0
+        # the point of each cell (a unit square in grid units) nearest the query
+        near_x, near_y = cs.to_map(np.clip(gx, cols, cols + 1), np.clip(gy, rows, rows + 1))
+        lx, ly = transform.apply(near_x, near_y)
+        points = np.column_stack([np.asarray(lx, float), np.asarray(ly, float)])
+        return points[np.hypot(points[:, 0] - x, points[:, 1] - y) <= radius]
+
     # Inputs ------------------------------------------------------------------------------
 
     def _on_origin(self, msg: NavSatFix) -> None:

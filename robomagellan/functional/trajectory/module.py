@@ -45,7 +45,10 @@ from ...runtime.messages import Level, NavSatFix, Odometry, Path, Range, SonarHe
 from ...runtime.module import Module, Param
 from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
-from .avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ObstacleMemory, ReactiveAvoider, dodge
+from ..planner.module import PlannerModule
+from ..velocity import VelocityArbiter
+from .avoidance import (AvoidanceConfig, CollisionMonitor, Footprint, MonitorResult, ObstacleMemory, ReactiveAvoider,
+                        dodge)
 from .obstacle_layer import LayerConfig, SonarObstacleLayer, blind_speed_limit
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
@@ -55,6 +58,10 @@ _TRACKER, _AVOIDANCE, _MEMORY, _ROBOT = TrackerConfig(), AvoidanceConfig(), Obst
 PATH_SOURCE = "path"
 MODES = {0: "stop", 1: "follow", 2: "follow_to_camera_goal", 3: "camera_approach", 4: "free_velocity"}
 FOLLOWING = (1, 2)
+#: no points (the map's obstacles, when there is no map or no pose good enough to place them)
+_NO_POINTS = np.zeros((0, 2))
+#: the arbiter's sources nobody checks but this module (a behaviour's set_velocity, the dance)
+GUARDED_SOURCES = ("manual", "dance")
 
 
 def limit_rates(wanted: tuple[float, float], last: tuple[float, float], max_accel: float,
@@ -113,6 +120,8 @@ class TrajectoryModule(Module):
               maximum=STALE_LIMIT),
         Param("odom_timeout", N, 0.5, "/odom older than this: remember echoes in the estimate's frame, s",
               minimum=0.01, maximum=STALE_LIMIT),
+        Param("map_check_sigma", N, 0.5, "a behaviour's own commands are checked against the map's obstacles "
+              "too while the position's sigma is at most this, m", minimum=0.0, maximum=10.0),
     )
 
     def __init__(self, runtime, *, sonars: Sequence[Sonar] | None = None, **params: Any) -> None:
@@ -139,6 +148,8 @@ class TrajectoryModule(Module):
         #: (along the route, when it got there): the last 0.3 m of progress
         self._progress: tuple[float, float] | None = None
         self._problems: dict[str, str] = {}
+        #: why the last behaviour's command checked was cut ('' when it passed)
+        self._command_refused = ""
         self._pub = self.bus.advertise(cmd_vel_source(PATH_SOURCE), Twist)
         self._health_pub = self.bus.advertise(SONAR_HEALTH, SonarHealth)
         self._sonar_topics = [sonar_topic(m.name) for m in self.sonars]
@@ -227,6 +238,53 @@ class TrajectoryModule(Module):
             self._publish(0.0, 0.0)
         self.mode = 0
 
+    def check_command(self, linear: float, angular: float) -> MonitorResult:
+        """A command none of the controllers made (a behaviour's ``set_velocity``: a back-off, a search
+        turning on the spot), checked by the collision monitor against what is known round the robot: the
+        sonars' echoes, the ones remembered, and the map's obstacles where the estimate puts them.
+
+        The sonars look ahead: what stands behind the robot, or beside
+        its rear corners as it turns, only the map can show (forest_park
+        generated-hard-3: backed off from the cone into a mapped tree,
+        then turned on the spot against it). The map's obstacles are left
+        out while the position's sigma is above ``map_check_sigma``
+        (metres off, they would stop the robot where nothing is); as with
+        any point, the robot may move away from one it is already nearer
+        than the margin to, not nearer still.
+        """
+        points = self.layer.points()
+        mapped = self._mapped_points()
+        if len(mapped):
+            points = np.vstack((points, mapped)) if len(points) else mapped
+        return self.monitor.check(linear, angular, points)
+
+    def _checked(self, linear: float, angular: float) -> tuple[float, float]:
+        checked = self.check_command(linear, angular)
+        if checked.reason and checked.reason != self._command_refused:
+            self.report(command_refused=checked.reason)
+        self._command_refused = checked.reason
+        return checked.linear, checked.angular
+
+    def _mapped_points(self) -> np.ndarray:
+        """Body-frame points of the map's obstacles near the robot (of each map cell, its point nearest the
+        robot); none without a map, without a fresh estimate in the map frame, or with a position sigma above
+        ``map_check_sigma``."""
+        estimate = self._fresh_estimate(self.clock.now())
+        if estimate is None or estimate.frame_id != "map" or not self.runtime.has_module(PlannerModule):
+            return _NO_POINTS
+        cov = estimate.covariance
+        sigma = math.sqrt(max(0.5 * (cov[0] + cov[4]), 0.0)) if len(cov) >= 5 else math.inf
+        if not sigma <= self.params["map_check_sigma"]:
+            return _NO_POINTS
+        pose = estimate.pose
+        reach = self.footprint.radius + self.monitor.stop_distance + 0.5
+        cells = self.runtime.module(PlannerModule).mapped_obstacles_near(pose.x, pose.y, reach)
+        if cells is None or not len(cells):
+            return _NO_POINTS
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        dx, dy = cells[:, 0] - pose.x, cells[:, 1] - pose.y
+        return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+
     # Inputs ----------------------------------------------------------------------------
 
     def _on_route(self, msg: Path) -> None:
@@ -298,6 +356,10 @@ class TrajectoryModule(Module):
     # The loop ------------------------------------------------------------------------
 
     async def run(self) -> None:
+        if self.runtime.has_module(VelocityArbiter):
+            arbiter = self.runtime.module(VelocityArbiter)
+            for source in GUARDED_SOURCES:
+                arbiter.guard(source, self._checked)
         period = 1.0 / self.params["rate"]
         k = 0
         async for now in self.clock.rate(self.params["rate"]):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robomagellan.functional.localization.filter import (
-    CompassHeading, FilterConfig, GyroRate, PoseFilter, PositionFix, WheelTwist, wrap_angle,
+    CompassHeading, FilterConfig, GyroRate, MapFix, PoseFilter, PositionFix, WheelTwist, wrap_angle,
 )
 from robomagellan.sim.synthetic import UnicycleTruth
 
@@ -298,3 +298,39 @@ def test_a_snapshot_copy_keeps_every_field_and_shares_no_array():
         got = getattr(copy, name)
         assert np.array_equal(got, value) if isinstance(value, np.ndarray) else got == value, name
     assert copy.x is not snap.x and copy.P is not snap.P
+
+
+def drive_with_biased_gps(filt: PoseFilter, rng, *, seconds: float, bias=(2.0, -1.0), map_fixes=()):
+    """Drive as ``drive`` does, with a GPS whose fixes are off by ``bias`` (m; a hobby receiver's slowly
+    wandering error, held still here) and map fixes ``(time, east error, north error)`` of their own.
+
+    Returns ``{second: position error}``."""
+    truth = UnicycleTruth()
+    fixes = {round(t * 100): (de, dn) for t, de, dn in map_fixes}
+    errors = {}
+    for k in range(1, int(round(seconds * 100)) + 1):
+        t = k / 100
+        truth.step(*weave(t), 0.01)
+        if k % 5 == 0:
+            filt.fuse(WheelTwist(t, truth.linear * 1.01 + rng.normal(0, 0.01), truth.angular * 0.85))
+        if k % 2 == 0:
+            filt.fuse(GyroRate(t, truth.angular + 0.01 + rng.normal(0, 0.01), 1e-4))
+            filt.fuse(CompassHeading(t, wrap_angle(truth.theta + rng.normal(0, 0.03)), 0.03**2))
+        if k % 20 == 0:
+            filt.fuse(PositionFix(t, truth.x + bias[0] + rng.normal(0, 0.5), truth.y + bias[1] + rng.normal(0, 0.5),
+                                  (2.25, 0, 0, 2.25)))
+        if k in fixes:
+            de, dn = fixes[k]
+            filt.fuse(MapFix(t, truth.x + de, truth.y + dn, (0.01, 0, 0, 0.01)))
+        if k % 100 == 0:
+            est = filt.estimate(t)
+            errors[round(t)] = math.hypot(est.x - truth.x, est.y - truth.y)
+    return errors
+
+
+def test_a_map_fix_tells_the_filter_the_gps_bias_and_the_biased_fixes_after_it_do_not_drag_the_position_back():
+    # the start known no better than the GPS: the fixes' bias is the position's error until the map says
+    errors = drive_with_biased_gps(PoseFilter(heading=0.0, position_sigma=3.0), np.random.default_rng(11),
+                                   seconds=60, map_fixes=[(40.0, 0.0, 0.0)])
+    assert errors[39] > 1.0  # the GPS's 2.2 m bias, before
+    assert errors[40] < 0.15 and errors[60] < 0.4  # the map's position, kept: the bias learned, not the place
