@@ -80,10 +80,11 @@ class MatchConfig:
     #: ... unless the best fit is within this of the estimate and the others at least twice as far: then it
     #: refines the position where the estimate is
     refine_reach: float = 1.0
-    #: echoes that one thing this small (a radius, m: a post, a bin, a person, plus the spacing of an arc's
-    #: points) could all have come from say where that thing is, not where the robot is: when this share of the
-    #: inliers could, the match is refused
-    small_thing: float = 0.4
+    #: echoes that one thing this small (a radius, m: a post, a bin, a person, a crate 1.2 m across seen as the
+    #: robot passes it, plus the spacing of an arc's points) could all have come from say where that thing is,
+    #: not where the robot is: when this share of the inliers could, the match is refused (0.4 m let a 1.24 m
+    #: box's echoes through, matched to trees 3.3 m off: forest_park generated-normal-2 seed 3)
+    small_thing: float = 0.6
     small_thing_share: float = 0.85
 
 

@@ -196,6 +196,43 @@ def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
     assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.1)
 
 
+def echoes_of_a_crate(x0: float = 18.4, y0: float = 14.6, x1: float = 19.64, y1: float = 15.37) -> np.ndarray:
+    """The arcs the sonars (every 18 degrees, 20 degrees wide) give of a box as the robot drives past it along
+    y = 13.5 m: each sonar's nearest point of the box within its cone."""
+    edge = np.linspace(0.0, 1.0, 40)
+    outline = np.concatenate([np.column_stack([x0 + (x1 - x0) * edge, np.full(40, y0)]),
+                              np.column_stack([np.full(40, x0), y0 + (y1 - y0) * edge]),
+                              np.column_stack([np.full(40, x1), y0 + (y1 - y0) * edge])])
+    echoes = []
+    for x in np.arange(15.5, 21.5, 0.25):
+        d = outline - (x, 13.5)
+        bearing = np.arctan2(d[:, 1], d[:, 0])
+        for yaw in np.radians(np.arange(-90.0, 91.0, 18.0)):
+            seen = np.abs(bearing - yaw) <= math.radians(10.0)
+            reach = float(np.hypot(d[seen, 0], d[seen, 1]).min()) if seen.any() else math.inf
+            if reach < 3.0:
+                across_cone = yaw + np.radians([-10.0, 0.0, 10.0])
+                echoes.append(np.column_stack([x + reach * np.cos(across_cone), 13.5 + reach * np.sin(across_cone)]))
+    return np.array(echoes)
+
+
+def test_the_echoes_of_one_unmapped_crate_are_no_match_to_a_mapped_one_metres_off():
+    """The robot drives past a crate the map does not have (1.24 x 0.77 m); the map's only thing within reach
+    is a box like it 3.5 m east.
+
+    Matched, the crate's echoes fit that box as well as anything (forest_park generated-normal-2 seed 3: the
+    echoes of an unmapped 1.24 m box, 57 of 60 on mapped trees 3.3 m off; the estimate jumped 3 m the wrong
+    way and every later match refined it there: 300 s of driving 5-6 m from where it believed, 2.9x the
+    fastest run). One thing's echoes say where the thing is, not where the robot is.
+    """
+    costmap, obstacle = site([(21.9, 14.6, 23.14, 15.37), (40.0, 0.0, 46.0, 30.0)])  # the mapped box; a building
+    field = ObstacleDistance(costmap, obstacle)
+    echoes = echoes_of_a_crate()
+    assert len(echoes) >= 30
+    result = match(field, echoes, np.eye(2) * 1.8**2, robot=(19.0, 13.5))
+    assert not result.ok and "one small thing" in result.reason
+
+
 def test_one_mapped_thing_where_the_estimate_puts_it_refines_the_position():
     """The same fan of echoes from a post the map has, the estimate 0.5 m off: the match moves it back.
 
