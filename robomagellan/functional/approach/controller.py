@@ -136,6 +136,18 @@ class ApproachController:
 
     # Inputs ------------------------------------------------------------------
 
+    def seed(self, cone: ConeDetection, pose: Pose2D) -> None:
+        """A sighting from before the approach started (the one that started it: the behaviour's search saw
+        the cone), seen from ``pose`` (odometry frame): where to turn or drive while no new frame shows it.
+
+        Reset on enable, the approach forgot it and stood still up to ``search_time`` waiting for another
+        (real_conditions seed 0: five rounds of 6 s beside a cone the camera saw only at the frame's edge).
+        It is a glimpse, not a confirmed cone: the frames that follow confirm it or the search turns toward
+        it."""
+        if cone.found and cone.confidence >= self.config.min_confidence and math.isfinite(cone.distance + cone.bearing):
+            self._observe(cone, pose)
+            self._last_stamp = max(self._last_stamp, cone.stamp)
+
     def update(self, now: float, cone: ConeDetection | None, cone_received: float,
                pose: Pose2D | None, bumper: bool = False, speed: float | None = None) -> ApproachCommand:
         """The command for now. ``cone_received``: when the latest /cone arrived (-inf if never);

@@ -39,7 +39,7 @@ import numpy as np
 
 from ...executive import topics
 from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
-from ...runtime.messages import Level, Twist
+from ...runtime.messages import ConeDetection, Level, Pose2D, Twist
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..trajectory.avoidance import AvoidanceConfig, CollisionMonitor, Footprint, ReactiveAvoider, dodge
@@ -53,6 +53,8 @@ _D = ApproachConfig()  # the defaults
 ODOM_TIMEOUT = 0.3
 #: s: this long after the avoidance last steered, a lost cone is driven toward rather than searched for
 AVOIDANCE_HOLD = 2.0
+#: s: a detection this recent when the approach is enabled is where it starts from (the behaviour's search saw it)
+SIGHTING_AGE = 1.0
 
 
 class ApproachModule(Module):
@@ -118,6 +120,10 @@ class ApproachModule(Module):
         #: when the avoidance last steered round something (the search then drives on toward the cone)
         self._avoiding_at = -math.inf
         self._cmd_pub = self.bus.advertise(topics.cmd_vel_source(SOURCE), Twist)
+        #: the latest confident detection and the odometry pose it came with (while disabled too: the sighting
+        #: that starts an approach is the one it starts from)
+        self._sighting: tuple[ConeDetection, Pose2D] | None = None
+        self.listen(topics.CONE, ConeDetection, self._on_cone)
         self._reported: tuple[ApproachMode, str] | None = None
         self._warned_no_sonar = False
         #: any sonar reading seen at all (a camera-only rig has none: then there is nothing to avoid with)
@@ -156,8 +162,18 @@ class ApproachModule(Module):
         self.layer, self._own_layer = layer, False
         self._sonars_heard = True
 
+    def _on_cone(self, cone: ConeDetection) -> None:
+        odom = self.bus.latest(topics.ODOM)
+        if cone.found and cone.confidence >= self.params["min_confidence"] and odom is not None \
+                and odom.age <= ODOM_TIMEOUT:
+            self._sighting = (cone, odom.message.pose)
+
     def on_enable(self) -> None:
         self.controller.reset()
+        sighting, odom = self._sighting, self.bus.latest(topics.ODOM)
+        if sighting is not None and self.clock.now() - sighting[0].stamp <= SIGHTING_AGE \
+                and odom is not None and odom.age <= ODOM_TIMEOUT:  # the controller steers on this odometry
+            self.controller.seed(*sighting)
         self.avoider.reset()
         self._reported = None
 

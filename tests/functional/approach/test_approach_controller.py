@@ -286,3 +286,24 @@ def test_it_takes_over_a_moving_robot_without_braking_while_the_first_sighting_i
     assert cmd.mode is ApproachMode.WAITING and cmd.linear == pytest.approx(1.0)
     cmd = ctl.update(0.15, ConeDetection(found=False, stamp=0.1), 0.15, Pose2D(x=0.1), speed=0.9)
     assert cmd.linear == pytest.approx(1.0 - 1.5 * 0.1)
+
+
+def test_the_sighting_that_started_the_approach_is_turned_toward_not_waited_for():
+    # the behaviour's search saw the cone (26 degrees to the left) and enabled the approach 0.1 s later; the
+    # camera sees nothing after that sighting: the approach turns toward it (real_conditions seed 0: reset on
+    # enable, it forgot the sighting and stood still for its whole 6 s search time, five times)
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(4.0, 2.0), seed=3,
+                           camera=CameraModel(blind=[(0.25, 99.0)], bearing_noise=0.0))
+    rt, approach = approach_runtime(world, search_time=5.0)
+    modes = []
+
+    async def main(rt):
+        await start(rt, world, approach, after=0.35)
+        while rt.clock.now() < 3.0:
+            await rt.clock.sleep(0.05)
+            modes.append(approach.last_command.mode)
+
+    rt.run(main)
+    assert ApproachMode.SEARCHING in modes
+    turned = next(pose.theta for t, pose, _, _ in world.trace if t >= 2.0)
+    assert turned > 0.3  # toward the cone (left), not standing still
