@@ -165,6 +165,8 @@ def color_temperature_gains(kelvin: float) -> np.ndarray:
 
 #: the noise patterns are fixed (which one a frame gets is seeded by the run)
 _NOISE_SEED = 12345
+#: precomputed sensor-noise patterns a renderer picks one of per frame
+NOISE_PATTERNS = 6
 
 
 def noise_patterns(shape: tuple[int, int, int], sigma: float, count: int) -> np.ndarray:
@@ -220,7 +222,7 @@ def _background(m: CameraModel, gain: np.ndarray) -> np.ndarray:
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
-def _is_orange(rgb: tuple[int, int, int]) -> bool:
+def is_orange(rgb: tuple[int, int, int]) -> bool:
     r, g, b = rgb
     hsv = cv2.cvtColor(np.uint8([[[r, g, b]]]), cv2.COLOR_RGB2HSV)[0, 0]
     return 5 <= int(hsv[0]) <= 22 and hsv[1] > 150 and hsv[2] > 120
@@ -282,7 +284,7 @@ class CameraRenderer:
         self._fill = np.empty((hh, ww, 3), np.uint8)
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._noise = self._noise_frames(noise)
-        self.orange_obstacles = tuple(o for o in course.obstacles if _is_orange(o.color))
+        self.orange_obstacles = tuple(o for o in course.obstacles if is_orange(o.color))
         self._light(lighting or course.lighting)
 
     # Set-up --------------------------------------------------------------------
@@ -323,7 +325,7 @@ class CameraRenderer:
         heights[window][m] = min(255, int(round(o.height * 10)))
         colors[window][m] = o.color
 
-    def _noise_frames(self, sigma: float, count: int = 6) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _noise_frames(self, sigma: float, count: int = NOISE_PATTERNS) -> list[tuple[np.ndarray, np.ndarray]]:
         """A few precomputed sensor-noise patterns (positive part, negative part), kept on disk between runs."""
         shape = (self.model.height, self.model.width, 3)
         stack = stored_arrays.load_or_build("camera-noise", (shape, float(sigma), count, _NOISE_SEED),
@@ -434,12 +436,14 @@ class CameraRenderer:
         return rgb * (1.0 - haze) + self._haze * haze
 
     def render(self, robot_pose: tuple[float, float, float], cones, movers, stamp: float = 0.0,
-               yaw_rate: float = 0.0):
+               yaw_rate: float = 0.0, noise_pattern: int | None = None):
         """One frame (H x W x 3 uint8 RGB) and the truth about the cones in it.
 
         ``cones`` are :class:`robomagellan.sim.world.ConeState`, ``movers``
         :class:`robomagellan.sim.world.MoverState` (their current poses);
-        ``yaw_rate`` (rad/s) smears the frame over the light's exposure time.
+        ``yaw_rate`` (rad/s) smears the frame over the light's exposure time; ``noise_pattern`` picks the
+        sensor noise (one of ``NOISE_PATTERNS``; None: drawn from the renderer's generator) - a frame
+        rendered from its own plan, whatever was rendered before it (the detector's training frames).
         """
         cam = self.camera_pose(robot_pose)
         img = self._background.copy()
@@ -457,7 +461,9 @@ class CameraRenderer:
         sprites = self._sprites(cam, cones, movers)
         truths = self._draw_sprites(img, sprites, depth, cam)
         img = self._lens(img, cam, yaw_rate)
-        pos, neg = self._noise[int(self._rng.integers(len(self._noise)))]
+        if noise_pattern is None:
+            noise_pattern = int(self._rng.integers(len(self._noise)))
+        pos, neg = self._noise[noise_pattern]
         cv2.add(img, pos, dst=img)
         cv2.subtract(img, neg, dst=img)
         cone_truth = tuple(truths[c.name] for c in cones if c.name in truths)
@@ -546,11 +552,11 @@ class CameraRenderer:
                 if box is not None:
                     u0, u1 = box[0], box[2]
                     near_cover[u0:u1 + 1] = np.minimum(near_cover[u0:u1 + 1], sp.depth)
-                    if _is_orange(sp.data["spec"].shirt):
+                    if is_orange(sp.data["spec"].shirt):
                         truths[f"person:{sp.name}"] = DistractorInView(sp.name, "person", box)
             else:
                 box = self._draw_banner(img, sp, wall_depth)
-                if box is not None and _is_orange(sp.data["spec"].color):
+                if box is not None and is_orange(sp.data["spec"].color):
                     truths[f"banner:{sp.name}"] = DistractorInView(sp.name, "banner", box)
         # A cone is hidden by a person standing in front of it.
         for name, t in list(truths.items()):

@@ -7,6 +7,7 @@ simulator's frames: small, but a real run of the same code.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -17,7 +18,13 @@ import pytest
 from robomagellan.cli import main
 from robomagellan.functional.vision.camera import CameraMount
 from robomagellan.functional.vision.detector import ConeDetector
-from robomagellan.functional.vision.weights import DEFAULT_WEIGHTS, WeightsError, default_weights, load_weights
+from robomagellan.functional.vision.weights import (
+    DEFAULT_WEIGHTS,
+    DetectorWeights,
+    WeightsError,
+    default_weights,
+    load_weights,
+)
 from tests.functional.vision.cone_scenes import Cone, Distractor, Lighting, Scene, SceneCamera, SceneRenderer
 
 CAM = SceneCamera(width=320, height=240, horizontal_fov=math.radians(62.2), mount_height=0.2, pitch=math.radians(5.0))
@@ -102,3 +109,63 @@ def test_a_bad_labelled_folder_is_one_line_and_exit_2(tmp_path, capsys, setup, m
     assert main(["train-detector", str(tmp_path), "--out", str(tmp_path / "w.npz"), "--simulated", "0"]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def _with(weights: DetectorWeights, path, **changes) -> None:
+    """``weights`` saved to ``path`` with some of its parts or its ``about`` changed."""
+    parts = dict(colour=weights.colour, classifier=weights.classifier, about=weights.about)
+    DetectorWeights(**dict(parts, **changes)).save(path)
+
+
+def test_check_retrains_a_file_as_it_says_it_was_made_and_finds_it_the_same(trained, capsys):
+    folder, out = trained
+    capsys.readouterr()
+    assert main(["train-detector", str(folder), "--check", str(out)]) == 0
+    assert "reproduced" in capsys.readouterr().out
+
+
+def test_check_names_the_part_that_is_not_reproduced(trained, tmp_path, capsys):
+    folder, out = trained
+    weights = load_weights(out)
+    changed = weights.classifier.hidden_weights.copy()
+    changed[3, 2] += 0.01
+    tampered = tmp_path / "tampered.npz"
+    _with(weights, tampered, classifier=dataclasses.replace(weights.classifier, hidden_weights=changed))
+    capsys.readouterr()
+    assert main(["train-detector", str(folder), "--check", str(tampered)]) == 1
+    said = capsys.readouterr().out
+    assert "not reproduced" in said and "judge: differs by up to 0.01" in said
+    assert "colour model" not in said
+
+
+def test_check_says_when_the_photos_are_not_those_the_file_was_made_from(trained, tmp_path, capsys):
+    folder, out = trained
+    other = tmp_path / "other"
+    labelled_folder(other, 12, seed=2)
+    capsys.readouterr()
+    assert main(["train-detector", str(other), "--check", str(out)]) == 1
+    assert "are not those" in capsys.readouterr().out
+
+
+def test_a_file_records_the_simulated_frames_and_check_sees_them_change(trained, tmp_path, capsys):
+    """The simulated frames a file learnt from are recorded (version, digest, a sample); a file whose frames
+    today's simulator no longer draws is not reproduced, and ``--check`` says that is why."""
+    folder, _ = trained
+    out = tmp_path / "with_sim.npz"
+    assert main(["train-detector", str(folder), "--out", str(out), "--simulated", "6", "--seed", "3"]) == 0
+    weights = load_weights(out)
+    recorded = weights.about["simulated_frames"]
+    assert recorded["count"] == 6 and len(recorded["sample"]) == 1 and len(recorded["sha256"]) == 64
+    capsys.readouterr()
+    assert main(["train-detector", str(folder), "--check", str(out)]) == 0
+    other = dict(recorded, sha256="0" * 64, sample=["0" * 16])
+    stale = tmp_path / "stale.npz"
+    _with(weights, stale, about=dict(weights.about, simulated_frames=other))
+    capsys.readouterr()
+    assert main(["train-detector", str(folder), "--check", str(stale)]) == 1
+    said = capsys.readouterr().out
+    assert "other training frames" in said and "1 of 1 sampled frames differ" in said
+    unpinned = tmp_path / "unpinned.npz"
+    _with(weights, unpinned, about={k: v for k, v in weights.about.items() if k != "simulated_frames"})
+    assert main(["train-detector", str(folder), "--check", str(unpinned)]) == 1
+    assert "made before they were pinned" in capsys.readouterr().out
