@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from robomagellan.functional.vision.weights import default_weights
 from robomagellan.sim import labelled_frames
 from robomagellan.sim.labelled_frames import (
+    SAMPLE_EVERY,
     TRAINING_COURSES,
+    VERSION,
+    frame_digest,
     plan_frames,
     render_frames,
 )
@@ -43,3 +47,16 @@ def test_frames_aimed_at_cones_are_labelled_with_cones():
     for f in frames:
         for x0, y0, x1, y1 in f.cones:
             assert 0 <= x0 < x1 <= f.frame.shape[1] and 0 <= y0 < y1 <= f.frame.shape[0]
+
+
+def test_todays_simulator_draws_the_frames_the_shipped_weights_learnt_from():
+    """If this fails, the simulator's camera or a training course changed what the training frames look like:
+    the shipped weights cannot be remade. Bump ``labelled_frames.VERSION``, retrain
+    (``python -m robomagellan train-detector /work/shared/vision-real``), re-validate (benchmarks/vision.py,
+    benchmarks/vision_real.py) and ship the new file; ``train-detector --check`` says whether it is remade."""
+    recorded = default_weights().about["simulated_frames"]
+    assert recorded["version"] == VERSION
+    assert recorded["courses"] == list(TRAINING_COURSES)
+    assert recorded["sample_every"] == SAMPLE_EVERY
+    plan = plan_frames(recorded["count"], recorded["seed"])[::SAMPLE_EVERY]
+    assert [frame_digest(f) for f in render_frames(plan)] == recorded["sample"]

@@ -98,3 +98,26 @@ def fit_classifier(features: np.ndarray, labels: np.ndarray, rng: np.random.Gene
                 param -= (learning_rate * (first[k] / (1 - 0.9 ** step))
                           / (np.sqrt(second[k] / (1 - 0.999 ** step)) + 1e-8)).astype(np.float32)
     return ConeClassifier(mean.astype(np.float32), scale.astype(np.float32), w1, b1, w2, float(b2[0]))
+
+
+def averaged(judges: list[ConeClassifier]) -> ConeClassifier:
+    """One network whose logit is the mean of the ``judges``' logits: their hidden layers side by side.
+
+    Several judges trained alike but from different starts disagree most on frames unlike any they learnt
+    from (another renderer, another camera), each in its own way; their mean is steadier there. The sum is
+    exact: each judge's standardisation is folded into its hidden weights, rewritten for the first's.
+    """
+    if not judges:
+        raise ValueError("averaged needs at least one judge")
+    mean, scale = judges[0].mean.astype(np.float64), judges[0].scale.astype(np.float64)
+    weights, biases = [], []
+    for j in judges:
+        w = j.hidden_weights.astype(np.float64)
+        # (x - m_j) / s_j = (x - m) / s * (s / s_j) + (m - m_j) / s_j
+        weights.append(w * (scale / j.scale)[:, None])
+        biases.append(j.hidden_bias + ((mean - j.mean) / j.scale) @ w)
+    k = len(judges)
+    return ConeClassifier(judges[0].mean, judges[0].scale, np.concatenate(weights, axis=1).astype(np.float32),
+                          np.concatenate(biases).astype(np.float32),
+                          (np.concatenate([j.output_weights for j in judges]) / k).astype(np.float32),
+                          float(np.mean([j.output_bias for j in judges])))

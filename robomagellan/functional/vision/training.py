@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .classifier import fit_classifier
+from .classifier import averaged, fit_classifier
 from .colour import ColourMap, even_out, fit_colour_model
 from .features import FrameMaps, box_features, mirrored, mostly_orange
 from .proposals import ProposalConfig, ProposalMaker
@@ -43,6 +43,10 @@ BACKGROUND_SHARE = 0.35
 JITTERS = 6
 #: not-cone boxes learnt from, at most, per cone box
 NEGATIVES_PER_CONE = 4
+#: judges trained from different starts on the same boxes, their logits averaged into one network: one judge's
+#: figures on frames unlike its training frames (the tests' renderer, another camera) moved by a few per cent
+#: from seed to seed (synthetic recall within 10 m 0.954-0.989, blurred 0.900-0.978); the mean is steadier
+JUDGES = 3
 
 
 @dataclass(frozen=True)
@@ -196,8 +200,8 @@ def fit_weights(frames: Sequence[LabelledFrame], rng: np.random.Generator,
     features, labels = features[used], labels[used].astype(np.float32)
     features = np.concatenate([features, mirrored(features)])
     labels = np.concatenate([labels, labels])
-    say(f"classifier on {len(labels)} boxes ({int(labels.sum())} cones)")
-    classifier = fit_classifier(features, labels, rng)
+    say(f"classifier on {len(labels)} boxes ({int(labels.sum())} cones), {JUDGES} judges averaged")
+    classifier = averaged([fit_classifier(features, labels, rng) for _ in range(JUDGES)])
     return DetectorWeights(colour_model, classifier, dict(about or {}, frames=len(frames),
                                                           boxes=int(len(labels)), cones=int(labels.sum())))
 

@@ -17,7 +17,9 @@ import pytest
 
 from robomagellan.cli import main
 from robomagellan.functional.vision.camera import CameraMount
+from robomagellan.functional.vision.classifier import averaged, fit_classifier
 from robomagellan.functional.vision.detector import ConeDetector
+from robomagellan.functional.vision.training import JUDGES
 from robomagellan.functional.vision.weights import (
     DEFAULT_WEIGHTS,
     DetectorWeights,
@@ -169,3 +171,26 @@ def test_a_file_records_the_simulated_frames_and_check_sees_them_change(trained,
     _with(weights, unpinned, about={k: v for k, v in weights.about.items() if k != "simulated_frames"})
     assert main(["train-detector", str(folder), "--check", str(unpinned)]) == 1
     assert "made before they were pinned" in capsys.readouterr().out
+
+
+def test_averaged_judges_are_one_network_whose_logit_is_the_mean_of_theirs():
+    """Judges with their own standardisations (trained on other boxes) folded into one network: its logit is
+    their mean logit on any features, and it is what the trained file holds (``JUDGES`` of them side by side)."""
+    rng = np.random.default_rng(5)
+    features = rng.normal(size=(400, 12)).astype(np.float32)
+    labels = (features[:, 0] + 0.5 * features[:, 3] > 0).astype(np.float32)
+    judges = [fit_classifier(features[k::2] * (1.0 + k), labels[k::2], rng, hidden=4, epochs=3) for k in (0, 1)]
+    mean = averaged(judges)
+    probe = rng.normal(size=(50, 12)).astype(np.float32) * 1.5
+
+    def logit(p):
+        p = p.astype(np.float64)
+        return np.log(p / (1.0 - p))
+
+    np.testing.assert_allclose(logit(mean(probe)), np.mean([logit(j(probe)) for j in judges], axis=0), atol=1e-4)
+    assert mean.hidden_weights.shape == (12, 8)
+
+
+def test_the_trained_file_holds_the_averaged_judges(trained):
+    _, out = trained
+    assert load_weights(out).classifier.hidden_weights.shape[1] == JUDGES * 16
