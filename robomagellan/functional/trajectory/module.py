@@ -111,6 +111,14 @@ class TrajectoryModule(Module):
         Param("memory_time", N, _MEMORY.lifetime, "echoes are remembered this long, s", minimum=0.0, maximum=600.0),
         Param("pose_timeout", N, 0.5, "a pose estimate older than this stops the robot, s", minimum=0.01,
               maximum=STALE_LIMIT),
+        Param("people_distance", N, 2.5, "someone walking this near (m, from the robot's centre) slows it to "
+              "people_speed, and for people_hold after: a simulated walker turns back at the end of its beat, a "
+              "real one stumbles or steps sideways, and at cruise a 1 m pass leaves no time to answer", minimum=0.0,
+              maximum=20.0),
+        Param("people_speed", N, 0.5, "top speed near someone walking, m/s", minimum=0.0, maximum=5.0),
+        Param("people_hold", N, 1.5, "the slow-down near someone lasts this long after they were last near, s "
+              "(the sonars are on the front arc: a walker beside the robot is out of their sight)", minimum=0.0,
+              maximum=30.0),
         Param("odom_timeout", N, 0.5, "/odom older than this: remember echoes in the estimate's frame, s",
               minimum=0.01, maximum=STALE_LIMIT),
     )
@@ -134,6 +142,8 @@ class TrajectoryModule(Module):
         self._last_cmd = (0.0, 0.0)
         #: the dodge's motion at the last tick (None when not dodging)
         self._dodging: tuple[float, ...] | None = None
+        #: until when (runtime clock) the robot keeps to people_speed: someone walking was near
+        self._people_near_until = -math.inf
         #: the tracker's last command (None before the first tick on a route)
         self._last_tracking: TrackerCommand | None = None
         #: (along the route, when it got there): the last 0.3 m of progress
@@ -374,7 +384,14 @@ class TrajectoryModule(Module):
                points: np.ndarray) -> tuple[float, float, str, float]:
         if cmd.goal_reached:
             return 0.0, 0.0, "goal", math.inf
-        result = dodge((linear, angular), self.layer.movers(), points, self.footprint, self.params["margin"],
+        movers = self.layer.movers()
+        now = self.clock.now()
+        if any(math.hypot(m.x, m.y) <= self.params["people_distance"] for m in movers):
+            self._people_near_until = now + self.params["people_hold"]
+        if now <= self._people_near_until and abs(linear) > self.params["people_speed"]:
+            slow = self.params["people_speed"] / abs(linear)  # the same arc, slower
+            linear, angular = linear * slow, angular * slow
+        result = dodge((linear, angular), movers, points, self.footprint, self.params["margin"],
                        previous=self._dodging) \
             or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
         self._dodging = result.motion or None  # stepping out of someone's way: keep to it while it works

@@ -295,3 +295,26 @@ def test_stopped_the_robot_steps_out_of_the_way_of_someone_walking_into_it_and_s
     assert linear == pytest.approx(0.0, abs=0.02) and angular == pytest.approx(0.0, abs=0.05)  # still again
     late = [c for c in result.commands if c[0] > 12.0]
     assert late == []  # and silent, as a stop is
+
+
+def test_someone_walking_near_slows_the_robot_and_it_cruises_again_once_they_have_gone():
+    """Near someone walking, a cruise-speed pass leaves no time to answer what they do next (a simulated
+    walker turning back at the end of its beat walked into the robot's side 1 s after the tracker lost sight
+    of it): the robot keeps to people_speed while they are near and for people_hold after."""
+    from robomagellan.functional.trajectory.avoidance import Mover
+
+    speeds = []
+
+    def during(rt, t):
+        layer = rt.module_named("trajectory").layer
+        # 2 m ahead-left, walking away to the left (no dodge needed) from 4 s to 5 s; nobody otherwise
+        layer.movers = (lambda: [Mover(1.2, 1.6, 0.0, 1.0)]) if 4.0 <= t < 5.0 else (lambda: [])
+        speeds.append((t, rt.module_named("synthetic_robot").truth.linear))
+
+    follow_route(3, [(0, 0), (40, 0)], seconds=10.0, during=during, stop_at_goal=False)
+    before = [v for t, v in speeds if 3.0 <= t < 4.0]
+    near = [v for t, v in speeds if 4.8 <= t < 6.4]  # while near (the wheels slowing first), and people_hold (1.5 s) after
+    after = [v for t, v in speeds if 8.5 <= t < 10.0]
+    assert min(before) > 0.9  # cruising
+    assert max(near) <= 0.5 + 0.02
+    assert min(after) > 0.9  # and cruising again
