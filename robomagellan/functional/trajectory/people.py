@@ -56,10 +56,19 @@ class PeopleConfig:
     #: a place counts as seen empty only if it was this much nearer than the reading (the range noise, and the
     #: pose's drift over a second, with room to spare)
     free_tolerance: float = 0.15
-    #: places sampled across a new echo's cone at its range (all must have been seen empty)
+    #: places sampled across a new echo's cone at its range, edge to edge (all must have been seen empty)
     arc_samples: int = 5
-    #: the share of the beam's half-width sampled (the outermost samples just inside the cone's edge)
-    arc_spread: float = 0.9
+    #: the share of the beam's half-width sampled (1: the outermost samples on the cone's edges)
+    arc_spread: float = 1.0
+    #: a reading taken from elsewhere saw empty only this share of its cone's half-width: a thing at a cone's
+    #: edge may go unheard (a box's face seen edge-on, slipping between what the beam hears), and once the
+    #: robot has moved, the echo that then comes from the new cone's edge must not look as if it came from
+    #: where that reading saw nothing. A reading by the same sonar from the same place (a robot standing)
+    #: counts to its cone's edge: what it missed there it misses again, so a thing heard there now moved in.
+    free_cone: float = 0.9
+    #: "the same place": the sonar within this distance (m) and this angle (radians) of where it is now
+    same_place: float = 0.02
+    same_turn: float = math.radians(1.0)
     #: a person's radius: their centre lies this far beyond the echo along the ray
     radius: float = 0.25
     #: an echo belongs to a track when a place on its arc lies this near the track's predicted centre, plus
@@ -124,7 +133,8 @@ class PersonTracker:
         self._my = np.array([m.y for m in self.mounts], dtype=float)
         self._yaw = np.array([m.yaw for m in self.mounts], dtype=float)
         half = np.array([m.field_of_view / 2 for m in self.mounts], dtype=float)
-        self._cos_half = np.cos(half)
+        self._cos_half = np.cos(half) - 1e-9  # the whole cone, its edges included (rounding)
+        self._cos_inner = np.cos(half * c.free_cone)
         self._max_range = np.array([m.max_range for m in self.mounts], dtype=float)
         self._min_range = np.array([m.model.min_range for m in self.mounts], dtype=float)
         # offsets across each cone (sonars x samples)
@@ -132,8 +142,8 @@ class PersonTracker:
         self._offsets = half[:, None] * c.arc_spread * spread[None, :]
         # The readings remembered, a ring: sonar position and axis (ground frame), how far it saw empty, when.
         capacity = n * max(2, int(math.ceil(c.free_window * 12.0)) + 2)
-        self._sx, self._sy, self._ax, self._ay, self._reach, self._stamp, self._cos = (
-            np.zeros(capacity) for _ in range(7))
+        self._sx, self._sy, self._ax, self._ay, self._reach, self._stamp, self._cos, self._cos_in = (
+            np.zeros(capacity) for _ in range(8))
         self._stamp[:] = -math.inf
         self._next = 0
         self._tracks: list[_Track] = []
@@ -172,6 +182,7 @@ class PersonTracker:
             self._sx[i], self._sy[i] = sx[k], sy[k]
             self._ax[i], self._ay[i] = math.cos(yaw[k]), math.sin(yaw[k])
             self._reach[i], self._stamp[i], self._cos[i] = reach[k], stamp, self._cos_half[k]
+            self._cos_in[i] = self._cos_inner[k]
         self._forget(stamp)
 
     def _take_echoes(self, which: np.ndarray, r: np.ndarray, sx: np.ndarray, sy: np.ndarray, yaw: np.ndarray,
@@ -182,7 +193,7 @@ class PersonTracker:
         ux, uy = np.cos(angles), np.sin(angles)
         px = sx[which][:, None] + r[:, None] * ux
         py = sy[which][:, None] + r[:, None] * uy
-        moved_in = self._seen_empty(px, py, stamp)
+        moved_in = self._seen_empty(px, py, sx[which], sy[which], yaw[which], stamp)
         # a person's centre, behind each place along its ray
         cx, cy = px + c.radius * ux, py + c.radius * uy
         middle = c.arc_samples // 2
@@ -196,18 +207,23 @@ class PersonTracker:
                 track.moved_in.append(stamp)
             self._fit(track, stamp)
 
-    def _seen_empty(self, px: np.ndarray, py: np.ndarray, stamp: float) -> np.ndarray:
-        """Per echo: every place across its arc lay inside a cone an earlier reading saw empty."""
+    def _seen_empty(self, px: np.ndarray, py: np.ndarray, sx: np.ndarray, sy: np.ndarray, yaw: np.ndarray,
+                    stamp: float) -> np.ndarray:
+        """Per echo (from a sonar at ``sx``, ``sy`` looking along ``yaw``): every place across its arc lay inside
+        what an earlier reading saw empty (the whole cone of one from the same place, the inner part of others)."""
         c = self.config
         age = stamp - self._stamp
         use = np.flatnonzero((age >= c.free_min_age) & (age <= c.free_window))
         if len(use) == 0:
             return np.zeros(px.shape[0], dtype=bool)
+        same = (np.hypot(sx[:, None] - self._sx[use], sy[:, None] - self._sy[use]) <= c.same_place) \
+            & (np.cos(yaw)[:, None] * self._ax[use] + np.sin(yaw)[:, None] * self._ay[use] >= math.cos(c.same_turn))
+        cos = np.where(same, self._cos[use], self._cos_in[use])[:, None, :]  # (echoes, 1, readings)
         dx = px[..., None] - self._sx[use]  # (echoes, samples, readings)
         dy = py[..., None] - self._sy[use]
         d = np.hypot(dx, dy)
         along = dx * self._ax[use] + dy * self._ay[use]
-        empty = (d < self._reach[use]) & (along >= d * self._cos[use])
+        empty = (d < self._reach[use]) & (along >= d * cos)
         return empty.any(axis=2).all(axis=1)
 
     def _nearest_track(self, cx: np.ndarray, cy: np.ndarray, stamp: float) -> tuple[_Track | None, int]:

@@ -83,6 +83,17 @@ def test_someone_walking_slowly_at_the_robot_is_seen_while_it_turns_on_the_spot(
     assert person.vx == pytest.approx(-0.7, abs=0.3) and person.vy == pytest.approx(0.0, abs=0.3)
 
 
+def test_someone_crossing_in_front_of_the_robot_standing_is_seen_as_they_come_into_a_sonar_s_cone():
+    # 2.5 m ahead, left to right at 1.2 m/s, the robot standing (waiting for a route): each sonar's earlier
+    # readings from the same place saw its whole cone empty, its edge too
+    history = run(lambda t: (0.0, 0.0, 0.0), 2.0, walkers=[(2.5, 2.0, 0.0, -1.2)])
+    seen = first_seen(history)
+    assert seen is not None and seen < 1.0
+    t, (person,), ((wx, wy),) = history[-1]
+    assert math.hypot(person.x - wx, person.y - wy) < 0.4
+    assert person.vx == pytest.approx(0.0, abs=0.3) and person.vy == pytest.approx(-1.2, abs=0.3)
+
+
 def test_someone_standing_is_no_one_walking():
     history = run(lambda t: (0.3 * t, 0.0, 0.0), 3.0, walkers=[(3.0, 0.5, 0.0, 0.0)])
     assert first_seen(history) is None
@@ -107,3 +118,27 @@ def test_walls_and_posts_are_no_one(place):
         pose = motion(t)
         tracker.add(sonar_ranges(pose, walls, discs), t, pose)
         assert not tracker.people(t), f"{place}: someone at {tracker.people(t)} at {t:.1f} s"
+
+
+def box_walls(cx, cy, half_length, half_width, angle):
+    """The four faces of a box (segments), as the simulator's Box."""
+    u, v = (math.cos(angle), math.sin(angle)), (-math.sin(angle), math.cos(angle))
+    corners = [(cx + a * half_length * u[0] + b * half_width * v[0], cy + a * half_length * u[1] + b * half_width * v[1])
+               for a, b in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    return [(corners[k], corners[(k + 1) % 4]) for k in range(4)]
+
+
+@pytest.mark.parametrize("angle, offset", [(0.26, -0.4), (2.88, 0.4)])
+def test_a_box_driven_at_is_no_one_as_its_far_corner_comes_into_a_cone_s_edge(angle, offset):
+    """A box askew across the path: as the robot drives at it, the box's far corner (at the end of a face seen
+    edge-on) comes into a side sonar's cone at its very edge; earlier readings of that sonar, a degree or two
+    further round, saw nothing there. (Before the cones' edges counted as seen empty only well inside them,
+    that was someone walking, and the dodge and the slow-down near people left the robot turning on the spot
+    beside the box until the time ran out: test_trajectory_module's box on the route, seed 1.)"""
+    walls = box_walls(7.0, offset, 0.25, 0.8, angle)
+    tracker = PersonTracker(FAN)
+    for tick in range(50):  # 1 m/s to 1.8 m from its near face
+        t = 0.1 * tick
+        pose = (1.0 * t, 0.0, 0.0)
+        tracker.add(sonar_ranges(pose, walls), t, pose)
+        assert not tracker.people(t), f"someone at {tracker.people(t)} at {t:.1f} s"
