@@ -233,8 +233,8 @@ class ApproachModule(Module):
         top = self.params["max_speed"]
         if blind:
             top = blind_speed_limit(self.sonars, blind, top, stop_distance=self.params["stop_distance"])
-        avoided = dodge((command.linear, command.angular), self.layer.movers(), points, self.footprint,
-                        self.params["margin"], previous=self._dodging) \
+        avoided = dodge((command.linear, command.angular), self.layer.movers(), self.layer.without_people(points),
+                        self.footprint, self.params["margin"], previous=self._dodging) \
             or self.avoider.adjust(command.linear, command.angular, points, top, 1.0 / self.params["rate"])
         self._dodging = avoided.motion or None  # stepping out of someone's way: keep to it while it works
         linear, angular = min(avoided.linear, top), avoided.angular

@@ -391,8 +391,8 @@ class TrajectoryModule(Module):
         if now <= self._people_near_until and abs(linear) > self.params["people_speed"]:
             slow = self.params["people_speed"] / abs(linear)  # the same arc, slower
             linear, angular = linear * slow, angular * slow
-        result = dodge((linear, angular), movers, points, self.footprint, self.params["margin"],
-                       previous=self._dodging) \
+        result = dodge((linear, angular), movers, self.layer.without_people(points), self.footprint,
+                       self.params["margin"], previous=self._dodging) \
             or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
         self._dodging = result.motion or None  # stepping out of someone's way: keep to it while it works
         return result.linear, result.angular, result.action, result.clearance
@@ -410,8 +410,8 @@ class TrajectoryModule(Module):
         own ``set_velocity`` and the camera approach outrank this request.
         """
         points = self.layer.points() if sensed else None
-        result = dodge((0.0, 0.0), self.layer.movers(), points, self.footprint, self.params["margin"],
-                       previous=self._dodging) if points is not None else None
+        result = dodge((0.0, 0.0), self.layer.movers(), self.layer.without_people(points), self.footprint,
+                       self.params["margin"], previous=self._dodging) if points is not None else None
         if result is None:
             if self._dodging is not None:
                 self._dodging = None

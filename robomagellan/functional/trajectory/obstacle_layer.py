@@ -90,6 +90,9 @@ class LayerConfig:
     mover_turn: float = math.radians(5.0)
     #: the tracker of echoes over the ground that finds people (see people.py)
     people: PeopleConfig = field(default_factory=PeopleConfig)
+    #: a point this near a person's centre, where they are or were over their trail, is their echo (their
+    #: radius, the range noise and the tracker's error in where they were)
+    people_echoes: float = 0.55
 
 
 @dataclass(frozen=True)
@@ -402,6 +405,34 @@ class SonarObstacleLayer:
         if not len(echoes):
             return points
         return echoes if not len(points) else np.vstack((points, echoes))
+
+    def without_people(self, points: np.ndarray) -> np.ndarray:
+        """``points`` (body frame) but for the people's own echoes: those near where each person is, or walked
+        over the last seconds (:attr:`~.people.Person.trail`).
+
+        What the dodge steps out of someone's way against: it takes them as walking on
+        (:meth:`movers`), and the echoes they left behind - kept for seconds by the memory - are no wall.
+        Kept, the way out of their path looked blocked by the person being avoided, and the robot backed off
+        slowly into their line instead (competition_field generated-hard-5 seed 2). The collision monitor
+        and the avoider still have every point.
+        """
+        if not self.people or not len(points):
+            return points
+        x, y, th = self.pose
+        c, s = math.cos(th), math.sin(th)
+        centres = np.array([place for p in self.people for place in ((p.x, p.y), *p.trail)], dtype=float)
+        dx, dy = centres[:, 0] - x, centres[:, 1] - y
+        bx, by = c * dx + s * dy, -s * dx + c * dy
+        reach = self.config.people_echoes
+        # only the points by the people's places are looked at closely (most of the memory lies elsewhere)
+        maybe = np.flatnonzero((points[:, 0] >= bx.min() - reach) & (points[:, 0] <= bx.max() + reach)
+                               & (points[:, 1] >= by.min() - reach) & (points[:, 1] <= by.max() + reach))
+        if len(maybe) == 0:
+            return points
+        ex, ey = points[maybe, 0, None] - bx, points[maybe, 1, None] - by
+        keep = np.ones(len(points), dtype=bool)
+        keep[maybe[(ex * ex + ey * ey <= reach * reach).any(axis=1)]] = False
+        return points[keep]
 
     def movers(self) -> list[Mover]:
         """The people about, in the body frame: where the tracker has them and how they walk.

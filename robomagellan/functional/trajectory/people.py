@@ -90,6 +90,10 @@ class PeopleConfig:
     memory: float = 3.0
     #: at most this many tracks (the nearest are kept)
     max_tracks: int = 8
+    #: a person's trail (see Person) reaches this far back, s (the obstacle memory's lifetime), a place every
+    #: ``trail_spacing`` metres
+    trail_time: float = 5.0
+    trail_spacing: float = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +105,9 @@ class Person:
     vx: float
     vy: float
     seen: float
+    #: where their centre was over the last ``trail_time`` seconds (ground frame): their echoes of then may still
+    #: be remembered as obstacles, and they are no wall to keep clear of
+    trail: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(slots=True)
@@ -109,6 +116,8 @@ class _Track:
     positions: deque = field(default_factory=lambda: deque(maxlen=24))
     #: the stamps of the batches in which an echo of it moved in
     moved_in: deque = field(default_factory=lambda: deque(maxlen=24))
+    #: (stamp, x, y) of the centre, further back than ``positions`` (see PeopleConfig.trail_time)
+    trail: deque = field(default_factory=lambda: deque(maxlen=64))
     x: float = 0.0
     y: float = 0.0
     vx: float = 0.0
@@ -205,6 +214,8 @@ class PersonTracker:
             track.positions.append((stamp, float(cx[e, sample]), float(cy[e, sample])))
             if not track.moved_in or track.moved_in[-1] != stamp:
                 track.moved_in.append(stamp)
+                if not track.trail or math.dist(track.trail[-1][1:], track.positions[-1][1:]) >= c.trail_spacing:
+                    track.trail.append(track.positions[-1])
             self._fit(track, stamp)
 
     def _seen_empty(self, px: np.ndarray, py: np.ndarray, sx: np.ndarray, sy: np.ndarray, yaw: np.ndarray,
@@ -299,5 +310,6 @@ class PersonTracker:
             if not c.min_speed <= speed <= c.max_speed or math.hypot(t.vx - rvx, t.vy - rvy) < c.riding_speed:
                 continue
             x, y = t.predicted(now)
-            out.append(Person(x, y, t.vx, t.vy, t.seen))
+            trail = tuple((px, py) for stamp, px, py in t.trail if now - stamp <= c.trail_time)
+            out.append(Person(x, y, t.vx, t.vy, t.seen, trail))
         return out

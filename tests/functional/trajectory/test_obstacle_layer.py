@@ -116,3 +116,29 @@ def test_the_speed_with_blind_sonars_lets_the_robot_stop_short_of_what_they_hide
     # three front sonars blind leave more unwatched (slower); a side one (90 degrees) does not limit
     assert blind_speed_limit(FAN, ["us5", "us6", "us7"], 1.2) < blind_speed_limit(FAN, ["us6"], 1.2) < 0.8
     assert blind_speed_limit(FAN, ["us11"], 1.2) == 1.2
+
+
+def test_the_dodge_steers_round_a_walker_s_own_echoes_as_them_walking_not_as_a_wall():
+    """Someone walks at the standing robot beside a wall: the memory keeps the trail of their echoes for
+    seconds, and those are no wall to keep clear of (the dodge takes them as walking on: kept, the way out of
+    their path looked blocked by the person being avoided). The wall's echoes stay."""
+    from .test_people import sonar_ranges
+
+    wall = [((-1.0, -1.0), (8.0, -1.0))]
+    layer = SonarObstacleLayer(FAN, LayerConfig())
+    walked = []
+    for tick in range(16):  # 1.5 s: from 3.6 m to 1.8 m ahead, 0.3 m left of the robot's axis, at 1.2 m/s
+        t = 0.1 * tick
+        walker = (3.6 - 1.2 * t, 0.3)
+        walked.append(walker)
+        layer.update(t, readings(sonar_ranges((0.0, 0.0, 0.0), wall, [(*walker, 0.25)]), t), "odom", t, Pose2D())
+    assert len(layer.movers()) == 1
+    points = layer.points()
+
+    def near_walker(p):
+        return min(math.dist(p, w) for w in walked) < 0.5
+
+    assert sum(near_walker(p) for p in points) >= 5  # the trail of their echoes is remembered ...
+    kept = layer.without_people(points)
+    assert not any(near_walker(p) for p in kept)  # ... and left out of what the dodge steers round
+    assert sum(abs(y + 1.0) < 0.1 for _, y in kept) == sum(abs(y + 1.0) < 0.1 for _, y in points) > 0  # the wall's
