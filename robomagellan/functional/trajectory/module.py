@@ -282,9 +282,7 @@ class TrajectoryModule(Module):
         estimate = self._fresh_estimate(self.clock.now())
         if estimate is None or estimate.frame_id != "map" or not self.runtime.has_module(PlannerModule):
             return _NO_POINTS
-        cov = estimate.covariance
-        sigma = math.sqrt(max(0.5 * (cov[0] + cov[4]), 0.0)) if len(cov) >= 5 else math.inf
-        if not sigma <= self.params["map_check_sigma"]:
+        if not estimate.position_sigma <= self.params["map_check_sigma"]:
             return _NO_POINTS
         pose = estimate.pose
         reach = self.footprint.radius + self.monitor.stop_distance + 0.5
