@@ -44,9 +44,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="bruce", metavar="NAME|PATH",
                    help="the robot whose camera resolution the photos are fitted to (default bruce)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same photos and seed, same weights)")
+    p.add_argument("--base", metavar="FILE.npz", default=None,
+                   help="keep this weights file's colour model and judge of the proposals, learn only the box "
+                        "refiner and its judge (the shipped file is made so: see docs/vision-and-approach.md)")
     p.add_argument("--simulated", type=int, default=SIMULATED, metavar="N",
                    help="also learn from N frames of the simulator's camera on the shipped courses, labelled by "
                         "its truth (default %(default)s; 0: the photos alone)")
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def main(args: argparse.Namespace) -> int:
@@ -70,6 +79,15 @@ def main(args: argparse.Namespace) -> int:
     if args.simulated < 0:
         print(f"--simulated must be 0 or more, got {args.simulated}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    base = None
+    if args.base is not None:
+        from ..functional.vision.weights import WeightsError, load_weights
+
+        try:
+            base = load_weights(args.base)
+        except WeightsError as exc:
+            print(exc, file=sys.stderr)
+            return EXIT_BAD_INPUT
     started = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     frames = [p.labelled for p in photos]
@@ -78,10 +96,12 @@ def main(args: argparse.Namespace) -> int:
 
         print(f"  {args.simulated} simulator frames", file=sys.stderr)
         frames += list(simulated_frames(args.simulated, rng))
-    weights = fit_weights(frames, rng,
-                          about={"data": Path(args.folder).name, "photos": len(photos), "simulated": args.simulated,
-                                 "seed": args.seed, "frame": [camera.width, camera.height_px]},
-                          progress=lambda text: print(f"  {text}", file=sys.stderr))
+    about = {"data": Path(args.folder).name, "photos": len(photos), "simulated": args.simulated,
+             "seed": args.seed, "frame": [camera.width, camera.height_px]}
+    if base is not None:
+        about["base"] = {"file": Path(args.base).name, "sha256": _sha256(Path(args.base)), "about": base.about}
+    weights = fit_weights(frames, rng, about=about, progress=lambda text: print(f"  {text}", file=sys.stderr),
+                          base=base)
     try:
         weights.save(out)
     except OSError as exc:

@@ -66,18 +66,14 @@ def fit_classifier(features: np.ndarray, labels: np.ndarray, rng: np.random.Gene
         raise ValueError("fit_classifier needs N x F features and N labels, N > 0")
     if not (0.0 < float(y.mean()) < 1.0):
         raise ValueError("fit_classifier needs both cones and non-cones among its samples")
-    mean = x.mean(axis=0)
-    scale = x.std(axis=0) + 1e-3
-    z = (x - mean) / scale
+    mean, scale, z = standardised(x)
     n, f = z.shape
     w1 = rng.normal(0.0, 1.0 / np.sqrt(f), (f, hidden)).astype(np.float32)
     b1 = np.zeros(hidden, np.float32)
     w2 = rng.normal(0.0, 1.0 / np.sqrt(hidden), hidden).astype(np.float32)
     b2 = np.zeros(1, np.float32)
     params = [w1, b1, w2, b2]
-    first = [np.zeros_like(p) for p in params]
-    second = [np.zeros_like(p) for p in params]
-    step = 0
+    adam = Adam(params, learning_rate)
     for _ in range(epochs):
         order = rng.permutation(n)
         for start in range(0, n, batch):
@@ -91,10 +87,33 @@ def fit_classifier(features: np.ndarray, labels: np.ndarray, rng: np.random.Gene
             back = np.outer(g, w2) * (pre > 0.0)
             grads[0] = zb.T @ back + weight_decay * w1
             grads[1] = back.sum(axis=0)
-            step += 1
-            for k, (param, grad) in enumerate(zip(params, grads)):
-                first[k] = 0.9 * first[k] + 0.1 * grad
-                second[k] = 0.999 * second[k] + 0.001 * grad * grad
-                param -= (learning_rate * (first[k] / (1 - 0.9 ** step))
-                          / (np.sqrt(second[k] / (1 - 0.999 ** step)) + 1e-8)).astype(np.float32)
+            adam.step(grads)
     return ConeClassifier(mean.astype(np.float32), scale.astype(np.float32), w1, b1, w2, float(b2[0]))
+
+
+def standardised(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The features' means and scales (their spreads, a little more: a constant feature divides by 1e-3) and
+    the features standardised with them: what a network here learns from."""
+    mean = x.mean(axis=0)
+    scale = x.std(axis=0) + 1e-3
+    return mean, scale, (x - mean) / scale
+
+
+class Adam:
+    """Adam's updates of float32 arrays, in place (the networks here are trained with it)."""
+
+    def __init__(self, params: list[np.ndarray], learning_rate: float) -> None:
+        self.params = params
+        self.learning_rate = learning_rate
+        self._first = [np.zeros_like(p) for p in params]
+        self._second = [np.zeros_like(p) for p in params]
+        self._steps = 0
+
+    def step(self, grads: list[np.ndarray]) -> None:
+        self._steps += 1
+        t = self._steps
+        for k, (param, grad) in enumerate(zip(self.params, grads)):
+            self._first[k] = 0.9 * self._first[k] + 0.1 * grad
+            self._second[k] = 0.999 * self._second[k] + 0.001 * grad * grad
+            param -= (self.learning_rate * (self._first[k] / (1 - 0.9 ** t))
+                      / (np.sqrt(self._second[k] / (1 - 0.999 ** t)) + 1e-8)).astype(np.float32)

@@ -14,13 +14,20 @@ The pipeline, in the order it runs:
    judges each box from its silhouette, its colours and what lies around it
    (a piece of a cone, a patch of an orange wall and a whole cone look
    different there), trained on labelled photos.
-4. **Geometry** (:mod:`.geometry`), when the camera's mount is known: the
+4. **Refinement** (:mod:`.refiner`): the boxes the judge is unsure of
+   (``REFINE_BAND``: most are pieces of a cone, the tip or the dark base
+   cut off) moved, twice, by a small learned network towards the cone their
+   features point to; the moved boxes are judged by a judge of their own,
+   trained on the same band's refinements. Boxes judged sure either way are
+   left as they are: that keeps the cost, and the noise of moving a whole
+   cone's box, off the frames that do not need it.
+5. **Geometry** (:mod:`.geometry`), when the camera's mount is known: the
    box's distance from its base row and from its height, and whether they
    agree - a cone on a sign or a cone-shaped patch high on a wall is the
    wrong size for where it stands. Without a mount (frames from another
    camera) the geometry is *unknown*: no distance, no ground test.
-5. **One box per cone**: boxes mostly inside a better one, or overlapping
-   it, are dropped.
+6. **One box per cone**: boxes mostly inside a better one, or overlapping
+   it, are dropped (a refined box over a piece replaces the piece).
 
 The confidence is the classifier's probability times the ground test's
 score. ``detect`` returns every cone above ``min_confidence``, best first,
@@ -37,10 +44,23 @@ import numpy as np
 from ...robot.profile import CAMERA_MAX_SIDE, CAMERA_MIN_SIDE
 from .camera import CameraMount, PinholeCamera
 from .colour import ColourMap
-from .features import FrameMaps, box_features, mostly_orange
+from .features import SIZE, FrameMaps, box_features, mostly_orange
 from .geometry import ConeModel, GroundTest, place
 from .proposals import ProposalConfig, ProposalMaker
+from .refiner import BoxRefiner
 from .weights import DetectorWeights, default_weights
+
+
+#: rounds of refinement: a box refined once is refined again (a piece of a cone moves part of the way at a time)
+REFINE_ROUNDS = 2
+#: the proposals refined: those the judge is unsure of. Above the band a box is a cone already boxed whole - its
+#: refiner's move is noise (a whole simulated cone's tip moved off it); below it, background - a box moved over
+#: it is one more false cone to reject. Near misses (a piece of a cone) score in between. The refined boxes'
+#: judge is trained on the refinements of this same band.
+REFINE_BAND = (0.05, 0.8)
+#: proposals with fewer rows than this are not refined: the features' 6 x 8 grid reads cells under a pixel
+#: there, and the moves it gives are noise (tiny refined boxes were the refiner's false cones on cone-free photos)
+MIN_REFINED_HEIGHT = 8
 
 
 class FrameError(ValueError):
@@ -58,6 +78,12 @@ class ConeDetectorConfig:
     #: it by this share of its own area, is the same cone
     overlap: float = 0.5
     containment: float = 0.7
+    #: how much more sure of a refined box than of the boxes it overlaps the judge must be for it to be kept:
+    #: on a whole simulated cone a refined box that scored a little higher read its distance worse (the
+    #: distance error's 95th percentile 0.125 -> 0.205 at 0, 0.148 from 0.15)
+    refined_margin: float = 0.15
+    #: the proposals' scores that are refined (the weights' refined judge is trained on this band)
+    refine_band: tuple[float, float] = REFINE_BAND
     #: geometry (with a mount): the target's size, the ground test's tolerances, the farthest believed (m)
     cone: ConeModel = field(default_factory=ConeModel)
     ground: GroundTest = field(default_factory=GroundTest)
@@ -68,6 +94,11 @@ class ConeDetectorConfig:
             raise ValueError(f"min_confidence must be in [0, 1), got {self.min_confidence!r}")
         if not (0.0 < self.overlap <= 1.0 and 0.0 < self.containment <= 1.0):
             raise ValueError("overlap and containment are shares in (0, 1]")
+        if not 0.0 <= self.refined_margin < 1.0:
+            raise ValueError(f"refined_margin must be in [0, 1), got {self.refined_margin!r}")
+        low, high = self.refine_band
+        if not 0.0 <= low <= high <= 1.0:
+            raise ValueError(f"refine_band must be two scores 0 <= low <= high <= 1, got {self.refine_band!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,11 +214,10 @@ class ConeDetector:
         proposals = self._proposals(prob, lum, sat)
         if len(proposals.boxes):
             self._maps.load(prob, lum, sat, picture, proposals.boxes)
-            keep = mostly_orange(self._maps, proposals.boxes)
-        else:
-            keep = np.zeros(0, np.intp)  # no cone colour anywhere (most frames on the way): no maps, no judge
-        boxes, kinds = proposals.boxes[keep], [proposals.kinds[k] for k in keep]
-        scores = self.weights.classifier(box_features(self._maps, boxes)) if len(boxes) else np.zeros(0, np.float32)
+            boxes, kinds, scores = judged_boxes(self._maps, proposals.boxes, proposals.kinds, self.weights,
+                                                c.refine_band)
+        else:  # no cone colour anywhere (most frames on the way): no maps, no judge
+            boxes, kinds, scores = proposals.boxes, [], np.zeros(0, np.float32)
 
         candidates: list[CandidateTrace] | None = [] if trace else None
         kept: list[tuple[float, int, Detection]] = []
@@ -203,7 +233,12 @@ class ConeDetector:
             if candidates is not None:
                 candidates.append(CandidateTrace((x0, y0, x1 - x0, y1 - y0), kinds[k], score, ground,
                                                  score * ground, verdict, distance))
-        chosen = _one_per_cone([(conf, boxes[k]) for conf, k, _ in kept], c.overlap, c.containment)
+        # a refined box must be clearly better than a proposal judged sure (above the band: a whole cone's box)
+        # to replace it; against an unsure one (a piece) it competes as it is
+        refined = [kinds[k] == "refined" for _, k, _ in kept]
+        sure = [not r and scores[k] >= c.refine_band[1] for r, (_, k, _) in zip(refined, kept)]
+        chosen = _one_per_cone([(conf, boxes[k]) for conf, k, _ in kept], c.overlap, c.containment,
+                               (refined, sure, c.refined_margin))
         detections = tuple(kept[i][2] for i in chosen)
         if candidates is not None:
             chosen_boxes = {d.box for d in detections}
@@ -246,6 +281,82 @@ class ConeDetector:
         return detection, placement.ground_score, "cone", placement.distance
 
 
+def boxes_to_judge(maps: FrameMaps, boxes: np.ndarray, kinds: tuple[str, ...] | list[str]
+                   ) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """The proposals worth judging (those with enough orange in them), their kinds and features."""
+    keep = mostly_orange(maps, boxes)
+    boxes, kinds = boxes[keep], [kinds[k] for k in keep]
+    return boxes, kinds, box_features(maps, boxes)
+
+
+def to_refine(boxes: np.ndarray, scores: np.ndarray, band: tuple[float, float] = REFINE_BAND) -> np.ndarray:
+    """Indices of the boxes refined: judged in ``band``, and at least ``MIN_REFINED_HEIGHT`` rows tall."""
+    tall = (boxes[:, 3] - boxes[:, 1]) >= MIN_REFINED_HEIGHT
+    return np.flatnonzero((scores >= band[0]) & (scores < band[1]) & tall)
+
+
+def refined_boxes(maps: FrameMaps, boxes: np.ndarray, features: np.ndarray, refiner: BoxRefiner,
+                  rounds: int = REFINE_ROUNDS) -> tuple[np.ndarray, np.ndarray]:
+    """``boxes`` moved by ``refiner`` onto the cone their features point to, ``rounds`` times, and their
+    features: each new box once (not one of ``boxes`` nor of an earlier round), with enough orange in it.
+    The maps are widened as far as the moved boxes read."""
+    height, width = maps.shape
+    seen = _box_keys(boxes)
+    found_boxes, found_features = [], []
+    last, last_features = boxes, features
+    for _ in range(rounds):
+        if not len(last):
+            break
+        moved = refiner(last, last_features, width, height)
+        w, h = moved[:, 2] - moved[:, 0], moved[:, 3] - moved[:, 1]
+        moved = moved[(w >= 2) & (h >= 4)]
+        if not len(moved):
+            break
+        key = _box_keys(moved)
+        _, first = np.unique(key, return_index=True)
+        first = np.sort(first)
+        moved = moved[first[~np.isin(key[first], seen)]]  # new boxes only, each once
+        if not len(moved):
+            break
+        maps.cover(moved)
+        moved = moved[mostly_orange(maps, moved)]
+        if not len(moved):
+            break
+        seen = np.concatenate([seen, _box_keys(moved)])
+        last, last_features = moved, box_features(maps, moved)
+        found_boxes.append(last)
+        found_features.append(last_features)
+    if not found_boxes:
+        return np.zeros((0, 4), np.int32), np.zeros((0, SIZE), np.float32)
+    return np.concatenate(found_boxes), np.concatenate(found_features)
+
+
+def judged_boxes(maps: FrameMaps, boxes: np.ndarray, kinds: tuple[str, ...] | list[str], weights: DetectorWeights,
+                 band: tuple[float, float] = REFINE_BAND) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """Every box the detector judges, its kind and its score: the proposals with enough orange, judged; then
+    (with a refiner) those judged in ``band`` (and tall enough) refined, and the refined boxes judged by both
+    judges."""
+    boxes, kinds, features = boxes_to_judge(maps, boxes, kinds)
+    scores = weights.classifier(features)
+    if weights.refiner is None or not len(boxes):
+        return boxes, kinds, scores
+    unsure = to_refine(boxes, scores, band)
+    moved, moved_features = refined_boxes(maps, boxes[unsure], features[unsure], weights.refiner)
+    if not len(moved):
+        return boxes, kinds, scores
+    # a refined box is as sure as the less sure of the two judges: the refined boxes' own knows what a
+    # refinement gets wrong (a box grown over two cones), the proposals' has seen far more background (a
+    # refinement on a pole or a patch that only the first called a cone, by a little, was a false cone)
+    moved_scores = np.minimum(weights.judge_of_refined(moved_features), weights.classifier(moved_features))
+    return np.concatenate([boxes, moved]), kinds + ["refined"] * len(moved), np.concatenate([scores, moved_scores])
+
+
+def _box_keys(boxes: np.ndarray) -> np.ndarray:
+    """One 64-bit key per box (13 bits a side: a frame is at most 4096 pixels wide)."""
+    b = boxes.astype(np.int64)
+    return (b[:, 0] << 39) | (b[:, 1] << 26) | (b[:, 2] << 13) | b[:, 3]
+
+
 #: a cone's top quarter holds less orange than its bottom quarter; more than this much more is upside down
 _TOP_HEAVY = 1.3
 
@@ -273,11 +384,16 @@ def cone_axis(prob: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> float:
     return x0 + 0.25 * float(doubled[(n - 1) // 2] + doubled[n // 2])
 
 
-def _one_per_cone(scored: list[tuple[float, np.ndarray]], overlap: float, containment: float) -> list[int]:
+def _one_per_cone(scored: list[tuple[float, np.ndarray]], overlap: float, containment: float,
+                  refined: tuple[list[bool], list[bool], float] | None = None) -> list[int]:
     """Indices of the boxes kept, best first: each box that overlaps a kept one by ``overlap`` (intersection
     over union) or lies inside it by ``containment`` of its own area is the same cone, and is dropped. A box
     mostly inside a *bigger* box that is nearly as good and sure enough to be reported (a piece of a cone
-    inside the whole cone) is dropped even when it scored higher."""
+    inside the whole cone) is dropped even when it scored higher. ``refined`` = (which boxes are refined,
+    which are sure proposals, a margin): a refined box makes no sure proposal a piece, and one that is the
+    same cone as a sure proposal ranks the margin below its confidence - a box the judge calls a whole cone
+    is replaced only by a clearly better one (the proposals' order among themselves is as without
+    refinement)."""
     if not scored:
         return []
     conf = np.array([s for s, _ in scored])
@@ -291,10 +407,16 @@ def _one_per_cone(scored: list[tuple[float, np.ndarray]], overlap: float, contai
     inside = inter / area[:, None]  # [i, j]: the share of box i inside box j
     piece = (inside > containment) & (area[None, :] > area[:, None]) \
         & (conf[None, :] >= np.maximum(0.6 * conf[:, None], _REPORTED))
-    alive = ~piece.any(axis=1)
     iou = inter / (area[:, None] + area[None, :] - inter)
+    rank = conf
+    if refined is not None:
+        moved, sure, margin = (np.array(refined[0], bool), np.array(refined[1], bool), refined[2])
+        piece &= ~(sure[:, None] & moved[None, :])  # a refined box makes no sure proposal a piece
+        same = (iou > overlap) | (inside > containment) | (inside.T > containment)
+        rank = conf - margin * (moved & (same & sure[None, :]).any(axis=1))
+    alive = ~piece.any(axis=1)
     kept: list[int] = []
-    for i in np.argsort(-conf, kind="stable"):
+    for i in np.argsort(-rank, kind="stable"):
         if alive[i] and not any(iou[i, j] > overlap or inside[i, j] > containment for j in kept):
             kept.append(int(i))
     return kept

@@ -59,6 +59,8 @@ class FrameMaps:
         self.window = (0, 0)
         self._integrals = np.zeros((4, 1, 1), np.int32)
         self._edges = np.zeros((2 * EDGE_BINS, 1, 1), np.int32)
+        #: the maps last loaded (references, not copies), for :meth:`cover`
+        self._loaded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def of(cls, prob: np.ndarray, lum: np.ndarray, sat: np.ndarray,
@@ -75,9 +77,29 @@ class FrameMaps:
         those boxes read (the boxes, their grids and the regions around them): the same sums, and on the
         robot, where a cone is a small part of the frame, a fraction of the work."""
         height, width = prob.shape
-        self.shape = (height, width)
-        self.picture = picture or (0, 0, width, height)
         x0, y0, x1, y1 = _reach(boxes, width, height) if boxes is not None and len(boxes) else (0, 0, width, height)
+        self._load_window(prob, lum, sat, picture or (0, 0, width, height), x0, y0, x1, y1)
+
+    def cover(self, boxes: np.ndarray) -> None:
+        """Make sure the maps reach what the features of ``boxes`` read, remaking them over a wider window of
+        the frame last loaded when they do not (boxes refined out of the proposals' window: the refiner only
+        runs on a few boxes, so the maps are made over the proposals first and widened when it needs it)."""
+        if self._loaded is None or not len(boxes):
+            return
+        height, width = self.shape
+        (ox, oy), (ww, wh) = self.origin, self.window
+        x0, y0, x1, y1 = _reach(boxes, width, height)
+        if x0 >= ox and y0 >= oy and x1 <= ox + ww and y1 <= oy + wh:
+            return
+        self._load_window(*self._loaded, self.picture, min(x0, ox), min(y0, oy), max(x1, ox + ww),
+                          max(y1, oy + wh))
+
+    def _load_window(self, prob: np.ndarray, lum: np.ndarray, sat: np.ndarray,
+                     picture: tuple[int, int, int, int], x0: int, y0: int, x1: int, y1: int) -> None:
+        height, width = prob.shape
+        self.shape = (height, width)
+        self.picture = picture
+        self._loaded = (prob, lum, sat)
         self.origin = (x0, y0)
         self.window = (x1 - x0, y1 - y0)
         self._integrals = np.empty((4, y1 - y0 + 1, x1 - x0 + 1), np.int32)

@@ -23,7 +23,9 @@ from robomagellan.functional.vision.features import (
     box_features,
     mirrored,
 )
+from robomagellan.functional.vision.detector import REFINE_ROUNDS
 from robomagellan.functional.vision.proposals import _runs
+from robomagellan.functional.vision.refiner import MAX_MOVE, apply_moves, fit_box_refiner
 
 
 def random_model(seed: int) -> ColourModel:
@@ -139,6 +141,57 @@ def test_maps_made_only_where_the_boxes_read_give_the_whole_frames_features(seed
     one = FrameMaps()
     one.load(prob, lum, sat, picture, edge_boxes[3:])
     assert one.window[0] < w and one.window[1] < h  # a small box near the top: a small part of the frame
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_maps_made_for_the_proposals_are_widened_to_read_every_box_refined_out_of_them(seed):
+    """The detector makes its maps over the proposals, then ``cover``s the boxes refined from them: those
+    boxes, moved as far as the refiner may move an edge, every round, read the whole frame's features - and
+    the maps the proposals alone read were smaller (else the test would not show the widening)."""
+    rng = np.random.default_rng(seed)
+    h, w = 120, 160
+    prob, lum, sat = (rng.integers(0, 256, (h, w), dtype=np.uint8) for _ in range(3))
+    x0, y0 = rng.integers(50, 90, 6), rng.integers(40, 70, 6)
+    proposals = np.stack([x0, y0, x0 + rng.integers(2, 12, 6), y0 + rng.integers(4, 16, 6)], axis=1).astype(np.int32)
+    cut = FrameMaps()
+    cut.load(prob, lum, sat, None, proposals)
+    first_window = cut.window
+    whole = FrameMaps.of(prob, lum, sat)
+    boxes = proposals
+    for _ in range(REFINE_ROUNDS):  # every edge out as far as it may go, every round
+        boxes = apply_moves(boxes, np.array([[-MAX_MOVE, -MAX_MOVE, MAX_MOVE, MAX_MOVE]] * len(boxes)), w, h)
+        cut.cover(boxes)
+        np.testing.assert_array_equal(box_features(cut, boxes), box_features(whole, boxes))
+        np.testing.assert_array_equal(box_features(cut, proposals), box_features(whole, proposals))
+    assert cut.window[0] > first_window[0] and cut.window[0] < w  # widened, and still a part of the frame
+
+
+def test_covering_boxes_the_maps_already_reach_leaves_them_as_they_are():
+    rng = np.random.default_rng(5)
+    prob, lum, sat = (rng.integers(0, 256, (60, 80), dtype=np.uint8) for _ in range(3))
+    maps = FrameMaps()
+    maps.load(prob, lum, sat, None, np.array([[20, 20, 40, 40]], np.int32))
+    before = (maps.origin, maps.window)
+    maps.cover(np.array([[25, 25, 35, 35]], np.int32))
+    assert (maps.origin, maps.window) == before
+
+
+def test_the_refiner_learns_to_move_an_edge_only_when_what_is_beyond_it_says_so():
+    """The top edge moves up by a third only for boxes whose 'beyond the top' feature is far from its mean
+    either way (the tip cut off), and stays for the others: a gate no linear map of the features can learn
+    (it would move every box by the average), the refiner's job."""
+    rng = np.random.default_rng(0)
+    features = rng.normal(0.0, 1.0, (6000, SIZE)).astype(np.float32)
+    moves = np.zeros((6000, 4), np.float32)
+    moves[np.abs(features[:, 7]) > 0.67, 1] = -0.3  # half the boxes
+    refiner = fit_box_refiner(features[:5000], moves[:5000], np.random.default_rng(1))
+    held = refiner.moves(features[5000:])
+    linear = np.abs(moves[5000:, 1] - moves[:5000, 1].mean()).mean()  # the best a linear map does: ~0.15
+    assert np.abs(held[:, 1] - moves[5000:, 1]).mean() < 0.7 * linear  # among 271 features of noise
+    assert np.abs(held[:, [0, 2, 3]]).mean() < 0.05
+    boxes = np.array([[10, 20, 30, 60]], np.int32)
+    np.testing.assert_array_equal(refiner(boxes, features[:1], 100, 100),
+                                  apply_moves(boxes, refiner.moves(features[:1]), 100, 100))
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -17,7 +17,16 @@ import pytest
 from robomagellan.cli import main
 from robomagellan.functional.vision.camera import CameraMount
 from robomagellan.functional.vision.detector import ConeDetector
-from robomagellan.functional.vision.weights import DEFAULT_WEIGHTS, WeightsError, default_weights, load_weights
+from robomagellan.functional.vision.colour import ColourMap
+from robomagellan.functional.vision.features import FrameMaps, box_features
+from robomagellan.functional.vision.training import iou_matrix
+from robomagellan.functional.vision.weights import (
+    DEFAULT_WEIGHTS,
+    DetectorWeights,
+    WeightsError,
+    default_weights,
+    load_weights,
+)
 from tests.functional.vision.cone_scenes import Cone, Distractor, Lighting, Scene, SceneCamera, SceneRenderer
 
 CAM = SceneCamera(width=320, height=240, horizontal_fov=math.radians(62.2), mount_height=0.2, pitch=math.radians(5.0))
@@ -89,6 +98,80 @@ def test_the_same_photos_and_seed_give_the_same_weights(trained, tmp_path):
     np.testing.assert_array_equal(a.colour.table, b.colour.table)
     np.testing.assert_array_equal(a.classifier.hidden_weights, b.classifier.hidden_weights)
     np.testing.assert_array_equal(a.classifier.output_weights, b.classifier.output_weights)
+    np.testing.assert_array_equal(a.refiner.hidden_weights, b.refiner.hidden_weights)
+    np.testing.assert_array_equal(a.refiner.output_weights, b.refiner.output_weights)
+    np.testing.assert_array_equal(a.refined_judge.hidden_weights, b.refined_judge.hidden_weights)
+    np.testing.assert_array_equal(a.refined_judge.output_weights, b.refined_judge.output_weights)
+
+
+def test_the_refiner_trained_puts_a_piece_of_a_cone_back_on_the_cone(trained):
+    """Boxes cut short of a cone (its tip or its base left out, a side in the shade) are moved towards the
+    cone's box by the refiner learned from the labelled frames - on frames it was not trained on."""
+    _, out = trained
+    weights = load_weights(out)
+    renderer, rng = SceneRenderer(seed=21), np.random.default_rng(21)
+    before, after = [], []
+    for k in range(6):
+        frame, truth = renderer.render(Scene(CAM, Lighting(), ("grass", "asphalt")[k % 2],
+                                             (Cone(float(rng.uniform(-0.3, 0.3)), float(rng.uniform(2.0, 5.0))),),
+                                             ()), rng)
+        cone = np.array(truth[0].box, np.float64)
+        w, h = cone[2] - cone[0], cone[3] - cone[1]
+        pieces = np.round(cone + np.array([[0, 0.3 * h, 0, 0], [0, 0, 0, -0.3 * h], [0.25 * w, 0, 0, 0],
+                                           [0, 0.2 * h, -0.2 * w, 0]])).astype(np.int32)
+        prob, lum, sat = ColourMap(weights.colour).maps(frame, (0, 0, CAM.width, CAM.height))
+        maps = FrameMaps.of(prob, lum, sat)
+        moved = weights.refiner(pieces, box_features(maps, pieces), CAM.width, CAM.height)
+        before += list(iou_matrix(pieces, cone[None])[:, 0])
+        after += list(iou_matrix(moved, cone[None])[:, 0])
+    assert np.mean(after) > np.mean(before) + 0.1, (np.mean(before), np.mean(after))
+
+
+def test_the_refined_boxes_judge_is_saved_and_a_file_without_one_judges_them_with_the_proposals_judge(
+        trained, tmp_path):
+    """The refined boxes' judge round-trips through the file; a file made before it existed (a refiner, no
+    judge of its own) loads and scores refined boxes with the proposals' judge."""
+    _, out = trained
+    weights = load_weights(out)
+    assert weights.refined_judge is not None and weights.judge_of_refined is weights.refined_judge
+    assert not np.array_equal(weights.refined_judge.hidden_weights, weights.classifier.hidden_weights)
+    older = tmp_path / "older.npz"
+    DetectorWeights(weights.colour, weights.classifier, weights.refiner, None, weights.about).save(older)
+    loaded = load_weights(older)
+    assert loaded.refiner is not None and loaded.refined_judge is None
+    assert loaded.judge_of_refined is loaded.classifier
+
+
+def test_training_on_a_base_keeps_its_colour_model_and_judge_and_learns_the_refiner(trained, tmp_path):
+    """``--base``: the proposals are judged exactly as by the base file (its colour model and judge, bit for
+    bit); the refiner and the refined boxes' judge are learned anew, and the file says what it was based on."""
+    folder, first = trained
+    base = tmp_path / "base.npz"
+    weights = load_weights(first)
+    DetectorWeights(weights.colour, weights.classifier, None, None, weights.about).save(base)
+    out = tmp_path / "on_base.npz"
+    assert main(["train-detector", str(folder), "--out", str(out), "--simulated", "0", "--seed", "4",
+                 "--base", str(base)]) == 0
+    made = load_weights(out)
+    np.testing.assert_array_equal(made.colour.table, weights.colour.table)
+    np.testing.assert_array_equal(made.classifier.hidden_weights, weights.classifier.hidden_weights)
+    assert made.refiner is not None and made.refined_judge is not None
+    assert made.about["base"]["file"] == "base.npz"
+    assert main(["train-detector", str(folder), "--out", str(out), "--base", str(tmp_path / "none.npz")]) == 2
+
+
+def test_weights_without_a_refiner_load_and_judge_the_proposals_alone(tmp_path):
+    """A weights file of the format without a box refiner (a team's older file) still loads and detects."""
+    shipped = default_weights()
+    old = tmp_path / "old.npz"
+    DetectorWeights(shipped.colour, shipped.classifier, None, None, shipped.about).save(old)
+    weights = load_weights(old)
+    assert weights.refiner is None
+    frame, _ = SceneRenderer(seed=4).render(Scene(CAM, Lighting(), "grass", (Cone(0.0, 3.0),), ()),
+                                            np.random.default_rng(4))
+    result = ConeDetector(None, weights=weights).detect(frame, CAM.horizontal_fov, trace=True)
+    assert result.best is not None
+    assert all(c.kind != "refined" for c in result.trace.candidates)
 
 
 @pytest.mark.parametrize(("setup", "message"), [

@@ -1,0 +1,106 @@
+"""Which boxes the detector refines, and what the refined boxes' judge learns from.
+
+The refiner moves only the proposals its judge is unsure of (``REFINE_BAND``):
+a box judged a whole cone, or plainly background, is left as it is. The
+refined boxes' judge learns that a box over two neighbouring cones is not a
+cone (a refined piece of one cone of a row grows over the next).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robomagellan.functional.vision.classifier import ConeClassifier
+from robomagellan.functional.vision.colour import ColourMap
+from robomagellan.functional.vision.detector import MIN_REFINED_HEIGHT, REFINE_BAND, judged_boxes
+from robomagellan.functional.vision.features import SIZE, FrameMaps
+from robomagellan.functional.vision.refiner import BoxRefiner
+from robomagellan.functional.vision.training import LabelledFrame, iou_matrix, neighbours, spanning_boxes
+from robomagellan.functional.vision.weights import DetectorWeights, default_weights
+from tests.functional.vision.cone_scenes import Cone, Lighting, Scene, SceneCamera, SceneRenderer
+
+CAM = SceneCamera(width=320, height=240, horizontal_fov=math.radians(62.2), mount_height=0.2, pitch=0.0)
+
+
+def constant_judge(score: float) -> ConeClassifier:
+    """A judge that gives every box ``score`` (no hidden weight reaches the output; its bias is the logit)."""
+    return ConeClassifier(np.zeros(SIZE, np.float32), np.ones(SIZE, np.float32), np.zeros((SIZE, 2), np.float32),
+                          np.zeros(2, np.float32), np.zeros(2, np.float32), math.log(score / (1.0 - score)))
+
+
+def growing_refiner() -> BoxRefiner:
+    """A refiner that moves every box's edges out by a fifth of its size."""
+    return BoxRefiner(np.zeros(SIZE, np.float32), np.ones(SIZE, np.float32), np.zeros((SIZE, 2), np.float32),
+                      np.zeros(2, np.float32), np.zeros((2, 4), np.float32),
+                      np.array([-0.2, -0.2, 0.2, 0.2], np.float32))
+
+
+def orange_maps() -> FrameMaps:
+    prob = np.zeros((120, 160), np.uint8)
+    prob[20:100, 30:130] = 230
+    lum = np.full_like(prob, 120)
+    return FrameMaps.of(prob, lum, lum.copy())
+
+
+@pytest.mark.parametrize(("score", "refined"), [(0.95, False), (0.5, True), (REFINE_BAND[0] / 2, False)])
+def test_only_the_boxes_the_judge_is_unsure_of_are_refined(score, refined):
+    """Judged a cone (above the band) or background (below it), a proposal stays as it is; in between it is
+    refined, and the refined boxes are scored by their own judge (here 0.3, below the proposals' 0.5: the
+    less sure of the two)."""
+    shipped = default_weights()
+    weights = DetectorWeights(shipped.colour, constant_judge(score), growing_refiner(), constant_judge(0.3))
+    proposals = np.array([[60, 40, 80, 70], [90, 50, 110, 80]], np.int32)
+    boxes, kinds, scores = judged_boxes(orange_maps(), proposals, ["blob", "blob"], weights)
+    moved = [k for k, kind in enumerate(kinds) if kind == "refined"]
+    assert bool(moved) == refined
+    np.testing.assert_array_equal(boxes[:2], proposals)
+    np.testing.assert_allclose(scores[:2], score, rtol=1e-5)
+    if refined:
+        np.testing.assert_allclose(scores[moved], 0.3, rtol=1e-5)
+        assert (boxes[moved, 0] < 60).any() and (boxes[moved, 3] > 80).any()  # grown, twice
+        assert len({tuple(b) for b in boxes}) == len(boxes)  # each box once
+
+
+def test_a_refined_box_is_as_sure_as_the_less_sure_of_the_two_judges():
+    shipped = default_weights()
+    weights = DetectorWeights(shipped.colour, constant_judge(0.4), growing_refiner(), constant_judge(0.9))
+    _, kinds, scores = judged_boxes(orange_maps(), np.array([[60, 40, 80, 70]], np.int32), ["blob"], weights)
+    assert "refined" in kinds
+    np.testing.assert_allclose(scores, 0.4, rtol=1e-5)  # the refined boxes' judge says 0.9, the other 0.4
+
+
+def test_a_box_too_short_for_its_features_grid_is_not_refined():
+    """A proposal of fewer than ``MIN_REFINED_HEIGHT`` rows is judged but not refined, even judged unsure."""
+    shipped = default_weights()
+    weights = DetectorWeights(shipped.colour, constant_judge(0.5), growing_refiner(), constant_judge(0.3))
+    short = np.array([[60, 40, 70, 40 + MIN_REFINED_HEIGHT - 1]], np.int32)
+    _, kinds, _ = judged_boxes(orange_maps(), short, ["blob"], weights)
+    assert kinds == ["blob"]
+    _, kinds, _ = judged_boxes(orange_maps(), short + np.array([0, 0, 0, 1], np.int32), ["blob"], weights)
+    assert "refined" in kinds
+
+
+def test_neighbouring_cones_are_the_ones_side_by_side():
+    row = [(10, 50, 30, 90), (31, 52, 50, 90), (51, 50, 70, 90)]  # touching, in a row
+    assert neighbours(row) == [(0, 1), (1, 2)]
+    assert neighbours([(10, 50, 30, 90), (45, 50, 65, 90)]) == [(0, 1)]  # a gap under a cone's width
+    assert neighbours([(10, 50, 30, 90), (80, 50, 100, 90)]) == []  # far apart
+    assert neighbours([(10, 10, 30, 40), (10, 60, 30, 90)]) == []  # one above the other: not a row
+
+
+def test_boxes_over_two_cones_in_a_row_are_taught_as_not_cones():
+    renderer = SceneRenderer(seed=3)
+    rng = np.random.default_rng(3)
+    frame, truth = renderer.render(Scene(CAM, Lighting(), "asphalt", (Cone(-0.09, 3.0), Cone(0.0, 3.1)), ()), rng)
+    cones = tuple(tuple(float(v) for v in t.box) for t in truth)  # side by side, touching
+    spans = spanning_boxes(LabelledFrame(frame, cones), ColourMap(default_weights().colour), rng)
+    assert len(spans.boxes) >= 2
+    assert (spans.graded == 0).all()  # though each overlaps a cone by about a half
+    assert (iou_matrix(spans.boxes, np.array(cones)).max(axis=1) > 0.45).any()
+    # each box holds most of both cones
+    boxes = np.array(cones)
+    x0, x1, width = boxes[:, 0].min(), boxes[:, 2].max(), (boxes[:, 2] - boxes[:, 0]).min()
+    assert (spans.boxes[:, 0] <= x0 + 0.3 * width).all() and (spans.boxes[:, 2] >= x1 - 0.3 * width).all()
