@@ -9,12 +9,17 @@ current estimate (``/odom/filtered``) says they are on the map and matched
 to the map's obstacles within the estimate's uncertainty
 (:func:`.map_match.match`). A match is published - as a
 :class:`~robomagellan.runtime.messages.MapMatch` with its covariance, which
-the localization fuses (without the GPS receiver's bias) - once the next
-one agrees with it: carried on by the wheel odometry, the position the
-first gave is within ``agreement`` of the second's (a fence seen where
-another fence is, a row of trees one tree off, fits once; the right place
-fits again). Far from anything the map shows - an open field - there is
-nothing to match, and nothing is published.
+the localization fuses (without the GPS receiver's bias) - once an earlier
+one made from none of its echoes agrees with it: carried on by the wheel
+odometry, the position the earlier gave is within ``agreement`` of the
+new one's (a fence seen where another fence is, a row of trees one tree off,
+fits once; the right place fits again; two matches sharing echoes agree
+whatever the truth: :class:`.map_match.Confirmation`), and once the robot
+has moved ``travel`` since the last one published (from the same place, the
+same error: one fix). Echoes near the end of the route (``/route``: the cone
+it leads to, which the map does not have) are not matched. Far from anything the
+map shows - an open field - there is nothing to match, and nothing is
+published.
 
 The map is the run's (the backend's ``map_path``, or the ``map`` parameter);
 its distance field is built once, off the loop, when the origin is first
@@ -33,15 +38,15 @@ from typing import Any
 import numpy as np
 
 from ...executive.backend import SiteMap
-from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, SONAR_HEALTH, sonar_topic
+from ...executive.topics import MAP_MATCH, ODOM, ODOM_FILTERED, ORIGIN, ROUTE, SONAR_HEALTH, sonar_topic
 from ...geo.costmap import LETHAL, CostMap, MapError, Transform2D, load_map
 from ...geo.geodesy import GeodesyError, LocalFrame
 from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
-from ...runtime.messages import MapMatch, NavSatFix, Odometry, Pose2D
+from ...runtime.messages import MapMatch, NavSatFix, Odometry, Path
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..pose_history import PoseHistory
-from .map_match import MatchConfig, ObstacleDistance, match
+from .map_match import Candidate, Confirmation, MatchConfig, ObstacleDistance, away_from, match
 
 N = ParamType.NUMBER
 #: points across a cone an echo is kept as
@@ -63,10 +68,14 @@ class MapMatchModule(Module):
               minimum=0.1, maximum=10.0),
         Param("max_echoes", ParamType.INTEGER, 60, "at most this many echoes are matched (spread over the window)",
               minimum=1, maximum=1000),
-        Param("agreement", N, 0.5, "a match is published when the next one agrees with it this well, m",
-              minimum=0.0, maximum=10.0),
+        Param("agreement", N, 0.5, "a match is published when an earlier one from other echoes agrees with it "
+              "this well, m", minimum=0.0, maximum=10.0),
         Param("odom_timeout", N, 0.5, "odometry older than this: no echoes are kept, s", minimum=0.01,
               maximum=2.0),
+        Param("cone_clearance", N, 1.0, "echoes this near the route's end (the cone: not on the map), plus twice "
+              "the position's sigma, are not matched, m", minimum=0.0, maximum=10.0),
+        Param("travel", N, 0.5, "a match is published only once the robot has moved this far since the last one "
+              "(from the same place it sees the same things the same way), m", minimum=0.0, maximum=10.0),
     )
 
     def __init__(self, runtime: Any, *, sonars: Sequence[Sonar] | None = None, site: SiteMap = SiteMap(),
@@ -79,6 +88,9 @@ class MapMatchModule(Module):
         self._topics = [sonar_topic(m.name) for m in self.sonars]
         self._pub = self.bus.advertise(MAP_MATCH, MapMatch)
         self.listen(ORIGIN, NavSatFix, self._on_origin)
+        self.listen(ROUTE, Path, self._on_route)
+        #: where the route ends (the local frame): the cone it leads to
+        self._goal: tuple[float, float] | None = None
         self._costmap: CostMap | None = None
         self._field: ObstacleDistance | None = None
         self._building = False
@@ -94,9 +106,10 @@ class MapMatchModule(Module):
         self.config = MatchConfig()
         self.matches = 0
         self.attempts = 0
-        #: the last match not yet confirmed: (the robot's position it gave, in the local frame; the odometry pose
-        #: then)
-        self._unconfirmed: tuple[tuple[float, float], Pose2D] | None = None
+        #: the matches that may confirm later ones (from other echoes): those of the last two windows and a period
+        self._confirmation = Confirmation(self.params["agreement"], 2 * self.params["window"] + self.params["period"])
+        #: the wheel odometry's position at the last match published
+        self._published_from: tuple[float, float] | None = None
         self.last_reason = ""
         offsets = np.linspace(-0.5, 0.5, ARC_POINTS)
         self._arc = [(m, m.yaw + offsets * m.field_of_view) for m in self.sonars]
@@ -112,6 +125,10 @@ class MapMatchModule(Module):
         except GeodesyError:
             self._frame = None
         self._transform = None
+
+    def _on_route(self, msg: Path) -> None:
+        if msg.frame_id == "map" and msg.poses:
+            self._goal = (msg.poses[-1].x, msg.poses[-1].y)
 
     async def run(self) -> None:
         # The map is read when there is something to match (an origin): not at start-up, where its reading
@@ -203,35 +220,47 @@ class MapMatchModule(Module):
         turn = est.theta - odom.theta
         c, s = math.cos(turn), math.sin(turn)
         arcs = np.stack([points for _, points in self._echoes])
-        if len(arcs) > self.params["max_echoes"]:  # evenly over the window: the match costs echoes x shifts
-            arcs = arcs[np.linspace(0, len(arcs) - 1, self.params["max_echoes"]).round().astype(int)]
+        oldest, newest = self._echoes[0][0], self._echoes[-1][0]
         dx, dy = arcs[..., 0] - odom.x, arcs[..., 1] - odom.y
         lx, ly = est.x + c * dx - s * dy, est.y + s * dx + c * dy
+        cov = np.array(estimate.covariance, float).reshape(3, 3)[:2, :2]
+        if self._goal is not None:  # the cone's echoes are not the map's (where the estimate puts them, the
+            # cone is as far off as the estimate is)
+            clear = self.params["cone_clearance"] + 2.0 * math.sqrt(max(cov[0, 0], cov[1, 1], 0.0))
+            away = away_from(np.stack([lx, ly], axis=-1), self._goal, clear)
+            lx, ly = lx[away], ly[away]
+            if len(lx) < self.config.min_inliers:
+                self.last_reason = "too few echoes away from the cone to match"
+                return
+        if len(lx) > self.params["max_echoes"]:  # evenly over the window: the match costs echoes x shifts
+            pick = np.linspace(0, len(lx) - 1, self.params["max_echoes"]).round().astype(int)
+            lx, ly = lx[pick], ly[pick]
         t = self._transform
         mx, my = t.inverse(lx, ly)
-        cov = np.array(estimate.covariance, float).reshape(3, 3)[:2, :2]
         rotation = np.array([[math.cos(t.theta), -math.sin(t.theta)], [math.sin(t.theta), math.cos(t.theta)]])
         prior = rotation.T @ cov @ rotation  # local -> the map's own frame
         rx, ry = t.inverse(est.x, est.y)
         result = match(self._field, np.stack([mx, my], axis=-1), prior, self.config, robot=(float(rx), float(ry)))
         self.last_reason = result.reason
         if not result.ok:
-            self._unconfirmed = None
             return
         shift = rotation @ np.array(result.shift)
         covariance = rotation @ result.covariance @ rotation.T
         found = (est.x + float(shift[0]), est.y + float(shift[1]))
-        before, self._unconfirmed = self._unconfirmed, (found, odom)
-        if before is None:
+        confirmed, self.last_reason = self._confirmation.offer(Candidate(found, (odom.x, odom.y), oldest, newest),
+                                                               turn)
+        if not confirmed:
             return
-        (bx, by), then = before
-        # the earlier match carried on by the wheels (their motion turned into the local frame)
-        dx, dy = odom.x - then.x, odom.y - then.y
-        c, s = math.cos(turn), math.sin(turn)
-        expected = (bx + c * dx - s * dy, by + s * dx + c * dy)
-        if math.dist(expected, found) > self.params["agreement"]:
-            self.last_reason = f"the match disagrees with the last one by {math.dist(expected, found):.1f} m"
+        here = (odom.x, odom.y)
+        if self._published_from is not None and math.dist(here, self._published_from) < self.params["travel"]:
+            # Standing (or turning in place) it sees the same surfaces, and whatever the map lacks among them
+            # (the cone it is looking for, a bin, a person), the same way: the match's error is the same every
+            # time. Fused again and again as if new, it drove the filter's sigma to 0.03 m with the estimate
+            # 1 m off (parking_plaza generated-hard-5, searching for a cone): a fix from the same place is not
+            # news, so it is fused once.
+            self.last_reason = "the robot has not moved since the last match: nothing new to fuse"
             return
+        self._published_from = here
         self.matches += 1
         self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),
                                    covariance=tuple(float(v) for v in covariance.ravel()),

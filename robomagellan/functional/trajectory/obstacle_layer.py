@@ -18,11 +18,16 @@ at a time:
   nothing - again and again, at different places, and never an echo of its
   own for seconds (:class:`SilentSonarDetector`). A faulty sonar is blind
   until it reads plausibly again.
-* **People coming**: an echo that closes in faster than the sonar itself
-  moves - which no static surface can do (:class:`MoverDetector`) - is
-  something walking toward the robot (:meth:`SonarObstacleLayer.movers`),
-  for the avoider to step out of its way (:func:`~.avoidance.dodge`)
-  instead of waiting to be walked into.
+* **People**: an echo that appears where the sonars saw nothing a moment
+  ago, and keeps moving over the ground at a walking speed, is someone
+  (:class:`~.people.PersonTracker`, whichever sonar sees them, the robot
+  driving, turning or standing): the avoider's movers
+  (:meth:`SonarObstacleLayer.movers`), to step out of the way of
+  (:func:`~.avoidance.dodge`) instead of waiting to be walked into. An
+  echo closing in faster than any static surface could
+  (:class:`MoverDetector`, the first rule, seen only ahead of a robot
+  nearly still and straight) is still told (:attr:`approaching`, the
+  module's ``people_coming``).
 
 Pure: readings, poses and stamps in; body-frame points, the blind sonars
 and the movers out. No bus, no clock.
@@ -41,6 +46,7 @@ from ...runtime.messages import Pose2D
 from ..pose_history import PoseHistory
 from ..sonar import StuckSonarDetector, echo_points
 from .avoidance import Mover, ObstacleMemory, stopping_speed
+from .people import PeopleConfig, Person, PersonTracker
 
 
 @dataclass(frozen=True)
@@ -82,9 +88,8 @@ class LayerConfig:
     mover_readings: int = 4
     mover_fit: float = 0.05
     mover_turn: float = math.radians(5.0)
-    #: someone seen coming is kept in mind this long (s) after the last sighting, walking on as they did: the
-    #: robot stepping out of their way turns, and while it turns its sonars cannot tell them from the walls
-    mover_memory: float = 2.0
+    #: the tracker of echoes over the ground that finds people (see people.py)
+    people: PeopleConfig = field(default_factory=PeopleConfig)
 
 
 @dataclass(frozen=True)
@@ -235,6 +240,9 @@ class SonarObstacleLayer:
         self.stuck = StuckSonarDetector(self.config.stuck_distance, self.config.stuck_turn)
         self.silent = SilentSonarDetector(self.config)
         self._movers = MoverDetector(self.config)
+        self._people = PersonTracker(self.mounts, self.config.people)
+        #: the people the tracker sees, as of the latest update (ground frame)
+        self.people: tuple[Person, ...] = ()
         #: the poses the memory's frame had, by their stamps: where the robot was at a reading's stamp
         self._poses = PoseHistory(horizon=1.0, tolerance=0.25)
         #: the poses of the updates (the time they came): how much the robot turned lately
@@ -251,8 +259,6 @@ class SonarObstacleLayer:
         self.ranges: list[float] = [math.nan] * len(self.mounts)
         self.blind: dict[str, str] = {}
         self.approaching: tuple[ApproachingEcho, ...] = ()
-        #: people coming, in the memory's frame: (last seen, x, y, vx, vy) - see movers()
-        self._tracks: list[tuple[float, float, float, float, float]] = []
         #: when the layer was last brought up to date
         self._now = -math.inf
         self.pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -265,6 +271,8 @@ class SonarObstacleLayer:
         self.memory.lifetime = config.memory_time
         self.stuck.distance, self.stuck.turn = config.stuck_distance, config.stuck_turn
         self.silent.config = self._movers.config = config
+        if config.people != self._people.config:  # its arrays are sized and spread by its config: a new one
+            self._people = PersonTracker(self.mounts, config.people)
 
     # Updating --------------------------------------------------------------------
 
@@ -276,7 +284,7 @@ class SonarObstacleLayer:
             self._poses.clear()
             self._kept_stamp = -math.inf
             self._movers.reset()
-            self._tracks.clear()
+            self._people.reset()
             self._headings.clear()
             self._frame = frame
         if stamp > self._kept_stamp:  # the same message is read again at the next tick
@@ -321,7 +329,7 @@ class SonarObstacleLayer:
                 else:
                     by_sonar[mount.name] = found
         self.approaching = tuple(by_sonar[m.name] for m in self.mounts if m.name in by_sonar)
-        self._keep_track(now, here)
+        self.people = tuple(self._people.people(now))
 
     def _contradicted(self, k: int, mount: Sonar, now: float, pose: tuple[float, float, float]) -> bool:
         """Turning, a neighbour's echo of the last ``evidence_age`` seconds has come to stand well inside this
@@ -373,6 +381,7 @@ class SonarObstacleLayer:
         for mount, r, f in zip(self.mounts, new, fresh):
             if f and not math.isnan(r):
                 self._movers.add(mount, r, stamp, at)
+        self._people.add(new, stamp, at)
 
     # Reading ---------------------------------------------------------------------
 
@@ -394,34 +403,18 @@ class SonarObstacleLayer:
             return points
         return echoes if not len(points) else np.vstack((points, echoes))
 
-    def _keep_track(self, now: float, pose: tuple[float, float, float]) -> None:
-        """Put each echo seen coming into the memory's frame (where it is, how it walks), replacing what was kept
-        of the same person (within a metre); forget the ones not seen for ``mover_memory``."""
-        by_name = {m.name: m for m in self.mounts}
-        x, y, th = pose
-        c, s = math.cos(th), math.sin(th)
-        tracks = [t for t in self._tracks if now - t[0] <= self.config.mover_memory]
-        for a in self.approaching:
-            m = by_name[a.sonar]
-            ax, ay = math.cos(m.yaw), math.sin(m.yaw)
-            bx, by = m.x + a.range * ax, m.y + a.range * ay
-            wx, wy = x + c * bx - s * by, y + s * bx + c * by
-            vx, vy = -a.speed * (c * ax - s * ay), -a.speed * (s * ax + c * ay)
-            tracks = [t for t in tracks if math.hypot(t[1] + t[3] * (now - t[0]) - wx,
-                                                      t[2] + t[4] * (now - t[0]) - wy) > 1.0]
-            tracks.append((now, wx, wy, vx, vy))
-        self._tracks = tracks
-
     def movers(self) -> list[Mover]:
-        """The people coming at the robot, in the body frame: seen walking along a sonar's axis toward the robot
-        at the speed the echo closed in by itself, kept in mind (walking on) for ``mover_memory`` seconds."""
+        """The people about, in the body frame: where the tracker has them and how they walk.
+
+        (The echoes closing in faster than any static surface could - :attr:`approaching` - are not among
+        them: every one of those is an echo that moved in, which the tracker sees too, and the rule also
+        takes a box seen at a grazing angle for someone; the dodge it set off drove into the box's end.)"""
         x, y, th = self.pose
         c, s = math.cos(th), math.sin(th)
-        now = self._now
         out = []
-        for seen, wx, wy, vx, vy in self._tracks:
-            px, py = wx + vx * (now - seen) - x, wy + vy * (now - seen) - y
-            out.append(Mover(c * px + s * py, -s * px + c * py, c * vx + s * vy, -s * vx + c * vy))
+        for p in self.people:
+            px, py = p.x - x, p.y - y
+            out.append(Mover(c * px + s * py, -s * px + c * py, c * p.vx + s * p.vy, -s * p.vx + c * p.vy))
         return out
 
 

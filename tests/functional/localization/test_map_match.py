@@ -1,12 +1,20 @@
 """Matching the sonars' echoes to the map: the shift that puts them on its obstacles, and how sure it is."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from robomagellan.functional.localization.map_match import MatchConfig, ObstacleDistance, match
-from robomagellan.geo.costmap import CostMap
+from robomagellan.functional.localization.map_match import (
+    Candidate,
+    Confirmation,
+    MatchConfig,
+    ObstacleDistance,
+    away_from,
+    match,
+)
+from robomagellan.geo.costmap import LETHAL, CostMap, load_map
 
 RES = 0.2
 
@@ -59,3 +67,178 @@ def test_nothing_to_match_in_the_open_and_too_few_echoes_on_the_map():
     assert not result.ok and "no match" in result.reason
     assert not match(field, scattered[:3], np.eye(2)).ok  # too few to try
     assert MatchConfig().min_inliers > 3
+
+
+def parking_lot() -> tuple[ObstacleDistance, np.ndarray]:
+    """Rows of parked cars (2 m wide, 0.6 m apart, 2 m deep) every 5 m, and posts down the aisle at 12-15 m.
+
+    Returns the map's distance field and the cars' left edges.
+    """
+    cars = np.arange(5.0, 44.0, 2.6)
+    blocks = [(x, 5.0 * k, x + 2.0, 5.0 * k + 2.0) for k in range(6) for x in cars]
+    blocks += [(x + 0.8, 13.0, x + 1.2, 13.4) for x in cars]
+    costmap, obstacle = site(blocks)
+    return ObstacleDistance(costmap, obstacle), cars
+
+
+def across(points: list[tuple[float, float]], width: float = 0.3) -> np.ndarray:
+    """An echo per point of a surface facing north or south: three points across a cone."""
+    return np.array([[(x - width, y), (x, y), (x + width, y)] for x, y in points], float)
+
+
+def test_parked_cars_that_fit_a_car_or_a_row_off_as_well_are_no_match():
+    """The robot in the aisle between the rows at 5-7 m and 10-12 m (at y 8.5), where the estimate puts it.
+
+    It sees the cars' fronts on both sides and a line of things the map does not have down its aisle
+    (parking_plaza generated-hard-5: unmapped obstacles by the route). One row north, the posts down
+    that aisle are where those things are: shifted 5 m north, every echo is on the map. But so it is one
+    car farther along: the echoes cannot say which car, and a match that picked one by chance put the
+    robot 4.8 m off (the filter took the covariance of the best fit's neighbours for the truth).
+    """
+    field, cars = parking_lot()
+    rng = np.random.default_rng(5)
+    seen = cars[5:9]  # the four cars abreast of the robot, each side
+    fronts = [(x + rng.uniform(0.2, 1.8), y) for x in seen for y in (7.0, 10.0) for _ in range(3)]
+    unmapped = [(x + 1.0, 8.4) for x in seen for _ in range(3)]
+    echoes = across(fronts + unmapped) + rng.normal(0.0, 0.03, (len(fronts) + len(unmapped), 3, 2))
+    result = match(field, echoes, np.eye(2) * 2.2**2, robot=(21.0, 8.5))
+    assert not result.ok and "almost as well" in result.reason
+    # Sure of the position to half a metre, the other cars and rows are out of reach: the match stands,
+    # across the rows (its along-the-row spread is the cars' own ambiguity: unbounded)
+    result = match(field, echoes, np.eye(2) * 0.5**2, robot=(21.0, 8.5))
+    assert result.ok and abs(result.shift[1]) < 0.2 and math.sqrt(result.covariance[1, 1]) < 0.3
+
+
+def test_a_fence_is_matched_to_the_nearest_post_only_when_it_is_clearly_the_nearest_and_its_end_pins_it():
+    """A fence of posts 2 m apart along y = 15 m, seen from the south; where it ends at a wall, it is pinned.
+
+    With the estimate 0.4 m off, the right post is the nearest fit and the next post 1.6 m beyond: the match
+    refines the position. With it 1.2 m off, the right post and the wrong one are about as near: no match
+    (fenced_campus generated-hard-1: matched a post off).
+    """
+    posts = [(x, 15.0, x + 0.2, 15.2) for x in np.arange(10.0, 30.0, 2.0)]
+    costmap, obstacle = site(posts + [(30.0, 15.0, 31.0, 25.0)])  # the fence ends at a building at x 30
+    field = ObstacleDistance(costmap, obstacle)
+    rng = np.random.default_rng(7)
+    along = across([(x + 0.1 + rng.normal(0.0, 0.05), 15.0) for x in np.arange(16.0, 24.0, 2.0) for _ in range(4)],
+                   width=0.05)
+    for error, matched in (((0.4, -0.3), True), ((1.2, -0.3), False)):
+        error = np.array(error)
+        result = match(field, along + error, np.eye(2) * 1.5**2, robot=(20.0 + error[0], 13.5 + error[1]))
+        assert result.ok == matched, (error, result.reason)
+        if matched:
+            assert result.shift[0] == pytest.approx(-error[0], abs=0.15)
+        else:
+            assert "almost as well" in result.reason
+    error = np.array([1.2, -0.3])
+    end = [(x + 0.1, 15.0) for x in (24.0, 26.0, 28.0) for _ in range(4)]
+    wall = arcs_on([(30.0, y) for y in rng.uniform(15.5, 17.0, 12)], width=0.05)
+    echoes = np.concatenate([across(end, width=0.05), wall]) + rng.normal(0.0, 0.03, (24, 3, 2))
+    result = match(field, echoes + error, np.eye(2) * 1.5**2, robot=(27.0 + error[0], 13.5 + error[1]))
+    assert result.ok and result.shift == pytest.approx(tuple(-error), abs=0.15)
+
+
+def candidate(position, odometry, oldest, newest) -> Candidate:
+    return Candidate(position, odometry, oldest, newest)
+
+
+def test_a_match_is_confirmed_by_an_earlier_one_from_other_echoes_only():
+    """Matches every second of a 2 s window: the one a second before shares half the echoes."""
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    waiting = (False, "waiting for a match from other echoes to agree")
+    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0) == waiting
+    ok, why = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
+    assert not ok and "other echoes" in why  # shares the echoes of 1-2 s: no confirmation
+    assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0) == (True, "")
+
+
+def test_a_confirming_match_is_carried_by_the_wheels_and_must_agree():
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(candidate((5.0, 0.0), (10.0, 10.0), 0.0, 2.0), math.pi / 2)
+    # the wheels went 2 m along their own x: the estimate's frame is turned 90 degrees from theirs
+    assert confirm.offer(candidate((5.1, 2.0), (12.0, 10.0), 2.5, 4.5), math.pi / 2) == (True, "")
+    ok, why = confirm.offer(candidate((5.1, 6.0), (14.0, 10.0), 4.6, 6.6), math.pi / 2)
+    assert not ok and "disagrees" in why and "2.0 m" in why  # expected (5.1, 4.0)
+    # too old to confirm: forgotten
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0)
+    assert not confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 7.5, 9.5), 0.0)[0]
+
+
+def echoes_of_a_bin(bin_x: float = 20.0, bin_y: float = 15.0, radius: float = 0.3) -> np.ndarray:
+    """The arcs the sonars (every 18 degrees, 20 degrees wide) give of a bin as the robot drives past it."""
+    echoes = []
+    for x in np.arange(17.0, 20.0, 0.25):  # the robot at (x, 13.5), heading east; sonars every 18 degrees
+        for yaw in np.radians(np.arange(-90.0, 91.0, 18.0)):
+            bearing = math.atan2(bin_y - 13.5, bin_x - x)
+            reach = math.hypot(bin_x - x, bin_y - 13.5) - radius
+            if abs(bearing - yaw) <= math.radians(10.0 + 8.0) and reach < 3.0:  # the cone's half-width + the bin's
+                across_cone = yaw + np.radians([-10.0, 0.0, 10.0])
+                echoes.append(np.column_stack([x + reach * np.cos(across_cone), 13.5 + reach * np.sin(across_cone)]))
+    return np.array(echoes)
+
+
+def test_the_echoes_of_one_small_thing_the_map_does_not_have_are_no_match():
+    """The robot drives past an unmapped bin (r 0.3 m); the map's only thing within reach is a post 5 m on.
+
+    Every sonar that sees the bin gives an arc (20 degrees wide) at its range; shifted 5 m, the arcs fan round
+    the post just as well (parking_plaza generated-hard-5: 20 echoes of one cylinder matched to a car 6 m off).
+    """
+    costmap, obstacle = site([(24.8, 14.8, 25.2, 15.2), (40.0, 0.0, 46.0, 30.0)])  # the post; a building far east
+    field = ObstacleDistance(costmap, obstacle)
+    echoes = echoes_of_a_bin()
+    assert len(echoes) >= 20
+    result = match(field, echoes, np.eye(2) * 2.0**2, robot=(19.0, 13.5))
+    assert not result.ok and "one small thing" in result.reason
+    # a surface seen along 6 m is no small thing: the building's face pins the robot across it
+    wall = arcs_on([(40.0, y) for y in np.linspace(12.0, 18.0, 14)], width=0.3) + np.array([0.5, 0.0])
+    result = match(field, wall, np.eye(2) * 2.0**2, robot=(38.5, 15.0))
+    assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.1)
+
+
+def test_one_mapped_thing_where_the_estimate_puts_it_refines_the_position():
+    """The same fan of echoes from a post the map has, the estimate 0.5 m off: the match moves it back.
+
+    Passing trees and posts one at a time is most of what a course gives the sonars (competition_field's
+    default run: refusing every such match left 2 fixes in 55 tries, and the run took 9 % longer); only a jump
+    to some other post is chance.
+    """
+    costmap, obstacle = site([(19.7, 14.7, 20.3, 15.3)])  # the post, on the map
+    field = ObstacleDistance(costmap, obstacle)
+    echoes = echoes_of_a_bin() + np.array([0.5, 0.0])  # where an estimate 0.5 m east of the truth puts them
+    result = match(field, echoes, np.eye(2) * 2.0**2, robot=(19.5, 13.5))
+    assert result.ok and result.shift[0] == pytest.approx(-0.5, abs=0.2) and abs(result.shift[1]) < 0.2
+
+
+def test_beside_the_cone_its_echoes_are_not_matched():
+    """A moment of parking_plaza generated-hard-5 (the project's simulator): the robot 1 m from the final cone.
+
+    Where the estimate puts the echoes (it was 0.02 m off), the cone's fit the planter 0.9 m behind it, and
+    matched they moved the estimate 0.9 m: the robot stopped beside the cone and never touched it. Left out
+    within the clearance the module uses (1 m plus twice the position's sigma), nothing is left to match.
+    """
+    data = np.load(Path(__file__).parent / "data" / "beside_the_cone.npz")
+    costmap = load_map(Path(__file__).parents[3] / "maps" / "parking_plaza" / "map.yaml")
+    field = ObstacleDistance(costmap, costmap.cost >= LETHAL)
+    echoes, prior, robot = data["echoes"], data["prior"], tuple(data["robot"])
+    truth = data["truth"] - data["robot"]
+    result = match(field, echoes, prior, robot=robot)
+    assert result.ok and math.dist(result.shift, truth) > 0.8  # the trap: all echoes, 0.9 m off
+    clearance = 1.0 + 2.0 * math.sqrt(prior.max())
+    kept = away_from(echoes, tuple(data["cone"]), clearance)
+    result = match(field, echoes[kept], prior, robot=robot)
+    assert not result.ok or math.dist(result.shift, truth) < 0.3
+
+
+def test_the_far_face_of_a_hedge_is_not_a_second_fit():
+    """A hedge 1 m thick along y = 15-16 m, its near face seen from 1.5 m south of it.
+
+    Shifted 1 m north the echoes lie on its far face as well - but seen through the hedge: no second place.
+    """
+    costmap, obstacle = site([(5.0, 15.0, 45.0, 16.0)])
+    field = ObstacleDistance(costmap, obstacle)
+    rng = np.random.default_rng(11)
+    face = across([(x, 15.0) for x in rng.uniform(20.0, 26.0, 20)]) + rng.normal(0.0, 0.03, (20, 3, 2))
+    result = match(field, face + np.array([0.0, -0.4]), np.eye(2) * 1.5**2, robot=(23.0, 13.1))
+    assert result.ok and result.shift[1] == pytest.approx(0.4, abs=0.1)
+    assert math.sqrt(result.covariance[1, 1]) < 0.3  # across the hedge: pinned (along it: unbounded)
