@@ -77,10 +77,15 @@ class Recipe:
 def _differences(made: DetectorWeights, shipped: DetectorWeights) -> list[str]:
     """The parts of ``made`` that differ from ``shipped``, with how much (empty: the same bit for bit)."""
     def arrays(w: DetectorWeights) -> dict[str, list[np.ndarray]]:
-        c = w.classifier
-        return {"colour model": [np.round(w.colour.table * 255.0)],
-                "judge": [c.mean, c.scale, c.hidden_weights, c.hidden_bias, c.output_weights,
-                          np.array(c.output_bias)]}
+        def judge(c) -> list[np.ndarray]:
+            return [c.mean, c.scale, c.hidden_weights, c.hidden_bias, c.output_weights, np.array(c.output_bias)]
+
+        parts = {"colour model": [np.round(w.colour.table * 255.0)], "judge": judge(w.classifier)}
+        if w.refiner is not None:
+            parts["box refiner"] = list(w.refiner.arrays())
+        if w.refined_judge is not None:
+            parts["refined boxes' judge"] = judge(w.refined_judge)
+        return parts
 
     ours, theirs = arrays(made), arrays(shipped)
     out = []
@@ -100,6 +105,16 @@ def _differences(made: DetectorWeights, shipped: DetectorWeights) -> list[str]:
 
 
 def main(args: argparse.Namespace) -> int:
+    # one BLAS thread, as one OpenCV thread below: the judges' products then sum in the same order on every
+    # machine whatever its cores (OpenBLAS splits a product over its threads); numpy is loaded by now, so its
+    # threads are limited where they are, not through OPENBLAS_NUM_THREADS
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _train(args)
+
+
+def _train(args: argparse.Namespace) -> int:
     from ..functional.vision.weights import WeightsError, load_weights
     from ..robot.profile import load_robot
     from ..sim.labelled_frames import description, frames_digest, simulated_frames

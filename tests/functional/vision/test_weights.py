@@ -19,7 +19,9 @@ from robomagellan.cli import main
 from robomagellan.functional.vision.camera import CameraMount
 from robomagellan.functional.vision.classifier import averaged, fit_classifier
 from robomagellan.functional.vision.detector import ConeDetector
-from robomagellan.functional.vision.training import JUDGES
+from robomagellan.functional.vision.colour import ColourMap
+from robomagellan.functional.vision.features import FrameMaps, box_features
+from robomagellan.functional.vision.training import JUDGES, iou_matrix
 from robomagellan.functional.vision.weights import (
     DEFAULT_WEIGHTS,
     DetectorWeights,
@@ -98,6 +100,62 @@ def test_the_same_photos_and_seed_give_the_same_weights(trained, tmp_path):
     np.testing.assert_array_equal(a.colour.table, b.colour.table)
     np.testing.assert_array_equal(a.classifier.hidden_weights, b.classifier.hidden_weights)
     np.testing.assert_array_equal(a.classifier.output_weights, b.classifier.output_weights)
+    np.testing.assert_array_equal(a.refiner.hidden_weights, b.refiner.hidden_weights)
+    np.testing.assert_array_equal(a.refiner.output_weights, b.refiner.output_weights)
+    np.testing.assert_array_equal(a.refined_judge.hidden_weights, b.refined_judge.hidden_weights)
+    np.testing.assert_array_equal(a.refined_judge.output_weights, b.refined_judge.output_weights)
+
+
+def test_the_refiner_trained_puts_a_piece_of_a_cone_back_on_the_cone(trained):
+    """Boxes cut short of a cone (its tip or its base left out, a side in the shade) are moved towards the
+    cone's box by the refiner learned from the labelled frames - on frames it was not trained on."""
+    _, out = trained
+    weights = load_weights(out)
+    renderer, rng = SceneRenderer(seed=21), np.random.default_rng(21)
+    before, after = [], []
+    for k in range(6):
+        frame, truth = renderer.render(Scene(CAM, Lighting(), ("grass", "asphalt")[k % 2],
+                                             (Cone(float(rng.uniform(-0.3, 0.3)), float(rng.uniform(2.0, 5.0))),),
+                                             ()), rng)
+        cone = np.array(truth[0].box, np.float64)
+        w, h = cone[2] - cone[0], cone[3] - cone[1]
+        pieces = np.round(cone + np.array([[0, 0.3 * h, 0, 0], [0, 0, 0, -0.3 * h], [0.25 * w, 0, 0, 0],
+                                           [0, 0.2 * h, -0.2 * w, 0]])).astype(np.int32)
+        prob, lum, sat = ColourMap(weights.colour).maps(frame, (0, 0, CAM.width, CAM.height))
+        maps = FrameMaps.of(prob, lum, sat)
+        moved = weights.refiner(pieces, box_features(maps, pieces), CAM.width, CAM.height)
+        before += list(iou_matrix(pieces, cone[None])[:, 0])
+        after += list(iou_matrix(moved, cone[None])[:, 0])
+    assert np.mean(after) > np.mean(before) + 0.1, (np.mean(before), np.mean(after))
+
+
+def test_the_refined_boxes_judge_is_saved_and_a_file_without_one_judges_them_with_the_proposals_judge(
+        trained, tmp_path):
+    """The refined boxes' judge round-trips through the file; a file made before it existed (a refiner, no
+    judge of its own) loads and scores refined boxes with the proposals' judge."""
+    _, out = trained
+    weights = load_weights(out)
+    assert weights.refined_judge is not None and weights.judge_of_refined is weights.refined_judge
+    assert not np.array_equal(weights.refined_judge.hidden_weights, weights.classifier.hidden_weights)
+    older = tmp_path / "older.npz"
+    DetectorWeights(weights.colour, weights.classifier, weights.refiner, None, weights.about).save(older)
+    loaded = load_weights(older)
+    assert loaded.refiner is not None and loaded.refined_judge is None
+    assert loaded.judge_of_refined is loaded.classifier
+
+
+def test_weights_without_a_refiner_load_and_judge_the_proposals_alone(tmp_path):
+    """A weights file of the format without a box refiner (a team's older file) still loads and detects."""
+    shipped = default_weights()
+    old = tmp_path / "old.npz"
+    DetectorWeights(shipped.colour, shipped.classifier, None, None, shipped.about).save(old)
+    weights = load_weights(old)
+    assert weights.refiner is None
+    frame, _ = SceneRenderer(seed=4).render(Scene(CAM, Lighting(), "grass", (Cone(0.0, 3.0),), ()),
+                                            np.random.default_rng(4))
+    result = ConeDetector(None, weights=weights).detect(frame, CAM.horizontal_fov, trace=True)
+    assert result.best is not None
+    assert all(c.kind != "refined" for c in result.trace.candidates)
 
 
 @pytest.mark.parametrize(("setup", "message"), [
@@ -192,5 +250,29 @@ def test_averaged_judges_are_one_network_whose_logit_is_the_mean_of_theirs():
 
 
 def test_the_trained_file_holds_the_averaged_judges(trained):
+    """Both judges, the proposals' and the refined boxes', are ``JUDGES`` judges averaged into one network: one
+    judge's figures moved by a few per cent from seed to seed on frames unlike its training frames."""
     _, out = trained
-    assert load_weights(out).classifier.hidden_weights.shape[1] == JUDGES * 16
+    weights = load_weights(out)
+    assert weights.classifier.hidden_weights.shape[1] == JUDGES * 16
+    assert weights.refined_judge.hidden_weights.shape[1] == JUDGES * 16
+
+
+def test_train_detector_runs_numpys_blas_on_one_thread(trained, tmp_path, monkeypatch):
+    """The judges' products summed by one BLAS thread, whatever the machine's cores: OpenBLAS splits a product
+    over its threads, and the file is to be the same bit for bit wherever ``--check`` remakes it."""
+    from threadpoolctl import threadpool_info
+
+    from robomagellan.mission import train_detector
+
+    folder, _ = trained
+    seen = []
+    real = train_detector.fit_weights
+
+    def recording(*args, **kwargs):
+        seen.extend(pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_detector, "fit_weights", recording)
+    assert main(["train-detector", str(folder), "--out", str(tmp_path / "w.npz"), "--simulated", "0"]) == 0
+    assert seen and set(seen) == {1}
