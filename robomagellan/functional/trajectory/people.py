@@ -17,12 +17,19 @@ nearly still and straight, and missed anyone coming from the side.
 
 Such echoes start tracks in the ground (odometry) frame; later echoes that
 fall where a track is predicted to be (gated by the cone's width and the
-range noise) keep it up, and a least-squares line through its recent
-positions gives its velocity. A track is a **person** once it has moved in
-``confirm_hits`` times over at least ``confirm_span`` seconds, at a walking
-speed, fitted within ``fit_rms``, and not riding along with the robot (an
-echo that keeps its place in the robot's own frame - a wall's nearest point
-slid along as the robot drives past - is not someone).
+range noise) keep it up. Where someone is and how they walk is the straight
+walk over the last second that best explains the track's echoes - each a
+range with the bearing free inside its cone - and what every other reading
+of then saw empty (a sonar that did not hear them says they were not in its
+cone): one sonar alone hears someone only mid-cone, two neighbours only where
+their cones meet, and the way they walk across the fan follows. A track is a
+**person** once it has moved in ``confirm_hits`` times over at least
+``confirm_span`` seconds, at a walking speed, fitted within ``fit_rms``, not
+riding along with the robot (an echo that keeps its place in the robot's own
+frame - a wall's nearest point slid along as the robot drives past - is not
+someone), and not explained as well by one thin thing standing still (a post
+slips between what a beam hears until the robot is near, then its echo comes
+where earlier readings saw nothing).
 
 What it cannot know: a surface heard at too grazing an angle is silent, so a
 reading may look through a wall that a later one hears. Within a metre of a
@@ -75,14 +82,32 @@ class PeopleConfig:
     #: ``gate_speed`` times the time since the track was last seen
     gate: float = 0.5
     gate_speed: float = 1.0
-    #: a track is fitted over its positions of the last ``fit_window`` seconds
+    #: a track is fitted over its echoes of the last ``fit_window`` seconds (see PersonTracker._fit_echoes): the
+    #: range noise (m); how sharp a cone's edge is (m: the misfit of a walk outside a cone that heard it, or
+    #: inside one that saw nothing there); the smallest radius of someone a reading would have heard at its
+    #: cone's edge; the walking speed no fit needs to explain (the scale of a weak pull toward standing still,
+    #: for what the echoes leave open: which way along one arc)
     fit_window: float = 1.0
-    #: a person: moved in this often, over this long, at a walking speed, fitted this well
+    fit_range: float = 0.05
+    fit_bearing: float = 0.05
+    heard_radius: float = 0.2
+    fit_speed: float = 3.0
+    #: ... in at most this many steps, from the walk as it was and a line through the places on the arcs nearest
+    #: it, and every ``fit_search``-th fit also from walks every way from there (a wrong start goes wrong)
+    fit_iterations: int = 8
+    fit_search: int = 3
+    #: the readings looked at: their cones within this angle (rad) of the track's echoes, reaching to within
+    #: this distance (m) of them
+    fit_reach_angle: float = 1.0
+    fit_reach: float = 2.0
+    #: a track whose echoes one thin thing standing still explains this well (rms, m) is no one walking
+    static_rms: float = 0.06
+    #: a person: moved in this often, over this long, at a walking speed, fitted this well (rms, m)
     confirm_hits: int = 3
     confirm_span: float = 0.3
     min_speed: float = 0.5
     max_speed: float = 3.0
-    fit_rms: float = 0.2
+    fit_rms: float = 0.1
     #: ...and not riding along with the robot: the track's velocity differs from the robot's by at least this
     riding_speed: float = 0.35
     #: a track not seen for this long is forgotten (a person kept in mind walks on as they did meanwhile: the
@@ -118,6 +143,13 @@ class _Track:
     moved_in: deque = field(default_factory=lambda: deque(maxlen=24))
     #: (stamp, x, y) of the centre, further back than ``positions`` (see PeopleConfig.trail_time)
     trail: deque = field(default_factory=lambda: deque(maxlen=64))
+    #: the echoes themselves, (stamp, sonar x, y, axis, half-width, range): what the fit explains
+    echoes: deque = field(default_factory=lambda: deque(maxlen=24))
+    #: whether x, y, vx, vy come from a fit to the echoes (else from the last place, walking on)
+    fitted: bool = False
+    fits: int = 0
+    #: the echoes of the last fit_window are those of a thin thing standing still (see PersonTracker._fit)
+    static: bool = False
     x: float = 0.0
     y: float = 0.0
     vx: float = 0.0
@@ -142,6 +174,7 @@ class PersonTracker:
         self._my = np.array([m.y for m in self.mounts], dtype=float)
         self._yaw = np.array([m.yaw for m in self.mounts], dtype=float)
         half = np.array([m.field_of_view / 2 for m in self.mounts], dtype=float)
+        self._half = [float(h) for h in half]
         self._cos_half = np.cos(half) - 1e-9  # the whole cone, its edges included (rounding)
         self._cos_inner = np.cos(half * c.free_cone)
         self._max_range = np.array([m.max_range for m in self.mounts], dtype=float)
@@ -151,8 +184,8 @@ class PersonTracker:
         self._offsets = half[:, None] * c.arc_spread * spread[None, :]
         # The readings remembered, a ring: sonar position and axis (ground frame), how far it saw empty, when.
         capacity = n * max(2, int(math.ceil(c.free_window * 12.0)) + 2)
-        self._sx, self._sy, self._ax, self._ay, self._reach, self._stamp, self._cos, self._cos_in = (
-            np.zeros(capacity) for _ in range(8))
+        self._sx, self._sy, self._ax, self._ay, self._reach, self._stamp, self._cos, self._cos_in, self._half_of = (
+            np.zeros(capacity) for _ in range(9))
         self._stamp[:] = -math.inf
         self._next = 0
         self._tracks: list[_Track] = []
@@ -181,8 +214,10 @@ class PersonTracker:
         sy = y + sin_t * self._mx + cos_t * self._my
         yaw = self._yaw + th
         echo = known & (r <= self._max_range)
+        touched: list[_Track] = []
         if echo.any():
-            self._take_echoes(np.flatnonzero(echo), np.maximum(r[echo], self._min_range[echo]), sx, sy, yaw, stamp)
+            touched = self._take_echoes(np.flatnonzero(echo), np.maximum(r[echo], self._min_range[echo]), sx, sy,
+                                        yaw, stamp)
         # then remember what each reading saw empty (after: a reading is no evidence about itself)
         reach = np.where(echo, r, self._max_range) - c.free_tolerance
         for k in np.flatnonzero(known):
@@ -191,11 +226,15 @@ class PersonTracker:
             self._sx[i], self._sy[i] = sx[k], sy[k]
             self._ax[i], self._ay[i] = math.cos(yaw[k]), math.sin(yaw[k])
             self._reach[i], self._stamp[i], self._cos[i] = reach[k], stamp, self._cos_half[k]
-            self._cos_in[i] = self._cos_inner[k]
+            self._cos_in[i], self._half_of[i] = self._cos_inner[k], self._half[k]
+        for track in touched:  # with this batch's readings among what was seen empty
+            self._fit(track, stamp)
+            if not track.trail or math.dist(track.trail[-1][1:], (track.x, track.y)) >= c.trail_spacing:
+                track.trail.append((stamp, track.x, track.y))
         self._forget(stamp)
 
     def _take_echoes(self, which: np.ndarray, r: np.ndarray, sx: np.ndarray, sy: np.ndarray, yaw: np.ndarray,
-                     stamp: float) -> None:
+                     stamp: float) -> list[_Track]:
         c = self.config
         # the places each echo can come from (echoes x samples), and the rays to them
         angles = yaw[which][:, None] + self._offsets[which]
@@ -206,17 +245,30 @@ class PersonTracker:
         # a person's centre, behind each place along its ray
         cx, cy = px + c.radius * ux, py + c.radius * uy
         middle = c.arc_samples // 2
+        touched: list[_Track] = []
         for e in np.flatnonzero(moved_in):  # the others are static surfaces' echoes: no one's position
             track, sample = self._nearest_track(cx[e], cy[e], stamp)
             if track is None:
                 self._tracks.append(track := _Track())
                 sample = middle
             track.positions.append((stamp, float(cx[e, sample]), float(cy[e, sample])))
+            k = int(which[e])
+            track.echoes.append((stamp, float(sx[k]), float(sy[k]), float(yaw[k]), self._half[k], float(r[e])))
             if not track.moved_in or track.moved_in[-1] != stamp:
                 track.moved_in.append(stamp)
-                if not track.trail or math.dist(track.trail[-1][1:], track.positions[-1][1:]) >= c.trail_spacing:
-                    track.trail.append(track.positions[-1])
-            self._fit(track, stamp)
+            if track not in touched:
+                touched.append(track)
+                self._place(track, stamp)
+        return touched
+
+    @staticmethod
+    def _place(track: _Track, stamp: float) -> None:
+        """The track's estimate brought to ``stamp``: walking on as fitted, or where its last echo put it."""
+        if track.fitted:
+            track.x, track.y = track.predicted(stamp)
+        else:
+            track.x, track.y = track.positions[-1][1], track.positions[-1][2]
+        track.seen = stamp
 
     def _seen_empty(self, px: np.ndarray, py: np.ndarray, sx: np.ndarray, sy: np.ndarray, yaw: np.ndarray,
                     stamp: float) -> np.ndarray:
@@ -251,26 +303,69 @@ class PersonTracker:
         return best, best_k
 
     def _fit(self, track: _Track, stamp: float) -> None:
-        """The track's centre now and its velocity: a least-squares line through its recent positions."""
+        """The track's centre now, its velocity and how well they explain its echoes (:meth:`_fit_echoes`), from
+        the walk as it was and a least-squares line through its recent positions (the places on its echoes' arcs
+        nearest where it was predicted); and whether one thin thing standing still explains them as well."""
         c = self.config
         recent = [p for p in track.positions if stamp - p[0] <= c.fit_window]
         n = len(recent)
         track.seen = stamp
         if n < 3 or recent[-1][0] - recent[0][0] < 0.15:
-            # too few to say how they walk: where the last echo put them, walking on as before
-            track.x, track.y = recent[-1][1], recent[-1][2]
-            return
+            return  # too few to say how they walk: where _place put them, walking on as before
         ts = [p[0] - stamp for p in recent]
         mt = sum(ts) / n
         stt = sum((t - mt) ** 2 for t in ts)
-        out = []
+        line = []
         for j in (1, 2):
             vs = [p[j] for p in recent]
             mv = sum(vs) / n
             slope = sum((t - mt) * (v - mv) for t, v in zip(ts, vs)) / stt
-            out.append((mv - slope * mt, slope, sum((v - (mv + slope * (t - mt))) ** 2 for t, v in zip(ts, vs))))
-        (track.x, track.vx, ex), (track.y, track.vy, ey) = out
-        track.rms = math.sqrt((ex + ey) / n)
+            line += [mv - slope * mt, slope]
+        x, vx, y, vy = line
+        starts = [(x, y, vx, vy)]
+        if track.fitted:
+            starts.append((track.x, track.y, track.vx, track.vy))
+        if track.fits % c.fit_search == 0:
+            starts += [(x, y, 1.2 * math.cos(a), 1.2 * math.sin(a)) for a in np.arange(8) * math.pi / 4]
+        track.fits += 1
+        echoes = np.array([q for q in track.echoes if stamp - q[0] <= c.fit_window])
+        echoes[:, 0] -= stamp
+        track.x, track.y, track.vx, track.vy, track.rms = self._fit_echoes(echoes, stamp, starts)
+        track.static = _thin_and_still(echoes, c)
+        track.fitted = True
+
+    def _fit_echoes(self, echoes: np.ndarray, stamp: float, starts: list[tuple[float, float, float, float]]
+                    ) -> tuple[float, float, float, float, float]:
+        """The straight walk (centre at ``stamp``, velocity) that best explains ``echoes`` (time before ``stamp``,
+        sonar x, y, axis, half-width, range) and the other readings of then, from the best of ``starts``; and its
+        misfit (rms, m).
+
+        An echo says "at this range, somewhere in my cone": its range is the
+        walk's distance from the sonar less a person's radius, and its bearing
+        anywhere within the cone's half-width (widened by the person's own
+        angular size). Every other reading of then says where they were not:
+        inside its cone, nearer than it saw. One sonar alone hears them only in
+        the middle of its cone; two neighbours together, only where their cones
+        meet. (The place on each arc nearest the track's prediction - what the
+        positions hold - cannot say which way along the arc they walk: from a
+        wrong first guess it confirms itself.)
+        """
+        c = self.config
+        age = stamp - self._stamp
+        use = np.flatnonzero((age >= 0.0) & (age <= -echoes[:, 0].min() + 1e-9))
+        # only the readings whose cones come near where the track has been (it walks at most a few metres)
+        mx, my = float(np.mean(echoes[:, 1] + echoes[:, 5] * np.cos(echoes[:, 3]))), \
+            float(np.mean(echoes[:, 2] + echoes[:, 5] * np.sin(echoes[:, 3])))
+        dx, dy = mx - self._sx[use], my - self._sy[use]
+        dist = np.hypot(dx, dy)
+        along = (dx * self._ax[use] + dy * self._ay[use]) / np.maximum(dist, 1e-6)
+        use = use[(along >= math.cos(c.fit_reach_angle)) & (self._reach[use] > dist - c.fit_reach)]
+        empty = (self._stamp[use] - stamp, self._sx[use], self._sy[use], self._ax[use], self._ay[use],
+                 self._reach[use], self._half_of[use])
+        walk = _Walk(echoes, empty, c)
+        fits, costs, data = walk.solve(np.asarray(starts, dtype=float), c.fit_iterations)
+        k = int(np.argmin(costs))
+        return (*(float(v) for v in fits[k]), math.sqrt(float(data[k]) / len(echoes)) * c.fit_range)
 
     def _forget(self, now: float) -> None:
         """Drop the tracks not seen for ``memory``, and the younger of two that have come to one place (one person
@@ -304,7 +399,7 @@ class PersonTracker:
         for t in self._tracks:
             if now - t.seen > c.memory or len(t.moved_in) < c.confirm_hits:
                 continue
-            if t.moved_in[-1] - t.moved_in[0] < c.confirm_span - 1e-9 or t.rms > c.fit_rms:
+            if t.moved_in[-1] - t.moved_in[0] < c.confirm_span - 1e-9 or t.rms > c.fit_rms or t.static:
                 continue
             speed = math.hypot(t.vx, t.vy)
             if not c.min_speed <= speed <= c.max_speed or math.hypot(t.vx - rvx, t.vy - rvy) < c.riding_speed:
@@ -313,3 +408,125 @@ class PersonTracker:
             trail = tuple((px, py) for stamp, px, py in t.trail if now - stamp <= c.trail_time)
             out.append(Person(x, y, t.vx, t.vy, t.seen, trail))
         return out
+
+
+def _thin_and_still(echoes: np.ndarray, c: PeopleConfig, iterations: int = 6) -> bool:
+    """Whether one thin thing standing still explains ``echoes`` (dt, sonar x, y, axis, half-width, range): each
+    range its distance from the sonar, each within its cone, to ``static_rms``.
+
+    What a post is to the readings that saw empty where it stands: nothing. A
+    post a few centimetres thick slips between what a beam hears (between a
+    simulated sonar's rays, past a real one's weak cone edge) until the robot
+    is near, then its echo comes where earlier readings saw nothing - the very
+    sign of someone walking in; a walk fitted to those readings makes it one.
+    A person heard is no thin thing, but someone whose echoes a still point
+    explains walks round the robot at one distance, and comes no nearer.
+    """
+    _, sx, sy, yaw, half, r = echoes.T
+    ax, ay = np.cos(yaw), np.sin(yaw)
+    p = np.array([np.mean(sx + r * ax), np.mean(sy + r * ay)])
+    for _ in range(iterations):
+        dx, dy = p[0] - sx, p[1] - sy
+        d = np.maximum(np.hypot(dx, dy), 1e-6)
+        off = np.arctan2(ax * dy - ay * dx, ax * dx + ay * dy)
+        out = np.maximum(np.abs(off) - half, 0.0)
+        ux, uy = dx / d, dy / d
+        res = np.concatenate((d - r, out * d))
+        s = np.sign(off) * (out > 0.0)
+        jac = np.concatenate((np.stack((ux, uy), 1), np.stack((-uy * s + out * ux, ux * s + out * uy), 1)))
+        h = jac.T @ jac + 1e-9 * np.eye(2)
+        p = p - np.linalg.solve(h, jac.T @ res)
+    dx, dy = p[0] - sx, p[1] - sy
+    d = np.hypot(dx, dy)
+    off = np.arctan2(ax * dy - ay * dx, ax * dx + ay * dy)
+    res = np.concatenate((d - r, np.maximum(np.abs(off) - half, 0.0) * d))
+    return bool(math.sqrt(float(res @ res) / len(r)) <= c.static_rms)
+
+
+class _Walk:
+    """Straight walks' misfit to a track's echoes and to what the other readings saw empty (see
+    PersonTracker._fit_echoes): a small Levenberg-Marquardt fit of (x, y, vx, vy) - the centre at the latest
+    stamp, the velocity - from several starts at once (the arrays are small: numpy's cost is per operation, so
+    ten starts cost about what one does). The echoes come first in the arrays, the readings after."""
+
+    def __init__(self, echoes: np.ndarray, empty: tuple[np.ndarray, ...], config: PeopleConfig) -> None:
+        c = self.c = config
+        n = len(echoes)
+        dt, sx, sy, yaw, half, r = echoes.T
+        ndt, nsx, nsy, nax, nay, nreach, nhalf = empty
+        self.dt, self.sx, self.sy = np.concatenate((dt, ndt)), np.concatenate((sx, nsx)), np.concatenate((sy, nsy))
+        self.ax, self.ay = np.concatenate((np.cos(yaw), nax)), np.concatenate((np.sin(yaw), nay))
+        self.half, self.r = np.concatenate((half, nhalf)), np.concatenate((r, nreach))
+        #: how far off its axis a person is heard: an echo's cone widened by their whole radius, a reading that
+        #: saw empty by ``heard_radius``
+        self.grow = np.concatenate((np.full(n, c.radius), np.full(len(ndt), c.heard_radius)))
+        self.echo = np.arange(len(self.dt)) < n
+
+    def _misfit(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The misfit (sum of squares) of each walk of ``p`` (K x 4), and its Gauss-Newton matrix and gradient
+        (K x 4 x 4, K x 4)."""
+        c = self.c
+        echo = self.echo
+        x, y, vx, vy = (p[:, j, None] for j in range(4))
+        dx = x + vx * self.dt - self.sx
+        dy = y + vy * self.dt - self.sy
+        d = np.maximum(np.hypot(dx, dy), 1e-6)
+        off = np.arctan2(self.ax * dy - self.ay * dx, self.ax * dx + self.ay * dy)
+        beyond = np.abs(off) - self.half - np.arcsin(np.minimum(1.0, self.grow / np.maximum(d, self.grow)))
+        deep = self.r - (d - c.radius)  # a reading: how far nearer than it saw
+        side = -beyond * d  # a reading: how far inside its cone
+        inside = np.minimum(deep, side)
+        # an echo: the range to the nearest point of them its cone holds - along the cone's edge when their
+        # centre lies outside it (a person at the edge is heard farther off than their nearest point)
+        edge = np.maximum(np.abs(off) - self.half, 0.0)
+        cos_e, sin_e = np.cos(edge), np.sin(edge)
+        q = np.sqrt(np.maximum(c.radius ** 2 - (d * sin_e) ** 2, 4e-4))
+        r1 = np.where(echo, d * cos_e - q - self.r, 0.0) / c.fit_range  # the echoes' ranges
+        r2 = np.where(echo, np.maximum(beyond, 0.0) * d, np.maximum(inside, 0.0)) / c.fit_bearing  # cones
+        cost = (r1 * r1).sum(axis=1) + (r2 * r2).sum(axis=1)  # the walking speed's below (see solve)
+        ux, uy = dx / d, dy / d  # d(distance)/d(x, y); times dt: /d(vx, vy)
+        sign = np.sign(off) / d
+        bx, by = -uy * sign, ux * sign  # d|bearing|/d(x, y)
+        gx, gy = bx * d + beyond * ux, by * d + beyond * uy  # d(beyond * d)/d(x, y)
+        deep_side = deep <= side
+        w2 = np.where(echo, (beyond > 0.0) * 1.0, (inside > 0.0) * -1.0) / c.fit_bearing
+        j2x = w2 * np.where(echo | ~deep_side, gx, ux)
+        j2y = w2 * np.where(echo | ~deep_side, gy, uy)
+        along_d = np.where(echo, cos_e + d * sin_e ** 2 / q, 0.0) / c.fit_range  # d(range)/d(distance)
+        along_e = np.where(echo & (edge > 0.0), d * sin_e * (d * cos_e / q - 1.0), 0.0) / c.fit_range  # /d(edge)
+        j1x, j1y = along_d * ux + along_e * bx, along_d * uy + along_e * by
+        jac = np.stack((np.concatenate((j1x, j2x), 1), np.concatenate((j1y, j2y), 1)), axis=2)  # (K, 2M, 2)
+        t2 = np.concatenate((self.dt, self.dt))
+        jac = np.concatenate((jac, jac * t2[None, :, None]), axis=2)  # (K, 2M, 4)
+        res = np.concatenate((r1, r2), 1)
+        h = np.matmul(jac.transpose(0, 2, 1), jac)
+        g = np.matmul(jac.transpose(0, 2, 1), res[..., None])[..., 0]
+        h[:, 2, 2] += 1.0 / c.fit_speed ** 2
+        h[:, 3, 3] += 1.0 / c.fit_speed ** 2
+        g[:, 2:] += p[:, 2:] / c.fit_speed ** 2
+        return cost, h, g
+
+    def solve(self, starts: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each start fitted; their walks and misfits (the echoes' and readings', without the speed's)."""
+        p = np.array(starts, dtype=float)
+        lam = np.full(len(p), 1e-3)
+        speed = 1.0 / self.c.fit_speed ** 2
+        data, h, g = self._misfit(p)
+        cost = data + speed * (p[:, 2] ** 2 + p[:, 3] ** 2)
+        eye = np.eye(4)
+        for k in range(iterations):
+            if k == 2 and len(p) > 2:  # the two best go on (a start far off stays far off)
+                keep = np.argsort(cost)[:2]
+                p, cost, data, h, g, lam = p[keep], cost[keep], data[keep], h[keep], g[keep], lam[keep]
+            damped = h + lam[:, None, None] * (h * eye + 1e-9 * eye)
+            q = p - np.linalg.solve(damped, g[..., None])[..., 0]
+            dq, hq, gq = self._misfit(q)
+            cq = dq + speed * (q[:, 2] ** 2 + q[:, 3] ** 2)
+            better = cq < cost
+            gain = float(np.max(np.where(better, cost - cq, 0.0)))
+            p, cost, data = np.where(better[:, None], q, p), np.where(better, cq, cost), np.where(better, dq, data)
+            h, g = np.where(better[:, None, None], hq, h), np.where(better[:, None], gq, g)
+            lam = np.where(better, lam * 0.3, lam * 10.0)
+            if k >= 2 and gain < 1e-3 * (1.0 + float(cost.min())):
+                break
+        return p, cost, data

@@ -142,3 +142,41 @@ def test_a_box_driven_at_is_no_one_as_its_far_corner_comes_into_a_cone_s_edge(an
         pose = (1.0 * t, 0.0, 0.0)
         tracker.add(sonar_ranges(pose, walls), t, pose)
         assert not tracker.people(t), f"someone at {tracker.people(t)} at {t:.1f} s"
+
+
+def test_the_way_someone_crossing_the_fan_walks_is_known_within_20_degrees():
+    """Walkers at 1.4 m/s from 2.5-3.5 m ahead-left, five headings across the fan, the robot standing or driving
+    at 0.5 or 1 m/s: the direction the tracker gives them, over the 2 s, is within 20 degrees (median) in all but
+    two of the 45 cases. An echo puts them anywhere across its cone: the place nearest the track's prediction,
+    fitted to a line, made a wrong first guess confirm itself (10 of these 45 were over 20 degrees)."""
+    off = []
+    for heading in (200, 215, 230, 245, 260):
+        for start in ((3.0, 2.0), (2.5, 1.5), (3.5, 2.5)):
+            for speed in (0.0, 0.5, 1.0):
+                a = math.radians(heading)
+                history = run(lambda t: (speed * t, 0.0, 0.0), 2.0,
+                              walkers=[(*start, 1.4 * math.cos(a), 1.4 * math.sin(a))])
+                errors = sorted(abs(math.degrees(math.remainder(math.atan2(p.vy, p.vx) - a, math.tau)))
+                                for _, people, _ in history for p in people)
+                if not errors or errors[len(errors) // 2] > 20.0:
+                    off.append((heading, start, speed, errors[len(errors) // 2] if errors else None))
+    assert len(off) <= 2, off
+
+
+def test_a_thin_post_beside_the_path_is_no_one_walking():
+    """A post 0.1 m wide, 0.1-1.55 m beside the path, driven past at 0.5-1.4 m/s: from afar it slips between what
+    the beam hears, then its echo comes where earlier readings saw nothing - as someone's would. One thin thing
+    standing still explains its echoes, so it is no one (25 of these 90 were someone walking)."""
+    seen = []
+    for k in range(30):
+        side = 0.1 + 0.05 * k
+        for speed in (0.5, 1.0, 1.4):
+            tracker = PersonTracker(FAN)
+            for tick in range(int(7.0 / speed * 10)):
+                t = 0.1 * tick
+                pose = (speed * t, 0.0, 0.0)
+                tracker.add(sonar_ranges(pose, (), [(8.0, side, 0.05)]), t, pose)
+                if tracker.people(t):
+                    seen.append((round(side, 2), speed, round(t, 1)))
+                    break
+    assert not seen, seen
