@@ -558,6 +558,11 @@ class DodgeConfig:
     safe_gap: float = 0.4
     speeds: tuple[float, ...] = (-0.25, 0.0, 0.35, 0.7)
     turn_rates: tuple[float, ...] = (-1.2, -0.6, 0.0, 0.6, 1.2)
+    #: ... and the same arcs at the robot's top speed: someone walking head on at 1.4 m/s from 3 m is there in
+    #: 2 s, and the slow motions alone leave the robot in their line (beside a wall, walked into: competition_field
+    #: generated-hard-5); among motions that keep them all clear, the one nearest the wish is taken, so a fast one
+    #: only when the slower ones do not
+    top_speed: float = 1.2
     #: and the motions that turn first, at these speeds and rates for ``turn_time``, then drive straight on at
     #: ``then_speed``: out of the path of someone walking straight at the robot (an arc that keeps turning comes
     #: back into it within the horizon)
@@ -644,7 +649,8 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
             local = points
         return clear_arc(then, 0.0, c.horizon - turn, local)
 
-    motions: list[Motion] = [(v, w, c.horizon, v) for v in c.speeds for w in c.turn_rates]
+    speeds = (*c.speeds, c.top_speed) if c.top_speed > max(c.speeds) else c.speeds
+    motions: list[Motion] = [(v, w, c.horizon, v) for v in speeds for w in c.turn_rates]
     motions += [(v, w, c.turn_time, c.then_speed) for v in c.turn_speeds for w in c.turn_first_rates]
     if gap((wish[0], wish[1], c.horizon, wish[0])) >= c.safe_gap:
         return None

@@ -47,8 +47,8 @@ from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
 from ..planner.module import PlannerModule
 from ..velocity import VelocityArbiter
-from .avoidance import (AvoidanceConfig, CollisionMonitor, Footprint, MonitorResult, ObstacleMemory, ReactiveAvoider,
-                        dodge)
+from .avoidance import (AvoidanceConfig, CollisionMonitor, DodgeConfig, Footprint, MonitorResult, ObstacleMemory,
+                        ReactiveAvoider, dodge)
 from .obstacle_layer import LayerConfig, SonarObstacleLayer, blind_speed_limit
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
@@ -191,6 +191,7 @@ class TrajectoryModule(Module):
                                                                        stop_distance=p["stop_distance"]))
         self.monitor = CollisionMonitor(self.footprint, stop_distance=p["stop_distance"],
                                         margin=min(p["margin"], 0.05), max_reverse=0.3)
+        self.dodge_config = DodgeConfig(top_speed=p["max_speed"])
         self.layer.reconfigure(LayerConfig(memory_time=p["memory_time"]))
         if self.route is not None:
             self.tracker = RouteTracker(self.route, self.tracker_config)
@@ -452,7 +453,7 @@ class TrajectoryModule(Module):
             slow = self.params["people_speed"] / abs(linear)  # the same arc, slower
             linear, angular = linear * slow, angular * slow
         result = dodge((linear, angular), movers, self.layer.without_people(points), self.footprint,
-                       self.params["margin"], previous=self._dodging) \
+                       self.params["margin"], self.dodge_config, previous=self._dodging) \
             or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
         self._dodging = result.motion or None  # stepping out of someone's way: keep to it while it works
         return result.linear, result.angular, result.action, result.clearance
@@ -471,7 +472,7 @@ class TrajectoryModule(Module):
         """
         points = self.layer.points() if sensed else None
         result = dodge((0.0, 0.0), self.layer.movers(), self.layer.without_people(points), self.footprint,
-                       self.params["margin"], previous=self._dodging) if points is not None else None
+                       self.params["margin"], self.dodge_config, previous=self._dodging) if points is not None else None
         if result is None:
             if self._dodging is not None:
                 self._dodging = None

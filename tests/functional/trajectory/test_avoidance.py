@@ -475,3 +475,39 @@ def test_someone_walking_at_the_robot_is_stepped_away_from_not_waited_for():
     # someone walking away, or passing well clear: nothing to dodge
     assert dodge((0.5, 0.0), [Mover(2.5, 0.0, 1.2, 0.0)], np.zeros((0, 2)), BRUCE, 0.12) is None
     assert dodge((0.5, 0.0), [Mover(2.5, 3.0, -1.2, 0.0)], np.zeros((0, 2)), BRUCE, 0.12) is None
+
+
+@pytest.mark.parametrize("robot_speed", [0.0, 0.5])
+@pytest.mark.parametrize("walker_speed", [1.0, 1.4])
+@pytest.mark.parametrize("offset", [0.0, 0.2])
+def test_someone_walking_head_on_beside_a_wall_is_stepped_away_from_in_time(robot_speed, walker_speed, offset):
+    """The dodge followed tick by tick (the robot speeding up at 0.8 m/s^2, turning at up to 4 rad/s^2) while
+    someone walks straight at it from 3 m, ``offset`` to its left, a wall 0.75 m to its right: it leaves their
+    line before they arrive. From the slow motions alone (0.7 m/s at most) there was no way out in time: walked
+    into (competition_field generated-hard-5, walker_3 along the site's edge)."""
+    from robomagellan.functional.trajectory.avoidance import Mover, dodge
+
+    dt, wall_y = 0.05, -0.75
+    x = y = heading = 0.0
+    v, w = robot_speed, 0.0
+    px, py = 3.0, offset
+    previous, closest = None, math.inf
+    for _ in range(int(4.0 / dt)):
+        c, s = math.cos(heading), math.sin(heading)
+        dx, dy = px - x, py - y
+        walker = Mover(c * dx + s * dy, -s * dx + c * dy, -walker_speed * c, walker_speed * s)
+        along = np.arange(x - 3.0, x + 5.0, 0.1)  # the wall as the sonars and the memory have it
+        wx, wy = c * (along - x) + s * (wall_y - y), -s * (along - x) + c * (wall_y - y)
+        wall = np.column_stack((wx, wy))[(np.hypot(wx, wy) < 4.0) & (wx > -0.3)]
+        step = dodge((robot_speed, 0.0), [walker], wall, BRUCE, 0.12, previous=previous)
+        want_v, want_w = (robot_speed, 0.0) if step is None else (step.linear, step.angular)
+        previous = None if step is None else step.motion or None
+        v = min(want_v, v + 0.8 * dt) if want_v > v else max(want_v, v - 3.0 * dt)
+        w += max(-4.0 * dt, min(4.0 * dt, want_w - w))
+        heading += w * dt
+        x, y = x + v * math.cos(heading) * dt, y + v * math.sin(heading) * dt
+        px -= walker_speed * dt
+        bx, by = c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y)
+        closest = min(closest, float(BRUCE.distance(np.array([[bx, by]]))[0]) - 0.25)
+        assert abs(y - wall_y) > BRUCE.half_width, "into the wall"
+    assert closest > 0.05
