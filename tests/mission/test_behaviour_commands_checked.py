@@ -70,7 +70,7 @@ BEHAVIOUR = """Plan a route (the map is placed), then drive one command of the b
 WALL = ((9.8, 5.0, 10.0, 15.0),)
 
 
-def drive(tmp_path: Path, start: str, linear: float, angular: float):
+def drive(tmp_path: Path, start: str, linear: float, angular: float, extra: str = "", walls=WALL):
     course = write_course(tmp_path / "site", f"""
 time_limit: 40
 start: {start}
@@ -79,7 +79,7 @@ cones:
 gps: {{cep: 0.3}}
 buttons:
   - {{at: 0.5, press: black}}
-""", walls=WALL, width_m=20.0, height_m=20.0)
+""" + extra, walls=walls, width_m=20.0, height_m=20.0)
     fsm = tmp_path / "command.fsm"
     fsm.write_text(BEHAVIOUR.replace("LINEAR", str(linear)).replace("ANGULAR", str(angular)), encoding="utf-8")
     backend = SimBackend(course, "bruce")
@@ -110,3 +110,20 @@ def test_backing_off_from_a_mapped_wall_ahead_is_driven(tmp_path):
     assert backend.truth.collisions == []
     x, _, _ = backend.world.pose()
     assert x > 12.0
+
+
+@pytest.mark.parametrize("linear, angular, what", [(0.0, 0.6, "turning on the spot (procurar_cone)"),
+                                                   (-0.2, 0.0, "backing off (recuar)")])
+def test_a_behaviours_own_command_steps_out_of_the_way_of_someone_walking_into_the_robot(
+        tmp_path, linear, angular, what):
+    """A behaviour's ``set_velocity`` outranks the route follower's, and the person walking at the robot does
+    not know it: while someone is about to walk into it, the robot steps out of their way as the route
+    follower's dodge would, then the behaviour's command goes on. (Before: only a stopped route follower
+    stepped aside; turning on the spot to look for the cone, or backing off slower than they walk, the robot
+    was walked into.)"""
+    report, backend = drive(tmp_path, "{x: 10.0, y: 10.0, heading: 0}", linear, angular, """
+movers:
+  - {name: walker, path: [[10.0, 19.0], [10.0, 1.0]], speed: 1.2}
+""", walls=())
+    assert report["final_state"] == "mover"
+    assert backend.truth.collisions == [], what

@@ -149,8 +149,9 @@ class TrajectoryModule(Module):
         self._health: tuple[tuple[str, str], ...] | None = None
         self._build()
         self._last_cmd = (0.0, 0.0)
-        #: the dodge's motion at the last tick (None when not dodging)
+        #: the dodge's motion at the last tick (None when not dodging), and at the last behaviour's command checked
         self._dodging: tuple[float, ...] | None = None
+        self._dodging_own: tuple[float, ...] | None = None
         #: until when (runtime clock) the robot keeps to people_speed: someone walking was near
         self._people_near_until = -math.inf
         #: the tracker's last command (None before the first tick on a route)
@@ -270,11 +271,35 @@ class TrajectoryModule(Module):
         return self.monitor.check(linear, angular, points)
 
     def _checked(self, linear: float, angular: float) -> tuple[float, float]:
+        linear, angular = self._out_of_the_way(linear, angular)
         checked = self.check_command(linear, angular)
         if checked.reason and checked.reason != self._command_refused:
             self.report(command_refused=checked.reason)
         self._command_refused = checked.reason
         return checked.linear, checked.angular
+
+    def _out_of_the_way(self, linear: float, angular: float) -> tuple[float, float]:
+        """A behaviour's own command, or the dodge's while someone is about to walk into the robot.
+
+        The behaviour's ``set_velocity`` outranks the route follower's
+        request - a search turning on the spot (procurar_cone), a back-off
+        (recuar) - and the person walking at the robot does not know it: the
+        robot steps out of their way as a stopped or following robot does,
+        then the behaviour's command goes on. Through the blind sonars' limit
+        here and the collision monitor after, like any command.
+        """
+        movers = self.layer.movers()
+        result = None
+        if movers:
+            result = dodge((linear, angular), movers, self.layer.without_people(self.layer.points()),
+                           self.footprint, self.params["margin"], self.dodge_config, previous=self._dodging_own)
+        self._dodging_own = None if result is None else result.motion or None
+        if result is None:
+            return linear, angular
+        if self._dodging_own is not None:
+            self.report(avoidance=result.action, people=len(self.layer.people))
+        linear, angular, _ = self._blind_limits(result.linear, result.angular, list(self.layer.blind))
+        return linear, angular
 
     def _mapped_points(self) -> np.ndarray:
         """Body-frame points of the map's obstacles near the robot (of each map cell, its point nearest the
@@ -468,7 +493,9 @@ class TrajectoryModule(Module):
         otherwise come within its safe gap, checked by the collision monitor
         and the blind sonars' limit as any command; without a pose the layer
         can trust (stale odometry and estimate) it stays still. A behaviour's
-        own ``set_velocity`` and the camera approach outrank this request.
+        own ``set_velocity`` and the camera approach outrank this request
+        (and step aside themselves: :meth:`_out_of_the_way`, the approach's
+        own dodge).
         """
         points = self.layer.points() if sensed else None
         result = dodge((0.0, 0.0), self.layer.movers(), self.layer.without_people(points), self.footprint,
