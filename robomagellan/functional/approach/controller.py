@@ -10,7 +10,12 @@ How it drives:
   placed there with the pose at its frame's time and smooths a running
   estimate of where the cone stands. The steering then uses the estimate seen
   from the current pose, every tick: no step between camera frames, no lag
-  from the camera's latency.
+  from the camera's latency. Detections more than ``jump_distance`` from
+  the estimate are of something else - another cone, a false one - or the
+  estimate was wrong: they take it over only when ``reacquire_frames`` of
+  them in a row agree while the estimate itself is out of view, so one
+  false sighting does not pull the robot off the cone, and a false target
+  does not hide the cone seen instead.
 - **Tracking.** Yaw rate proportional to the bearing, saturated; forward
   speed from a profile that slows with distance (and never asks to brake
   harder than ``deceleration``) down to ``touch_speed`` for the last
@@ -78,9 +83,11 @@ class ApproachConfig:
     stale_timeout: float = 0.5  # s
     #: weight of a new detection in the target estimate (1 = use only the newest)
     smoothing: float = 0.5
-    #: a detection this far from the estimate starts a new one (another cone, or a bad estimate) - unless the
-    #: estimate is within ``lock_distance`` of the camera: so close, the cone fills the frame or has left it,
-    #: and a cone seen far away is another one (the next waypoint behind the one being touched)
+    #: a detection this far from the estimate is of something else (another cone, a false one, or the estimate
+    #: was wrong): it replaces the estimate once ``reacquire_frames`` such detections in a row agree with each
+    #: other while the estimate itself is out of view - never while creeping within ``lock_distance`` of the
+    #: camera: so close, the cone has left the frame, and a cone seen far away is another one (the next
+    #: waypoint behind the one being touched)
     jump_distance: float = 1.0  # m
     lock_distance: float = 2.5  # m
     creep_distance: float = 1.0  # m
@@ -133,6 +140,8 @@ class ApproachController:
         self._creep_budget = (0.0, 0.0)  # (m, s)
         self._search_direction = 1.0
         self._pressed_since: float | None = None
+        #: what the detections far from the target agree on: (x, y), how many in a row, frame time of the last
+        self._rival: tuple[tuple[float, float], int, float] | None = None
 
     # Inputs ------------------------------------------------------------------
 
@@ -199,16 +208,42 @@ class ApproachController:
         z = (cam_x + cone.distance * math.cos(heading), cam_y + cone.distance * math.sin(heading))
         t = self._target
         if t is not None and math.hypot(z[0] - t[0], z[1] - t[1]) > c.jump_distance:
-            if math.hypot(t[0] - cam_x, t[1] - cam_y) <= c.lock_distance:
+            if self.mode is ApproachMode.CREEPING and math.hypot(t[0] - cam_x, t[1] - cam_y) <= c.lock_distance:
                 return  # another cone, farther away: this one is nearly touched
-            self._target = z
+            if not self._rival_wins(z, cone.stamp):
+                return
+            self._target, self._run = self._rival[0], self._rival[1]  # type: ignore[index]  # it won
+            self._rival = None
         elif t is None:
             self._target = z
+            self._run += 1
         else:
             k = c.smoothing
             self._target = (t[0] + k * (z[0] - t[0]), t[1] + k * (z[1] - t[1]))
+            self._rival = None  # the target seen again: what was seen elsewhere is no longer in a row
+            self._run += 1
         self._seen_at = cone.stamp
-        self._run += 1
+
+    def _rival_wins(self, z: tuple[float, float], stamp: float) -> bool:
+        """Count a detection far from the target toward the rival it agrees with; True when the rival takes over.
+
+        One sighting of something else does not move the target, nor does the
+        target lock out what is seen instead of it: real_conditions seed 0 -
+        the approach started from a false cone at 1.4 m (the end of a brick
+        wall at the frame's edge), and every frame of the real cone 2.6 m off
+        was taken for "another cone, farther away" while the robot searched
+        round toward the false one.
+        """
+        c = self.config
+        rival = self._rival
+        if rival is not None and math.hypot(z[0] - rival[0][0], z[1] - rival[0][1]) <= c.jump_distance \
+                and stamp - rival[2] <= c.detection_timeout:
+            k = c.smoothing
+            (rx, ry), hits = rival[0], rival[1] + 1
+            self._rival = ((rx + k * (z[0] - rx), ry + k * (z[1] - ry)), hits, stamp)
+        else:
+            self._rival = (z, 1, stamp)
+        return self._rival[1] >= c.reacquire_frames and stamp - self._seen_at > c.detection_timeout
 
     @property
     def target(self) -> tuple[float, float] | None:

@@ -38,6 +38,8 @@ class CameraModel:
     blind: list[tuple[float, float]] = field(default_factory=list)
     #: after this time the camera publishes nothing at all (the vision module died)
     dies_at: float = math.inf
+    #: (x, y, start, end): a false cone at (x, y) in the world, seen instead of the cone from start to end (s)
+    phantoms: list[tuple[float, float, float, float]] = field(default_factory=list)
 
 
 @dataclass
@@ -70,15 +72,17 @@ class KinematicWorld:
 
     # Geometry -------------------------------------------------------------
 
-    def cone_in_body(self, pose: Pose2D | None = None) -> tuple[float, float]:
+    def cone_in_body(self, pose: Pose2D | None = None, at: tuple[float, float] | None = None) -> tuple[float, float]:
+        """The cone (or the point ``at``) in the robot's body frame."""
         p = pose or self.pose
-        dx, dy = self.cone[0] - p.x, self.cone[1] - p.y
+        cx, cy = at or self.cone
+        dx, dy = cx - p.x, cy - p.y
         c, s = math.cos(p.theta), math.sin(p.theta)
         return c * dx + s * dy, -s * dx + c * dy
 
-    def seen_from_camera(self, pose: Pose2D | None = None) -> tuple[float, float]:
-        """(distance, bearing) of the cone's axis from the camera."""
-        fwd, left = self.cone_in_body(pose)
+    def seen_from_camera(self, pose: Pose2D | None = None, at: tuple[float, float] | None = None) -> tuple[float, float]:
+        """(distance, bearing) of the cone's axis (or of the point ``at``) from the camera."""
+        fwd, left = self.cone_in_body(pose, at)
         fwd -= self.camera_forward
         return math.hypot(fwd, left), math.atan2(left, fwd)
 
@@ -136,6 +140,9 @@ class KinematicWorld:
                 image_pub.publish(Image(data=frame, horizontal_fov=fov, stamp=stamp))
                 continue
             distance, bearing = self.seen_from_camera(pose)
+            for x, y, start, end in cam.phantoms:
+                if start <= stamp < end:
+                    distance, bearing = self.seen_from_camera(pose, (x, y))
             visible = (abs(bearing) <= cam.half_fov and cam.min_distance <= distance <= cam.max_distance
                        and not any(a <= stamp < b for a, b in cam.blind))
             if visible:

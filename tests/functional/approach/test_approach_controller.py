@@ -249,6 +249,8 @@ def test_a_cone_glimpsed_once_as_the_approach_starts_and_then_out_of_view_is_tur
         t += 0.05
         cmd = ctl.update(t, ConeDetection(found=False, stamp=t - 0.05), t, Pose2D(theta=theta))
     assert cmd.mode is ApproachMode.SEARCHING and cmd.angular * side > 0.0 and cmd.linear == 0.0
+    t += 0.05  # turned back toward it: the frames below are taken from here
+    cmd = ctl.update(t, ConeDetection(found=False, stamp=t - 0.05), t, Pose2D(theta=side * 0.3))
     for k in range(2):  # back in view, twice
         t += 0.05
         seen = ConeDetection(found=True, bearing=side * 0.1, distance=5.4, confidence=1.0, stamp=t - 0.05)
@@ -307,3 +309,38 @@ def test_the_sighting_that_started_the_approach_is_turned_toward_not_waited_for(
     assert ApproachMode.SEARCHING in modes
     turned = next(pose.theta for t, pose, _, _ in world.trace if t >= 2.0)
     assert turned > 0.3  # toward the cone (left), not standing still
+
+
+def test_a_false_cone_the_approach_started_from_gives_way_to_the_cone_seen_instead():
+    # real_conditions seed 0: the behaviour switched to the approach on a false cone 1.4 m off at the frame's
+    # right edge (a brick wall's end), seen for half a second; from then on the camera sees the real cone,
+    # 3 m ahead. The false one, within 2.5 m, locked the target: every frame of the real cone was "another
+    # cone, farther away", and the search turned toward the false one until the cone left the view
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(3.2, 0.0), seed=8,
+                           camera=CameraModel(phantoms=[(1.45, -0.75, 0.0, 0.6)], bearing_noise=0.0))
+    approach, modes = run_approach(world, until=12.0)
+    assert world.touched_at is not None and world.touched_at < 8.0
+    # it turned toward the false cone while it was seen there, not round past it looking for it
+    assert min(pose.theta for _, pose, _, _ in world.trace) > math.radians(-30.0)
+
+
+def test_a_far_cone_seen_while_creeping_onto_a_near_one_does_not_take_the_target():
+    # the bonus cone left the bottom of the frame 0.9 m out; the camera then sees the next cone 6 m behind it:
+    # the creep goes on to touch the near one
+    world = KinematicWorld(start=(0.0, 0.0, 0.0), cone=(3.0, 0.0), seed=9,
+                           camera=CameraModel(min_distance=0.9, phantoms=[(9.0, 0.3, 0.0, 99.0)]))
+    world.camera.phantoms = []  # seen only once the cone itself has gone below the frame: set below
+
+    rt, approach = approach_runtime(world)
+    modes = []
+
+    async def main(rt):
+        await start(rt, world, approach)
+        while rt.clock.now() < 12.0 and world.touched_at is None:
+            await rt.clock.sleep(0.05)
+            if approach.last_command.mode is ApproachMode.CREEPING and not world.camera.phantoms:
+                world.camera.phantoms = [(9.0, 0.3, rt.clock.now(), 99.0)]
+            modes.append(approach.last_command.mode)
+
+    rt.run(main)
+    assert ApproachMode.CREEPING in modes and world.touched_at is not None
