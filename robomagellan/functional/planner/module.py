@@ -221,6 +221,9 @@ class PlannerModule(Module):
         self._current_route: Path | None = None
         #: echoes left out of the last insertions because the map explains them
         self.explained_echoes = 0
+        #: echoes left out of the insertions because they are of people walking (see leave_out_people)
+        self.people_echoes = 0
+        self._echoes_of_people: Callable[[np.ndarray], np.ndarray] | None = None
 
     @staticmethod
     def parameters_for(profile: RobotProfile) -> dict[str, Any]:
@@ -291,15 +294,25 @@ class PlannerModule(Module):
         self._wake.set()
         return ""
 
+    def leave_out_people(self, echoes_of_people: Callable[[np.ndarray], np.ndarray]) -> None:
+        """From now on ``echoes_of_people(points)`` tells which sonar echoes are of people walking: ``points``
+        are the echoes' surfaces (N x 2, the robot's body frame), the answer a boolean mask (the route
+        follower's people tracker: :meth:`~..trajectory.obstacle_layer.SonarObstacleLayer.echoes_of_people`)."""
+        self._echoes_of_people = echoes_of_people
+
     def insert_sonar_obstacles(self, inflation: float, all_echoes: bool = False) -> str:
         """The current sonar echoes become temporary obstacles for the next plan; returns a warning or ''.
 
         Echoes the map may explain - within their own uncertainty, the
         robot's position error included, of an obstacle of the map - are
         left out (:func:`.obstacles.explained_by_map`), unless ``all_echoes``
-        (the robot is blocked: whatever is in the way goes in). Ignored
-        while calculating, refused during the cool-down after a plan that
-        used obstacles.
+        (the robot is blocked: whatever is in the way goes in). People's
+        echoes (:meth:`leave_out_people`) are left out either way: someone
+        walking past is gone in seconds, the route planned round them is
+        kept for minutes (a plan is replaced only when blocked or clearly
+        shorter), and the dodge and the slow-down near people answer them.
+        Ignored while calculating, refused during the cool-down after a plan
+        that used obstacles.
         """
         self._need()
         if self.calculating:
@@ -316,6 +329,10 @@ class PlannerModule(Module):
         if self._transform is None:
             return f"sonar obstacles not inserted: {self._frames_problem()}"
         echoes = self._echoes()
+        if echoes and self._echoes_of_people is not None:
+            theirs = self._echoes_of_people(echo_points_of((0.0, 0.0, 0.0), echoes))
+            self.people_echoes += int(theirs.sum())
+            echoes = [e for e, t in zip(echoes, theirs) if not t]
         if echoes and not all_echoes and self._site is not None:
             surfaces = echo_points_of((pose.x, pose.y, pose.theta), echoes)
             sx, sy = self._transform.inverse(surfaces[:, 0], surfaces[:, 1])
@@ -329,7 +346,8 @@ class PlannerModule(Module):
         mx, my = self._transform.inverse(local[:, 0], local[:, 1])
         self._obstacles.append((np.column_stack([mx, my]), float(inflation)))
         self._obstacles_version += 1
-        self.report(obstacles=sum(len(c) for c, _ in self._obstacles), explained_echoes=self.explained_echoes)
+        self.report(obstacles=sum(len(c) for c, _ in self._obstacles), explained_echoes=self.explained_echoes,
+                    people_echoes=self.people_echoes)
         return ""
 
     def _position_sigma(self) -> float:

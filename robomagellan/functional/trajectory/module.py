@@ -368,6 +368,8 @@ class TrajectoryModule(Module):
             arbiter = self.runtime.module(VelocityArbiter)
             for source in GUARDED_SOURCES:
                 arbiter.guard(source, self._checked)
+        if self.runtime.has_module(PlannerModule):  # people walking are no obstacles for the map
+            self.runtime.module(PlannerModule).leave_out_people(self.layer.echoes_of_people)
         period = 1.0 / self.params["rate"]
         k = 0
         async for now in self.clock.rate(self.params["rate"]):

@@ -407,8 +407,7 @@ class SonarObstacleLayer:
         return echoes if not len(points) else np.vstack((points, echoes))
 
     def without_people(self, points: np.ndarray) -> np.ndarray:
-        """``points`` (body frame) but for the people's own echoes: those near where each person is, or walked
-        over the last seconds (:attr:`~.people.Person.trail`).
+        """``points`` (body frame) but for the people's own echoes (:meth:`echoes_of_people`).
 
         What the dodge steps out of someone's way against: it takes them as walking on
         (:meth:`movers`), and the echoes they left behind - kept for seconds by the memory - are no wall.
@@ -416,8 +415,14 @@ class SonarObstacleLayer:
         slowly into their line instead (competition_field generated-hard-5 seed 2). The collision monitor
         and the avoider still have every point.
         """
+        return points[~self.echoes_of_people(points)] if len(points) else points
+
+    def echoes_of_people(self, points: np.ndarray) -> np.ndarray:
+        """Which of ``points`` (N x 2, body frame) are people's own echoes (a boolean mask): those near where
+        each person is, or walked over the last seconds (:attr:`~.people.Person.trail`)."""
+        theirs = np.zeros(len(points), dtype=bool)
         if not self.people or not len(points):
-            return points
+            return theirs
         x, y, th = self.pose
         c, s = math.cos(th), math.sin(th)
         centres = np.array([place for p in self.people for place in ((p.x, p.y), *p.trail)], dtype=float)
@@ -428,11 +433,10 @@ class SonarObstacleLayer:
         maybe = np.flatnonzero((points[:, 0] >= bx.min() - reach) & (points[:, 0] <= bx.max() + reach)
                                & (points[:, 1] >= by.min() - reach) & (points[:, 1] <= by.max() + reach))
         if len(maybe) == 0:
-            return points
+            return theirs
         ex, ey = points[maybe, 0, None] - bx, points[maybe, 1, None] - by
-        keep = np.ones(len(points), dtype=bool)
-        keep[maybe[(ex * ex + ey * ey <= reach * reach).any(axis=1)]] = False
-        return points[keep]
+        theirs[maybe[(ex * ex + ey * ey <= reach * reach).any(axis=1)]] = True
+        return theirs
 
     def movers(self) -> list[Mover]:
         """The people about, in the body frame: where the tracker has them and how they walk.

@@ -387,3 +387,42 @@ def test_the_map_the_backend_already_read_is_copied_not_read_again_and_any_other
     assert same.geo == known.geo and same.resolution == known.resolution
     other = planners_map(SITE_NO_GEO)
     assert [str(p) for p in reads] == [str(SITE_NO_GEO)] and other.geo is None
+
+
+def test_someone_walking_at_the_robot_is_no_obstacle_for_the_map_a_crate_beside_them_is():
+    """desviar_obstaculo inserts the echoes in front: a walker's went in as a wall, and the route planned round
+    them was kept for minutes after they had walked on. The route follower's people tracker tells the planner
+    which echoes are people's; a crate's echo still goes in."""
+    from robomagellan.functional.trajectory.module import TrajectoryModule
+    from tests.functional.trajectory.test_people import FAN, sonar_ranges
+
+    runtime = Runtime(seed=0)
+    runtime.add_module(StandInLocalization).pose = Pose2D(theta=math.pi / 2)  # facing north, in the open
+    planner = runtime.add_module(PlannerModule, map=str(SITE))
+    runtime.add_module(TrajectoryModule)
+    crate = (1.0, 0.9, 0.3)  # ahead and to the right (x east, y north): in us3-us4's cones
+    seen = {}
+
+    async def main(rt):
+        planner.set_goal_gps(*gps_of((5.0, 15.0)))  # 10 m due north
+        await rt.clock.sleep(0.1)
+        for tick in range(20):  # someone walks at the robot from 3.8 m ahead, 0.2 m left of its axis, 1.2 m/s
+            walker = (-0.2, 3.8 - 0.12 * tick, 0.25)
+            now = rt.clock.now()
+            for sonar, r in zip(FAN, sonar_ranges((0.0, 0.0, math.pi / 2), (), [walker, crate])):
+                rt.bus.publish(sonar_topic(sonar.name), sonar.reading(r, now))
+            await rt.clock.sleep(0.1)
+        seen["walker"] = walker[:2]
+        assert planner.insert_sonar_obstacles(0.3) == ""
+        planner.request_route()
+        await until(rt, lambda: planner.route_calculated)
+
+    runtime.run(main, until=30.0)
+    assert runtime.module(TrajectoryModule).layer.people  # the tracker did take them for someone
+    (centres, _), = planner.last_trace.obstacles
+    x, y = planner.last_trace.to_local.apply(centres[:, 0], centres[:, 1])
+    inserted = np.column_stack([x, y])
+    walker_at = np.array(seen["walker"])
+    assert min(np.hypot(*(inserted - walker_at).T)) > 0.6  # nothing where the walker was
+    assert min(np.hypot(*(inserted - crate[:2]).T)) < 0.5  # the crate's echoes went in
+    assert planner.people_echoes > 0
