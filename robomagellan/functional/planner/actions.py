@@ -56,8 +56,8 @@ def set_calculating_route(ctx, value: bool) -> None:
           "also the echoes the map may explain (an obstacle of the map within the echo's uncertainty)")],
     module=MODULE,
     doc="Put the current sonar echoes into the map as temporary obstacles for the next route - but those the map "
-        "already explains, unless all_echoes, and never people walking (the route follower's people tracker "
-        "tells; ignored while calculating; refused for a cool-down after a route that used them).")
+        "already explains and people walking (the route follower's people tracker tells), unless all_echoes "
+        "(ignored while calculating; refused for a cool-down after a route that used them).")
 def insert_us_obstacles_in_map(ctx, obstacle_inflation: float, all_echoes: bool) -> None:
     _warn(ctx, ctx.module(MODULE).insert_sonar_obstacles(obstacle_inflation, all_echoes))
 

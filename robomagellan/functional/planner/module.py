@@ -305,12 +305,15 @@ class PlannerModule(Module):
 
         Echoes the map may explain - within their own uncertainty, the
         robot's position error included, of an obstacle of the map - are
-        left out (:func:`.obstacles.explained_by_map`), unless ``all_echoes``
-        (the robot is blocked: whatever is in the way goes in). People's
-        echoes (:meth:`leave_out_people`) are left out either way: someone
-        walking past is gone in seconds, the route planned round them is
-        kept for minutes (a plan is replaced only when blocked or clearly
-        shorter), and the dodge and the slow-down near people answer them.
+        left out (:func:`.obstacles.explained_by_map`), and so are people's
+        (:meth:`leave_out_people`): someone walking past is gone in seconds,
+        the route planned round them is kept for minutes (a plan is replaced
+        only when blocked or clearly shorter), and the dodge and the
+        slow-down near people answer them - unless ``all_echoes`` (the robot
+        is blocked: whatever is in the way goes in; a robot turning in a gap
+        makes the tracker see people in the gap's own echoes, and left out,
+        the blocked route was planned again as it was: fenced_campus
+        generated-hard-7 seed 1, then a 100 s detour).
         Ignored while calculating, refused during the cool-down after a plan
         that used obstacles.
         """
@@ -329,7 +332,7 @@ class PlannerModule(Module):
         if self._transform is None:
             return f"sonar obstacles not inserted: {self._frames_problem()}"
         echoes = self._echoes()
-        if echoes and self._echoes_of_people is not None:
+        if echoes and not all_echoes and self._echoes_of_people is not None:
             theirs = self._echoes_of_people(echo_points_of((0.0, 0.0, 0.0), echoes))
             self.people_echoes += int(theirs.sum())
             echoes = [e for e, t in zip(echoes, theirs) if not t]

@@ -389,10 +389,10 @@ def test_the_map_the_backend_already_read_is_copied_not_read_again_and_any_other
     assert [str(p) for p in reads] == [str(SITE_NO_GEO)] and other.geo is None
 
 
-def test_someone_walking_at_the_robot_is_no_obstacle_for_the_map_a_crate_beside_them_is():
-    """desviar_obstaculo inserts the echoes in front: a walker's went in as a wall, and the route planned round
-    them was kept for minutes after they had walked on. The route follower's people tracker tells the planner
-    which echoes are people's; a crate's echo still goes in."""
+def _walker_and_crate_inserted(all_echoes: bool):
+    """Someone walks at the standing robot from 3.8 m, 0.2 m left of its axis, beside a crate (ahead, right):
+    the obstacle disc centres the next plan saw, in the ``map`` frame; where the walker was; the crate; the
+    planner."""
     from robomagellan.functional.trajectory.module import TrajectoryModule
     from tests.functional.trajectory.test_people import FAN, sonar_ranges
 
@@ -406,23 +406,39 @@ def test_someone_walking_at_the_robot_is_no_obstacle_for_the_map_a_crate_beside_
     async def main(rt):
         planner.set_goal_gps(*gps_of((5.0, 15.0)))  # 10 m due north
         await rt.clock.sleep(0.1)
-        for tick in range(20):  # someone walks at the robot from 3.8 m ahead, 0.2 m left of its axis, 1.2 m/s
+        for tick in range(20):  # at 1.2 m/s
             walker = (-0.2, 3.8 - 0.12 * tick, 0.25)
             now = rt.clock.now()
             for sonar, r in zip(FAN, sonar_ranges((0.0, 0.0, math.pi / 2), (), [walker, crate])):
                 rt.bus.publish(sonar_topic(sonar.name), sonar.reading(r, now))
             await rt.clock.sleep(0.1)
-        seen["walker"] = walker[:2]
-        assert planner.insert_sonar_obstacles(0.3) == ""
+        seen["walker"] = np.array(walker[:2])
+        seen["people"] = len(rt.module(TrajectoryModule).layer.people)
+        assert planner.insert_sonar_obstacles(0.3, all_echoes) == ""
         planner.request_route()
         await until(rt, lambda: planner.route_calculated)
 
     runtime.run(main, until=30.0)
-    assert runtime.module(TrajectoryModule).layer.people  # the tracker did take them for someone
+    assert seen["people"] == 1  # the tracker did take them for someone
     (centres, _), = planner.last_trace.obstacles
     x, y = planner.last_trace.to_local.apply(centres[:, 0], centres[:, 1])
-    inserted = np.column_stack([x, y])
-    walker_at = np.array(seen["walker"])
-    assert min(np.hypot(*(inserted - walker_at).T)) > 0.6  # nothing where the walker was
-    assert min(np.hypot(*(inserted - crate[:2]).T)) < 0.5  # the crate's echoes went in
+    return np.column_stack([x, y]), seen["walker"], np.array(crate[:2]), planner
+
+
+def test_someone_walking_at_the_robot_is_no_obstacle_for_the_map_a_crate_beside_them_is():
+    """desviar_obstaculo inserts the echoes in front: a walker's went in as a wall, and the route planned round
+    them was kept for minutes after they had walked on. The route follower's people tracker tells the planner
+    which echoes are people's; a crate's echo still goes in."""
+    inserted, walker, crate, planner = _walker_and_crate_inserted(all_echoes=False)
+    assert min(np.hypot(*(inserted - walker).T)) > 0.6  # nothing where the walker was
+    assert min(np.hypot(*(inserted - crate).T)) < 0.5  # the crate's echoes went in
     assert planner.people_echoes > 0
+
+
+def test_a_blocked_robot_inserts_every_echo_people_s_too():
+    """desviar_bloqueio (all_echoes): whatever is in the way goes in - a robot turning in a gap makes the
+    tracker see people in the gap's own echoes, and with them left out the blocked route was planned again as
+    it was (fenced_campus generated-hard-7 seed 1: three times, then a 100 s detour)."""
+    inserted, walker, crate, planner = _walker_and_crate_inserted(all_echoes=True)
+    assert min(np.hypot(*(inserted - walker).T)) < 0.5 and min(np.hypot(*(inserted - crate).T)) < 0.5
+    assert planner.people_echoes == 0
