@@ -40,6 +40,11 @@ from ..functional.vision.weights import DEFAULT_WEIGHTS, DetectorWeights
 EXIT_OK, EXIT_NOT_REPRODUCED, EXIT_BAD_INPUT = 0, 1, 2
 #: simulator frames learnt from by default: the robot drives in the simulator too
 SIMULATED = 800
+#: numpy's BLAS threads while training: OpenBLAS splits a product over its threads, and the sums come out
+#: otherwise - the shipped judge retrained on one thread differs from the file by up to 0.1 in a weight, which
+#: moves detections. The shipped file was made on two (this machine's cores, OpenBLAS's default): pinned there,
+#: a machine with other cores remakes it bit for bit (one with another BLAS or CPU kernel may still differ)
+BLAS_THREADS = 2
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -100,6 +105,15 @@ def _differences(made: DetectorWeights, shipped: DetectorWeights) -> list[str]:
 
 
 def main(args: argparse.Namespace) -> int:
+    # numpy's BLAS on BLAS_THREADS threads whatever the machine's cores: numpy is loaded by now, so its threads
+    # are limited where they are (threadpoolctl), not through OPENBLAS_NUM_THREADS
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+        return _train(args)
+
+
+def _train(args: argparse.Namespace) -> int:
     from ..functional.vision.weights import WeightsError, load_weights
     from ..robot.profile import load_robot
     from ..sim.labelled_frames import description, frames_digest, simulated_frames

@@ -194,3 +194,27 @@ def test_averaged_judges_are_one_network_whose_logit_is_the_mean_of_theirs():
 def test_the_trained_file_holds_the_averaged_judges(trained):
     _, out = trained
     assert load_weights(out).classifier.hidden_weights.shape[1] == JUDGES * 16
+
+
+def test_train_detector_runs_numpys_blas_on_the_threads_the_shipped_file_was_made_on(trained, tmp_path,
+                                                                                    monkeypatch):
+    """OpenBLAS splits a product over its threads and the sums come out otherwise: train-detector runs the BLAS
+    on ``BLAS_THREADS`` threads whatever the machine's default (here a machine of one, as a 1-core one would
+    have), so the file is the same bit for bit wherever ``--check`` remakes it."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from robomagellan.mission import train_detector
+
+    folder, _ = trained
+    seen = []
+    real = train_detector.fit_weights
+
+    def recording(*args, **kwargs):
+        seen.extend(pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_detector, "fit_weights", recording)
+    with threadpool_limits(limits=1, user_api="blas"):
+        assert main(["train-detector", str(folder), "--out", str(tmp_path / "w.npz"), "--simulated", "0"]) == 0
+        assert {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"} == {1}
+    assert seen and set(seen) == {train_detector.BLAS_THREADS} and train_detector.BLAS_THREADS == 2
