@@ -506,8 +506,9 @@ class _Walk:
         g[:, 2:] += p[:, 2:] / c.fit_speed ** 2
         return cost, h, g
 
-    def solve(self, starts: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-        """Each start fitted; their walks and misfits (the echoes' and readings', without the speed's)."""
+    def solve(self, starts: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each start fitted: their walks, their costs (the speed's pull included) and their misfits (the
+        echoes' and readings' alone)."""
         p = np.array(starts, dtype=float)
         lam = np.full(len(p), 1e-3)
         speed = 1.0 / self.c.fit_speed ** 2
