@@ -14,7 +14,6 @@ and then drives the one command; asserted on the simulator's ground truth.
 from __future__ import annotations
 
 import io
-import math
 from pathlib import Path
 
 import pytest
