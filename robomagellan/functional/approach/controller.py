@@ -145,6 +145,11 @@ class ApproachController:
 
     # Inputs ------------------------------------------------------------------
 
+    def usable(self, cone: ConeDetection) -> bool:
+        """Whether the approach steers on ``cone``: a cone found, sure enough, at a finite place."""
+        return cone.found and cone.confidence >= self.config.min_confidence \
+            and math.isfinite(cone.distance + cone.bearing)
+
     def seed(self, cone: ConeDetection, pose: Pose2D) -> None:
         """A sighting from before the approach started (the one that started it: the behaviour's search saw
         the cone), seen from ``pose`` (odometry frame): where to turn or drive while no new frame shows it.
@@ -153,7 +158,7 @@ class ApproachController:
         (real_conditions seed 0: five rounds of 6 s beside a cone the camera saw only at the frame's edge).
         It is a glimpse, not a confirmed cone: the frames that follow confirm it or the search turns toward
         it."""
-        if cone.found and cone.confidence >= self.config.min_confidence and math.isfinite(cone.distance + cone.bearing):
+        if self.usable(cone):
             self._observe(cone, pose)
             self._last_stamp = max(self._last_stamp, cone.stamp)
 
@@ -169,7 +174,7 @@ class ApproachController:
                 self._linear = max(0.0, speed)  # taking over a moving robot: speed changes from here
         if cone is not None and cone.stamp > self._last_stamp:
             self._last_stamp = cone.stamp
-            if cone.found and cone.confidence >= c.min_confidence and math.isfinite(cone.distance + cone.bearing):
+            if self.usable(cone):
                 self._observe(cone, self._poses.at(cone.stamp) or pose)
             else:
                 self._run = 0

@@ -164,8 +164,7 @@ class ApproachModule(Module):
 
     def _on_cone(self, cone: ConeDetection) -> None:
         odom = self.bus.latest(topics.ODOM)
-        if cone.found and cone.confidence >= self.params["min_confidence"] and odom is not None \
-                and odom.age <= ODOM_TIMEOUT:
+        if self.controller.usable(cone) and odom is not None and odom.age <= ODOM_TIMEOUT:
             self._sighting = (cone, odom.message.pose)
 
     def on_enable(self) -> None:
