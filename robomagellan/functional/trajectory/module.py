@@ -47,8 +47,8 @@ from ...runtime.params import STALE_LIMIT, ParamType
 from ..polyline import Polyline
 from ..planner.module import PlannerModule
 from ..velocity import VelocityArbiter
-from .avoidance import (AvoidanceConfig, CollisionMonitor, DodgeConfig, Footprint, MonitorResult, ObstacleMemory,
-                        ReactiveAvoider, dodge)
+from .avoidance import (AvoidanceConfig, AvoidanceResult, CollisionMonitor, DodgeConfig, Footprint, MonitorResult,
+                        Motion, Mover, ObstacleMemory, ReactiveAvoider, dodge)
 from .obstacle_layer import LayerConfig, SonarObstacleLayer, blind_speed_limit
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
@@ -278,6 +278,13 @@ class TrajectoryModule(Module):
         self._command_refused = checked.reason
         return checked.linear, checked.angular
 
+    def _dodge(self, wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray,
+               previous: Motion | None) -> AvoidanceResult | None:
+        """The dodge out of the people's way (None: no one to dodge), against ``points`` but for the people's own
+        echoes (:meth:`~.obstacle_layer.SonarObstacleLayer.without_people`), keeping to ``previous`` while it works."""
+        return dodge(wish, movers, self.layer.without_people(points), self.footprint, self.params["margin"],
+                     self.dodge_config, previous=previous)
+
     def _out_of_the_way(self, linear: float, angular: float) -> tuple[float, float]:
         """A behaviour's own command, or the dodge's while someone is about to walk into the robot.
 
@@ -291,8 +298,7 @@ class TrajectoryModule(Module):
         movers = self.layer.movers()
         result = None
         if movers:
-            result = dodge((linear, angular), movers, self.layer.without_people(self.layer.points()),
-                           self.footprint, self.params["margin"], self.dodge_config, previous=self._dodging_own)
+            result = self._dodge((linear, angular), movers, self.layer.points(), self._dodging_own)
         self._dodging_own = None if result is None else result.motion or None
         if result is None:
             return linear, angular
@@ -479,8 +485,7 @@ class TrajectoryModule(Module):
         if now <= self._people_near_until and abs(linear) > self.params["people_speed"]:
             slow = self.params["people_speed"] / abs(linear)  # the same arc, slower
             linear, angular = linear * slow, angular * slow
-        result = dodge((linear, angular), movers, self.layer.without_people(points), self.footprint,
-                       self.params["margin"], self.dodge_config, previous=self._dodging) \
+        result = self._dodge((linear, angular), movers, points, self._dodging) \
             or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
         self._dodging = result.motion or None  # stepping out of someone's way: keep to it while it works
         return result.linear, result.angular, result.action, result.clearance
@@ -500,8 +505,7 @@ class TrajectoryModule(Module):
         own dodge).
         """
         points = self.layer.points() if sensed else None
-        result = dodge((0.0, 0.0), self.layer.movers(), self.layer.without_people(points), self.footprint,
-                       self.params["margin"], self.dodge_config, previous=self._dodging) if points is not None else None
+        result = self._dodge((0.0, 0.0), self.layer.movers(), points, self._dodging) if points is not None else None
         if result is None:
             if self._dodging is not None:
                 self._dodging = None
