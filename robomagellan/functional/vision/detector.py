@@ -19,8 +19,10 @@ The pipeline, in the order it runs:
    cut off) moved, twice, by a small learned network towards the cone their
    features point to; the moved boxes are judged by a judge of their own,
    trained on the same band's refinements. Boxes judged sure either way are
-   left as they are: that keeps the cost, and the noise of moving a whole
-   cone's box, off the frames that do not need it.
+   left as they are, and so are the unsure pieces of a box judged sure: that
+   keeps the cost, and the noise of moving a whole cone's box, off the
+   frames that do not need it. A moved box that has left its proposal
+   (``MIN_OVERLAP_WITH_PROPOSAL``) is dropped.
 5. **Geometry** (:mod:`.geometry`), when the camera's mount is known: the
    box's distance from its base row and from its height, and whether they
    agree - a cone on a sign or a cone-shaped patch high on a wall is the
@@ -47,9 +49,8 @@ from .colour import ColourMap
 from .features import SIZE, FrameMaps, box_features, mostly_orange
 from .geometry import ConeModel, GroundTest, place
 from .proposals import ProposalConfig, ProposalMaker
-from .refiner import BoxRefiner
+from .refiner import MAX_MOVE, BoxRefiner
 from .weights import DetectorWeights, default_weights
-
 
 #: rounds of refinement: a box refined once is refined again (a piece of a cone moves part of the way at a time)
 REFINE_ROUNDS = 2
@@ -61,6 +62,14 @@ REFINE_BAND = (0.05, 0.8)
 #: proposals with fewer rows than this are not refined: the features' 6 x 8 grid reads cells under a pixel
 #: there, and the moves it gives are noise (tiny refined boxes were the refiner's false cones on cone-free photos)
 MIN_REFINED_HEIGHT = 8
+#: a refined box overlaps the proposal it came from by at least this much (intersection over union): what
+#: one round's largest move (``MAX_MOVE`` on every edge) leaves. Two rounds can grow a box four times each
+#: way, and a box that far from its proposal is a new one that the proposal's features never described - in
+#: the simulator, a person's leg grown over the shirt above and the fence behind, judged a cone (0.19 of its
+#: proposal); on the photos no refined box reported, right or wrong, was below 0.3
+MIN_OVERLAP_WITH_PROPOSAL = (1.0 / (1.0 + 2.0 * MAX_MOVE)) ** 2
+#: a box this much inside another (a share of its own area) is a piece of it
+PIECE = 0.7
 
 
 class FrameError(ValueError):
@@ -77,7 +86,7 @@ class ConeDetectorConfig:
     #: one box per cone: a box overlapping a better one by this intersection over union, or lying inside
     #: it by this share of its own area, is the same cone
     overlap: float = 0.5
-    containment: float = 0.7
+    containment: float = PIECE
     #: how much more sure of a refined box than of the boxes it overlaps the judge must be for it to be kept:
     #: on a whole simulated cone a refined box that scored a little higher read its distance worse (the
     #: distance error's 95th percentile 0.125 -> 0.205 at 0, 0.148 from 0.15)
@@ -87,7 +96,7 @@ class ConeDetectorConfig:
     #: a refined box is this much less sure than the lower of its two judges says: on photos from sources the
     #: judges had not learnt from, the refined boxes judged 0.5-0.6 were as often not a cone as a cone (21 of
     #: 46); a reported refined box is one judged 0.6 or more (held-out precision then main's, two seeds)
-    refined_discount: float = 0.1
+    refined_discount: float = 0.2
     #: geometry (with a mount): the target's size, the ground test's tolerances, the farthest believed (m)
     cone: ConeModel = field(default_factory=ConeModel)
     ground: GroundTest = field(default_factory=GroundTest)
@@ -219,36 +228,59 @@ class ConeDetector:
         prob, lum, sat = self._colour.maps(frame, picture)
         proposals = self._proposals(prob, lum, sat)
         if len(proposals.boxes):
-            self._maps.load(prob, lum, sat, picture, proposals.boxes)
+            # the maps over what the proposals' features read - and, with a refiner, what their first moves'
+            # do (one remaking of the maps fewer on most frames; they are widened again if a box goes farther)
+            reach = proposals.boxes if self.weights.refiner is None else _grown(proposals.boxes, MAX_MOVE)
+            self._maps.load(prob, lum, sat, picture, reach)
             boxes, kinds, scores = judged_boxes(self._maps, proposals.boxes, proposals.kinds, self.weights,
                                                 c.refine_band)
+            refined_at = np.array([kind == "refined" for kind in kinds], bool)
             if c.refined_discount:
-                refined_boxes_at = np.array([kind == "refined" for kind in kinds], bool)
-                scores[refined_boxes_at] = np.maximum(scores[refined_boxes_at] - c.refined_discount, 0.0)
+                scores[refined_at] = np.maximum(scores[refined_at] - c.refined_discount, 0.0)
         else:  # no cone colour anywhere (most frames on the way): no maps, no judge
             boxes, kinds, scores = proposals.boxes, [], np.zeros(0, np.float32)
+            refined_at = np.zeros(0, bool)
 
         candidates: list[CandidateTrace] | None = [] if trace else None
-        kept: list[tuple[float, int, Detection]] = []
         misplaced = 0
-        for k in np.flatnonzero(scores >= c.min_confidence):
-            x0, y0, x1, y1 = (int(v) for v in boxes[k])
-            score = float(scores[k])
-            detection, ground, verdict, distance = self._judge(camera, picture, prob, x0, y0, x1, y1, score)
-            if ground < _FAILS and score >= _SURE:
-                misplaced += 1
-            if detection is not None:
-                kept.append((detection.confidence, int(k), detection))
-            if candidates is not None:
-                candidates.append(CandidateTrace((x0, y0, x1 - x0, y1 - y0), kinds[k], score, ground,
-                                                 score * ground, verdict, distance))
+        judged = np.flatnonzero(scores >= c.min_confidence)
+        upside_down = top_heavy(self._maps, boxes[judged]) if len(judged) else np.zeros(0, bool)
+        if self.mount is None and candidates is None:
+            # no geometry, no trace: every judged box standing upright is a cone as sure as its judge says
+            kept_at = judged[~upside_down]
+            kept_confidence = scores[kept_at].astype(np.float64)
+            placed: list[Detection | None] = [None] * len(kept_at)
+        else:
+            at, confidence, placed = [], [], []
+            for k, upside in zip(judged, upside_down):
+                x0, y0, x1, y1 = (int(v) for v in boxes[k])
+                score = float(scores[k])
+                if upside:
+                    detection, ground, verdict, distance = None, 1.0, _UPSIDE_DOWN, None
+                elif self.mount is None:
+                    detection, ground, verdict, distance = None, 1.0, "cone", None
+                else:
+                    detection, ground, verdict, distance = self._placed(camera, picture, prob, x0, y0, x1, y1,
+                                                                        score)
+                if ground < _FAILS and score >= _SURE:
+                    misplaced += 1
+                if verdict == "cone":
+                    at.append(int(k))
+                    confidence.append(score if detection is None else detection.confidence)
+                    placed.append(detection)
+                if candidates is not None:
+                    candidates.append(CandidateTrace((x0, y0, x1 - x0, y1 - y0), kinds[k], score, ground,
+                                                     score * ground, verdict, distance))
+            kept_at, kept_confidence = np.array(at, np.intp), np.array(confidence, np.float64)
         # a refined box must be clearly better than a proposal judged sure (above the band: a whole cone's box)
         # to replace it; against an unsure one (a piece) it competes as it is
-        refined = [kinds[k] == "refined" for _, k, _ in kept]
-        sure = [not r and scores[k] >= c.refine_band[1] for r, (_, k, _) in zip(refined, kept)]
-        chosen = _one_per_cone([(conf, boxes[k]) for conf, k, _ in kept], c.overlap, c.containment,
+        refined = refined_at[kept_at]
+        sure = ~refined & (scores[kept_at] >= c.refine_band[1])
+        chosen = _one_per_cone(kept_confidence, boxes[kept_at], c.overlap, c.containment,
                                (refined, sure, c.refined_margin))
-        detections = tuple(kept[i][2] for i in chosen)
+        # without geometry the confidence is the judge's: the axis (for the bearing) only of the boxes reported
+        detections = tuple(placed[i] or self._unplaced(camera, picture, prob, boxes[kept_at[i]], kept_confidence[i])
+                           for i in chosen)
         if candidates is not None:
             chosen_boxes = {d.box for d in detections}
             for t in candidates:
@@ -263,20 +295,23 @@ class ConeDetector:
         return DetectionResult(detections, self.geometry, misplaced,
                                DetectionTrace(prob.copy(), candidates) if candidates is not None else None)
 
-    def _judge(self, camera: PinholeCamera, picture: tuple[int, int, int, int], prob: np.ndarray, x0: int, y0: int,
-               x1: int, y1: int, score: float) -> tuple[Detection | None, float, str, float | None]:
-        """One candidate's detection (or None), its ground score, the verdict and its distance."""
+    def _unplaced(self, camera: PinholeCamera, picture: tuple[int, int, int, int], prob: np.ndarray,
+                  box: np.ndarray, score: float) -> Detection:
+        """A cone of unknown geometry: its bearing, no distance."""
+        x0, y0, x1, y1 = (int(v) for v in box)
+        bearing = camera.azimuth(cone_axis(prob, x0, y0, x1, y1), 0.5 * (y0 + y1))
+        return Detection(bearing, None, None, score, (x0, y0, x1 - x0, y1 - y0), _truncated(picture, x0, y0, x1, y1))
+
+    def _placed(self, camera: PinholeCamera, picture: tuple[int, int, int, int], prob: np.ndarray, x0: int, y0: int,
+                x1: int, y1: int, score: float) -> tuple[Detection | None, float, str, float | None]:
+        """One candidate's detection where the camera's mount is known (or None), its ground score, the verdict
+        and its distance."""
         c = self.config
-        px0, py0, px1, py1 = picture
-        truncated_top, truncated_bottom = y0 <= py0, y1 >= py1
-        truncated = truncated_top or truncated_bottom or x0 <= px0 or x1 >= px1
-        if widens_upward(prob, x0, y0, x1, y1):
-            return None, 1.0, "wider at the top than at the bottom: not a cone standing", None
+        truncated_top, truncated_bottom = y0 <= picture[1], y1 >= picture[3]
         axis_x, axis_y = cone_axis(prob, x0, y0, x1, y1), 0.5 * (y0 + y1)
         bearing = camera.azimuth(axis_x, axis_y)
         box = (x0, y0, x1 - x0, y1 - y0)
-        if self.mount is None:
-            return Detection(bearing, None, None, score, box, truncated), 1.0, "cone", None
+        truncated = _truncated(picture, x0, y0, x1, y1)
         placement = place(camera, c.cone, c.ground, axis_x, float(y0), float(y1), truncated_top, truncated_bottom)
         if placement is None:
             return None, 0.0, "no distance: the box's base is not on the ground", None
@@ -304,34 +339,53 @@ def to_refine(boxes: np.ndarray, scores: np.ndarray, band: tuple[float, float] =
     return np.flatnonzero((scores >= band[0]) & (scores < band[1]) & tall)
 
 
+def pieces_of(boxes: np.ndarray, wholes: np.ndarray, share: float = PIECE) -> np.ndarray:
+    """Which ``boxes`` lie ``share`` of their area or more inside one of ``wholes``. The unsure boxes inside
+    a box judged sure are pieces of a cone already boxed whole: refined, they could only find that cone again
+    (a refined box replaces a sure one only when clearly better), and on the photos they were more than half
+    the boxes refined (22 a frame -> 9.5, the detector 0.80x main's speed -> 0.90x; held out, seeds 0 / 1,
+    medium recall 0.450 / 0.457 -> 0.444 / 0.454, large unchanged)."""
+    if not len(boxes) or not len(wholes):
+        return np.zeros(len(boxes), bool)
+    a, b = boxes.astype(np.int64), wholes.astype(np.int64)
+    ix = np.maximum(np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0)
+    iy = np.maximum(np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0)
+    area = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    return ((ix * iy) / area[:, None] > share).any(axis=1)
+
+
 def refined_boxes(maps: FrameMaps, boxes: np.ndarray, features: np.ndarray, refiner: BoxRefiner,
                   rounds: int = REFINE_ROUNDS) -> tuple[np.ndarray, np.ndarray]:
     """``boxes`` moved by ``refiner`` onto the cone their features point to, ``rounds`` times, and their
-    features: each new box once (not one of ``boxes`` nor of an earlier round), with enough orange in it.
-    The maps are widened as far as the moved boxes read."""
+    features: each new box once (not one of ``boxes`` nor of an earlier round), with enough orange in it, and
+    still on its proposal (``MIN_OVERLAP_WITH_PROPOSAL``). The maps are widened as far as the moved boxes
+    read."""
     height, width = maps.shape
-    seen = _box_keys(boxes)
+    seen = np.sort(_box_keys(boxes))
     found_boxes, found_features = [], []
-    last, last_features = boxes, features
+    last, last_features, proposal = boxes, features, boxes
     for _ in range(rounds):
         if not len(last):
             break
         moved = refiner(last, last_features, width, height)
         w, h = moved[:, 2] - moved[:, 0], moved[:, 3] - moved[:, 1]
-        moved = moved[(w >= 2) & (h >= 4)]
+        keep = (w >= 2) & (h >= 4) & (_iou(moved, proposal) >= MIN_OVERLAP_WITH_PROPOSAL)
+        moved, proposal = moved[keep], proposal[keep]
         if not len(moved):
             break
         key = _box_keys(moved)
         _, first = np.unique(key, return_index=True)
         first = np.sort(first)
-        moved = moved[first[~np.isin(key[first], seen)]]  # new boxes only, each once
+        first = first[~_among(key[first], seen)]  # new boxes only, each once
+        moved, proposal = moved[first], proposal[first]
         if not len(moved):
             break
         maps.cover(moved)
-        moved = moved[mostly_orange(maps, moved)]
+        keep = mostly_orange(maps, moved)
+        moved, proposal = moved[keep], proposal[keep]
         if not len(moved):
             break
-        seen = np.concatenate([seen, _box_keys(moved)])
+        seen = np.sort(np.concatenate([seen, _box_keys(moved)]))
         last, last_features = moved, box_features(maps, moved)
         found_boxes.append(last)
         found_features.append(last_features)
@@ -340,16 +394,27 @@ def refined_boxes(maps: FrameMaps, boxes: np.ndarray, features: np.ndarray, refi
     return np.concatenate(found_boxes), np.concatenate(found_features)
 
 
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The intersection over union of each box of ``a`` with the same row's of ``b`` (N x 4 each)."""
+    a, b = a.astype(np.int64), b.astype(np.int64)
+    ix = np.maximum(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0)
+    iy = np.maximum(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0)
+    inter = ix * iy
+    union = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]) + (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) - inter
+    return inter / np.maximum(union, 1)
+
+
 def judged_boxes(maps: FrameMaps, boxes: np.ndarray, kinds: tuple[str, ...] | list[str], weights: DetectorWeights,
                  band: tuple[float, float] = REFINE_BAND) -> tuple[np.ndarray, list[str], np.ndarray]:
     """Every box the detector judges, its kind and its score: the proposals with enough orange, judged; then
-    (with a refiner) those judged in ``band`` (and tall enough) refined, and the refined boxes judged by both
-    judges."""
+    (with a refiner) those judged in ``band`` (and tall enough) refined - but not the pieces of a box judged
+    above it (:func:`pieces_of`) - and the refined boxes judged by both judges."""
     boxes, kinds, features = boxes_to_judge(maps, boxes, kinds)
     scores = weights.classifier(features)
     if weights.refiner is None or not len(boxes):
         return boxes, kinds, scores
     unsure = to_refine(boxes, scores, band)
+    unsure = unsure[~pieces_of(boxes[unsure], boxes[scores >= band[1]])]
     moved, moved_features = refined_boxes(maps, boxes[unsure], features[unsure], weights.refiner)
     if not len(moved):
         return boxes, kinds, scores
@@ -360,6 +425,20 @@ def judged_boxes(maps: FrameMaps, boxes: np.ndarray, kinds: tuple[str, ...] | li
     return np.concatenate([boxes, moved]), kinds + ["refined"] * len(moved), np.concatenate([scores, moved_scores])
 
 
+def _grown(boxes: np.ndarray, share: float) -> np.ndarray:
+    """The boxes grown by ``share`` of their width and height on every side (not clipped to the frame)."""
+    b = boxes.astype(np.int64)
+    dx = np.ceil(share * (b[:, 2] - b[:, 0])).astype(np.int64)
+    dy = np.ceil(share * (b[:, 3] - b[:, 1])).astype(np.int64)
+    return np.stack([b[:, 0] - dx, b[:, 1] - dy, b[:, 2] + dx, b[:, 3] + dy], axis=1)
+
+
+def _among(keys: np.ndarray, ordered: np.ndarray) -> np.ndarray:
+    """Which ``keys`` are in ``ordered`` (sorted, not empty): ``np.isin`` without its sorting of both."""
+    at = np.minimum(np.searchsorted(ordered, keys), len(ordered) - 1)
+    return ordered[at] == keys
+
+
 def _box_keys(boxes: np.ndarray) -> np.ndarray:
     """One 64-bit key per box (13 bits a side: a frame is at most 4096 pixels wide)."""
     b = boxes.astype(np.int64)
@@ -368,15 +447,25 @@ def _box_keys(boxes: np.ndarray) -> np.ndarray:
 
 #: a cone's top quarter holds less orange than its bottom quarter; more than this much more is upside down
 _TOP_HEAVY = 1.3
+_UPSIDE_DOWN = "wider at the top than at the bottom: not a cone standing"
 
 
-def widens_upward(prob: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> bool:
-    """The box holds more orange in its top quarter than in its bottom one: an upside-down cone, a sign, the
-    underside of something - a cone, even cut off by the frame's top, narrows upward."""
-    quarter = max(1, (y1 - y0) // 4)
-    top = float(prob[y0:y0 + quarter, x0:x1].sum(dtype=np.float64))
-    bottom = float(prob[y1 - quarter:y1, x0:x1].sum(dtype=np.float64))
+def top_heavy(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
+    """Which boxes hold more orange in their top quarter than in their bottom one: an upside-down cone, a
+    sign, the underside of something - a cone, even cut off by the frame's top, narrows upward. ``maps``
+    reach the boxes (they are the boxes judged)."""
+    x0, y0, x1, y1 = (boxes[:, k].astype(np.int64) for k in range(4))
+    quarter = np.maximum(1, (y1 - y0) // 4)
+    orange = maps.orange(np.concatenate([x0, x0]), np.concatenate([y0, y1 - quarter]), np.concatenate([x1, x1]),
+                         np.concatenate([y0 + quarter, y1]))
+    top, bottom = orange[:len(boxes)], orange[len(boxes):]
     return top > _TOP_HEAVY * bottom + 255.0
+
+
+def _truncated(picture: tuple[int, int, int, int], x0: int, y0: int, x1: int, y1: int) -> bool:
+    """The box touches an edge of the picture: part of the cone is outside."""
+    px0, py0, px1, py1 = picture
+    return y0 <= py0 or y1 >= py1 or x0 <= px0 or x1 >= px1
 
 
 def cone_axis(prob: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> float:
@@ -393,20 +482,20 @@ def cone_axis(prob: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> float:
     return x0 + 0.25 * float(doubled[(n - 1) // 2] + doubled[n // 2])
 
 
-def _one_per_cone(scored: list[tuple[float, np.ndarray]], overlap: float, containment: float,
-                  refined: tuple[list[bool], list[bool], float] | None = None) -> list[int]:
-    """Indices of the boxes kept, best first: each box that overlaps a kept one by ``overlap`` (intersection
-    over union) or lies inside it by ``containment`` of its own area is the same cone, and is dropped. A box
-    mostly inside a *bigger* box that is nearly as good and sure enough to be reported (a piece of a cone
-    inside the whole cone) is dropped even when it scored higher. ``refined`` = (which boxes are refined,
-    which are sure proposals, a margin): a refined box makes no sure proposal a piece, and one that is the
-    same cone as a sure proposal ranks the margin below its confidence - a box the judge calls a whole cone
-    is replaced only by a clearly better one (the proposals' order among themselves is as without
-    refinement)."""
-    if not scored:
+def _one_per_cone(conf: np.ndarray, boxes: np.ndarray, overlap: float, containment: float,
+                  refined: tuple[np.ndarray, np.ndarray, float] | None = None) -> list[int]:
+    """Indices of the boxes kept (``boxes`` N x 4, their confidences ``conf``), best first: each box that
+    overlaps a kept one by ``overlap`` (intersection over union) or lies inside it by ``containment`` of its
+    own area is the same cone, and is dropped. A box mostly inside a *bigger* box that is nearly as good and
+    sure enough to be reported (a piece of a cone inside the whole cone) is dropped even when it scored higher.
+    ``refined`` = (which boxes are refined, which are sure proposals, a margin): a refined box makes no sure
+    proposal a piece, and one that is the same cone as a sure proposal ranks the margin below its confidence -
+    a box the judge calls a whole cone is replaced only by a clearly better one (the proposals' order among
+    themselves is as without refinement)."""
+    if not len(conf):
         return []
-    conf = np.array([s for s, _ in scored])
-    boxes = np.array([b for _, b in scored], np.float64)
+    conf = np.asarray(conf, np.float64)
+    boxes = np.asarray(boxes, np.float64)
     area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
     ix = np.clip(np.minimum(boxes[:, None, 2], boxes[None, :, 2]) - np.maximum(boxes[:, None, 0], boxes[None, :, 0]),
                  0, None)
@@ -414,20 +503,24 @@ def _one_per_cone(scored: list[tuple[float, np.ndarray]], overlap: float, contai
                  0, None)
     inter = ix * iy
     inside = inter / area[:, None]  # [i, j]: the share of box i inside box j
+    iou = inter / (area[:, None] + area[None, :] - inter)
     piece = (inside > containment) & (area[None, :] > area[:, None]) \
         & (conf[None, :] >= np.maximum(0.6 * conf[:, None], _REPORTED))
-    iou = inter / (area[:, None] + area[None, :] - inter)
     rank = conf
     if refined is not None:
-        moved, sure, margin = (np.array(refined[0], bool), np.array(refined[1], bool), refined[2])
-        piece &= ~(sure[:, None] & moved[None, :])  # a refined box makes no sure proposal a piece
+        moved, sure, margin = (np.asarray(refined[0], bool), np.asarray(refined[1], bool), refined[2])
+        # a refined box makes no sure proposal a piece, nor one it overlaps as the same box moved a little
+        # (they compete by confidence: a proposal a few pixels smaller than a refined box is no piece of it)
+        piece &= ~((sure[:, None] | (iou > overlap)) & moved[None, :])
         same = (iou > overlap) | (inside > containment) | (inside.T > containment)
         rank = conf - margin * (moved & (same & sure[None, :]).any(axis=1))
-    alive = ~piece.any(axis=1)
+    blocked = piece.any(axis=1)
+    same_cone = (iou > overlap) | (inside > containment)  # [i, j]: box i is the cone of box j, if j is kept
     kept: list[int] = []
     for i in np.argsort(-rank, kind="stable"):
-        if alive[i] and not any(iou[i, j] > overlap or inside[i, j] > containment for j in kept):
+        if not blocked[i]:
             kept.append(int(i))
+            blocked |= same_cone[:, i]
     return kept
 
 

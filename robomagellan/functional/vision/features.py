@@ -39,6 +39,11 @@ EDGE_ROWS = 4
 #: edge directions: vertical, horizontal, rising (/), falling (\\) - as a mirror sees them: v, h, \\, /
 EDGE_BINS = 4
 _CELLS = GRID_COLUMNS * GRID_ROWS
+#: CONTEXT as columns: each region's depth, whether it is across the box's width (left, right) and its side
+_CONTEXT_DEPTH = np.array([[depth] for _, depth in CONTEXT])
+_CONTEXT_ACROSS, _CONTEXT_TOP, _CONTEXT_BOTTOM, _CONTEXT_LEFT, _CONTEXT_RIGHT = (
+    np.array([[side in sides] for side, _ in CONTEXT]) for sides in (("left", "right"), ("top",), ("bottom",),
+                                                                    ("left",), ("right",)))
 _EDGE_CELLS = EDGE_COLUMNS * EDGE_ROWS
 _EDGES = 2 * EDGE_BINS * _EDGE_CELLS
 SIZE = 3 * _CELLS + _EDGES + 3 * len(CONTEXT) + 7
@@ -57,8 +62,10 @@ class FrameMaps:
         #: the part of the frame the maps cover (its corner, its width and height)
         self.origin = (0, 0)
         self.window = (0, 0)
-        self._integrals = np.zeros((4, 1, 1), np.int32)
-        self._edges = np.zeros((2 * EDGE_BINS, 1, 1), np.int32)
+        #: the integral images, a pixel's maps side by side (a corner's sums of every map are then read from
+        #: one place in memory, not from four or eight)
+        self._integrals = np.zeros((1, 1, 4), np.int32)
+        self._edges = np.zeros((1, 1, 2 * EDGE_BINS), np.int32)
         #: the maps last loaded (references, not copies), for :meth:`cover`
         self._loaded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -102,38 +109,45 @@ class FrameMaps:
         self._loaded = (prob, lum, sat)
         self.origin = (x0, y0)
         self.window = (x1 - x0, y1 - y0)
-        self._integrals = np.empty((4, y1 - y0 + 1, x1 - x0 + 1), np.int32)
-        self._edges = np.empty((2 * EDGE_BINS, y1 - y0 + 1, x1 - x0 + 1), np.int32)
         inside = (slice(y0, y1), slice(x0, x1))
         prob_in, lum_in, sat_in = prob[inside], lum[inside], sat[inside]
         weighted = cv2.multiply(prob_in, lum_in, scale=1.0 / 255.0)  # probability x luminance, rounded to 8 bits
-        for k, m in enumerate((prob_in, lum_in, sat_in, weighted)):
-            cv2.integral(m, sum=self._integrals[k], sdepth=cv2.CV_32S)
+        self._integrals = cv2.integral(cv2.merge((prob_in, lum_in, sat_in, weighted)), sdepth=cv2.CV_32S)
         # the edges from a pixel more around the window (a Sobel reads its neighbours), then cut to it
         ex0, ey0 = max(0, x0 - 1), max(0, y0 - 1)
         ex1, ey1 = min(width, x1 + 1), min(height, y1 + 1)
         cut = (slice(y0 - ey0, y1 - ey0), slice(x0 - ex0, x1 - ex0))
         around = (slice(ey0, ey1), slice(ex0, ex1))
-        for k, m in enumerate((*_edge_bins(prob[around]), *_edge_bins(lum[around]))):
-            cv2.integral(m[cut], sum=self._edges[k], sdepth=cv2.CV_32S)
+        edges = cv2.merge((*_edge_bins(prob[around]), *_edge_bins(lum[around])))
+        self._edges = cv2.integral(np.ascontiguousarray(edges[cut]), sdepth=cv2.CV_32S)
 
     def sums(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, edges: bool = False) -> np.ndarray:
         """Sums of the four maps - the probability scaled to 0..1 - (or of the eight edge maps) over boxes
         (index arrays that broadcast, clipped to the frame): maps x shape, float64."""
+        out = self._read(self._edges if edges else self._integrals, x0, y0, x1, y1).astype(np.float64, order="C")
+        if not edges:
+            out[0] *= 1.0 / 255.0
+        return out
+
+    def orange(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray) -> np.ndarray:
+        """Sums of the colour probability map (0..255 a pixel) over boxes, as :meth:`sums`: exact integers."""
+        return self._read(self._integrals, x0, y0, x1, y1)[0]
+
+    def _read(self, integrals: np.ndarray, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
+              y1: np.ndarray) -> np.ndarray:
+        """The sums over boxes of the maps whose integrals (rows x columns x maps) are ``integrals``: maps
+        first, int32."""
         (ox, oy), (ww, wh) = self.origin, self.window
         # moved into the window and clipped to it: the same as clipped to the frame first, as the window lies
         # inside the frame (and holds every box read: the clip to it is a guard)
         x0, x1 = _within(x0 - ox, ww), _within(x1 - ox, ww)
         y0, y1 = _within(y0 - oy, wh), _within(y1 - oy, wh)
-        s = (self._edges if edges else self._integrals).reshape(-1 if edges else 4, (wh + 1) * (ww + 1))
-        # flat indices and take: a quarter of the time of four 2-d fancy indexings of every map
+        s = integrals.reshape((wh + 1) * (ww + 1), integrals.shape[2])
+        # flat indices and one take of the four corners, each corner's maps side by side
         stride = ww + 1
         r0, r1 = y0 * stride, y1 * stride
-        out = (s.take(r1 + x1, axis=1) - s.take(r0 + x1, axis=1) - s.take(r1 + x0, axis=1)
-               + s.take(r0 + x0, axis=1)).astype(np.float64)
-        if not edges:
-            out[0] *= 1.0 / 255.0
-        return out
+        corners = s.take(np.stack((r1 + x1, r0 + x1, r1 + x0, r0 + x0)), axis=0)
+        return np.moveaxis(corners[0] - corners[1] - corners[2] + corners[3], -1, 0)
 
 
 def _reach(boxes: np.ndarray, width: int, height: int) -> tuple[int, int, int, int]:
@@ -189,7 +203,7 @@ def mostly_orange(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
     if len(boxes) == 0:
         return np.zeros(0, np.intp)
     x0, y0, x1, y1 = (boxes[:, k].astype(np.int64) for k in range(4))
-    prob = maps.sums(x0, y0, x1, y1)[0] / ((x1 - x0) * (y1 - y0))
+    prob = maps.orange(x0, y0, x1, y1) * (1.0 / 255.0) / ((x1 - x0) * (y1 - y0))
     return np.flatnonzero(prob >= MIN_ORANGE)
 
 
@@ -200,39 +214,39 @@ def box_features(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
         return np.zeros((0, SIZE), np.float32)
     x0, y0, x1, y1 = (boxes[:, k].astype(np.int64) for k in range(4))
     w, h = x1 - x0, y1 - y0
-    whole = maps.sums(x0, y0, x1, y1)
+    cx0, cy0, cx1, cy1 = _grid(n, x0, y0, w, h, GRID_COLUMNS, GRID_ROWS)
+    # the regions around every box, all at once (CONTEXT's rows by each box's columns)
+    height, width = maps.shape
+    d = np.maximum(1, np.round(_CONTEXT_DEPTH * np.where(_CONTEXT_ACROSS, w, h))).astype(np.int64)
+    rx0 = _within(np.where(_CONTEXT_LEFT, x0 - d, np.where(_CONTEXT_RIGHT, x1, x0)), width)
+    rx1 = _within(np.where(_CONTEXT_LEFT, x0, np.where(_CONTEXT_RIGHT, x1 + d, x1)), width)
+    ry0 = _within(np.where(_CONTEXT_TOP, y0 - d, np.where(_CONTEXT_BOTTOM, y1, y0)), height)
+    ry1 = _within(np.where(_CONTEXT_TOP, y0, np.where(_CONTEXT_BOTTOM, y1 + d, y1)), height)
+
+    # the boxes, their grids' cells and the regions around them in one read of the maps (a read each cost
+    # more than the sums)
+    cells = np.zeros((1, GRID_ROWS, GRID_COLUMNS), np.int64)  # the grid's corners spread over its every cell
+    read = maps.sums(*(np.concatenate([box, (cell + cells).ravel(), region.ravel()]) for box, cell, region in
+                       zip((x0, y0, x1, y1), (cx0, cy0, cx1, cy1), (rx0, ry0, rx1, ry1))))
+    cells_end = n + n * _CELLS
+    whole = read[:, :n]
     area = (w * h).astype(np.float64)
     # the box's orange: its mean luminance weighted by the colour probability (or its plain mean)
     orange_lum = np.where(whole[0] > 0.5, whole[3] / np.maximum(whole[0], 1e-9), whole[1] / area)
     orange_lum = np.maximum(orange_lum, 8.0)
 
-    cx0, cy0, cx1, cy1 = _grid(n, x0, y0, w, h, GRID_COLUMNS, GRID_ROWS)
     cell_area = ((cx1 - cx0) * (cy1 - cy0)).astype(np.float64)
-    grid = _means(maps.sums(cx0, cy0, cx1, cy1), cell_area, orange_lum[:, None, None])
+    grid = _means(read[:, n:cells_end].reshape(4, n, GRID_ROWS, GRID_COLUMNS), cell_area,
+                  orange_lum[:, None, None])
 
     # edges by direction, each cell's share of the box's whole edge strength (of that map)
     edges = maps.sums(*_grid(n, x0, y0, w, h, EDGE_COLUMNS, EDGE_ROWS), edges=True)  # 8 x n x rows x columns
     edges = edges.reshape(2, EDGE_BINS, n, EDGE_ROWS, EDGE_COLUMNS)
     edges = edges / (edges.sum(axis=(1, 3, 4), keepdims=True) + 1.0)
 
-    # every region around every box in one read of the maps (a read per region cost more than the sums)
-    height, width = maps.shape
-    rx0, ry0, rx1, ry1 = (np.empty((len(CONTEXT), n), np.int64) for _ in range(4))
-    for k, (side, depth) in enumerate(CONTEXT):
-        d = np.maximum(1, np.round(depth * (h if side in ("top", "bottom") else w))).astype(np.int64)
-        if side == "top":
-            r = (x0, y0 - d, x1, y0)
-        elif side == "bottom":
-            r = (x0, y1, x1, y1 + d)
-        elif side == "left":
-            r = (x0 - d, y0, x0, y1)
-        else:
-            r = (x1, y0, x1 + d, y1)
-        rx0[k], ry0[k], rx1[k], ry1[k] = r
-    rx0, rx1 = _within(rx0, width), _within(rx1, width)
-    ry0, ry1 = _within(ry0, height), _within(ry1, height)
     region_area = ((rx1 - rx0) * (ry1 - ry0)).astype(np.float64)
-    context = _means(maps.sums(rx0, ry0, rx1, ry1), region_area, orange_lum).transpose(2, 1, 0)  # n x regions x 3
+    context = _means(read[:, cells_end:].reshape(4, len(CONTEXT), n), region_area,
+                     orange_lum).transpose(2, 1, 0)  # n x regions x 3
 
     px0, py0, px1, py1 = maps.picture
     scalars = np.stack([np.log2(h), np.log2(h / w), whole[0] / area,

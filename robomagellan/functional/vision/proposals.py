@@ -271,19 +271,20 @@ def _tip_boxes(tips: list[tuple[int, int, float]], orange: np.ndarray, lum: np.n
     dark_above = ~white & ~below
     has_dark = dark_above.any(axis=0)
     above = height - dark_above[::-1].argmax(axis=0)
-    cones = []  # (axis column, top, bottom)
-    for k in np.flatnonzero(found):
-        cx, t0, b = int(cols[k]), int(tip[k]), int(bottom[k])
-        cones.append((cx, t0, b))
-        if has_dark[k] and t0 - 2 > above[k] >= t0 - 1.5 * (b - t0) and band[max(0, above[k] - 2):above[k], k].any():
-            cones.append((cx, int(above[k]), b))
-    cones = [c for c in cones if c[2] - c[1] >= 4]
-    if not cones:
+    # the cones (axis column, top, bottom): each tip's, and after it the white sleeve's over it, if any
+    k = np.flatnonzero(found)
+    t0, b0, up = tip[k], bottom[k], above[k]
+    # orange in the two rows over the sleeve (the rows there are in the frame: the sleeve starts below its top)
+    orange_over = band[np.maximum(up - 2, 0), k] | band[np.maximum(up - 1, 0), k]
+    sleeved = has_dark[k] & (t0 - 2 > up) & (up >= t0 - 1.5 * (b0 - t0)) & orange_over
+    cx = np.stack([cols[k], cols[k]], axis=1)
+    t = np.stack([t0, up], axis=1)
+    b = np.stack([b0, b0], axis=1)
+    listed = np.stack([np.ones(len(k), bool), sleeved], axis=1) & (b - t >= 4)
+    cx, t, b = cx[listed].astype(np.intp), t[listed].astype(np.intp), b[listed].astype(np.intp)
+    if not len(cx):
         return []
     # the orange's reach left and right of the axis, 80 % and 90 % of the way down
-    cx = np.array([c[0] for c in cones], np.intp)
-    t = np.array([c[1] for c in cones], np.intp)
-    b = np.array([c[2] for c in cones], np.intp)
     h = b - t
     r = np.minimum(b[:, None] - 1, t[:, None] + (np.array([0.8, 0.9])[None, :] * h[:, None]).astype(np.intp))
     left, right = _runs(orange[r.ravel()], np.repeat(cx, 2))
@@ -293,7 +294,7 @@ def _tip_boxes(tips: list[tuple[int, int, float]], orange: np.ndarray, lum: np.n
     # three widths: the nearer side's reach (a neighbour on the other), the farther's, a cone's proportions
     limit = 0.5 * max_width_ratio * h
     halves = np.maximum(1.5, np.stack([np.minimum(near, limit), np.minimum(far, limit), 0.33 * h]))  # 3 x N
-    out = np.empty((3, len(cones), 4))
+    out = np.empty((3, len(cx), 4))
     out[..., 0] = cx - halves
     out[..., 1] = t
     out[..., 2] = cx + halves + 1

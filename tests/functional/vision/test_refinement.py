@@ -16,10 +16,12 @@ import pytest
 from robomagellan.functional.vision.classifier import ConeClassifier
 from robomagellan.functional.vision.colour import ColourMap
 from robomagellan.functional.vision.detector import (
+    MIN_OVERLAP_WITH_PROPOSAL,
     MIN_REFINED_HEIGHT,
     REFINE_BAND,
     ConeDetector,
     ConeDetectorConfig,
+    _one_per_cone,
     judged_boxes,
 )
 from robomagellan.functional.vision.features import SIZE, FrameMaps
@@ -79,8 +81,10 @@ def test_a_refined_box_is_as_sure_as_the_less_sure_of_the_two_judges():
 
 
 def test_a_refined_box_is_reported_less_sure_than_its_judges_say():
-    """Refined boxes the judges called 0.5-0.6 on photos from other sources were as often not a cone as a cone:
-    the detector discounts a refined box's score by ``refined_discount`` (its proposals as judged)."""
+    """Refined boxes the judges called 0.5-0.6 on photos from other sources were as often not a cone as a cone,
+    and in the simulator's and synthetic frames those judged 0.6-0.7 were the refined false cones (a sign
+    grown over the bin below it): the detector discounts a refined box's score by ``refined_discount`` (its
+    proposals as judged)."""
     shipped = default_weights()
     weights = DetectorWeights(shipped.colour, constant_judge(0.5), growing_refiner(), constant_judge(0.7))
     frame, _ = SceneRenderer(seed=2).render(Scene(CAM, Lighting(), "grass", (Cone(0.0, 3.0),), ()),
@@ -93,9 +97,69 @@ def test_a_refined_box_is_reported_less_sure_than_its_judges_say():
             out.setdefault("refined" if t.kind == "refined" else "proposed", set()).add(round(t.score, 4))
         return out
 
-    assert ConeDetectorConfig().refined_discount == pytest.approx(0.1)
-    assert scores(ConeDetectorConfig()) == {"proposed": {0.5}, "refined": {0.4}}
+    assert ConeDetectorConfig().refined_discount == pytest.approx(0.2)
+    assert scores(ConeDetectorConfig()) == {"proposed": {0.5}, "refined": {0.3}}
     assert scores(ConeDetectorConfig(refined_discount=0.0)) == {"proposed": {0.5}, "refined": {0.5}}
+
+
+def growing_by(share: float) -> BoxRefiner:
+    """A refiner that moves every box's edges out by ``share`` of its size."""
+    return BoxRefiner(np.zeros(SIZE, np.float32), np.ones(SIZE, np.float32), np.zeros((SIZE, 2), np.float32),
+                      np.zeros(2, np.float32), np.zeros((2, 4), np.float32),
+                      np.array([-share, -share, share, share], np.float32))
+
+
+def taller_is_surer() -> ConeClassifier:
+    """A judge whose logit is 2 (log2(rows) - 5): a box 80 rows tall is judged 0.93, one of 30 rows 0.46."""
+    hidden = np.zeros((SIZE, 2), np.float32)
+    hidden[SIZE - 7, 0] = 1.0  # the features' log2 of the box's rows
+    return ConeClassifier(np.zeros(SIZE, np.float32), np.ones(SIZE, np.float32), hidden, np.zeros(2, np.float32),
+                          np.array([2.0, 0.0], np.float32), -10.0)
+
+
+def test_a_refined_box_stays_on_its_proposal():
+    """A box moved so far that it overlaps its proposal by less than ``MIN_OVERLAP_WITH_PROPOSAL`` is dropped:
+    in the simulator a person's leg, grown twice over the shirt above and the fence behind, was judged a cone.
+    Grown by 0.4 of its size each round, a box overlaps its proposal by 0.31 after one round, 0.10 after two."""
+    shipped = default_weights()
+    weights = DetectorWeights(shipped.colour, constant_judge(0.5), growing_by(0.4), constant_judge(0.5))
+    proposal = np.array([[70, 50, 90, 70]], np.int32)
+    boxes, kinds, _ = judged_boxes(orange_maps(), proposal, ["blob"], weights)
+    moved = boxes[[k for k, kind in enumerate(kinds) if kind == "refined"]]
+    assert moved.tolist() == [[62, 42, 98, 78]]  # the first round's box; the second's, 64 pixels wide, is not
+    assert iou_matrix(moved, proposal)[0, 0] >= MIN_OVERLAP_WITH_PROPOSAL
+
+
+def test_an_unsure_piece_of_a_box_judged_sure_is_not_refined():
+    """Refined, a piece inside a box judged a whole cone could only find that cone again: only the unsure box
+    apart from it is refined (on the photos the pieces were more than half the refining's work)."""
+    shipped = default_weights()
+    weights = DetectorWeights(shipped.colour, taller_is_surer(), growing_refiner(), constant_judge(0.5))
+    whole, piece, apart = [40, 20, 80, 100], [50, 60, 70, 90], [100, 50, 120, 80]
+    boxes, kinds, scores = judged_boxes(orange_maps(), np.array([whole, piece, apart], np.int32), ["blob"] * 3,
+                                        weights)
+    assert scores[0] >= REFINE_BAND[1] and REFINE_BAND[0] <= scores[1] < REFINE_BAND[1]
+    assert REFINE_BAND[0] <= scores[2] < REFINE_BAND[1]
+    moved = boxes[[k for k, kind in enumerate(kinds) if kind == "refined"]]
+    assert len(moved) and (moved[:, 0] >= 90).all()  # grown from the box apart, none from the piece
+
+
+def test_a_refined_box_a_little_bigger_than_a_proposal_judged_surer_does_not_make_it_a_piece():
+    """The piece rule drops a box mostly inside a bigger one nearly as good (a cone's tip inside the whole
+    cone). A refined box a few pixels bigger than a proposal is the same box moved a little, not the whole of
+    it: the two compete by confidence. In the simulator a cone's tip box judged 0.76, 1.91 m away for 1.83,
+    lost to its refinement, one pixel wider, judged 0.51 (and on orange others lost to refined boxes that
+    read the distance wrong)."""
+    proposal, refined = [47, 74, 94, 145], [46, 73, 95, 146]
+    config = ConeDetectorConfig()
+    chosen = _one_per_cone(np.array([0.76, 0.51]), np.array([proposal, refined]), config.overlap,
+                           config.containment, (np.array([False, True]), np.array([False, False]), 0.15))
+    assert chosen == [0]
+    # a piece of the cone, well inside the refined box, is still a piece of it
+    piece = [55, 74, 85, 110]
+    chosen = _one_per_cone(np.array([0.76, 0.6]), np.array([piece, refined]), config.overlap, config.containment,
+                           (np.array([False, True]), np.array([False, False]), 0.15))
+    assert chosen == [1]
 
 
 def test_a_box_too_short_for_its_features_grid_is_not_refined():
