@@ -485,8 +485,11 @@ class TrajectoryModule(Module):
         if now <= self._people_near_until and abs(linear) > self.params["people_speed"]:
             slow = self.params["people_speed"] / abs(linear)  # the same arc, slower
             linear, angular = linear * slow, angular * slow
+        # the avoider steers by what stands round the robot, not by the echoes a walker left as they passed
+        # (the collision monitor after it keeps every point)
+        steer_by = self.layer.points(leave_trails=True) if self.layer.walked else points
         result = self._dodge((linear, angular), movers, points, self._dodging) \
-            or self.avoider.adjust(linear, angular, points, self.params["max_speed"], 1.0 / self.params["rate"])
+            or self.avoider.adjust(linear, angular, steer_by, self.params["max_speed"], 1.0 / self.params["rate"])
         self._dodging = result.motion or None  # stepping out of someone's way: keep to it while it works
         return result.linear, result.angular, result.action, result.clearance
 

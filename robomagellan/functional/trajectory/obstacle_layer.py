@@ -244,8 +244,10 @@ class SonarObstacleLayer:
         self.silent = SilentSonarDetector(self.config)
         self._movers = MoverDetector(self.config)
         self._people = PersonTracker(self.mounts, self.config.people)
-        #: the people the tracker sees, as of the latest update (ground frame)
+        #: the people the tracker sees, as of the latest update (ground frame), and where people walked lately
+        #: (:meth:`~.people.PersonTracker.walked`)
         self.people: tuple[Person, ...] = ()
+        self.walked: tuple[tuple[float, float], ...] = ()
         #: the poses the memory's frame had, by their stamps: where the robot was at a reading's stamp
         self._poses = PoseHistory(horizon=1.0, tolerance=0.25)
         #: the poses of the updates (the time they came): how much the robot turned lately
@@ -333,6 +335,7 @@ class SonarObstacleLayer:
                     by_sonar[mount.name] = found
         self.approaching = tuple(by_sonar[m.name] for m in self.mounts if m.name in by_sonar)
         self.people = tuple(self._people.people(now))
+        self.walked = self._people.walked(now)
 
     def _contradicted(self, k: int, mount: Sonar, now: float, pose: tuple[float, float, float]) -> bool:
         """Turning, a neighbour's echo of the last ``evidence_age`` seconds has come to stand well inside this
@@ -398,9 +401,15 @@ class SonarObstacleLayer:
             self._echo_key, self._echo_points = key, points
         return self._echo_points
 
-    def points(self) -> np.ndarray:
-        """Body-frame obstacle points at the latest pose: what is remembered, and what echoes now."""
+    def points(self, leave_trails: bool = False) -> np.ndarray:
+        """Body-frame obstacle points at the latest pose: what is remembered, and what echoes now.
+
+        ``leave_trails``: without the remembered echoes people left where they walked, away from where
+        anyone is now (:meth:`left_by_people`): what the reactive avoider steers by. What echoes now is
+        something there now, and the collision monitor keeps every point."""
         points = self.memory.body_points(self.pose)
+        if leave_trails and len(points):
+            points = points[~self.left_by_people(points)]
         echoes = self.echoes()
         if not len(echoes):
             return points
@@ -413,19 +422,29 @@ class SonarObstacleLayer:
         (:meth:`movers`), and the echoes they left behind - kept for seconds by the memory - are no wall.
         Kept, the way out of their path looked blocked by the person being avoided, and the robot backed off
         slowly into their line instead (competition_field generated-hard-5 seed 2). The collision monitor
-        and the avoider still have every point.
+        has every point, the avoider all but the echoes left away from where anyone is now
+        (:meth:`points` ``leave_trails``).
         """
         return points[~self.echoes_of_people(points)] if len(points) else points
 
     def echoes_of_people(self, points: np.ndarray) -> np.ndarray:
         """Which of ``points`` (N x 2, body frame) are people's own echoes (a boolean mask): those near where
-        each person is, or walked over the last seconds (:attr:`~.people.Person.trail`)."""
+        each person is, or someone walked over the last seconds (:attr:`walked`: their tracks lost since too)."""
+        return self._near(points, [(p.x, p.y) for p in self.people] + list(self.walked))
+
+    def left_by_people(self, points: np.ndarray) -> np.ndarray:
+        """Which of ``points`` (N x 2, body frame) lie where someone walked lately (:attr:`walked`) and not
+        where a person is now (a boolean mask)."""
+        return self._near(points, self.walked) & ~self._near(points, [(p.x, p.y) for p in self.people])
+
+    def _near(self, points: np.ndarray, places: Sequence[tuple[float, float]]) -> np.ndarray:
+        """Which of ``points`` (body frame) lie within ``people_echoes`` of one of ``places`` (ground frame)."""
         theirs = np.zeros(len(points), dtype=bool)
-        if not self.people or not len(points):
+        if not len(places) or not len(points):
             return theirs
         x, y, th = self.pose
         c, s = math.cos(th), math.sin(th)
-        centres = np.array([place for p in self.people for place in ((p.x, p.y), *p.trail)], dtype=float)
+        centres = np.array(places, dtype=float)
         dx, dy = centres[:, 0] - x, centres[:, 1] - y
         bx, by = c * dx + s * dy, -s * dx + c * dy
         reach = self.config.people_echoes

@@ -156,6 +156,8 @@ class _Track:
     vy: float = 0.0
     seen: float = -math.inf
     rms: float = math.inf
+    #: it has been a person (see PersonTracker.people) at some time
+    confirmed: bool = False
 
     def predicted(self, t: float) -> tuple[float, float]:
         dt = t - self.seen
@@ -191,11 +193,14 @@ class PersonTracker:
         self._tracks: list[_Track] = []
         #: the robot's recent positions (stamp, x, y): its own velocity, to tell an echo that rides along
         self._robot: deque[tuple[float, float, float]] = deque(maxlen=16)
+        #: the trails (stamp, x, y) of people whose tracks are forgotten (see walked)
+        self._left: deque[tuple[float, float, float]] = deque(maxlen=256)
 
     def reset(self) -> None:
         self._stamp[:] = -math.inf
         self._tracks.clear()
         self._robot.clear()
+        self._left.clear()
 
     # Taking readings in --------------------------------------------------------------
 
@@ -376,6 +381,9 @@ class PersonTracker:
             x, y = t.predicted(now)
             if all(math.dist((x, y), kept.predicted(now)) > c.gate for kept in tracks):
                 tracks.append(t)
+        for t in self._tracks:
+            if t.confirmed and t not in tracks:
+                self._left.extend(t.trail)
         if len(tracks) > c.max_tracks and self._robot:
             _, x, y = self._robot[-1]
             tracks.sort(key=lambda t: math.hypot(t.x - x, t.y - y))
@@ -407,7 +415,23 @@ class PersonTracker:
             x, y = t.predicted(now)
             trail = tuple((px, py) for stamp, px, py in t.trail if now - stamp <= c.trail_time)
             out.append(Person(x, y, t.vx, t.vy, t.seen, trail))
+            t.confirmed = True
         return out
+
+    def walked(self, now: float) -> tuple[tuple[float, float], ...]:
+        """Where people walked over the last ``trail_time`` seconds (ground frame, a place every
+        ``trail_spacing``): the trails of everyone who has been a person, the ones lost since too.
+
+        A walker beside the robot is out of its sonars' sight, or their echoes there fit no walk: the track
+        stops being a person, or is forgotten, while the echoes they left all round the robot are remembered
+        for seconds. Those are no wall: taken for one, the robot stood "blocked" in the walker's beat for 5 s
+        and was walked into by the next (fenced_campus generated-hard-1 seed 1)."""
+        c = self.config
+        places = [(px, py) for stamp, px, py in self._left if now - stamp <= c.trail_time]
+        for t in self._tracks:
+            if t.confirmed:
+                places += [(px, py) for stamp, px, py in t.trail if now - stamp <= c.trail_time]
+        return tuple(places)
 
 
 def _thin_and_still(echoes: np.ndarray, c: PeopleConfig, iterations: int = 6) -> bool:

@@ -142,3 +142,33 @@ def test_the_dodge_steers_round_a_walker_s_own_echoes_as_them_walking_not_as_a_w
     kept = layer.without_people(points)
     assert not any(near_walker(p) for p in kept)  # ... and left out of what the dodge steers round
     assert sum(abs(y + 1.0) < 0.1 for _, y in kept) == sum(abs(y + 1.0) < 0.1 for _, y in points) > 0  # the wall's
+
+
+def test_the_echoes_a_walker_left_beside_the_robot_are_theirs_after_their_track_is_lost():
+    """Someone walks past the standing robot's side, 0.55 m off its axis, beside a wall, and on behind it, out
+    of the sonars' sight: their track is forgotten 3 s later, the echoes they left beside the robot are
+    remembered for 5 s. Those are still theirs - no wall for the dodge, nor for the avoider to steer by: taken
+    for one, the robot stood "blocked" in the walker's beat and was walked into by the next (fenced_campus
+    generated-hard-1 seed 1). The wall's echoes stay."""
+    from .test_people import sonar_ranges
+
+    wall = [((-1.0, -1.0), (8.0, -1.0))]
+    layer = SonarObstacleLayer(FAN, LayerConfig())
+    walked = []
+    for tick in range(66):  # 6.5 s at 1.2 m/s from 3.6 m ahead
+        t = 0.1 * tick
+        walker = (3.6 - 1.2 * t, 0.55)
+        walked.append(walker)
+        layer.update(t, readings(sonar_ranges((0.0, 0.0, 0.0), wall, [(*walker, 0.25)]), t), "odom", t, Pose2D())
+    assert layer.people == ()  # forgotten
+    points = layer.points()
+
+    def beside(p):  # their echoes by the robot's side
+        return p[0] < 1.0 and min(math.dist(p, w) for w in walked) < 0.5
+
+    theirs = [p for p in points if beside(p)]
+    assert len(theirs) >= 10  # still remembered
+    assert layer.echoes_of_people(np.array(theirs)).all()  # on 75d664b: none, the track being forgotten
+    steered_by = layer.points(leave_trails=True)
+    assert not any(beside(p) for p in steered_by)
+    assert sum(abs(y + 1.0) < 0.1 for _, y in steered_by) == sum(abs(y + 1.0) < 0.1 for _, y in points) > 0
