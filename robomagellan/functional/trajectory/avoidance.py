@@ -581,9 +581,20 @@ class DodgeConfig:
 Motion = tuple[float, float, float, float]
 
 
+def motion_after(motion: Motion, elapsed: float, config: DodgeConfig = DodgeConfig()) -> Motion:
+    """What is left of a dodge's ``motion`` once it has been followed for ``elapsed`` seconds: a turn then straight
+    on has that much less to turn, then is straight on; a constant arc is the same arc."""
+    v, w, turn, then = motion
+    if turn >= config.horizon or elapsed <= 0.0:
+        return motion
+    if turn - elapsed > 1e-6:
+        return (v, w, turn - elapsed, then)
+    return (then, 0.0, config.horizon, then)
+
+
 def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray, footprint: Footprint,
-          margin: float, config: DodgeConfig = DodgeConfig(), previous: Motion | None = None
-          ) -> AvoidanceResult | None:
+          margin: float, config: DodgeConfig = DodgeConfig(), previous: Motion | None = None,
+          elapsed: float = 0.0) -> AvoidanceResult | None:
     """The motion that keeps the robot farthest from the ``movers`` over the next seconds, or None when the
     wished-for (linear, angular) already keeps it far enough (``safe_gap``) from every one of them.
 
@@ -592,8 +603,11 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
     and only if the robot's footprint stays clear of the static ``points``
     (body frame) along it: a forward arc clear for what it drives, a turn in
     place that sweeps nothing, a back-off no longer than ``backoff_distance``
-    into what the sonars saw behind. ``previous``: the last call's :attr:`AvoidanceResult.motion`, kept while
-    it is nearly as good as the best.
+    into what the sonars saw behind. ``previous``: the last call's :attr:`AvoidanceResult.motion`, followed
+    since for ``elapsed`` seconds (:func:`motion_after`), kept while it is nearly as good as the best. Kept as
+    it was, a turn-then-straight motion never got to its straight part: each tick started its turn again, and
+    the robot circled on the spot at 0.5 m/s and 1.2 rad/s for seconds while a walker came round it
+    (fenced_campus generated-hard-1 seed 1).
     """
     c = config
     if not movers:
@@ -652,6 +666,10 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
     speeds = (*c.speeds, c.top_speed) if c.top_speed > max(c.speeds) else c.speeds
     motions: list[Motion] = [(v, w, c.horizon, v) for v in speeds for w in c.turn_rates]
     motions += [(v, w, c.turn_time, c.then_speed) for v in c.turn_speeds for w in c.turn_first_rates]
+    if previous is not None:
+        previous = motion_after(previous, elapsed, c)
+        if previous not in motions:
+            motions.append(previous)
     if gap((wish[0], wish[1], c.horizon, wish[0])) >= c.safe_gap:
         return None
     best: tuple[float, float, Motion] | None = None  # (score, closeness to the wish, motion)

@@ -499,7 +499,7 @@ def test_someone_walking_head_on_beside_a_wall_is_stepped_away_from_in_time(robo
         along = np.arange(x - 3.0, x + 5.0, 0.1)  # the wall as the sonars and the memory have it
         wx, wy = c * (along - x) + s * (wall_y - y), -s * (along - x) + c * (wall_y - y)
         wall = np.column_stack((wx, wy))[(np.hypot(wx, wy) < 4.0) & (wx > -0.3)]
-        step = dodge((robot_speed, 0.0), [walker], wall, BRUCE, 0.12, previous=previous)
+        step = dodge((robot_speed, 0.0), [walker], wall, BRUCE, 0.12, previous=previous, elapsed=dt)
         want_v, want_w = (robot_speed, 0.0) if step is None else (step.linear, step.angular)
         previous = None if step is None else step.motion or None
         v = min(want_v, v + 0.8 * dt) if want_v > v else max(want_v, v - 3.0 * dt)

@@ -318,3 +318,34 @@ def test_someone_walking_near_slows_the_robot_and_it_cruises_again_once_they_hav
     assert min(before) > 0.9  # cruising
     assert max(near) <= 0.5 + 0.02
     assert min(after) > 0.9  # and cruising again
+
+
+def test_a_dodge_that_turns_first_drives_on_after_its_turn_and_does_not_circle():
+    """The dodge's turn-then-straight motion, kept from tick to tick, is followed as it goes: its turn ends and
+    the robot drives on out of the walker's way. Started again at every tick, its turn never ended: at 0.5 m/s
+    and 1.2 rad/s the robot circled on the spot (its heading 2 rad off the route) while the walker came round it
+    (fenced_campus generated-hard-1 seed 1, walked into from behind)."""
+    from robomagellan.functional.trajectory.avoidance import Mover
+
+    # following at people_speed; from 3 s someone 3.7 m ahead-right (48 deg) walks across at 1.14 m/s, 118 deg
+    # to the route (the walker as the tracker would have them: the truth, in the body frame)
+    b, h, speed = math.radians(-48.0), math.radians(118.0), 1.14
+    seen = {"gap": math.inf, "off": 0.0}
+
+    def during(rt, t):
+        trajectory, robot = rt.module_named("trajectory"), rt.module_named("synthetic_robot").truth
+        if t < 3.0:
+            return
+        seen.setdefault("start", (robot.x + 3.7 * math.cos(b), robot.y + 3.7 * math.sin(b), t))
+        x0, y0, t0 = seen["start"]
+        wx, wy = x0 + speed * math.cos(h) * (t - t0), y0 + speed * math.sin(h) * (t - t0)
+        c, s = math.cos(robot.theta), math.sin(robot.theta)
+        walker = Mover(c * (wx - robot.x) + s * (wy - robot.y), -s * (wx - robot.x) + c * (wy - robot.y),
+                       speed * math.cos(h - robot.theta), speed * math.sin(h - robot.theta))
+        trajectory.layer.movers = lambda: [walker]
+        seen["gap"] = min(seen["gap"], float(trajectory.footprint.distance(np.array([[walker.x, walker.y]]))[0]) - 0.25)
+        seen["off"] = max(seen["off"], abs(math.remainder(robot.theta, math.tau)))
+
+    follow_route(3, [(0, 0), (60, 0)], seconds=8.0, during=during, stop_at_goal=False)
+    assert seen["off"] < 1.2  # on 75d664b: 1.98 rad, circling
+    assert seen["gap"] > 0.3
