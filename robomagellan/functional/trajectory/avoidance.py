@@ -572,6 +572,11 @@ class DodgeConfig:
     then_speed: float = 1.0
     #: what is left behind the robot is known only from what the sonars saw: it backs off no farther than this
     backoff_distance: float = 0.6
+    #: a motion is judged over the horizon and as many seconds after it, the robot then standing where it left
+    #: it while the movers walk on: a step that only puts off their arrival (a slow back-off from someone
+    #: closing at 1 m/s, a tight circle) leaves the robot in their line, where it is walked into as soon as it
+    #: stops (the dodge ends, a behaviour stops it); one that leaves their line does not
+    standing: float = 2.0
     #: the motion chosen at the last call is kept while it keeps them within this much (m) of the best one's
     #: gap: a choice that flips from tick to tick between two nearly as good (ahead left, back right) is none
     keep_margin: float = 0.1
@@ -613,8 +618,10 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
     if not movers:
         return None
     times = np.arange(c.step, c.horizon + 1e-9, c.step)
-    mx = np.array([[m.x + m.vx * t for t in times] for m in movers])  # (movers, times)
-    my = np.array([[m.y + m.vy * t for t in times] for m in movers])
+    # the movers over the horizon and, for the motions, the ``standing`` seconds after it
+    later = np.arange(c.step, c.horizon + c.standing + 1e-9, c.step)
+    mx = np.array([[m.x + m.vx * t for t in later] for m in movers])  # (movers, times)
+    my = np.array([[m.y + m.vy * t for t in later] for m in movers])
     radii = np.array([m.radius for m in movers])[:, None]
     reach = footprint.radius
 
@@ -629,10 +636,14 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
             px, py = px + then * after * math.cos(w * turn), py + then * after * math.sin(w * turn)
         return px, py
 
-    def gap(motion: Motion) -> float:
-        """The smallest gap between the robot's body (a disc round it) and a mover along the motion."""
+    def gap(motion: Motion, standing: bool = True) -> float:
+        """The smallest gap between the robot's body (a disc round it) and a mover along the motion (and, with
+        ``standing``, while the robot then stands where it leaves it)."""
         px, py = path(*motion)
-        return float(np.min(np.hypot(mx - px[None, :], my - py[None, :]) - radii - reach))
+        n = len(later) if standing else len(times)
+        if n > len(px):  # standing where the motion left it
+            px, py = np.pad(px, (0, n - len(px)), mode="edge"), np.pad(py, (0, n - len(py)), mode="edge")
+        return float(np.min(np.hypot(mx[:, :n] - px[None, :], my[:, :n] - py[None, :]) - radii - reach))
 
     def clear_arc(v: float, w: float, duration: float, pts: np.ndarray) -> bool:
         travel = abs(v) * duration
@@ -670,7 +681,7 @@ def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray
         previous = motion_after(previous, elapsed, c)
         if previous not in motions:
             motions.append(previous)
-    if gap((wish[0], wish[1], c.horizon, wish[0])) >= c.safe_gap:
+    if gap((wish[0], wish[1], c.horizon, wish[0]), standing=False) >= c.safe_gap:
         return None
     best: tuple[float, float, Motion] | None = None  # (score, closeness to the wish, motion)
     kept: float | None = None

@@ -479,12 +479,15 @@ def test_someone_walking_at_the_robot_is_stepped_away_from_not_waited_for():
 
 @pytest.mark.parametrize("robot_speed", [0.0, 0.5])
 @pytest.mark.parametrize("walker_speed", [1.0, 1.4])
-@pytest.mark.parametrize("offset", [0.0, 0.2])
+@pytest.mark.parametrize("offset", [0.0, 0.2, 0.3])
 def test_someone_walking_head_on_beside_a_wall_is_stepped_away_from_in_time(robot_speed, walker_speed, offset):
     """The dodge followed tick by tick (the robot speeding up at 0.8 m/s^2, turning at up to 4 rad/s^2) while
     someone walks straight at it from 3 m, ``offset`` to its left, a wall 0.75 m to its right: it leaves their
     line before they arrive. From the slow motions alone (0.7 m/s at most) there was no way out in time: walked
-    into (competition_field generated-hard-5, walker_3 along the site's edge)."""
+    into (competition_field generated-hard-5, walker_3 along the site's edge). And a motion is judged by where
+    it leaves the robot too (DodgeConfig.standing): at 0.5 m/s with them 0.3 m left, motions that only put
+    off their arrival kept them clear for the 2.5 s looked at and were taken one after another (a tight circle,
+    a slow back-off, slow straight on), and the way out came too late (walked into before it)."""
     from robomagellan.functional.trajectory.avoidance import Mover, dodge
 
     dt, wall_y = 0.05, -0.75
