@@ -416,7 +416,8 @@ class SonarObstacleLayer:
         return echoes if not len(points) else np.vstack((points, echoes))
 
     def without_people(self, points: np.ndarray) -> np.ndarray:
-        """``points`` (body frame) but for the people's own echoes (:meth:`echoes_of_people`).
+        """``points`` (body frame) but for the people's own echoes: near where each person is, or someone
+        walked lately (:attr:`walked`: their tracks lost since too).
 
         What the dodge steps out of someone's way against: it takes them as walking on
         (:meth:`movers`), and the echoes they left behind - kept for seconds by the memory - are no wall.
@@ -425,12 +426,17 @@ class SonarObstacleLayer:
         has every point, the avoider all but the echoes left away from where anyone is now
         (:meth:`points` ``leave_trails``).
         """
-        return points[~self.echoes_of_people(points)] if len(points) else points
+        if not len(points):
+            return points
+        return points[~self._near(points, [(p.x, p.y) for p in self.people] + list(self.walked))]
 
     def echoes_of_people(self, points: np.ndarray) -> np.ndarray:
         """Which of ``points`` (N x 2, body frame) are people's own echoes (a boolean mask): those near where
-        each person is, or someone walked over the last seconds (:attr:`walked`: their tracks lost since too)."""
-        return self._near(points, [(p.x, p.y) for p in self.people] + list(self.walked))
+        each person is, or walked over the last seconds (:attr:`~.people.Person.trail`).
+
+        (Of the people seen now only, for the planner's map: :meth:`without_people` also leaves out where
+        people whose tracks are lost walked, :attr:`walked`.)"""
+        return self._near(points, [place for p in self.people for place in ((p.x, p.y), *p.trail)])
 
     def left_by_people(self, points: np.ndarray) -> np.ndarray:
         """Which of ``points`` (N x 2, body frame) lie where someone walked lately (:attr:`walked`) and not

@@ -168,7 +168,7 @@ def test_the_echoes_a_walker_left_beside_the_robot_are_theirs_after_their_track_
 
     theirs = [p for p in points if beside(p)]
     assert len(theirs) >= 10  # still remembered
-    assert layer.echoes_of_people(np.array(theirs)).all()  # on 75d664b: none, the track being forgotten
+    assert len(layer.without_people(np.array(theirs))) == 0  # on 75d664b: all kept, the track being forgotten
     steered_by = layer.points(leave_trails=True)
     assert not any(beside(p) for p in steered_by)
     assert sum(abs(y + 1.0) < 0.1 for _, y in steered_by) == sum(abs(y + 1.0) < 0.1 for _, y in points) > 0
