@@ -108,27 +108,37 @@ class ObstacleDistance:
     the distance to the nearest face; from inside, the depth times
     ``inside_weight`` (an echo comes off a face seen from the open, never
     from within a wall: a thick wall's far face must not fit as well as its
-    near one). Off the map counts as inside an obstacle.
+    near one). Off the map counts as inside an obstacle, and the map's edge
+    is a face: to the planner off the map is impassable, and the simulator
+    walls it - the echoes of that wall fitted nothing, and matched to a mapped
+    fence 2.6 m in, the passage between them, they put the estimate on the
+    fence (competition_field generated-hard-7 seed 0: 3.3 m off, sigma
+    0.2 m, crept and blocked there for 200 s).
     """
+
+    #: cells of "off the map" kept round the map, so that the edge is a face and a point just off it is inside
+    PAD = 4
 
     def __init__(self, costmap: CostMap, obstacle: np.ndarray, inside_weight: float = 3.0) -> None:
         self.costmap = costmap
-        outside = cv2.distanceTransform((~obstacle).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        inside = cv2.distanceTransform(obstacle.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        padded = np.pad(obstacle, self.PAD, constant_values=True)
+        outside = cv2.distanceTransform((~padded).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        inside = cv2.distanceTransform(padded.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         # cell centres one cell apart across a face are half a cell from it each
-        signed = np.where(obstacle, -(inside - 0.5), outside - 0.5) * costmap.resolution
+        signed = np.where(padded, -(inside - 0.5), outside - 0.5) * costmap.resolution
         self.cost = np.where(signed >= 0.0, signed, -inside_weight * signed).astype(np.float32)
         self.obstacle = obstacle
         self.height, self.width = obstacle.shape
-        self._edge = float(np.max(self.cost))  # off the map: as far off a face as anything gets
+        self._edge = float(np.max(self.cost))  # farther off the map: as far off a face as anything gets
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The cost field at map points, interpolated bilinearly between the cells' centres."""
         gx, gy = self.costmap.world_to_grid(x, y)
-        fx, fy = np.asarray(gx, float) - 0.5, np.asarray(gy, float) - 0.5
+        fx, fy = np.asarray(gx, float) - 0.5 + self.PAD, np.asarray(gy, float) - 0.5 + self.PAD
         i0, j0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
         ax, ay = fx - i0, fy - j0
-        inside = (i0 >= 0) & (j0 >= 0) & (i0 + 1 < self.width) & (j0 + 1 < self.height)
+        rows, columns = self.cost.shape
+        inside = (i0 >= 0) & (j0 >= 0) & (i0 + 1 < columns) & (j0 + 1 < rows)
         out = np.full(np.shape(i0), self._edge, np.float32)
         i, j, ax, ay = i0[inside], j0[inside], ax[inside], ay[inside]
         c = self.cost

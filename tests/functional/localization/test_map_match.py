@@ -279,3 +279,21 @@ def test_the_far_face_of_a_hedge_is_not_a_second_fit():
     result = match(field, face + np.array([0.0, -0.4]), np.eye(2) * 1.5**2, robot=(23.0, 13.1))
     assert result.ok and result.shift[1] == pytest.approx(0.4, abs=0.1)
     assert math.sqrt(result.covariance[1, 1]) < 0.3  # across the hedge: pinned (along it: unbounded)
+
+
+def test_the_map_s_edge_is_a_face_the_echoes_off_it_are_not_put_on_a_fence_inside():
+    # a passage between a mapped fence and the map's east edge, 2.6 m (competition_field generated-hard-7
+    # seed 0): to the planner off the map is impassable and the simulator walls it. The edge's echoes fitted
+    # nothing, the fence's did - and the best shift put the edge's echoes on the fence, 2.6 m in
+    cost = np.zeros((150, 125), np.int8)  # 25 x 30 m: the map's east edge at x = 25 m
+    cost[:, int(21.8 / RES):int(22.4 / RES)] = 100
+    field = ObstacleDistance(CostMap(cost, RES, (0.0, 0.0, 0.0)), cost >= 100)
+    rng = np.random.default_rng(5)
+    edge = [[(25.0, y - 0.2), (25.0, y), (25.0, y + 0.2)] for y in rng.uniform(10.0, 16.0, 14)]
+    fence = [[(22.4, y - 0.4), (22.4, y), (22.4, y + 0.4)] for y in rng.uniform(9.0, 17.0, 8)]
+    echoes = np.array(edge + fence) + rng.normal(0.0, 0.03, (22, 3, 2))
+    error = np.array([-0.3, 0.5])  # where the estimate puts them
+    result = match(field, echoes + error, np.eye(2) * 2.0**2, robot=(24.3 + error[0], 13.0 + error[1]))
+    assert result.ok and result.inliers == 22
+    assert result.shift[0] == pytest.approx(0.3, abs=0.15)  # across the passage: where it is
+    assert field.blocked(np.array([25.1]), np.array([13.0]))[0]  # off the map: inside
