@@ -189,8 +189,8 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
         shifts = shifts[~field.blocked(robot[0] + shifts[:, 0], robot[1] + shifts[:, 1])]
         if len(shifts) == 0:
             return MatchResult(False, points=n, reason="every shift puts the robot inside an obstacle")
-    score = _scores(field, echoes, shifts, c.truncation)
-    score += c.prior_weight * c.truncation**2 * np.einsum("ki,ij,kj->k", shifts, inverse, shifts)
+    fit = _scores(field, echoes, shifts, c.truncation)
+    score = fit + c.prior_weight * c.truncation**2 * np.einsum("ki,ij,kj->k", shifts, inverse, shifts)
     best = int(np.argmin(score))
     # refine round the best coarse shift
     fine_axis = np.arange(-c.coarse_step, c.coarse_step + 1e-9, c.fine_step)
@@ -224,7 +224,12 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
                                reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
                                       f"(repeated structure): no match")
         near = mine
-    plausible = shifts[near]
+    # The spread is what the echoes allow round the best shift, not what the prior does: the filter fuses the
+    # match with that same prior, and counted twice a corridor's or a fence's match said "along it, to within
+    # the prior" - each fix shrank the estimate's sigma along the passage while the wheels' drift went on
+    # (competition_field generated-hard-7 seed 0: 4.5 m off along a 2.6 m passage with a sigma of 0.2 m).
+    plausible = shifts[_joined(shifts, fit <= fit[best] + c.near_best * inliers * c.echo_noise**2, best,
+                               c.coarse_step)]
     spread = np.cov(plausible.T) if len(plausible) > 2 else np.zeros((2, 2))
     # a uniform spread over a grid of coarse cells: add the cell's own variance, and the floor
     covariance = spread + np.eye(2) * (c.coarse_step**2 / 12 + c.floor**2)
@@ -262,6 +267,17 @@ def _one_small_thing(echoes: np.ndarray, radius: float) -> int:
     points = echoes.reshape(-1, 2)
     near = np.hypot(points[:, None, 0] - points[None, :, 0], points[:, None, 1] - points[None, :, 1]) <= radius
     return int(near.reshape(len(points), len(echoes), -1).any(axis=2).sum(axis=1).max())
+
+
+def _joined(shifts: np.ndarray, near: np.ndarray, best: int, step: float) -> np.ndarray:
+    """The shifts marked ``near`` that are joined to ``best`` through near ones (on the coarse grid)."""
+    cells = np.round((shifts - shifts.min(axis=0)) / step).astype(np.int64)
+    grid = np.zeros(tuple(cells.max(axis=0)[::-1] + 1), bool)
+    grid[cells[near, 1], cells[near, 0]] = True
+    grid[cells[best, 1], cells[best, 0]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3), bool))
+    label = labels[cells[:, 1], cells[:, 0]]
+    return (near | (np.arange(len(shifts)) == best)) & (label == label[best])
 
 
 def _modes(field: ObstacleDistance, inliers: np.ndarray, robot: tuple[float, float] | None, shifts: np.ndarray,

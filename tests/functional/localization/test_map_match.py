@@ -59,6 +59,22 @@ def test_a_corridor_pins_the_position_across_it_not_along_it():
     assert math.sqrt(result.covariance[1, 1]) < 0.3 and math.sqrt(result.covariance[0, 0]) > 10.0  # along: unknown
 
 
+@pytest.mark.parametrize("sigma", [0.2, 0.5])
+def test_a_corridor_says_nothing_along_it_however_well_the_position_is_known_already(sigma):
+    # the prior limits where the shift is looked for, not what the echoes say: counted in the match's
+    # covariance too, a corridor's match said "along it, to within the prior", and fused with that same prior
+    # each fix shrank the estimate's sigma along the passage while the wheels' drift went on (competition_field
+    # generated-hard-7 seed 0: 4.5 m off along a 2.6 m passage with a sigma of 0.2 m)
+    costmap, obstacle = site([(10.0, 12.0, 40.0, 14.0), (10.0, 16.0, 40.0, 18.0)])
+    field = ObstacleDistance(costmap, obstacle)
+    xs = np.linspace(20.0, 26.0, 10)
+    walls = [[(x - 0.3, 14.0), (x, 14.0), (x + 0.3, 14.0)] for x in xs] + \
+            [[(x - 0.3, 16.0), (x, 16.0), (x + 0.3, 16.0)] for x in xs]
+    result = match(field, np.array(walls) + np.array([0.5, 0.1]), np.eye(2) * sigma**2, robot=(23.5, 15.1))
+    assert result.ok and result.shift[1] == pytest.approx(-0.1, abs=0.1)
+    assert math.sqrt(result.covariance[1, 1]) < 0.3 and math.sqrt(result.covariance[0, 0]) > 10.0
+
+
 def test_nothing_to_match_in_the_open_and_too_few_echoes_on_the_map():
     costmap, obstacle = site([(40.0, 0.0, 41.0, 30.0)])
     field = ObstacleDistance(costmap, obstacle)
