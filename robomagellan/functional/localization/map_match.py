@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -353,6 +354,18 @@ class Candidate:
     #: stamps (s) of the oldest and the newest echo it matched
     oldest: float
     newest: float
+    #: the match's covariance (2 x 2, the estimate's frame); None: it pins the position both ways
+    covariance: np.ndarray | None = None
+
+
+class Verdict(NamedTuple):
+    """What :meth:`Confirmation.offer` made of a match."""
+
+    confirmed: bool
+    reason: str = ""
+    #: what is confirmed of the match (2 x 2, the estimate's frame): its own covariance, but as wide as the
+    #: confirming match's along a direction that one does not pin; None when not confirmed
+    covariance: np.ndarray | None = None
 
 
 class Confirmation:
@@ -368,6 +381,17 @@ class Confirmation:
     must be within ``agreement`` of the new one. Matches older than ``keep``
     seconds are forgotten (the odometry's drift grows; the world has moved on).
     A refused match is no evidence either way: it forgets nothing.
+
+    An earlier match confirms only what it pins itself. Along a wall or a
+    corridor it says nothing of how far along the robot is (its sigma there
+    is the search's): it can neither disagree there nor vouch for a later
+    match that claims to know. What is confirmed of the later one is its
+    covariance widened to the earlier one's along such a direction; when that
+    leaves nothing pinned (two walls at a right angle), nothing is confirmed
+    (parking_plaza generated-hard-1 seed 1: a kerb matched for 30 s, across
+    it only, then 18 echoes at its end fitted 5.6 m short of the truth along
+    it - "confirmed" by the kerb's matches, the estimate stayed 5.6 m off
+    with a sigma of 0.4 m, and the run timed out).
     """
 
     def __init__(self, agreement: float, keep: float) -> None:
@@ -375,19 +399,36 @@ class Confirmation:
         self.keep = keep
         self._kept: deque[Candidate] = deque()
 
-    def offer(self, match: Candidate, turn: float) -> tuple[bool, str]:
-        """Whether ``match`` is confirmed (and if not, why); it is kept to confirm later ones."""
+    def offer(self, match: Candidate, turn: float) -> Verdict:
+        """Whether ``match`` is confirmed (and if not, why, and if so, how well); it is kept to confirm later
+        ones."""
         while self._kept and self._kept[0].newest < match.newest - self.keep:
             self._kept.popleft()
         earlier = [c for c in self._kept if c.newest < match.oldest]
         self._kept.append(match)
         if not earlier:
-            return False, "waiting for a match from other echoes to agree"
+            return Verdict(False, "waiting for a match from other echoes to agree")
         before = earlier[-1]
         dx, dy = match.odometry[0] - before.odometry[0], match.odometry[1] - before.odometry[1]
         c, s = math.cos(turn), math.sin(turn)
         expected = (before.position[0] + c * dx - s * dy, before.position[1] + s * dx + c * dy)
-        off = math.dist(expected, match.position)
+        theirs = _covariance(before)  # in the estimate's frame, as its position
+        values, vectors = np.linalg.eigh(theirs)
+        pinned = values <= self.agreement**2
+        offset = vectors.T @ (np.asarray(match.position) - np.asarray(expected))
+        off = float(np.linalg.norm(offset[pinned]))
         if off > self.agreement:
-            return False, f"the match disagrees with the one from the echoes before by {off:.1f} m"
-        return True, ""
+            return Verdict(False, f"the match disagrees with the one from the echoes before by {off:.1f} m")
+        own, axes = np.linalg.eigh(_covariance(match))
+        widened = 0
+        for k in range(2):
+            along = float(axes[:, k] @ theirs @ axes[:, k])
+            if along > self.agreement**2 and along > own[k]:
+                own[k], widened = along, widened + 1
+        if widened and own.min() > self.agreement**2:
+            return Verdict(False, "the match before pins nothing this one does: no confirmation")
+        return Verdict(True, "", axes @ np.diag(own) @ axes.T)
+
+
+def _covariance(match: Candidate) -> np.ndarray:
+    return np.zeros((2, 2)) if match.covariance is None else np.asarray(match.covariance, float)

@@ -14,7 +14,9 @@ one made from none of its echoes agrees with it: carried on by the wheel
 odometry, the position the earlier gave is within ``agreement`` of the
 new one's (a fence seen where another fence is, a row of trees one tree off,
 fits once; the right place fits again; two matches sharing echoes agree
-whatever the truth: :class:`.map_match.Confirmation`), and once the robot
+whatever the truth: :class:`.map_match.Confirmation`) - with the covariance
+the earlier vouches for (a wall's match pins nothing along it, and a later
+match's claim along it stays unconfirmed) - and once the robot
 has moved ``travel`` since the last one published (from the same place, the
 same error: one fix). Echoes near the end of the route (``/route``: the cone
 it leads to, which the map does not have) are not matched. Far from anything the
@@ -247,10 +249,11 @@ class MapMatchModule(Module):
         shift = rotation @ np.array(result.shift)
         covariance = rotation @ result.covariance @ rotation.T
         found = (est.x + float(shift[0]), est.y + float(shift[1]))
-        confirmed, self.last_reason = self._confirmation.offer(Candidate(found, (odom.x, odom.y), oldest, newest),
-                                                               turn)
-        if not confirmed:
+        verdict = self._confirmation.offer(Candidate(found, (odom.x, odom.y), oldest, newest, covariance), turn)
+        self.last_reason = verdict.reason
+        if not verdict.confirmed or verdict.covariance is None:
             return
+        covariance = verdict.covariance  # what the match before vouches for
         here = (odom.x, odom.y)
         if self._published_from is not None and math.dist(here, self._published_from) < self.params["travel"]:
             # Standing (or turning in place) it sees the same surfaces, and whatever the map lacks among them

@@ -162,24 +162,56 @@ def test_a_match_is_confirmed_by_an_earlier_one_from_other_echoes_only():
     """Matches every second of a 2 s window: the one a second before shares half the echoes."""
     confirm = Confirmation(agreement=0.5, keep=5.0)
     waiting = (False, "waiting for a match from other echoes to agree")
-    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0) == waiting
-    ok, why = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
+    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0)[:2] == waiting
+    ok, why, _ = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
     assert not ok and "other echoes" in why  # shares the echoes of 1-2 s: no confirmation
-    assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0) == (True, "")
+    assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0)[:2] == (True, "")
 
 
 def test_a_confirming_match_is_carried_by_the_wheels_and_must_agree():
     confirm = Confirmation(agreement=0.5, keep=5.0)
     confirm.offer(candidate((5.0, 0.0), (10.0, 10.0), 0.0, 2.0), math.pi / 2)
     # the wheels went 2 m along their own x: the estimate's frame is turned 90 degrees from theirs
-    assert confirm.offer(candidate((5.1, 2.0), (12.0, 10.0), 2.5, 4.5), math.pi / 2) == (True, "")
-    ok, why = confirm.offer(candidate((5.1, 6.0), (14.0, 10.0), 4.6, 6.6), math.pi / 2)
+    assert confirm.offer(candidate((5.1, 2.0), (12.0, 10.0), 2.5, 4.5), math.pi / 2)[:2] == (True, "")
+    ok, why, _ = confirm.offer(candidate((5.1, 6.0), (14.0, 10.0), 4.6, 6.6), math.pi / 2)
     assert not ok and "disagrees" in why and "2.0 m" in why  # expected (5.1, 4.0)
     # too old to confirm: forgotten
     confirm = Confirmation(agreement=0.5, keep=5.0)
     confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0)
     assert not confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 7.5, 9.5), 0.0)[0]
 
+
+
+def test_a_wall_s_match_vouches_for_nothing_along_the_wall():
+    """parking_plaza generated-hard-1 seed 1: a kerb along x matched for 30 s (across it only), then 18 echoes at
+    its end fitted 5.6 m short of the truth along it with a sigma of 0.4 m - and the kerb's match "confirmed" it."""
+    kerb = np.diag([100.0**2, 0.14**2])  # along x: nothing; across: 0.14 m
+    end = np.array([[0.39**2, 0.0], [0.0, 0.18**2]])
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, kerb), 0.0)
+    verdict = confirm.offer(Candidate((7.3, 3.05), (2.0, 0.0), 2.5, 4.5, end), 0.0)
+    assert verdict.confirmed  # across the kerb both agree ...
+    assert math.sqrt(verdict.covariance[1, 1]) == pytest.approx(0.18, abs=0.01)
+    assert math.sqrt(verdict.covariance[0, 0]) > 10.0  # ... along it only the later one says: unconfirmed
+    # and where along the kerb the earlier one put the robot is no disagreement (it did not know)
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, kerb), 0.0)
+    assert confirm.offer(Candidate((12.0, 3.05), (2.0, 0.0), 2.5, 4.5, end), 0.0).confirmed
+    # a match that pins nothing vouches for nothing
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, np.eye(2) * 50.0**2), 0.0)
+    verdict = confirm.offer(Candidate((7.0, 3.0), (2.0, 0.0), 2.5, 4.5, end), 0.0)
+    assert not verdict.confirmed and "pins nothing" in verdict.reason
+    # two walls at a right angle: each pins what the other does not
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, kerb), 0.0)
+    verdict = confirm.offer(Candidate((7.0, 3.0), (2.0, 0.0), 2.5, 4.5, np.diag([0.14**2, 100.0**2])), 0.0)
+    assert not verdict.confirmed and "pins nothing" in verdict.reason
+    # two matches at the kerb's end, each pinning both ways: the later one as it claims
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, end), 0.0)
+    verdict = confirm.offer(Candidate((7.1, 3.0), (2.0, 0.0), 2.5, 4.5, end * 0.5), 0.0)
+    assert verdict.confirmed and np.allclose(verdict.covariance, end * 0.5)
 
 def echoes_of_a_bin(bin_x: float = 20.0, bin_y: float = 15.0, radius: float = 0.3) -> np.ndarray:
     """The arcs the sonars (every 18 degrees, 20 degrees wide) give of a bin as the robot drives past it."""
