@@ -42,7 +42,7 @@ from ...robot import RobotProfile, Sonar, default_robot, sonar_echo
 from ...runtime.messages import ConeDetection, Level, Pose2D, Twist
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
-from ..trajectory.avoidance import AvoidanceConfig, CollisionMonitor, Footprint, Motion, ReactiveAvoider, dodge
+from ..trajectory.avoidance import AvoidanceConfig, CollisionMonitor, Footprint, KeptDodge, ReactiveAvoider, dodge
 from ..trajectory.obstacle_layer import SonarObstacleLayer, blind_speed_limit
 from ..vision.module import VisionModule
 from .controller import ApproachCommand, ApproachConfig, ApproachController, ApproachMode
@@ -110,8 +110,8 @@ class ApproachModule(Module):
         #: its own layer, kept up to date by it, until a route follower lends its own (use_layer)
         self.layer = SonarObstacleLayer(self.sonars)
         self._own_layer = True
-        #: the dodge's motion at the last tick and when it was chosen (None when not dodging)
-        self._dodging: tuple[Motion, float] | None = None
+        #: the dodge's motion at the last tick and when it was chosen
+        self._dodging = KeptDodge()
         self._sonar_topics = [topics.sonar_topic(m.name) for m in self.sonars]
         self._build_avoidance()
         self.last_command: ApproachCommand | None = None
@@ -249,12 +249,11 @@ class ApproachModule(Module):
         if blind:
             top = blind_speed_limit(self.sonars, blind, top, stop_distance=self.params["stop_distance"])
         now = self.clock.now()
-        motion, since = self._dodging if self._dodging is not None else (None, now)
         avoided = dodge((command.linear, command.angular), self.layer.movers(), self.layer.without_people(points),
-                        self.footprint, self.params["margin"], previous=motion, elapsed=now - since) \
+                        self.footprint, self.params["margin"], previous=self._dodging.motion,
+                        elapsed=self._dodging.elapsed(now)) \
             or self.avoider.adjust(command.linear, command.angular, points, top, 1.0 / self.params["rate"])
-        # stepping out of someone's way: keep to it while it works
-        self._dodging = (avoided.motion, now) if avoided.motion else None
+        self._dodging.keep(avoided, now)
         linear, angular = min(avoided.linear, top), avoided.angular
         checked = self.monitor.check(linear, angular, points)
         changed = (checked.linear, checked.angular) != (command.linear, command.angular)

@@ -597,6 +597,24 @@ def motion_after(motion: Motion, elapsed: float, config: DodgeConfig = DodgeConf
     return (then, 0.0, config.horizon, then)
 
 
+class KeptDodge:
+    """The dodge's motion a module keeps to from tick to tick, and when it was chosen: :func:`dodge`'s
+    ``previous`` and ``elapsed`` (stepping out of someone's way, keep to it while it works)."""
+
+    def __init__(self) -> None:
+        self.motion: Motion | None = None
+        self._since = 0.0
+
+    def elapsed(self, now: float) -> float:
+        """How long the kept motion has been followed at ``now`` (0 when none is kept)."""
+        return now - self._since if self.motion is not None else 0.0
+
+    def keep(self, result: AvoidanceResult | None, now: float) -> None:
+        """Keep ``result``'s dodge motion from ``now`` (none when it is not dodging)."""
+        self.motion = result.motion if result is not None and result.motion else None
+        self._since = now
+
+
 def dodge(wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray, footprint: Footprint,
           margin: float, config: DodgeConfig = DodgeConfig(), previous: Motion | None = None,
           elapsed: float = 0.0) -> AvoidanceResult | None:

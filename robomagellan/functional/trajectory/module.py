@@ -48,7 +48,7 @@ from ..polyline import Polyline
 from ..planner.module import PlannerModule
 from ..velocity import VelocityArbiter
 from .avoidance import (AvoidanceConfig, AvoidanceResult, CollisionMonitor, DodgeConfig, Footprint, MonitorResult,
-                        Motion, Mover, ObstacleMemory, ReactiveAvoider, dodge)
+                        KeptDodge, Mover, ObstacleMemory, ReactiveAvoider, dodge)
 from .obstacle_layer import LayerConfig, SonarObstacleLayer, blind_speed_limit
 from .pursuit import RouteTracker, TrackerCommand, TrackerConfig
 
@@ -149,10 +149,9 @@ class TrajectoryModule(Module):
         self._health: tuple[tuple[str, str], ...] | None = None
         self._build()
         self._last_cmd = (0.0, 0.0)
-        #: the dodge's motion at the last tick and when it was chosen (None when not dodging), and at the last
-        #: behaviour's command checked
-        self._dodging: tuple[Motion, float] | None = None
-        self._dodging_own: tuple[Motion, float] | None = None
+        #: the dodge's motion kept by the route follower, and by the last behaviour's command checked
+        self._dodging = KeptDodge()
+        self._dodging_own = KeptDodge()
         #: until when (runtime clock) the robot keeps to people_speed: someone walking was near
         self._people_near_until = -math.inf
         #: the tracker's last command (None before the first tick on a route)
@@ -280,18 +279,11 @@ class TrajectoryModule(Module):
         return checked.linear, checked.angular
 
     def _dodge(self, wish: tuple[float, float], movers: Sequence[Mover], points: np.ndarray,
-               previous: tuple[Motion, float] | None) -> AvoidanceResult | None:
+               previous: KeptDodge) -> AvoidanceResult | None:
         """The dodge out of the people's way (None: no one to dodge), against ``points`` but for the people's own
-        echoes (:meth:`~.obstacle_layer.SonarObstacleLayer.without_people`), keeping to ``previous`` (a motion and
-        when it was chosen) while it works."""
-        now = self.clock.now()
-        motion, since = previous if previous is not None else (None, now)
+        echoes (:meth:`~.obstacle_layer.SonarObstacleLayer.without_people`), keeping to ``previous`` while it works."""
         return dodge(wish, movers, self.layer.without_people(points), self.footprint, self.params["margin"],
-                     self.dodge_config, previous=motion, elapsed=now - since)
-
-    def _kept(self, result: AvoidanceResult | None) -> tuple[Motion, float] | None:
-        """The dodge's motion to keep to from now (None when it is not dodging)."""
-        return (result.motion, self.clock.now()) if result is not None and result.motion else None
+                     self.dodge_config, previous=previous.motion, elapsed=previous.elapsed(self.clock.now()))
 
     def _out_of_the_way(self, linear: float, angular: float) -> tuple[float, float]:
         """A behaviour's own command, or the dodge's while someone is about to walk into the robot.
@@ -307,10 +299,10 @@ class TrajectoryModule(Module):
         result = None
         if movers:
             result = self._dodge((linear, angular), movers, self.layer.points(), self._dodging_own)
-        self._dodging_own = self._kept(result)
+        self._dodging_own.keep(result, self.clock.now())
         if result is None:
             return linear, angular
-        if self._dodging_own is not None:
+        if self._dodging_own.motion is not None:
             self.report(avoidance=result.action, people=len(self.layer.people))
         linear, angular, _ = self._blind_limits(result.linear, result.angular, list(self.layer.blind))
         return linear, angular
@@ -498,7 +490,7 @@ class TrajectoryModule(Module):
         steer_by = self.layer.points(leave_trails=True) if self.layer.walked else points
         result = self._dodge((linear, angular), movers, points, self._dodging) \
             or self.avoider.adjust(linear, angular, steer_by, self.params["max_speed"], 1.0 / self.params["rate"])
-        self._dodging = self._kept(result)  # stepping out of someone's way: keep to it while it works
+        self._dodging.keep(result, self.clock.now())  # stepping out of someone's way: keep to it while it works
         return result.linear, result.angular, result.action, result.clearance
 
     def _stand_clear(self, sensed: bool) -> None:
@@ -518,11 +510,11 @@ class TrajectoryModule(Module):
         points = self.layer.points() if sensed else None
         result = self._dodge((0.0, 0.0), self.layer.movers(), points, self._dodging) if points is not None else None
         if result is None:
-            if self._dodging is not None:
-                self._dodging = None
+            if self._dodging.motion is not None:
+                self._dodging.keep(None, self.clock.now())
                 self._publish(0.0, 0.0)  # they have passed: still again, now
             return
-        self._dodging = self._kept(result)
+        self._dodging.keep(result, self.clock.now())
         linear, angular, _ = self._blind_limits(result.linear, result.angular, list(self.layer.blind))
         checked = self.monitor.check(linear, angular, points)
         self._publish(checked.linear, checked.angular)
