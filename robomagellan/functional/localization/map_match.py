@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -108,27 +109,37 @@ class ObstacleDistance:
     the distance to the nearest face; from inside, the depth times
     ``inside_weight`` (an echo comes off a face seen from the open, never
     from within a wall: a thick wall's far face must not fit as well as its
-    near one). Off the map counts as inside an obstacle.
+    near one). Off the map counts as inside an obstacle, and the map's edge
+    is a face: to the planner off the map is impassable, and the simulator
+    walls it - the echoes of that wall fitted nothing, and matched to a mapped
+    fence 2.6 m in, the passage between them, they put the estimate on the
+    fence (competition_field generated-hard-7 seed 0: 3.3 m off, sigma
+    0.2 m, crept and blocked there for 200 s).
     """
+
+    #: cells of "off the map" kept round the map, so that the edge is a face and a point just off it is inside
+    PAD = 4
 
     def __init__(self, costmap: CostMap, obstacle: np.ndarray, inside_weight: float = 3.0) -> None:
         self.costmap = costmap
-        outside = cv2.distanceTransform((~obstacle).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        inside = cv2.distanceTransform(obstacle.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        padded = np.pad(obstacle, self.PAD, constant_values=True)
+        outside = cv2.distanceTransform((~padded).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        inside = cv2.distanceTransform(padded.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         # cell centres one cell apart across a face are half a cell from it each
-        signed = np.where(obstacle, -(inside - 0.5), outside - 0.5) * costmap.resolution
+        signed = np.where(padded, -(inside - 0.5), outside - 0.5) * costmap.resolution
         self.cost = np.where(signed >= 0.0, signed, -inside_weight * signed).astype(np.float32)
         self.obstacle = obstacle
         self.height, self.width = obstacle.shape
-        self._edge = float(np.max(self.cost))  # off the map: as far off a face as anything gets
+        self._edge = float(np.max(self.cost))  # farther off the map: as far off a face as anything gets
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The cost field at map points, interpolated bilinearly between the cells' centres."""
         gx, gy = self.costmap.world_to_grid(x, y)
-        fx, fy = np.asarray(gx, float) - 0.5, np.asarray(gy, float) - 0.5
+        fx, fy = np.asarray(gx, float) - 0.5 + self.PAD, np.asarray(gy, float) - 0.5 + self.PAD
         i0, j0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
         ax, ay = fx - i0, fy - j0
-        inside = (i0 >= 0) & (j0 >= 0) & (i0 + 1 < self.width) & (j0 + 1 < self.height)
+        rows, columns = self.cost.shape
+        inside = (i0 >= 0) & (j0 >= 0) & (i0 + 1 < columns) & (j0 + 1 < rows)
         out = np.full(np.shape(i0), self._edge, np.float32)
         i, j, ax, ay = i0[inside], j0[inside], ax[inside], ay[inside]
         c = self.cost
@@ -179,8 +190,8 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
         shifts = shifts[~field.blocked(robot[0] + shifts[:, 0], robot[1] + shifts[:, 1])]
         if len(shifts) == 0:
             return MatchResult(False, points=n, reason="every shift puts the robot inside an obstacle")
-    score = _scores(field, echoes, shifts, c.truncation)
-    score += c.prior_weight * c.truncation**2 * np.einsum("ki,ij,kj->k", shifts, inverse, shifts)
+    fit = _scores(field, echoes, shifts, c.truncation)
+    score = fit + c.prior_weight * c.truncation**2 * np.einsum("ki,ij,kj->k", shifts, inverse, shifts)
     best = int(np.argmin(score))
     # refine round the best coarse shift
     fine_axis = np.arange(-c.coarse_step, c.coarse_step + 1e-9, c.fine_step)
@@ -214,7 +225,12 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
                                reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
                                       f"(repeated structure): no match")
         near = mine
-    plausible = shifts[near]
+    # The spread is what the echoes allow round the best shift, not what the prior does: the filter fuses the
+    # match with that same prior, and counted twice a corridor's or a fence's match said "along it, to within
+    # the prior" - each fix shrank the estimate's sigma along the passage while the wheels' drift went on
+    # (competition_field generated-hard-7 seed 0: 4.5 m off along a 2.6 m passage with a sigma of 0.2 m).
+    plausible = shifts[_joined(shifts, fit <= fit[best] + c.near_best * inliers * c.echo_noise**2, best,
+                               c.coarse_step)]
     spread = np.cov(plausible.T) if len(plausible) > 2 else np.zeros((2, 2))
     # a uniform spread over a grid of coarse cells: add the cell's own variance, and the floor
     covariance = spread + np.eye(2) * (c.coarse_step**2 / 12 + c.floor**2)
@@ -252,6 +268,17 @@ def _one_small_thing(echoes: np.ndarray, radius: float) -> int:
     points = echoes.reshape(-1, 2)
     near = np.hypot(points[:, None, 0] - points[None, :, 0], points[:, None, 1] - points[None, :, 1]) <= radius
     return int(near.reshape(len(points), len(echoes), -1).any(axis=2).sum(axis=1).max())
+
+
+def _joined(shifts: np.ndarray, near: np.ndarray, best: int, step: float) -> np.ndarray:
+    """The shifts marked ``near`` that are joined to ``best`` through near ones (on the coarse grid)."""
+    cells = np.round((shifts - shifts.min(axis=0)) / step).astype(np.int64)
+    grid = np.zeros(tuple(cells.max(axis=0)[::-1] + 1), bool)
+    grid[cells[near, 1], cells[near, 0]] = True
+    grid[cells[best, 1], cells[best, 0]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3), bool))
+    label = labels[cells[:, 1], cells[:, 0]]
+    return (near | (np.arange(len(shifts)) == best)) & (label == label[best])
 
 
 def _modes(field: ObstacleDistance, inliers: np.ndarray, robot: tuple[float, float] | None, shifts: np.ndarray,
@@ -327,6 +354,18 @@ class Candidate:
     #: stamps (s) of the oldest and the newest echo it matched
     oldest: float
     newest: float
+    #: the match's covariance (2 x 2, the estimate's frame); None: it pins the position both ways
+    covariance: np.ndarray | None = None
+
+
+class Verdict(NamedTuple):
+    """What :meth:`Confirmation.offer` made of a match."""
+
+    confirmed: bool
+    reason: str = ""
+    #: what is confirmed of the match (2 x 2, the estimate's frame): its own covariance, but as wide as the
+    #: confirming match's along a direction that one does not pin; None when not confirmed
+    covariance: np.ndarray | None = None
 
 
 class Confirmation:
@@ -342,6 +381,17 @@ class Confirmation:
     must be within ``agreement`` of the new one. Matches older than ``keep``
     seconds are forgotten (the odometry's drift grows; the world has moved on).
     A refused match is no evidence either way: it forgets nothing.
+
+    An earlier match confirms only what it pins itself. Along a wall or a
+    corridor it says nothing of how far along the robot is (its sigma there
+    is the search's): it can neither disagree there nor vouch for a later
+    match that claims to know. What is confirmed of the later one is its
+    covariance widened to the earlier one's along such a direction; when that
+    leaves nothing pinned (two walls at a right angle), nothing is confirmed
+    (parking_plaza generated-hard-1 seed 1: a kerb matched for 30 s, across
+    it only, then 18 echoes at its end fitted 5.6 m short of the truth along
+    it - "confirmed" by the kerb's matches, the estimate stayed 5.6 m off
+    with a sigma of 0.4 m, and the run timed out).
     """
 
     def __init__(self, agreement: float, keep: float) -> None:
@@ -349,19 +399,36 @@ class Confirmation:
         self.keep = keep
         self._kept: deque[Candidate] = deque()
 
-    def offer(self, match: Candidate, turn: float) -> tuple[bool, str]:
-        """Whether ``match`` is confirmed (and if not, why); it is kept to confirm later ones."""
+    def offer(self, match: Candidate, turn: float) -> Verdict:
+        """Whether ``match`` is confirmed (and if not, why, and if so, how well); it is kept to confirm later
+        ones."""
         while self._kept and self._kept[0].newest < match.newest - self.keep:
             self._kept.popleft()
         earlier = [c for c in self._kept if c.newest < match.oldest]
         self._kept.append(match)
         if not earlier:
-            return False, "waiting for a match from other echoes to agree"
+            return Verdict(False, "waiting for a match from other echoes to agree")
         before = earlier[-1]
         dx, dy = match.odometry[0] - before.odometry[0], match.odometry[1] - before.odometry[1]
         c, s = math.cos(turn), math.sin(turn)
         expected = (before.position[0] + c * dx - s * dy, before.position[1] + s * dx + c * dy)
-        off = math.dist(expected, match.position)
+        theirs = _covariance(before)  # in the estimate's frame, as its position
+        values, vectors = np.linalg.eigh(theirs)
+        pinned = values <= self.agreement**2
+        offset = vectors.T @ (np.asarray(match.position) - np.asarray(expected))
+        off = float(np.linalg.norm(offset[pinned]))
         if off > self.agreement:
-            return False, f"the match disagrees with the one from the echoes before by {off:.1f} m"
-        return True, ""
+            return Verdict(False, f"the match disagrees with the one from the echoes before by {off:.1f} m")
+        own, axes = np.linalg.eigh(_covariance(match))
+        widened = 0
+        for k in range(2):
+            along = float(axes[:, k] @ theirs @ axes[:, k])
+            if along > self.agreement**2 and along > own[k]:
+                own[k], widened = along, widened + 1
+        if widened and own.min() > self.agreement**2:
+            return Verdict(False, "the match before pins nothing this one does: no confirmation")
+        return Verdict(True, "", axes @ np.diag(own) @ axes.T)
+
+
+def _covariance(match: Candidate) -> np.ndarray:
+    return np.zeros((2, 2)) if match.covariance is None else np.asarray(match.covariance, float)

@@ -59,6 +59,22 @@ def test_a_corridor_pins_the_position_across_it_not_along_it():
     assert math.sqrt(result.covariance[1, 1]) < 0.3 and math.sqrt(result.covariance[0, 0]) > 10.0  # along: unknown
 
 
+@pytest.mark.parametrize("sigma", [0.2, 0.5])
+def test_a_corridor_says_nothing_along_it_however_well_the_position_is_known_already(sigma):
+    # the prior limits where the shift is looked for, not what the echoes say: counted in the match's
+    # covariance too, a corridor's match said "along it, to within the prior", and fused with that same prior
+    # each fix shrank the estimate's sigma along the passage while the wheels' drift went on (competition_field
+    # generated-hard-7 seed 0: 4.5 m off along a 2.6 m passage with a sigma of 0.2 m)
+    costmap, obstacle = site([(10.0, 12.0, 40.0, 14.0), (10.0, 16.0, 40.0, 18.0)])
+    field = ObstacleDistance(costmap, obstacle)
+    xs = np.linspace(20.0, 26.0, 10)
+    walls = [[(x - 0.3, 14.0), (x, 14.0), (x + 0.3, 14.0)] for x in xs] + \
+            [[(x - 0.3, 16.0), (x, 16.0), (x + 0.3, 16.0)] for x in xs]
+    result = match(field, np.array(walls) + np.array([0.5, 0.1]), np.eye(2) * sigma**2, robot=(23.5, 15.1))
+    assert result.ok and result.shift[1] == pytest.approx(-0.1, abs=0.1)
+    assert math.sqrt(result.covariance[1, 1]) < 0.3 and math.sqrt(result.covariance[0, 0]) > 10.0
+
+
 def test_nothing_to_match_in_the_open_and_too_few_echoes_on_the_map():
     costmap, obstacle = site([(40.0, 0.0, 41.0, 30.0)])
     field = ObstacleDistance(costmap, obstacle)
@@ -146,24 +162,56 @@ def test_a_match_is_confirmed_by_an_earlier_one_from_other_echoes_only():
     """Matches every second of a 2 s window: the one a second before shares half the echoes."""
     confirm = Confirmation(agreement=0.5, keep=5.0)
     waiting = (False, "waiting for a match from other echoes to agree")
-    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0) == waiting
-    ok, why = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
+    assert confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0)[:2] == waiting
+    ok, why, _ = confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 1.0, 3.0), 0.0)  # the robot stands: the same place
     assert not ok and "other echoes" in why  # shares the echoes of 1-2 s: no confirmation
-    assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0) == (True, "")
+    assert confirm.offer(candidate((5.0, 0.05), (0.0, 0.0), 2.1, 4.0), 0.0)[:2] == (True, "")
 
 
 def test_a_confirming_match_is_carried_by_the_wheels_and_must_agree():
     confirm = Confirmation(agreement=0.5, keep=5.0)
     confirm.offer(candidate((5.0, 0.0), (10.0, 10.0), 0.0, 2.0), math.pi / 2)
     # the wheels went 2 m along their own x: the estimate's frame is turned 90 degrees from theirs
-    assert confirm.offer(candidate((5.1, 2.0), (12.0, 10.0), 2.5, 4.5), math.pi / 2) == (True, "")
-    ok, why = confirm.offer(candidate((5.1, 6.0), (14.0, 10.0), 4.6, 6.6), math.pi / 2)
+    assert confirm.offer(candidate((5.1, 2.0), (12.0, 10.0), 2.5, 4.5), math.pi / 2)[:2] == (True, "")
+    ok, why, _ = confirm.offer(candidate((5.1, 6.0), (14.0, 10.0), 4.6, 6.6), math.pi / 2)
     assert not ok and "disagrees" in why and "2.0 m" in why  # expected (5.1, 4.0)
     # too old to confirm: forgotten
     confirm = Confirmation(agreement=0.5, keep=5.0)
     confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 0.0, 2.0), 0.0)
     assert not confirm.offer(candidate((5.0, 0.0), (0.0, 0.0), 7.5, 9.5), 0.0)[0]
 
+
+
+def test_a_wall_s_match_vouches_for_nothing_along_the_wall():
+    """parking_plaza generated-hard-1 seed 1: a kerb along x matched for 30 s (across it only), then 18 echoes at
+    its end fitted 5.6 m short of the truth along it with a sigma of 0.4 m - and the kerb's match "confirmed" it."""
+    kerb = np.diag([100.0**2, 0.14**2])  # along x: nothing; across: 0.14 m
+    end = np.array([[0.39**2, 0.0], [0.0, 0.18**2]])
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, kerb), 0.0)
+    verdict = confirm.offer(Candidate((7.3, 3.05), (2.0, 0.0), 2.5, 4.5, end), 0.0)
+    assert verdict.confirmed  # across the kerb both agree ...
+    assert math.sqrt(verdict.covariance[1, 1]) == pytest.approx(0.18, abs=0.01)
+    assert math.sqrt(verdict.covariance[0, 0]) > 10.0  # ... along it only the later one says: unconfirmed
+    # and where along the kerb the earlier one put the robot is no disagreement (it did not know)
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, kerb), 0.0)
+    assert confirm.offer(Candidate((12.0, 3.05), (2.0, 0.0), 2.5, 4.5, end), 0.0).confirmed
+    # a match that pins nothing vouches for nothing
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, np.eye(2) * 50.0**2), 0.0)
+    verdict = confirm.offer(Candidate((7.0, 3.0), (2.0, 0.0), 2.5, 4.5, end), 0.0)
+    assert not verdict.confirmed and "pins nothing" in verdict.reason
+    # two walls at a right angle: each pins what the other does not
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, kerb), 0.0)
+    verdict = confirm.offer(Candidate((7.0, 3.0), (2.0, 0.0), 2.5, 4.5, np.diag([0.14**2, 100.0**2])), 0.0)
+    assert not verdict.confirmed and "pins nothing" in verdict.reason
+    # two matches at the kerb's end, each pinning both ways: the later one as it claims
+    confirm = Confirmation(agreement=0.5, keep=5.0)
+    confirm.offer(Candidate((5.0, 3.0), (0.0, 0.0), 0.0, 2.0, end), 0.0)
+    verdict = confirm.offer(Candidate((7.1, 3.0), (2.0, 0.0), 2.5, 4.5, end * 0.5), 0.0)
+    assert verdict.confirmed and np.allclose(verdict.covariance, end * 0.5)
 
 def echoes_of_a_bin(bin_x: float = 20.0, bin_y: float = 15.0, radius: float = 0.3) -> np.ndarray:
     """The arcs the sonars (every 18 degrees, 20 degrees wide) give of a bin as the robot drives past it."""
@@ -279,3 +327,21 @@ def test_the_far_face_of_a_hedge_is_not_a_second_fit():
     result = match(field, face + np.array([0.0, -0.4]), np.eye(2) * 1.5**2, robot=(23.0, 13.1))
     assert result.ok and result.shift[1] == pytest.approx(0.4, abs=0.1)
     assert math.sqrt(result.covariance[1, 1]) < 0.3  # across the hedge: pinned (along it: unbounded)
+
+
+def test_the_map_s_edge_is_a_face_the_echoes_off_it_are_not_put_on_a_fence_inside():
+    # a passage between a mapped fence and the map's east edge, 2.6 m (competition_field generated-hard-7
+    # seed 0): to the planner off the map is impassable and the simulator walls it. The edge's echoes fitted
+    # nothing, the fence's did - and the best shift put the edge's echoes on the fence, 2.6 m in
+    cost = np.zeros((150, 125), np.int8)  # 25 x 30 m: the map's east edge at x = 25 m
+    cost[:, int(21.8 / RES):int(22.4 / RES)] = 100
+    field = ObstacleDistance(CostMap(cost, RES, (0.0, 0.0, 0.0)), cost >= 100)
+    rng = np.random.default_rng(5)
+    edge = [[(25.0, y - 0.2), (25.0, y), (25.0, y + 0.2)] for y in rng.uniform(10.0, 16.0, 14)]
+    fence = [[(22.4, y - 0.4), (22.4, y), (22.4, y + 0.4)] for y in rng.uniform(9.0, 17.0, 8)]
+    echoes = np.array(edge + fence) + rng.normal(0.0, 0.03, (22, 3, 2))
+    error = np.array([-0.3, 0.5])  # where the estimate puts them
+    result = match(field, echoes + error, np.eye(2) * 2.0**2, robot=(24.3 + error[0], 13.0 + error[1]))
+    assert result.ok and result.inliers == 22
+    assert result.shift[0] == pytest.approx(0.3, abs=0.15)  # across the passage: where it is
+    assert field.blocked(np.array([25.1]), np.array([13.0]))[0]  # off the map: inside
