@@ -367,7 +367,7 @@ def refined_boxes(maps: FrameMaps, boxes: np.ndarray, features: np.ndarray, refi
     for _ in range(rounds):
         if not len(last):
             break
-        moved = refiner(last, last_features, width, height)
+        moved = _cut_edges_kept(last, refiner(last, last_features, width, height), maps.picture)
         w, h = moved[:, 2] - moved[:, 0], moved[:, 3] - moved[:, 1]
         keep = (w >= 2) & (h >= 4) & (_iou(moved, proposal) >= MIN_OVERLAP_WITH_PROPOSAL)
         moved, proposal = moved[keep], proposal[keep]
@@ -392,6 +392,19 @@ def refined_boxes(maps: FrameMaps, boxes: np.ndarray, features: np.ndarray, refi
     if not found_boxes:
         return np.zeros((0, 4), np.int32), np.zeros((0, SIZE), np.float32)
     return np.concatenate(found_boxes), np.concatenate(found_features)
+
+
+def _cut_edges_kept(boxes: np.ndarray, moved: np.ndarray, picture: tuple[int, int, int, int]) -> np.ndarray:
+    """``moved`` (the refiner's moves of ``boxes``) with every edge of a box that lies on the picture's edge
+    left where it was. Such an edge is where the picture ends, not the cone: nothing in the box's features says
+    where the cone does, and moved inside the picture the box says the cone ends there - a cone's tip "seen" a
+    few rows under the top of the frame reads its distance from its height, not from the frame's bottom (at
+    0.5 m from a cone that fills the frame, 0.76 m: the camera approach sped up to 0.47 m/s into it)."""
+    out = moved.copy()
+    px0, py0, px1, py1 = picture
+    for k, cut in enumerate((boxes[:, 0] <= px0, boxes[:, 1] <= py0, boxes[:, 2] >= px1, boxes[:, 3] >= py1)):
+        out[cut, k] = boxes[cut, k]
+    return out
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

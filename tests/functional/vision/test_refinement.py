@@ -194,3 +194,24 @@ def test_boxes_over_two_cones_in_a_row_are_taught_as_not_cones():
     boxes = np.array(cones)
     x0, x1, width = boxes[:, 0].min(), boxes[:, 2].max(), (boxes[:, 2] - boxes[:, 0]).min()
     assert (spans.boxes[:, 0] <= x0 + 0.3 * width).all() and (spans.boxes[:, 2] >= x1 - 0.3 * width).all()
+
+
+def test_a_refined_box_keeps_its_proposals_edges_on_the_pictures_edge():
+    """A proposal's edge on the edge of the picture is where the picture ends, not the cone: the refiner may
+    move the box's other edges, not that one (moved inside, the box says the cone ends there and its distance
+    is read from its height). The picture's edge, not the frame's, on a letterboxed photo."""
+    prob = np.zeros((120, 160), np.uint8)
+    prob[10:110, 30:130] = 230
+    lum = np.full_like(prob, 120)
+    maps = FrameMaps.of(prob, lum, lum.copy(), picture=(0, 10, 160, 110))
+    shipped = default_weights()
+    lowering = BoxRefiner(np.zeros(SIZE, np.float32), np.ones(SIZE, np.float32), np.zeros((SIZE, 2), np.float32),
+                          np.zeros(2, np.float32), np.zeros((2, 4), np.float32),
+                          np.array([-0.1, 0.1, 0.1, -0.1], np.float32))  # wider, the top and bottom moved in
+    weights = DetectorWeights(shipped.colour, constant_judge(0.5), lowering, constant_judge(0.5))
+    cut, whole = [60, 10, 80, 50], [90, 40, 110, 80]  # cut off at the picture's top; inside it
+    boxes, kinds, _ = judged_boxes(maps, np.array([cut, whole], np.int32), ["blob", "blob"], weights)
+    moved = boxes[[k for k, kind in enumerate(kinds) if kind == "refined"]]
+    from_cut, from_whole = moved[moved[:, 0] < 85], moved[moved[:, 0] >= 85]
+    assert len(from_cut) and (from_cut[:, 1] == 10).all() and (from_cut[:, 3] < 50).all()
+    assert len(from_whole) and (from_whole[:, 1] > 40).all()  # an edge inside the picture is moved

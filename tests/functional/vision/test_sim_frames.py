@@ -117,3 +117,24 @@ def test_a_cone_with_a_white_collar_is_one_cone_up_to_5_m(tmp_path, distance):
         assert result.best.confidence >= FOUND
         assert result.best.distance == pytest.approx(truth.cones[0].distance, rel=0.12)
         assert result.best.bearing == pytest.approx(truth.cones[0].bearing, abs=math.radians(0.5))
+
+
+def test_a_cone_too_near_to_be_seen_whole_is_never_read_as_farther_than_it_is():
+    """In the last half metre of an approach the cone fills the frame, cut off at its top and bottom: its
+    distance can only come from the frame's bottom row (0.5 m: the ground seen there, and the half base
+    behind it), never from its height. A box refined from the cut-off cone a few rows under the frame's
+    top said the cone ended there, and read 0.76 m at 0.38 m: the camera approach sped back up to 0.47 m/s
+    and pushed the cone 0.15 m (the crate test of tests/mission/test_unseen_courses.py)."""
+    frames = SimFrames("fine_approach", "bruce")
+    detector = detector_for(frames)
+    target = frames.world.cones[0].position
+    readings = []
+    for light in ("noon", "warm", "dusk"):
+        for distance in np.arange(0.28, 0.44, 0.02):
+            for bearing in (-0.1, 0.0, 0.1):
+                view = frames.view(target, float(distance), bearing, 0.3, frames.light(light))
+                assert view.cone is not None and not view.cone_fully_visible
+                readings += [(d.distance, view.cone.distance) for d in
+                             detector.detect(view.frame, view.horizontal_fov).detections if d.confidence >= FOUND]
+    assert len(readings) >= 30  # mostly seen
+    assert max(read - truth for read, truth in readings) < 0.25
