@@ -557,9 +557,14 @@ class PoseFilter:
             result = self._apply(s, m)
             self._prune()  # the time moved on: instants may have fallen out of the history
             return result
-        if m.stamp < s.time - self._config.history or m.stamp < self._base.time:
+        if m.stamp < s.time - self._config.history:
             return FusionResult(False, f"reading is {s.time - m.stamp:.2f} s late (history is "
                                        f"{self._config.history:.2f} s)")
+        if m.stamp < self._base.time:
+            # A reset (the origin, a heading made unknown) drops the history it would be replayed on; a
+            # reading in flight across it belongs to the estimate before - dropping it is the design, not a fault.
+            return FusionResult(False, f"reading is from before the estimate's reset "
+                                       f"({self._base.time - m.stamp:.3f} s before it)")
         return self._replay_with(m)
 
     def _replay_with(self, late: Measurement) -> FusionResult:

@@ -103,7 +103,7 @@ class LocalizationModule(Module):
         self._last_input: dict[str, float] = {"odom": -math.inf, "imu": -math.inf, "gps": -math.inf}
         self._stale: dict[str, bool] = {"odom": False, "imu": False, "gps": False}
         self.counts: dict[str, int] = {"odom": 0, "imu": 0, "gps": 0, "rejected_fixes": 0, "rejected_headings": 0,
-                                       "refused": 0, "late": 0, "resets": 0, "no_fix": 0,
+                                       "refused": 0, "late": 0, "before_reset": 0, "resets": 0, "no_fix": 0,
                                        "fused_fixes": 0, "origin_fixes": 0, "map_matches": 0,
                                        "rejected_map_matches": 0}
         self._pub = self.bus.advertise(ODOM_FILTERED, Odometry)
@@ -222,6 +222,8 @@ class LocalizationModule(Module):
             elif "late" in result.reason:
                 self.counts["late"] += 1
                 self._warn_once(f"late-{source}", f"{source}: {result.reason}; dropped")
+            elif "before the estimate's reset" in result.reason:
+                self.counts["before_reset"] += 1
         if result.reset:
             initialised = "initialised" in result.reason
             self.counts["resets"] += not initialised

@@ -104,6 +104,19 @@ def test_non_finite_and_too_late_readings_are_refused_with_a_reason():
     assert np.all(np.isfinite(filt.estimate().state))
 
 
+def test_a_reading_from_before_a_reset_is_dropped_as_such_not_as_late():
+    """The reset drops the history a reading in flight across it would be replayed on (the bench's origin, a
+    compass reading 4 ms older than it): it is not late, and says so; 1 s back is late still."""
+    filt = PoseFilter(FilterConfig(history=0.5), heading=0.0)
+    assert filt.fuse(WheelTwist(2.0, 0.5, 0.0)).accepted
+    filt.set_position_from_gps(3.0, 4.0, np.diag([0.25, 0.25]))
+    in_flight = filt.fuse(CompassHeading(1.996, 0.0))
+    assert not in_flight.accepted and "before the estimate's reset (0.004 s before it)" in in_flight.reason
+    assert "late" not in in_flight.reason
+    assert "1.00 s late" in filt.fuse(CompassHeading(1.0, 0.0)).reason
+    assert filt.fuse(CompassHeading(2.01, 0.0)).accepted  # after it: fused
+
+
 def test_a_late_reading_is_fused_at_its_stamp_as_if_it_had_come_in_order():
     rng = np.random.default_rng(3)
     readings = []

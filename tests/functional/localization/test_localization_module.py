@@ -92,6 +92,27 @@ def test_request_set_origin_averages_the_current_position_and_confirms():
     assert seen["odom_ok"] is True
 
 
+def test_a_reading_in_flight_across_the_origin_reset_is_counted_and_not_warned_about():
+    """On the bench under load the compass reading stamped just before the requested origin arrived after it:
+    dropped - the reset has no history to fuse it in - but "reading is 0.00 s late" was a warning, for a
+    healthy robot doing what it was designed to."""
+    seen = {}
+
+    def during(rt, t):
+        loc = rt.module_named("localization")
+        if 5.0 <= t < 5.05:
+            loc.request_set_origin()
+        if loc.origin_received and t > 5.05 and "sent" not in seen:
+            seen["sent"] = t
+            rt.bus.publish(IMU, Imu(yaw=0.0, yaw_rate=0.0, stamp=t - 0.3))  # from before the origin's reset
+
+    result = drive_with_localization(seed=5, seconds=8.1, command=lambda t: (0.0, 0.0), during=during,
+                                     origin_fixes=10)
+    assert "sent" in seen
+    assert result.localization.counts["before_reset"] >= 1 and result.localization.counts["late"] == 0
+    assert not [d for d in result.diagnostics if d.level != Level.OK and "late" in d.message]
+
+
 def test_without_auto_origin_nothing_is_fused_from_gps_until_asked():
     seen = {}
 
