@@ -304,7 +304,8 @@ class MapMatch:
     """The robot's position found by matching the sonars' echoes to the site's map, in the ``map`` frame.
 
     ``covariance`` is (xx, xy, yx, yy); ``echoes`` how many were matched, ``inliers`` how many fell on the
-    map's obstacles.
+    map's obstacles. ``withdraw``: the echoes since the matches before no longer fit the map where the
+    estimate puts them, but clearly elsewhere (at ``x``, ``y``): what those matches said is to be forgotten.
     """
 
     x: float
@@ -313,6 +314,7 @@ class MapMatch:
     echoes: int = 0
     inliers: int = 0
     stamp: float = 0.0
+    withdraw: bool = False
 
 
 @_msg

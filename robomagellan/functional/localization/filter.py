@@ -530,6 +530,27 @@ class PoseFilter:
         self._reset_to_gps(s, np.array([east, north]), R / max(1, fixes))
         self._forget_history()
 
+    def forget_map_fixes(self) -> None:
+        """Withdraw what the map fixes said: the position goes back to where the GPS puts it, as uncertain.
+
+        A map fix moved the position and the receiver's bias the other way
+        (the GPS said their sum); two wrong matches that agree - a fence one
+        post off, an unmapped thing fitted to a mapped one - leave the
+        position metres off with a sigma of decimetres, and the fixes to come
+        agree with it (the bias took the difference). The sum is what the GPS
+        says: it becomes the position again, with the bias's uncertainty, so
+        that a search within the position's uncertainty reaches the truth.
+        """
+        self._estimate = None
+        s = self._state
+        c = self._config
+        white = max(1.0 - c.gps_bias_fraction, 0.01) / max(c.gps_bias_fraction, 0.01) * s.gps_bias_var
+        self._reset_to_gps(s, s.x[X:Y + 1] + s.x[GPS_E:GPS_N + 1], white * np.eye(2))
+        s.last_map_fix = -math.inf
+        s.drift = (0.0, 0.0)
+        s.gps_rejections = 0
+        self._forget_history()
+
     # Fusing ------------------------------------------------------------------------
 
     def fuse(self, m: Measurement) -> FusionResult:

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import cv2
@@ -87,6 +87,9 @@ class MatchConfig:
     #: box's echoes through, matched to trees 3.3 m off: forest_park generated-normal-2 seed 3)
     small_thing: float = 0.6
     small_thing_share: float = 0.85
+    #: when a search within the prior puts too few echoes on the map, they are looked for this far (m): do they
+    #: fit the map clearly, beyond the prior's reach (:func:`fits_elsewhere`)?
+    lost_search: float = 8.0
 
 
 @dataclass(frozen=True)
@@ -99,6 +102,8 @@ class MatchResult:
     inliers: int = 0
     points: int = 0
     reason: str = ""
+    #: refused because the echoes fit more than one place (``shift`` is the best of them)
+    repeated: bool = False
 
 
 class ObstacleDistance:
@@ -223,7 +228,7 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
             other = min(others, key=lambda o: math.dist(o, shifts[best]))
             return MatchResult(False, (float(shift[0]), float(shift[1])), inliers=inliers, points=n,
                                reason=f"the echoes fit {math.dist(other, shifts[best]):.1f} m away almost as well "
-                                      f"(repeated structure): no match")
+                                      f"(repeated structure): no match", repeated=True)
         near = mine
     # The spread is what the echoes allow round the best shift, not what the prior does: the filter fuses the
     # match with that same prior, and counted twice a corridor's or a fence's match said "along it, to within
@@ -243,6 +248,38 @@ def match(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray,
             values[k] = 1e4
     covariance = vectors @ np.diag(values) @ vectors.T
     return MatchResult(True, (float(shift[0]), float(shift[1])), covariance, inliers, n)
+
+
+def fits_elsewhere(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarray, within: MatchResult,
+                   config: MatchConfig = MatchConfig(), robot: tuple[float, float] | None = None) -> MatchResult | None:
+    """A match of ``echoes`` beyond the prior's reach, where ``within`` (their match within it) put few on the map.
+
+    After a wrong fix the position's sigma is decimetres and the search follows it: the truth metres away is
+    out of reach, and "0 of 60 echoes on the map" for half a minute said the estimate explained nothing, to no
+    one (parking_plaza generated-hard-1 seed 1, fenced_campus generated-hard-5 seed 3: 5.9 m off with a sigma
+    of 0.4 m after a walker's echoes fitted a fence). Then the echoes are looked for ``lost_search`` round the
+    estimate, with the checks of :func:`match` (enough of them on the map, not one small thing); the answer is
+    a match that puts at least twice as many on the map, outside what the prior allows (None when there is
+    none). It may fit more than one place (a fence's posts): the question is not where the robot is but
+    whether the estimate explains what it sees, and no shift within the prior's reach puts as many echoes on
+    the map (the search within it found none). Echoes of things the map does not have (a parked van, a crowd,
+    one post) fit nowhere, or anywhere, and say nothing.
+    """
+    c = config
+    if within.ok or within.points < c.min_inliers or within.inliers >= c.min_inlier_share * within.points:
+        return None  # matched, too few echoes, or refused for another reason (they are on the map there)
+    wide = c.lost_search / c.search_sigmas
+    found = match(field, echoes, np.eye(2) * wide**2, replace(c, max_search=c.lost_search), robot=robot)
+    if not (found.ok or found.repeated) or found.inliers < 2 * within.inliers:
+        return None
+    shift = np.asarray(found.shift)
+    try:
+        inverse = np.linalg.inv(np.asarray(prior, float) + np.eye(2) * 1e-6)
+    except np.linalg.LinAlgError:
+        return None
+    if float(shift @ inverse @ shift) <= c.search_sigmas**2 or math.hypot(*shift) <= c.min_search:
+        return None  # within the prior's reach: the match within it should have found it
+    return found
 
 
 def away_from(echoes: np.ndarray, point: tuple[float, float], clearance: float) -> np.ndarray:

@@ -18,7 +18,10 @@ whatever the truth: :class:`.map_match.Confirmation`) - with the covariance
 the earlier vouches for (a wall's match pins nothing along it, and a later
 match's claim along it stays unconfirmed) - and once the robot
 has moved ``travel`` since the last one published (from the same place, the
-same error: one fix). Echoes near the end of the route (``/route``: the cone
+same error: one fix). Where the estimate explains too few of the echoes and they fit the map clearly beyond
+its reach, twice with new echoes (:func:`.map_match.fits_elsewhere`: a wrong fix, locked in by its own small
+sigma), a ``withdraw`` MapMatch tells the localization to forget what the map fixes said and go back to the
+GPS. Echoes near the end of the route (``/route``: the cone
 it leads to, which the map does not have) are not matched. Far from anything the
 map shows - an open field - there is nothing to match, and nothing is
 published.
@@ -48,7 +51,8 @@ from ...runtime.messages import MapMatch, NavSatFix, Odometry, Path
 from ...runtime.module import Module
 from ...runtime.params import Param, ParamType
 from ..pose_history import PoseHistory
-from .map_match import Candidate, Confirmation, MatchConfig, ObstacleDistance, away_from, match
+from .map_match import (Candidate, Confirmation, MatchConfig, MatchResult, ObstacleDistance, away_from,
+                        fits_elsewhere, match)
 
 N = ParamType.NUMBER
 #: points across a cone an echo is kept as
@@ -109,7 +113,11 @@ class MapMatchModule(Module):
         self.matches = 0
         self.attempts = 0
         #: the matches that may confirm later ones (from other echoes): those of the last two windows and a period
-        self._confirmation = Confirmation(self.params["agreement"], 2 * self.params["window"] + self.params["period"])
+        self._confirmation = self._fresh_confirmation()
+        #: (oldest and newest echo stamps) of the last search that found the echoes fitting the map beyond the
+        #: prior's reach (:func:`.map_match.fits_elsewhere`); a second, with new echoes, withdraws the map fixes
+        self._elsewhere: tuple[float, float] | None = None
+        self.withdrawn = 0
         #: the wheel odometry's position at the last match published
         self._published_from: tuple[float, float] | None = None
         self.last_reason = ""
@@ -242,9 +250,11 @@ class MapMatchModule(Module):
         rotation = np.array([[math.cos(t.theta), -math.sin(t.theta)], [math.sin(t.theta), math.cos(t.theta)]])
         prior = rotation.T @ cov @ rotation  # local -> the map's own frame
         rx, ry = t.inverse(est.x, est.y)
-        result = match(self._field, np.stack([mx, my], axis=-1), prior, self.config, robot=(float(rx), float(ry)))
+        echoes, robot = np.stack([mx, my], axis=-1), (float(rx), float(ry))
+        result = match(self._field, echoes, prior, self.config, robot=robot)
         self.last_reason = result.reason
         if not result.ok:
+            self._look_elsewhere(echoes, prior, result, robot, estimate, oldest, newest)
             return
         shift = rotation @ np.array(result.shift)
         covariance = rotation @ result.covariance @ rotation.T
@@ -265,8 +275,47 @@ class MapMatchModule(Module):
             return
         self._published_from = here
         self.matches += 1
+        self._elsewhere = None  # the estimate explains the echoes again
         self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),
                                    covariance=tuple(float(v) for v in covariance.ravel()),
                                    echoes=result.points, inliers=result.inliers, stamp=estimate.stamp))
         self.report(matches=self.matches, attempts=self.attempts, shift=(round(float(shift[0]), 3),
                                                                         round(float(shift[1]), 3)))
+
+    def _fresh_confirmation(self) -> Confirmation:
+        return Confirmation(self.params["agreement"], 2 * self.params["window"] + self.params["period"])
+
+    def _look_elsewhere(self, echoes: np.ndarray, prior: np.ndarray, within: MatchResult, robot: tuple[float, float],
+                        estimate: Odometry, oldest: float, newest: float) -> None:
+        """Where the estimate explains too few of the echoes, do they fit the map clearly beyond its reach? Twice,
+        with new echoes, and no match between: then what the map fixes said is withdrawn (a ``withdraw``
+        MapMatch: the localization goes back to the GPS, and the next searches reach as far as it is uncertain).
+
+        A fix is believed only once other echoes agree; a withdrawal asks less (new echoes, not other ones):
+        it moves the estimate to nothing the echoes say, only back to what the GPS says, as uncertain - and
+        the places that show the truth are brief (a fence's gap passed in 2 s: fenced_campus generated-hard-5
+        seed 3). Where they fit need not agree (a fence's posts): the position comes from the matches to
+        follow."""
+        found = fits_elsewhere(self._field, echoes, prior, within, self.config, robot)
+        if found is None:
+            return
+        far = math.hypot(*found.shift)
+        if self._elsewhere is None or self._elsewhere[1] < newest - self._confirmation.keep:
+            self._elsewhere = (oldest, newest)
+            self.last_reason = f"{within.reason}; they fit {far:.1f} m away: waiting for new echoes to say so too"
+            return
+        if newest <= self._elsewhere[1]:
+            return  # the same echoes again
+        self.withdrawn += 1
+        self.last_reason = f"{within.reason}; they fit {far:.1f} m away, twice: the map fixes are withdrawn"
+        # what the matches so far vouch for, they vouch for in the estimate withdrawn
+        self._confirmation, self._elsewhere, self._published_from = self._fresh_confirmation(), None, None
+        t = self._transform
+        rotation = np.array([[math.cos(t.theta), -math.sin(t.theta)], [math.sin(t.theta), math.cos(t.theta)]])
+        shift = rotation @ np.array(found.shift)
+        spread = np.eye(2) * 1e4 if found.covariance is None else rotation @ found.covariance @ rotation.T
+        est = estimate.pose
+        self._pub.publish(MapMatch(x=est.x + float(shift[0]), y=est.y + float(shift[1]),
+                                   covariance=tuple(float(v) for v in spread.ravel()), echoes=found.points,
+                                   inliers=found.inliers, stamp=estimate.stamp, withdraw=True))
+        self.report(withdrawn=self.withdrawn, shift_elsewhere=(round(float(shift[0]), 3), round(float(shift[1]), 3)))

@@ -105,7 +105,7 @@ class LocalizationModule(Module):
         self.counts: dict[str, int] = {"odom": 0, "imu": 0, "gps": 0, "rejected_fixes": 0, "rejected_headings": 0,
                                        "refused": 0, "late": 0, "resets": 0, "no_fix": 0,
                                        "fused_fixes": 0, "origin_fixes": 0, "map_matches": 0,
-                                       "rejected_map_matches": 0}
+                                       "rejected_map_matches": 0, "withdrawn_map_fixes": 0}
         self._pub = self.bus.advertise(ODOM_FILTERED, Odometry)
         self._pub_origin = self.bus.advertise(ORIGIN, NavSatFix)
         self._warned: set[str] = set()
@@ -289,6 +289,19 @@ class LocalizationModule(Module):
     def _on_map_match(self, msg: MapMatch) -> None:
         """Where the sonars' echoes put the robot on the map: a position without the GPS receiver's bias."""
         if self.frame is None:
+            return
+        if msg.withdraw:
+            if not self.enabled:
+                return
+            before = self.filter.estimate()
+            self.filter.forget_map_fixes()
+            after = self.filter.estimate()
+            self.counts["withdrawn_map_fixes"] += 1
+            self.runtime.diagnose(self.name, Level.WARN,
+                                  f"map match: the echoes fit the map {math.hypot(msg.x - before.x, msg.y - before.y):.1f} m "
+                                  f"from the estimate, not where it is: the map fixes are withdrawn, the position "
+                                  f"is the GPS's again ({math.hypot(after.x - before.x, after.y - before.y):.1f} m away, "
+                                  f"sigma {after.position_sigma:.1f} m)")
             return
         result = self._fuse("map match", MapFix(msg.stamp, msg.x, msg.y, msg.covariance))
         if result is None:

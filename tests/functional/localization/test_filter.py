@@ -300,13 +300,16 @@ def test_a_snapshot_copy_keeps_every_field_and_shares_no_array():
     assert copy.x is not snap.x and copy.P is not snap.P
 
 
-def drive_with_biased_gps(filt: PoseFilter, rng, *, seconds: float, bias=(2.0, -1.0), map_fixes=()):
+def drive_with_biased_gps(filt: PoseFilter, rng, *, seconds: float, bias=(2.0, -1.0), map_fixes=(), withdrawn=(),
+                          sigmas=None):
     """Drive as ``drive`` does, with a GPS whose fixes are off by ``bias`` (m; a hobby receiver's slowly
-    wandering error, held still here) and map fixes ``(time, east error, north error)`` of their own.
+    wandering error, held still here) and map fixes ``(time, east error, north error)`` of their own; at the
+    times ``withdrawn`` the map fixes so far are withdrawn.
 
-    Returns ``{second: position error}``."""
+    Returns ``{second: position error}`` (and fills ``sigmas``, a dict, with the position sigma)."""
     truth = UnicycleTruth()
     fixes = {round(t * 100): (de, dn) for t, de, dn in map_fixes}
+    withdrawals = {round(t * 100) for t in withdrawn}
     errors = {}
     for k in range(1, int(round(seconds * 100)) + 1):
         t = k / 100
@@ -322,9 +325,13 @@ def drive_with_biased_gps(filt: PoseFilter, rng, *, seconds: float, bias=(2.0, -
         if k in fixes:
             de, dn = fixes[k]
             filt.fuse(MapFix(t, truth.x + de, truth.y + dn, (0.01, 0, 0, 0.01)))
+        if k in withdrawals:
+            filt.forget_map_fixes()
         if k % 100 == 0:
             est = filt.estimate(t)
             errors[round(t)] = math.hypot(est.x - truth.x, est.y - truth.y)
+            if sigmas is not None:
+                sigmas[round(t)] = est.position_sigma
     return errors
 
 
@@ -334,3 +341,21 @@ def test_a_map_fix_tells_the_filter_the_gps_bias_and_the_biased_fixes_after_it_d
                                    seconds=60, map_fixes=[(40.0, 0.0, 0.0)])
     assert errors[39] > 1.0  # the GPS's 2.2 m bias, before
     assert errors[40] < 0.15 and errors[60] < 0.4  # the map's position, kept: the bias learned, not the place
+
+
+def test_withdrawn_map_fixes_leave_the_position_to_the_gps_and_a_right_match_is_taken_again():
+    # Two wrong matches that agree (a fence one post off) put the estimate 2.5 m off with a sigma of decimetres;
+    # the biased fixes then agree with it (the bias took the difference) and a right match is an outlier to the
+    # filter: the wrong fix is locked in. Withdrawn, the position is the GPS's again, as uncertain, and the
+    # right match is believed.
+    wrong, right = [(20.0, -1.5, 2.0), (21.0, -1.5, 2.0)], [(50.0, 0.0, 0.0)]
+    locked = drive_with_biased_gps(PoseFilter(heading=0.0, position_sigma=3.0), np.random.default_rng(12),
+                                   seconds=60, bias=(1.0, -1.0), map_fixes=wrong + right)
+    assert locked[30] > 2.0 and locked[49] > 2.0 and locked[51] > 2.0  # the right match refused
+    sigmas = {}
+    errors = drive_with_biased_gps(PoseFilter(heading=0.0, position_sigma=3.0), np.random.default_rng(12),
+                                   seconds=60, bias=(1.0, -1.0), map_fixes=wrong + right, withdrawn=[40.0],
+                                   sigmas=sigmas)
+    assert errors[39] > 2.0 and sigmas[39] < 0.5
+    assert errors[41] < 2.0 and errors[41] < 3 * sigmas[41] and sigmas[41] > 1.0  # the GPS's 1.4 m bias, honestly
+    assert errors[51] < 0.3 and errors[60] < 0.5  # the right match taken

@@ -242,3 +242,32 @@ def test_a_sideways_slide_the_wheels_do_not_see_is_followed():
     seen_slide = (est1.x - est0.x) * left[0] + (est1.y - est0.y) * left[1]
     assert true_slide == pytest.approx(6.0, abs=0.1)
     assert seen_slide > 0.6 * true_slide  # (without the consistency check: 0.4)
+
+
+def test_a_withdrawn_map_fix_gives_the_position_back_to_the_gps_and_says_so():
+    # two wrong map matches that agree lock the estimate off (the bias takes the difference); the map-match
+    # module then finds the echoes fitting the map only beyond its reach and withdraws them
+    from robomagellan.executive.topics import MAP_MATCH
+    from robomagellan.runtime.messages import MapMatch
+
+    from ..helpers import truth_in_frame
+    sent = []
+
+    def during(rt, now):
+        loc, robot = rt.module_named("localization"), rt.module_named("synthetic_robot")
+        if loc.frame is None:
+            return
+        if not sent:
+            sent.append(rt.bus.advertise(MAP_MATCH, MapMatch))
+        tx, ty = truth_in_frame(loc, robot)
+        if abs(now - 30.0) < 1e-6 or abs(now - 31.0) < 1e-6:
+            sent[0].publish(MapMatch(x=tx + 2.0, y=ty - 1.5, covariance=(0.01, 0.0, 0.0, 0.01), stamp=now))
+        if abs(now - 45.0) < 1e-6:
+            sent[0].publish(MapMatch(x=tx, y=ty, covariance=(0.01, 0.0, 0.0, 0.01), stamp=now, withdraw=True))
+
+    result = drive_with_localization(seed=5, seconds=60, during=during)
+    locked, freed = result.at(44.0), result.at(46.0)
+    assert locked.error > 2.0 and locked.sigma < 0.5
+    assert freed.error < locked.error - 0.5 and freed.sigma > 1.0 and freed.error < 3 * freed.sigma
+    assert result.localization.counts["withdrawn_map_fixes"] == 1
+    assert any("map fixes are withdrawn" in m for m in result.messages())

@@ -12,6 +12,7 @@ from robomagellan.functional.localization.map_match import (
     MatchConfig,
     ObstacleDistance,
     away_from,
+    fits_elsewhere,
     match,
 )
 from robomagellan.geo.costmap import LETHAL, CostMap, load_map
@@ -345,3 +346,46 @@ def test_the_map_s_edge_is_a_face_the_echoes_off_it_are_not_put_on_a_fence_insid
     assert result.ok and result.inliers == 22
     assert result.shift[0] == pytest.approx(0.3, abs=0.15)  # across the passage: where it is
     assert field.blocked(np.array([25.1]), np.array([13.0]))[0]  # off the map: inside
+
+
+def corner_echoes(rng) -> np.ndarray:
+    """Echoes of a building's south-west corner at (20, 10), seen from the south-west."""
+    west = [(20.0, y) for y in rng.uniform(11.0, 16.0, 12)]
+    south = [(x, 10.0) for x in rng.uniform(21.0, 26.0, 12)]
+    true = np.concatenate([arcs_on(west), np.array([[(x - 0.3, y), (x, y), (x + 0.3, y)] for x, y in south])])
+    return true + rng.normal(0.0, 0.03, true.shape)
+
+
+def test_echoes_that_fit_the_map_only_beyond_a_wrong_fix_s_reach_say_the_estimate_is_wrong():
+    # A wrong fix left the estimate 4.3 m off with a sigma of 0.3 m: the search within its reach puts few of
+    # the corner's echoes on the map, and the truth is beyond it (fenced_campus generated-hard-5 seed 3, 5.9 m
+    # off with a sigma of 0.4 m; parking_plaza generated-hard-1 seed 1, "0 of 60 echoes on the map" for 25 s).
+    costmap, obstacle = site([(20.0, 10.0, 30.0, 20.0), (40.0, 0.0, 41.0, 30.0)])
+    field = ObstacleDistance(costmap, obstacle)
+    error = np.array([-3.5, 2.5])  # where the wrong estimate puts the echoes
+    echoes = corner_echoes(np.random.default_rng(4)) + error
+    robot, tight = (16.0 - 3.5, 7.0 + 2.5), np.eye(2) * 0.3**2
+    within = match(field, echoes, tight, robot=robot)
+    assert not within.ok and within.inliers < 0.5 * within.points
+    found = fits_elsewhere(field, echoes, tight, within, robot=robot)
+    assert found is not None and found.shift == pytest.approx(tuple(-error), abs=0.15)
+    # as uncertain as the GPS, the search reaches the truth itself: nothing to say beyond it
+    wide = np.eye(2) * 2.0**2
+    assert match(field, echoes, wide, robot=robot).ok
+    assert fits_elsewhere(field, echoes, wide, match(field, echoes, wide, robot=robot), robot=robot) is None
+    # the echoes of one thing the map does not have fit a mapped post as well as anything: no evidence
+    costmap, obstacle = site([(24.8, 14.8, 25.2, 15.2), (40.0, 0.0, 46.0, 30.0)])  # a post 5 m on
+    field = ObstacleDistance(costmap, obstacle)
+    bin_echoes = echoes_of_a_bin()
+    within = match(field, bin_echoes, tight, robot=(19.0, 13.5))
+    assert not within.ok and fits_elsewhere(field, bin_echoes, tight, within, robot=(19.0, 13.5)) is None
+    # a fence's posts fit at every post: one place or another, all of them beyond the wrong fix's reach
+    posts = [(x, 20.0, x + 0.2, 20.2) for x in np.arange(10.0, 40.0, 1.5)]
+    costmap, obstacle = site(posts)
+    field = ObstacleDistance(costmap, obstacle)
+    seen = np.array([[(x - 0.1, 19.95), (x + 0.1, 19.95), (x + 0.3, 19.95)] for x in np.arange(19.0, 25.0, 1.5)
+                     for _ in range(4)])
+    seen += np.random.default_rng(5).normal(0.0, 0.02, seen.shape) + np.array([0.0, -3.0])
+    within = match(field, seen, tight, robot=(22.0, 15.5))
+    found = fits_elsewhere(field, seen, tight, within, robot=(22.0, 15.5))
+    assert not within.ok and found is not None and not found.ok and found.shift[1] == pytest.approx(3.0, abs=0.15)
