@@ -90,6 +90,11 @@ class MatchConfig:
     #: when a search within the prior puts too few echoes on the map, they are looked for this far (m): do they
     #: fit the map clearly, beyond the prior's reach (:func:`fits_elsewhere`)?
     lost_search: float = 8.0
+    #: ... and they must put this share of the echoes on the map there: echoes of things the map does not have (a
+    #: walker, an unmapped box or wall) fit some mapped face within 8 m by chance, 60-80 % of them (competition_field
+    #: generated-hard-5 seed 0, brasilia_block generated-normal-6 seed 0, the estimate 0.1-1 m off); a mapped
+    #: fence seen from 5 m off its believed place, 88-93 % (fenced_campus generated-hard-5 seed 3)
+    lost_share: float = 0.85
 
 
 @dataclass(frozen=True)
@@ -259,18 +264,18 @@ def fits_elsewhere(field: ObstacleDistance, echoes: np.ndarray, prior: np.ndarra
     one (parking_plaza generated-hard-1 seed 1, fenced_campus generated-hard-5 seed 3: 5.9 m off with a sigma
     of 0.4 m after a walker's echoes fitted a fence). Then the echoes are looked for ``lost_search`` round the
     estimate, with the checks of :func:`match` (enough of them on the map, not one small thing); the answer is
-    a match that puts at least twice as many on the map, outside what the prior allows (None when there is
-    none). It may fit more than one place (a fence's posts): the question is not where the robot is but
-    whether the estimate explains what it sees, and no shift within the prior's reach puts as many echoes on
-    the map (the search within it found none). Echoes of things the map does not have (a parked van, a crowd,
-    one post) fit nowhere, or anywhere, and say nothing.
+    a match that puts at least twice as many on the map, and nearly all of them (``lost_share``), outside what
+    the prior allows (None when there is none). It may fit more than one place (a fence's posts): the question
+    is not where the robot is but whether the estimate explains what it sees, and no shift within the prior's
+    reach puts as many echoes on the map (the search within it found none). Echoes of things the map does not
+    have (a parked van, a crowd, one post) fit nowhere, or anywhere, and say nothing.
     """
     c = config
     if within.ok or within.points < c.min_inliers or within.inliers >= c.min_inlier_share * within.points:
         return None  # matched, too few echoes, or refused for another reason (they are on the map there)
     wide = c.lost_search / c.search_sigmas
     found = match(field, echoes, np.eye(2) * wide**2, replace(c, max_search=c.lost_search), robot=robot)
-    if not (found.ok or found.repeated) or found.inliers < 2 * within.inliers:
+    if not (found.ok or found.repeated) or found.inliers < max(2 * within.inliers, c.lost_share * found.points):
         return None
     shift = np.asarray(found.shift)
     try:

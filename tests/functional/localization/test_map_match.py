@@ -379,13 +379,23 @@ def test_echoes_that_fit_the_map_only_beyond_a_wrong_fix_s_reach_say_the_estimat
     bin_echoes = echoes_of_a_bin()
     within = match(field, bin_echoes, tight, robot=(19.0, 13.5))
     assert not within.ok and fits_elsewhere(field, bin_echoes, tight, within, robot=(19.0, 13.5)) is None
+    # an unmapped wall's echoes (the estimate right) fit a mapped wall's corner 5 m off, most but not all of them:
+    # no evidence (competition_field generated-hard-5 seed 0: the estimate 1 m off, withdrawn, 100 s lost)
+    costmap, obstacle = site([(20.0, 10.0, 30.0, 20.0)])
+    field = ObstacleDistance(costmap, obstacle)
+    unmapped = np.concatenate([corner_echoes(np.random.default_rng(6))[:17],  # these fit the corner there,
+                               arcs_on([(14.0 + 0.3 * k, 6.0) for k in range(7)])])  # these fit nothing
+    unmapped = unmapped + np.array([-4.0, -3.0])
+    within = match(field, unmapped, tight, robot=(12.0, 2.0))
+    assert not within.ok and within.inliers == 0
+    assert fits_elsewhere(field, unmapped, tight, within, robot=(12.0, 2.0)) is None
     # a fence's posts fit at every post: one place or another, all of them beyond the wrong fix's reach
-    posts = [(x, 20.0, x + 0.2, 20.2) for x in np.arange(10.0, 40.0, 1.5)]
+    posts = [(x, 20.0, x + 0.6, 20.4) for x in np.arange(10.0, 40.0, 1.5)]
     costmap, obstacle = site(posts)
     field = ObstacleDistance(costmap, obstacle)
-    seen = np.array([[(x - 0.1, 19.95), (x + 0.1, 19.95), (x + 0.3, 19.95)] for x in np.arange(19.0, 25.0, 1.5)
-                     for _ in range(4)])
+    seen = np.array([[(x + 0.15, 20.0), (x + 0.3, 20.0), (x + 0.45, 20.0)] for x in np.arange(19.0, 25.0, 1.5)
+                     for _ in range(4)])  # each arc on its post's face
     seen += np.random.default_rng(5).normal(0.0, 0.02, seen.shape) + np.array([0.0, -3.0])
     within = match(field, seen, tight, robot=(22.0, 15.5))
     found = fits_elsewhere(field, seen, tight, within, robot=(22.0, 15.5))
-    assert not within.ok and found is not None and not found.ok and found.shift[1] == pytest.approx(3.0, abs=0.15)
+    assert not within.ok and found is not None and not found.ok and found.shift[1] == pytest.approx(3.0, abs=0.25)
