@@ -473,8 +473,9 @@ class SonarObstacleLayer:
         c, s = math.cos(th), math.sin(th)
         out = []
         for p in self.people:
-            px, py = p.x - x, p.y - y
-            out.append(Mover(c * px + s * py, -s * px + c * py, c * p.vx + s * p.vy, -s * p.vx + c * p.vy))
+            for px, py, vx, vy in ((p.x, p.y, p.vx, p.vy), *p.others):
+                px, py = px - x, py - y
+                out.append(Mover(c * px + s * py, -s * px + c * py, c * vx + s * vy, -s * vx + c * vy))
         return out
 
 

@@ -96,6 +96,16 @@ class PeopleConfig:
     #: it, and every ``fit_search``-th fit also from walks every way from there (a wrong start goes wrong)
     fit_iterations: int = 8
     fit_search: int = 3
+    #: ... and from this many places across the latest echo's arc (the cone widened by the person's size); after
+    #: two steps the ``fit_keep`` best go on
+    arc_starts: int = 5
+    fit_keep: int = 4
+    #: other walks that explain the echoes nearly as well - their misfit (the fit's units: squared residuals
+    #: over ``fit_range``) within ``others_misfit`` of the best's, at a walking speed, heading at least
+    #: ``others_angle`` (rad) away from it and each other - at most ``others_max`` (see Person.others)
+    others_misfit: float = 3.0
+    others_angle: float = math.radians(15.0)
+    others_max: int = 2
     #: the readings looked at: their cones within this angle (rad) of the track's echoes, reaching to within
     #: this distance (m) of them
     fit_reach_angle: float = 1.0
@@ -133,6 +143,8 @@ class Person:
     #: where their centre was over the last ``trail_time`` seconds (ground frame): their echoes of then may still
     #: be remembered as obstacles, and they are no wall to keep clear of
     trail: tuple[tuple[float, float], ...] = ()
+    #: other walks (x, y, vx, vy, ground frame, at the same time) that explain their echoes nearly as well
+    others: tuple[tuple[float, float, float, float], ...] = ()
 
 
 @dataclass(slots=True)
@@ -158,6 +170,8 @@ class _Track:
     rms: float = math.inf
     #: it has been a person (see PersonTracker.people) at some time
     confirmed: bool = False
+    #: other walks (x, y, vx, vy at ``seen``) that explain its echoes nearly as well (see PersonTracker._fit_echoes)
+    others: list = field(default_factory=list)
 
     def predicted(self, t: float) -> tuple[float, float]:
         dt = t - self.seen
@@ -270,6 +284,8 @@ class PersonTracker:
     def _place(track: _Track, stamp: float) -> None:
         """The track's estimate brought to ``stamp``: walking on as fitted, or where its last echo put it."""
         if track.fitted:
+            dt = stamp - track.seen
+            track.others = [(x + vx * dt, y + vy * dt, vx, vy) for x, y, vx, vy in track.others]
             track.x, track.y = track.predicted(stamp)
         else:
             track.x, track.y = track.positions[-1][1], track.positions[-1][2]
@@ -335,15 +351,26 @@ class PersonTracker:
         track.fits += 1
         echoes = np.array([q for q in track.echoes if stamp - q[0] <= c.fit_window])
         echoes[:, 0] -= stamp
-        track.x, track.y, track.vx, track.vy, track.rms = self._fit_echoes(echoes, stamp, starts)
+        # and from places across the latest echo's arc, walking as the walk was and as the line goes: where
+        # along its arc someone is, the walks started above do not say (a prediction or a line through the
+        # places nearest it pins it); from where one of them put them, a fit slides along the arc to the
+        # nearest shallow fit, not to the deeper one (brasilia_block generated-hard-1 seed 2, a walker at a
+        # turning robot's cone edge: 28 degrees off, the truth's misfit a third smaller)
+        _, esx, esy, eyaw, ehalf, er = echoes[-1]
+        spread = ehalf + math.asin(min(1.0, c.radius / max(er + c.radius, c.radius)))
+        velocities = [(vx, vy)] + ([(track.vx, track.vy)] if track.fitted else [])
+        for b in np.linspace(-spread, spread, c.arc_starts) + eyaw:
+            px, py = esx + (er + c.radius) * math.cos(b), esy + (er + c.radius) * math.sin(b)
+            starts += [(px, py, svx, svy) for svx, svy in velocities]
+        track.x, track.y, track.vx, track.vy, track.rms, track.others = self._fit_echoes(echoes, stamp, starts)
         track.static = _thin_and_still(echoes, c)
         track.fitted = True
 
     def _fit_echoes(self, echoes: np.ndarray, stamp: float, starts: list[tuple[float, float, float, float]]
-                    ) -> tuple[float, float, float, float, float]:
+                    ) -> tuple[float, float, float, float, float, list[tuple[float, float, float, float]]]:
         """The straight walk (centre at ``stamp``, velocity) that best explains ``echoes`` (time before ``stamp``,
-        sonar x, y, axis, half-width, range) and the other readings of then, from the best of ``starts``; and its
-        misfit (rms, m).
+        sonar x, y, axis, half-width, range) and the other readings of then, from the best of ``starts``; its
+        misfit (rms, m); and the other walks that explain them nearly as well (``others_misfit``).
 
         An echo says "at this range, somewhere in my cone": its range is the
         walk's distance from the sonar less a person's radius, and its bearing
@@ -354,6 +381,13 @@ class PersonTracker:
         meet. (The place on each arc nearest the track's prediction - what the
         positions hold - cannot say which way along the arc they walk: from a
         wrong first guess it confirms itself.)
+
+        Where the echoes leave it open - someone heard at one cone's edge, the
+        robot turning, so that walking along with the cone or across its edge
+        explain the ranges alike - two walks 25 degrees apart differ in misfit
+        by less than the range noise makes (brasilia_block generated-hard-1
+        seed 2: the one taken had them pass ahead of the robot, which drove on
+        into their side). Whoever steers round people keeps clear of them all.
         """
         c = self.config
         age = stamp - self._stamp
@@ -369,8 +403,21 @@ class PersonTracker:
                  self._reach[use], self._half_of[use])
         walk = _Walk(echoes, empty, c)
         fits, costs, data = walk.solve(np.asarray(starts, dtype=float), c.fit_iterations)
-        k = int(np.argmin(costs))
-        return (*(float(v) for v in fits[k]), math.sqrt(float(data[k]) / len(echoes)) * c.fit_range)
+        order = np.argsort(costs)
+        k = int(order[0])
+        others: list[tuple[float, float, float, float]] = []
+        heading = math.atan2(fits[k, 3], fits[k, 2])
+        for j in order[1:]:
+            if costs[j] > costs[k] + c.others_misfit or len(others) >= c.others_max:
+                break
+            speed = math.hypot(fits[j, 2], fits[j, 3])
+            if not c.min_speed <= speed <= c.max_speed:
+                continue
+            a = math.atan2(fits[j, 3], fits[j, 2])
+            if all(abs(math.remainder(a - h, math.tau)) >= c.others_angle
+                   for h in [heading] + [math.atan2(o[3], o[2]) for o in others]):
+                others.append(tuple(float(v) for v in fits[j]))
+        return (*(float(v) for v in fits[k]), math.sqrt(float(data[k]) / len(echoes)) * c.fit_range, others)
 
     def _forget(self, now: float) -> None:
         """Drop the tracks not seen for ``memory``, and the younger of two that have come to one place (one person
@@ -414,7 +461,9 @@ class PersonTracker:
                 continue
             x, y = t.predicted(now)
             trail = tuple((px, py) for stamp, px, py in t.trail if now - stamp <= c.trail_time)
-            out.append(Person(x, y, t.vx, t.vy, t.seen, trail))
+            dt = now - t.seen
+            others = tuple((ox + ovx * dt, oy + ovy * dt, ovx, ovy) for ox, oy, ovx, ovy in t.others)
+            out.append(Person(x, y, t.vx, t.vy, t.seen, trail, others))
             t.confirmed = True
         return out
 
@@ -539,19 +588,24 @@ class _Walk:
         data, h, g = self._misfit(p)
         cost = data + speed * (p[:, 2] ** 2 + p[:, 3] ** 2)
         eye = np.eye(4)
+        moving = np.ones(len(p), dtype=bool)
         for k in range(iterations):
-            if k == 2 and len(p) > 2:  # the two best go on (a start far off stays far off)
-                keep = np.argsort(cost)[:2]
-                p, cost, data, h, g, lam = p[keep], cost[keep], data[keep], h[keep], g[keep], lam[keep]
+            if k == 2 and len(p) > self.c.fit_keep:  # the best go on (a start far off stays far off)
+                keep = np.argsort(cost)[:self.c.fit_keep]
+                p, cost, data, h, g = p[keep], cost[keep], data[keep], h[keep], g[keep]
+                lam, moving = lam[keep], moving[keep]
             damped = h + lam[:, None, None] * (h * eye + 1e-9 * eye)
             q = p - np.linalg.solve(damped, g[..., None])[..., 0]
             dq, hq, gq = self._misfit(q)
             cq = dq + speed * (q[:, 2] ** 2 + q[:, 3] ** 2)
             better = cq < cost
-            gain = float(np.max(np.where(better, cost - cq, 0.0)))
+            # a start has come to rest once a step gains little; a step that fails is no rest (its damping grows:
+            # the next is shorter), and the others' rest is not its own - stopped when one start failed a step
+            # and the rest had settled, the fit kept a shallow minimum beside a deeper one it was sliding to
+            moving = np.where(better, cost - cq >= 1e-3 * (1.0 + cq), moving)
             p, cost, data = np.where(better[:, None], q, p), np.where(better, cq, cost), np.where(better, dq, data)
             h, g = np.where(better[:, None, None], hq, h), np.where(better[:, None], gq, g)
             lam = np.where(better, lam * 0.3, lam * 10.0)
-            if k >= 2 and gain < 1e-3 * (1.0 + float(cost.min())):
+            if k >= 2 and not moving.any():
                 break
         return p, cost, data

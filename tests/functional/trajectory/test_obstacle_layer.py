@@ -172,3 +172,28 @@ def test_the_echoes_a_walker_left_beside_the_robot_are_theirs_after_their_track_
     steered_by = layer.points(leave_trails=True)
     assert not any(beside(p) for p in steered_by)
     assert sum(abs(y + 1.0) < 0.1 for _, y in steered_by) == sum(abs(y + 1.0) < 0.1 for _, y in points) > 0
+
+
+def test_the_dodge_keeps_clear_of_every_walk_the_tracker_gives_for_someone():
+    """Heard at one cone's edge while the robot turns, someone's echoes are explained as well by walking past
+    ahead of the robot as by walking into its side (brasilia_block generated-hard-1 seed 2, 69.7 s, body frame:
+    the track at (0.1, 1.6) m walking (1.28, -0.27) m/s, the walker at (-0.58, 0.83) walking (0.90, -0.73)).
+    Steering by the first alone, the dodge said "clear" and the robot drove on into their side; every walk the
+    tracker gives is someone to keep clear of."""
+    from robomagellan.functional.trajectory.avoidance import Footprint, dodge
+    from robomagellan.functional.trajectory.people import Person
+
+    layer = SonarObstacleLayer(FAN, LayerConfig())
+    layer.pose = (2.0, 1.0, math.pi / 2)  # the robot at (2, 1) facing +y
+    ahead, side = ((0.1, 1.6), (1.28, -0.27)), ((-0.58, 0.83), (0.90, -0.73))
+
+    def ground(place, velocity):  # body frame to ground frame, for that pose
+        return (2.0 - place[1], 1.0 + place[0], -velocity[1], velocity[0])
+
+    layer.people = (Person(*ground(*ahead), seen=0.0),)
+    assert dodge((0.5, 0.0), layer.movers(), np.zeros((0, 2)), Footprint(), 0.05) is None  # as it was: "clear"
+    layer.people = (Person(*ground(*ahead), seen=0.0, others=(ground(*side),)),)
+    movers = layer.movers()
+    assert [(round(m.x, 2), round(m.y, 2), round(m.vx, 2), round(m.vy, 2)) for m in movers] == [
+        (0.1, 1.6, 1.28, -0.27), (-0.58, 0.83, 0.9, -0.73)]
+    assert dodge((0.5, 0.0), movers, np.zeros((0, 2)), Footprint(), 0.05).action == "dodging"

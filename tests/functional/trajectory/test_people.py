@@ -180,3 +180,39 @@ def test_a_thin_post_beside_the_path_is_no_one_walking():
                     seen.append((round(side, 2), speed, round(t, 1)))
                     break
     assert not seen, seen
+
+
+def test_the_way_someone_crossing_walks_is_among_the_tracker_s_walks_while_the_robot_turns():
+    """Walkers at 1.2 m/s from 3 m ahead-left (40-80 degrees), crossing at three angles, the robot driving (1.2 m/s
+    then standing, or 0.5 m/s on) for a second, then turning either way: the walk nearest theirs among the ones
+    the tracker gives (:attr:`Person.others` too - what the dodge keeps clear of) is within 20 degrees of it
+    (median over each case). A fit that stopped as soon as one start failed a step, with the others settled, kept
+    a shallow walk beside the deeper one it was sliding to (2 of these 36 were 71 degrees off); and heard at one
+    cone's edge, the robot turning, two walks 25 degrees apart explain the echoes alike (brasilia_block
+    generated-hard-1 seed 2: the tracker's had them pass ahead, and the robot drove on into their side)."""
+
+    def motion(v0, v1, w):
+        def pose(t):
+            if t <= 1.0:
+                return (v0 * t, 0.0, 0.0)
+            d = t - 1.0
+            return (v0 + v1 / w * math.sin(w * d), v1 / w * (1 - math.cos(w * d)), w * d)
+        return pose
+
+    off = []
+    for bearing in (40, 60, 80):
+        for cross in (-40, 0, 40):
+            for w in (0.6, -1.2):
+                for v0, v1 in ((1.2, 0.0), (0.5, 0.5)):
+                    b = math.radians(bearing)
+                    a = b + math.pi + math.radians(cross)
+                    history = run(motion(v0, v1, w), 3.0,
+                                  walkers=[(3.0 * math.cos(b), 3.0 * math.sin(b), 1.2 * math.cos(a), 1.2 * math.sin(a))])
+                    errors = sorted(
+                        min(abs(math.degrees(math.remainder(math.atan2(vy, vx) - a, math.tau)))
+                            for _, _, vx, vy in ((p.x, p.y, p.vx, p.vy), *p.others))
+                        for t, people, truth in history if t >= 1.0
+                        for p in people if math.dist((p.x, p.y), truth[0]) < 1.2)
+                    if errors and errors[len(errors) // 2] > 20.0:
+                        off.append((bearing, cross, w, v0, v1, round(errors[len(errors) // 2])))
+    assert not off, off
