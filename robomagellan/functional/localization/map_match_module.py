@@ -254,7 +254,7 @@ class MapMatchModule(Module):
         result = match(self._field, echoes, prior, self.config, robot=robot)
         self.last_reason = result.reason
         if not result.ok:
-            self._look_elsewhere(echoes, prior, result, robot, estimate, oldest, newest)
+            self._look_elsewhere(echoes, prior, rotation, result, robot, estimate, oldest, newest)
             return
         shift = rotation @ np.array(result.shift)
         covariance = rotation @ result.covariance @ rotation.T
@@ -285,8 +285,8 @@ class MapMatchModule(Module):
     def _fresh_confirmation(self) -> Confirmation:
         return Confirmation(self.params["agreement"], 2 * self.params["window"] + self.params["period"])
 
-    def _look_elsewhere(self, echoes: np.ndarray, prior: np.ndarray, within: MatchResult, robot: tuple[float, float],
-                        estimate: Odometry, oldest: float, newest: float) -> None:
+    def _look_elsewhere(self, echoes: np.ndarray, prior: np.ndarray, rotation: np.ndarray, within: MatchResult,
+                        robot: tuple[float, float], estimate: Odometry, oldest: float, newest: float) -> None:
         """Where the estimate explains too few of the echoes, do they fit the map clearly beyond its reach? Twice,
         with new echoes, and no match between: then what the map fixes said is withdrawn (a ``withdraw``
         MapMatch: the localization goes back to the GPS, and the next searches reach as far as it is uncertain).
@@ -310,8 +310,6 @@ class MapMatchModule(Module):
         self.last_reason = f"{within.reason}; they fit {far:.1f} m away, twice: the map fixes are withdrawn"
         # what the matches so far vouch for, they vouch for in the estimate withdrawn
         self._confirmation, self._elsewhere, self._published_from = self._fresh_confirmation(), None, None
-        t = self._transform
-        rotation = np.array([[math.cos(t.theta), -math.sin(t.theta)], [math.sin(t.theta), math.cos(t.theta)]])
         shift = rotation @ np.array(found.shift)
         spread = np.eye(2) * 1e4 if found.covariance is None else rotation @ found.covariance @ rotation.T
         est = estimate.pose
