@@ -46,7 +46,7 @@ import numpy as np
 from ...robot.profile import CAMERA_MAX_SIDE, CAMERA_MIN_SIDE
 from .camera import CameraMount, PinholeCamera
 from .colour import ColourMap
-from .features import SIZE, FrameMaps, box_features, mostly_orange
+from .features import SIZE, FrameMaps, box_features, mostly_orange, on_picture_edge
 from .geometry import ConeModel, GroundTest, place
 from .proposals import ProposalConfig, ProposalMaker
 from .refiner import MAX_MOVE, BoxRefiner
@@ -400,11 +400,8 @@ def _cut_edges_kept(boxes: np.ndarray, moved: np.ndarray, picture: tuple[int, in
     where the cone does, and moved inside the picture the box says the cone ends there - a cone's tip "seen" a
     few rows under the top of the frame reads its distance from its height, not from the frame's bottom (at
     0.5 m from a cone that fills the frame, 0.76 m: the camera approach sped up to 0.47 m/s into it)."""
-    out = moved.copy()
-    px0, py0, px1, py1 = picture
-    for k, cut in enumerate((boxes[:, 0] <= px0, boxes[:, 1] <= py0, boxes[:, 2] >= px1, boxes[:, 3] >= py1)):
-        out[cut, k] = boxes[cut, k]
-    return out
+    cut = on_picture_edge(boxes, picture)
+    return np.where(cut, boxes, moved).astype(moved.dtype)
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -248,11 +248,19 @@ def box_features(maps: FrameMaps, boxes: np.ndarray) -> np.ndarray:
     context = _means(read[:, cells_end:].reshape(4, len(CONTEXT), n), region_area,
                      orange_lum).transpose(2, 1, 0)  # n x regions x 3
 
-    px0, py0, px1, py1 = maps.picture
+    cut = on_picture_edge(boxes, maps.picture)
     scalars = np.stack([np.log2(h), np.log2(h / w), whole[0] / area,
-                        x0 <= px0, x1 >= px1, y0 <= py0, y1 >= py1], axis=1)
+                        cut[:, 0], cut[:, 2], cut[:, 1], cut[:, 3]], axis=1)
     return np.concatenate([grid.transpose(1, 0, 2, 3).reshape(n, -1), edges.transpose(2, 0, 1, 3, 4).reshape(n, -1),
                            context.reshape(n, -1), scalars], axis=1).astype(np.float32)
+
+
+def on_picture_edge(boxes: np.ndarray, picture: tuple[int, int, int, int]) -> np.ndarray:
+    """Which edges (x0, y0, x1, y1 columns) of each of ``boxes`` (N x 4) lie on the picture's edge: there the
+    picture ends, and what is beyond - more cone or not - is unseen. The features tell the judge and the
+    refiner so, and the refiner leaves those edges where they are."""
+    px0, py0, px1, py1 = picture
+    return np.stack([boxes[:, 0] <= px0, boxes[:, 1] <= py0, boxes[:, 2] >= px1, boxes[:, 3] >= py1], axis=1)
 
 
 def _means(sums: np.ndarray, area: np.ndarray, orange_lum: np.ndarray) -> np.ndarray:
