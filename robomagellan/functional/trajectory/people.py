@@ -177,6 +177,11 @@ class _Track:
         dt = t - self.seen
         return self.x + self.vx * dt, self.y + self.vy * dt
 
+    def others_at(self, t: float) -> list[tuple[float, float, float, float]]:
+        """The other walks (:attr:`others`) walked on to ``t``."""
+        dt = t - self.seen
+        return [(x + vx * dt, y + vy * dt, vx, vy) for x, y, vx, vy in self.others]
+
 
 class PersonTracker:
     """Tracks of sonar echoes that move over the ground; the confirmed ones are people (see the module doc)."""
@@ -284,8 +289,7 @@ class PersonTracker:
     def _place(track: _Track, stamp: float) -> None:
         """The track's estimate brought to ``stamp``: walking on as fitted, or where its last echo put it."""
         if track.fitted:
-            dt = stamp - track.seen
-            track.others = [(x + vx * dt, y + vy * dt, vx, vy) for x, y, vx, vy in track.others]
+            track.others = track.others_at(stamp)
             track.x, track.y = track.predicted(stamp)
         else:
             track.x, track.y = track.positions[-1][1], track.positions[-1][2]
@@ -461,9 +465,7 @@ class PersonTracker:
                 continue
             x, y = t.predicted(now)
             trail = tuple((px, py) for stamp, px, py in t.trail if now - stamp <= c.trail_time)
-            dt = now - t.seen
-            others = tuple((ox + ovx * dt, oy + ovy * dt, ovx, ovy) for ox, oy, ovx, ovy in t.others)
-            out.append(Person(x, y, t.vx, t.vy, t.seen, trail, others))
+            out.append(Person(x, y, t.vx, t.vy, t.seen, trail, tuple(t.others_at(now))))
             t.confirmed = True
         return out
 
